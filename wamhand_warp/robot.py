@@ -1,0 +1,237 @@
+"""Published parameters of the Barrett WAM 7-DOF, the wrist F/T sensor and the BarrettHand BH8-280.
+
+The single source of truth for the robot: the MJCF in ``assets/`` is generated from these numbers
+(:mod:`wamhand_warp.mjcf`), and the controller kernels (CLIK, floating-base hand model, gravity
+compensation) read the same tables, so the model the controller believes in and the model the
+simulator steps cannot drift apart silently (``tests/test_assets.py`` checks the committed XML).
+
+Sources are the tables of ``shared/robot/wam_barretthand_facts.md`` (libbarrett ``wam7w.conf``,
+the WAM manual, Barrett's BH8-280 wiki as transcribed in CMU's HERB description, RCPRG's tactile
+geometry). Units are SI. Choices where sources disagree are stated next to each constant.
+
+Frames
+------
+* WAM: standard (distal) DH of Spong et al. ``T(i-1 -> i) = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; frame 0
+  at the J1/J2 intersection, z up; q = 0 is the arm straight up. Frame 7 is the tool plate.
+* F/T sensor: a 12 mm disc on the tool plate. Its sensing frame (ESTIMATE, no published origin) is on
+  the J7 axis at the tool-side face, axes parallel to the hand base frame.
+* Hand base frame W: tool plate + 12 mm along z7, rotated +pi/2 about z7 (HERB mount). Fingers use
+  Barrett's modified (Craig) DH ``T(i-1 -> i) = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``.
+* Finger link frames 1 (knuckle), 2 (inner link), 3 (outer link) are Barrett's DH frames; the
+  fingertip tactile pad lies on the +y side of frame 3 (the side that faces the object as the finger
+  closes), 9.5 mm from the link axis.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# --------------------------------------------------------------------------------------------------
+# WAM 7-DOF
+# --------------------------------------------------------------------------------------------------
+
+ARM_DOF_COUNT = 7
+
+#: Standard DH rows (a [m], alpha [rad], d [m]); theta offsets are zero. d7 = 0.0609 (libbarrett;
+#: the manual says 0.060).
+WAM_DH = np.array(
+    [
+        [0.0, -math.pi / 2, 0.0],
+        [0.0, math.pi / 2, 0.0],
+        [0.045, -math.pi / 2, 0.55],
+        [-0.045, math.pi / 2, 0.0],
+        [0.0, -math.pi / 2, 0.30],
+        [0.0, math.pi / 2, 0.0],
+        [0.0, 0.0, 0.0609],
+    ]
+)
+
+#: Hard joint stops [rad] (WAM manual Table 6 == libbarrett autotension stops).
+WAM_JOINT_LOWER = np.array([-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0])
+WAM_JOINT_UPPER = np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
+
+#: Joint-side reflected rotor inertia [kg m^2] = diag(j2mp^T diag(I_rotor) j2mp) (facts 1.8).
+WAM_ARMATURE = np.array([0.2052, 0.1888, 0.0669, 0.0346, 0.00323, 0.00323, 0.000317])
+
+#: Actuator saturation [N m]: libbarrett ``control_signal_limit``, what Barrett's controllers clamp to.
+WAM_TORQUE_LIMIT = np.array([25.0, 20.0, 15.0, 15.0, 5.0, 5.0, 5.0])
+
+#: Joint viscous damping [N m s/rad] at the joint (motor viscous friction x ratio^2, facts 1.7, rounded).
+WAM_JOINT_DAMPING = np.array([1.3, 1.2, 0.4, 0.25, 0.02, 0.02, 0.005])
+
+#: Link inertials, libbarrett wam7w.conf (Set A): mass [kg], COM in DH frame i [m],
+#: inertia about the COM in frame-i axes (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) [kg m^2].
+WAM_LINK_MASS = np.array([10.7677, 3.8749, 1.8023, 2.17266212, 0.35655692, 0.40915886, 0.07548270])
+WAM_LINK_COM = np.array(
+    [
+        [-0.00443, 0.12189, -0.00066],
+        [-0.00237, 0.03106, 0.01542],
+        [-0.03826, 0.20751, 0.00003],
+        [0.00553408, 0.00006822, 0.11927695],
+        [0.00005483, 0.02886286, 0.00148493],
+        [-0.00005923, -0.01686123, 0.02419052],
+        [0.00014836, 0.00007252, -0.00335185],
+    ]
+)
+WAM_LINK_INERTIA = np.array(
+    [
+        [0.13488033, 0.11328369, 0.09046330, -0.00213041, -0.00012485, 0.00068555],
+        [0.02140958, 0.01377875, 0.01558906, 0.00027172, 0.00002461, -0.00181920],
+        [0.05911077, 0.00324550, 0.05927043, -0.00249612, 0.00000738, -0.00001767],
+        [0.01067491, 0.01058659, 0.00282036, 0.00004503, -0.00135557, -0.00011002],
+        [0.00037112, 0.00019434, 0.00038209, -0.00000008, -0.00000003, -0.00001613],
+        [0.00054889, 0.00023846, 0.00045133, 0.00000019, -0.00000010, -0.00004430],
+        [0.00003911, 0.00003877, 0.00007614, 0.00000019, 0.0, 0.0],
+    ]
+)
+
+#: libbarrett joint-position PID gains (kp [N m/rad], kd [N m s/rad]); ki is not used by our servo.
+WAM_SERVO_KP = np.array([900.0, 2500.0, 600.0, 500.0, 50.0, 50.0, 8.0])
+WAM_SERVO_KD = np.array([10.0, 20.0, 5.0, 2.0, 0.5, 0.5, 0.05])
+
+#: Rest pose of libbarrett (arm folded down).
+WAM_HOME_Q = np.array([0.0, -2.0, 0.0, 3.13, 0.0, 0.0, 0.0])
+
+# --------------------------------------------------------------------------------------------------
+# Wrist F/T sensor (Barrett FTS, datasheet FT-02-2011)
+# --------------------------------------------------------------------------------------------------
+
+FT_MASS = 0.136
+FT_THICKNESS = 0.012
+FT_RADIUS = 0.045
+#: COM 6 mm above the tool plate on the J7 axis; solid-disc inertia (ESTIMATE, facts 4).
+FT_COM = np.array([0.0, 0.0, 0.006])
+FT_INERTIA = np.array([7.05e-5, 7.05e-5, 1.38e-4, 0.0, 0.0, 0.0])
+#: Full-scale range (Fx, Fy, Fz [N], Tx, Ty, Tz [N m]) and resolution.
+FT_RANGE = np.array([80.0, 80.0, 135.0, 2.75, 2.75, 2.75])
+FT_RESOLUTION = np.array([0.05, 0.05, 0.08, 0.0015, 0.0015, 0.0015])
+
+#: Hand base frame W in the tool-plate frame: +12 mm along z7, rotated +pi/2 about z7.
+HAND_MOUNT_POS = np.array([0.0, 0.0, FT_THICKNESS])
+HAND_MOUNT_YAW = math.pi / 2
+
+# --------------------------------------------------------------------------------------------------
+# BarrettHand BH8-280
+# --------------------------------------------------------------------------------------------------
+
+FINGER_COUNT = 3
+FINGER_NAMES = ("finger1", "finger2", "thumb")
+#: Hand joint order used everywhere (engine seam, sensors, controller).
+HAND_JOINT_NAMES = (
+    "f1_spread", "f1_inner", "f1_outer",
+    "f2_spread", "f2_inner", "f2_outer",
+    "f3_inner", "f3_outer",
+)  # fmt: skip
+HAND_DOF_COUNT = len(HAND_JOINT_NAMES)
+#: Index of each finger's inner and outer joint in HAND_JOINT_NAMES.
+FINGER_INNER_INDEX = (1, 4, 6)
+FINGER_OUTER_INDEX = (2, 5, 7)
+SPREAD_INDEX = (0, 3)
+
+#: Barrett finger DH constants [m, rad] (facts 2.2): Aw, A1, A2, A3, D3, Dw, Phi2, Phi3.
+HAND_AW = 0.025
+HAND_A1 = 0.050
+HAND_A2 = 0.070
+HAND_A3 = 0.050
+HAND_D3 = 0.0095
+HAND_DW = 0.0754
+HAND_PHI2 = 0.0
+HAND_PHI3 = math.radians(42.0)
+#: r and j of Barrett's table for (F1, F2, F3): theta1 = r * spread - j * pi/2.
+HAND_R = (-1.0, 1.0, 0.0)
+HAND_J = (1.0, 1.0, -1.0)
+
+#: Outer joint = inner joint / 3 before TorqueSwitch breakaway (motor ratios 125 : 375).
+FINGER_COUPLING = 1.0 / 3.0
+#: Joint ranges [rad]: spread 0..pi, inner 0..140 deg, outer 0..48 deg.
+SPREAD_RANGE = (0.0, math.pi)
+INNER_RANGE = (0.0, math.radians(140.0))
+OUTER_RANGE = (0.0, math.radians(48.0))
+#: Hand servo (puck position loop), ESTIMATE: stiff and heavily damped, inner joint [N m/rad, N m s/rad].
+HAND_SERVO_KP = 8.0
+HAND_SERVO_KD = 0.08
+HAND_TORQUE_LIMIT = 4.6  # 0.0367 N m motor continuous x 125 (facts 2.8)
+SPREAD_SERVO_KP = 5.0
+SPREAD_SERVO_KD = 0.05
+HAND_ARMATURE = 1.41e-7 * 125.0**2  # BHand rotor inertia reflected through 125:1 [kg m^2]
+
+#: Mass properties per Barrett 280 frames (HERB transcription; total 1.202 kg).
+PALM_MASS = 0.60858
+PALM_COM = np.array([5.0019e-5, -0.0044561, 0.037268])
+PALM_INERTIA = np.array([6.986e-4, 5.0354e-4, 6.2253e-4, 2.7577e-7, -7.8138e-7, -6.44e-5])
+KNUCKLE_MASS = 0.14109
+KNUCKLE_COM = np.array([0.030616, -7.3219e-5, -0.011201])
+KNUCKLE_INERTIA = np.array([2.0672e-5, 7.4105e-5, 6.8207e-5, 2.6024e-7, 6.3481e-6, 1.7118e-8])
+INNER_MASS = 0.062139
+INNER_COM = np.array([0.023133, 0.00078642, 0.00052792])
+INNER_INERTIA = np.array([4.8162e-6, 4.3317e-5, 4.4441e-5, 5.7981e-7, -7.2483e-7, -2.6653e-9])
+OUTER_MASS = 0.04166
+OUTER_COM = np.array([0.02295, 0.0010739, 0.00041752])
+OUTER_INERTIA = np.array([3.1199e-6, 1.6948e-5, 1.5809e-5, 4.5115e-7, -2.9813e-7, -1.8635e-8])
+
+#: Palm surface (and palm tactile cell plane) height above the hand base [m].
+PALM_SURFACE_Z = 0.0775
+
+# --------------------------------------------------------------------------------------------------
+# Small rigid-transform helpers used by the generator and the tests (NumPy, float64)
+# --------------------------------------------------------------------------------------------------
+
+
+def rot_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def transform(rotation: np.ndarray, translation) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = translation
+    return out
+
+
+def wam_dh_transform(i: int, q_i: float) -> np.ndarray:
+    """Return T(i-1 -> i) of the WAM's standard DH table for joint index i (0-based)."""
+    a, alpha, d = WAM_DH[i]
+    return transform(rot_z(q_i), [0, 0, 0]) @ transform(np.eye(3), [0, 0, d]) @ transform(
+        np.eye(3), [a, 0, 0]
+    ) @ transform(rot_x(alpha), [0, 0, 0])
+
+
+def wam_forward_kinematics(q: np.ndarray) -> list[np.ndarray]:
+    """Return the DH frames 1..7 of the WAM in frame 0 (list of 4x4), by the DH table."""
+    frames = []
+    t = np.eye(4)
+    for i in range(ARM_DOF_COUNT):
+        t = t @ wam_dh_transform(i, float(q[i]))
+        frames.append(t.copy())
+    return frames
+
+
+def hand_base_in_tool_plate() -> np.ndarray:
+    """Return the hand base frame W in the tool-plate frame (DH frame 7)."""
+    return transform(rot_z(HAND_MOUNT_YAW), HAND_MOUNT_POS)
+
+
+def finger_frames(finger: int, spread: float, inner: float, outer: float) -> list[np.ndarray]:
+    """Return Barrett's finger frames 1, 2, 3 and the tip frame 4 in the hand base frame W.
+
+    Modified DH: T(i-1 -> i) = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i).
+    """
+    r, j = HAND_R[finger], HAND_J[finger]
+    theta1 = r * spread - j * math.pi / 2
+    t1 = transform(np.eye(3), [r * HAND_AW, 0, 0]) @ transform(rot_z(theta1), [0, 0, HAND_DW])
+    t2 = t1 @ transform(rot_x(math.pi / 2), [0, 0, 0]) @ transform(np.eye(3), [HAND_A1, 0, 0]) @ transform(
+        rot_z(inner + HAND_PHI2), [0, 0, 0]
+    )
+    t3 = t2 @ transform(np.eye(3), [HAND_A2, 0, 0]) @ transform(rot_z(outer + HAND_PHI3), [0, 0, 0])
+    t4 = t3 @ transform(rot_x(-math.pi / 2), [0, 0, 0]) @ transform(np.eye(3), [HAND_A3, 0, 0]) @ transform(
+        np.eye(3), [0, 0, HAND_D3]
+    )
+    return [t1, t2, t3, t4]
