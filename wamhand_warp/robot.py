@@ -55,8 +55,11 @@ WAM_JOINT_UPPER = np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
 #: Joint-side reflected rotor inertia [kg m^2] = diag(j2mp^T diag(I_rotor) j2mp) (facts 1.8).
 WAM_ARMATURE = np.array([0.2052, 0.1888, 0.0669, 0.0346, 0.00323, 0.00323, 0.000317])
 
-#: Actuator saturation [N m]: libbarrett ``control_signal_limit``, what Barrett's controllers clamp to.
+#: Saturation of the PD part of the joint servo [N m]: libbarrett ``control_signal_limit`` (its joint
+#: position controller clamps the PID output; gravity compensation is added after the clamp).
 WAM_TORQUE_LIMIT = np.array([25.0, 20.0, 15.0, 15.0, 5.0, 5.0, 5.0])
+#: Physical ceiling of the joint torque [N m]: sum of |j2mp| x motor continuous torque (facts 1.7).
+WAM_TORQUE_CEILING = np.array([62.6, 84.2, 50.1, 26.8, 6.9, 6.9, 1.36])
 
 #: Joint viscous damping [N m s/rad] at the joint (motor viscous friction x ratio^2, facts 1.7, rounded).
 WAM_JOINT_DAMPING = np.array([1.3, 1.2, 0.4, 0.25, 0.02, 0.02, 0.005])

@@ -1,0 +1,112 @@
+"""Low-level joint servos of the robot, as on the real WAM and BarrettHand (one launch, all worlds).
+
+Arm: joint PD on the references plus model-based gravity compensation, as libbarrett's
+``joint_position_control`` with its gravity term: ``tau = sat_pd(Kp (q_r - q) + Kd (qd_r - qd)) + tau_g(q)``,
+the PD part saturated to libbarrett's control-signal limit, the sum to the joints' physical ceiling. ``tau_g`` is computed from the DH model and the link inertials of
+:mod:`wamhand_warp.robot` (F/T sensor and hand lumped into link 7 with the fingers at their nominal
+pose), i.e. the robot's own model, not the simulator's state.
+
+Hand: each finger's puck is a position servo on the inner joint (the outer joint follows through the
+TorqueSwitch coupling, which the simulator enforces); the spread puck servos both spread joints.
+"""
+
+import warp as wp
+
+
+@wp.func
+def _dh(a: float, alpha: float, d: float, theta: float) -> wp.mat44:
+    """Standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    ct = wp.cos(theta)
+    st = wp.sin(theta)
+    ca = wp.cos(alpha)
+    sa = wp.sin(alpha)
+    return wp.mat44(
+        ct, -st * ca, st * sa, a * ct,
+        st, ct * ca, -ct * sa, a * st,
+        0.0, sa, ca, d,
+        0.0, 0.0, 0.0, 1.0,
+    )  # fmt: skip
+
+
+@wp.kernel
+def _apply_joint_servo_kernel(
+    arm_q_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_q
+    arm_qd_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_qd / joint_f
+    hand_q_index: wp.array2d[wp.int32],  # (world_count, 8)
+    hand_qd_index: wp.array2d[wp.int32],  # (world_count, 8)
+    joint_q: wp.array[wp.float32],  # (joint_coord_count,) engine joint positions
+    joint_qd: wp.array[wp.float32],  # (joint_dof_count,) engine joint velocities
+    arm_q_ref: wp.array2d[wp.float32],  # (world_count, 7) [rad]
+    arm_qd_ref: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
+    hand_q_ref: wp.array2d[wp.float32],  # (world_count, 8) [rad]; only spread and inner entries are used
+    dh: wp.array2d[wp.float32],  # (7, 3) a, alpha, d
+    link_mass_com: wp.array2d[wp.float32],  # (7, 4) mass, com (frame i); link 7 includes F/T + hand
+    base_rot: wp.array[wp.mat33],  # (world_count,) orientation of DH frame 0 in the world
+    arm_kp: wp.array2d[wp.float32],  # (world_count, 7) [N m/rad]
+    arm_kd: wp.array2d[wp.float32],  # (world_count, 7) [N m s/rad]
+    arm_limit: wp.array2d[wp.float32],  # (world_count, 7) PD saturation [N m]
+    arm_ceiling: wp.array2d[wp.float32],  # (world_count, 7) total torque saturation [N m]
+    hand_kp: wp.array2d[wp.float32],  # (world_count, 4) [N m/rad]: finger 1, 2, thumb inner; spread
+    hand_kd: wp.array2d[wp.float32],  # (world_count, 4) [N m s/rad]
+    hand_limit: wp.array2d[wp.float32],  # (world_count, 4) [N m]
+    gravity: float,  # [m/s^2], > 0
+    gravity_comp: int,  # 1: add tau_g
+    # outputs
+    joint_f: wp.array[wp.float32],  # (joint_dof_count,) generalized forces, overwritten for robot dofs
+    arm_tau: wp.array2d[wp.float32],  # (world_count, 7) commanded arm torques [N m]
+):
+    w = wp.tid()
+    # forward kinematics: origins and z axes of frames 0..7, COMs of links 1..7 (frame 0 coordinates)
+    t = wp.identity(n=4, dtype=wp.float32)
+    origins = wp.matrix(shape=(8, 3), dtype=wp.float32)
+    axes = wp.matrix(shape=(8, 3), dtype=wp.float32)
+    coms = wp.matrix(shape=(7, 3), dtype=wp.float32)
+    for i in range(8):
+        if i > 0:
+            c = wp.vec4(link_mass_com[i - 1, 1], link_mass_com[i - 1, 2], link_mass_com[i - 1, 3], 1.0)
+            pc = t * c
+            coms[i - 1, 0] = pc[0]
+            coms[i - 1, 1] = pc[1]
+            coms[i - 1, 2] = pc[2]
+        origins[i, 0] = t[0, 3]
+        origins[i, 1] = t[1, 3]
+        origins[i, 2] = t[2, 3]
+        axes[i, 0] = t[0, 2]
+        axes[i, 1] = t[1, 2]
+        axes[i, 2] = t[2, 2]
+        if i < 7:
+            t = t * _dh(dh[i, 0], dh[i, 1], dh[i, 2], joint_q[arm_q_index[w, i]])
+    # world "up" in frame 0 coordinates
+    up = wp.transpose(base_rot[w]) * wp.vec3(0.0, 0.0, 1.0)
+    for j in range(7):
+        tau_g = float(0.0)
+        if gravity_comp != 0:
+            o = wp.vec3(origins[j, 0], origins[j, 1], origins[j, 2])
+            z = wp.vec3(axes[j, 0], axes[j, 1], axes[j, 2])
+            for b in range(j, 7):
+                cb = wp.vec3(coms[b, 0], coms[b, 1], coms[b, 2])
+                tau_g += link_mass_com[b, 0] * gravity * wp.dot(up, wp.cross(z, cb - o))
+        qi = arm_q_index[w, j]
+        di = arm_qd_index[w, j]
+        pd = arm_kp[w, j] * (arm_q_ref[w, j] - joint_q[qi]) + arm_kd[w, j] * (arm_qd_ref[w, j] - joint_qd[di])
+        tau = wp.clamp(wp.clamp(pd, -arm_limit[w, j], arm_limit[w, j]) + tau_g, -arm_ceiling[w, j], arm_ceiling[w, j])
+        joint_f[di] = tau
+        arm_tau[w, j] = tau
+    # hand: inner joints (1, 4, 6), spread (0, 3), outer (2, 5, 7) passive
+    for f in range(3):
+        k = 1
+        if f == 1:
+            k = 4
+        if f == 2:
+            k = 6
+        qi = hand_q_index[w, k]
+        di = hand_qd_index[w, k]
+        tau = hand_kp[w, f] * (hand_q_ref[w, k] - joint_q[qi]) - hand_kd[w, f] * joint_qd[di]
+        joint_f[di] = wp.clamp(tau, -hand_limit[w, f], hand_limit[w, f])
+        joint_f[hand_qd_index[w, k + 1]] = 0.0
+    for s in range(2):
+        k = 3 * s
+        qi = hand_q_index[w, k]
+        di = hand_qd_index[w, k]
+        tau = hand_kp[w, 3] * (hand_q_ref[w, k] - joint_q[qi]) - hand_kd[w, 3] * joint_qd[di]
+        joint_f[di] = wp.clamp(tau, -hand_limit[w, 3], hand_limit[w, 3])

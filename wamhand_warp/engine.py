@@ -1,0 +1,358 @@
+"""Newton engine behind the seam: builds N worlds of the case-study scene and steps them.
+
+Everything Newton-specific lives here. After each :meth:`NewtonEngine.step` the engine fills
+:attr:`NewtonEngine.signals` (:class:`~wamhand_warp.signals.EngineSignals`); the rest of the code sees
+nothing else. Actuation goes in through :meth:`set_references` (joint references for the low-level
+servos) and :meth:`set_object_wrench` (the person's push on the handle).
+
+Solver (measured on this scene, see README "Engine choice"): Newton's MuJoCo family. One world on
+the CPU runs MuJoCo C (``SolverMuJoCo(use_mujoco_cpu=True)``); batches, and any CUDA device, run
+mujoco_warp. Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
+Newton solver), so a variant gives the same physics alone and in a batch, up to float32 vs float64.
+
+Per-world parameters (object mass, friction, table height) are Newton model arrays changed in place
+with ``notify_model_changed``: a sweep over them needs no rebuild and no kernel recompile.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from wamhand_warp import robot
+from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
+from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
+
+WORLD_PARAMS = ("object_mass", "friction", "table_height")
+CONTACT_GAP = 0.002
+
+ROLE_OTHER, ROLE_HAND, ROLE_OBJECT = -1, 4, 5
+
+
+def _lumped_link7(hand_q: np.ndarray) -> tuple[float, np.ndarray]:
+    """Mass and COM (DH frame 7) of link 7 + F/T sensor + hand with the fingers at ``hand_q``."""
+    m7 = robot.WAM_LINK_MASS[6]
+    parts = [(m7, robot.WAM_LINK_COM[6])]
+    parts.append((robot.FT_MASS, robot.FT_COM))
+    t_w = robot.hand_base_in_tool_plate()
+    parts.append((robot.PALM_MASS, t_w[:3, :3] @ robot.PALM_COM + t_w[:3, 3]))
+    for f in range(robot.FINGER_COUNT):
+        spread = hand_q[robot.SPREAD_INDEX[f]] if f < 2 else 0.0
+        frames = robot.finger_frames(f, spread, hand_q[robot.FINGER_INNER_INDEX[f]], hand_q[robot.FINGER_OUTER_INDEX[f]])
+        bodies = [(robot.INNER_MASS, robot.INNER_COM, frames[1]), (robot.OUTER_MASS, robot.OUTER_COM, frames[2])]
+        if f < 2:
+            bodies.append((robot.KNUCKLE_MASS, robot.KNUCKLE_COM, frames[0]))
+        for m, com, tf in bodies:
+            p = t_w @ tf @ np.append(com, 1.0)
+            parts.append((m, p[:3]))
+    mass = sum(m for m, _ in parts)
+    com = sum(m * np.asarray(c) for m, c in parts) / mass
+    return mass, com
+
+
+class NewtonEngine:
+    """N worlds of WAM + BH8-280 + object + table in one Newton model, stepped together."""
+
+    def __init__(self, scene: SceneCfg, sim: SimCfg):
+        import newton
+
+        self.scene_cfg = scene
+        self.sim_cfg = sim
+        self.world_count = sim.world_count
+        self.device = wp.get_device(sim.device)
+        self.dt = float(sim.dt)
+        self.solver_name = sim.resolved_solver()
+        self.init: InitialConfiguration = initial_configuration(scene)
+
+        world = newton.ModelBuilder()
+        newton.solvers.SolverMuJoCo.register_custom_attributes(world)
+        # Contacts are generated within 2 mm only: Newton's 0.1 m default floods the solver with rows.
+        world.rigid_gap = CONTACT_GAP
+        world.add_mjcf(scene_mjcf(scene), enable_self_collisions=True)
+        builder = newton.ModelBuilder()
+        newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+        builder.replicate(world, self.world_count)
+        self.model = builder.finalize(device=self.device)
+        self.model.gravity.assign(np.tile(np.array([[0.0, 0.0, -9.81]], dtype=np.float32), (self.model.gravity.shape[0], 1)))
+        self._build_index_tables(world)
+        self._set_initial_state()
+
+        use_cpu = self.solver_name == "mujoco_cpu"
+        self.solver = newton.solvers.SolverMuJoCo(
+            self.model,
+            use_mujoco_cpu=use_cpu,
+            integrator="implicitfast",
+            cone="elliptic",
+            solver="newton",
+            iterations=20,
+            ls_iterations=10,
+            impratio=10.0,
+            nconmax=48,
+            njmax=220,
+            disable_contacts=False,
+        )
+        self.state_0 = self.model.state()
+        self.state_1 = self.model.state()
+        self.control = self.model.control()
+        newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
+        self.collision = newton.CollisionPipeline(self.model, rigid_contact_max=self.solver.get_max_contact_count())
+        self.contacts = self.collision.contacts()
+        kinds = {self.solver.ObservableKind.CONTACT_F, self.solver.ObservableKind.BODY_PARENT_F}
+        self.observables = self.solver.observables(kinds=kinds, contacts=self.contacts)
+
+        self.signals = EngineSignals.allocate(self.world_count, self.device)
+        self._alloc_servo()
+        self.object_wrench = wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device)
+        self.steps = 0
+        self._gather()
+
+    # ------------------------------------------------------------------------------------------
+    # construction
+    # ------------------------------------------------------------------------------------------
+    def _build_index_tables(self, world) -> None:
+        m = self.model
+        labels = list(m.joint_label)
+        q_start = m.joint_q_start.numpy()
+        qd_start = m.joint_qd_start.numpy()
+        jworld = m.joint_world.numpy()
+        body_labels = list(m.body_label)
+        bworld = m.body_world.numpy()
+        wc = self.world_count
+
+        def joint_tables(names):
+            qi = np.zeros((wc, len(names)), dtype=np.int32)
+            di = np.zeros((wc, len(names)), dtype=np.int32)
+            for k, name in enumerate(names):
+                found = [j for j, lab in enumerate(labels) if lab.split("/")[-1] == name]
+                for j in found:
+                    qi[jworld[j], k] = q_start[j]
+                    di[jworld[j], k] = qd_start[j]
+                if len(found) != wc:
+                    raise RuntimeError(f"joint {name}: found {len(found)} copies, expected {wc}")
+            return qi, di
+
+        arm_names = [f"wam_j{i + 1}" for i in range(robot.ARM_DOF_COUNT)]
+        self._arm_qi, self._arm_di = joint_tables(arm_names)
+        self._hand_qi, self._hand_di = joint_tables(list(robot.HAND_JOINT_NAMES))
+        self._obj_qi, self._obj_di = joint_tables(["object_free"])
+
+        def body_table(name):
+            out = np.zeros(wc, dtype=np.int32)
+            found = [b for b, lab in enumerate(body_labels) if lab.split("/")[-1] == name]
+            if len(found) != wc:
+                raise RuntimeError(f"body {name}: found {len(found)} copies, expected {wc}")
+            for b in found:
+                out[bworld[b]] = b
+            return out
+
+        self._palm_body = body_table("bh_palm")
+        self._object_body = body_table("object")
+        pads = np.stack([body_table(f"bh_f{k}_outer") for k in (1, 2, 3)] + [self._palm_body], axis=1)
+        self._pad_body = pads.astype(np.int32)
+
+        shape_labels = list(m.shape_label)
+        shape_body = m.shape_body.numpy()
+        role = np.full(m.shape_count, ROLE_OTHER, dtype=np.int32)
+        hand_bodies = set()
+        for k in (1, 2, 3):
+            for part in ("knuckle", "inner", "outer"):
+                hand_bodies.add(f"bh_f{k}_{part}")
+        hand_bodies.add("bh_palm")
+        self._table_shape = np.zeros(wc, dtype=np.int32)
+        sworld = m.shape_world.numpy()
+        for s, lab in enumerate(shape_labels):
+            leaf = lab.split("/")[-1]
+            b = shape_body[s]
+            bname = body_labels[b].split("/")[-1] if b >= 0 else ""
+            if leaf.endswith("_pad_col"):
+                role[s] = int(leaf[1]) - 1
+            elif leaf == "palm_col":
+                role[s] = 3
+            elif bname in hand_bodies:
+                role[s] = ROLE_HAND
+            elif bname == "object":
+                role[s] = ROLE_OBJECT
+            if leaf == "table":
+                self._table_shape[sworld[s]] = s
+        self._shape_role = role
+        d = self.device
+        self.arm_q_index = wp.array(self._arm_qi, dtype=wp.int32, device=d)
+        self.arm_qd_index = wp.array(self._arm_di, dtype=wp.int32, device=d)
+        self.hand_q_index = wp.array(self._hand_qi, dtype=wp.int32, device=d)
+        self.hand_qd_index = wp.array(self._hand_di, dtype=wp.int32, device=d)
+        self.pad_body = wp.array(self._pad_body, dtype=wp.int32, device=d)
+        self.palm_body = wp.array(self._palm_body, dtype=wp.int32, device=d)
+        self.object_body = wp.array(self._object_body, dtype=wp.int32, device=d)
+        self.shape_role = wp.array(role, dtype=wp.int32, device=d)
+        self.shape_world = wp.array(np.maximum(sworld, 0).astype(np.int32), dtype=wp.int32, device=d)
+        self.shape_body = wp.array(shape_body.astype(np.int32), dtype=wp.int32, device=d)
+
+    def _set_initial_state(self) -> None:
+        q = self.model.joint_q.numpy()
+        for w in range(self.world_count):
+            q[self._arm_qi[w]] = self.init.arm_q
+            q[self._hand_qi[w]] = self.init.hand_q
+            o = self.init.object_pose
+            quat = _quat_xyzw(o[:3, :3])
+            q[self._obj_qi[w, 0] : self._obj_qi[w, 0] + 7] = np.concatenate([o[:3, 3], quat])
+        self.model.joint_q.assign(q)
+        self.model.joint_qd.zero_()
+        self._joint_q0 = q.copy()
+
+    def _alloc_servo(self) -> None:
+        d, wc = self.device, self.world_count
+        self.arm_q_ref = wp.array(np.tile(self.init.arm_q, (wc, 1)), dtype=wp.float32, device=d)
+        self.arm_qd_ref = wp.zeros((wc, 7), dtype=wp.float32, device=d)
+        self.hand_q_ref = wp.array(np.tile(self.init.hand_q_ref, (wc, 1)), dtype=wp.float32, device=d)
+        self.arm_kp = wp.array(np.tile(robot.WAM_SERVO_KP, (wc, 1)), dtype=wp.float32, device=d)
+        self.arm_kd = wp.array(np.tile(robot.WAM_SERVO_KD, (wc, 1)), dtype=wp.float32, device=d)
+        self.arm_limit = wp.array(np.tile(robot.WAM_TORQUE_LIMIT, (wc, 1)), dtype=wp.float32, device=d)
+        self.arm_ceiling = wp.array(np.tile(robot.WAM_TORQUE_CEILING, (wc, 1)), dtype=wp.float32, device=d)
+        hk = [robot.HAND_SERVO_KP] * 3 + [robot.SPREAD_SERVO_KP]
+        hd = [robot.HAND_SERVO_KD] * 3 + [robot.SPREAD_SERVO_KD]
+        self.hand_kp = wp.array(np.tile(hk, (wc, 1)), dtype=wp.float32, device=d)
+        self.hand_kd = wp.array(np.tile(hd, (wc, 1)), dtype=wp.float32, device=d)
+        self.hand_limit = wp.array(np.full((wc, 4), robot.HAND_TORQUE_LIMIT), dtype=wp.float32, device=d)
+        self.arm_tau = wp.zeros((wc, 7), dtype=wp.float32, device=d)
+        self.dh = wp.array(robot.WAM_DH, dtype=wp.float32, device=d)
+        m7, c7 = _lumped_link7(self.init.hand_q)
+        mc = np.concatenate([robot.WAM_LINK_MASS[:, None], robot.WAM_LINK_COM], axis=1)
+        mc[6] = [m7, *c7]
+        self.link_mass_com = wp.array(mc, dtype=wp.float32, device=d)
+        self.base_rot = wp.array(np.tile(np.eye(3), (wc, 1, 1)), dtype=wp.mat33, device=d)
+        self.sensor_in_palm = wp.transform_identity()
+
+    # ------------------------------------------------------------------------------------------
+    # per-world parameters
+    # ------------------------------------------------------------------------------------------
+    def set_world_param(self, name: str, values) -> None:
+        """Set a per-world physical parameter (one value per world) without rebuilding the model.
+
+        Raises:
+            ValueError: unknown name, wrong length, or a value out of range.
+        """
+        from newton import ModelFlags
+
+        values = np.asarray(values, dtype=np.float64).reshape(-1)
+        if name not in WORLD_PARAMS:
+            raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+        if values.shape[0] != self.world_count:
+            raise ValueError(f"{name}: expected {self.world_count} values (one per world), got {values.shape[0]}")
+        if not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
+        if name == "object_mass":
+            mass = self.model.body_mass.numpy()
+            inertia = self.model.body_inertia.numpy()
+            for w in range(self.world_count):
+                b = self._object_body[w]
+                mass[b] = values[w]
+                inertia[b] = np.diag(object_inertia(values[w], self.scene_cfg.object_size))
+            self.model.body_mass.assign(mass)
+            self.model.body_inv_mass.assign(np.where(mass > 0, 1.0 / np.maximum(mass, 1e-12), 0.0))
+            self.model.body_inertia.assign(inertia)
+            inv = np.array([np.linalg.inv(i) if np.abs(np.linalg.det(i)) > 0 else np.zeros((3, 3)) for i in inertia])
+            self.model.body_inv_inertia.assign(inv)
+            self.solver.notify_model_changed(ModelFlags.BODY_INERTIAL_PROPERTIES)
+        elif name == "friction":
+            mu = self.model.shape_material_mu.numpy()
+            role = self._shape_role
+            sworld = self.model.shape_world.numpy()
+            for s in np.nonzero(role == ROLE_OBJECT)[0]:
+                mu[s] = values[sworld[s]]
+            self.model.shape_material_mu.assign(mu)
+            self.solver.notify_model_changed(ModelFlags.SHAPE_PROPERTIES)
+        elif name == "table_height":
+            xf = self.model.shape_transform.numpy()
+            half = 0.5 * self.scene_cfg.table_size[2]
+            for w in range(self.world_count):
+                xf[self._table_shape[w], 2] = values[w] - half
+            self.model.shape_transform.assign(xf)
+            self.solver.notify_model_changed(ModelFlags.SHAPE_PROPERTIES)
+
+    # ------------------------------------------------------------------------------------------
+    # stepping
+    # ------------------------------------------------------------------------------------------
+    def set_references(self, arm_q_ref: wp.array, arm_qd_ref: wp.array, hand_q_ref: wp.array) -> None:
+        """Copy joint references (``(world_count, 7)``, ``(world_count, 7)``, ``(world_count, 8)``)."""
+        wp.copy(self.arm_q_ref, arm_q_ref)
+        wp.copy(self.arm_qd_ref, arm_qd_ref)
+        wp.copy(self.hand_q_ref, hand_q_ref)
+
+    def step(self) -> None:
+        """Advance every world by one time step ``dt`` and refresh :attr:`signals`."""
+        from wamhand_warp.kernels import servo
+
+        wp.launch(
+            servo._apply_joint_servo_kernel,
+            dim=self.world_count,
+            inputs=[
+                self.arm_q_index, self.arm_qd_index, self.hand_q_index, self.hand_qd_index,
+                self.state_0.joint_q, self.state_0.joint_qd,
+                self.arm_q_ref, self.arm_qd_ref, self.hand_q_ref,
+                self.dh, self.link_mass_com, self.base_rot,
+                self.arm_kp, self.arm_kd, self.arm_limit, self.arm_ceiling, self.hand_kp, self.hand_kd, self.hand_limit,
+                9.81, 1,
+            ],
+            outputs=[self.control.joint_f, self.arm_tau],
+            device=self.device,
+        )  # fmt: skip
+        self.state_0.clear_forces()
+        if self._push_active:
+            from wamhand_warp.kernels import engine_io
+
+            wp.launch(engine_io._apply_object_wrench_kernel, dim=self.world_count,
+                      inputs=[self.object_body, self.object_wrench], outputs=[self.state_0.body_f], device=self.device)  # fmt: skip
+        self.solver.step(self.state_0, self.state_1, self.control, self.contacts, self.dt, observables=self.observables)
+        self.state_0, self.state_1 = self.state_1, self.state_0
+        self.steps += 1
+        self._gather()
+
+    _push_active = False
+
+    def set_object_wrench(self, wrench: wp.array) -> None:
+        """Apply ``wrench`` ``(world_count, 6)`` [N, N m] (world frame, about the object COM) from now on."""
+        wp.copy(self.object_wrench, wrench)
+        self._push_active = True
+
+    def _gather(self) -> None:
+        from wamhand_warp.kernels import engine_io as k
+
+        s = self.signals
+        wp.launch(
+            k._gather_joint_signals_kernel,
+            dim=self.world_count,
+            inputs=[
+                self.arm_q_index, self.arm_qd_index, self.hand_q_index, self.hand_qd_index,
+                self.pad_body, self.palm_body, self.object_body,
+                self.state_0.joint_q, self.state_0.joint_qd, self.state_0.body_q, self.state_0.body_qd,
+                self.model.body_com, self.observables.body_parent_f, self.sensor_in_palm,
+                self.dt if self.steps > 0 else 0.0,
+            ],
+            outputs=[s.time, s.arm_q, s.arm_qd, s.hand_q, s.hand_qd, s.pad_pose, s.wrist_wrench,
+                     s.sensor_pose, s.palm_pose, s.object_pose, s.object_twist],
+            device=self.device,
+        )  # fmt: skip
+        wp.launch(k._clear_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
+                  inputs=[s.contact_count, s.contact_pad, s.contact_force_n], device=self.device)  # fmt: skip
+        c = self.contacts
+        wp.launch(
+            k._gather_hand_contacts_kernel,
+            dim=c.rigid_contact_max,
+            inputs=[self.shape_role, self.shape_world, self.shape_body, c.rigid_contact_count,
+                    c.rigid_contact_shape0, c.rigid_contact_shape1, c.rigid_contact_point0, c.rigid_contact_point1,
+                    c.rigid_contact_normal, self.observables.contact_f, self.state_0.body_q],
+            outputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_n,
+                     s.contact_force_t],
+            device=self.device,
+        )  # fmt: skip
+        wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
+                  inputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_t],
+                  device=self.device)  # fmt: skip
+
+
+def _quat_xyzw(rot: np.ndarray) -> np.ndarray:
+    from wamhand_warp.mjcf import _quat_wxyz
+
+    w, x, y, z = _quat_wxyz(rot)
+    return np.array([x, y, z, w])
+

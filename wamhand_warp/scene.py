@@ -1,0 +1,211 @@
+"""The scene of the paper's case study: WAM + F/T + BH8-280, a box with a handle, a table, the floor.
+
+:class:`SceneCfg` holds every number of the set-up; :func:`initial_configuration` computes (NumPy, once)
+the arm pose that puts the palm where asked and the finger angles at which the pads touch the object,
+so each world starts with the object in a 3-finger fingertip grasp, fingertips symmetric about its
+centre (paper Fig. 2). The Newton model itself is built by :mod:`wamhand_warp.engine`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wamhand_warp import grasp_geometry, robot
+
+SOLVERS = ("auto", "mujoco_cpu", "mujoco_warp")
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+
+
+def _check_vec(name: str, value, length: int) -> None:
+    if len(value) != length or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+        raise ValueError(f"{name}: expected {length} finite numbers, got {value!r}")
+
+
+@dataclass(kw_only=True, frozen=True)
+class SceneCfg:
+    """Geometry and physical parameters of one world (every world starts from these values)."""
+
+    base_position: tuple[float, float, float] = (0.0, 0.0, 0.8)
+    """World position of the WAM's DH frame 0 (J1/J2 intersection) [m]; the base stands upright."""
+    palm_position: tuple[float, float, float] = (0.55, 0.0, 0.62)
+    """Initial world position of the hand base frame W [m]."""
+    palm_yaw: float = 0.0
+    """Initial yaw of the hand about the world z axis [rad]; the palm faces down (W z = world -z)."""
+    arm_q_guess: tuple[float, ...] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
+    """Seed of the set-up IK (chooses the elbow-up branch) [rad], length 7."""
+    object_size: tuple[float, float, float] = (0.10, 0.10, 0.10)
+    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m]."""
+    object_mass: float = 0.3
+    """Object mass [kg] (a solid box; the handle geoms are massless)."""
+    handle_length: float = 0.08
+    """Length of the handle bar on the object's +x face [m]."""
+    handle_offset: float = 0.035
+    """Distance of the handle bar from the +x face [m]."""
+    friction: float = 0.8
+    """Sliding friction coefficient between the pads and the object (MuJoCo takes the max of the pair)."""
+    table_height: float = 0.30
+    """World height of the table top [m]."""
+    table_center_xy: tuple[float, float] = (0.85, 0.0)
+    """World x, y of the table centre [m]."""
+    table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
+    """Table top edge lengths [m]."""
+    grasp_squeeze: float = 0.06
+    """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
+
+    def __post_init__(self) -> None:
+        _check_vec("base_position", self.base_position, 3)
+        _check_vec("palm_position", self.palm_position, 3)
+        _check_vec("arm_q_guess", self.arm_q_guess, robot.ARM_DOF_COUNT)
+        _check_vec("object_size", self.object_size, 3)
+        for i, s in enumerate(self.object_size):
+            _check_positive(f"object_size[{i}]", s)
+        _check_positive("object_mass", self.object_mass)
+        _check_positive("handle_length", self.handle_length)
+        _check_positive("handle_offset", self.handle_offset)
+        _check_positive("friction", self.friction)
+        _check_vec("table_size", self.table_size, 3)
+        for i, s in enumerate(self.table_size):
+            _check_positive(f"table_size[{i}]", s)
+        if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
+            raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
+        if not (0.0 <= self.grasp_squeeze <= 0.5):
+            raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
+
+
+@dataclass(kw_only=True, frozen=True)
+class SimCfg:
+    """How the worlds are simulated."""
+
+    world_count: int = 1
+    """Number of worlds (variants) stepped together, >= 1."""
+    device: str = "cpu"
+    """Warp device: "cpu" or "cuda[:N]"."""
+    solver: str = "auto"
+    """Newton solver: "auto" (MuJoCo C for one world on the CPU, mujoco_warp otherwise), "mujoco_cpu", "mujoco_warp"."""
+    dt: float = 0.001
+    """Physics time step [s]."""
+    seed: int = 0
+    """Seed of every random draw (sensor noise, randomized variants)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
+            raise ValueError(f"world_count: expected an integer >= 1, got {self.world_count!r}")
+        if not (self.device == "cpu" or self.device == "cuda" or self.device.startswith("cuda:")):
+            raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {self.device!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        if self.solver == "mujoco_cpu" and (self.world_count != 1 or self.device != "cpu"):
+            raise ValueError(
+                f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
+            )
+        if not (isinstance(self.dt, (int, float)) and 0.0 < self.dt <= 0.005):
+            raise ValueError(f"dt: expected 0 < dt <= 0.005 s, got {self.dt!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
+
+    def resolved_solver(self) -> str:
+        """The concrete solver "auto" stands for, given world count and device."""
+        if self.solver != "auto":
+            return self.solver
+        return "mujoco_cpu" if (self.world_count == 1 and self.device == "cpu") else "mujoco_warp"
+
+
+@dataclass(frozen=True)
+class InitialConfiguration:
+    """Joint values and object pose at t = 0 (world frame)."""
+
+    arm_q: np.ndarray  # (7,)
+    hand_q: np.ndarray  # (8,) order robot.HAND_JOINT_NAMES
+    hand_q_ref: np.ndarray  # (8,) servo references (inner joints squeezed beyond contact)
+    palm_pose: np.ndarray  # (4, 4)
+    object_pose: np.ndarray  # (4, 4)
+    contact_inner: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) contact angles [rad]
+
+
+def base_pose(cfg: SceneCfg) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = cfg.base_position
+    return t
+
+
+def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
+    """Arm pose with the palm at ``cfg.palm_position`` facing down, fingers touching the object."""
+    target = np.eye(4)
+    # W z points down; W x along the world x rotated by palm_yaw.
+    target[:3, :3] = robot.rot_z(cfg.palm_yaw) @ np.diag([1.0, -1.0, -1.0])
+    target[:3, 3] = cfg.palm_position
+    arm_q = grasp_geometry.solve_arm_ik(target, np.asarray(cfg.arm_q_guess), base_pose(cfg))
+    half_width = 0.5 * cfg.object_size[1]
+    inner = np.array([grasp_geometry.finger_contact_angle(f, half_width) for f in range(robot.FINGER_COUNT)])
+    z_contact = grasp_geometry.contact_height(0, float(inner[0]))
+    hand_q = np.zeros(robot.HAND_DOF_COUNT)
+    hand_ref = np.zeros(robot.HAND_DOF_COUNT)
+    for f in range(robot.FINGER_COUNT):
+        hand_q[robot.FINGER_INNER_INDEX[f]] = inner[f]
+        hand_q[robot.FINGER_OUTER_INDEX[f]] = inner[f] * robot.FINGER_COUPLING
+        hand_ref[robot.FINGER_INNER_INDEX[f]] = inner[f] + cfg.grasp_squeeze
+        hand_ref[robot.FINGER_OUTER_INDEX[f]] = (inner[f] + cfg.grasp_squeeze) * robot.FINGER_COUPLING
+    obj_in_palm = np.eye(4)
+    obj_in_palm[2, 3] = z_contact
+    palm = grasp_geometry.hand_base_pose(arm_q, base_pose(cfg))
+    return InitialConfiguration(
+        arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=palm @ obj_in_palm, contact_inner=inner
+    )
+
+
+def object_inertia(mass: float, size) -> np.ndarray:
+    """Principal inertia of a solid box [kg m^2]."""
+    x, y, z = size
+    return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
+
+
+def scene_mjcf(cfg: SceneCfg) -> str:
+    """One world's MJCF: the robot (base at ``cfg.base_position``), the object, the table and the floor.
+
+    One document, so that Newton keeps its contype/conaffinity masks (it only preserves masks that
+    all come from a single ``add_mjcf`` call).
+    """
+    from wamhand_warp.mjcf import _fmt, asset_path
+
+    text = asset_path().read_text()
+    text = text.replace('<body name="wam_base" pos="0 0 0">', f'<body name="wam_base" pos="{_fmt(cfg.base_position)}">', 1)
+    env = environment_mjcf(cfg)
+    inner = env[env.index("<worldbody>") + len("<worldbody>") : env.index("</worldbody>")]
+    return text.replace("  </worldbody>", inner + "  </worldbody>", 1)
+
+
+def environment_mjcf(cfg: SceneCfg) -> str:
+    """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
+    from wamhand_warp.mjcf import ENV_BITS, OBJECT_BITS, _fmt
+
+    hx, hy, hz = (0.5 * s for s in cfg.object_size)
+    inertia = object_inertia(cfg.object_mass, cfg.object_size)
+    post_x = hx + cfg.handle_offset
+    hl = 0.5 * cfg.handle_length
+    tb = cfg.table_size
+    ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'
+    env = f'contype="{ENV_BITS[0]}" conaffinity="{ENV_BITS[1]}"'
+    return f"""<mujoco model="case_study_env">
+  <compiler angle="radian" autolimits="true"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="3 3 0.1" {env} rgba="0.85 0.85 0.8 1"/>
+    <geom name="table" type="box" pos="{_fmt([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height - 0.5 * tb[2]])}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
+    <body name="object" pos="0 0 0">
+      <freejoint name="object_free"/>
+      <inertial pos="0 0 0" mass="{cfg.object_mass:.10g}" diaginertia="{_fmt(inertia)}"/>
+      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" friction="{cfg.friction:.6g} 0.005 0.0001" {ob} rgba="0.2 0.45 0.8 1"/>
+      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
+      <site name="handle" pos="{_fmt([post_x, 0, 0])}" size="0.004"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
