@@ -25,6 +25,7 @@ from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
 
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
 CONTACT_GAP = 0.002
+NOSLIP_ITERATIONS = 5
 
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT = -1, 4, 5
 
@@ -91,6 +92,13 @@ class NewtonEngine:
             njmax=220,
             disable_contacts=False,
         )
+        # MuJoCo's soft friction lets a held object creep (~0.5 mm/s here); a few iterations of its
+        # no-slip post-solver remove that (measured creep 0.04 mm in 2 s). Newton exposes no argument
+        # for it, so it is set on the compiled MuJoCo / mujoco_warp model.
+        if use_cpu:
+            self.solver.mj_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+        else:
+            self.solver.mjw_model.opt.noslip_iterations = NOSLIP_ITERATIONS
         self.state_0 = self.model.state()
         self.state_1 = self.model.state()
         self.control = self.model.control()
@@ -187,10 +195,10 @@ class NewtonEngine:
         self.shape_world = wp.array(np.maximum(sworld, 0).astype(np.int32), dtype=wp.int32, device=d)
         self.shape_body = wp.array(shape_body.astype(np.int32), dtype=wp.int32, device=d)
 
-    def _set_initial_state(self) -> None:
+    def _set_initial_state(self, arm_q: np.ndarray | None = None) -> None:
         q = self.model.joint_q.numpy()
         for w in range(self.world_count):
-            q[self._arm_qi[w]] = self.init.arm_q
+            q[self._arm_qi[w]] = self.init.arm_q if arm_q is None else arm_q[w]
             q[self._hand_qi[w]] = self.init.hand_q
             o = self.init.object_pose
             quat = _quat_xyzw(o[:3, :3])
@@ -221,6 +229,29 @@ class NewtonEngine:
         self.link_mass_com = wp.array(mc, dtype=wp.float32, device=d)
         self.base_rot = wp.array(np.tile(np.eye(3), (wc, 1, 1)), dtype=wp.mat33, device=d)
         self.sensor_in_palm = wp.transform_identity()
+
+    def reset(self, arm_q: np.ndarray | None = None) -> None:
+        """Put every world back at t = 0; optionally with per-world arm joints ``arm_q`` ``(world_count, 7)``
+        (the hand keeps its initial joints; the servos hold the new pose)."""
+        import newton
+
+        if arm_q is not None:
+            arm_q = np.asarray(arm_q, dtype=np.float64)
+            if arm_q.shape != (self.world_count, robot.ARM_DOF_COUNT):
+                raise ValueError(f"arm_q: expected shape ({self.world_count}, 7), got {arm_q.shape}")
+        self._set_initial_state(arm_q)
+        self.solver.reset(self.state_0)
+        wp.copy(self.state_0.joint_q, self.model.joint_q)
+        self.state_0.joint_qd.zero_()
+        newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0)
+        ref = np.tile(self.init.arm_q, (self.world_count, 1)) if arm_q is None else arm_q
+        self.arm_q_ref.assign(ref.astype(np.float32))
+        self.arm_qd_ref.zero_()
+        self.hand_q_ref.assign(np.tile(self.init.hand_q_ref, (self.world_count, 1)).astype(np.float32))
+        self.signals.time.zero_()
+        self.steps = 0
+        self._push_active = False
+        self._gather()
 
     # ------------------------------------------------------------------------------------------
     # per-world parameters

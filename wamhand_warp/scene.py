@@ -58,6 +58,11 @@ class SceneCfg:
     """Table top edge lengths [m]."""
     grasp_squeeze: float = 0.06
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
+    grasp: bool = True
+    """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
+    object resting on the table (used to check the F/T sensor against the hand's weight)."""
+    open_inner: float = 0.3
+    """Inner-joint angle of the open hand [rad] (outer = inner / 3)."""
 
     def __post_init__(self) -> None:
         _check_vec("base_position", self.base_position, 3)
@@ -155,6 +160,14 @@ def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     obj_in_palm = np.eye(4)
     obj_in_palm[2, 3] = z_contact
     palm = grasp_geometry.hand_base_pose(arm_q, base_pose(cfg))
+    if not cfg.grasp:
+        for f in range(robot.FINGER_COUNT):
+            hand_q[robot.FINGER_INNER_INDEX[f]] = cfg.open_inner
+            hand_q[robot.FINGER_OUTER_INDEX[f]] = cfg.open_inner * robot.FINGER_COUPLING
+        hand_ref = hand_q.copy()
+        rest = np.eye(4)
+        rest[:3, 3] = [cfg.table_center_xy[0] + 0.15, cfg.table_center_xy[1], cfg.table_height + 0.5 * cfg.object_size[2]]
+        return InitialConfiguration(arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=rest)
     return InitialConfiguration(
         arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=palm @ obj_in_palm, contact_inner=inner
     )
