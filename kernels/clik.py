@@ -13,7 +13,8 @@ Joints (10): 7 arm + the 3 finger inner joints (outer = inner / 3, spread held a
   shortest branch (its sign flipped when its scalar part is < 0); e_v = v_r - J qd_r. For a small
   orientation error vec(Q~) ~ theta/2, so the orientation error obeys e'' + K_v e' + (K_e/2) e ~ 0
   while position and finger errors obey e'' + K_v e' + K_e e = 0.
-* J^+ = J^T (J J^T + lambda^2 I)^-1, damped least squares with a per-world damping that switches on
+* J^+ = J^T (J J^T + lambda^2 I)^-1 = Q_top R^-T from a Householder QR of [J_h^T; lambda I6]
+  (not from the normal equations, whose float32 solve loses eps * cond(J)^2), damped least squares with a per-world damping that switches on
   below a manipulability threshold: w = sqrt(det(J_h J_h^T)),
   ``lambda^2 = lambda_max^2 (1 - (w/w_0)^2)`` if w < w_0 else 0 (Nakamura-Hanafusa); for each finger
   the same law on |J_fj^n| with its own lambda_max, threshold. Above the threshold J^+ is the exact
@@ -32,52 +33,126 @@ import warp as wp
 
 from wamhand_warp.kernels import kinematics as kin
 
+__all__: list[str] = []
+
+# Constant-range loops stay loops (unrolled nested loops make CPU compiles slow).
 wp.set_module_options({"max_unroll": 1})
 
 JOINT_COUNT = 10  # 7 arm + 3 finger inner joints
 TASK_COUNT = 9  # 6 wrist + 3 finger normals
 
 vec6f = wp.types.vector(length=6, dtype=wp.float32)
+vec13f = wp.types.vector(length=13, dtype=wp.float32)
 mat66f = wp.types.matrix(shape=(6, 6), dtype=wp.float32)
+mat76f = wp.types.matrix(shape=(7, 6), dtype=wp.float32)
+mat136f = wp.types.matrix(shape=(13, 6), dtype=wp.float32)
 
 
 @wp.func
-def _cholesky6(a: mat66f):
-    """Return (L, prod of L_ii) of a symmetric PSD 6x6; pivots clamped at 1e-30 (singular -> w ~ 0)."""
-    l = mat66f()
-    prod = float(1.0)
-    for j in range(6):
-        s = a[j, j]
-        for kk in range(j):
-            s -= l[j, kk] * l[j, kk]
-        d = wp.sqrt(wp.max(s, 1.0e-30))
-        l[j, j] = d
-        prod = prod * d
-        for i in range(j + 1, 6):
-            t = a[i, j]
-            for kk in range(j):
-                t -= l[i, kk] * l[j, kk]
-            l[i, j] = t / d
-    return l, prod
-
-
-@wp.func
-def _cholesky_solve6(l: mat66f, b: vec6f) -> vec6f:
-    """Solve L L^T x = b."""
-    y = vec6f()
+def _householder_qr(m: mat136f):
+    """Householder QR of a 13x6 matrix: return (unit reflectors in the columns of V, R (6x6 upper))."""
+    vs = mat136f()
+    for k in range(6):
+        norm2 = float(0.0)
+        for i in range(k, 13):
+            norm2 += m[i, k] * m[i, k]
+        nrm = wp.sqrt(norm2)
+        alpha = nrm
+        if m[k, k] >= 0.0:
+            alpha = -nrm
+        vn2 = float(0.0)
+        for i in range(k, 13):
+            vi = m[i, k]
+            if i == k:
+                vi = vi - alpha
+            vs[i, k] = vi
+            vn2 += vi * vi
+        if vn2 > 1.0e-30:
+            inv = 1.0 / wp.sqrt(vn2)
+            for i in range(k, 13):
+                vs[i, k] = vs[i, k] * inv
+            for j in range(k, 6):
+                d = float(0.0)
+                for i in range(k, 13):
+                    d += vs[i, k] * m[i, j]
+                for i in range(k, 13):
+                    m[i, j] = m[i, j] - 2.0 * d * vs[i, k]
+        else:
+            for i in range(k, 13):
+                vs[i, k] = 0.0
+    r = mat66f()
     for i in range(6):
-        s = b[i]
-        for kk in range(i):
-            s -= l[i, kk] * y[kk]
-        y[i] = s / l[i, i]
-    x = vec6f()
-    for ii in range(6):
-        i = 5 - ii
-        s = y[i]
-        for kk in range(i + 1, 6):
-            s -= l[kk, i] * x[kk]
-        x[i] = s / l[i, i]
-    return x
+        for j in range(i, 6):
+            r[i, j] = m[i, j]
+    return vs, r
+
+
+@wp.func
+def _stack_jt(jac: kin.mat67f, lam: float) -> mat136f:
+    """Return M = [J^T; lam I6] (13x6), so that M^T M = J J^T + lam^2 I."""
+    m = mat136f()
+    for i in range(7):
+        for j in range(6):
+            m[i, j] = jac[j, i]
+    for j in range(6):
+        m[7 + j, j] = lam
+    return m
+
+
+@wp.func
+def _pinv_from_qr(vs: mat136f, r: mat66f) -> mat76f:
+    """Return J^+ = J^T (J J^T + lam^2 I)^-1 = Q_top R^-T (7x6) from the QR of [J^T; lam I].
+
+    Going through Q avoids the squared condition number of solving the normal equations, which in
+    float32 costs eps * cond(J)^2.
+    """
+    qt = mat76f()
+    for j in range(6):
+        x = vec13f()
+        x[j] = 1.0
+        for kk in range(6):
+            k = 5 - kk
+            d = float(0.0)
+            for i in range(k, 13):
+                d += vs[i, k] * x[i]
+            for i in range(k, 13):
+                x[i] = x[i] - 2.0 * d * vs[i, k]
+        for i in range(7):
+            qt[i, j] = x[i]
+    p = mat76f()
+    for i in range(7):
+        for jj in range(6):
+            j = 5 - jj
+            s = qt[i, j]
+            for l in range(j + 1, 6):
+                s -= p[i, l] * r[j, l]
+            rjj = r[j, j]
+            if wp.abs(rjj) < 1.0e-20:
+                rjj = 1.0e-20  # only reachable with damping_max = 0 at an exact singularity
+            p[i, j] = s / rjj
+    return p
+
+
+@wp.func
+def _mat_vec76(m: mat76f, v: vec6f) -> kin.vec7f:
+    out = kin.vec7f()
+    for r in range(7):
+        s = float(0.0)
+        for c in range(6):
+            s += m[r, c] * v[c]
+        out[r] = s
+    return out
+
+
+@wp.func
+def _mat_t_vec76(m: mat76f, v: kin.vec7f) -> vec6f:
+    out = vec6f()
+    for c in range(6):
+        s = float(0.0)
+        for r in range(7):
+            s += m[r, c] * v[r]
+        out[c] = s
+    return out
 
 
 @wp.func
@@ -115,7 +190,8 @@ def _dls_damping(w: float, threshold: float, damping_max: float) -> float:
 def _step_clik_kernel(
     q_r: wp.array2d[wp.float32],  # (world_count, 10) [rad] state, updated in place
     qd_r: wp.array2d[wp.float32],  # (world_count, 10) [rad/s] state, updated in place
-    wrist_pose_ref: wp.array[wp.transform],  # (world_count,) W reference in arm frame 0, quat (x, y, z, w)
+    wrist_pos_ref: wp.array[wp.vec3],  # (world_count,) [m] reference of W's origin, arm frame 0
+    wrist_quat_ref: wp.array[wp.quat],  # (world_count,) reference orientation of W, (x, y, z, w)
     wrist_twist_ref: wp.array2d[wp.float32],  # (world_count, 6) [m/s; rad/s] frame 0
     wrist_accel_ref: wp.array2d[wp.float32],  # (world_count, 6) [m/s^2; rad/s^2] frame 0
     finger_pos_ref: wp.array2d[wp.float32],  # (world_count, 3) [m] s_r = n . p_tip reference
@@ -153,12 +229,11 @@ def _step_clik_kernel(
 
     # ---- arm: wrist task -------------------------------------------------------------------------
     rot_w, pos_w, jac, jdot = kin.wam_kinematics(q, qd)
-    ref = wrist_pose_ref[w]
     q_e = wp.quat_from_matrix(rot_w)
-    q_err = wp.mul(wp.transform_get_rotation(ref), wp.quat_inverse(q_e))
+    q_err = wp.mul(wrist_quat_ref[w], wp.quat_inverse(q_e))
     if q_err[3] < 0.0:
-        q_err = -q_err
-    e_pos = wp.transform_get_translation(ref) - pos_w
+        q_err = -q_err  # shortest branch of the double cover
+    e_pos = wrist_pos_ref[w] - pos_w
     v = _mat_vec67(jac, qd)
     jdq = _mat_vec67(jdot, qd)
     u = vec6f()
@@ -173,30 +248,28 @@ def _step_clik_kernel(
         task_velocity_error[w, r] = e_v
         u[r] = wrist_accel_ref[w, r] + kv[w, r] * e_v + ke[w, r] * e_p - jdq[r]
 
-    # ---- damped pseudo-inverse -----------------------------------------------------------------
-    a0 = mat66f()
+    # ---- damped pseudo-inverse (Householder QR of [J^T; lambda I]) ------------------------------
+    vs0, r0 = _householder_qr(_stack_jt(jac, 0.0))
+    manip = float(1.0)
     for i in range(6):
-        for j in range(6):
-            s = float(0.0)
-            for c in range(7):
-                s += jac[i, c] * jac[j, c]
-            a0[i, j] = s
-    l0, manip = _cholesky6(a0)
+        manip = manip * wp.abs(r0[i, i])  # |det R| = sqrt(det(J J^T))
     manipulability[w] = manip
     lam2 = _dls_damping(manip, manipulability_threshold[w], damping_max[w])
-    a = a0
-    for i in range(6):
-        a[i, i] = a0[i, i] + lam2
-    chol, unused = _cholesky6(a)
+    pinv = mat76f()
+    if lam2 > 0.0:
+        vs1, r1 = _householder_qr(_stack_jt(jac, wp.sqrt(lam2)))
+        pinv = _pinv_from_qr(vs1, r1)
+    else:
+        pinv = _pinv_from_qr(vs0, r0)
 
-    qdd_task = _mat_t_vec67(jac, _cholesky_solve6(chol, u))
-    # Ndot qd = -(Jdot^T y - J^T A^-1 (Jdot J^T y + J Jdot^T y) + J^T A^-1 Jdot qd), y = A^-1 J qd
-    y = _cholesky_solve6(chol, v)
+    qdd_task = _mat_vec76(pinv, u)
+    # Ndot qd = -(Jdot^T y - J^+ (Jdot J^T y + J Jdot^T y) + J^+ Jdot qd), y = A^-1 J qd = (J^+)^T qd
+    y = _mat_t_vec76(pinv, qd)
     t1 = _mat_t_vec67(jdot, y)
     t2 = _mat_vec67(jdot, _mat_t_vec67(jac, y)) + _mat_vec67(jac, t1)
-    ndot_qd = -(t1 - _mat_t_vec67(jac, _cholesky_solve6(chol, t2)) + _mat_t_vec67(jac, _cholesky_solve6(chol, jdq)))
+    ndot_qd = -(t1 - _mat_vec76(pinv, t2) + _mat_vec76(pinv, jdq))
     z = ndot_qd + ks[w] * qd
-    n_z = z - _mat_t_vec67(jac, _cholesky_solve6(chol, _mat_vec67(jac, z)))
+    n_z = z - _mat_vec76(pinv, _mat_vec67(jac, z))
     qdd = qdd_task - n_z
 
     # ---- integrate the arm (semi-implicit Euler) with limit clamping -------------------------------

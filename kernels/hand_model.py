@@ -35,6 +35,9 @@ import warp as wp
 
 from wamhand_warp.kernels import kinematics as kin
 
+__all__: list[str] = []
+
+# Constant-range loops stay loops (unrolled nested loops make CPU compiles slow).
 wp.set_module_options({"max_unroll": 1})
 
 BODY_COUNT = 9  # palm, knuckle F1, knuckle F2, inner F1/F2/F3, outer F1/F2/F3

@@ -27,6 +27,8 @@ import warp as wp
 
 from wamhand_warp import robot
 
+__all__: list[str] = []
+
 # Constant-range loops stay loops (unrolled nested loops make CPU compiles slow).
 wp.set_module_options({"max_unroll": 1})
 

@@ -12,11 +12,6 @@ from wamhand_warp.clik import Clik, ClikCfg, arm_kinematics
 DT = 0.002
 
 
-@pytest.fixture(params=["cpu"] + (["cuda:0"] if wp.is_cuda_available() else []))
-def device(request):
-    return request.param
-
-
 # --------------------------------------------------------------------------------------------------
 # NumPy reference (float64, from robot.py's FK; no kernel code)
 # --------------------------------------------------------------------------------------------------
@@ -158,7 +153,8 @@ class Refs:
         d = self.device
         f = lambda x: wp.array(x.astype(np.float32), device=d)  # noqa: E731
         return dict(
-            wrist_pose_ref=wp.array(self.pose.astype(np.float32), dtype=wp.transform, device=d),
+            wrist_pos_ref=wp.array(self.pose[:, :3].astype(np.float32), dtype=wp.vec3, device=d),
+            wrist_quat_ref=wp.array(self.pose[:, 3:].astype(np.float32), dtype=wp.quat, device=d),
             wrist_twist_ref=f(self.twist),
             wrist_accel_ref=f(self.accel),
             finger_pos_ref=f(self.s),
@@ -199,7 +195,7 @@ def run(clik, refs, steps, record=None):
         clik.step(**kwargs)
         if record is not None:
             rows.append(record(clik))
-    return np.array(rows)
+    return rows if rows and isinstance(rows[0], tuple) else np.array(rows)
 
 
 def null_velocity_norm(q_r, qd_r):
@@ -277,12 +273,12 @@ def test_step_matches_numpy_reference(device):
         p = dict(params, kv=kv[i], ke=ke[i], ks=ks[i])
         q_n, qd_n, qdd = reference_step(q0[i], qd[i], ref, p)
         jac = arm_jacobian(q0[i, :7])
-        damped += np.sqrt(np.linalg.det(jac @ jac.T)) < cfg.manipulability_threshold
+        damped += np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)) < cfg.manipulability_threshold
         err_qdd = max(err_qdd, np.abs(qdd_k[i, :7] - qdd[:7]).max() / np.abs(qdd[:7]).max())
         err_qd = max(err_qd, np.abs(qd_k[i] - qd_n).max() / np.abs(qd_n).max())
         err_q = max(err_q, np.abs(q_k[i] - q_n).max())
     assert damped >= 3
-    assert err_qdd < 1e-4, err_qdd
+    assert err_qdd < 5e-5, err_qdd  # float32: measured 1.8e-5 at cond(J_h) ~ 40
     assert err_qd < 1e-5, err_qd
     assert err_q < 1e-6, err_q
     # joint references: outer = inner / 3, spread held
@@ -418,6 +414,9 @@ def test_damping_bounds_acceleration_at_singularity(device):
     u = 100.0 * 0.05
     assert np.all(np.isfinite(qdd))
     assert np.linalg.norm(qdd, axis=1).max() <= u / (2 * cfg.damping_max) * 1.001
+    # the undamped pseudo-inverse would exceed that bound (sigma_min of J_h here is 0.036 < 2 lambda)
+    jac = arm_jacobian(np.zeros(7))
+    assert np.linalg.norm(np.linalg.pinv(jac, rcond=1e-6) @ [0, 0, u, 0, 0, 0]) > 2.0 * u / (2 * cfg.damping_max)
     assert np.linalg.norm(qdd[1]) > 1.0  # it still moves where it can
     run(clik, refs, 200)
     assert np.all(np.isfinite(clik.qd_r.numpy())) and np.abs(clik.qd_r.numpy()).max() < 50.0
@@ -428,14 +427,15 @@ def test_joint_limits_respected(device):
     cfg = ClikCfg(arm_limit_margin=0.05)
     clik = Clik(2, cfg, device=device)
     q_arm = np.array([[2.5, 0.3, 0.2, 1.0, 0.1, 0.3, 0.2], [0.2, 0.3, 0.2, 1.0, 0.1, 0.3, -2.9]])
-    clik.reset(q_arm, _hand(np.array([[0.05, 1, 1], [2.40, 1, 1]])))
+    q_inner = np.array([[0.05, 1, 1], [2.40, 1, 1]])
+    clik.reset(q_arm, _hand(q_inner))
     qd = np.zeros((2, 10))
     qd[0, 0] = 3.0
     qd[1, 6] = -3.0
-    qd[0, 7] = -2.0
-    qd[1, 7] = 2.0
+    qd[0, 7] = -5.0
+    qd[1, 7] = 5.0
     clik.qd_r.assign(qd.astype(np.float32))
-    refs = hold_pose_refs(q_arm, np.ones((2, 3)), device)
+    refs = hold_pose_refs(q_arm, q_inner, device)
     lo, hi = clik.q_lower.numpy(), clik.q_upper.numpy()
     hit = np.zeros((2, 10), bool)
     for _ in range(100):
@@ -444,6 +444,7 @@ def test_joint_limits_respected(device):
         assert np.all(q >= lo - 1e-7) and np.all(q <= hi + 1e-7)
         hit |= (q <= lo + 1e-7) | (q >= hi - 1e-7)
     assert hit[0, 0] and hit[1, 6] and hit[0, 7] and hit[1, 7]
+    assert not hit[:, 1:6].any()
     np.testing.assert_allclose(hi[0, 0], robot.WAM_JOINT_UPPER[0] - 0.05, rtol=1e-6)
     assert np.all(clik.hand_q_ref.numpy()[:, [1, 4, 6]] >= robot.INNER_RANGE[0])
 

@@ -26,16 +26,8 @@ def _quat_to_matrix(q):
 
 def hand_mass_and_com(palm_pose: np.ndarray, hand_q: np.ndarray) -> tuple[float, np.ndarray]:
     """Mass and world COM of the hand (palm + fingers) from the published mass properties."""
-    parts = [(robot.PALM_MASS, robot.PALM_COM, np.eye(4))]
-    for f in range(robot.FINGER_COUNT):
-        spread = hand_q[robot.SPREAD_INDEX[f]] if f < 2 else 0.0
-        fr = robot.finger_frames(f, spread, hand_q[robot.FINGER_INNER_INDEX[f]], hand_q[robot.FINGER_OUTER_INDEX[f]])
-        parts += [(robot.INNER_MASS, robot.INNER_COM, fr[1]), (robot.OUTER_MASS, robot.OUTER_COM, fr[2])]
-        if f < 2:
-            parts.append((robot.KNUCKLE_MASS, robot.KNUCKLE_COM, fr[0]))
-    mass = sum(m for m, _, _ in parts)
-    com = sum(m * (palm_pose @ t @ np.append(p, 1.0))[:3] for m, p, t in parts) / mass
-    return mass, com
+    mass, com = robot.hand_mass_properties(hand_q)
+    return mass, palm_pose[:3, :3] @ com + palm_pose[:3, 3]
 
 
 def _pose_matrix(pose7):

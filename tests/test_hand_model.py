@@ -17,11 +17,6 @@ GRAV = 9.81
 G_UP = np.array([0.0, 0.0, GRAV])
 
 
-@pytest.fixture(params=["cpu"] + (["cuda:0"] if wp.is_cuda_available() else []))
-def device(request):
-    return request.param
-
-
 # --------------------------------------------------------------------------------------------------
 # NumPy reference (float64)
 # --------------------------------------------------------------------------------------------------
@@ -285,14 +280,15 @@ def test_coriolis_is_christoffel_consistent(device):
         h = 1e-5
         bdot = (mass_matrix_ref(t.lam(h)) - mass_matrix_ref(t.lam(-h))) / (2 * h)
         n_mat = bdot - 2.0 * c
-        assert np.abs(n_mat + n_mat.T).max() < 1e-4 * np.abs(bdot).max(), np.abs(n_mat + n_mat.T).max()
+        assert np.abs(n_mat + n_mat.T).max() < 2e-5 * np.abs(bdot).max(), np.abs(n_mat + n_mat.T).max()
         n = np.zeros(15)
         n[3:7] = lam[3:7]
         proj = np.eye(15) - np.outer(n, n)
         cv = c @ lamd
         cv_ref = proj @ coriolis_vector_ref(lam, lamd)
         assert abs(n @ cv) < 1e-5 * np.abs(cv).max()
-        assert np.abs(proj @ cv - cv_ref).max() < 1e-4 * np.abs(cv_ref).max(), np.abs(proj @ cv - cv_ref).max()
+        assert np.abs(proj @ cv - cv_ref).max() < 2e-5 * np.abs(cv_ref).max(), np.abs(proj @ cv - cv_ref).max()
+        assert np.abs(bdot).max() > 1e-2  # the trajectory really changes B
 
 
 def test_full_h_comp_matches_newton_euler(device):
@@ -305,11 +301,11 @@ def test_full_h_comp_matches_newton_euler(device):
         ref = newton_euler_wrench(t)
         weight = default_body_inertia()[:, 0].sum() * GRAV
         inertial = ref - static[i]  # what the static form leaves out
-        # forces to 1e-4 N, moments to 1e-5 N m (float32 kernel, FD reference)
-        assert np.abs(full[i, :3] - ref[:3]).max() < 1e-4 * max(1.0, weight), (full[i], ref)
-        assert np.abs(full[i, 3:] - ref[3:]).max() < 1e-5 * max(1.0, weight), (full[i], ref)
-        assert np.linalg.norm(inertial) > 0.05 * weight
-        assert np.linalg.norm(full[i] - ref) < 1e-3 * np.linalg.norm(inertial)
+        # forces to 2e-5 N, moments to 1e-6 N m (float32 kernel, FD reference; measured 3e-6, 1.4e-7)
+        assert np.abs(full[i, :3] - ref[:3]).max() < 2e-5, (full[i], ref)
+        assert np.abs(full[i, 3:] - ref[3:]).max() < 1e-6, (full[i], ref)
+        assert np.linalg.norm(inertial) > 0.3 * weight  # the static form misses several newtons
+        assert np.linalg.norm(full[i] - ref) < 1e-5 * np.linalg.norm(inertial)
         # static: the gravity wrench alone, -[W; (c - p) x W]
         poses = body_poses(t.lam(0.0))
         f_g = -np.array([m * G_UP for (_f, _l, m, _c, _i) in REF_BODIES])

@@ -4,15 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import warp as wp
 
 from wamhand_warp import robot
 from wamhand_warp.clik import arm_kinematics, finger_kinematics
-
-
-@pytest.fixture(params=["cpu"] + (["cuda:0"] if wp.is_cuda_available() else []))
-def device(request):
-    return request.param
 
 
 def quat_xyzw_to_matrix(q):

@@ -212,7 +212,8 @@ class Clik:
     def step(
         self,
         *,
-        wrist_pose_ref: wp.array,
+        wrist_pos_ref: wp.array,
+        wrist_quat_ref: wp.array,
         wrist_twist_ref: wp.array,
         wrist_accel_ref: wp.array,
         finger_pos_ref: wp.array,
@@ -224,15 +225,19 @@ class Clik:
         """Advance q_r, qd_r by one step and write the joint references.
 
         Args:
-            wrist_pose_ref: (world_count,) transform, reference of W in arm frame 0 (quat x, y, z, w).
+            wrist_pos_ref: (world_count,) vec3 [m], reference of W's origin in arm frame 0.
+            wrist_quat_ref: (world_count,) quat (x, y, z, w), reference orientation of W (unit).
             wrist_twist_ref, wrist_accel_ref: (world_count, 6) [linear; angular], frame 0.
             finger_pos_ref, finger_vel_ref, finger_acc_ref: (world_count, 3) reference of
-                s_j = n_j . p_tip,j [m] (tip relative to W, W components) and its rates.
+                s_j = n_j . p_tip,j [m] (tip relative to W, W components) and its rates; from the
+                planner's displacement x_d along the normal, s_r = n_j . r_s,j + x_d with r_s,j the
+                rest (contact) tip position.
             finger_normal: (world_count, 3) vec3, unit contact normals in W components.
             dt: step [s]; default cfg.dt.
         """
         w = self.world_count
-        _check_array("wrist_pose_ref", wrist_pose_ref, (w,), wp.transform)
+        _check_array("wrist_pos_ref", wrist_pos_ref, (w,), wp.vec3)
+        _check_array("wrist_quat_ref", wrist_quat_ref, (w,), wp.quat)
         _check_array("wrist_twist_ref", wrist_twist_ref, (w, 6), wp.float32)
         _check_array("wrist_accel_ref", wrist_accel_ref, (w, 6), wp.float32)
         for name, arr in (("finger_pos_ref", finger_pos_ref), ("finger_vel_ref", finger_vel_ref), ("finger_acc_ref", finger_acc_ref)):
@@ -247,7 +252,8 @@ class Clik:
             inputs=[
                 self.q_r,
                 self.qd_r,
-                wrist_pose_ref,
+                wrist_pos_ref,
+                wrist_quat_ref,
                 wrist_twist_ref,
                 wrist_accel_ref,
                 finger_pos_ref,

@@ -32,20 +32,13 @@ ROLE_OTHER, ROLE_HAND, ROLE_OBJECT = -1, 4, 5
 
 def _lumped_link7(hand_q: np.ndarray) -> tuple[float, np.ndarray]:
     """Mass and COM (DH frame 7) of link 7 + F/T sensor + hand with the fingers at ``hand_q``."""
-    m7 = robot.WAM_LINK_MASS[6]
-    parts = [(m7, robot.WAM_LINK_COM[6])]
-    parts.append((robot.FT_MASS, robot.FT_COM))
     t_w = robot.hand_base_in_tool_plate()
-    parts.append((robot.PALM_MASS, t_w[:3, :3] @ robot.PALM_COM + t_w[:3, 3]))
-    for f in range(robot.FINGER_COUNT):
-        spread = hand_q[robot.SPREAD_INDEX[f]] if f < 2 else 0.0
-        frames = robot.finger_frames(f, spread, hand_q[robot.FINGER_INNER_INDEX[f]], hand_q[robot.FINGER_OUTER_INDEX[f]])
-        bodies = [(robot.INNER_MASS, robot.INNER_COM, frames[1]), (robot.OUTER_MASS, robot.OUTER_COM, frames[2])]
-        if f < 2:
-            bodies.append((robot.KNUCKLE_MASS, robot.KNUCKLE_COM, frames[0]))
-        for m, com, tf in bodies:
-            p = t_w @ tf @ np.append(com, 1.0)
-            parts.append((m, p[:3]))
+    m_hand, c_hand = robot.hand_mass_properties(hand_q)
+    parts = [
+        (robot.WAM_LINK_MASS[6], robot.WAM_LINK_COM[6]),
+        (robot.FT_MASS, robot.FT_COM),
+        (m_hand, t_w[:3, :3] @ c_hand + t_w[:3, 3]),
+    ]
     mass = sum(m for m, _ in parts)
     com = sum(m * np.asarray(c) for m, c in parts) / mass
     return mass, com

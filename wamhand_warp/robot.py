@@ -238,3 +238,21 @@ def finger_frames(finger: int, spread: float, inner: float, outer: float) -> lis
         np.eye(3), [0, 0, HAND_D3]
     )
     return [t1, t2, t3, t4]
+
+
+def hand_mass_properties(hand_q: np.ndarray) -> tuple[float, np.ndarray]:
+    """Mass [kg] and COM (in the hand base frame W) [m] of the whole hand at joints ``hand_q``.
+
+    ``hand_q`` follows HAND_JOINT_NAMES; bodies as in the MJCF (palm with the thumb knuckle, knuckles
+    of fingers 1 and 2, inner and outer links).
+    """
+    parts = [(PALM_MASS, PALM_COM, np.eye(4))]
+    for f in range(FINGER_COUNT):
+        spread = hand_q[SPREAD_INDEX[f]] if f < 2 else 0.0
+        frames = finger_frames(f, spread, hand_q[FINGER_INNER_INDEX[f]], hand_q[FINGER_OUTER_INDEX[f]])
+        parts += [(INNER_MASS, INNER_COM, frames[1]), (OUTER_MASS, OUTER_COM, frames[2])]
+        if f < 2:
+            parts.append((KNUCKLE_MASS, KNUCKLE_COM, frames[0]))
+    mass = sum(m for m, _, _ in parts)
+    com = sum(m * (t @ np.append(p, 1.0))[:3] for m, p, t in parts) / mass
+    return mass, com
