@@ -178,3 +178,16 @@ def test_set_world_param_validates():
         eng.set_world_param("object_mass", [0.3, 0.3])
     with pytest.raises(ValueError, match="friction: expected finite values > 0"):
         eng.set_world_param("friction", [-1.0])
+
+
+def test_per_world_friction_changes_the_physics():
+    """Lower world 1's pad friction to 0.05: its object slides out of the grasp, world 0 keeps it."""
+    eng = _engine(world_count=2)
+    eng.set_world_param("friction", [0.8, 0.05])
+    s = eng.signals
+    z0 = s.object_pose.numpy()[:, 2].copy()
+    for _ in range(600):
+        eng.step()
+    drop = z0 - s.object_pose.numpy()[:, 2]
+    assert drop[0] < 2e-3
+    assert drop[1] > 2e-2
