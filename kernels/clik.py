@@ -14,8 +14,9 @@ Joints (10): 7 arm + the 3 finger inner joints (outer = inner / 3, spread held a
   orientation error vec(Q~) ~ theta/2, so the orientation error obeys e'' + K_v e' + (K_e/2) e ~ 0
   while position and finger errors obey e'' + K_v e' + K_e e = 0.
 * J^+ = J^T (J J^T + lambda^2 I)^-1 = Q_top R^-T from a Householder QR of [J_h^T; lambda I6]
-  (not from the normal equations, whose float32 solve loses eps * cond(J)^2), damped least squares with a per-world damping that switches on
-  below a manipulability threshold: w = sqrt(det(J_h J_h^T)),
+  (not from the normal equations, whose float32 solve loses eps * cond(J)^2): damped least squares
+  with a per-world damping that switches on below a manipulability threshold,
+  w = sqrt(det(J_h J_h^T)) = |det R| of the undamped QR,
   ``lambda^2 = lambda_max^2 (1 - (w/w_0)^2)`` if w < w_0 else 0 (Nakamura-Hanafusa); for each finger
   the same law on |J_fj^n| with its own lambda_max, threshold. Above the threshold J^+ is the exact
   right pseudo-inverse and Appendix A holds: ||N_J qd_r|| decays as exp(-k_s t).

@@ -65,7 +65,7 @@ def _set_col(m: mat315f, j: int, v: wp.vec3) -> mat315f:
 
 @wp.func
 def _finger_joint_index(finger: int, level: int) -> int:
-    """Index in robot.HAND_JOINT_NAMES of the joint of ``finger`` at ``level`` (1 spread, 2 inner, 3 outer)."""
+    """Index in robot.HAND_JOINT_NAMES of ``finger``'s joint at ``level`` (1 spread, 2 inner, 3 outer)."""
     if finger == 0:
         return level - 1
     if finger == 1:
@@ -135,13 +135,18 @@ def _compute_hand_dynamics_kernel(
     body_inertia: wp.array3d[wp.float32],  # (world_count, 9, 10) per body in its Barrett frame
     full_compensation: wp.array[wp.int32],  # (world_count,) 1: full h_comp, 0: static (25)
     gravity: float,  # [m/s^2], along -z of the world
+    with_matrices: int,  # 1: write B and C; 0: leave them untouched (h_comp and g are the same)
     # outputs
-    mass_matrix: wp.array3d[wp.float32],  # (world_count, 15, 15) B(lambda)
-    coriolis_matrix: wp.array3d[wp.float32],  # (world_count, 15, 15) C(lambda, lambda_dot)
+    mass_matrix: wp.array3d[wp.float32],  # (world_count, 15, 15) B(lambda), if with_matrices
+    coriolis_matrix: wp.array3d[wp.float32],  # (world_count, 15, 15) C(lambda, lambda_dot), if with_matrices
     gravity_vector: wp.array2d[wp.float32],  # (world_count, 15) g(lambda)
     h_comp: wp.array2d[wp.float32],  # (world_count, 6) [N; N m] hand on arm, about p_h, world
 ):
-    """Write B, C, g of (10) and h_comp for one world per thread (see the module docstring)."""
+    """Write B, C, g of (10) and h_comp for one world per thread (see the module docstring).
+
+    H_7 (B lambda_ddot + C lambda_dot) is accumulated body by body without forming B and C, so the
+    matrices are only built when ``with_matrices`` is set (h_comp does not depend on the flag).
+    """
     w = wp.tid()
     pose = palm_pose[w]
     p_h = wp.transform_get_translation(pose)
@@ -178,6 +183,7 @@ def _compute_hand_dynamics_kernel(
     bmat = mat1515f()
     cmat = mat1515f()
     gvec = vec15f()
+    inert7 = vec15f()  # first 7 rows of B lambda_ddot + C lambda_dot
 
     for b in range(BODY_COUNT):
         # ---- body frame in W and the joint axes of its chain (W components) -------------------
@@ -301,17 +307,31 @@ def _compute_hand_dynamics_kernel(
                 jld = _set_col(jld, col, wp.cross(zd, c - o) + wp.cross(z, dc - do))
                 jad = _set_col(jad, col, zd)
 
-        # ---- accumulate B, C, g ------------------------------------------------------------------
+        # ---- B and C (optional), and the first 7 rows of B lambda_ddot + C lambda_dot ----------
+        if with_matrices != 0:
+            for j in range(LAMBDA_DIM):
+                ia_j = inertia_w * _col(ja, j)
+                d_j = inertia_w * _col(jad, j) + wp.cross(om_b, ia_j)
+                l_j = _col(jl, j)
+                ld_j = _col(jld, j)
+                for i in range(LAMBDA_DIM):
+                    l_i = _col(jl, i)
+                    a_i = _col(ja, i)
+                    bmat[i, j] = bmat[i, j] + mass * wp.dot(l_i, l_j) + wp.dot(a_i, ia_j)
+                    cmat[i, j] = cmat[i, j] + mass * wp.dot(l_i, ld_j) + wp.dot(a_i, d_j)
+        # matrix-free rows: sum_b J_b^T [m (J_b lambda_dd + Jdot_b lambda_d); I a + omega x I omega],
+        # identical to H_7 (B lambda_ddot + C lambda_dot) term by term, O(15) instead of O(15^2)
+        acc_l = wp.vec3(0.0, 0.0, 0.0)
+        acc_a = wp.vec3(0.0, 0.0, 0.0)
+        om_c = wp.vec3(0.0, 0.0, 0.0)
         for j in range(LAMBDA_DIM):
-            ia_j = inertia_w * _col(ja, j)
-            d_j = inertia_w * _col(jad, j) + wp.cross(om_b, ia_j)
-            l_j = _col(jl, j)
-            ld_j = _col(jld, j)
-            for i in range(LAMBDA_DIM):
-                l_i = _col(jl, i)
-                a_i = _col(ja, i)
-                bmat[i, j] = bmat[i, j] + mass * wp.dot(l_i, l_j) + wp.dot(a_i, ia_j)
-                cmat[i, j] = cmat[i, j] + mass * wp.dot(l_i, ld_j) + wp.dot(a_i, d_j)
+            acc_l += _col(jl, j) * lam_dd[j] + _col(jld, j) * lam_d[j]
+            acc_a += _col(ja, j) * lam_dd[j] + _col(jad, j) * lam_d[j]
+            om_c += _col(ja, j) * lam_d[j]
+        f_b = mass * acc_l
+        t_b = inertia_w * acc_a + wp.cross(om_c, inertia_w * om_c)
+        for i in range(7):
+            inert7[i] = inert7[i] + wp.dot(_col(jl, i), f_b) + wp.dot(_col(ja, i), t_b)
         mg = mass * g_a
         for r in range(3):
             gvec[r] = gvec[r] + mg[r]
@@ -330,18 +350,17 @@ def _compute_hand_dynamics_kernel(
 
     for i in range(LAMBDA_DIM):
         gravity_vector[w, i] = gvec[i]
-        for j in range(LAMBDA_DIM):
-            mass_matrix[w, i, j] = bmat[i, j]
-            coriolis_matrix[w, i, j] = cmat[i, j]
+        if with_matrices != 0:
+            for j in range(LAMBDA_DIM):
+                mass_matrix[w, i, j] = bmat[i, j]
+                coriolis_matrix[w, i, j] = cmat[i, j]
 
     # ---- h_comp: first 7 equations of (16), mapped by blockdiag(I3, Lbar/4) -------------------
     y = vec15f()
     for i in range(7):
-        acc = gvec[i]
+        y[i] = gvec[i]
         if full_compensation[w] != 0:
-            for j in range(LAMBDA_DIM):
-                acc += bmat[i, j] * lam_dd[j] + cmat[i, j] * lam_d[j]
-        y[i] = acc
+            y[i] = y[i] + inert7[i]
     force = wp.vec3(y[0], y[1], y[2])
     moment = wp.vec3(0.0, 0.0, 0.0)
     for k in range(4):

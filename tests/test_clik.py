@@ -164,7 +164,7 @@ class Refs:
         )
 
 
-def hold_pose_refs(q_arm, q_inner, device, normal_mode="jacobian"):
+def hold_pose_refs(q_arm, q_inner, device):
     """References equal to the current pose (zero task error); finger normals along each tip's motion."""
     w = q_arm.shape[0]
     refs = Refs(w, device)
@@ -196,6 +196,10 @@ def run(clik, refs, steps, record=None):
         if record is not None:
             rows.append(record(clik))
     return rows if rows and isinstance(rows[0], tuple) else np.array(rows)
+
+
+def snapshot(clik):
+    return clik.q_r.numpy().copy(), clik.qd_r.numpy().copy(), clik.task_error.numpy().copy()
 
 
 def null_velocity_norm(q_r, qd_r):
@@ -258,18 +262,29 @@ def test_step_matches_numpy_reference(device):
     refs.sdd[:] = rng.normal(size=(w, 3)) * 0.5
     clik.step(**refs.kwargs())
     params = dict(
-        w0=cfg.manipulability_threshold, lmax=cfg.damping_max, fw0=cfg.finger_threshold, flmax=cfg.finger_damping_max,
-        spread=cfg.spread, lower=clik.q_lower.numpy()[0], upper=clik.q_upper.numpy()[0],
-    )  # fmt: skip
+        w0=cfg.manipulability_threshold,
+        lmax=cfg.damping_max,
+        fw0=cfg.finger_threshold,
+        flmax=cfg.finger_damping_max,
+        spread=cfg.spread,
+        lower=clik.q_lower.numpy()[0],
+        upper=clik.q_upper.numpy()[0],
+    )
     qdd_k = np.concatenate([clik.arm_qdd_ref.numpy(), np.zeros((w, 3))], axis=1)
     q_k, qd_k = clik.q_r.numpy(), clik.qd_r.numpy()
     damped = 0
     err_qdd, err_qd, err_q = 0.0, 0.0, 0.0
     for i in range(w):
         ref = dict(
-            pos=refs.pose[i, :3].astype(np.float64), quat_wxyz=np.array([refs.pose[i, 6], *refs.pose[i, 3:6]], np.float64),
-            twist=refs.twist[i], accel=refs.accel[i], s=refs.s[i], sd=refs.sd[i], sdd=refs.sdd[i], normal=refs.normal[i].astype(np.float64),
-        )  # fmt: skip
+            pos=refs.pose[i, :3].astype(np.float64),
+            quat_wxyz=np.array([refs.pose[i, 6], *refs.pose[i, 3:6]], np.float64),
+            twist=refs.twist[i],
+            accel=refs.accel[i],
+            s=refs.s[i],
+            sd=refs.sd[i],
+            sdd=refs.sdd[i],
+            normal=refs.normal[i].astype(np.float64),
+        )
         p = dict(params, kv=kv[i], ke=ke[i], ks=ks[i])
         q_n, qd_n, qdd = reference_step(q0[i], qd[i], ref, p)
         jac = arm_jacobian(q0[i, :7])
@@ -365,7 +380,7 @@ def test_null_space_velocity_decays_at_ks(device):
     clik.qd_r.assign(null_space_start(rng, q_arm).astype(np.float32))
     refs = hold_pose_refs(q_arm, q_inner, device)
     steps = 250
-    rec = run(clik, refs, steps, record=lambda c: (c.q_r.numpy().copy(), c.qd_r.numpy().copy(), c.task_error.numpy().copy()))
+    rec = run(clik, refs, steps, record=snapshot)
     q_hist = np.array([r[0] for r in rec])
     qd_hist = np.array([r[1] for r in rec])
     task = np.array([r[2] for r in rec])
@@ -392,7 +407,7 @@ def test_task_unaffected_by_null_space_term(device):
     refs.pose[:, :3] += [0.02, 0.01, -0.015]
     err = run(clik, refs, 400, record=lambda c: c.task_error.numpy().copy())
     scale = 0.02
-    dev = max(np.abs(err[:, 1, :6] - err[:, 0, :6]).max(), np.abs(err[:, 2, :6] - err[:, 0, :6]).max()) / scale
+    dev = np.abs(err[:, 1:, :6] - err[:, :1, :6]).max() / scale
     assert dev < 0.01, dev
     # and the null-space motion did differ: the joint trajectories are not the same
     q = clik.q_r.numpy()
@@ -416,7 +431,8 @@ def test_damping_bounds_acceleration_at_singularity(device):
     assert np.linalg.norm(qdd, axis=1).max() <= u / (2 * cfg.damping_max) * 1.001
     # the undamped pseudo-inverse would exceed that bound (sigma_min of J_h here is 0.036 < 2 lambda)
     jac = arm_jacobian(np.zeros(7))
-    assert np.linalg.norm(np.linalg.pinv(jac, rcond=1e-6) @ [0, 0, u, 0, 0, 0]) > 2.0 * u / (2 * cfg.damping_max)
+    undamped = np.linalg.pinv(jac, rcond=1e-6) @ [0, 0, u, 0, 0, 0]
+    assert np.linalg.norm(undamped) > 2.0 * u / (2 * cfg.damping_max)
     assert np.linalg.norm(qdd[1]) > 1.0  # it still moves where it can
     run(clik, refs, 200)
     assert np.all(np.isfinite(clik.qd_r.numpy())) and np.abs(clik.qd_r.numpy()).max() < 50.0
@@ -447,6 +463,26 @@ def test_joint_limits_respected(device):
     assert not hit[:, 1:6].any()
     np.testing.assert_allclose(hi[0, 0], robot.WAM_JOINT_UPPER[0] - 0.05, rtol=1e-6)
     assert np.all(clik.hand_q_ref.numpy()[:, [1, 4, 6]] >= robot.INNER_RANGE[0])
+
+
+def test_reference_quaternion_sign_is_irrelevant(device):
+    """Check that Q_r and -Q_r (same orientation) give the same step: the error takes the short branch."""
+    rng = np.random.default_rng(25)
+    q_arm = well_conditioned_arm(rng, 2)
+    q_arm[1] = q_arm[0]
+    q_inner = np.ones((2, 3))
+    clik = Clik(2, device=device)
+    clik.reset(q_arm, _hand(q_inner))
+    refs = hold_pose_refs(q_arm, q_inner, device)
+    r = quat_xyzw_matrix(refs.pose[0, 3:])
+    qw = quat_from_rot(exp_so3(np.array([0.05, -0.02, 0.03])) @ r)
+    refs.pose[0, 3:] = [*qw[1:], qw[0]]
+    refs.pose[1, 3:] = -refs.pose[0, 3:]
+    clik.step(**refs.kwargs())
+    err = clik.task_error.numpy()
+    np.testing.assert_allclose(err[1], err[0], atol=1e-7)
+    assert np.abs(err[0, 3:6]).max() > 0.01
+    np.testing.assert_allclose(clik.arm_qdd_ref.numpy()[1], clik.arm_qdd_ref.numpy()[0], rtol=1e-5)
 
 
 def test_world_independence(device):

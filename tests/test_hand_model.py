@@ -121,7 +121,8 @@ def mass_matrix_ref(lam):
 
 def potential_ref(lam):
     """(9) with the quadratic R(Q) of ERRATA item 2."""
-    return sum(m * G_UP @ c for (_f, _l, m, _c, _i), (_r, c) in zip(REF_BODIES, body_poses(lam, normalize=False)))
+    poses = body_poses(lam, normalize=False)
+    return sum(m * G_UP @ c for (_f, _l, m, _c, _i), (_r, c) in zip(REF_BODIES, poses))
 
 
 def gravity_ref(lam, h=1e-6):
@@ -147,7 +148,7 @@ def coriolis_vector_ref(lam, lamd, h=1e-5):
 
 
 class Trajectory:
-    """Palm p(t) = p0 + v t + a t^2/2, R(t) = Exp(w t + al t^2/2) R0, q_f(t) quadratic: exact rates at t = 0."""
+    """Palm p = p0 + v t + a t^2/2, R = Exp(w t + al t^2/2) R0, q_f quadratic: exact rates at t = 0."""
 
     def __init__(self, rng, scale=1.0):
         self.p0 = rng.uniform(-0.5, 0.5, 3)
@@ -164,7 +165,8 @@ class Trajectory:
         self.qfdd = scale * rng.normal(size=8) * 10.0
 
     def palm(self, t):
-        return self.p0 + self.v * t + 0.5 * self.a * t * t, exp_so3(self.w * t + 0.5 * self.al * t * t) @ self.r0
+        rot = exp_so3(self.w * t + 0.5 * self.al * t * t) @ self.r0
+        return self.p0 + self.v * t + 0.5 * self.a * t * t, rot
 
     def fingers(self, t):
         return self.qf + self.qfd * t + 0.5 * self.qfdd * t * t
@@ -193,7 +195,10 @@ class Trajectory:
 
 
 def newton_euler_wrench(traj, h=1e-4):
-    """Wrench of the hand ON THE ARM at p_h (world): -(sum m (a - g), sum (c - p) x m(a - g) + I wd + w x I w)."""
+    """Wrench of the hand ON THE ARM at p_h, world components.
+
+    -(sum m (a - g), sum (c - p) x m (a - g) + I wd + w x I w), body motion by FD of robot.py FK.
+    """
     def poses(t):
         p, r = traj.palm(t)
         return p, [(r @ rw, p + r @ cw) for rw, cw in bodies_in_w(traj.fingers(t))]
@@ -287,7 +292,8 @@ def test_coriolis_is_christoffel_consistent(device):
         cv = c @ lamd
         cv_ref = proj @ coriolis_vector_ref(lam, lamd)
         assert abs(n @ cv) < 1e-5 * np.abs(cv).max()
-        assert np.abs(proj @ cv - cv_ref).max() < 2e-5 * np.abs(cv_ref).max(), np.abs(proj @ cv - cv_ref).max()
+        dev = np.abs(proj @ cv - cv_ref).max()
+        assert dev < 2e-5 * np.abs(cv_ref).max(), dev
         assert np.abs(bdot).max() > 1e-2  # the trajectory really changes B
 
 
@@ -311,6 +317,48 @@ def test_full_h_comp_matches_newton_euler(device):
         f_g = -np.array([m * G_UP for (_f, _l, m, _c, _i) in REF_BODIES])
         m_g = sum(np.cross(c - t.p0, fg) for (_r, c), fg in zip(poses, f_g))
         np.testing.assert_allclose(static[i], np.concatenate([f_g.sum(0), m_g]), atol=2e-5)
+
+
+def lbar(q):
+    """ERRATA item 1: Lbar(Q) = 2 [-eps, eta I3 + S(eps)]."""
+    return 2.0 * np.column_stack([-q[1:], q[0] * np.eye(3) + skew(q[1:])])
+
+
+def test_h_comp_is_the_paper_formula(device):
+    """Check h_comp = -(G h_c + blockdiag(I3, Lbar/4) H_7 (B lambda_dd + C lambda_d + g)) from B, C, g."""
+    rng = np.random.default_rng(8)
+    trajs = [Trajectory(rng) for _ in range(8)]
+    points = rng.normal(size=(8, 3, 3)) * 0.1
+    forces = rng.normal(size=(8, 3, 3)) * 3.0
+    out = run_batch(trajs, device, contacts=(points, forces))
+    for i, t in enumerate(trajs):
+        lam = t.lam(0.0)
+        q = lam[3:7]
+        qd = lbar(q).T @ t.w / 4.0
+        qdd = (lbar(q).T @ t.al + lbar(qd).T @ t.w) / 4.0
+        lamd = np.concatenate([t.v, qd, t.qfd])
+        lamdd = np.concatenate([t.a, qdd, t.qfdd])
+        np.testing.assert_allclose(lamd, t.lamd(0.0), atol=1e-6)  # Qdot = Lbar^T omega / 4
+        y = (out["mass_matrix"][i] @ lamdd + out["coriolis_matrix"][i] @ lamd + out["gravity_vector"][i])[:7]
+        g_hc = np.concatenate([forces[i].sum(0), np.cross(points[i] - t.p0, forces[i]).sum(0)])
+        expected = -(g_hc + np.concatenate([y[:3], lbar(q) @ y[3:7] / 4.0]))
+        np.testing.assert_allclose(out["h_comp"][i], expected, atol=2e-5)
+    # the matrix-free path used when the matrices are skipped gives the same h_comp
+    inputs = [t.kernel_inputs() for t in trajs]
+    w = len(trajs)
+    model = HandModel(w, device=device)
+    stack = lambda k: np.stack([d[k] for d in inputs]).astype(np.float32)  # noqa: E731
+    arr = lambda k, n: wp.array(stack(k).reshape(w, n), device=device)  # noqa: E731
+    pose = np.concatenate([stack("palm_pos"), stack("palm_quat_xyzw")], 1)
+    kwargs = dict(
+        palm_pose=wp.array(pose.astype(np.float32), dtype=wp.transform, device=device),
+        palm_twist=arr("palm_twist", 6), palm_accel=arr("palm_accel", 6),
+        hand_q=arr("hand_q", 8), hand_qd=arr("hand_qd", 8), hand_qdd=arr("hand_qdd", 8),
+    )  # fmt: skip
+    a = model.step(**kwargs, with_matrices=False).numpy().copy()
+    b = model.step(**kwargs, with_matrices=True).numpy().copy()
+    np.testing.assert_allclose(a, b, atol=1e-6)
+    np.testing.assert_allclose(a, run_batch(trajs, device)["h_comp"], atol=1e-6)
 
 
 def test_hand_at_rest_reads_its_weight(device):
@@ -338,7 +386,7 @@ def test_contact_term(device):
 
 
 def test_palm_state_from_arm(device):
-    """Check W's pose, twist and acceleration from arm joints against NumPy FK and finite differences."""
+    """Check W's pose, twist and acceleration from arm joints (rotated base) against NumPy FK and FD."""
     rng = np.random.default_rng(6)
     w = 16
     q = rng.uniform(robot.WAM_JOINT_LOWER, robot.WAM_JOINT_UPPER, (w, 7))
@@ -346,26 +394,38 @@ def test_palm_state_from_arm(device):
     qdd = rng.normal(size=(w, 7)) * 3.0
     model = HandModel(w, device=device)
     arr = lambda x: wp.array(x.astype(np.float32), device=device)  # noqa: E731
-    base = np.tile([0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 1.0], (w, 1))
-    model.palm_state_from_arm(arr(q), arr(qd), arr(qdd), base_pose=wp.array(base.astype(np.float32), dtype=wp.transform, device=device))
+    r_base = exp_so3(np.array([0.2, -0.1, 0.7]))
+    qb = quat_from_rot(r_base)
+    base = np.tile([0.1, -0.2, 0.3, qb[1], qb[2], qb[3], qb[0]], (w, 1))
+    base_pose = wp.array(base.astype(np.float32), dtype=wp.transform, device=device)
+    model.palm_state_from_arm(arr(q), arr(qd), arr(qdd), base_pose=base_pose)
 
     def w_pose(qq):
         t = robot.wam_forward_kinematics(qq)[6] @ robot.hand_base_in_tool_plate()
-        return t[:3, :3], t[:3, 3] + base[0, :3]
+        return r_base @ t[:3, :3], r_base @ t[:3, 3] + base[0, :3]
 
     pose = model.palm_pose.numpy()
     twist = model.palm_twist.numpy()
     accel = model.palm_accel.numpy()
     h = 1e-4
+    err_pose, err_twist, err_acc = 0.0, 0.0, 0.0
     for i in range(w):
         traj = lambda s: q[i] + qd[i] * s + 0.5 * qdd[i] * s * s  # noqa: E731
-        r0, p0 = w_pose(traj(0.0))
-        rp, pp = w_pose(traj(h))
-        rm, pm = w_pose(traj(-h))
-        np.testing.assert_allclose(pose[i, :3], p0, atol=1e-5)
-        np.testing.assert_allclose(twist[i, :3], (pp - pm) / (2 * h), atol=1e-4)
-        np.testing.assert_allclose(twist[i, 3:], vee((rp - rm) / (2 * h) @ r0.T), atol=1e-4)
-        np.testing.assert_allclose(accel[i, :3], (pp - 2 * p0 + pm) / h**2, atol=2e-3 * max(1, np.abs(accel[i, :3]).max()))
+
+        def omega(s, hh=1e-5):
+            (rp, _), (rm, _), (r0, _) = w_pose(traj(s + hh)), w_pose(traj(s - hh)), w_pose(traj(s))
+            return vee((rp - rm) / (2 * hh) @ r0.T)
+
+        (r0, p0), (_, pp), (_, pm) = w_pose(traj(0.0)), w_pose(traj(h)), w_pose(traj(-h))
+        err_pose = max(err_pose, np.abs(pose[i, :3] - p0).max())
+        err_pose = max(err_pose, np.abs(rot_paper(np.array([pose[i, 6], *pose[i, 3:6]])) - r0).max())
+        fd_twist = np.concatenate([(pp - pm) / (2 * h), omega(0.0)])
+        fd_acc = np.concatenate([(pp - 2 * p0 + pm) / h**2, (omega(h) - omega(-h)) / (2 * h)])
+        err_twist = max(err_twist, np.abs(twist[i] - fd_twist).max())
+        err_acc = max(err_acc, np.abs(accel[i] - fd_acc).max() / max(1.0, np.abs(fd_acc).max()))
+    assert err_pose < 1e-5, err_pose
+    assert err_twist < 1e-5, err_twist
+    assert err_acc < 1e-4, err_acc
 
 
 def test_world_independence(device):

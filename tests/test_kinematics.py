@@ -39,6 +39,11 @@ def random_hand(rng, n):
     return rng.uniform(lo, hi, (n, 8))
 
 
+def finger_joints(hq):
+    """(spread, inner, outer) per finger from HAND_JOINT_NAMES order (the thumb has no spread)."""
+    return [(hq[0], hq[1], hq[2]), (hq[3], hq[4], hq[5]), (0.0, hq[6], hq[7])]
+
+
 def test_arm_fk_matches_robot(device):
     """Compare DH frames 1..7, W and the sensor frame with robot.wam_forward_kinematics (1e-5 m, 1e-5)."""
     rng = np.random.default_rng(10)
@@ -54,7 +59,8 @@ def test_arm_fk_matches_robot(device):
     assert pos_err < 1e-5, pos_err
     assert rot_err < 1e-5, rot_err
     # the DH check of the facts file: q = 0 puts the tool plate at z = 0.9109
-    np.testing.assert_allclose(arm_kinematics(np.zeros(7), device=device)["frames"][0, 6, :3], [0, 0, 0.9109], atol=1e-6)
+    tool = arm_kinematics(np.zeros(7), device=device)["frames"][0, 6]
+    np.testing.assert_allclose(tool[:3], [0, 0, 0.9109], atol=1e-6)
 
 
 def test_arm_jacobian_matches_finite_differences(device):
@@ -87,7 +93,8 @@ def test_arm_jacobian_dot_qd_matches_finite_differences(device):
     err, scale = 0.0, 0.0
     for i in range(64):
         def omega(t, hh=1e-5):
-            tp, tm, t0 = w_frame(q[i] + qd[i] * (t + hh)), w_frame(q[i] + qd[i] * (t - hh)), w_frame(q[i] + qd[i] * t)
+            tp, tm = w_frame(q[i] + qd[i] * (t + hh)), w_frame(q[i] + qd[i] * (t - hh))
+            t0 = w_frame(q[i] + qd[i] * t)
             return vee((tp[:3, :3] - tm[:3, :3]) / (2 * hh) @ t0[:3, :3].T)
 
         p = [w_frame(q[i] + qd[i] * s)[:3, 3] for s in (-h, 0.0, h)]
@@ -96,7 +103,7 @@ def test_arm_jacobian_dot_qd_matches_finite_differences(device):
         ref = np.concatenate([lin, ang])
         err = max(err, np.abs(jdq[i] - ref).max())
         scale = max(scale, np.abs(ref).max())
-    assert err < 1e-4 * scale, (err, scale)
+    assert err < 1e-5 * scale, (err, scale)
 
 
 def test_finger_fk_matches_robot(device):
@@ -106,7 +113,7 @@ def test_finger_fk_matches_robot(device):
     frames = finger_kinematics(hq, device=device)["frames"]
     err = 0.0
     for i in range(64):
-        for f, (s, a, b) in enumerate([(hq[i, 0], hq[i, 1], hq[i, 2]), (hq[i, 3], hq[i, 4], hq[i, 5]), (0.0, hq[i, 6], hq[i, 7])]):
+        for f, (s, a, b) in enumerate(finger_joints(hq[i])):
             ref = robot.finger_frames(f, s, a, b)
             for k in range(4):
                 err = max(err, np.abs(frames[i, f, k, :3] - ref[k][:3, 3]).max())
@@ -130,7 +137,7 @@ def test_finger_tip_jacobians_match_finite_differences(device):
 
     err = 0.0
     for i in range(64):
-        for f, (s, a, b) in enumerate([(hq[i, 0], hq[i, 1], hq[i, 2]), (hq[i, 3], hq[i, 4], hq[i, 5]), (0.0, hq[i, 6], hq[i, 7])]):
+        for f, (s, a, b) in enumerate(finger_joints(hq[i])):
             fd = np.stack(
                 [
                     (tip(f, s + h, a, b) - tip(f, s - h, a, b)) / (2 * h),

@@ -32,7 +32,8 @@ def _check_positive_tuple(name: str, value, n: int, unit: str) -> None:
 def _check_scalar(name: str, value: float, *, positive: bool, unit: str) -> None:
     ok = math.isfinite(value) and (value > 0.0 if positive else value >= 0.0)
     if not ok:
-        raise ValueError(f"{name}: expected a finite value {'> 0' if positive else '>= 0'} ({unit}), got {value}")
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"{name}: expected a finite value {bound} ({unit}), got {value}")
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -84,12 +85,13 @@ class ClikCfg:
         _check_scalar("dt", self.dt, positive=True, unit="s")
         half_arm = 0.5 * float(np.min(robot.WAM_JOINT_UPPER - robot.WAM_JOINT_LOWER))
         if not (math.isfinite(self.arm_limit_margin) and 0.0 <= self.arm_limit_margin < half_arm):
-            raise ValueError(f"arm_limit_margin: expected 0 <= margin < {half_arm:g} rad, got {self.arm_limit_margin}")
+            raise ValueError(
+                f"arm_limit_margin: expected 0 <= margin < {half_arm:g} rad, got {self.arm_limit_margin}"
+            )
         half_inner = 0.5 * (robot.INNER_RANGE[1] - robot.INNER_RANGE[0])
         if not (math.isfinite(self.finger_limit_margin) and 0.0 <= self.finger_limit_margin < half_inner):
-            raise ValueError(
-                f"finger_limit_margin: expected 0 <= margin < {half_inner:g} rad, got {self.finger_limit_margin}"
-            )
+            got = self.finger_limit_margin
+            raise ValueError(f"finger_limit_margin: expected 0 <= margin < {half_inner:g} rad, got {got}")
         if not (robot.SPREAD_RANGE[0] <= self.spread <= robot.SPREAD_RANGE[1]):
             raise ValueError(f"spread: expected a value in {robot.SPREAD_RANGE} rad, got {self.spread}")
 
@@ -98,7 +100,8 @@ def _check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
     if not isinstance(arr, wp.array):
         raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
     if arr.dtype != dtype:
-        raise TypeError(f"{name}: expected dtype {wp.types.type_repr(dtype)}, got {wp.types.type_repr(arr.dtype)}")
+        want, got = wp.types.type_repr(dtype), wp.types.type_repr(arr.dtype)
+        raise TypeError(f"{name}: expected dtype {want}, got {got}")
     if tuple(arr.shape) != tuple(shape):
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
 
@@ -139,7 +142,8 @@ class Clik:
 
         def per_world(value, n=None):
             shape = (w,) if n is None else (w, n)
-            return wp.array(np.broadcast_to(np.asarray(value, dtype=np.float32), shape).copy(), dtype=wp.float32, device=d)
+            host = np.broadcast_to(np.asarray(value, dtype=np.float32), shape).copy()
+            return wp.array(host, dtype=wp.float32, device=d)
 
         self.kv = per_world(c.kv, TASK_COUNT)
         self.ke = per_world(c.ke, TASK_COUNT)
@@ -149,8 +153,10 @@ class Clik:
         self.finger_damping_max = per_world(c.finger_damping_max)
         self.finger_threshold = per_world(c.finger_threshold)
         self.spread = per_world(c.spread)
-        lower = np.concatenate([robot.WAM_JOINT_LOWER + c.arm_limit_margin, [robot.INNER_RANGE[0] + c.finger_limit_margin] * 3])
-        upper = np.concatenate([robot.WAM_JOINT_UPPER - c.arm_limit_margin, [robot.INNER_RANGE[1] - c.finger_limit_margin] * 3])
+        inner_lo = robot.INNER_RANGE[0] + c.finger_limit_margin
+        inner_hi = robot.INNER_RANGE[1] - c.finger_limit_margin
+        lower = np.concatenate([robot.WAM_JOINT_LOWER + c.arm_limit_margin, [inner_lo] * 3])
+        upper = np.concatenate([robot.WAM_JOINT_UPPER - c.arm_limit_margin, [inner_hi] * 3])
         self._lower_np, self._upper_np = lower, upper
         self.q_lower = per_world(lower, JOINT_COUNT)
         self.q_upper = per_world(upper, JOINT_COUNT)
@@ -169,9 +175,10 @@ class Clik:
 
     # ---------------------------------------------------------------------------------------------
     def set_gains(self, *, kv=None, ke=None, ks=None) -> None:
-        """Set gains for all worlds ((9,) / scalar) or per world ((world_count, 9) / (world_count,)); all > 0."""
+        """Set gains for all worlds ((9,) / scalar) or per world ((world_count, 9) / (world_count,)), > 0."""
         w = self.world_count
-        for name, value, n, arr in (("kv", kv, TASK_COUNT, self.kv), ("ke", ke, TASK_COUNT, self.ke), ("ks", ks, None, self.ks)):
+        table = (("kv", kv, TASK_COUNT, self.kv), ("ke", ke, TASK_COUNT, self.ke), ("ks", ks, None, self.ks))
+        for name, value, n, arr in table:
             if value is None:
                 continue
             a = np.asarray(value, dtype=np.float64)
@@ -240,8 +247,9 @@ class Clik:
         _check_array("wrist_quat_ref", wrist_quat_ref, (w,), wp.quat)
         _check_array("wrist_twist_ref", wrist_twist_ref, (w, 6), wp.float32)
         _check_array("wrist_accel_ref", wrist_accel_ref, (w, 6), wp.float32)
-        for name, arr in (("finger_pos_ref", finger_pos_ref), ("finger_vel_ref", finger_vel_ref), ("finger_acc_ref", finger_acc_ref)):
-            _check_array(name, arr, (w, 3), wp.float32)
+        _check_array("finger_pos_ref", finger_pos_ref, (w, 3), wp.float32)
+        _check_array("finger_vel_ref", finger_vel_ref, (w, 3), wp.float32)
+        _check_array("finger_acc_ref", finger_acc_ref, (w, 3), wp.float32)
         _check_array("finger_normal", finger_normal, (w, 3), wp.vec3)
         step = self.cfg.dt if dt is None else float(dt)
         if not (math.isfinite(step) and step > 0.0):
@@ -308,7 +316,11 @@ def arm_kinematics(arm_q, arm_qd=None, *, device="cpu") -> dict[str, np.ndarray]
         outputs=[frames, jac, jdq],
         device=device,
     )
-    return {"frames": frames.numpy().reshape(w, -1, 7), "jacobian": jac.numpy(), "jacobian_dot_qd": jdq.numpy()}
+    return {
+        "frames": frames.numpy().reshape(w, -1, 7),
+        "jacobian": jac.numpy(),
+        "jacobian_dot_qd": jdq.numpy(),
+    }
 
 
 def finger_kinematics(hand_q, *, device="cpu") -> dict[str, np.ndarray]:

@@ -57,13 +57,16 @@ def default_body_inertia() -> np.ndarray:
 def _check_body_inertia(name: str, table: np.ndarray, leading: tuple[int, ...]) -> None:
     expected = (*leading, BODY_COUNT, k.INERTIA_PARAM_COUNT)
     if table.shape != expected:
-        raise ValueError(f"{name}: expected shape {expected} (mass, com xyz, 6 inertia per body), got {table.shape}")
+        raise ValueError(
+            f"{name}: expected shape {expected} (mass, com xyz, 6 inertia per body), got {table.shape}"
+        )
     if not np.all(np.isfinite(table)):
         raise ValueError(f"{name}: expected finite values, got non-finite entries")
     if np.any(table[..., 0] <= 0.0):
         raise ValueError(f"{name}: masses must be > 0, got min {table[..., 0].min():g}")
     if np.any(table[..., 4:7] <= 0.0):
-        raise ValueError(f"{name}: principal moments Ixx, Iyy, Izz must be > 0, got min {table[..., 4:7].min():g}")
+        low = table[..., 4:7].min()
+        raise ValueError(f"{name}: principal moments Ixx, Iyy, Izz must be > 0, got min {low:g}")
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -75,6 +78,10 @@ class HandModelCfg:
 
     compensation: str = "full"
     """Default h_comp form of every world: "full" (ERRATA item 6) or "static" (eq. (25), Remark 1)."""
+
+    with_matrices: bool = True
+    """Default of step(with_matrices=): also build B and C (15x15 per world). False in a control loop
+    that only needs h_comp and g: same h_comp, about 5x cheaper."""
 
     body_inertia: tuple[tuple[float, ...], ...] = field(
         default_factory=lambda: tuple(tuple(float(v) for v in row) for row in default_body_inertia())
@@ -90,7 +97,8 @@ class HandModelCfg:
         try:
             table = np.array(self.body_inertia, dtype=np.float64)
         except ValueError as exc:
-            raise ValueError(f"body_inertia: expected 9 rows of 10 numbers, got ragged rows ({exc})") from None
+            msg = f"body_inertia: expected 9 rows of 10 numbers, got ragged rows ({exc})"
+            raise ValueError(msg) from None
         _check_body_inertia("body_inertia", table, ())
 
 
@@ -98,7 +106,8 @@ def _check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
     if not isinstance(arr, wp.array):
         raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
     if arr.dtype != dtype:
-        raise TypeError(f"{name}: expected dtype {wp.types.type_repr(dtype)}, got {wp.types.type_repr(arr.dtype)}")
+        want, got = wp.types.type_repr(dtype), wp.types.type_repr(arr.dtype)
+        raise TypeError(f"{name}: expected dtype {want}, got {got}")
     if tuple(arr.shape) != tuple(shape):
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
 
@@ -116,8 +125,8 @@ class HandModel:
     Per world it writes ``B(lambda)`` (15x15, (7)-(8)), ``C(lambda, lambda_dot)`` (15x15, Christoffel-
     consistent: ``Bdot - 2C`` skew), ``g(lambda)`` (15, gradient of (9)) and
 
-        h_comp = -( G_h(r_h) h_c + blockdiag(I3, Lbar(Q)/4) H_7 (B lambda_ddot + C lambda_dot + g) )   full
-        h_comp = -( G_h(r_h) h_c + blockdiag(I3, Lbar(Q)/4) H_7 g )                                    static (25)
+        full:        h_comp = -( G_h(r_h) h_c + blockdiag(I3, Lbar/4) H_7 (B lambda_dd + C lambda_d + g) )
+        static (25): h_comp = -( G_h(r_h) h_c + blockdiag(I3, Lbar/4) H_7 g )
 
     with ``Lbar(Q) = 2 [-eps, eta I3 + S(eps)]`` (ERRATA 1), ``lambda_dot``/``lambda_ddot`` built from the
     palm twist/acceleration by ``Qdot = Lbar^T omega / 4``, ``Qddot = (Lbar(Q)^T omegadot +
@@ -186,7 +195,9 @@ class HandModel:
         self.body_inertia.assign(np.ascontiguousarray(arr, dtype=np.float32))
 
     # ---------------------------------------------------------------------------------------------
-    def palm_state_from_arm(self, arm_q: wp.array, arm_qd: wp.array, arm_qdd: wp.array, base_pose: wp.array | None = None) -> None:
+    def palm_state_from_arm(
+        self, arm_q: wp.array, arm_qd: wp.array, arm_qdd: wp.array, base_pose: wp.array | None = None
+    ) -> None:
         """Write palm_pose/twist/accel from arm joints: W by DH FK, twist J qd, accel J qdd + Jdot qd.
 
         Args:
@@ -219,6 +230,7 @@ class HandModel:
         contact_count: wp.array | None = None,
         contact_point: wp.array | None = None,
         contact_force: wp.array | None = None,
+        with_matrices: bool | None = None,
     ) -> wp.array:
         """Compute B, C, g and h_comp for all worlds; return ``self.h_comp`` (world_count, 6).
 
@@ -229,6 +241,8 @@ class HandModel:
             contact_count: (world_count,) int32 valid slots; None: no contacts.
             contact_point: (world_count, max_contacts) vec3 [m], world.
             contact_force: (world_count, max_contacts) vec3 [N], force of the finger ON the object, world.
+            with_matrices: also write mass_matrix and coriolis_matrix (15x15 per world, ~5x the cost);
+                default cfg.with_matrices. h_comp and gravity_vector do not depend on it.
         """
         w = self.world_count
         palm_pose = self.palm_pose if palm_pose is None else palm_pose
@@ -241,8 +255,9 @@ class HandModel:
         _check_array("palm_accel", palm_accel, (w, 6), wp.float32)
         if contact_count is None:
             if contact_point is not None or contact_force is not None:
-                raise ValueError("contact_count: required when contact_point/contact_force are given, got None")
-            contact_count, contact_point, contact_force = self._no_contact_count, self._no_contact_vec, self._no_contact_vec
+                raise ValueError("contact_count: required with contact_point/contact_force, got None")
+            contact_count = self._no_contact_count
+            contact_point = contact_force = self._no_contact_vec
         else:
             _check_array("contact_count", contact_count, (w,), wp.int32)
             if contact_point is None or contact_force is None:
@@ -266,6 +281,7 @@ class HandModel:
                 self.body_inertia,
                 self.full_compensation,
                 float(self.cfg.gravity),
+                int(self.cfg.with_matrices if with_matrices is None else bool(with_matrices)),
             ],
             outputs=[self.mass_matrix, self.coriolis_matrix, self.gravity_vector, self.h_comp],
             device=self.device,
@@ -309,7 +325,8 @@ def compute_hand_model(
 
     quat = batch(palm_quat_xyzw, 4)
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-    model = HandModel(w, cfg, max_contacts=0 if contact_point is None else np.asarray(contact_point).shape[-2], device=device)
+    n_contacts = 0 if contact_point is None else np.asarray(contact_point).shape[-2]
+    model = HandModel(w, cfg, max_contacts=n_contacts, device=device)
     model.set_compensation(bool(full))
     pose = wp.array(np.concatenate([batch(pos, 3), quat], axis=1), dtype=wp.transform, device=device)
     arrays = {
@@ -333,7 +350,7 @@ def compute_hand_model(
             contact_point=wp.array(cp, dtype=wp.vec3, device=device),
             contact_force=wp.array(cf, dtype=wp.vec3, device=device),
         )
-    model.step(palm_pose=pose, **arrays, **kwargs)
+    model.step(palm_pose=pose, **arrays, **kwargs, with_matrices=True)
     out = {
         "h_comp": model.h_comp.numpy().astype(np.float64),
         "mass_matrix": model.mass_matrix.numpy().astype(np.float64),
