@@ -1,0 +1,142 @@
+"""Tests of the arm + hand controller of Fig. 1 (wamhand_warp.controller)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import warp as wp
+
+from wamhand_warp.clik import ClikCfg
+from wamhand_warp.controller import ArmHandController, ControllerCfg, DesiredWrist
+from wamhand_warp.planner import FingerPlannerCfg
+from wamhand_warp.scene import SceneCfg, initial_configuration
+
+#: Faster integral action than the planner defaults (closed-loop time constant ~0.8 s instead of ~2.5 s
+#: on the scene's finger-servo contact stiffness), so the test converges in 5 s of simulated time.
+FAST_PLANNER = FingerPlannerCfg(integral_gain=(1.5e-3,) * 3, force_gain=(3e-4,) * 3)
+
+
+def test_closed_loop_reaches_desired_forces_and_holds_object():
+    """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 15 %, no slip."""
+    from wamhand_warp.simulation import RunCfg, Simulation, object_in_palm
+
+    duration = 5.0
+    sim = Simulation(RunCfg(duration=duration))
+    eng, ini = sim.engine, sim.engine.init
+    ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, "cpu", ini.arm_q, ini.hand_q,
+                            initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
+    desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
+    s = eng.signals
+    p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
+    slip = 0.0
+    forces = []
+    steps = int(round(duration / eng.dt))
+    for k in range(steps):
+        sim.step()
+        ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
+        eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+        if (k + 1) % 100 == 0:
+            p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
+            slip = max(slip, float(np.linalg.norm(p - p0)))
+            forces.append(sim.true_pad_forces()[0, :3])
+    assert ctl.arm_ticks == steps // 2 + 1 and ctl.hand_ticks == steps // 10 + 1  # first tick at t = dt
+    final = np.mean(forces[-5:], axis=0)  # last 0.5 s
+    np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.15)
+    assert slip < 0.01
+
+
+def _synthetic_sensors(world_count: int, ini) -> SimpleNamespace:
+    """A Sensors-like object: constant readings of the initial grasp (same in every world)."""
+    from wamhand_warp.clik import finger_kinematics
+
+    w = world_count
+    tips = finger_kinematics(ini.hand_q[None])["frames"][0, :, 3, :3]
+    centroid = np.zeros((w, 4, 3), dtype=np.float32)
+    centroid[:, :3] = (ini.palm_pose[:3, :3] @ tips.T).T + ini.palm_pose[:3, 3]
+    f = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float32), device="cpu")  # noqa: E731
+    return SimpleNamespace(
+        arm_q=f(np.tile(ini.arm_q, (w, 1))),
+        arm_qd=f(np.zeros((w, 7))),
+        hand_q=f(np.tile(ini.hand_q, (w, 1))),
+        hand_qd=f(np.zeros((w, 8))),
+        ft_wrench=f(np.tile([0.1, -0.2, 6.0, 0.01, 0.0, -0.01], (w, 1))),
+        tactile_force=f(np.tile([3.0, 3.5, 6.0, 0.0], (w, 1))),
+        tactile_centroid=wp.array(centroid, dtype=wp.vec3, device="cpu"),
+        tactile_time=f(np.zeros(w)),
+    )
+
+
+def test_world_independence():
+    """Perturb world 1's desired forces and gains: world 0's references stay bit for bit the same."""
+    ini = initial_configuration(SceneCfg())
+    desired = DesiredWrist.hold(2, ini.palm_pose, "cpu")
+    sensors = _synthetic_sensors(2, ini)
+    ctls = [ArmHandController(ControllerCfg(), 2, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+            for _ in range(2)]  # fmt: skip
+    ctls[1].set_world_param("grasp.desired_normal_forces", [[5.0, 5.0, 10.0], [3.0, 3.0, 6.0]])
+    ctls[1].set_world_param("planner.damping", [[40.0] * 3, [60.0] * 3])
+    ctls[1].set_world_param("impedance.stiffness_p", [[400.0] * 3, [800.0] * 3])
+    outs = [[], []]
+    for k in range(300):
+        for c, out in zip(ctls, outs):
+            c.step(sensors, (k + 1) * 1e-3, desired)
+            if (k + 1) % 10 == 0:
+                out.append(np.concatenate([c.arm_q_ref.numpy(), c.arm_qd_ref.numpy(), c.hand_q_ref.numpy()], 1))
+    a, b = np.asarray(outs[0]), np.asarray(outs[1])
+    np.testing.assert_array_equal(a[:, 0], b[:, 0])
+    assert np.abs(a[:, 1] - b[:, 1]).max() > 1e-6  # world 1 did change
+    assert np.isfinite(a).all()
+
+
+def test_hold_pose_helper():
+    """Build a constant pose hold from a matrix and from [p, quat]; twist and acceleration are zero."""
+    ini = initial_configuration(SceneCfg())
+    d = DesiredWrist.hold(2, ini.palm_pose, "cpu")
+    np.testing.assert_allclose(d.p_d.numpy(), np.tile(ini.palm_pose[:3, 3], (2, 1)), atol=1e-6)
+    q = d.q_d.numpy()[0]
+    np.testing.assert_allclose(np.abs(q), [1.0, 0.0, 0.0, 0.0], atol=1e-6)  # W z = world -z: 180 deg about x
+    assert not d.v_d.numpy().any() and not d.a_d.numpy().any()
+    d7 = DesiredWrist.hold(1, [0.5, 0.0, 0.6, 0.0, 0.0, 0.0, 2.0], "cpu")
+    np.testing.assert_allclose(d7.q_d.numpy()[0], [0, 0, 0, 1])
+    with pytest.raises(ValueError, match="pose"):
+        DesiredWrist.hold(2, np.eye(3), "cpu")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"arm_rate_hz": 0.0}, "arm_rate_hz"),
+        ({"hand_rate_hz": -1.0}, "hand_rate_hz"),
+        ({"hand_rate_hz": 1000.0}, "hand_rate_hz"),
+        ({"h_comp_mode": "dynamic"}, "h_comp_mode.*static.*full"),
+        ({"normal_force_threshold": -0.1}, "normal_force_threshold"),
+        ({"arm_rate_hz": 1000.0}, "impedance.dt"),
+        ({"clik": ClikCfg(dt=0.001)}, "clik.dt"),
+        ({"hand_rate_hz": 50.0}, "planner.dt"),
+        ({"grasp": None}, "grasp"),
+    ],
+)
+def test_cfg_validation(kwargs, match):
+    """Reject bad ControllerCfg values with a ValueError naming the field."""
+    with pytest.raises(ValueError, match=match):
+        ControllerCfg(**kwargs)
+
+
+def test_runtime_validation():
+    """Reject bad constructor arguments and unknown parameter names."""
+    ini = initial_configuration(SceneCfg())
+    with pytest.raises(ValueError, match="initial_arm_q"):
+        ArmHandController(ControllerCfg(), 2, "cpu", np.zeros(6), ini.hand_q)
+    with pytest.raises(ValueError, match="initial_hand_q"):
+        ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, None)
+    with pytest.raises(ValueError, match="world_count"):
+        ArmHandController(ControllerCfg(), 0, "cpu", ini.arm_q, ini.hand_q)
+    with pytest.raises(TypeError, match="cfg"):
+        ArmHandController(object(), 1, "cpu", ini.arm_q, ini.hand_q)
+    ctl = ArmHandController(ControllerCfg(h_comp_mode="full"), 1, "cpu", ini.arm_q, ini.hand_q)
+    with pytest.raises(ValueError, match="name: expected one of"):
+        ctl.set_world_param("planner.bogus", [1.0])
+    with pytest.raises(ValueError, match="desired_normal_forces"):
+        ctl.set_world_param("grasp.desired_normal_forces", [[5.0, 5.0, 5.0]])  # not internal
+    ctl.set_world_param("clik.ks", [3.0])
+    np.testing.assert_allclose(ctl.clik.ks.numpy(), [3.0])

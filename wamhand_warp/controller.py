@@ -1,0 +1,534 @@
+"""The controller of Fig. 1 (section III): wrist impedance on the arm, force-controlled fingers on the hand.
+
+:class:`ArmHandController` wires the per-world blocks together, all worlds in one launch per block:
+
+* **Arm loop** (``arm_rate_hz``, 500 Hz): F/T reading (sensing frame) -> ``h_h`` in world components
+  (the sensing frame has W's origin and axes, W from the FK of the measured arm joints) ->
+  ``h_h - h_comp`` (:class:`HandModel`, (25) "static" or the full form) -> :class:`WristImpedance`
+  (23)-(24) -> wrist reference ``p_r, Q_r, v_r, a_r`` (world) -> arm frame 0 -> :class:`Clik` (27).
+* **Hand loop** (``hand_rate_hz``, 100 Hz): tactile normal forces -> :class:`GraspModel` (internal
+  part ``n_i . f_cI,i``) -> :class:`FingerPlanner` (22) -> fingertip references along the normals
+  ``s_r = n_j . r_s,j + x_d`` (W components) -> the finger part of :class:`Clik`.
+
+Clocks: call :meth:`ArmHandController.step` every physics step with the shared simulation time; each
+loop fires when its period has elapsed (host-side decision on the Python float ``time_s``). The CLIK
+is a single kernel over the stacked 10-joint arm + finger task, so it is integrated at the arm rate
+with the finger references held between hand ticks (zero-order hold of ``x_d, nu, nu_dot``); the
+published ``hand_q_ref`` is refreshed only at hand ticks (the hand pucks' 100 Hz), ``arm_q_ref`` /
+``arm_qd_ref`` at arm ticks.
+
+Contacts: points are the tactile centroids (world) of the fingertip pads whose estimated force is
+>= ``normal_force_threshold``; otherwise the nominal contact point of the initial grasp (fingertip
+frame-4 origin at ``initial_hand_q``, held in W). Normals: the tactile pads give no normal estimate, so
+the nominal normals of the initial grasp are used for every contact (held constant in W): the case
+study's fingers 1 and 2 oppose the thumb, ``n_1 = n_2 = -n_3 = unit(p_3 - (p_1 + p_2)/2)`` projected
+on W's x-y plane (from the finger into the object). The object reference point for the grasp
+matrix is the mean of the contact points (the null space of ``G`` does not depend on it). ``h_comp``
+uses ``f_c,i = f_n,i n_i`` (tangential forces are not measured: the object's weight, carried by
+friction, stays in ``h_h - h_comp``) and zero finger accelerations (the hand encoders give no
+acceleration).
+
+Kernels live here (not in ``kernels/``) because this module was added without touching other files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from wamhand_warp import robot
+from wamhand_warp.clik import Clik, ClikCfg, finger_kinematics
+from wamhand_warp.grasp import GraspCfg, GraspModel
+from wamhand_warp.hand_model import HandModel, HandModelCfg
+from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
+from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
+
+__all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
+
+H_COMP_MODES = ("static", "full")
+_FINGERS = robot.FINGER_COUNT
+#: Default arm base (DH frame 0) pose in the world [px, py, pz, qx, qy, qz, qw]: SceneCfg's upright base.
+_DEFAULT_BASE = (0.0, 0.0, 0.8, 0.0, 0.0, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------------------------------
+# kernels
+# --------------------------------------------------------------------------------------------------
+
+
+@wp.kernel
+def _rotate_wrist_wrench_kernel(
+    palm_pose: wp.array[wp.transform],  # (world_count,) W (= F/T sensing frame) in the world
+    ft_wrench: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] sensing-frame components
+    # outputs
+    h_h: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] world components, moment about W's origin
+):
+    w = wp.tid()
+    q = wp.transform_get_rotation(palm_pose[w])
+    f = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 0], ft_wrench[w, 1], ft_wrench[w, 2]))
+    m = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 3], ft_wrench[w, 4], ft_wrench[w, 5]))
+    for i in range(3):
+        h_h[w, i] = f[i]
+        h_h[w, 3 + i] = m[i]
+
+
+@wp.kernel
+def _build_contacts_kernel(
+    palm_pose: wp.array[wp.transform],  # (world_count,) W in the world
+    tactile_force: wp.array2d[wp.float32],  # (world_count, 4) [N] pad force estimates
+    tactile_centroid: wp.array2d[wp.vec3],  # (world_count, 4) [m] world centres of pressure
+    nominal_point_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] nominal contact points, W components
+    nominal_normal_w: wp.array2d[wp.vec3],  # (world_count, 3) nominal normals, W components
+    threshold: wp.array2d[wp.float32],  # (world_count, 3) [N] centroid valid above this
+    # outputs
+    contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world
+    contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) world, from the finger into the object
+    contact_force: wp.array2d[wp.vec3],  # (world_count, 3) [N] f_n n, finger on object, world
+    force_n: wp.array2d[wp.float32],  # (world_count, 3) [N]
+    object_point: wp.array[wp.vec3],  # (world_count,) [m] mean of the contact points
+    contact_count: wp.array[wp.int32],  # (world_count,) always 3
+):
+    w = wp.tid()
+    xf = palm_pose[w]
+    q = wp.transform_get_rotation(xf)
+    mean = wp.vec3(0.0, 0.0, 0.0)
+    for j in range(3):
+        fn = wp.max(tactile_force[w, j], 0.0)
+        p = wp.transform_point(xf, nominal_point_w[w, j])
+        if fn >= threshold[w, j]:
+            p = tactile_centroid[w, j]
+        n = wp.quat_rotate(q, nominal_normal_w[w, j])
+        contact_point[w, j] = p
+        contact_normal[w, j] = n
+        contact_force[w, j] = fn * n
+        force_n[w, j] = fn
+        mean = mean + p
+    object_point[w] = mean / 3.0
+    contact_count[w] = 3
+
+
+@wp.kernel
+def _finger_reference_kernel(
+    normal_w: wp.array2d[wp.vec3],  # (world_count, 3) unit normals, W components
+    rest_tip_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] rest (x_s = 0) tip positions in W
+    x_d: wp.array2d[wp.float32],  # (world_count, 3) [m] planner displacement along the normal
+    nu: wp.array2d[wp.float32],  # (world_count, 3) [m/s]
+    nu_dot: wp.array2d[wp.float32],  # (world_count, 3) [m/s^2]
+    # outputs
+    s_r: wp.array2d[wp.float32],  # (world_count, 3) [m] n . r_s + x_d
+    s_r_dot: wp.array2d[wp.float32],  # (world_count, 3) [m/s]
+    s_r_ddot: wp.array2d[wp.float32],  # (world_count, 3) [m/s^2]
+):
+    w, j = wp.tid()
+    s_r[w, j] = wp.dot(normal_w[w, j], rest_tip_w[w, j]) + x_d[w, j]
+    s_r_dot[w, j] = nu[w, j]
+    s_r_ddot[w, j] = nu_dot[w, j]
+
+
+@wp.kernel
+def _world_to_base_kernel(
+    base_pose: wp.array[wp.transform],  # (world_count,) arm frame 0 in the world
+    p_r: wp.array[wp.vec3],  # (world_count,) [m] world
+    q_r: wp.array[wp.quat],  # (world_count,) world
+    v_r: wp.array2d[wp.float32],  # (world_count, 6) world components
+    a_r: wp.array2d[wp.float32],  # (world_count, 6) world components
+    # outputs
+    p_0: wp.array[wp.vec3],  # (world_count,) [m] frame 0
+    q_0: wp.array[wp.quat],  # (world_count,)
+    v_0: wp.array2d[wp.float32],  # (world_count, 6) frame-0 components
+    a_0: wp.array2d[wp.float32],  # (world_count, 6)
+):
+    w = wp.tid()
+    inv = wp.transform_inverse(base_pose[w])
+    qi = wp.transform_get_rotation(inv)
+    p_0[w] = wp.transform_point(inv, p_r[w])
+    q_0[w] = wp.normalize(qi * q_r[w])
+    for k in range(2):
+        v = wp.quat_rotate(qi, wp.vec3(v_r[w, 3 * k], v_r[w, 3 * k + 1], v_r[w, 3 * k + 2]))
+        a = wp.quat_rotate(qi, wp.vec3(a_r[w, 3 * k], a_r[w, 3 * k + 1], a_r[w, 3 * k + 2]))
+        for i in range(3):
+            v_0[w, 3 * k + i] = v[i]
+            a_0[w, 3 * k + i] = a[i]
+
+
+# --------------------------------------------------------------------------------------------------
+# config
+# --------------------------------------------------------------------------------------------------
+
+
+def _period_matches(rate_hz: float, dt: float) -> bool:
+    return abs(dt * rate_hz - 1.0) <= 1e-9
+
+
+@dataclass(kw_only=True, frozen=True)
+class ControllerCfg:
+    """Configuration of :class:`ArmHandController`: the blocks' configs plus the loop rates.
+
+    The blocks' ``dt`` must equal the period of their loop: ``impedance.dt`` and ``clik.dt`` =
+    ``1/arm_rate_hz``, ``planner.dt`` = ``1/hand_rate_hz``.
+    """
+
+    grasp: GraspCfg = field(default_factory=GraspCfg)
+    """Nominal grasp and desired normal forces (default 5, 5, 10 N)."""
+    planner: FingerPlannerCfg = field(default_factory=FingerPlannerCfg)
+    """Finger planner (22) gains, per finger."""
+    impedance: WristImpedanceCfg = field(default_factory=WristImpedanceCfg)
+    """Wrist impedance (23)-(24) gains and selection vector."""
+    clik: ClikCfg = field(default_factory=ClikCfg)
+    """Second-order CLIK (27) gains."""
+    hand_model: HandModelCfg = field(default_factory=lambda: HandModelCfg(with_matrices=False))
+    """Hand model used for h_comp (its ``compensation`` is overridden by ``h_comp_mode``)."""
+    arm_rate_hz: float = 500.0
+    """Rate of the arm loop (F/T, impedance, CLIK) [Hz], > 0."""
+    hand_rate_hz: float = 100.0
+    """Rate of the hand loop (grasp model, planner, hand references) [Hz], > 0, <= arm_rate_hz."""
+    h_comp_mode: str = "static"
+    """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
+    normal_force_threshold: float = 0.2
+    """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
+
+    def __post_init__(self) -> None:
+        for name, typ in (("grasp", GraspCfg), ("planner", FingerPlannerCfg), ("impedance", WristImpedanceCfg),
+                          ("clik", ClikCfg), ("hand_model", HandModelCfg)):  # fmt: skip
+            val = getattr(self, name)
+            if not isinstance(val, typ):
+                raise ValueError(f"{name}: expected a {typ.__name__}, got {type(val).__name__}")
+        for name in ("arm_rate_hz", "hand_rate_hz"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
+                raise ValueError(f"{name}: expected a finite rate > 0 [Hz], got {val!r}")
+        if self.hand_rate_hz > self.arm_rate_hz:
+            raise ValueError(
+                f"hand_rate_hz: expected <= arm_rate_hz = {self.arm_rate_hz} Hz, got {self.hand_rate_hz!r}"
+            )
+        if self.h_comp_mode not in H_COMP_MODES:
+            raise ValueError(f"h_comp_mode: expected one of {H_COMP_MODES}, got {self.h_comp_mode!r}")
+        thr = self.normal_force_threshold
+        if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not (math.isfinite(thr) and thr >= 0):
+            raise ValueError(f"normal_force_threshold: expected a finite value >= 0 [N], got {thr!r}")
+        for name, rate_name in (("impedance", "arm_rate_hz"), ("clik", "arm_rate_hz"), ("planner", "hand_rate_hz")):
+            dt, rate = getattr(self, name).dt, getattr(self, rate_name)
+            if not _period_matches(rate, dt):
+                raise ValueError(f"{name}.dt: expected 1/{rate_name} = {1.0 / rate:g} s, got {dt!r}")
+
+
+# --------------------------------------------------------------------------------------------------
+# desired trajectory
+# --------------------------------------------------------------------------------------------------
+
+
+def _quat_xyzw_from_matrix(r: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation -> unit quaternion (x, y, z, w), Shepperd's method (stable for every angle)."""
+    t = np.trace(r)
+    if t > 0:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + r[i, i] - r[j, j] - r[k, k], 1e-300))
+        q = [0.0, 0.0, 0.0, (r[k, j] - r[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (r[j, i] + r[i, j]) / s
+        q[k] = (r[k, i] + r[i, k]) / s
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+@dataclass
+class DesiredWrist:
+    """Desired (offline) wrist trajectory of W per world, world frame; overwrite in place to move it.
+
+    Attributes:
+        p_d: (world_count,) vec3 [m]; q_d: (world_count,) quat (x, y, z, w);
+        v_d: (world_count, 6) [m/s; rad/s]; a_d: (world_count, 6) [m/s^2; rad/s^2].
+    """
+
+    p_d: wp.array
+    q_d: wp.array
+    v_d: wp.array
+    a_d: wp.array
+
+    @classmethod
+    def hold(cls, world_count: int, pose, device=None) -> "DesiredWrist":
+        """A constant pose hold: ``pose`` a (4, 4) homogeneous matrix or (7,) [p, quat xyzw] (all worlds),
+        or (world_count, 4, 4) / (world_count, 7) per world; zero twist and acceleration."""
+        a = np.asarray(pose, dtype=np.float64)
+        if a.shape in ((4, 4), (7,)):
+            a = np.broadcast_to(a, (world_count, *a.shape))
+        if a.shape == (world_count, 4, 4):
+            p = a[:, :3, 3]
+            q = np.stack([_quat_xyzw_from_matrix(m[:3, :3]) for m in a])
+        elif a.shape == (world_count, 7):
+            p, q = a[:, :3], a[:, 3:] / np.linalg.norm(a[:, 3:], axis=1, keepdims=True)
+        else:
+            raise ValueError(f"pose: expected (4, 4), (7,), ({world_count}, 4, 4) or ({world_count}, 7), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("pose: expected finite values")
+        d = wp.get_device(device)
+        return cls(
+            p_d=wp.array(p.astype(np.float32), dtype=wp.vec3, device=d),
+            q_d=wp.array(q.astype(np.float32), dtype=wp.quat, device=d),
+            v_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
+            a_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
+        )
+
+
+# --------------------------------------------------------------------------------------------------
+# runtime
+# --------------------------------------------------------------------------------------------------
+
+
+class ArmHandController:
+    """Batched arm + hand controller of Fig. 1; see the module docstring for the data flow.
+
+    Args:
+        cfg: configuration.
+        world_count: number of worlds.
+        device: Warp device.
+        initial_arm_q: (world_count, 7) or (7,) [rad], the measured arm joints at start (CLIK state).
+        initial_hand_q: (8,) or (world_count, 8) [rad], the hand joints of the initial grasp (contact):
+            define the rest tip positions ``r_s,j`` (x_s = 0), the nominal contact points and normals.
+        initial_hand_q_ref: optional (8,) or (world_count, 8), the servo references in force at start
+            (the scene's initial squeeze). When given, the planner starts at the displacement of that
+            squeeze along the normals (with the integral set so that ``x_f = x_d``) and the CLIK's
+            finger state from it, so the grasp is not released at hand-over (bumpless start).
+        base_pose: (7,) or (world_count, 7) [p, quat xyzw], arm frame 0 in the world; default the
+            scene's upright base at (0, 0, 0.8).
+
+    Outputs (``wp.array`` float32, overwritten by :meth:`step`; bind once): ``arm_q_ref``,
+    ``arm_qd_ref`` (world_count, 7), ``hand_q_ref`` (world_count, 8) in ``robot.HAND_JOINT_NAMES``
+    order (outer = inner/3, spread = ``cfg.clik.spread``), for ``NewtonEngine.set_references``.
+    Intermediate arrays (bindable for logging): ``h_h``, ``h_comp`` (world_count, 6) world;
+    ``contact_point``, ``contact_normal`` (world_count, 3) vec3 world; ``grasp``, ``planner``,
+    ``impedance``, ``clik``, ``hand_model``: the blocks.
+    """
+
+    def __init__(
+        self,
+        cfg: ControllerCfg,
+        world_count: int,
+        device=None,
+        initial_arm_q=None,
+        initial_hand_q=None,
+        *,
+        initial_hand_q_ref=None,
+        base_pose=None,
+    ) -> None:
+        if not isinstance(cfg, ControllerCfg):
+            raise TypeError(f"cfg: expected ControllerCfg, got {type(cfg).__name__}")
+        if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
+            raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
+        self.cfg = cfg
+        self.world_count = w = world_count
+        self.device = d = wp.get_device(device)
+
+        def rows(name, value, n):
+            if value is None:
+                raise ValueError(f"{name}: required, got None")
+            a = np.asarray(value, dtype=np.float64)
+            if a.shape == (n,):
+                a = np.broadcast_to(a, (w, n))
+            if a.shape != (w, n):
+                raise ValueError(f"{name}: expected shape ({n},) or ({w}, {n}), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name}: expected finite values")
+            return np.ascontiguousarray(a)
+
+        arm_q0 = rows("initial_arm_q", initial_arm_q, robot.ARM_DOF_COUNT)
+        hand_q0 = rows("initial_hand_q", initial_hand_q, robot.HAND_DOF_COUNT)
+        hand_ref0 = None if initial_hand_q_ref is None else rows("initial_hand_q_ref", initial_hand_q_ref, robot.HAND_DOF_COUNT)
+        base = rows("base_pose", _DEFAULT_BASE if base_pose is None else base_pose, 7).copy()
+        base[:, 3:] /= np.linalg.norm(base[:, 3:], axis=1, keepdims=True)
+
+        # Blocks.
+        self.grasp = GraspModel(cfg.grasp, w, device=d)
+        self.planner = FingerPlanner(cfg.planner, w, device=d)
+        self.impedance = WristImpedance(cfg.impedance, w, device=d)
+        self.clik = Clik(w, cfg.clik, device=d)
+        hm_cfg = dataclasses.replace(cfg.hand_model, compensation=cfg.h_comp_mode)
+        self.hand_model = HandModel(w, hm_cfg, max_contacts=_FINGERS, device=d)
+
+        # Nominal grasp geometry in W (see the module docstring).
+        fk = finger_kinematics(hand_q0, device=d)
+        tips = fk["frames"][:, :, 3, :3].astype(np.float64)  # (w, 3, 3) frame-4 origins in W
+        axis = tips[:, 2] - 0.5 * (tips[:, 0] + tips[:, 1])
+        axis[:, 2] = 0.0
+        norm = np.linalg.norm(axis, axis=1, keepdims=True)
+        if np.any(norm < 1e-6):
+            raise ValueError("initial_hand_q: the thumb does not oppose fingers 1 and 2 (no grasp axis)")
+        axis /= norm
+        normals = np.stack([axis, axis, -axis], axis=1)
+        self._nominal_normal_w = wp.array(normals.astype(np.float32), dtype=wp.vec3, device=d)
+        self._rest_tip_w = wp.array(tips.astype(np.float32), dtype=wp.vec3, device=d)
+        self._nominal_point_w = wp.array(tips.astype(np.float32), dtype=wp.vec3, device=d)
+        self._threshold = wp.full((w, _FINGERS), float(cfg.normal_force_threshold), dtype=wp.float32, device=d)
+        self._base_pose = wp.array(base.astype(np.float32), dtype=wp.transform, device=d)
+
+        # Work arrays (allocated once).
+        z = lambda shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=d)  # noqa: E731
+        self.h_h = z((w, 6))
+        self.h_comp = self.hand_model.h_comp
+        self.contact_point = z((w, _FINGERS), wp.vec3)
+        self.contact_normal = z((w, _FINGERS), wp.vec3)
+        self._contact_force = z((w, _FINGERS), wp.vec3)
+        self._force_n = z((w, _FINGERS))
+        self._object_point = z(w, wp.vec3)
+        self._contact_count = z(w, wp.int32)
+        self._hand_qdd = z((w, robot.HAND_DOF_COUNT))
+        self._time = z(w)
+        self._s_r, self._s_r_dot, self._s_r_ddot = z((w, _FINGERS)), z((w, _FINGERS)), z((w, _FINGERS))
+        self._p0, self._q0 = z(w, wp.vec3), z(w, wp.quat)
+        self._v0, self._a0 = z((w, 6)), z((w, 6))
+        self.arm_q_ref = z((w, robot.ARM_DOF_COUNT))
+        self.arm_qd_ref = z((w, robot.ARM_DOF_COUNT))
+        self.hand_q_ref = z((w, robot.HAND_DOF_COUNT))
+
+        self._arm_q0, self._hand_q0, self._hand_ref0 = arm_q0, hand_q0, hand_ref0
+        self._arm_period = 1.0 / float(cfg.arm_rate_hz)
+        self._hand_period = 1.0 / float(cfg.hand_rate_hz)
+        self.reset()
+
+    # ---------------------------------------------------------------------------------------------
+    def reset(self, t0: float = 0.0) -> None:
+        """Restart at time ``t0``: CLIK state from the initial joints, planner at the initial squeeze
+        (or x_d = 0), impedance error zero; both loops fire at the next :meth:`step`."""
+        w = self.world_count
+        hand_start = self._hand_q0 if self._hand_ref0 is None else self._hand_ref0
+        self.clik.reset(self._arm_q0, hand_start)
+        self.impedance.reset()
+        self.planner.reset(t0)
+        if self._hand_ref0 is not None:
+            fk0 = finger_kinematics(self._hand_q0, device=self.device)["frames"][:, :, 3, :3]
+            fk1 = finger_kinematics(self._hand_ref0, device=self.device)["frames"][:, :, 3, :3]
+            n = self._nominal_normal_w.numpy()
+            x0 = np.einsum("wjk,wjk->wj", n, fk1 - fk0)
+            x0 = np.clip(x0, np.asarray(self.planner.reference_min.numpy()), self.planner.reference_max.numpy())
+            z0 = x0 / self.planner.integral_gain.numpy()
+            z0 = np.clip(z0, -self.planner.integral_limit.numpy(), self.planner.integral_limit.numpy())
+            self.planner.x_d.assign(x0.astype(np.float32))
+            self.planner.integral.assign(z0.astype(np.float32))
+        self.grasp.reset()
+        # Publish the start references until the first ticks overwrite them.
+        self.arm_q_ref.assign(self.clik.q_r.numpy()[:, :7])
+        self.arm_qd_ref.zero_()
+        start = self._hand_q0 if self._hand_ref0 is None else self._hand_ref0
+        self.hand_q_ref.assign(np.asarray(start, dtype=np.float32).reshape(w, -1))
+        self._next_arm = float(t0)
+        self._next_hand = float(t0)
+        self.arm_ticks = 0
+        self.hand_ticks = 0
+
+    # ---------------------------------------------------------------------------------------------
+    PARAM_BLOCKS = ("grasp", "planner", "impedance", "clik", "hand_model")
+
+    def set_world_param(self, name: str, values) -> None:
+        """Set a per-world parameter of a block, named ``"<block>.<param>"``.
+
+        Blocks and parameters: ``grasp.desired_normal_forces`` (world_count, 3) [N];
+        ``planner.<FingerPlanner.PARAMS>``; ``impedance.<WristImpedance.PARAMS>``;
+        ``clik.kv`` / ``clik.ke`` ((9,) or (world_count, 9)), ``clik.ks``; ``hand_model.body_inertia``
+        ((9, 10) or (world_count, 9, 10)), ``hand_model.full_compensation`` (bool or (world_count,)).
+        The block validates the values.
+        """
+        allowed = (
+            [f"grasp.{p}" for p in GraspModel.PARAMS]
+            + [f"planner.{p}" for p in FingerPlanner.PARAMS]
+            + [f"impedance.{p}" for p in WristImpedance.PARAMS]
+            + ["clik.kv", "clik.ke", "clik.ks", "hand_model.body_inertia", "hand_model.full_compensation"]
+        )
+        if not isinstance(name, str) or name not in allowed:
+            raise ValueError(f"name: expected one of {allowed}, got {name!r}")
+        block, param = name.split(".", 1)
+        if block == "clik":
+            self.clik.set_gains(**{param: values})
+        elif name == "hand_model.body_inertia":
+            self.hand_model.set_body_inertia(values)
+        elif name == "hand_model.full_compensation":
+            self.hand_model.set_compensation(values)
+        else:
+            getattr(self, block).set_world_param(param, values)
+
+    # ---------------------------------------------------------------------------------------------
+    def step(self, sensors, time_s: float, desired: DesiredWrist) -> None:
+        """Run the loops whose period has elapsed at ``time_s`` (all worlds share the clock).
+
+        Args:
+            sensors: a :class:`wamhand_warp.sensors.Sensors` (or an object with the same output
+                arrays: ``arm_q``, ``arm_qd``, ``hand_q``, ``hand_qd``, ``ft_wrench``,
+                ``tactile_force``, ``tactile_centroid``, ``tactile_time``).
+            time_s: current simulation time [s] (a Python float).
+            desired: the desired wrist trajectory at ``time_s`` (world frame).
+
+        No allocation, no host sync: every block is one launch over all worlds.
+        """
+        t = float(time_s)
+        if not math.isfinite(t):
+            raise ValueError(f"time_s: expected a finite time [s], got {time_s!r}")
+        eps = 1e-9
+        arm_due = t + eps >= self._next_arm
+        hand_due = t + eps >= self._next_hand
+        if not (arm_due or hand_due):
+            return
+        d, w = self.device, self.world_count
+        # Palm state and contacts from the latest samples (both loops need them).
+        self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
+        wp.launch(
+            _build_contacts_kernel,
+            dim=w,
+            inputs=[self.hand_model.palm_pose, sensors.tactile_force, sensors.tactile_centroid,
+                    self._nominal_point_w, self._nominal_normal_w, self._threshold],  # fmt: skip
+            outputs=[self.contact_point, self.contact_normal, self._contact_force, self._force_n,
+                     self._object_point, self._contact_count],  # fmt: skip
+            device=d,
+        )
+        if hand_due:
+            self._time.fill_(t)
+            self.grasp.step(self._object_point, self.contact_point, self.contact_normal, self._force_n)
+            self.planner.step(self.grasp.desired_internal_normal, self.grasp.f_internal_n, self._force_n,
+                              sensors.tactile_time, self._time, self._hand_period)  # fmt: skip
+            wp.launch(
+                _finger_reference_kernel,
+                dim=(w, _FINGERS),
+                inputs=[self._nominal_normal_w, self._rest_tip_w, self.planner.x_d, self.planner.nu, self.planner.nu_dot],
+                outputs=[self._s_r, self._s_r_dot, self._s_r_ddot],
+                device=d,
+            )
+        if arm_due:
+            wp.launch(_rotate_wrist_wrench_kernel, dim=w, inputs=[self.hand_model.palm_pose, sensors.ft_wrench],
+                      outputs=[self.h_h], device=d)  # fmt: skip
+            self.hand_model.step(
+                hand_q=sensors.hand_q, hand_qd=sensors.hand_qd, hand_qdd=self._hand_qdd,
+                contact_count=self._contact_count, contact_point=self.contact_point,
+                contact_force=self._contact_force, with_matrices=False,
+            )  # fmt: skip
+            self.impedance.step(desired.p_d, desired.q_d, desired.v_d, desired.a_d, self.h_h, self.h_comp,
+                                self._arm_period)  # fmt: skip
+            imp = self.impedance
+            wp.launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
+                      outputs=[self._p0, self._q0, self._v0, self._a0], device=d)  # fmt: skip
+            self.clik.step(
+                wrist_pos_ref=self._p0, wrist_quat_ref=self._q0, wrist_twist_ref=self._v0, wrist_accel_ref=self._a0,
+                finger_pos_ref=self._s_r, finger_vel_ref=self._s_r_dot, finger_acc_ref=self._s_r_ddot,
+                finger_normal=self._nominal_normal_w, dt=self._arm_period,
+            )  # fmt: skip
+            wp.copy(self.arm_q_ref, self.clik.arm_q_ref)
+            wp.copy(self.arm_qd_ref, self.clik.arm_qd_ref)
+            self._next_arm = _advance(self._next_arm, self._arm_period, t)
+            self.arm_ticks += 1
+        if hand_due:
+            wp.copy(self.hand_q_ref, self.clik.hand_q_ref)
+            self._next_hand = _advance(self._next_hand, self._hand_period, t)
+            self.hand_ticks += 1
+
+
+def _advance(next_time: float, period: float, now: float) -> float:
+    """Next firing time: one period later, skipping missed periods (no burst of catch-up ticks)."""
+    next_time += period
+    if next_time <= now + 1e-9:
+        next_time += period * math.ceil((now + 1e-9 - next_time) / period + 1e-12)
+    return next_time
