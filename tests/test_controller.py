@@ -13,11 +13,11 @@ from wamhand_warp.scene import SceneCfg, initial_configuration
 
 #: Faster integral action than the planner defaults (closed-loop time constant ~0.8 s instead of ~2.5 s
 #: on the scene's finger-servo contact stiffness), so the test converges in 5 s of simulated time.
-FAST_PLANNER = FingerPlannerCfg(integral_gain=(1.5e-3,) * 3, force_gain=(3e-4,) * 3)
+FAST_PLANNER = FingerPlannerCfg()  # defaults: force-loop time constant ~0.8 s on this contact
 
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():
-    """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 15 %, no slip."""
+    """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 10 %, no slip."""
     from wamhand_warp.simulation import RunCfg, Simulation, object_in_palm
 
     duration = 5.0
@@ -41,7 +41,7 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
             forces.append(sim.true_pad_forces()[0, :3])
     assert ctl.arm_ticks == steps // 2 + 1 and ctl.hand_ticks == steps // 10 + 1  # first tick at t = dt
     final = np.mean(forces[-5:], axis=0)  # last 0.5 s
-    np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.15)
+    np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.10)
     assert slip < 0.01
 
 

@@ -112,8 +112,10 @@ class SensorCfg:
     """Tactile quantisation step [N/cm^2] (12-bit raw / 256)."""
     tactile_range_n_cm2: float = TACTILE_FULL_SCALE
     """Tactile saturation: readings are clipped to [0, this] [N/cm^2] (4095 / 256)."""
-    tactile_spread_sigma_finger_m: float = 0.003
-    """Gaussian spread of a contact over fingertip cells [m] (about one cell pitch), > 0."""
+    tactile_spread_sigma_finger_m: float = 0.005
+    """Gaussian spread of a contact over fingertip cells [m], > 0. ESTIMATE: the pad's elastomer cover
+    spreads a fingertip load over about 1 cm; with 3 mm, the case study's 10 N thumb load (touching
+    at the curved tip, 14 mm^2 cells) saturated cells at 16 N/cm^2 and the estimate read 20 % low."""
     tactile_spread_sigma_palm_m: float = 0.006
     """Gaussian spread of a contact over palm cells [m], > 0."""
     tactile_margin_m: float = 0.003
