@@ -1,0 +1,248 @@
+"""Output writers: figures (matplotlib), the Rerun recording, the manifest, the viewer helper."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wamhand_warp import figures, manifest, recording
+
+T, W = 200, 2
+PHASES = {"motion start": 2.4, "table contact": 3.2, "motion end": 4.0}
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path.name}: not a PNG"
+    assert data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def mjcf_text() -> str:
+    from wamhand_warp.scene import SceneCfg, scene_mjcf
+
+    return scene_mjcf(SceneCfg())
+
+
+def _synthetic_record(mjcf: str | None, *, full: bool = True) -> dict:
+    """Analytic signals on T samples (dt = 25 ms, 5 s) in W worlds."""
+    t = np.linspace(0.0, 5.0, T)
+    w = np.arange(W)[None, :, None]
+    s = np.sin(2 * np.pi * 0.4 * t)[:, None, None]
+    c = np.cos(2 * np.pi * 0.4 * t)[:, None, None]
+    desired = np.broadcast_to(np.array([5.0, 5.0, 10.0]), (T, W, 3)).astype(np.float32)
+    true_force = np.concatenate([desired * (1 - np.exp(-t))[:, None, None], 0.5 * np.abs(s) + 0 * w], axis=2)
+    rec: dict = {
+        "time": t,
+        "true_force": true_force.astype(np.float32),
+        "tactile_force": (true_force + 0.2 * s).astype(np.float32),
+        "desired_force": desired,
+        "interaction_wrench": np.concatenate([3 * s * np.ones((1, W, 3)), 0.3 * c * np.ones((1, W, 3))], axis=2),
+        "ft_wrench": np.concatenate([3 * s * np.ones((1, W, 3)), 0.3 * c * np.ones((1, W, 3))], axis=2),
+        "clik_error": 1e-3 * np.tile(s, (1, W, 9)) * (1 + w),
+        "object_pose_error": 1e-2 * np.tile(c, (1, W, 6)),
+        "push_wrench": np.concatenate([10 * np.clip(s, 0, None) * np.ones((1, W, 3)), np.zeros((T, W, 3))], axis=2),
+        "phases": dict(PHASES),
+    }
+    if not full:
+        return rec
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(mjcf)
+    data = mujoco.MjData(model)
+    names = [model.body(b).name for b in range(1, model.nbody)]
+    body_q = np.zeros((T, W, len(names), 7))
+    obj = names.index("object")
+    for k in range(T):
+        data.qpos[:] = model.qpos0
+        data.qpos[1] = 0.5 + 0.3 * s[k, 0, 0]  # J2 swings
+        mujoco.mj_forward(model, data)
+        body_q[k, :, :, 0:3] = data.xpos[1:]
+        body_q[k, :, :, 3:6] = data.xquat[1:, 1:4]
+        body_q[k, :, :, 6] = data.xquat[1:, 0]
+    body_q[:, :, obj, 0:3] = np.array([0.55, 0.0, 0.5]) + 0.1 * t[:, None, None] * np.array([1.0, 0.0, -1.0])
+    rec["body_q"] = body_q.astype(np.float32)
+    rec["body_names"] = names
+    C = 8
+    cnt = (np.arange(T) % (C + 1))[:, None] * np.ones((1, W), dtype=np.int32)
+    rec["contact_count"] = cnt.astype(np.int32)
+    rec["contact_point"] = (body_q[:, :, obj, None, 0:3] + 0.05 * np.random.default_rng(0).standard_normal((T, W, C, 3))).astype(
+        np.float32
+    )
+    rec["contact_force"] = np.tile(np.array([0.0, 0.0, 5.0], np.float32), (T, W, C, 1))
+    rec["tactile_pressure"] = (np.abs(s)[..., None] * np.linspace(0, 1.5, 24)[None, None, None, :] * np.ones((1, W, 4, 1))).astype(
+        np.float32
+    )
+    rec["mjcf"] = mjcf
+    return rec
+
+
+# ------------------------------------------------------------------------------------------ figures
+
+
+def test_write_figures_all_files(tmp_path, mjcf_text):
+    rec = _synthetic_record(mjcf_text, full=False)
+    paths = figures.write_figures(rec, tmp_path, world=1, phases=PHASES)
+    assert [p.name for p in paths] == list(figures.FIGURE_FILES)
+    for p in paths:
+        assert p.parent == tmp_path / "figures" and p.is_file()
+        width, height = _png_size(p)
+        assert 600 <= width <= 2000 and 300 <= height <= 2000, (p.name, width, height)
+        assert 10_000 < p.stat().st_size < 2_000_000, p.name
+
+
+def test_write_figures_skips_missing_data(tmp_path):
+    rec = {"time": np.linspace(0, 1, 50), "true_force": np.ones((50, 1, 4)), "clik_error": np.zeros((50, 1, 6))}
+    paths = figures.write_figures(rec, tmp_path)
+    assert sorted(p.name for p in paths) == ["fig3_contact_forces.png", "fig6_clik_error.png"]
+    with pytest.raises(ValueError, match="time"):
+        figures.write_figures({"true_force": np.ones((5, 1, 4))}, tmp_path)
+
+
+def test_plot_sweep_discrete_and_continuous(tmp_path):
+    rng = np.random.default_rng(1)
+    discrete = [{"friction": f, "success": bool(rng.random() < f)} for f in (0.2, 0.4, 0.8) for _ in range(10)]
+    rates = figures.sweep_rates(discrete, "friction")
+    assert [r[3] for r in rates] == [10, 10, 10]
+    cont = [{"mass": float(m), "success": bool(m < 0.5)} for m in rng.uniform(0.1, 1.0, 60)]
+    rates = figures.sweep_rates(cont, "mass", bins=6)
+    assert 1 <= len(rates) <= 6 and sum(r[3] for r in rates) == 60
+    assert rates[0][2] / rates[0][3] == 1.0 and rates[-1][2] == 0
+    for rows, name in ((discrete, "friction"), (cont, "mass"), ([{"x": 1}], "x")):
+        out = figures.plot_sweep(rows, name, tmp_path / f"sweep_{name}.png")
+        _png_size(out)
+        assert out.stat().st_size > 5_000
+
+
+# ------------------------------------------------------------------------------------------ recording
+
+
+def _rrd_entities(path: Path) -> tuple[set[str], int] | None:
+    """Entity paths and blueprint count of an .rrd, or None when this rerun has no reader."""
+    import rerun as rr
+
+    reader_cls = getattr(getattr(rr, "chunk", None), "RrdReader", None)
+    if reader_cls is None:
+        return None
+    reader = reader_cls(path)
+    ents = {c.entity_path for c in reader.stream().to_chunks()}
+    return ents, len(reader.blueprints())
+
+
+def test_subsample_indices():
+    t = np.arange(0.0, 2.0, 0.001)
+    idx = recording.subsample_indices(t, 50)
+    assert idx[0] == 0 and idx[-1] == t.size - 1
+    assert 100 <= idx.size <= 101
+    assert np.all(np.diff(t[idx[:-1]]) >= 0.02 - 1e-9)
+    assert recording.subsample_indices(t[:3], 0).tolist() == [0, 1, 2]
+
+
+def test_write_recording_full(tmp_path, mjcf_text):
+    rec = _synthetic_record(mjcf_text)
+    path = recording.write_recording(rec, tmp_path / "run.rrd", mjcf_text, world=1, max_rate_hz=20)
+    assert path.is_file() and path.stat().st_size > 20_000
+    assert path.read_bytes()[:4] == b"RRF2"  # rerun's file magic (0.41)
+    got = _rrd_entities(path)
+    if got is None:
+        pytest.skip("this rerun-sdk has no .rrd reader")
+    ents, n_blueprints = got
+    assert n_blueprints == 1
+    expected = {
+        "/world/bodies/object",
+        "/world/bodies/object/geoms/boxes",
+        "/world/bodies/object/geoms/capsules",
+        "/world/bodies/wam_base/geoms/cylinders",
+        "/world/bodies/bh_f1_outer/tactile",
+        "/world/bodies/bh_palm/tactile",
+        "/world/static_geoms/boxes",
+        "/world/contacts/points",
+        "/world/contacts/forces",
+        "/tactile/finger1",
+        "/tactile/palm",
+        "/plots/fig3_contact_forces/thumb/desired",
+        "/plots/fig5_interaction_wrench/torque/mz",
+        "/plots/fig6_clik_error/fingers/thumb",
+        "/plots/fig7_object_pose_error/orientation/z",
+        "/plots/push/force/fx",
+        "/events",
+    }
+    assert expected <= ents, sorted(expected - ents)
+
+
+def test_write_recording_missing_optional_keys(tmp_path, mjcf_text):
+    full = _synthetic_record(mjcf_text)
+    # Only the time and one series, no geometry.
+    minimal = {"time": full["time"], "clik_error": full["clik_error"]}
+    p1 = recording.write_recording(minimal, tmp_path / "minimal.rrd", None)
+    assert p1.stat().st_size > 0
+    # Geometry and poses but no contacts, tactile, plots or phases; body_names lacking the arm.
+    names = full["body_names"]
+    keep = [i for i, n in enumerate(names) if not n.startswith("wam_link")]
+    partial = {"time": full["time"], "body_q": full["body_q"][:, :, keep], "body_names": [names[i] for i in keep]}
+    p2 = recording.write_recording(partial, tmp_path / "partial.rrd", mjcf_text, world=0)
+    got = _rrd_entities(p2)
+    if got is not None:
+        ents = got[0]
+        assert "/world/bodies/object" in ents and "/world/bodies/wam_base" in ents  # welded: static pose
+        assert "/world/bodies/wam_link3" not in ents and not any(e.startswith("/plots") for e in ents)
+    # A bad MJCF does not lose the rest.
+    p3 = recording.write_recording(minimal, tmp_path / "bad.rrd", "<mujoco><worldbody><geom/></mujoco")
+    assert p3.stat().st_size > 0
+    with pytest.raises(ValueError, match="time"):
+        recording.write_recording({}, tmp_path / "none.rrd", None)
+
+
+def test_open_viewer_without_display(tmp_path, monkeypatch, mjcf_text):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    path = recording.write_recording({"time": np.linspace(0, 1, 10)}, tmp_path / "v.rrd", None)
+    assert recording.view_command(path) == f"rerun {path}"
+    msg = recording.open_viewer(path)
+    assert isinstance(msg, str) and f"rerun {path}" in msg
+    assert "viewer started" not in msg
+
+
+# ------------------------------------------------------------------------------------------ manifest
+
+_MANIFEST_KEYS = {
+    "created_utc",
+    "cfg_hash",
+    "seed",
+    "device",
+    "wall_time_s",
+    "python",
+    "platform",
+    "cpu_count",
+    "packages",
+}
+
+
+def test_manifest(tmp_path):
+    path = manifest.write_manifest(tmp_path / "out", cfg_hash="abc123", seed=7, device="cpu", wall_time_s=1.5, extra={"n": np.int64(3)})
+    man = json.loads(path.read_text())
+    assert path.name == "manifest.json"
+    assert _MANIFEST_KEYS <= set(man)
+    assert set(manifest.PACKAGES) <= set(man["packages"])
+    assert man["packages"]["numpy"] == np.__version__
+    assert man["seed"] == 7 and man["cfg_hash"] == "abc123" and man["wall_time_s"] == 1.5 and man["extra"] == {"n": 3}
+    assert man["created_utc"].endswith("+00:00")
+    repo = Path(manifest.__file__).resolve().parent.parent
+    if shutil.which("git") is None or not (repo / ".git").exists():
+        assert "git" not in man
+        pytest.skip("not in a git work tree")
+    assert re.fullmatch(r"[0-9a-f]{40}", man["git"]["revision"])
+    assert isinstance(man["git"]["dirty"], bool)
+
+
+def test_manifest_outside_repo(tmp_path):
+    assert manifest.git_info(tmp_path) is None
+    man = manifest.build_manifest(cfg_hash="x", seed=0, device="cpu", wall_time_s=0.0, repo_path=tmp_path)
+    assert "git" not in man

@@ -1,0 +1,335 @@
+"""Matplotlib figures of one world of a case-study run (paper section IV, Figs. 3, 5, 6, 7).
+
+:func:`write_figures` takes a *record*: a mapping (or an object with attributes) of NumPy arrays
+sampled at ``T`` times in ``W`` worlds,
+
+==================  ============  ================================================================
+key                 shape         meaning
+==================  ============  ================================================================
+time                (T,)          simulation time [s] (required)
+true_force          (T, W, 4)     engine normal force per pad [N] (finger 1, finger 2, thumb, palm)
+tactile_force       (T, W, 4)     tactile estimate of the normal force [N]
+desired_force       (T, W, 3)     desired normal force [N]
+interaction_wrench  (T, W, 6)     h_h - h_comp in the base frame [N, N m]
+clik_error          (T, W, 9)     wrist position [m], wrist orientation (vector part), fingers [m]
+object_pose_error   (T, W, 6)     object position [m] (base frame), orientation [rad]
+push_wrench         (T, W, 6)     the person's wrench on the object [N, N m]
+phases              dict          named times [s] drawn as vertical lines (optional)
+==================  ============  ================================================================
+
+Every key but ``time`` is optional: a figure whose data are missing is not written, a curve whose
+data are missing is left out. Matplotlib (Agg backend) is imported inside the functions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Figure files written by :func:`write_figures`, under ``<out_dir>/figures``.
+FIGURE_FILES = (
+    "fig3_contact_forces.png",
+    "fig5_interaction_wrench.png",
+    "fig6_clik_error.png",
+    "fig7_object_pose_error.png",
+    "push_profile.png",
+)
+
+_FINGER_NAMES = ("finger 1", "finger 2", "thumb")
+_XYZ = ("x", "y", "z")
+_XYZ_COLORS = ("tab:red", "tab:green", "tab:blue")
+
+
+def record_get(record: Any, key: str) -> Any:
+    """``record[key]`` for a mapping (``record.key`` otherwise); None when absent."""
+    if record is None:
+        return None
+    if isinstance(record, Mapping) or hasattr(record, "keys"):
+        try:
+            return record[key] if key in record else None
+        except Exception:  # noqa: BLE001 - e.g. an NpzFile raising on odd keys
+            return None
+    return getattr(record, key, None)
+
+
+def world_series(record: Any, key: str, world: int, min_cols: int = 1) -> np.ndarray | None:
+    """``record[key][:, world]`` as float64 (T, k), or None when absent / malformed.
+
+    Accepts (T, W, k) and (T, W) (treated as k = 1).
+    """
+    a = record_get(record, key)
+    if a is None:
+        return None
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 3:
+        if not (0 <= world < a.shape[1]):
+            return None
+        out = a[:, world, :]
+    elif a.ndim == 2:
+        out = a[:, world : world + 1] if world < a.shape[1] else None
+    else:
+        return None
+    if out is None or out.shape[1] < min_cols:
+        return None
+    return out
+
+
+def _phases(record: Any, phases: Mapping[str, float] | None) -> dict[str, float]:
+    if phases is None:
+        phases = record_get(record, "phases")
+    if not phases:
+        return {}
+    out = {}
+    for name, t in dict(phases).items():
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(t):
+            out[str(name)] = t
+    return out
+
+
+def _draw_phases(axes, phases: dict[str, float], label_axis=None) -> None:
+    """Vertical dashed lines at the phase times; names written on ``label_axis`` (the top one)."""
+    if not phases:
+        return
+    for ax in axes:
+        for t in phases.values():
+            ax.axvline(t, color="0.45", linestyle="--", linewidth=0.8, zorder=0)
+    if label_axis is not None:
+        import matplotlib.transforms as mtransforms
+
+        trans = mtransforms.blended_transform_factory(label_axis.transData, label_axis.transAxes)
+        for name, t in phases.items():
+            label_axis.text(t, 1.01, name, transform=trans, rotation=30, fontsize=7, ha="left", va="bottom", color="0.3")
+
+
+def _new_figure(rows: int, title: str, height_per_row: float = 2.3):
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(8.0, 1.2 + height_per_row * rows), squeeze=False)
+    axes = list(axes[:, 0])
+    fig.suptitle(title, fontsize=11)
+    for ax in axes:
+        ax.grid(True, linewidth=0.4, alpha=0.6)
+    axes[-1].set_xlabel("time [s]")
+    return fig, axes
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_xyz(ax, t, data, scale: float, fmt: str = "{}", linestyle="-") -> None:
+    for k in range(3):
+        ax.plot(t, scale * data[:, k], color=_XYZ_COLORS[k], linestyle=linestyle, linewidth=1.0, label=fmt.format(_XYZ[k]))
+    ax.legend(loc="upper right", fontsize=7, ncol=3)
+
+
+def _fig3(record, t, world, phases, path: Path) -> Path | None:
+    true_f = world_series(record, "true_force", world, 3)
+    tact_f = world_series(record, "tactile_force", world, 3)
+    des_f = world_series(record, "desired_force", world, 3)
+    if true_f is None and tact_f is None and des_f is None:
+        return None
+    fig, axes = _new_figure(3, f"Normal contact forces, world {world} (cf. paper Fig. 3)")
+    for i, ax in enumerate(axes):
+        if true_f is not None:
+            ax.plot(t, true_f[:, i], color="tab:blue", linewidth=1.0, label="true (engine)")
+        if tact_f is not None:
+            ax.plot(t, tact_f[:, i], color="tab:orange", linewidth=0.9, alpha=0.9, label="tactile estimate")
+        if des_f is not None:
+            ax.plot(t, des_f[:, i], color="k", linestyle="--", linewidth=1.0, label="desired")
+        ax.set_ylabel(f"{_FINGER_NAMES[i]}\nnormal force [N]")
+        ax.legend(loc="upper right", fontsize=7, ncol=3)
+    _draw_phases(axes, phases, axes[0])
+    return _save(fig, path)
+
+
+def _fig5(record, t, world, phases, path: Path) -> Path | None:
+    h = world_series(record, "interaction_wrench", world, 6)
+    if h is None:
+        return None
+    fig, axes = _new_figure(2, f"Wrist interaction forces and torques (base frame), world {world} (cf. paper Fig. 5)", 2.8)
+    _plot_xyz(axes[0], t, h[:, 0:3], 1.0, "f{}")
+    axes[0].set_ylabel("force [N]")
+    _plot_xyz(axes[1], t, h[:, 3:6], 1.0, "m{}")
+    axes[1].set_ylabel("torque [N m]")
+    _draw_phases(axes, phases, axes[0])
+    return _save(fig, path)
+
+
+def _fig6(record, t, world, phases, path: Path) -> Path | None:
+    e = world_series(record, "clik_error", world, 6)
+    if e is None:
+        return None
+    rows = 3 if e.shape[1] >= 9 else 2
+    fig, axes = _new_figure(rows, f"Closed-loop inverse kinematics error, world {world} (cf. paper Fig. 6)")
+    _plot_xyz(axes[0], t, e[:, 0:3], 1e3, "e_p,{}")
+    axes[0].set_ylabel("wrist position\nerror [mm]")
+    _plot_xyz(axes[1], t, e[:, 3:6], 1.0, "e_o,{}")
+    axes[1].set_ylabel("wrist orientation error\n(quat. vector part) [-]")
+    if rows == 3:
+        for i in range(3):
+            axes[2].plot(t, 1e3 * e[:, 6 + i], linewidth=1.0, label=_FINGER_NAMES[i])
+        axes[2].set_ylabel("finger error along\nthe normal [mm]")
+        axes[2].legend(loc="upper right", fontsize=7, ncol=3)
+    _draw_phases(axes, phases, axes[0])
+    return _save(fig, path)
+
+
+def _fig7(record, t, world, phases, path: Path) -> Path | None:
+    e = world_series(record, "object_pose_error", world, 6)
+    if e is None:
+        return None
+    fig, axes = _new_figure(2, f"Object pose error (base frame), world {world} (cf. paper Fig. 7)", 2.8)
+    _plot_xyz(axes[0], t, e[:, 0:3], 1e3, "{}")
+    axes[0].set_ylabel("position error [mm]")
+    _plot_xyz(axes[1], t, e[:, 3:6], 1.0, "{}")
+    axes[1].set_ylabel("orientation error [rad]")
+    _draw_phases(axes, phases, axes[0])
+    return _save(fig, path)
+
+
+def _push(record, t, world, phases, path: Path) -> Path | None:
+    p = world_series(record, "push_wrench", world, 3)
+    if p is None:
+        return None
+    rows = 2 if p.shape[1] >= 6 else 1
+    fig, axes = _new_figure(rows, f"Human push on the object handle, world {world} (paper Sec. IV, Fig. 5 set-up)", 2.8)
+    _plot_xyz(axes[0], t, p[:, 0:3], 1.0, "f{}")
+    axes[0].set_ylabel("push force [N]")
+    if rows == 2:
+        _plot_xyz(axes[1], t, p[:, 3:6], 1.0, "m{}")
+        axes[1].set_ylabel("push torque [N m]")
+    _draw_phases(axes, phases, axes[0])
+    return _save(fig, path)
+
+
+def write_figures(record: Any, out_dir: str | Path, world: int = 0, phases: Mapping[str, float] | None = None) -> list[Path]:
+    """Write the case-study figures of ``world`` under ``<out_dir>/figures``; return their paths.
+
+    ``phases`` ({name: time [s]}, default ``record["phases"]``) are drawn as vertical lines. A
+    figure whose data are missing from the record is skipped (and not returned).
+    """
+    t = record_get(record, "time")
+    if t is None:
+        raise ValueError("record: missing 'time'")
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    ph = _phases(record, phases)
+    fig_dir = Path(out_dir) / "figures"
+    makers = (_fig3, _fig5, _fig6, _fig7, _push)
+    out: list[Path] = []
+    for make, name in zip(makers, FIGURE_FILES, strict=True):
+        p = make(record, t, world, ph, fig_dir / name)
+        if p is not None:
+            out.append(p)
+    return out
+
+
+_SUCCESS_KEYS = ("success", "succeeded", "ok", "passed")
+
+
+def _row_success(row: Mapping[str, Any]) -> bool | None:
+    for k in _SUCCESS_KEYS:
+        if k in row and row[k] is not None:
+            return bool(row[k])
+    return None
+
+
+def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return (0.0, 0.0)
+    p = k / n
+    den = 1.0 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def sweep_rates(results_rows: Sequence[Mapping[str, Any]], param_name: str, max_levels: int = 10, bins: int = 8):
+    """Success rate per parameter level: list of (label, x, successes, count).
+
+    A parameter with at most ``max_levels`` distinct values (or non-numeric) is grouped by value;
+    a continuous one is cut into ``bins`` equal-width bins (x = bin centre). Rows without the
+    parameter or without a success flag (``success`` / ``succeeded`` / ``ok`` / ``passed``) are ignored.
+    """
+    pairs = []
+    for row in results_rows:
+        if param_name not in row:
+            continue
+        s = _row_success(row)
+        if s is None:
+            continue
+        pairs.append((row[param_name], s))
+    if not pairs:
+        return []
+    values = [v for v, _ in pairs]
+    numeric = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values)
+    distinct = sorted(set(values), key=lambda v: (v if numeric else str(v)))
+    if not numeric or len(distinct) <= max_levels:
+        out = []
+        for i, d in enumerate(distinct):
+            ss = [s for v, s in pairs if v == d]
+            out.append((f"{d:g}" if numeric else str(d), float(d) if numeric else float(i), sum(ss), len(ss)))
+        return out
+    x = np.asarray(values, dtype=np.float64)
+    s = np.asarray([s for _, s in pairs], dtype=bool)
+    edges = np.linspace(x.min(), x.max(), bins + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
+    out = []
+    for b in range(bins):
+        m = idx == b
+        if not m.any():
+            continue
+        out.append((f"[{edges[b]:.3g}, {edges[b + 1]:.3g}]", 0.5 * (edges[b] + edges[b + 1]), int(s[m].sum()), int(m.sum())))
+    return out
+
+
+def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_path: str | Path) -> Path:
+    """Plot the success rate (with 95 % Wilson intervals and counts) against a swept parameter."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    rates = sweep_rates(results_rows, param_name)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    if rates:
+        xs = np.array([r[1] for r in rates])
+        p = np.array([r[2] / r[3] for r in rates])
+        lo_hi = np.array([_wilson(r[2], r[3]) for r in rates])
+        yerr = np.vstack([p - lo_hi[:, 0], lo_hi[:, 1] - p])
+        ax.errorbar(xs, 100 * p, yerr=100 * yerr, marker="o", capsize=3, linewidth=1.2)
+        for x, pp, r in zip(xs, p, rates, strict=True):
+            ax.annotate(f"{r[2]}/{r[3]}", (x, 100 * pp), textcoords="offset points", xytext=(0, 7), ha="center", fontsize=7)
+        if not all(r[0] == f"{r[1]:g}" for r in rates):
+            ax.set_xticks(xs)
+            ax.set_xticklabels([r[0] for r in rates], rotation=30, ha="right", fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no rows with this parameter and a success flag", transform=ax.transAxes, ha="center")
+    ax.set_ylim(-5, 110)
+    ax.set_xlabel(param_name)
+    ax.set_ylabel("success rate [%]")
+    ax.set_title(f"Grasp-and-transport success vs {param_name} (paper Sec. IV task)")
+    ax.grid(True, linewidth=0.4, alpha=0.6)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+    return out_path

@@ -1,0 +1,113 @@
+"""Provenance manifest (``manifest.json``) of a run: versions, platform, git revision, seed, timing."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+#: Distributions whose versions are recorded (None when not installed).
+PACKAGES = ("wamhand-warp", "warp-lang", "newton", "mujoco", "mujoco-warp", "numpy", "rerun-sdk", "typer")
+MANIFEST_NAME = "manifest.json"
+
+
+def package_versions(names=PACKAGES) -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _git(args: list[str], cwd: Path) -> str | None:
+    try:
+        res = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return res.stdout.strip() if res.returncode == 0 else None
+
+
+def git_info(path: str | Path | None = None) -> dict[str, Any] | None:
+    """``{"revision": <40 hex>, "dirty": bool}`` of the git work tree holding ``path`` (default: this
+    package's source), or None when it is not in a repository (or git is missing)."""
+    cwd = Path(path) if path is not None else Path(__file__).resolve().parent
+    if cwd.is_file():
+        cwd = cwd.parent
+    if not cwd.exists():
+        return None
+    rev = _git(["rev-parse", "HEAD"], cwd)
+    if not rev:
+        return None
+    status = _git(["status", "--porcelain", "--untracked-files=no"], cwd)
+    return {"revision": rev, "dirty": bool(status) if status is not None else None}
+
+
+def _jsonable(x: Any) -> Any:
+    """Best-effort conversion of NumPy scalars / arrays, paths and tuples for json.dump."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, Path):
+        return str(x)
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    if isinstance(x, (str, int, float, bool)) or x is None:
+        return x
+    return str(x)
+
+
+def build_manifest(*, cfg_hash: str, seed: int, device: str, wall_time_s: float, extra: dict | None = None, repo_path=None) -> dict:
+    """The manifest as a dict (see :func:`write_manifest`)."""
+    man: dict[str, Any] = {
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "cfg_hash": str(cfg_hash),
+        "seed": int(seed),
+        "device": str(device),
+        "wall_time_s": float(wall_time_s),
+        "python": sys.version.split()[0],
+        "python_implementation": platform.python_implementation(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "packages": package_versions(),
+    }
+    git = git_info(repo_path)
+    if git is not None:
+        man["git"] = git
+    if extra:
+        man["extra"] = _jsonable(extra)
+    return man
+
+
+def write_manifest(
+    out_dir: str | Path,
+    *,
+    cfg_hash: str,
+    seed: int,
+    device: str,
+    wall_time_s: float,
+    extra: dict | None = None,
+    repo_path: str | Path | None = None,
+) -> Path:
+    """Write ``<out_dir>/manifest.json`` and return its path.
+
+    Keys: ``created_utc`` (ISO 8601, UTC), ``cfg_hash``, ``seed``, ``device``, ``wall_time_s``,
+    ``python``, ``python_implementation``, ``platform``, ``machine``, ``cpu_count``, ``packages``
+    ({distribution: version or None}), ``git`` ({``revision``, ``dirty``}; absent outside a git work
+    tree; ``repo_path`` defaults to this package's source) and ``extra`` (when given).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    man = build_manifest(cfg_hash=cfg_hash, seed=seed, device=device, wall_time_s=wall_time_s, extra=extra, repo_path=repo_path)
+    path = out_dir / MANIFEST_NAME
+    path.write_text(json.dumps(man, indent=2, sort_keys=False) + "\n")
+    return path

@@ -1,0 +1,553 @@
+"""Rerun (.rrd) recording of one world of a case-study run.
+
+:func:`write_recording` writes, for one world of a record (see :mod:`wamhand_warp.figures` for the
+time-series keys), a Rerun 0.41 recording with
+
+* ``world/bodies/<body>``: each MJCF body's pose over time (``Transform3D`` on the ``sim_time``
+  timeline, from ``body_q`` (T, W, B, 7) = position + quaternion x, y, z, w, subsampled to
+  ``max_rate_hz``) and, static under it, the body's geoms (``Boxes3D``, ``Capsules3D``,
+  ``Cylinders3D``, ``Ellipsoids3D``, ``Mesh3D``; planes as a large thin box). Bodies welded to the
+  world (no joint between them and the world) that are not in ``body_names`` get their static
+  pose from the MJCF; other bodies without a pose are left out.
+* ``world/contacts/points`` / ``world/contacts/forces``: contact points and the hand's force on
+  the object (``contact_point``, ``contact_force`` (T, W, C, 3), ``contact_count`` (T, W)), arrows
+  scaled by ``force_scale`` [m/N] (1 cm per N).
+* ``world/bodies/<pad body>/tactile``: the 24 cells of each pad as coloured points, and
+  ``tactile/<pad>`` the same pressures as a heat-map image (``tactile_pressure`` (T, W, 4, 24)
+  [N/cm^2]; fingertip pads 8 rows x 3 columns, palm 4 x 7).
+* ``plots/...``: ``Scalars`` series of the contact forces, wrist wrench, CLIK and object-pose
+  errors and the push (at the record's full rate), ``events`` a ``TextLog`` of the phase times.
+* a default blueprint: the 3D scene and the tactile heat maps on the left, the plots (one tab per
+  paper figure) on the right.
+
+Every key is optional except ``time``. Open the file with ``rerun <path>`` (:func:`view_command`).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wamhand_warp.figures import record_get, world_series
+
+#: Bodies carrying the tactile pads, in pad order (finger 1, finger 2, thumb, palm).
+PAD_BODIES = ("bh_f1_outer", "bh_f2_outer", "bh_f3_outer", "bh_palm")
+PAD_NAMES = ("finger1", "finger2", "thumb", "palm")
+TIMELINE = "sim_time"
+_PLANE_HALF_EXTENT = 3.0  # [m], for an infinite MuJoCo plane (size 0)
+_PLANE_THICKNESS = 0.002  # [m]
+_HEAT_UPSAMPLE = 8  # pixels per tactile cell in the heat-map images
+
+# MuJoCo geom types (mjtGeom).
+_PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = 0, 1, 2, 3, 4, 5, 6, 7
+
+
+# --------------------------------------------------------------------------------------------- helpers
+
+
+def subsample_indices(t: np.ndarray, max_rate_hz: float) -> np.ndarray:
+    """Indices of ``t`` keeping at most one sample per ``1 / max_rate_hz`` bucket (the first one)."""
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    if t.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if not max_rate_hz or max_rate_hz <= 0:
+        return np.arange(t.size)
+    bucket = np.floor((t - t[0]) * float(max_rate_hz) + 1e-6).astype(np.int64)
+    _, idx = np.unique(bucket, return_index=True)
+    idx = np.sort(idx)
+    if idx[-1] != t.size - 1 and t.size > 1:  # keep the final sample, so the end state is shown
+        idx = np.append(idx, t.size - 1)
+    return idx
+
+
+def _quat_wxyz_to_xyzw(q) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def _quat_to_mat(q_wxyz) -> np.ndarray:
+    w, x, y, z = q_wxyz
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _rgba_u8(rgba) -> np.ndarray:
+    return np.clip(np.round(np.asarray(rgba, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
+
+
+def _heat_colors(values: np.ndarray, vmax: float) -> np.ndarray:
+    """RGBA uint8 colours of ``values`` on [0, vmax] (matplotlib's inferno; a ramp without it)."""
+    x = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64) / max(vmax, 1e-12)), 0.0, 1.0)
+    try:
+        import matplotlib
+
+        cmap = matplotlib.colormaps["inferno"]
+        return (np.asarray(cmap(x)) * 255.0).round().astype(np.uint8)
+    except Exception:  # noqa: BLE001 - matplotlib missing or old
+        out = np.empty(x.shape + (4,), dtype=np.uint8)
+        out[..., 0] = (255 * np.sqrt(x)).astype(np.uint8)
+        out[..., 1] = (255 * x**2).astype(np.uint8)
+        out[..., 2] = (255 * (1 - x) * x * 2).astype(np.uint8)
+        out[..., 3] = 255
+        return out
+
+
+def _entity(name: str) -> str:
+    import rerun as rr
+
+    return rr.escape_entity_path_part(name)
+
+
+# --------------------------------------------------------------------------------------------- geometry
+
+
+def _model_from_mjcf(mjcf_text: str):
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(mjcf_text)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _body_geoms(model, body: int) -> list:
+    """Rerun archetypes of the geoms of one body, in the body frame."""
+    import rerun as rr
+
+    boxes: dict[str, list] = {"half_sizes": [], "centers": [], "quaternions": [], "colors": []}
+    caps: dict[str, list] = {"lengths": [], "radii": [], "translations": [], "quaternions": [], "colors": []}
+    cyls: dict[str, list] = {"lengths": [], "radii": [], "centers": [], "quaternions": [], "colors": []}
+    ells: dict[str, list] = {"half_sizes": [], "centers": [], "quaternions": [], "colors": []}
+    meshes = []
+    start, count = int(model.body_geomadr[body]), int(model.body_geomnum[body])
+    for g in range(start, start + count) if start >= 0 else ():
+        gtype = int(model.geom_type[g])
+        size = np.asarray(model.geom_size[g], dtype=np.float64)
+        pos = np.asarray(model.geom_pos[g], dtype=np.float64)
+        quat = np.asarray(model.geom_quat[g], dtype=np.float64)  # w, x, y, z
+        rgba = np.asarray(model.geom_rgba[g], dtype=np.float64)
+        matid = int(model.geom_matid[g])
+        if matid >= 0:
+            rgba = np.asarray(model.mat_rgba[matid], dtype=np.float64)
+        if rgba[3] <= 0.0:
+            continue
+        color = _rgba_u8(rgba)
+        q_xyzw = _quat_wxyz_to_xyzw(quat)
+        if gtype == _BOX:
+            boxes["half_sizes"].append(size)
+            boxes["centers"].append(pos)
+            boxes["quaternions"].append(q_xyzw)
+            boxes["colors"].append(color)
+        elif gtype == _PLANE:
+            hx = size[0] if size[0] > 0 else _PLANE_HALF_EXTENT
+            hy = size[1] if size[1] > 0 else _PLANE_HALF_EXTENT
+            down = _quat_to_mat(quat) @ np.array([0.0, 0.0, -0.5 * _PLANE_THICKNESS])
+            boxes["half_sizes"].append([hx, hy, 0.5 * _PLANE_THICKNESS])
+            boxes["centers"].append(pos + down)
+            boxes["quaternions"].append(q_xyzw)
+            boxes["colors"].append(color)
+        elif gtype == _CAPSULE:
+            # MuJoCo: centred, along local z, radius size[0], half-length size[1];
+            # Rerun: from (0,0,0) to (0,0,length) before the instance pose is applied.
+            axis = _quat_to_mat(quat)[:, 2]
+            caps["lengths"].append(2.0 * size[1])
+            caps["radii"].append(size[0])
+            caps["translations"].append(pos - size[1] * axis)
+            caps["quaternions"].append(q_xyzw)
+            caps["colors"].append(color)
+        elif gtype == _CYLINDER:
+            cyls["lengths"].append(2.0 * size[1])
+            cyls["radii"].append(size[0])
+            cyls["centers"].append(pos)
+            cyls["quaternions"].append(q_xyzw)
+            cyls["colors"].append(color)
+        elif gtype in (_SPHERE, _ELLIPSOID):
+            ells["half_sizes"].append(np.full(3, size[0]) if gtype == _SPHERE else size)
+            ells["centers"].append(pos)
+            ells["quaternions"].append(q_xyzw)
+            ells["colors"].append(color)
+        elif gtype == _MESH and int(model.geom_dataid[g]) >= 0:
+            mid = int(model.geom_dataid[g])
+            va, vn = int(model.mesh_vertadr[mid]), int(model.mesh_vertnum[mid])
+            fa, fn = int(model.mesh_faceadr[mid]), int(model.mesh_facenum[mid])
+            verts = np.asarray(model.mesh_vert[va : va + vn], dtype=np.float64)
+            faces = np.asarray(model.mesh_face[fa : fa + fn], dtype=np.int64)
+            verts = verts @ _quat_to_mat(quat).T + pos
+            meshes.append(rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=color))
+        # height fields are not drawn
+    out = []
+    if boxes["centers"]:
+        out.append(("boxes", rr.Boxes3D(**boxes, fill_mode="solid")))
+    if caps["lengths"]:
+        out.append(("capsules", rr.Capsules3D(**caps, fill_mode="solid")))
+    if cyls["lengths"]:
+        out.append(("cylinders", rr.Cylinders3D(**cyls, fill_mode="solid")))
+    if ells["centers"]:
+        out.append(("ellipsoids", rr.Ellipsoids3D(**ells, fill_mode="solid")))
+    for i, m in enumerate(meshes):
+        out.append((f"mesh_{i}", m))
+    return out
+
+
+def _log_scene(rec, record, model, data, world: int, idx: np.ndarray, times: np.ndarray, notes: list[str]) -> set[str]:
+    """Static geometry + per-body transforms; returns the names of the bodies placed in the scene."""
+    import rerun as rr
+
+    body_q = record_get(record, "body_q")
+    body_names = record_get(record, "body_names")
+    posed: dict[str, np.ndarray] = {}
+    if body_q is not None and body_names is not None:
+        body_q = np.asarray(body_q)
+        if body_q.ndim == 4 and body_q.shape[-1] == 7 and 0 <= world < body_q.shape[1]:
+            for b, name in enumerate(list(body_names)[: body_q.shape[2]]):
+                posed[str(name)] = np.asarray(body_q[idx, world, b, :], dtype=np.float64)
+        else:
+            notes.append(f"body_q: unexpected shape {body_q.shape}, bodies not animated")
+    placed: set[str] = set()
+    nbody = model.nbody if model is not None else 0
+    names = [model.body(b).name for b in range(nbody)]
+    # Bodies named in the record but unknown to the MJCF still get a frame (no geometry).
+    for name in list(posed):
+        if name not in names:
+            names.append(name)
+            notes.append(f"body {name!r}: not in the MJCF, frame only")
+    tindex = [rr.TimeColumn(TIMELINE, duration=times)]
+    for b, name in enumerate(names):
+        ent = "world" if (b == 0 and model is not None) else f"world/bodies/{_entity(name)}"
+        if ent != "world":
+            if name in posed:
+                q = posed[name]
+                rec.send_columns(ent, indexes=tindex, columns=rr.Transform3D.columns(translation=q[:, 0:3], quaternion=q[:, 3:7]))
+            elif model is not None and b < nbody and int(model.body_weldid[b]) == 0:
+                rec.log(
+                    ent,
+                    rr.Transform3D(translation=data.xpos[b], quaternion=_quat_wxyz_to_xyzw(data.xquat[b])),
+                    static=True,
+                )
+            else:
+                notes.append(f"body {name!r}: no pose in the record, not drawn")
+                continue
+            if hasattr(rr, "TransformAxes3D"):
+                rec.log(ent, rr.TransformAxes3D(axis_length=0.03), static=True)
+        placed.add(name)
+        if model is not None and b < nbody:
+            prefix = "world/static_geoms" if ent == "world" else f"{ent}/geoms"
+            for sub, arch in _body_geoms(model, b):
+                rec.log(f"{prefix}/{sub}", arch, static=True)
+    return placed
+
+
+def _log_contacts(rec, record, world: int, idx: np.ndarray, times: np.ndarray, force_scale: float) -> bool:
+    import rerun as rr
+
+    pts = record_get(record, "contact_point")
+    if pts is None:
+        return False
+    pts = np.asarray(pts, dtype=np.float64)
+    if pts.ndim != 4 or not (0 <= world < pts.shape[1]):
+        return False
+    pts = pts[idx, world]  # (N, C, 3)
+    n, c = pts.shape[0], pts.shape[1]
+    cnt = record_get(record, "contact_count")
+    if cnt is not None:
+        cnt = np.clip(np.asarray(cnt)[idx, world].astype(np.int64), 0, c)
+    else:
+        cnt = np.full(n, c, dtype=np.int64)
+    mask = np.arange(c)[None, :] < cnt[:, None]
+    tindex = [rr.TimeColumn(TIMELINE, duration=times)]
+    rec.log("world/contacts/points", rr.Points3D(np.zeros((0, 3)), radii=0.004, colors=[255, 40, 200]), static=True)
+    rec.send_columns("world/contacts/points", indexes=tindex, columns=rr.Points3D.columns(positions=pts[mask]).partition(cnt))
+    frc = record_get(record, "contact_force")
+    if frc is not None:
+        frc = np.asarray(frc, dtype=np.float64)
+        if frc.ndim == 4 and frc.shape[:3] == np.shape(record_get(record, "contact_point"))[:3]:
+            frc = frc[idx, world]
+            rec.log("world/contacts/forces", rr.Arrows3D(vectors=np.zeros((0, 3)), radii=0.002, colors=[255, 200, 0]), static=True)
+            rec.send_columns(
+                "world/contacts/forces",
+                indexes=tindex,
+                columns=rr.Arrows3D.columns(vectors=force_scale * frc[mask], origins=pts[mask]).partition(cnt),
+            )
+    return True
+
+
+def _pad_grid(pad: int) -> tuple[tuple[int, int], np.ndarray, np.ndarray]:
+    """Image shape and (row, col) of each of the 24 cells of a pad (fingertip 8 x 3, palm 4 x 7)."""
+    from wamhand_warp import tactile
+
+    pos = np.asarray(tactile.CELL_POS[pad])
+    n = pos.shape[0]
+    if pad < 3:
+        rows, cols = np.arange(n) // 3, np.arange(n) % 3
+        rows = rows.max() - rows  # tip at the top of the image
+        return (int(rows.max()) + 1, 3), rows, cols
+    x_mm, y_mm = pos[:, 0] * 1e3, pos[:, 1] * 1e3
+    ys = np.unique(np.round(y_mm, 1))[::-1]
+    rows = np.array([int(np.argmin(np.abs(ys - y))) for y in y_mm])
+    pitch = np.min(np.diff(np.unique(np.round(x_mm, 1)))) if np.unique(np.round(x_mm, 1)).size > 1 else 1.0
+    cols = np.round((x_mm.max() - x_mm) / pitch).astype(np.int64)
+    return (len(ys), int(cols.max()) + 1), rows, cols
+
+
+def _log_tactile(rec, record, world: int, idx: np.ndarray, times: np.ndarray, placed: set[str]) -> list[str]:
+    """Heat-map images ``tactile/<pad>`` and coloured cells on the pad bodies; returns image entities."""
+    import rerun as rr
+
+    p = record_get(record, "tactile_pressure")
+    if p is None:
+        return []
+    p = np.asarray(p, dtype=np.float64)
+    if p.ndim != 4 or not (0 <= world < p.shape[1]) or p.shape[2] < 1:
+        return []
+    p = p[idx, world]  # (N, 4, 24)
+    n = p.shape[0]
+    finite = p[np.isfinite(p)]
+    vmax = float(np.percentile(finite, 99.5)) if finite.size else 1.0
+    vmax = vmax if vmax > 0 else 1.0
+    tindex = [rr.TimeColumn(TIMELINE, duration=times)]
+    try:
+        from wamhand_warp import tactile
+
+        cell_pos = np.asarray(tactile.CELL_POS)
+    except Exception:  # noqa: BLE001 - warp unavailable: no 3D cells, images on a plain grid
+        cell_pos = None
+    images = []
+    for pad in range(min(p.shape[1], len(PAD_NAMES))):
+        vals = p[:, pad, :]
+        colors = _heat_colors(vals, vmax)  # (N, 24, 4)
+        body = PAD_BODIES[pad]
+        if cell_pos is not None and body in placed and vals.shape[1] == cell_pos.shape[1]:
+            ent = f"world/bodies/{_entity(body)}/tactile"
+            rec.log(ent, rr.Points3D(cell_pos[pad], radii=0.0018), static=True)
+            rec.send_columns(
+                ent, indexes=tindex, columns=rr.Points3D.columns(colors=colors.reshape(-1, 4)).partition(np.full(n, vals.shape[1]))
+            )
+        if cell_pos is not None and vals.shape[1] == cell_pos.shape[1]:
+            (h, w), rows, cols = _pad_grid(pad)
+        else:
+            h, w = vals.shape[1], 1
+            rows, cols = np.arange(h), np.zeros(h, dtype=np.int64)
+        img = np.full((n, h, w, 3), 60, dtype=np.uint8)
+        img[:, rows, cols, :] = colors[..., :3]
+        img = np.repeat(np.repeat(img, _HEAT_UPSAMPLE, axis=1), _HEAT_UPSAMPLE, axis=2)
+        ent = f"tactile/{PAD_NAMES[pad]}"
+        fmt = rr.components.ImageFormat(
+            width=img.shape[2], height=img.shape[1], color_model="RGB", channel_datatype=rr.ChannelDatatype.U8
+        )
+        rec.log(ent, rr.Image.from_fields(format=fmt), static=True)
+        rec.send_columns(ent, indexes=tindex, columns=rr.Image.columns(buffer=img.reshape(n, -1)))
+        images.append(ent)
+    rec.log("tactile/scale", rr.TextDocument(f"Tactile heat maps: inferno colour map, 0 ... {vmax:.3g} N/cm^2"), static=True)
+    return images
+
+
+# plot group -> [(panel, [(record key, column, series label), ...], unit), ...]
+_PLOTS = {
+    "fig3_contact_forces": [
+        (
+            pad,
+            [("true_force", k, "true"), ("tactile_force", k, "tactile"), ("desired_force", k, "desired")],
+            "N",
+        )
+        for k, pad in enumerate(("finger1", "finger2", "thumb"))
+    ],
+    "fig5_interaction_wrench": [
+        ("force", [("interaction_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
+        ("torque", [("interaction_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
+    ],
+    "fig6_clik_error": [
+        ("wrist_position", [("clik_error", k, f"e{a}") for k, a in enumerate("xyz")], "m"),
+        ("wrist_orientation", [("clik_error", 3 + k, f"eo{a}") for k, a in enumerate("xyz")], "-"),
+        ("fingers", [("clik_error", 6 + k, n) for k, n in enumerate(("finger1", "finger2", "thumb"))], "m"),
+    ],
+    "fig7_object_pose_error": [
+        ("position", [("object_pose_error", k, a) for k, a in enumerate("xyz")], "m"),
+        ("orientation", [("object_pose_error", 3 + k, a) for k, a in enumerate("xyz")], "rad"),
+    ],
+    "push": [
+        ("force", [("push_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
+        ("torque", [("push_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
+    ],
+}
+_SERIES_COLORS = ([220, 50, 50], [50, 160, 50], [50, 90, 220])
+
+
+def _log_plots(rec, record, world: int, t_full: np.ndarray) -> dict[str, list[str]]:
+    """Scalars series; returns {group: [panel entity, ...]} of what was logged."""
+    import rerun as rr
+
+    tindex = [rr.TimeColumn(TIMELINE, duration=t_full)]
+    cache: dict[str, np.ndarray | None] = {}
+    logged: dict[str, list[str]] = {}
+    for group, panels in _PLOTS.items():
+        for panel, series, unit in panels:
+            panel_ent = f"plots/{group}/{panel}"
+            any_logged = False
+            for i, (key, col, label) in enumerate(series):
+                if key not in cache:
+                    cache[key] = world_series(record, key, world)
+                a = cache[key]
+                if a is None or a.shape[0] != t_full.size:
+                    continue
+                if col >= a.shape[1]:
+                    continue
+                ent = f"{panel_ent}/{label}"
+                color = [0, 0, 0] if label == "desired" else _SERIES_COLORS[i % 3]
+                rec.log(ent, rr.SeriesLines(names=f"{label} [{unit}]", colors=color, widths=1.5), static=True)
+                rec.send_columns(ent, indexes=tindex, columns=rr.Scalars.columns(scalars=a[:, col]))
+                any_logged = True
+            if any_logged:
+                logged.setdefault(group, []).append(panel_ent)
+    return logged
+
+
+_GROUP_TITLES = {
+    "fig3_contact_forces": "Fig. 3 contact forces",
+    "fig5_interaction_wrench": "Fig. 5 wrist wrench",
+    "fig6_clik_error": "Fig. 6 CLIK error",
+    "fig7_object_pose_error": "Fig. 7 object pose error",
+    "push": "Push",
+}
+
+
+def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], has_events: bool):
+    import rerun.blueprint as rrb
+
+    left = []
+    if has_scene:
+        left.append(rrb.Spatial3DView(origin="world", name="Scene"))
+    if images:
+        left.append(rrb.Horizontal(*[rrb.Spatial2DView(origin=e, name=e.split("/")[-1]) for e in images], name="Tactile"))
+    tabs = []
+    for group, panels in plots.items():
+        views = [rrb.TimeSeriesView(origin=p, name=f"{_GROUP_TITLES[group]}: {p.split('/')[-1]}") for p in panels]
+        tabs.append(rrb.Vertical(*views, name=_GROUP_TITLES[group]))
+    if has_events:
+        tabs.append(rrb.TextLogView(origin="events", name="Phases"))
+    tabs.append(rrb.TextDocumentView(origin="info", name="Info"))
+    parts = []
+    if left:
+        parts.append(rrb.Vertical(*left, row_shares=[3, 1][: len(left)]))
+    if tabs:
+        parts.append(rrb.Tabs(*tabs))
+    if not parts:
+        return None
+    root = parts[0] if len(parts) == 1 else rrb.Horizontal(*parts, column_shares=[3, 2])
+    return rrb.Blueprint(root, rrb.TimePanel(state="expanded"), collapse_panels=False)
+
+
+# --------------------------------------------------------------------------------------------- public
+
+
+def write_recording(
+    record: Any,
+    path: str | Path,
+    mjcf_text: str | None = None,
+    world: int = 0,
+    max_rate_hz: float = 50,
+    *,
+    phases: dict[str, float] | None = None,
+    force_scale: float = 0.01,
+    application_id: str = "wamhand_warp",
+) -> Path:
+    """Write one world of ``record`` to the Rerun file ``path``; return the path.
+
+    ``mjcf_text`` (default ``record["mjcf"]``) gives the geometry; without it only the body frames
+    are drawn. 3D data are subsampled to ``max_rate_hz``; plots keep every sample. ``phases``
+    ({name: time [s]}, default ``record["phases"]``) are logged as ``events``.
+    """
+    import rerun as rr
+
+    t = record_get(record, "time")
+    if t is None:
+        raise ValueError("record: missing 'time'")
+    t_full = np.asarray(t, dtype=np.float64).reshape(-1)
+    idx = subsample_indices(t_full, max_rate_hz)
+    times = t_full[idx]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if mjcf_text is None:
+        mjcf_text = record_get(record, "mjcf")
+    notes: list[str] = []
+    model = data = None
+    if mjcf_text:
+        try:
+            model, data = _model_from_mjcf(str(mjcf_text))
+        except Exception as exc:  # noqa: BLE001 - a bad MJCF must not lose the rest of the recording
+            notes.append(f"MJCF not loaded ({exc}); no geometry")
+
+    rec = rr.RecordingStream(application_id, make_default=False, make_thread_default=False)
+    # The blueprint depends on what is in the record: decide it before streaming to the file.
+    has_scene = model is not None or record_get(record, "body_q") is not None
+    if phases is None:
+        phases = record_get(record, "phases")
+    has_events = bool(phases)
+    bp_images = [f"tactile/{n}" for n in PAD_NAMES] if record_get(record, "tactile_pressure") is not None else []
+    bp_plots: dict[str, list[str]] = {}
+    for group, panels in _PLOTS.items():
+        for panel, series, _unit in panels:
+            if any(world_series(record, key, world) is not None for key, _c, _l in series):
+                bp_plots.setdefault(group, []).append(f"plots/{group}/{panel}")
+    blueprint = _blueprint(has_scene, bp_images, bp_plots, has_events)
+    rec.save(str(path), default_blueprint=blueprint)
+    try:
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        placed = _log_scene(rec, record, model, data, world, idx, times, notes) if has_scene else set()
+        _log_contacts(rec, record, world, idx, times, force_scale)
+        _log_tactile(rec, record, world, idx, times, placed)
+        _log_plots(rec, record, world, t_full)
+        if phases:
+            for name, tp in dict(phases).items():
+                rec.set_time(TIMELINE, duration=float(tp))
+                rec.log("events", rr.TextLog(f"{name} at {float(tp):.3f} s", level="INFO"))
+            rec.reset_time()
+        info = [f"world {world}, {t_full.size} samples, 3D at <= {max_rate_hz:g} Hz, contact arrows {force_scale * 100:g} cm/N"]
+        rec.log("info", rr.TextDocument("\n".join(info + notes)), static=True)
+    finally:
+        rec.flush()
+        rec.disconnect()
+    return path
+
+
+def view_command(path: str | Path) -> str:
+    """The shell command that opens ``path`` in the Rerun viewer."""
+    return f"rerun {Path(path)}"
+
+
+def _has_display() -> bool:
+    if os.name == "nt" or os.uname().sysname == "Darwin":
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def open_viewer(path: str | Path) -> str:
+    """Spawn the Rerun viewer on ``path``; with no display (or no viewer), say how to open it instead."""
+    cmd = view_command(path)
+    if not Path(path).exists():
+        return f"recording {path} does not exist"
+    if not _has_display():
+        return f"no display (DISPLAY / WAYLAND_DISPLAY unset): open the recording with `{cmd}` on a machine with a display"
+    exe = shutil.which("rerun")
+    if exe is None:
+        return f"the `rerun` viewer executable is not on PATH: install rerun-sdk and run `{cmd}`"
+    try:
+        subprocess.Popen(
+            [exe, str(path)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    except OSError as exc:
+        return f"could not start the viewer ({exc}): run `{cmd}`"
+    return f"viewer started: {cmd}"
