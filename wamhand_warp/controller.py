@@ -28,7 +28,7 @@ uses ``f_c,i = f_n,i n_i`` (tangential forces are not measured: the object's wei
 friction, stays in ``h_h - h_comp``) and zero finger accelerations (the hand encoders give no
 acceleration).
 
-Kernels live here (not in ``kernels/``) because this module was added without touching other files.
+Kernels: :mod:`wamhand_warp.kernels.controller`.
 """
 
 from __future__ import annotations
@@ -46,6 +46,12 @@ from wamhand_warp.grasp import GraspCfg, GraspModel
 from wamhand_warp.hand_model import HandModel, HandModelCfg
 from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
+from wamhand_warp.kernels.controller import (
+    _build_contacts_kernel,
+    _finger_reference_kernel,
+    _rotate_wrist_wrench_kernel,
+    _world_to_base_kernel,
+)
 
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
@@ -53,106 +59,6 @@ H_COMP_MODES = ("static", "full")
 _FINGERS = robot.FINGER_COUNT
 #: Default arm base (DH frame 0) pose in the world [px, py, pz, qx, qy, qz, qw]: SceneCfg's upright base.
 _DEFAULT_BASE = (0.0, 0.0, 0.8, 0.0, 0.0, 0.0, 1.0)
-
-
-# --------------------------------------------------------------------------------------------------
-# kernels
-# --------------------------------------------------------------------------------------------------
-
-
-@wp.kernel
-def _rotate_wrist_wrench_kernel(
-    palm_pose: wp.array[wp.transform],  # (world_count,) W (= F/T sensing frame) in the world
-    ft_wrench: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] sensing-frame components
-    # outputs
-    h_h: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] world components, moment about W's origin
-):
-    w = wp.tid()
-    q = wp.transform_get_rotation(palm_pose[w])
-    f = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 0], ft_wrench[w, 1], ft_wrench[w, 2]))
-    m = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 3], ft_wrench[w, 4], ft_wrench[w, 5]))
-    for i in range(3):
-        h_h[w, i] = f[i]
-        h_h[w, 3 + i] = m[i]
-
-
-@wp.kernel
-def _build_contacts_kernel(
-    palm_pose: wp.array[wp.transform],  # (world_count,) W in the world
-    tactile_force: wp.array2d[wp.float32],  # (world_count, 4) [N] pad force estimates
-    tactile_centroid: wp.array2d[wp.vec3],  # (world_count, 4) [m] world centres of pressure
-    nominal_point_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] nominal contact points, W components
-    nominal_normal_w: wp.array2d[wp.vec3],  # (world_count, 3) nominal normals, W components
-    threshold: wp.array2d[wp.float32],  # (world_count, 3) [N] centroid valid above this
-    # outputs
-    contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world
-    contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) world, from the finger into the object
-    contact_force: wp.array2d[wp.vec3],  # (world_count, 3) [N] f_n n, finger on object, world
-    force_n: wp.array2d[wp.float32],  # (world_count, 3) [N]
-    object_point: wp.array[wp.vec3],  # (world_count,) [m] mean of the contact points
-    contact_count: wp.array[wp.int32],  # (world_count,) always 3
-):
-    w = wp.tid()
-    xf = palm_pose[w]
-    q = wp.transform_get_rotation(xf)
-    mean = wp.vec3(0.0, 0.0, 0.0)
-    for j in range(3):
-        fn = wp.max(tactile_force[w, j], 0.0)
-        p = wp.transform_point(xf, nominal_point_w[w, j])
-        if fn >= threshold[w, j]:
-            p = tactile_centroid[w, j]
-        n = wp.quat_rotate(q, nominal_normal_w[w, j])
-        contact_point[w, j] = p
-        contact_normal[w, j] = n
-        contact_force[w, j] = fn * n
-        force_n[w, j] = fn
-        mean = mean + p
-    object_point[w] = mean / 3.0
-    contact_count[w] = 3
-
-
-@wp.kernel
-def _finger_reference_kernel(
-    normal_w: wp.array2d[wp.vec3],  # (world_count, 3) unit normals, W components
-    rest_tip_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] rest (x_s = 0) tip positions in W
-    x_d: wp.array2d[wp.float32],  # (world_count, 3) [m] planner displacement along the normal
-    nu: wp.array2d[wp.float32],  # (world_count, 3) [m/s]
-    nu_dot: wp.array2d[wp.float32],  # (world_count, 3) [m/s^2]
-    # outputs
-    s_r: wp.array2d[wp.float32],  # (world_count, 3) [m] n . r_s + x_d
-    s_r_dot: wp.array2d[wp.float32],  # (world_count, 3) [m/s]
-    s_r_ddot: wp.array2d[wp.float32],  # (world_count, 3) [m/s^2]
-):
-    w, j = wp.tid()
-    s_r[w, j] = wp.dot(normal_w[w, j], rest_tip_w[w, j]) + x_d[w, j]
-    s_r_dot[w, j] = nu[w, j]
-    s_r_ddot[w, j] = nu_dot[w, j]
-
-
-@wp.kernel
-def _world_to_base_kernel(
-    base_pose: wp.array[wp.transform],  # (world_count,) arm frame 0 in the world
-    p_r: wp.array[wp.vec3],  # (world_count,) [m] world
-    q_r: wp.array[wp.quat],  # (world_count,) world
-    v_r: wp.array2d[wp.float32],  # (world_count, 6) world components
-    a_r: wp.array2d[wp.float32],  # (world_count, 6) world components
-    # outputs
-    p_0: wp.array[wp.vec3],  # (world_count,) [m] frame 0
-    q_0: wp.array[wp.quat],  # (world_count,)
-    v_0: wp.array2d[wp.float32],  # (world_count, 6) frame-0 components
-    a_0: wp.array2d[wp.float32],  # (world_count, 6)
-):
-    w = wp.tid()
-    inv = wp.transform_inverse(base_pose[w])
-    qi = wp.transform_get_rotation(inv)
-    p_0[w] = wp.transform_point(inv, p_r[w])
-    q_0[w] = wp.normalize(qi * q_r[w])
-    for k in range(2):
-        v = wp.quat_rotate(qi, wp.vec3(v_r[w, 3 * k], v_r[w, 3 * k + 1], v_r[w, 3 * k + 2]))
-        a = wp.quat_rotate(qi, wp.vec3(a_r[w, 3 * k], a_r[w, 3 * k + 1], a_r[w, 3 * k + 2]))
-        for i in range(3):
-            v_0[w, 3 * k + i] = v[i]
-            a_0[w, 3 * k + i] = a[i]
 
 
 # --------------------------------------------------------------------------------------------------
