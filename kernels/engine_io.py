@@ -84,17 +84,19 @@ def _clear_contact_slots_kernel(
     contact_count: wp.array[wp.int32],
     contact_pad: wp.array2d[wp.int32],
     contact_force_n: wp.array2d[wp.float32],
+    env_force: wp.array[wp.float32],
 ):
     w, i = wp.tid()
     if i == 0:
         contact_count[w] = 0
+        env_force[w] = 0.0
     contact_pad[w, i] = -2
     contact_force_n[w, i] = 0.0
 
 
 @wp.kernel
 def _gather_hand_contacts_kernel(
-    shape_role: wp.array[wp.int32],  # (shape_count,) 0..3 pad id, 4 other hand shape, 5 object, -1 other
+    shape_role: wp.array[wp.int32],  # (shape_count,) 0..3 pad id, 4 other hand shape, 5 object, 6 table/floor, -1 other
     shape_world: wp.array[wp.int32],  # (shape_count,) world of each shape
     shape_body: wp.array[wp.int32],  # (shape_count,)
     rigid_contact_count: wp.array[wp.int32],  # (1,)
@@ -112,6 +114,7 @@ def _gather_hand_contacts_kernel(
     contact_normal: wp.array2d[wp.vec3],
     contact_force_n: wp.array2d[wp.float32],
     contact_force_t: wp.array2d[wp.vec3],
+    env_force: wp.array[wp.float32],  # (world_count,) normal force of the table/floor on the object [N]
 ):
     c = wp.tid()
     if c >= rigid_contact_count[0]:
@@ -122,6 +125,10 @@ def _gather_hand_contacts_kernel(
         return
     r0 = shape_role[s0]
     r1 = shape_role[s1]
+    if (r0 == 5 and r1 == 6) or (r0 == 6 and r1 == 5):
+        fe = wp.abs(wp.dot(wp.spatial_top(contact_f[c]), normal[c]))
+        wp.atomic_add(env_force, shape_world[s0], fe)
+        return
     hand_is_0 = r0 >= 0 and r0 <= 4 and r1 == 5
     hand_is_1 = r1 >= 0 and r1 <= 4 and r0 == 5
     if not (hand_is_0 or hand_is_1):

@@ -27,7 +27,7 @@ WORLD_PARAMS = ("object_mass", "friction", "table_height")
 CONTACT_GAP = 0.002
 NOSLIP_ITERATIONS = 5
 
-ROLE_OTHER, ROLE_HAND, ROLE_OBJECT = -1, 4, 5
+ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 
 
 def _lumped_link7(hand_q: np.ndarray) -> tuple[float, np.ndarray]:
@@ -147,6 +147,14 @@ class NewtonEngine:
             return out
 
         self._palm_body = body_table("bh_palm")
+        names = []
+        for lab in body_labels:
+            leaf = lab.split("/")[-1]
+            if leaf not in names:
+                names.append(leaf)
+        #: MJCF names of the bodies of one world, and their Newton body index per world (world_count, B).
+        self.body_names = tuple(names)
+        self._world_bodies = np.stack([body_table(n) for n in names], axis=1)
         self._object_body = body_table("object")
         pads = np.stack([body_table(f"bh_f{k}_outer") for k in (1, 2, 3)] + [self._palm_body], axis=1)
         self._pad_body = pads.astype(np.int32)
@@ -173,6 +181,8 @@ class NewtonEngine:
                 role[s] = ROLE_HAND
             elif bname == "object":
                 role[s] = ROLE_OBJECT
+            if leaf in ("table", "floor"):
+                role[s] = ROLE_ENV
             if leaf == "table":
                 self._table_shape[sworld[s]] = s
         self._shape_role = role
@@ -245,6 +255,11 @@ class NewtonEngine:
         self.steps = 0
         self._push_active = False
         self._gather()
+
+    def body_poses(self) -> np.ndarray:
+        """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (a host copy,
+        for recording; not used in the control loop)."""
+        return self.state_0.body_q.numpy()[self._world_bodies].copy()
 
     # ------------------------------------------------------------------------------------------
     # per-world parameters
@@ -357,7 +372,7 @@ class NewtonEngine:
             device=self.device,
         )  # fmt: skip
         wp.launch(k._clear_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
-                  inputs=[s.contact_count, s.contact_pad, s.contact_force_n], device=self.device)  # fmt: skip
+                  inputs=[s.contact_count, s.contact_pad, s.contact_force_n, s.env_force], device=self.device)  # fmt: skip
         c = self.contacts
         wp.launch(
             k._gather_hand_contacts_kernel,
@@ -366,7 +381,7 @@ class NewtonEngine:
                     c.rigid_contact_shape0, c.rigid_contact_shape1, c.rigid_contact_point0, c.rigid_contact_point1,
                     c.rigid_contact_normal, self.observables.contact_f, self.state_0.body_q],
             outputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_n,
-                     s.contact_force_t],
+                     s.contact_force_t, s.env_force],
             device=self.device,
         )  # fmt: skip
         wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),

@@ -34,7 +34,7 @@ class SceneCfg:
 
     base_position: tuple[float, float, float] = (0.0, 0.0, 0.8)
     """World position of the WAM's DH frame 0 (J1/J2 intersection) [m]; the base stands upright."""
-    palm_position: tuple[float, float, float] = (0.55, 0.0, 0.62)
+    palm_position: tuple[float, float, float] = (0.45, 0.0, 1.0)
     """Initial world position of the hand base frame W [m]."""
     palm_yaw: float = 0.0
     """Initial yaw of the hand about the world z axis [rad]; the palm faces down (W z = world -z)."""
@@ -50,9 +50,9 @@ class SceneCfg:
     """Distance of the handle bar from the +x face [m]."""
     friction: float = 0.8
     """Sliding friction coefficient between the pads and the object (MuJoCo takes the max of the pair)."""
-    table_height: float = 0.30
+    table_height: float = 0.55
     """World height of the table top [m]."""
-    table_center_xy: tuple[float, float] = (0.85, 0.0)
+    table_center_xy: tuple[float, float] = (0.75, 0.0)
     """World x, y of the table centre [m]."""
     table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""

@@ -47,6 +47,7 @@ class EngineSignals:
     palm_pose: wp.array  # (world_count,) transform: hand base frame W in the world
     object_pose: wp.array  # (world_count,) transform: object body frame in the world
     object_twist: wp.array2d  # (world_count, 6): [linear velocity of the object frame origin, angular velocity], world
+    env_force: wp.array  # (world_count,) float32 [N]: normal force of the table and floor on the object
 
     @classmethod
     def allocate(cls, world_count: int, device) -> "EngineSignals":
@@ -73,4 +74,5 @@ class EngineSignals:
             palm_pose=z(w, wp.transform),
             object_pose=z(w, wp.transform),
             object_twist=z((w, 6)),
+            env_force=z(w),
         )

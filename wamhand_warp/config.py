@@ -1,0 +1,431 @@
+"""Config files: any nested ``@dataclass(kw_only=True, frozen=True)`` to and from TOML.
+
+Generic over the dataclass tree (``RunCfg`` and whatever it nests): the field type hints drive the
+checks, each dataclass's own ``__post_init__`` does the value validation (lengths, signs, bounds).
+
+- :func:`to_dict` / :func:`dumps_toml` / :func:`dump_toml`: plain TOML-able dict (tuples -> lists,
+  nested dataclasses -> tables, ``None`` omitted when the field's default is ``None`` too, else
+  written as the string ``"none"``, which :func:`from_dict` reads back for optional fields).
+- :func:`config_hash`: sha256 of the canonical TOML (keys sorted), stable across runs and machines.
+- :func:`from_dict` / :func:`load_toml`: build the dataclass; unknown keys and wrong types raise
+  ``ValueError`` naming the dotted key.
+- :func:`apply_overrides`: ``["scene.object_mass=0.5", "sim.world_count=4"]``, values parsed as TOML.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import math
+import os
+import re
+import tempfile
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+#: How a ``None`` is written for a field whose default is not ``None`` (TOML has no null).
+NONE_STRING = "none"
+
+_MISSING = dataclasses.MISSING
+
+
+# --------------------------------------------------------------------------------------------- dump
+
+
+def _init_fields(cls_or_obj) -> list[dataclasses.Field]:
+    return [f for f in dataclasses.fields(cls_or_obj) if f.init]
+
+
+def _default_of(f: dataclasses.Field):
+    if f.default is not _MISSING:
+        return f.default
+    if f.default_factory is not _MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return _MISSING
+
+
+def _plain(value, hint=Any):
+    """A TOML-able copy of ``value``; ints in float-typed slots become floats (canonical hash)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return to_dict(value)
+    if isinstance(value, bool) or isinstance(value, str):
+        return value
+    if isinstance(value, int):
+        return float(value) if _wants_float(hint) else value
+    if isinstance(value, float):
+        return value
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        hints = _element_hints(hint, len(value))
+        return [_plain(v, h) for v, h in zip(value, hints)]
+    if hasattr(value, "tolist"):  # numpy scalars / arrays
+        return _plain(value.tolist(), hint)
+    raise ValueError(f"cannot write {value!r} ({type(value).__name__}) to TOML")
+
+
+def _wants_float(hint) -> bool:
+    if hint is float:
+        return True
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return float in args and int not in args
+    return False
+
+
+def _element_hints(hint, n: int) -> list:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        for a in args:
+            if typing.get_origin(a) in (tuple, list):
+                return _element_hints(a, n)
+        return [Any] * n
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return [args[0]] * n
+        if len(args) == n:
+            return list(args)
+        if args and all(a == args[0] for a in args):
+            return [args[0]] * n
+    if origin is list and args:
+        return [args[0]] * n
+    return [Any] * n
+
+
+def to_dict(cfg) -> dict[str, Any]:
+    """Plain dict of a dataclass (nested dataclasses -> dicts, tuples -> lists, ``None`` omitted)."""
+    if not (dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)):
+        raise TypeError(f"to_dict: expected a dataclass instance, got {type(cfg).__name__}")
+    hints = _hints(type(cfg))
+    out: dict[str, Any] = {}
+    for f in _init_fields(cfg):
+        value = getattr(cfg, f.name)
+        if value is None:
+            if _default_of(f) is not None:
+                out[f.name] = NONE_STRING
+            continue
+        out[f.name] = _plain(value, hints.get(f.name, Any))
+    return out
+
+
+def _sorted(d):
+    if isinstance(d, dict):
+        return {k: _sorted(d[k]) for k in sorted(d)}
+    if isinstance(d, list):
+        return [_sorted(v) for v in d]
+    return d
+
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_key(key: str) -> str:
+    return key if _BARE_KEY.match(key) else json.dumps(key)
+
+
+def _toml_scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_scalar(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_scalar(x)}" for k, x in v.items()) + "}"
+    raise ValueError(f"cannot write {v!r} to TOML")
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+
+def dumps_dict(d: dict[str, Any], _prefix: str = "") -> str:
+    """TOML text of a plain dict: inline arrays, one ``[table]`` per nested dict, ``[[array]]`` of tables."""
+    lines = [f"{_toml_key(k)} = {_toml_scalar(v)}" for k, v in d.items()
+             if not isinstance(v, dict) and not _is_table_array(v)]  # fmt: skip
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in d.items():
+        name = f"{_prefix}.{_toml_key(k)}" if _prefix else _toml_key(k)
+        if isinstance(v, dict):
+            out += f"\n[{name}]\n" + dumps_dict(v, name)
+        elif _is_table_array(v):
+            for item in v:
+                out += f"\n[[{name}]]\n" + dumps_dict(item, name)
+    return out
+
+
+def dumps_toml(cfg, *, sort_keys: bool = False) -> str:
+    """TOML text of ``cfg`` (field order, or sorted keys: the canonical form)."""
+    d = to_dict(cfg)
+    return dumps_dict(_sorted(d) if sort_keys else d)
+
+
+def config_hash(cfg) -> str:
+    """sha256 (hex) of the canonical TOML of ``cfg`` (sorted keys, floats as Python repr)."""
+    return hashlib.sha256(dumps_toml(cfg, sort_keys=True).encode()).hexdigest()
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to a temporary file beside ``path``, then ``os.replace`` it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def dump_toml(cfg, path: str | os.PathLike) -> Path:
+    """Write the resolved config (field order) to ``path`` atomically; returns the path."""
+    return write_text_atomic(path, dumps_toml(cfg))
+
+
+# --------------------------------------------------------------------------------------------- load
+
+
+_HINT_CACHE: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls) -> dict[str, Any]:
+    if cls not in _HINT_CACHE:
+        try:
+            _HINT_CACHE[cls] = typing.get_type_hints(cls)
+        except Exception:  # unresolvable forward references: fall back to no checks
+            _HINT_CACHE[cls] = {f.name: Any for f in dataclasses.fields(cls)}
+    return _HINT_CACHE[cls]
+
+
+def _type_name(hint) -> str:
+    if hint is type(None):
+        return "none"
+    if isinstance(hint, type) and not typing.get_args(hint):
+        return hint.__name__
+    return str(hint).replace("typing.", "")
+
+
+def _bad(key: str, value, hint) -> ValueError:
+    got = f"{value!r} ({type(value).__name__})"
+    return ValueError(f"config key '{key}': expected {_type_name(hint)}, got {got}")
+
+
+def _coerce(value, hint, key: str):
+    """Check ``value`` (from TOML / an override) against ``hint``; returns the value to store."""
+    if hint is Any or hint is object:
+        return _tuplify(value)
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        optional = type(None) in args
+        if value is None or (optional and value == NONE_STRING and str not in args):
+            if optional:
+                return None
+            raise _bad(key, value, hint)
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, key)
+            except ValueError as exc:
+                errors.append(exc)
+        if len(errors) == 1:
+            raise errors[0]
+        raise _bad(key, value, hint)
+    if origin is typing.Literal:
+        if any(value == a and type(value) is type(a) for a in args):
+            return value
+        raise ValueError(f"config key '{key}': expected one of {', '.join(map(repr, args))}, got {value!r}")
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        if dataclasses.is_dataclass(value) and isinstance(value, hint):
+            return value
+        if not isinstance(value, dict):
+            raise ValueError(f"config key '{key}': expected a table ({hint.__name__}), got {value!r}")
+        return from_dict(hint, value, key)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _bad(key, value, hint)
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _bad(key, value, hint)
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise _bad(key, value, hint)
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise _bad(key, value, hint)
+        return value
+    if hint is tuple or origin is tuple or hint is list or origin is list:
+        if not isinstance(value, (list, tuple)):
+            raise _bad(key, value, hint)
+        if not args:
+            return _tuplify(value) if (hint is tuple or origin is tuple) else list(value)
+        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+            homogeneous = all(a == args[0] for a in args)
+            if len(args) != len(value) and not homogeneous:
+                raise ValueError(
+                    f"config key '{key}': expected {len(args)} entries, got {len(value)}: {value!r}"
+                )
+        hints = _element_hints(hint, len(value))
+        items = [_coerce(v, h, f"{key}[{i}]") for i, (v, h) in enumerate(zip(value, hints))]
+        return tuple(items) if origin is tuple else items
+    if hint is dict or origin is dict:
+        if not isinstance(value, dict):
+            raise _bad(key, value, hint)
+        return dict(value)
+    if isinstance(hint, type):
+        if isinstance(value, hint):
+            return value
+        raise _bad(key, value, hint)
+    return _tuplify(value)
+
+
+def _tuplify(value):
+    if isinstance(value, list):
+        return tuple(_tuplify(v) for v in value)
+    return value
+
+
+def _allowed(cls) -> str:
+    return ", ".join(f.name for f in _init_fields(cls))
+
+
+def _unknown_key(cls, key: str, path: str) -> ValueError:
+    dotted = f"{path}.{key}" if path else key
+    names = [f.name for f in _init_fields(cls)]
+    close = difflib.get_close_matches(key, names, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {_allowed(cls)}")
+
+
+def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
+    """Build ``cls`` from a plain dict, recursing into nested dataclass fields.
+
+    ``path`` is the dotted prefix used in error messages. Unknown keys, wrong types and the
+    dataclass's own ``__post_init__`` errors raise ``ValueError`` naming the dotted key.
+    """
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise TypeError(f"from_dict: expected a dataclass type, got {cls!r}")
+    if not isinstance(data, dict):
+        raise ValueError(f"config key '{path or cls.__name__}': expected a table, got {data!r}")
+    fields = {f.name: f for f in _init_fields(cls)}
+    hints = _hints(cls)
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise _unknown_key(cls, key, path)
+        dotted = f"{path}.{key}" if path else key
+        kwargs[key] = _coerce(value, hints.get(key, Any), dotted)
+    missing = [n for n, f in fields.items() if n not in kwargs and _default_of(f) is _MISSING]
+    if missing:
+        where = f" in '{path}'" if path else ""
+        raise ValueError(f"missing config key(s) {', '.join(missing)}{where}")
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise ValueError(f"{path}.{exc}" if path else str(exc)) from exc
+
+
+def loads_toml(cls: type[T], text: str) -> T:
+    """Parse TOML text into ``cls``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"invalid TOML: {exc}") from exc
+    return from_dict(cls, data)
+
+
+def load_toml(cls: type[T], path: str | os.PathLike) -> T:
+    """Read a TOML file into ``cls`` (keys not given keep their defaults)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: invalid TOML: {exc}") from exc
+    return from_dict(cls, data)
+
+
+# ---------------------------------------------------------------------------------------- overrides
+
+
+def parse_value(text: str):
+    """A TOML value (``0.5``, ``[0.1, 0.2]``, ``"cpu"``, ``true``); a bare word is taken as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        stripped = text.strip()
+        if stripped and all(c.isalnum() or c in "_-:./" for c in stripped) and not stripped[0].isdigit():
+            return stripped  # e.g. sim.device=cuda:0
+        raise ValueError(f"cannot parse {text!r} as a TOML value") from None
+
+
+def get_path(cfg, dotted: str):
+    """The value at a dotted path (``scene.object_mass``); unknown keys raise ``ValueError``."""
+    obj = cfg
+    done = ""
+    for part in dotted.split("."):
+        if not (dataclasses.is_dataclass(obj) and not isinstance(obj, type)):
+            raise ValueError(f"config key '{done}' is not a table; cannot select '{dotted}'")
+        if part not in {f.name for f in _init_fields(obj)}:
+            raise _unknown_key(type(obj), part, done)
+        obj = getattr(obj, part)
+        done = f"{done}.{part}" if done else part
+    return obj
+
+
+def replace_path(cfg: T, dotted: str, value, _prefix: str = "") -> T:
+    """A copy of ``cfg`` with the field at ``dotted`` set (type-checked), via ``dataclasses.replace``
+    at each level so that every ``__post_init__`` on the way re-validates."""
+    if not (dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)):
+        raise ValueError(f"config key '{_prefix}' is not a table; cannot set '{_prefix}.{dotted}'")
+    head, _, rest = dotted.partition(".")
+    if not head:
+        raise ValueError(f"empty config key in '{_prefix}{dotted}'")
+    names = {f.name for f in _init_fields(cfg)}
+    if head not in names:
+        raise _unknown_key(type(cfg), head, _prefix)
+    key = f"{_prefix}.{head}" if _prefix else head
+    if rest:
+        new = replace_path(getattr(cfg, head), rest, value, key)
+    else:
+        new = _coerce(value, _hints(type(cfg)).get(head, Any), key)
+    try:
+        return dataclasses.replace(cfg, **{head: new})
+    except ValueError as exc:
+        raise ValueError(f"{_prefix}.{exc}" if _prefix else str(exc)) from exc
+
+
+def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
+    """Apply ``key=value`` strings in order (``"scene.object_size=[0.1,0.12,0.1]"``); returns a new cfg."""
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"override {item!r}: expected dotted.key=value")
+        cfg = replace_path(cfg, key, parse_value(text))
+    return cfg

@@ -1,0 +1,593 @@
+"""The case study of the paper (section IV) as a timeline: grasp, quintic transport, pushes, table.
+
+- 0 .. ``grasp_end`` (24 s): grasp; normal forces regulated to (5, 5, 10) N, spread 0.
+- ``trajectory_start`` .. ``trajectory_end`` (24 .. 40 s): the object moves by ``displacement``
+  (+0.3, 0, -0.5) m in the base frame with the quintic time law ``s = 10 u^3 - 15 u^4 + 6 u^5``; its
+  orientation turns about one fixed world axis (axis-angle, same law) until its x axis is parallel to
+  the world x axis.
+- during the free motion a person pushes and pulls the handle: a force at ``handle_point`` (object
+  frame), a sum of smooth bumps (:func:`push_profile`), as a world wrench about the object origin
+  (:func:`push_wrench`).
+- at ``table_contact_time`` (about 32 s) the object meets the table (:func:`table_height_for_contact`)
+  and is pressed on it to the end.
+
+NumPy only; everything is vectorized over time and, where it matters, over worlds. Quaternions are
+(x, y, z, w) like Warp. Poses are (..., 7): position (3) then quaternion (4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+#: Phases returned by :func:`phase` (index = code).
+PHASES = ("grasp", "move", "press", "hold")
+PHASE_GRASP, PHASE_MOVE, PHASE_PRESS, PHASE_HOLD = range(4)
+
+PUSH_SHAPES = ("raised_cosine", "min_jerk")
+
+#: The six signed base axes the generated pushes cycle through (x, z compliant; y stiff).
+_SIGNED_AXES = np.array(
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
+)
+
+
+def _num(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bound = f"{'>' if lo_open else '>='} {lo:g}" if lo > -math.inf else "finite"
+        if hi < math.inf:
+            bound += f" and <= {hi:g}"
+        raise ValueError(f"{name}: expected a number {bound}, got {value!r}")
+
+
+def _vec(name: str, value, n: int, lo: float = -math.inf, *, lo_open: bool = False) -> None:
+    if not isinstance(value, (tuple, list)) or len(value) != n:
+        raise ValueError(f"{name}: expected {n} numbers, got {value!r}")
+    for i, v in enumerate(value):
+        _num(f"{name}[{i}]", v, lo, lo_open=lo_open)
+
+
+def _range(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
+    _vec(name, value, 2)
+    for i, v in enumerate(value):
+        _num(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
+    if value[0] > value[1]:
+        raise ValueError(f"{name}: expected (low, high) with low <= high, got {value!r}")
+
+
+@dataclass(kw_only=True, frozen=True)
+class PushPulse:
+    """One push or pull of the person on the handle: a smooth bump of force."""
+
+    start: float
+    """Start time [s], >= 0."""
+    duration: float
+    """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
+    peak_force: float
+    """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
+    direction: tuple[float, float, float]
+    """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
+
+    def __post_init__(self) -> None:
+        _num("start", self.start, 0.0)
+        _num("duration", self.duration, 0.0, lo_open=True)
+        _num("peak_force", self.peak_force, 0.0)
+        _vec("direction", self.direction, 3)
+        if math.hypot(*self.direction) < 1e-9:
+            raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
+
+
+@dataclass(kw_only=True, frozen=True)
+class ScenarioCfg:
+    """Timeline of the paper's case study; defaults are the paper's numbers (ESTIMATE where marked)."""
+
+    duration: float = 40.0
+    """Simulated time of the case study [s], >= trajectory_end."""
+    grasp_end: float = 24.0
+    """End of the grasp phase (forces regulated, object lifted by nothing) [s], <= trajectory_start."""
+    desired_normal_forces: tuple[float, float, float] = (5.0, 5.0, 10.0)
+    """Desired normal force per finger (finger 1, finger 2, thumb) [N], length 3, > 0; internal for
+    the symmetric grasp (5 + 5 = 10)."""
+    spread: float = 0.0
+    """Spread of fingers 1 and 2, held during the whole task [rad]."""
+    trajectory_start: float = 24.0
+    """Start of the object motion [s]."""
+    trajectory_end: float = 40.0
+    """End of the object motion [s], > trajectory_start."""
+    displacement: tuple[float, float, float] = (0.3, 0.0, -0.5)
+    """Object displacement over the motion, base frame (x, y, z) [m], length 3."""
+    initial_object_yaw: float = 0.35
+    """Yaw of the object (and palm) about world z at t = 0 [rad] (ESTIMATE: the paper shows a rotated
+    start, Fig. 4a); the motion turns it so that the object's x axis ends parallel to world x.
+    :func:`scene_for_scenario` copies it into ``SceneCfg.palm_yaw``."""
+    table_contact_time: float = 32.0
+    """Time at which the object's bottom reaches the table top [s], in (trajectory_start, trajectory_end]
+    (the paper: "around 32 s")."""
+    table_height: float | None = None
+    """Table top height [m]; None: :func:`table_height_for_contact` chooses it for ``table_contact_time``."""
+    wrist_selection: tuple[float, float, float, float, float, float] = (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
+    """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
+    drives the filter), 0 non-compliant; the paper: stiff along and about y."""
+
+    push_enabled: bool = True
+    """Apply the person's pushes; False: no disturbance."""
+    handle_point: tuple[float, float, float] = (0.085, 0.0, 0.0)
+    """Where the person's force acts, object frame [m], length 3 (default: the middle of the handle bar
+    of the default scene, half the 0.1 m box + handle_offset 0.035)."""
+    pushes: tuple[PushPulse, ...] | None = None
+    """Explicit pulses ([[scenario.pushes]] tables in TOML); None: generated by :func:`push_profile`."""
+    push_seed: int = 0
+    """Seed of the generated pulses, >= 0."""
+    push_count: int = 6
+    """Number of generated pulses, >= 0; they cycle through +-x, +-y, +-z (seeded order) so 6 cover
+    the compliant x/z and the stiff y axis, pushes and pulls."""
+    push_window: tuple[float, float] = (24.5, 31.5)
+    """Time window of the generated pulses [s], inside the free motion (before the table contact);
+    split into ``push_count`` equal slots, one pulse per slot."""
+    push_duration_range: tuple[float, float] = (0.8, 2.0)
+    """Duration of a generated pulse [s], > 0 (clipped to the slot length)."""
+    push_force_range: tuple[float, float] = (5.0, 15.0)
+    """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5)."""
+    push_direction_jitter: float = 0.15
+    """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
+    push_shape: str = "raised_cosine"
+    """Bump shape: "raised_cosine" ``(1 - cos 2 pi u)/2`` or "min_jerk" ``64 u^3 (1 - u)^3``; both
+    start and end with zero force and zero force rate."""
+    push_amplitude_scale: float = 1.0
+    """Factor on every pulse's peak force (generated or explicit), >= 0 (sweep: push_amplitude)."""
+    push_yaw: float = 0.0
+    """Rotation of every pulse's direction about base z [rad] (sweep: push_yaw)."""
+
+    randomize: bool = False
+    """Per-world randomization of ``wamhand run --world-count N`` copies (:func:`world_randomization`);
+    False: every world is the nominal case study."""
+    randomize_nominal_first: bool = True
+    """With randomize, world 0 keeps the nominal values (a reference run)."""
+    object_mass_scale_range: tuple[float, float] = (0.7, 1.3)
+    """Factor on ``SceneCfg.object_mass`` per world, (low, high), > 0."""
+    friction_scale_range: tuple[float, float] = (0.75, 1.25)
+    """Factor on ``SceneCfg.friction`` per world, (low, high), > 0."""
+    push_amplitude_scale_range: tuple[float, float] = (0.5, 1.5)
+    """Factor on the pulses' peak forces per world, (low, high), >= 0."""
+    push_yaw_range: tuple[float, float] = (-0.5, 0.5)
+    """Offset of ``push_yaw`` per world [rad], (low, high)."""
+    object_yaw_offset_range: tuple[float, float] = (-0.1, 0.1)
+    """Offset of ``initial_object_yaw`` per world [rad], (low, high)."""
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "grasp_end", "trajectory_start", "trajectory_end", "table_contact_time"):
+            _num(name, getattr(self, name), 0.0)
+        if not (self.grasp_end <= self.trajectory_start < self.trajectory_end <= self.duration):
+            raise ValueError(
+                "trajectory_start: expected grasp_end <= trajectory_start < trajectory_end <= duration, got "
+                f"{self.grasp_end}, {self.trajectory_start}, {self.trajectory_end}, {self.duration}"
+            )
+        if not (self.trajectory_start < self.table_contact_time <= self.trajectory_end):
+            raise ValueError(
+                f"table_contact_time: expected in ({self.trajectory_start}, {self.trajectory_end}] s, "
+                f"got {self.table_contact_time!r}"
+            )
+        _vec("desired_normal_forces", self.desired_normal_forces, 3, 0.0, lo_open=True)
+        _num("spread", self.spread, -math.pi, math.pi)
+        _vec("displacement", self.displacement, 3)
+        _num("initial_object_yaw", self.initial_object_yaw, -math.pi, math.pi)
+        if self.table_height is not None:
+            _num("table_height", self.table_height, 0.0, lo_open=True)
+        _vec("wrist_selection", self.wrist_selection, 6)
+        if any(v not in (0, 1) for v in self.wrist_selection):
+            raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
+        _vec("handle_point", self.handle_point, 3)
+        if self.pushes is not None:
+            if not isinstance(self.pushes, tuple) or not all(isinstance(p, PushPulse) for p in self.pushes):
+                raise ValueError(f"pushes: expected a tuple of PushPulse, got {self.pushes!r}")
+        if isinstance(self.push_seed, bool) or not isinstance(self.push_seed, int) or self.push_seed < 0:
+            raise ValueError(f"push_seed: expected an integer >= 0, got {self.push_seed!r}")
+        if isinstance(self.push_count, bool) or not isinstance(self.push_count, int) or self.push_count < 0:
+            raise ValueError(f"push_count: expected an integer >= 0, got {self.push_count!r}")
+        _range("push_window", self.push_window, 0.0)
+        if self.push_window[1] <= self.push_window[0] and self.push_count > 0:
+            raise ValueError(f"push_window: expected low < high, got {self.push_window!r}")
+        _range("push_duration_range", self.push_duration_range, 0.0, lo_open=True)
+        _range("push_force_range", self.push_force_range, 0.0)
+        _num("push_direction_jitter", self.push_direction_jitter, 0.0, math.pi / 2)
+        if self.push_shape not in PUSH_SHAPES:
+            raise ValueError(f"push_shape: expected one of {', '.join(PUSH_SHAPES)}, got {self.push_shape!r}")
+        _num("push_amplitude_scale", self.push_amplitude_scale, 0.0)
+        _num("push_yaw", self.push_yaw, -2 * math.pi, 2 * math.pi)
+        _range("object_mass_scale_range", self.object_mass_scale_range, 0.0, lo_open=True)
+        _range("friction_scale_range", self.friction_scale_range, 0.0, lo_open=True)
+        _range("push_amplitude_scale_range", self.push_amplitude_scale_range, 0.0)
+        _range("push_yaw_range", self.push_yaw_range, -math.pi, math.pi)
+        _range("object_yaw_offset_range", self.object_yaw_offset_range, -math.pi, math.pi)
+
+
+# ------------------------------------------------------------------------------------ quaternions
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of (..., 4) xyzw quaternions (broadcast)."""
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        -1,
+    )
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 4) xyzw -> (..., 3, 3)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation -> (..., 4) xyzw with w >= 0 (Shepperd's method)."""
+    r = np.asarray(r, dtype=np.float64)
+    shape = r.shape[:-2]
+    m = r.reshape(-1, 3, 3)
+    out = np.empty((m.shape[0], 4))
+    for i, a in enumerate(m):
+        tr = np.trace(a)
+        k = int(np.argmax([tr, a[0, 0], a[1, 1], a[2, 2]]))
+        if k == 0:
+            s = 2.0 * math.sqrt(1.0 + tr)
+            q = [(a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s, 0.25 * s]
+        elif k == 1:
+            s = 2.0 * math.sqrt(1.0 + a[0, 0] - a[1, 1] - a[2, 2])
+            q = [0.25 * s, (a[0, 1] + a[1, 0]) / s, (a[0, 2] + a[2, 0]) / s, (a[2, 1] - a[1, 2]) / s]
+        elif k == 2:
+            s = 2.0 * math.sqrt(1.0 + a[1, 1] - a[0, 0] - a[2, 2])
+            q = [(a[0, 1] + a[1, 0]) / s, 0.25 * s, (a[1, 2] + a[2, 1]) / s, (a[0, 2] - a[2, 0]) / s]
+        else:
+            s = 2.0 * math.sqrt(1.0 + a[2, 2] - a[0, 0] - a[1, 1])
+            q = [(a[0, 2] + a[2, 0]) / s, (a[1, 2] + a[2, 1]) / s, 0.25 * s, (a[1, 0] - a[0, 1]) / s]
+        q = np.asarray(q)
+        out[i] = q if q[3] >= 0 else -q
+    return out.reshape(*shape, 4)
+
+
+def _as_pose7(pose) -> np.ndarray:
+    """(..., 7) [p, q xyzw] from (..., 7) or (..., 4, 4)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    if pose.shape[-2:] == (4, 4):
+        return np.concatenate([pose[..., :3, 3], matrix_to_quat(pose[..., :3, :3])], -1)
+    if pose.shape[-1] != 7:
+        raise ValueError(
+            f"pose: expected (..., 7) [position, quaternion xyzw] or (..., 4, 4), got {pose.shape}"
+        )
+    return pose
+
+
+# ---------------------------------------------------------------------------------------- timeline
+
+
+def quintic(u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic time law on u in [0, 1] (clipped): s, ds/du, d2s/du2; zero rate and curvature at both ends."""
+    u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    ds = 30.0 * u * u * (1.0 - u) ** 2
+    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
+    return s, ds, dds
+
+
+def _time_law(cfg: ScenarioCfg, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(t), ds/dt [1/s], d2s/dt2 [1/s^2] of the motion (0 before, 1 after, zero rates outside)."""
+    t = np.asarray(t, dtype=np.float64)
+    length = cfg.trajectory_end - cfg.trajectory_start
+    u = (t - cfg.trajectory_start) / length
+    s, ds, dds = quintic(u)
+    inside = (u > 0.0) & (u < 1.0)
+    return s, np.where(inside, ds / length, 0.0), np.where(inside, dds / length**2, 0.0)
+
+
+def phase(cfg: ScenarioCfg, t) -> np.ndarray:
+    """Phase code per time (see PHASES): grasp before trajectory_start, move until the table contact,
+    press until trajectory_end, hold after."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.full(t.shape, PHASE_HOLD, dtype=np.int32)
+    out[t < cfg.trajectory_end] = PHASE_PRESS
+    out[t < cfg.table_contact_time] = PHASE_MOVE
+    out[t < cfg.trajectory_start] = PHASE_GRASP
+    return out
+
+
+def phase_name(cfg: ScenarioCfg, t: float) -> str:
+    """Name of the phase at one time t [s]."""
+    return PHASES[int(phase(cfg, float(t)))]
+
+
+class DesiredPose(NamedTuple):
+    """Desired object motion, world frame; leading shape = broadcast(t, start_pose[..., 0])."""
+
+    position: np.ndarray  # (..., 3) [m]
+    quaternion: np.ndarray  # (..., 4) xyzw
+    linear_velocity: np.ndarray  # (..., 3) [m/s]
+    angular_velocity: np.ndarray  # (..., 3) [rad/s]
+    linear_acceleration: np.ndarray  # (..., 3) [m/s^2]
+    angular_acceleration: np.ndarray  # (..., 3) [rad/s^2]
+
+
+def alignment_rotation(start_quat) -> tuple[np.ndarray, np.ndarray]:
+    """Unit axis (..., 3) and angle (...) [rad] of the smallest world-frame rotation that turns the
+    object's x axis (first column of its rotation) parallel to the world x axis."""
+    x0 = quat_to_matrix(start_quat)[..., :, 0]
+    ex = np.array([1.0, 0.0, 0.0])
+    cross = np.cross(x0, ex)
+    sin = np.linalg.norm(cross, axis=-1)
+    cos = np.einsum("...i,i->...", x0, ex)
+    angle = np.arctan2(sin, cos)
+    safe = sin > 1e-12
+    axis = np.where(safe[..., None], cross / np.where(safe, sin, 1.0)[..., None], np.array([0.0, 0.0, 1.0]))
+    return axis, angle
+
+
+def object_desired_pose(cfg: ScenarioCfg, t, start_pose) -> DesiredPose:
+    """Desired object pose and its derivatives at time(s) ``t`` [s].
+
+    ``start_pose``: the object's pose at the start of the motion, (..., 7) [p, q xyzw] or (..., 4, 4),
+    world frame (a leading world axis gives one trajectory per world). ``t`` broadcasts against the
+    leading shape, e.g. t (T, 1) with start_pose (W, 7) gives (T, W, ...). Position: start +
+    s(t) * displacement; orientation: q(t) = exp(s(t) theta axis) * q0, with (axis, theta) from
+    :func:`alignment_rotation`, so omega = ds/dt theta axis and alpha = d2s/dt2 theta axis (exact).
+    """
+    pose = _as_pose7(start_pose)
+    p0, q0 = pose[..., :3], pose[..., 3:] / np.linalg.norm(pose[..., 3:], axis=-1, keepdims=True)
+    s, ds, dds = _time_law(cfg, t)
+    s, ds, dds = s[..., None], ds[..., None], dds[..., None]
+    d = np.asarray(cfg.displacement, dtype=np.float64)
+    axis, angle = alignment_rotation(q0)
+    half = 0.5 * s * angle[..., None]
+    q_turn = np.concatenate([axis * np.sin(half), np.cos(half)], -1)
+    quat = quat_multiply(q_turn, q0)
+    rate = axis * angle[..., None]
+    position = p0 + s * d
+    return DesiredPose(
+        position=position,
+        quaternion=quat,
+        linear_velocity=np.broadcast_to(ds * d, position.shape).copy(),
+        angular_velocity=np.broadcast_to(ds * rate, position.shape).copy(),
+        linear_acceleration=np.broadcast_to(dds * d, position.shape).copy(),
+        angular_acceleration=np.broadcast_to(dds * rate, position.shape).copy(),
+    )
+
+
+def case_study_start_rotation(yaw: float) -> np.ndarray:
+    """Object rotation at t = 0 in the scene's convention (object frame = palm frame: z down) [3x3]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag([1.0, -1.0, -1.0])
+
+
+def table_height_for_contact(cfg: ScenarioCfg, object_start_z: float, object_half_height: float) -> float:
+    """Table top height [m] at which the object's bottom (start z + s(t) dz - half height) meets the
+    table at ``cfg.table_contact_time`` on the planned motion."""
+    s, _, _ = _time_law(cfg, cfg.table_contact_time)
+    return float(object_start_z + float(s) * cfg.displacement[2] - object_half_height)
+
+
+def contact_time(
+    cfg: ScenarioCfg, table_height: float, object_start_z: float, object_half_height: float
+) -> float:
+    """Time [s] at which the planned object bottom reaches ``table_height`` (the quintic solved by
+    bisection; it is monotone); inf if it never does."""
+    dz = cfg.displacement[2]
+    gap = object_start_z - object_half_height - table_height
+    if gap <= 0:
+        return float(cfg.trajectory_start)
+    if dz >= 0 or gap > -dz:
+        return math.inf
+    lo, hi = 0.0, 1.0  # on u
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if float(quintic(mid)[0]) * -dz < gap:
+            lo = mid
+        else:
+            hi = mid
+    return cfg.trajectory_start + 0.5 * (lo + hi) * (cfg.trajectory_end - cfg.trajectory_start)
+
+
+def scene_for_scenario(cfg: ScenarioCfg, scene):
+    """The ``SceneCfg`` of the case study: palm yaw = ``initial_object_yaw`` and the table height
+    (``cfg.table_height`` or, when None, the one giving contact at ``table_contact_time``, from the
+    set-up IK's object height)."""
+    from wamhand_warp import scene as scene_mod
+
+    scene = dataclasses.replace(scene, palm_yaw=cfg.initial_object_yaw)
+    height = cfg.table_height
+    if height is None:
+        z0 = float(scene_mod.initial_configuration(scene).object_pose[2, 3])
+        height = table_height_for_contact(cfg, z0, 0.5 * scene.object_size[2])
+    return dataclasses.replace(scene, table_height=height)
+
+
+# -------------------------------------------------------------------------------------------- pushes
+
+
+@dataclass(frozen=True)
+class PushProfile:
+    """Pulses as arrays; leading shape B = () for one world or (W,) for per-world profiles."""
+
+    start: np.ndarray  # B + (P,) [s]
+    duration: np.ndarray  # B + (P,) [s]
+    peak_force: np.ndarray  # B + (P,) [N]
+    direction: np.ndarray  # B + (P, 3) unit, base frame
+    shape: str = "raised_cosine"
+
+    @property
+    def count(self) -> int:
+        return int(self.start.shape[-1])
+
+    def pulses(self) -> tuple[PushPulse, ...]:
+        """The pulses of a one-world profile as config entries."""
+        if self.start.ndim != 1:
+            raise ValueError("pulses: expected a one-world profile")
+        return tuple(
+            PushPulse(start=float(a), duration=float(b), peak_force=float(c), direction=tuple(map(float, d)))
+            for a, b, c, d in zip(self.start, self.duration, self.peak_force, self.direction)
+        )
+
+
+def _rot_z(yaw) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def _generate(cfg: ScenarioCfg, seed: int) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9E3779B9]))
+    n = cfg.push_count
+    lo, hi = cfg.push_window
+    slot = (hi - lo) / max(n, 1)
+    dur = rng.uniform(min(cfg.push_duration_range[0], slot), min(cfg.push_duration_range[1], slot), n)
+    start = lo + slot * np.arange(n) + rng.uniform(0.0, 1.0, n) * (slot - dur)
+    peak = rng.uniform(*cfg.push_force_range, n)
+    order = np.concatenate([rng.permutation(6) for _ in range(-(-n // 6))])[:n] if n else np.zeros(0, int)
+    axes = _SIGNED_AXES[order]
+    # tilt each axis by a random angle <= jitter toward a random perpendicular direction
+    tilt = rng.uniform(0.0, cfg.push_direction_jitter, n)
+    helper = np.where(np.abs(axes[:, :1]) > 0.5, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(axes, helper)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    v = np.cross(axes, u)
+    phi = rng.uniform(0.0, 2 * np.pi, n)
+    perp = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
+    direction = np.cos(tilt)[:, None] * axes + np.sin(tilt)[:, None] * perp
+    return start, dur, peak, direction
+
+
+def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=None, yaw=None) -> PushProfile:
+    """The person's pulses: ``cfg.pushes`` if given, else generated from ``seed`` (default
+    ``cfg.push_seed``); then peak forces times ``amplitude_scale`` (default ``cfg.push_amplitude_scale``)
+    and directions turned by ``yaw`` about base z (default ``cfg.push_yaw``). No pulses when
+    ``push_enabled`` is False. Deterministic per seed."""
+    if cfg.pushes is not None:
+        ps = cfg.pushes
+        start = np.array([p.start for p in ps], dtype=np.float64)
+        dur = np.array([p.duration for p in ps], dtype=np.float64)
+        peak = np.array([p.peak_force for p in ps], dtype=np.float64)
+        direction = np.array([p.direction for p in ps], dtype=np.float64).reshape(-1, 3)
+        direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+    else:
+        start, dur, peak, direction = _generate(cfg, cfg.push_seed if seed is None else seed)
+    if not cfg.push_enabled:
+        start, dur, peak, direction = start[:0], dur[:0], peak[:0], direction[:0]
+    scale = cfg.push_amplitude_scale if amplitude_scale is None else float(amplitude_scale)
+    yaw = cfg.push_yaw if yaw is None else float(yaw)
+    direction = direction @ _rot_z(yaw).T
+    return PushProfile(
+        start=start, duration=dur, peak_force=peak * scale, direction=direction, shape=cfg.push_shape
+    )
+
+
+def stack_profiles(profiles: list[PushProfile]) -> PushProfile:
+    """Per-world profiles (same pulse count) -> one profile with a leading world axis (W, P)."""
+    counts = {p.count for p in profiles}
+    if len(counts) != 1:
+        raise ValueError(f"stack_profiles: expected one pulse count in every world, got {sorted(counts)}")
+    return PushProfile(
+        start=np.stack([p.start for p in profiles]),
+        duration=np.stack([p.duration for p in profiles]),
+        peak_force=np.stack([p.peak_force for p in profiles]),
+        direction=np.stack([p.direction for p in profiles]),
+        shape=profiles[0].shape,
+    )
+
+
+def bump(u, shape: str = "raised_cosine") -> np.ndarray:
+    """Unit bump on u in [0, 1] (0 outside), peak 1 at u = 0.5, zero value and slope at both ends."""
+    u = np.asarray(u, dtype=np.float64)
+    inside = (u > 0.0) & (u < 1.0)
+    uc = np.clip(u, 0.0, 1.0)
+    if shape == "raised_cosine":
+        b = 0.5 * (1.0 - np.cos(2.0 * np.pi * uc))
+    elif shape == "min_jerk":
+        b = 64.0 * uc**3 * (1.0 - uc) ** 3
+    else:
+        raise ValueError(f"shape: expected one of {', '.join(PUSH_SHAPES)}, got {shape!r}")
+    return np.where(inside, b, 0.0)
+
+
+def push_force(profile: PushProfile, t) -> np.ndarray:
+    """Handle force [N], base frame, shape broadcast(t, B) + (3,): the sum of the pulses at t [s]."""
+    t = np.asarray(t, dtype=np.float64)[..., None]  # (..., 1) against (B..., P)
+    amp = profile.peak_force * bump((t - profile.start) / profile.duration, profile.shape)  # (..., P)
+    return np.sum(amp[..., None] * profile.direction, axis=-2)
+
+
+def push_wrench(cfg: ScenarioCfg, pulses: PushProfile, t, object_pose) -> np.ndarray:
+    """World wrench (force, moment) [N, N m] about the object origin, shape (..., 6): the handle
+    force and ``r x f`` with ``r = R(object) handle_point``. ``object_pose`` (..., 7) [p, q xyzw] or
+    (..., 4, 4) broadcasts against ``t`` and the profile's world axis."""
+    f = push_force(pulses, t)
+    pose = _as_pose7(object_pose)
+    handle = np.asarray(cfg.handle_point, dtype=np.float64)
+    r = np.einsum("...ij,j->...i", quat_to_matrix(pose[..., 3:]), handle)
+    f, r = np.broadcast_arrays(f, r)
+    return np.concatenate([f, np.cross(r, f)], -1)
+
+
+# ---------------------------------------------------------------------------------- randomization
+
+
+def world_randomization(cfg: ScenarioCfg, world_count: int, seed: int) -> dict[str, np.ndarray]:
+    """Per-world draws for randomized copies, each (world_count,): object_mass_scale, friction_scale,
+    push_amplitude_scale, push_yaw [rad], initial_object_yaw [rad], push_seed. Nominal in every world
+    when ``cfg.randomize`` is False (and in world 0 with ``randomize_nominal_first``)."""
+    if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
+        raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
+    w = world_count
+    out = {
+        "object_mass_scale": np.ones(w),
+        "friction_scale": np.ones(w),
+        "push_amplitude_scale": np.full(w, cfg.push_amplitude_scale),
+        "push_yaw": np.full(w, cfg.push_yaw),
+        "initial_object_yaw": np.full(w, cfg.initial_object_yaw),
+        "push_seed": np.full(w, cfg.push_seed, dtype=np.int64),
+    }
+    if not cfg.randomize:
+        return out
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5CE7A410]))
+    out["object_mass_scale"] = rng.uniform(*cfg.object_mass_scale_range, w)
+    out["friction_scale"] = rng.uniform(*cfg.friction_scale_range, w)
+    out["push_amplitude_scale"] = cfg.push_amplitude_scale * rng.uniform(*cfg.push_amplitude_scale_range, w)
+    out["push_yaw"] = cfg.push_yaw + rng.uniform(*cfg.push_yaw_range, w)
+    out["initial_object_yaw"] = cfg.initial_object_yaw + rng.uniform(*cfg.object_yaw_offset_range, w)
+    out["push_seed"] = rng.integers(0, 2**31 - 1, w, dtype=np.int64)
+    if cfg.randomize_nominal_first:
+        nominal = world_randomization(dataclasses.replace(cfg, randomize=False), 1, seed)
+        for key, value in nominal.items():
+            out[key][0] = value[0]
+    return out
+
+
+def world_push_profiles(cfg: ScenarioCfg, world_count: int, seed: int) -> PushProfile:
+    """(W, P) profile of :func:`world_randomization`'s per-world seeds, scales and yaws."""
+    r = world_randomization(cfg, world_count, seed)
+    return stack_profiles(
+        [
+            push_profile(
+                cfg, int(r["push_seed"][i]), amplitude_scale=r["push_amplitude_scale"][i],
+                yaw=r["push_yaw"][i],
+            )
+            for i in range(world_count)
+        ]
+    )
