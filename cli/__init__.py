@@ -117,6 +117,20 @@ def bench(
 
 
 @app.command()
+def validate(
+    quick: bool = typer.Option(False, "--quick", help="Shorter simulator checks, no closed loop."),
+) -> None:
+    """Run the physics cross-checks on the real robot model; print a table; exit 1 if any fails."""
+    _quiet_warp()
+    from wamhand_warp.validate import format_table, run_validation
+
+    results = run_validation(quick=quick, echo=lambda line: typer.echo(line, err=True))
+    typer.echo(format_table(results))
+    if not all(r.passed for r in results):
+        raise typer.Exit(code=1)
+
+
+@app.command()
 def version() -> None:
     """Print the package version."""
     from wamhand_warp import __version__

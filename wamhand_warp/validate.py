@@ -401,14 +401,17 @@ def check_grasp(settle_s=0.5) -> list[CheckResult]:
         wts = fn[sel] if fn[sel].sum() > 0 else np.ones(int(sel.sum()))
         points.append((wts[:, None] * pts[sel]).sum(axis=0) / wts.sum() - obj)
     points = np.array(points)
-    rank = grasp_rank(grasp_matrix(points)) if np.all(np.isfinite(points)) else 0
+    ok = bool(np.all(np.isfinite(points)))
+    rank = grasp_rank(grasp_matrix(points)) if ok else 0
+    sv = np.linalg.svd(grasp_matrix(points), compute_uv=False) if ok else np.zeros(6)
     cfg = GraspCfg()
     nom_pts = np.asarray(cfg.contact_points, dtype=np.float64)
     f = (np.array([5.0, 5.0, 10.0])[:, None] * np.asarray(cfg.contact_normals)).reshape(-1)
     g = grasp_matrix(nom_pts)
     rel = np.linalg.norm(g @ f) / (np.linalg.norm(g, 2) * np.linalg.norm(f))
     return [
-        _result("grasp_rank", f"rank G at the simulated grasp's contact points (per-pad mean, t = {settle_s} s)",
+        _result("grasp_rank", f"rank G at the simulated grasp's contact points (per-pad mean, t = {settle_s} s; "
+                f"sigma_min/sigma_max = {sv[-1] / max(sv[0], 1e-300):.3g})",
                 rank, 6, "", bound="=="),
         _result("grasp_internal", "||G f|| / (||G|| ||f||) for 5/5/10 N along the nominal normals",
                 rel, 1e-6, "rel"),
@@ -468,7 +471,7 @@ def check_impedance() -> list[CheckResult]:
                 abs(ts_sim - ts_an) / ts_an, 0.03, "rel"),
         _result("impedance_steady_state", "steady state vs K_p^-1 h", abs(x[-1] - x_ss) / x_ss, 1e-4, "rel"),
         _result("impedance_stiff_axis", "motion on non-compliant axes (s = 1,0,1,1,0,1, push along/about y)",
-                still, 0.0, "m|-"),
+                still, 0.0, "m, rad"),
     ]  # fmt: skip
 
 
@@ -678,7 +681,7 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     settled = times >= 1.0
     rms = float(np.sqrt(np.mean((est_f[settled] - true_f[settled]) ** 2, axis=0)).max())
     return [
-        _result("closed_loop_forces", f"true fingertip normal forces {np.round(final, 2).tolist()} N (last 0.5 s) "
+        _result("closed_loop_forces", f"true fingertip normal forces {[round(float(x), 2) for x in final]} N (last 0.5 s) "
                 f"vs 5/5/10 N, max relative error", rel, 0.10, "rel"),
         _result("closed_loop_slip", f"object displacement in the palm over {duration:g} s", slip, 0.01, "m"),
         _result("closed_loop_tactile_rms", "tactile estimate vs true normal force, RMS after 1 s (worst finger)",

@@ -1,0 +1,354 @@
+"""The paper's case study (section IV) as a batched run: scene + sensors + controller + timeline.
+
+One physics step (``sim.dt``, 1 ms) of every world:
+
+1. the scenario gives the desired object pose at ``t`` (quintic motion 24-40 s) and the person's
+   push on the handle; the desired wrist trajectory is the desired object pose composed with the
+   grasp's object-in-palm transform, fixed at t = 0;
+2. the engine steps (servos track the current joint references) and the sensors sample;
+3. the controller (:class:`~wamhand_warp.controller.ArmHandController`) runs its 500 Hz arm loop and
+   100 Hz hand loop on the sensor outputs only, and writes new joint references.
+
+Everything is ``(world_count, ...)``; per-world variants (object mass, friction, pushes, gains ...)
+are arrays set once. A world that diverges (NaN or exploded state) is flagged and frozen out of
+the metrics from then on; the others continue.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from wamhand_warp import robot
+from wamhand_warp.controller import ControllerCfg
+from wamhand_warp.scenario import ScenarioCfg
+from wamhand_warp.scene import SceneCfg, SimCfg
+from wamhand_warp.sensors import SensorCfg
+
+FINGERS = ("finger1", "finger2", "thumb")
+#: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
+HELD_DISPLACEMENT_M = 0.01
+HELD_ROTATION_DEG = 5.0
+#: Windows of the force metrics [s] (the paper's Fig. 3: regulated by ~19 s; motion 24-40 s).
+GRASP_WINDOW = (19.0, 24.0)
+
+
+@dataclass(kw_only=True, frozen=True)
+class ExperimentCfg:
+    """Everything one run of the case study needs (``config.toml`` of a run is this, resolved)."""
+
+    scene: SceneCfg = field(default_factory=SceneCfg)
+    sim: SimCfg = field(default_factory=SimCfg)
+    sensors: SensorCfg = field(default_factory=SensorCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    scenario: ScenarioCfg = field(default_factory=ScenarioCfg)
+    duration: float | None = None
+    """Simulated time [s]; None: the scenario's duration (40 s)."""
+    record_rate_hz: float = 500.0
+    """Rate of the time series [Hz] (default: the arm loop's), > 0."""
+    record_scene: bool = True
+    """Also record body poses, contacts and tactile pressures (for the rerun recording); only for
+    world counts <= 4."""
+
+    def __post_init__(self) -> None:
+        if self.duration is not None and not (
+            isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0
+        ):
+            raise ValueError(f"duration: expected a finite number > 0 s or None, got {self.duration!r}")
+        if not (isinstance(self.record_rate_hz, (int, float)) and 0 < self.record_rate_hz <= 1.0 / self.sim.dt):
+            raise ValueError(f"record_rate_hz: expected 0 < rate <= 1/dt = {1.0 / self.sim.dt:g} Hz, got {self.record_rate_hz!r}")
+
+    @property
+    def run_duration(self) -> float:
+        return float(self.scenario.duration if self.duration is None else self.duration)
+
+
+def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    from wamhand_warp.scenario import quat_to_matrix
+
+    return quat_to_matrix(q)
+
+
+def _quat_error_vec(q_d: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Vector part of q_d * q^-1 (xyzw, shortest), (..., 3)."""
+    from wamhand_warp.scenario import quat_multiply
+
+    q_inv = q * np.array([-1.0, -1.0, -1.0, 1.0])
+    e = quat_multiply(q_d, q_inv)
+    return np.where(e[..., 3:4] < 0, -e[..., :3], e[..., :3])
+
+
+def _pose7(t: np.ndarray) -> np.ndarray:
+    from wamhand_warp.scenario import matrix_to_quat
+
+    return np.concatenate([t[..., :3, 3], matrix_to_quat(t[..., :3, :3])], -1)
+
+
+class CaseStudy:
+    """Builds the worlds of an :class:`ExperimentCfg` and runs the case study."""
+
+    def __init__(self, cfg: ExperimentCfg, world_params: dict[str, np.ndarray] | None = None):
+        import warp as wp
+
+        from wamhand_warp import scenario as sc
+        from wamhand_warp.controller import ArmHandController, DesiredWrist
+        from wamhand_warp.engine import NewtonEngine
+        from wamhand_warp.sensors import Sensors
+
+        self.cfg = cfg
+        w = cfg.sim.world_count
+        self.world_count = w
+        scene = sc.scene_for_scenario(cfg.scenario, cfg.scene)
+        self.scene_cfg = scene
+        self.engine = NewtonEngine(scene, cfg.sim)
+        self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
+        ini = self.engine.init
+        ctl_cfg = dataclasses.replace(
+            cfg.controller,
+            grasp=dataclasses.replace(cfg.controller.grasp, desired_normal_forces=tuple(cfg.scenario.desired_normal_forces)),
+            impedance=dataclasses.replace(cfg.controller.impedance, selection=tuple(cfg.scenario.wrist_selection)),
+        )
+        base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
+        self.controller = ArmHandController(
+            ctl_cfg, w, cfg.sim.device, ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
+        )
+        self.desired = DesiredWrist.hold(w, ini.palm_pose, cfg.sim.device)
+        # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
+        self._palm_in_object = np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose)
+        self._object_start = np.tile(_pose7(ini.object_pose), (w, 1))
+        self.pushes = sc.world_push_profiles(cfg.scenario, w, cfg.sim.seed)
+        self._wp = wp
+        self.world_params: dict[str, np.ndarray] = {}
+        rnd = sc.world_randomization(cfg.scenario, w, cfg.sim.seed)
+        if cfg.scenario.randomize:
+            self.set_world_param("object_mass", scene.object_mass * rnd["object_mass_scale"])
+            self.set_world_param("friction", scene.friction * rnd["friction_scale"])
+        for name, values in (world_params or {}).items():
+            self.set_world_param(name, values)
+        self.sensors.step(self.engine.signals)
+
+    # ------------------------------------------------------------------------------------------
+    def set_world_param(self, name: str, values) -> None:
+        """Per-world parameter: an engine parameter (object_mass, friction, table_height), a sensor
+        field (``sensors.<field>``) or a controller parameter (``controller.<block>.<param>``)."""
+        values = np.asarray(values)
+        if name in ("object_mass", "friction", "table_height"):
+            self.engine.set_world_param(name, values)
+        elif name.startswith("sensors."):
+            self.sensors.set_world_param(name.split(".", 1)[1], values)
+        elif name.startswith("controller."):
+            self.controller.set_world_param(name.split(".", 1)[1], values)
+        else:
+            raise ValueError(
+                f"world parameter: expected object_mass, friction, table_height, sensors.<field> or "
+                f"controller.<block>.<param>, got {name!r}"
+            )
+        self.world_params[name] = values
+
+    def _set_desired(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Desired wrist trajectory of every world at ``t``; returns the desired object (p, q)."""
+        from wamhand_warp import scenario as sc
+
+        d = sc.object_desired_pose(self.cfg.scenario, t, self._object_start)
+        r_o = _quat_to_matrix(d.quaternion)  # (W, 3, 3)
+        t_po = self._palm_in_object
+        r = np.einsum("wij,j->wi", r_o, t_po[:3, 3])  # object origin -> palm origin, world
+        p_palm = d.position + r
+        r_palm = r_o @ t_po[:3, :3]
+        w_, a_ = d.angular_velocity, d.angular_acceleration
+        v_palm = d.linear_velocity + np.cross(w_, r)
+        acc_palm = d.linear_acceleration + np.cross(a_, r) + np.cross(w_, np.cross(w_, r))
+        from wamhand_warp.scenario import matrix_to_quat
+
+        self.desired.p_d.assign(p_palm.astype(np.float32))
+        self.desired.q_d.assign(matrix_to_quat(r_palm).astype(np.float32))
+        self.desired.v_d.assign(np.concatenate([v_palm, w_], 1).astype(np.float32))
+        self.desired.a_d.assign(np.concatenate([acc_palm, a_], 1).astype(np.float32))
+        return d.position, d.quaternion
+
+    # ------------------------------------------------------------------------------------------
+    def run(self, progress=None) -> dict:
+        """Run the case study; return ``{"record": ..., "summary": ..., "phases": ...}``."""
+        from wamhand_warp import scenario as sc
+
+        wp = self._wp
+        cfg = self.cfg
+        eng, sens, ctl = self.engine, self.sensors, self.controller
+        s = eng.signals
+        dt = cfg.sim.dt
+        w = self.world_count
+        steps = int(round(cfg.run_duration / dt))
+        every = max(1, int(round(1.0 / (cfg.record_rate_hz * dt))))
+        scene_rec = cfg.record_scene and w <= 4
+        push = np.zeros((w, 6))
+        push_wp = wp.zeros((w, 6), dtype=wp.float32, device=eng.device)
+        rec: dict[str, list] = {}
+
+        def add(key, value):
+            rec.setdefault(key, []).append(value)
+
+        desired_force = np.tile(np.asarray(cfg.scenario.desired_normal_forces, dtype=np.float32), (w, 1))
+        diverged = np.zeros(w, dtype=bool)
+        t_start = time.perf_counter()
+        for k in range(steps):
+            t = (k + 1) * dt
+            p_od, q_od = self._set_desired(t)
+            if cfg.scenario.push_enabled:
+                push = sc.push_wrench(cfg.scenario, self.pushes, t, s.object_pose.numpy())
+                push_wp.assign(push.astype(np.float32))
+                eng.set_object_wrench(push_wp)
+            eng.step()
+            sens.step(s)
+            ctl.step(sens, t, self.desired)
+            eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+            if (k + 1) % every == 0 or k == steps - 1:
+                obj = s.object_pose.numpy().astype(np.float64)
+                bad = ~np.isfinite(obj).all(axis=1) | (np.abs(obj[:, :3]) > 10.0).any(axis=1)
+                diverged |= bad
+                add("time", t)
+                add("true_force", _pad_forces(s))
+                add("tactile_force", sens.tactile_force.numpy().copy())
+                add("desired_force", desired_force)
+                h_h = ctl.h_h.numpy().astype(np.float64)
+                add("interaction_wrench", h_h - ctl.h_comp.numpy())
+                add("ft_wrench", sens.ft_wrench.numpy().copy())
+                add("clik_error", ctl.clik.task_error.numpy().copy())
+                err_p = p_od - obj[:, :3]
+                add("object_pose_error", np.concatenate([err_p, _quat_error_vec(q_od, obj[:, 3:])], 1))
+                add("object_pose", obj)
+                add("palm_pose", s.palm_pose.numpy().astype(np.float64))
+                add("push_wrench", push.copy())
+                add("env_force", s.env_force.numpy().copy())
+                add("arm_q", s.arm_q.numpy().copy())
+                add("hand_q", s.hand_q.numpy().copy())
+                if scene_rec:
+                    add("body_q", eng.body_poses())
+                    n = s.contact_count.numpy()
+                    fn = s.contact_force_n.numpy()[..., None] * s.contact_normal.numpy() + s.contact_force_t.numpy()
+                    add("contact_point", s.contact_point.numpy().copy())
+                    add("contact_force", fn)
+                    add("contact_count", n.copy())
+                    add("tactile_pressure", sens.tactile_pressure.numpy().copy())
+                if progress is not None:
+                    progress(k + 1, steps, time.perf_counter() - t_start, int(diverged.sum()))
+        wall = time.perf_counter() - t_start
+        record = {k: np.asarray(v) for k, v in rec.items()}
+        if scene_rec:
+            record["body_names"] = np.asarray(eng.body_names)
+        phases = self.phases(record)
+        summary = summarize(record, cfg, diverged, wall, phases)
+        return {"record": record, "summary": summary, "phases": phases}
+
+    def phases(self, record: dict) -> dict[str, float]:
+        sc = self.cfg.scenario
+        out = {"motion start": float(sc.trajectory_start), "motion end": float(sc.trajectory_end)}
+        env = record["env_force"][:, 0]
+        hit = np.nonzero(env > 0.5)[0]
+        if hit.size:
+            out["table contact"] = float(record["time"][hit[0]])
+        return out
+
+
+def _pad_forces(s) -> np.ndarray:
+    pad = s.contact_pad.numpy()
+    fn = s.contact_force_n.numpy()
+    return np.stack([(fn * (pad == p)).sum(axis=1) for p in range(4)], axis=1)
+
+
+def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return (t >= lo) & (t <= hi)
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+
+
+def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict) -> dict:
+    """Per-world metrics of the case study and their aggregate (the contract of summary.json)."""
+    t = record["time"]
+    palm = record["palm_pose"]
+    obj = record["object_pose"]
+    rp = _quat_to_matrix(palm[..., 3:])
+    ro = _quat_to_matrix(obj[..., 3:])
+    rel_p = np.einsum("twji,twj->twi", rp, obj[..., :3] - palm[..., :3])
+    rel_r = np.einsum("twji,twjk->twik", rp, ro)
+    slip = np.linalg.norm(rel_p - rel_p[:1], axis=2)
+    rel = np.einsum("wji,twjk->twik", rel_r[0], rel_r)
+    rot = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=2, axis2=3) - 1) / 2, -1, 1)))
+    sc = cfg.scenario
+    grasp = _window(t, *GRASP_WINDOW)
+    carry = _window(t, sc.trajectory_start, sc.trajectory_end)
+    settled = t >= 1.0
+    err = record["true_force"][..., :3] - record["desired_force"]
+    tact = record["tactile_force"][..., :3] - record["true_force"][..., :3]
+    worlds = []
+    for w in range(t.size and obj.shape[1]):
+        ok = not bool(diverged[w]) and bool(np.isfinite(slip[:, w]).all())
+        env = record["env_force"][:, w]
+        hit = np.nonzero(env > 0.5)[0]
+        worlds.append(
+            {
+                "world": w,
+                "held": bool(ok and np.nanmax(slip[:, w]) < HELD_DISPLACEMENT_M and np.nanmax(rot[:, w]) < HELD_ROTATION_DEG),
+                "diverged": not ok,
+                "grasp_force_rms_error_n": {f: _rms(err[grasp, w, i]) for i, f in enumerate(FINGERS)},
+                "carry_force_rms_error_n": {f: _rms(err[carry, w, i]) for i, f in enumerate(FINGERS)},
+                "tactile_estimate_rms_error_n": {f: _rms(tact[settled, w, i]) for i, f in enumerate(FINGERS)},
+                "object_slip_m": float(np.nanmax(slip[:, w])),
+                "object_rotation_deg": float(np.nanmax(rot[:, w])),
+                "y_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 1]))) if carry.any() else float("nan"),
+                "x_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 0]))) if carry.any() else float("nan"),
+                "z_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 2]))) if carry.any() else float("nan"),
+                "table_contact_time_s": float(t[hit[0]]) if hit.size else None,
+                "table_press_force_n": float(np.mean(env[t >= t[-1] - 1.0])) if hit.size else 0.0,
+            }
+        )
+    sim_time = float(t[-1]) if t.size else 0.0
+    out = {
+        "world_count": len(worlds),
+        "duration_s": sim_time,
+        "wall_time_s": wall,
+        "real_time_factor": sim_time / wall if wall > 0 else float("inf"),
+        "solver": cfg.sim.resolved_solver(),
+        "phases": phases,
+    }
+    if len(worlds) == 1:
+        out.update({k: v for k, v in worlds[0].items() if k != "world"})
+    out["worlds"] = worlds
+    out["aggregate"] = {
+        "held_fraction": float(np.mean([x["held"] for x in worlds])) if worlds else float("nan"),
+        "diverged_count": int(sum(x["diverged"] for x in worlds)),
+        "object_slip_m_max": float(np.nanmax([x["object_slip_m"] for x in worlds])) if worlds else float("nan"),
+        "y_error_max_m": float(np.nanmax([x["y_error_max_m"] for x in worlds])) if worlds else float("nan"),
+    }
+    return out
+
+
+def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None) -> list[Path]:
+    """config.toml, manifest.json, summary.json, timeseries.npz, figures/*.png, recording.rrd."""
+    from wamhand_warp.config import config_hash, dump_toml
+    from wamhand_warp.figures import write_figures
+    from wamhand_warp.manifest import write_manifest
+
+    out.mkdir(parents=True, exist_ok=True)
+    dump_toml(cfg, out / "config.toml")
+    summary = result["summary"]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    record = result["record"]
+    np.savez_compressed(out / "timeseries.npz", **record)
+    paths = write_figures(record, out, world=0, phases=result["phases"])
+    if rerun and "body_q" in record:
+        from wamhand_warp.recording import write_recording
+
+        paths.append(write_recording(record, out / "recording.rrd", mjcf_text, world=0, phases=result["phases"]))
+    write_manifest(out, cfg_hash=config_hash(cfg), seed=cfg.sim.seed, device=cfg.sim.device, wall_time_s=summary["wall_time_s"],
+                   extra={"solver": summary["solver"], "world_count": summary["world_count"]})  # fmt: skip
+    return paths
+
+
