@@ -13,7 +13,7 @@ from wamhand_warp.scene import SceneCfg, initial_configuration
 
 #: Faster integral action than the planner defaults (closed-loop time constant ~0.8 s instead of ~2.5 s
 #: on the scene's finger-servo contact stiffness), so the test converges in 5 s of simulated time.
-FAST_PLANNER = FingerPlannerCfg()  # defaults: force-loop time constant ~0.8 s on this contact
+FAST_PLANNER = FingerPlannerCfg()  # defaults: force-loop time constant ~0.7 s on this contact
 
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():

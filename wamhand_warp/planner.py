@@ -73,9 +73,9 @@ class FingerPlannerCfg:
     """``K_df`` [N s/m], > 0, length 3."""
     stiffness: _Triple = (400.0, 400.0, 400.0)
     """``K_pf`` [N/m], > 0, length 3."""
-    force_gain: _Triple = (3e-4, 3e-4, 3e-4)
+    force_gain: _Triple = (1e-4, 1e-4, 1e-4)
     """``C_f``, proportional force-to-displacement gain [m/N], > 0, length 3."""
-    integral_gain: _Triple = (1.5e-3, 1.5e-3, 1.5e-3)
+    integral_gain: _Triple = (5e-4, 5e-4, 5e-4)
     """``C_I``, integral gain [m/(N s)], > 0, length 3."""
     integral_limit: _Triple = (100.0, 100.0, 100.0)
     """Clamp of the force-error integral [N s], > 0; ``C_I * limit`` is the largest steady offset of

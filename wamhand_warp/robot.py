@@ -152,9 +152,12 @@ FINGER_COUPLING = 1.0 / 3.0
 SPREAD_RANGE = (0.0, math.pi)
 INNER_RANGE = (0.0, math.radians(140.0))
 OUTER_RANGE = (0.0, math.radians(48.0))
-#: Hand servo (puck position loop), ESTIMATE: stiff and heavily damped, inner joint [N m/rad, N m s/rad].
-HAND_SERVO_KP = 8.0
-HAND_SERVO_KD = 0.08
+#: Hand servo (puck position loop through the worm drive), inner joint [N m/rad, N m s/rad]. ESTIMATE:
+#: the worm drive is not backdrivable, so an external load on a finger moves it very little; 60 N m/rad
+#: (~5 kN/m at the fingertip) keeps a 15 N push along the grasp axis from opening the grasp (with
+#: 8 N m/rad the thumb unloaded and the object fell). kd gives a damping ratio ~0.7 with the armature.
+HAND_SERVO_KP = 60.0
+HAND_SERVO_KD = 0.5
 HAND_TORQUE_LIMIT = 4.6  # 0.0367 N m motor continuous x 125 (facts 2.8)
 SPREAD_SERVO_KP = 5.0
 SPREAD_SERVO_KD = 0.05

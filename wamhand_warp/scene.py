@@ -56,7 +56,7 @@ class SceneCfg:
     """World x, y of the table centre [m]."""
     table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
-    grasp_squeeze: float = 0.06
+    grasp_squeeze: float = 0.03
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
     grasp: bool = True
     """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
