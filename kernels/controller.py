@@ -7,6 +7,7 @@ import warp as wp
 def _rotate_wrist_wrench_kernel(
     palm_pose: wp.array[wp.transform],  # (world_count,) W (= F/T sensing frame) in the world
     ft_wrench: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] sensing-frame components
+    wrench_offset: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] world: tare of the interaction wrench
     # outputs
     h_h: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] world components, moment about W's origin
 ):
@@ -15,8 +16,8 @@ def _rotate_wrist_wrench_kernel(
     f = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 0], ft_wrench[w, 1], ft_wrench[w, 2]))
     m = wp.quat_rotate(q, wp.vec3(ft_wrench[w, 3], ft_wrench[w, 4], ft_wrench[w, 5]))
     for i in range(3):
-        h_h[w, i] = f[i]
-        h_h[w, 3 + i] = m[i]
+        h_h[w, i] = f[i] - wrench_offset[w, i]
+        h_h[w, 3 + i] = m[i] - wrench_offset[w, 3 + i]
 
 
 @wp.kernel

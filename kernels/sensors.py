@@ -10,7 +10,7 @@ Clocks: column ``clock`` of the ``(world_count, CLOCK_COUNT)`` clock arrays belo
 step and raises ``due``; a sensor kernel samples where ``due`` is set and otherwise leaves its
 held outputs untouched (sample-and-hold: the held outputs are the sensor's state).
 
-Noise is counter-based: the random state of one reading is a hash of (seed, world, stream,
+Noise is counter-based: the random state of one reading is a hash of (seed, world key, stream,
 sample index, channel), so it is bit-for-bit reproducible for a seed and a world's noise does not
 depend on the world count or on the other worlds. The stream is the sensor's clock column.
 """
@@ -157,6 +157,7 @@ def _sample_pad_pressure_kernel(
     noise_sigma: wp.array[wp.float32],  # (world_count,) [N/cm^2]
     resolution: wp.array[wp.float32],  # (world_count,) [N/cm^2]: 1/256
     full_scale: wp.array[wp.float32],  # (world_count,) [N/cm^2]: 4095/256
+    noise_key: wp.array[wp.int32],  # (world_count,) noise stream of each world (default: its index)
     seed: int,
     clock: int,
     # outputs
@@ -180,7 +181,7 @@ def _sample_pad_pressure_kernel(
     for i in range(cell_count):
         x = true_pressure[w, p, i] + offset[w, p, i]
         if sigma > 0.0:
-            state = _noise_state(seed, w, clock, sample, p * cell_count + i)
+            state = _noise_state(seed, noise_key[w], clock, sample, p * cell_count + i)
             x += sigma * wp.randn(state)
         pressure[w, p, i] = wp.clamp(_quantize(x, res), 0.0, top)
     sampled_pad_pose[w, p] = pad_pose[w, p]
@@ -240,6 +241,7 @@ def _sample_wrist_wrench_kernel(
     noise_sigma: wp.array2d[wp.float32],  # (world_count, 6) [N, N m]
     resolution: wp.array2d[wp.float32],  # (world_count, 6) [N, N m]
     full_scale: wp.array2d[wp.float32],  # (world_count, 6) [N, N m]: symmetric range
+    noise_key: wp.array[wp.int32],  # (world_count,) noise stream of each world (default: its index)
     seed: int,
     clock: int,
     # outputs
@@ -262,7 +264,7 @@ def _sample_wrist_wrench_kernel(
         x += bias[w, k]
         sigma = noise_sigma[w, k]
         if sigma > 0.0:
-            state = _noise_state(seed, w, clock, sample, k)
+            state = _noise_state(seed, noise_key[w], clock, sample, k)
             x += sigma * wp.randn(state)
         top = full_scale[w, k]
         wrench[w, k] = wp.clamp(_quantize(x, resolution[w, k]), -top, top)
@@ -277,6 +279,7 @@ def _sample_joint_encoders_kernel(
     resolution: wp.array2d[wp.float32],  # (world_count, dof_count) [rad]
     noise_sigma: wp.array[wp.float32],  # (world_count,) [rad]
     cutoff: wp.array[wp.float32],  # (world_count,) [rad/s]: velocity low-pass omega_p, 0 = none
+    noise_key: wp.array[wp.int32],  # (world_count,) noise stream of each world (default: its index)
     seed: int,
     clock: int,
     # outputs (held; q and qd_raw are read back as the previous sample)
@@ -300,7 +303,7 @@ def _sample_joint_encoders_kernel(
     x = q_true[w, j]
     sigma = noise_sigma[w]
     if sigma > 0.0:
-        state = _noise_state(seed, w, clock, n - 1, j)
+        state = _noise_state(seed, noise_key[w], clock, n - 1, j)
         x += sigma * wp.randn(state)
     q_new = _quantize(x, resolution[w, j])
     if n == 1:

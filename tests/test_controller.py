@@ -75,7 +75,8 @@ def test_world_independence():
             for _ in range(2)]  # fmt: skip
     ctls[1].set_world_param("grasp.desired_normal_forces", [[5.0, 5.0, 10.0], [3.0, 3.0, 6.0]])
     ctls[1].set_world_param("planner.damping", [[40.0] * 3, [60.0] * 3])
-    ctls[1].set_world_param("impedance.stiffness_p", [[400.0] * 3, [800.0] * 3])
+    k_p = list(ControllerCfg().impedance.stiffness_p)
+    ctls[1].set_world_param("impedance.stiffness_p", [k_p, [800.0] * 3])
     outs = [[], []]
     for k in range(300):
         for c, out in zip(ctls, outs):

@@ -56,6 +56,16 @@ from wamhand_warp.kernels.controller import (
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
 H_COMP_MODES = ("static", "full")
+#: Wrist impedance of the case study (ESTIMATE, the paper gives no numbers): compliant along x (100 N/m)
+#: and z (40 N/m, so that pressing the object on the table, 0.25 m short of the planned descent, takes
+#: ~10 N, within the grasp's friction), critically damped with M_d = 4 kg; y is stiff through the
+#: selection (the measured wrench is not fed), its gains are unused.
+CASE_STUDY_IMPEDANCE = {
+    "mass": (4.0, 4.0, 4.0, 0.2, 0.2, 0.2),
+    "damping": (40.0, 80.0, 25.0, 3.6, 3.6, 3.6),
+    "stiffness_p": (100.0, 400.0, 40.0),
+    "stiffness_o": (20.0, 20.0, 20.0),
+}
 _FINGERS = robot.FINGER_COUNT
 #: Default arm base (DH frame 0) pose in the world [px, py, pz, qx, qy, qz, qw]: SceneCfg's upright base.
 _DEFAULT_BASE = (0.0, 0.0, 0.8, 0.0, 0.0, 0.0, 1.0)
@@ -82,7 +92,7 @@ class ControllerCfg:
     """Nominal grasp and desired normal forces (default 5, 5, 10 N)."""
     planner: FingerPlannerCfg = field(default_factory=FingerPlannerCfg)
     """Finger planner (22) gains, per finger."""
-    impedance: WristImpedanceCfg = field(default_factory=WristImpedanceCfg)
+    impedance: WristImpedanceCfg = field(default_factory=lambda: WristImpedanceCfg(**CASE_STUDY_IMPEDANCE))
     """Wrist impedance (23)-(24) gains and selection vector."""
     clik: ClikCfg = field(default_factory=ClikCfg)
     """Second-order CLIK (27) gains."""
@@ -278,6 +288,8 @@ class ArmHandController:
         # Work arrays (allocated once).
         z = lambda shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=d)  # noqa: E731
         self.h_h = z((w, 6))
+        #: Tare of the interaction wrench (world, [N, N m]): subtracted from h_h; see :meth:`tare`.
+        self.wrench_offset = z((w, 6))
         self.h_comp = self.hand_model.h_comp
         self.contact_point = z((w, _FINGERS), wp.vec3)
         self.contact_normal = z((w, _FINGERS), wp.vec3)
@@ -307,6 +319,7 @@ class ArmHandController:
         hand_start = self._hand_q0 if self._hand_ref0 is None else self._hand_ref0
         self.clik.reset(self._arm_q0, hand_start)
         self.impedance.reset()
+        self.wrench_offset.zero_()
         self.planner.reset(t0)
         if self._hand_ref0 is not None:
             fk0 = finger_kinematics(self._hand_q0, device=self.device)["frames"][:, :, 3, :3]
@@ -359,6 +372,17 @@ class ArmHandController:
         else:
             getattr(self, block).set_world_param(param, values)
 
+    def tare(self) -> None:
+        """Tare the interaction wrench: from now on ``h_h - h_comp`` reads zero for the current load.
+
+        What the tactile pads cannot see stays in ``h_h - h_comp``: the object's weight carried by
+        friction (only normal forces enter ``h_comp``). As with a real wrist sensor, the case study
+        removes it by a bias taken once the grasp is established (at the start of the motion).
+        Host-side, once per run (not in the control loop).
+        """
+        offset = self.wrench_offset.numpy() + self.h_h.numpy() - self.h_comp.numpy()
+        self.wrench_offset.assign(offset.astype(np.float32))
+
     # ---------------------------------------------------------------------------------------------
     def step(self, sensors, time_s: float, desired: DesiredWrist) -> None:
         """Run the loops whose period has elapsed at ``time_s`` (all worlds share the clock).
@@ -405,7 +429,8 @@ class ArmHandController:
                 device=d,
             )
         if arm_due:
-            wp.launch(_rotate_wrist_wrench_kernel, dim=w, inputs=[self.hand_model.palm_pose, sensors.ft_wrench],
+            wp.launch(_rotate_wrist_wrench_kernel, dim=w,
+                      inputs=[self.hand_model.palm_pose, sensors.ft_wrench, self.wrench_offset],
                       outputs=[self.h_h], device=d)  # fmt: skip
             self.hand_model.step(
                 hand_q=sensors.hand_q, hand_qd=sensors.hand_qd, hand_qdd=self._hand_qdd,

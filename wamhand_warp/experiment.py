@@ -195,6 +195,12 @@ class CaseStudy:
 
         desired_force = np.tile(np.asarray(cfg.scenario.desired_normal_forces, dtype=np.float32), (w, 1))
         diverged = np.zeros(w, dtype=bool)
+        # Grasp phase: the wrist holds its pose (impedance input gated off); at the start of the motion
+        # the interaction wrench is tared (the object's weight, carried by friction, is invisible to the
+        # tactile pads) and the compliant axes of the scenario are switched on.
+        selection = np.tile(np.asarray(cfg.scenario.wrist_selection, dtype=np.float64), (w, 1))
+        ctl.set_world_param("impedance.selection", np.zeros_like(selection))
+        compliant = False
         t_start = time.perf_counter()
         for k in range(steps):
             t = (k + 1) * dt
@@ -205,6 +211,10 @@ class CaseStudy:
                 eng.set_object_wrench(push_wp)
             eng.step()
             sens.step(s)
+            if not compliant and t >= cfg.scenario.trajectory_start - 1e-9:
+                ctl.tare()
+                ctl.set_world_param("impedance.selection", selection)
+                compliant = True
             ctl.step(sens, t, self.desired)
             eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
             if (k + 1) % every == 0 or k == steps - 1:

@@ -132,8 +132,10 @@ class ScenarioCfg:
     split into ``push_count`` equal slots, one pulse per slot."""
     push_duration_range: tuple[float, float] = (0.8, 2.0)
     """Duration of a generated pulse [s], > 0 (clipped to the slot length)."""
-    push_force_range: tuple[float, float] = (5.0, 15.0)
-    """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5)."""
+    push_force_range: tuple[float, float] = (3.0, 8.0)
+    """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5). The grasp
+    holds the object by friction: with 5 + 5 + 10 N of squeeze and mu = 0.8 it carries ~16 N
+    tangentially, of which the object's weight takes 3 N; 15 N pushes along the pads slide it out."""
     push_direction_jitter: float = 0.15
     """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
     push_shape: str = "raised_cosine"

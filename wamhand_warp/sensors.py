@@ -204,6 +204,9 @@ class Sensors:
         self.cfg = cfg
         self.world_count = w = int(world_count)
         self.seed = int(seed)
+        #: Noise stream of each world (default its index). A sweep sets it to the variant id, so a
+        #: variant draws the same noise alone or at any place in a batch.
+        self.noise_key = wp.array(np.arange(world_count, dtype=np.int32), dtype=wp.int32, device=device)
         self.device = wp.get_device(device)
         self.layout = bake_tactile_layout(self.device)
 
@@ -354,6 +357,13 @@ class Sensors:
     # Runtime
     # ----------------------------------------------------------------------------------------------
 
+    def set_noise_keys(self, keys) -> None:
+        """Set the noise stream of each world, (world_count,) non-negative integers."""
+        keys = np.asarray(keys)
+        if keys.shape != (self.world_count,) or not np.issubdtype(keys.dtype, np.integer) or np.any(keys < 0):
+            raise ValueError(f"noise keys: expected {self.world_count} integers >= 0, got {keys.tolist()!r}")
+        self.noise_key.assign(keys.astype(np.int32))
+
     def reset(self) -> None:
         """Re-arm every clock (the next step samples at once), clear held outputs, tare to the offsets."""
         import warp as wp
@@ -410,7 +420,7 @@ class Sensors:
             inputs=[
                 self.due, self.sample_count, self.tactile_true_pressure, signals.pad_pose,
                 self._tactile_offset, self._tactile_noise, self._tactile_resolution, self._tactile_range,
-                self.seed, CLOCK_TACTILE,
+                self.noise_key, self.seed, CLOCK_TACTILE,
             ],  # fmt: skip
             outputs=[self.tactile_pressure, self.tactile_pad_pose],
             device=dev,
@@ -433,7 +443,7 @@ class Sensors:
             dim=w,
             inputs=[
                 self.due, self.sample_count, signals.wrist_wrench, signals.sensor_pose,
-                self._ft_bias, self._ft_noise, self._ft_resolution, self._ft_range, self.seed, CLOCK_FT,
+                self._ft_bias, self._ft_noise, self._ft_resolution, self._ft_range, self.noise_key, self.seed, CLOCK_FT,
             ],  # fmt: skip
             outputs=[self.ft_wrench],
             device=dev,
@@ -449,7 +459,7 @@ class Sensors:
                 dim=q.shape,
                 inputs=[
                     self.due, self.sample_count, self._sample_dt, q_true,
-                    res, sigma, cutoff, self.seed, clock,
+                    res, sigma, cutoff, self.noise_key, self.seed, clock,
                 ],  # fmt: skip
                 outputs=[q, qd_raw, qd],
                 device=dev,
