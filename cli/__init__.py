@@ -6,6 +6,7 @@ Warp and Newton are imported inside the commands, so ``wamhand --help`` is insta
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -33,61 +34,179 @@ def _quiet_warp() -> None:
     warnings.filterwarnings("ignore", message=".*CUDA driver.*")
 
 
+def _build_cfg(config: Path | None, sets: list[str], **fields):
+    """ExperimentCfg from a TOML file, ``--set`` overrides, then the explicit options (None = keep)."""
+    from wamhand_warp import config as cfgmod
+    from wamhand_warp.experiment import ExperimentCfg
+
+    if config is not None:
+        if not config.is_file():
+            raise ValueError(f"config: no such file {str(config)!r}")
+        cfg = cfgmod.load_toml(ExperimentCfg, config)
+    else:
+        cfg = ExperimentCfg()
+    cfg = cfgmod.apply_overrides(cfg, list(sets))
+    for path, value in fields.items():
+        if value is not None:
+            cfg = cfgmod.replace_path(cfg, path, value)
+    return cfg
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ValueError(f"out: {str(out)!r} exists and is not empty; choose a new folder")
+
+
 @app.command()
 def run(
     out: Path | None = typer.Option(None, "--out", help="Output folder (default: runs/<timestamp>)."),
-    duration: float = typer.Option(10.0, "--duration", help="Simulated time [s]."),
-    world_count: int = typer.Option(1, "--world-count", help="Number of identical worlds stepped together."),
-    device: str = typer.Option("cpu", "--device", help='Warp device: "cpu" or "cuda:0".'),
-    solver: str = typer.Option("auto", "--solver", help="auto | mujoco_cpu | mujoco_warp."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the sensor noise."),
-    object_mass: float = typer.Option(0.3, "--object-mass", help="Object mass [kg]."),
-    friction: float = typer.Option(0.8, "--friction", help="Pad/object friction coefficient."),
+    config: Path | None = typer.Option(None, "--config", help="TOML file of any scene/sim/sensors/controller/scenario value."),
+    set_: list[str] = typer.Option([], "--set", help="Override, e.g. --set scene.object_mass=0.5 (repeatable)."),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of sensor noise and randomized variants."),
+    device: str | None = typer.Option(None, "--device", help='Warp device: "cpu" or "cuda:0".'),
+    world_count: int | None = typer.Option(None, "--world-count", help="N copies (randomized if scenario.randomize)."),
+    duration: float | None = typer.Option(None, "--duration", help="Simulated time [s] (default: the case study's 40 s)."),
+    solver: str | None = typer.Option(None, "--solver", help="auto | mujoco_cpu | mujoco_warp."),
+    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help="Write recording.rrd (rerun)."),
 ) -> None:
-    """Run the grasp-at-rest scene (the controller of issue 3 is not wired in yet) and write its outputs."""
+    """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs."""
     try:
-        from wamhand_warp.scene import SceneCfg, SimCfg
-        from wamhand_warp.simulation import RunCfg
-
-        cfg = RunCfg(
-            scene=SceneCfg(object_mass=object_mass, friction=friction),
-            sim=SimCfg(world_count=world_count, device=device, solver=solver, seed=seed),
-            duration=duration,
-        )
+        cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
+                                         "sim.solver": solver, "duration": duration})  # fmt: skip
+        out = out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+        _check_out(out)
     except ValueError as exc:
         _fail(str(exc))
     _quiet_warp()
-    from wamhand_warp.simulation import Simulation, write_outputs
+    from wamhand_warp.experiment import CaseStudy, write_outputs
+    from wamhand_warp.scene import scene_mjcf
 
-    out = out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-    typer.echo(f"building {world_count} world(s) on {device} ({cfg.sim.resolved_solver()}) ...")
+    typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
     try:
-        sim = Simulation(cfg)
+        case = CaseStudy(cfg)
     except ValueError as exc:
         _fail(str(exc))
-    last = [-1]
-
-    def progress(done: int, total: int, wall: float) -> None:
-        pct = int(100 * done / total)
-        if pct // 5 != last[0] // 5 or done == total:
-            last[0] = pct
-            t = done * cfg.sim.dt
-            typer.echo(f"\r  sim {t:6.2f} / {cfg.duration:.2f} s   real-time factor {t / max(wall, 1e-9):5.2f}", nl=done == total)
-
-    result = sim.run(progress=progress)
-    write_outputs(out, cfg, result)
-    s = result["summary"]
-    typer.echo(f"{'world':>5} {'held':>5} {'slip [mm]':>10} {'F1 [N]':>7} {'F2 [N]':>7} {'thumb [N]':>9} {'tactile rms err [N]':>20}")
-    for w in s["worlds"]:
-        f = w["true_force_mean_n"]
-        e = w["tactile_estimate_rms_error_n"]
-        typer.echo(
-            f"{w['world']:>5} {str(w['held']):>5} {1000 * w['object_slip_m']:>10.2f} {f['finger1']:>7.2f} {f['finger2']:>7.2f} "
-            f"{f['thumb']:>9.2f} {max(e.values()):>20.3f}"
-        )
-    typer.echo(f"wall {s['wall_time_s']:.1f} s, {s['env_steps_per_s']:.0f} env-steps/s; outputs in {out}")
-    if not s["held_all"]:
+    result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt)
+    typer.echo("writing outputs ...", err=True)
+    write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg))
+    _print_summary(result["summary"])
+    typer.echo(f"outputs in {out}")
+    if not result["summary"]["aggregate"]["held_fraction"] == 1.0:
         raise typer.Exit(code=1)
+
+
+def _run_with_progress(fn, duration: float, dt: float):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("sim {task.fields[sim]:6.2f} / {task.fields[total_s]:.1f} s"), BarColumn(),
+               TextColumn("RTF {task.fields[rtf]:.2f}  diverged {task.fields[bad]}"), TimeRemainingColumn())  # fmt: skip
+    with Progress(*columns, transient=False) as bar:
+        task = bar.add_task("run", total=int(round(duration / dt)), sim=0.0, rtf=0.0, bad=0, total_s=duration)
+
+        def progress(done: int, total: int, wall: float, diverged: int = 0) -> None:
+            if done % 100 == 0 or done == total:
+                t = done * dt
+                bar.update(task, completed=done, sim=t, rtf=t / max(wall, 1e-9), bad=diverged)
+
+        return fn(progress=progress)
+
+
+def _print_summary(s: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, "
+                        f"wall {s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.2f})")  # fmt: skip
+    for col in ("world", "held", "slip [mm]", "grasp F rms [N] f1/f2/th", "carry F rms [N] f1/f2/th", "y err max [mm]",
+                "table contact [s]"):  # fmt: skip
+        table.add_column(col, justify="right")
+    for w in s["worlds"][:20]:
+        g, c = w["grasp_force_rms_error_n"], w["carry_force_rms_error_n"]
+        table.add_row(
+            str(w["world"]), "yes" if w["held"] else ("DIVERGED" if w["diverged"] else "no"),
+            f"{1000 * w['object_slip_m']:.1f}", "/".join(f"{g[k]:.2f}" for k in ("finger1", "finger2", "thumb")),
+            "/".join(f"{c[k]:.2f}" for k in ("finger1", "finger2", "thumb")), f"{1000 * w['y_error_max_m']:.1f}",
+            "-" if w["table_contact_time_s"] is None else f"{w['table_contact_time_s']:.2f}",
+        )  # fmt: skip
+    Console().print(table)
+
+
+@app.command()
+def view(folder: Path = typer.Argument(..., help="A run folder (holds recording.rrd) or an .rrd file.")) -> None:
+    """Open a run's rerun recording (or say how to, when there is no display)."""
+    path = folder / "recording.rrd" if folder.is_dir() else folder
+    if not path.is_file():
+        _fail(f"folder: no recording at {str(path)!r} (run without --no-rerun)")
+    from wamhand_warp.recording import open_viewer
+
+    typer.echo(open_viewer(path))
+
+
+@app.command()
+def sweep(
+    spec: Path | None = typer.Argument(None, help="Sweep spec TOML (or use --param)."),
+    param: list[str] = typer.Option([], "--param", help="name=values, e.g. object_mass=[0.2,0.5] or friction=grid(0.3,1,8)."),
+    mode: str | None = typer.Option(None, "--mode", help="grid | random (default: grid, random if a distribution)."),
+    samples: int | None = typer.Option(None, "--samples", help="Number of random samples."),
+    seed: int = typer.Option(0, "--seed", help="Sweep seed (random sampling and per-variant seeds)."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default: runs/sweep-<timestamp>)."),
+    resume: Path | None = typer.Option(None, "--resume", help="Finish the sweep in this folder (only missing chunks)."),
+    chunk_size: int = typer.Option(64, "--chunk-size", help="Variants per batched run (worlds per chunk)."),
+    set_: list[str] = typer.Option([], "--set", help="Override of the base configuration, kept in the spec (repeatable)."),
+    duration: float | None = typer.Option(None, "--duration", help="Simulated time per variant [s] (kept in the spec)."),
+) -> None:
+    """Run many variants of the case study as batched worlds; write results.parquet and a failure table."""
+    from wamhand_warp import sweep as sw
+
+    try:
+        overrides = list(set_) + ([f"duration={float(duration)!r}"] if duration is not None else [])
+        if resume is not None:
+            out_dir = resume
+            if not (out_dir / "sweep.toml").is_file():
+                raise ValueError(f"resume: {str(out_dir)!r} holds no sweep (sweep.toml missing)")
+            spec_obj = sw.SweepSpec.from_toml(out_dir / "sweep.toml")
+        else:
+            if spec is not None:
+                spec_obj = sw.SweepSpec.from_toml(spec)
+            elif param:
+                spec_obj = sw.SweepSpec.from_cli(list(param), mode=mode, samples=samples or 0, seed=seed,
+                                                 overrides=overrides)  # fmt: skip
+            else:
+                raise ValueError("sweep: expected a spec file or at least one --param name=values")
+            out_dir = out or Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S")
+            _check_out(out_dir)
+        if spec is not None and overrides:
+            spec_obj = dataclasses.replace(spec_obj, overrides=tuple(spec_obj.overrides) + tuple(overrides))
+        base = _build_cfg(None, list(spec_obj.overrides))
+        if chunk_size < 1:
+            raise ValueError(f"chunk-size: expected an integer >= 1, got {chunk_size}")
+        variants = sw.variants(spec_obj)
+        # check every variant applies to the base config before anything is written
+        for v in variants:
+            sw.apply_variant(base, v["params"])
+    except ValueError as exc:
+        _fail(str(exc))
+    _quiet_warp()
+    from wamhand_warp.experiment import run_variants
+
+    typer.echo(f"{len(variants)} variants in chunks of {chunk_size} -> {out_dir}", err=True)
+    t0 = [__import__("time").perf_counter()]
+
+    def progress(index: int, count: int, ran: bool) -> None:
+        el = __import__("time").perf_counter() - t0[0]
+        typer.echo(f"  chunk {index + 1}/{count} {'done' if ran else 'already on disk'}  elapsed {el:.0f} s", err=True)
+
+    try:
+        rows = sw.run_sweep(spec_obj, out_dir, lambda chunk: run_variants(base, chunk), chunk_size,
+                            resume=resume is not None, progress=progress)  # fmt: skip
+    except ValueError as exc:
+        _fail(str(exc))
+    typer.echo(sw.failure_table(rows))
+    from wamhand_warp.figures import plot_sweep
+
+    for name in spec_obj.params:
+        plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png")
+    typer.echo(f"results in {sw.results_path(out_dir)}")
 
 
 @app.command()

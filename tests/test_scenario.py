@@ -66,12 +66,15 @@ def test_final_object_x_axis_is_parallel_to_world_x():
     np.testing.assert_allclose(r[0], sc.case_study_start_rotation(0.35), atol=1e-12)  # starts where it is
     np.testing.assert_allclose(r[2][:, 0], [1.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(r[2][:, 2], [0.0, 0.0, -1.0], atol=1e-12)  # still palm-down (turned about z)
-    # half way (s = 0.5): half the yaw
-    x_mid = r[1][:, 0]
+    # the turn has its own quintic over 24 s .. rotation_end (default: the table contact, 32 s): done at 32 s
+    assert cfg.rotation_end_time == 32.0
+    x_end = r[1][:, 0]
+    assert math.atan2(x_end[1], x_end[0]) == pytest.approx(0.0, abs=1e-12)
+    # half way of the turn (28 s, s = 0.5): half the yaw, at the quintic's peak rate 1.875 / 8 s
+    mid = sc.object_desired_pose(cfg, 28.0, _start_pose(0.35))
+    x_mid = sc.quat_to_matrix(mid.quaternion)[:, 0]
     assert math.atan2(x_mid[1], x_mid[0]) == pytest.approx(0.175, abs=1e-12)
-    # angular velocity about -z with the quintic speed: omega = ds/dt * (-0.35)
-    w = sc.object_desired_pose(cfg, 32.0, _start_pose(0.35)).angular_velocity
-    np.testing.assert_allclose(w, [0.0, 0.0, -0.35 * 1.875 / 16.0], atol=1e-12)
+    np.testing.assert_allclose(mid.angular_velocity, [0.0, 0.0, -0.35 * 1.875 / 8.0], atol=1e-12)
 
 
 def test_angular_velocity_is_the_derivative_of_the_orientation():

@@ -56,15 +56,16 @@ from wamhand_warp.kernels.controller import (
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
 H_COMP_MODES = ("static", "full")
-#: Wrist impedance of the case study (ESTIMATE, the paper gives no numbers): compliant along x (100 N/m)
-#: and z (40 N/m, so that pressing the object on the table, 0.25 m short of the planned descent, takes
-#: ~10 N, within the grasp's friction), critically damped with M_d = 4 kg; y is stiff through the
-#: selection (the measured wrench is not fed), its gains are unused.
+#: Wrist impedance of the case study (ESTIMATE, the paper gives no numbers): compliant along x and z
+#: (40 N/m: pressing the object on the table, 0.25 m short of the planned descent, takes ~10 N, and the
+#: last 0.15 m of planned x on the table ~6 N, under the table's friction, so the object does not
+#: slide) and about x and z (5 N m/rad: a fingertip grasp resists < 1 N m of twist), critically
+#: damped; y (along and about) is stiff through the selection, its gains are unused.
 CASE_STUDY_IMPEDANCE = {
     "mass": (4.0, 4.0, 4.0, 0.2, 0.2, 0.2),
-    "damping": (40.0, 80.0, 25.0, 3.6, 3.6, 3.6),
-    "stiffness_p": (100.0, 400.0, 40.0),
-    "stiffness_o": (20.0, 20.0, 20.0),
+    "damping": (25.0, 80.0, 25.0, 2.0, 3.6, 2.0),
+    "stiffness_p": (40.0, 400.0, 40.0),
+    "stiffness_o": (5.0, 20.0, 5.0),
 }
 _FINGERS = robot.FINGER_COUNT
 #: Default arm base (DH frame 0) pose in the world [px, py, pz, qx, qy, qz, qw]: SceneCfg's upright base.

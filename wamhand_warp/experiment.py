@@ -131,6 +131,8 @@ class CaseStudy:
             self.set_world_param("friction", scene.friction * rnd["friction_scale"])
         for name, values in (world_params or {}).items():
             self.set_world_param(name, values)
+        #: Desired normal forces per world (world_count, 3) [N] (recorded; the controller has its own copy).
+        self.desired_forces = np.tile(np.asarray(cfg.scenario.desired_normal_forces, dtype=np.float32), (w, 1))
         self.sensors.step(self.engine.signals)
 
     # ------------------------------------------------------------------------------------------
@@ -144,6 +146,8 @@ class CaseStudy:
             self.sensors.set_world_param(name.split(".", 1)[1], values)
         elif name.startswith("controller."):
             self.controller.set_world_param(name.split(".", 1)[1], values)
+            if name == "controller.grasp.desired_normal_forces":
+                self.desired_forces = np.asarray(values, dtype=np.float32).reshape(self.world_count, 3)
         else:
             raise ValueError(
                 f"world parameter: expected object_mass, friction, table_height, sensors.<field> or "
@@ -193,7 +197,7 @@ class CaseStudy:
         def add(key, value):
             rec.setdefault(key, []).append(value)
 
-        desired_force = np.tile(np.asarray(cfg.scenario.desired_normal_forces, dtype=np.float32), (w, 1))
+        desired_force = self.desired_forces
         diverged = np.zeros(w, dtype=bool)
         # Grasp phase: the wrist holds its pose (impedance input gated off); at the start of the motion
         # the interaction wrench is tared (the object's weight, carried by friction, is invisible to the
@@ -275,6 +279,11 @@ def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return (t >= lo) & (t <= hi)
 
 
+def _nanmax(values) -> float:
+    arr = np.asarray(values, dtype=np.float64)
+    return float(np.nanmax(arr)) if np.isfinite(arr).any() else float("nan")
+
+
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
@@ -294,7 +303,7 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
     sc = cfg.scenario
     grasp = _window(t, *GRASP_WINDOW)
     carry = _window(t, sc.trajectory_start, sc.trajectory_end)
-    settled = t >= 1.0
+    settled = t >= min(1.0, 0.5 * float(t[-1])) if t.size else t >= 0  # skip the first tactile samples
     err = record["true_force"][..., :3] - record["desired_force"]
     tact = record["tactile_force"][..., :3] - record["true_force"][..., :3]
     worlds = []
@@ -334,8 +343,8 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
     out["aggregate"] = {
         "held_fraction": float(np.mean([x["held"] for x in worlds])) if worlds else float("nan"),
         "diverged_count": int(sum(x["diverged"] for x in worlds)),
-        "object_slip_m_max": float(np.nanmax([x["object_slip_m"] for x in worlds])) if worlds else float("nan"),
-        "y_error_max_m": float(np.nanmax([x["y_error_max_m"] for x in worlds])) if worlds else float("nan"),
+        "object_slip_m_max": _nanmax([x["object_slip_m"] for x in worlds]),
+        "y_error_max_m": _nanmax([x["y_error_max_m"] for x in worlds]),
     }
     return out
 
@@ -362,3 +371,100 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     return paths
 
 
+
+
+# ------------------------------------------------------------------------------------------------
+# batches of variants (sweeps): one world per variant
+# ------------------------------------------------------------------------------------------------
+
+#: Config paths that may differ between the variants of one batch, and how each becomes a per-world
+#: parameter of :meth:`CaseStudy.set_world_param` (everything else must be equal across the batch).
+PER_WORLD_PATHS = {
+    "scene.object_mass": "object_mass",
+    "scene.friction": "friction",
+    "sensors.tactile_rate_hz": "sensors.tactile_rate_hz",
+    "sensors.tactile_noise_sigma_n_cm2": "sensors.tactile_noise_sigma_n_cm2",
+    "sensors.ft_bias": "sensors.ft_bias",
+    "sensors.ft_noise_sigma": "sensors.ft_noise_sigma",
+    "controller.impedance.stiffness_p": "controller.impedance.stiffness_p",
+    "controller.impedance.stiffness_o": "controller.impedance.stiffness_o",
+    "controller.impedance.damping": "controller.impedance.damping",
+    "controller.planner.force_gain": "controller.planner.force_gain",
+    "controller.planner.integral_gain": "controller.planner.integral_gain",
+    "scenario.desired_normal_forces": "controller.grasp.desired_normal_forces",
+}
+#: Scenario paths that change the per-world push profiles.
+PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw")
+
+
+def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
+    """A :class:`CaseStudy` with one world per variant config (all built from ``base``).
+
+    Variants may differ only in :data:`PER_WORLD_PATHS` and :data:`PUSH_PATHS`; world k then gets
+    variant k's values as per-world arrays (no rebuild, no recompile). ``keys`` (e.g. variant ids)
+    set each world's sensor-noise stream, so a variant draws the same noise alone or in any batch.
+
+    Raises:
+        ValueError: a variant differs from ``base`` in a field that cannot vary per world.
+    """
+    from wamhand_warp import config as cfgmod
+    from wamhand_warp import scenario as sc
+
+    n = len(variant_cfgs)
+    if n < 1:
+        raise ValueError("variants: expected at least one variant, got 0")
+    allowed = set(PER_WORLD_PATHS) | set(PUSH_PATHS)
+    flat_base = cfgmod.to_dict(base)
+    for i, v in enumerate(variant_cfgs):
+        diff = _diff_paths(flat_base, cfgmod.to_dict(v))
+        bad = sorted(p for p in diff if p not in allowed and not p.startswith("sim."))
+        if bad:
+            raise ValueError(f"variant {i}: {', '.join(bad)} cannot vary per world; allowed: {', '.join(sorted(allowed))}")
+    cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=n))
+    case = CaseStudy(cfg)
+    for path, target in PER_WORLD_PATHS.items():
+        values = [cfgmod.get_path(v, path) for v in variant_cfgs]
+        if all(np.array_equal(np.asarray(x), np.asarray(cfgmod.get_path(base, path))) for x in values):
+            continue
+        case.set_world_param(target, np.asarray(values, dtype=np.float64))
+    profiles = [
+        sc.push_profile(v.scenario, v.scenario.push_seed, amplitude_scale=v.scenario.push_amplitude_scale, yaw=v.scenario.push_yaw)
+        for v in variant_cfgs
+    ]
+    case.pushes = sc.stack_profiles(profiles)
+    case.desired_forces = np.asarray([v.scenario.desired_normal_forces for v in variant_cfgs], dtype=np.float32)
+    if keys is not None:
+        case.sensors.set_noise_keys(np.asarray(keys, dtype=np.int64))
+    return case
+
+
+def _diff_paths(a: dict, b: dict, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for key in set(a) | set(b):
+        path = f"{prefix}{key}"
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out |= _diff_paths(va, vb, path + ".")
+        elif va != vb:
+            out.add(path)
+    return out
+
+
+def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
+    """Run a chunk of sweep variants (``{"id", "seed", "params"}``) as one batch; metrics per variant.
+
+    Each variant is one world; its sensor noise stream is its id, so the result of a variant does not
+    depend on the chunk it falls in. ``success`` = held and not diverged.
+    """
+    from wamhand_warp import sweep as sw
+
+    run_base = dataclasses.replace(base, record_scene=False, record_rate_hz=min(base.record_rate_hz, 100.0))
+    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
+    case = batch_of_variants(run_base, cfgs, keys=[int(v["id"]) for v in chunk])
+    result = case.run()
+    out = []
+    for world in result["summary"]["worlds"]:
+        metrics = {k: v for k, v in world.items() if k != "world"}
+        metrics["success"] = bool(world["held"] and not world["diverged"])
+        out.append(metrics)
+    return out

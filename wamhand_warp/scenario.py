@@ -106,6 +106,10 @@ class ScenarioCfg:
     """Yaw of the object (and palm) about world z at t = 0 [rad] (ESTIMATE: the paper shows a rotated
     start, Fig. 4a); the motion turns it so that the object's x axis ends parallel to world x.
     :func:`scene_for_scenario` copies it into ``SceneCfg.palm_yaw``."""
+    rotation_end: float | None = None
+    """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: the table
+    contact time. The turn to world x is completed before the object is pressed on the table (a
+    grasp cannot twist an object held on a table by friction: the fingertips carry < 1 N m)."""
     table_contact_time: float = 32.0
     """Time at which the object's bottom reaches the table top [s], in (trajectory_start, trajectory_end]
     (the paper: "around 32 s")."""
@@ -175,6 +179,10 @@ class ScenarioCfg:
                 f"table_contact_time: expected in ({self.trajectory_start}, {self.trajectory_end}] s, "
                 f"got {self.table_contact_time!r}"
             )
+        if self.rotation_end is not None and not (self.trajectory_start < self.rotation_end <= self.trajectory_end):
+            raise ValueError(
+                f"rotation_end: expected in ({self.trajectory_start}, {self.trajectory_end}] s or None, got {self.rotation_end!r}"
+            )
         _vec("desired_normal_forces", self.desired_normal_forces, 3, 0.0, lo_open=True)
         _num("spread", self.spread, -math.pi, math.pi)
         _vec("displacement", self.displacement, 3)
@@ -207,6 +215,12 @@ class ScenarioCfg:
         _range("push_amplitude_scale_range", self.push_amplitude_scale_range, 0.0)
         _range("push_yaw_range", self.push_yaw_range, -math.pi, math.pi)
         _range("object_yaw_offset_range", self.object_yaw_offset_range, -math.pi, math.pi)
+
+
+    @property
+    def rotation_end_time(self) -> float:
+        """End of the orientation's time law [s]."""
+        return float(self.table_contact_time if self.rotation_end is None else self.rotation_end)
 
 
 # ------------------------------------------------------------------------------------ quaternions
@@ -292,10 +306,11 @@ def quintic(u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, ds, dds
 
 
-def _time_law(cfg: ScenarioCfg, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """s(t), ds/dt [1/s], d2s/dt2 [1/s^2] of the motion (0 before, 1 after, zero rates outside)."""
+def _time_law(cfg: ScenarioCfg, t, end: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(t), ds/dt [1/s], d2s/dt2 [1/s^2] of the motion (0 before, 1 after, zero rates outside);
+    ``end`` replaces ``trajectory_end`` (the orientation's law ends at ``rotation_end``)."""
     t = np.asarray(t, dtype=np.float64)
-    length = cfg.trajectory_end - cfg.trajectory_start
+    length = (cfg.trajectory_end if end is None else end) - cfg.trajectory_start
     u = (t - cfg.trajectory_start) / length
     s, ds, dds = quintic(u)
     inside = (u > 0.0) & (u < 1.0)
@@ -356,9 +371,11 @@ def object_desired_pose(cfg: ScenarioCfg, t, start_pose) -> DesiredPose:
     p0, q0 = pose[..., :3], pose[..., 3:] / np.linalg.norm(pose[..., 3:], axis=-1, keepdims=True)
     s, ds, dds = _time_law(cfg, t)
     s, ds, dds = s[..., None], ds[..., None], dds[..., None]
+    so, dso, ddso = _time_law(cfg, t, cfg.rotation_end_time)
+    so, dso, ddso = so[..., None], dso[..., None], ddso[..., None]
     d = np.asarray(cfg.displacement, dtype=np.float64)
     axis, angle = alignment_rotation(q0)
-    half = 0.5 * s * angle[..., None]
+    half = 0.5 * so * angle[..., None]
     q_turn = np.concatenate([axis * np.sin(half), np.cos(half)], -1)
     quat = quat_multiply(q_turn, q0)
     rate = axis * angle[..., None]
@@ -367,9 +384,9 @@ def object_desired_pose(cfg: ScenarioCfg, t, start_pose) -> DesiredPose:
         position=position,
         quaternion=quat,
         linear_velocity=np.broadcast_to(ds * d, position.shape).copy(),
-        angular_velocity=np.broadcast_to(ds * rate, position.shape).copy(),
+        angular_velocity=np.broadcast_to(dso * rate, position.shape).copy(),
         linear_acceleration=np.broadcast_to(dds * d, position.shape).copy(),
-        angular_acceleration=np.broadcast_to(dds * rate, position.shape).copy(),
+        angular_acceleration=np.broadcast_to(ddso * rate, position.shape).copy(),
     )
 
 

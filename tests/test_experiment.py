@@ -1,0 +1,132 @@
+"""The case-study run: summary contract, per-variant batches, and the run/sweep commands."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from wamhand_warp.cli import app
+from wamhand_warp.experiment import CaseStudy, ExperimentCfg, batch_of_variants, run_variants
+
+runner = CliRunner()
+
+SUMMARY_KEYS = {
+    "held", "diverged", "grasp_force_rms_error_n", "carry_force_rms_error_n", "tactile_estimate_rms_error_n",
+    "object_slip_m", "y_error_max_m", "table_contact_time_s", "wall_time_s", "real_time_factor",
+}  # fmt: skip
+
+
+def test_summary_contract_of_a_short_run():
+    """Run 1.2 s of the case study: the summary has every contract key, per finger where it says so."""
+    result = CaseStudy(ExperimentCfg(duration=1.2)).run()
+    s = result["summary"]
+    assert SUMMARY_KEYS <= set(s)
+    for key in ("grasp_force_rms_error_n", "carry_force_rms_error_n", "tactile_estimate_rms_error_n"):
+        assert set(s[key]) == {"finger1", "finger2", "thumb"}
+    assert s["held"] is True and s["diverged"] is False
+    rec = result["record"]
+    assert rec["time"].shape[0] == 600  # 500 Hz
+    assert rec["clik_error"].shape == (600, 1, 9) and rec["body_q"].shape[:2] == (600, 1)
+    # the tactile estimate tracks the true forces of the grasp
+    assert max(s["tactile_estimate_rms_error_n"].values()) < 0.25
+
+
+def test_batch_of_variants_sets_per_world_parameters():
+    """Give each world its variant's object mass, friction and desired forces, without a rebuild."""
+    import dataclasses
+
+    base = ExperimentCfg(duration=0.05)
+    variants = [
+        dataclasses.replace(base, scene=dataclasses.replace(base.scene, object_mass=m, friction=f),
+                            scenario=dataclasses.replace(base.scenario, desired_normal_forces=(k * 5.0, k * 5.0, k * 10.0)))
+        for m, f, k in ((0.2, 0.8, 1.0), (0.5, 0.6, 1.5))
+    ]  # fmt: skip
+    case = batch_of_variants(base, variants, keys=[7, 9])
+    masses = case.engine.model.body_mass.numpy()[case.engine._object_body]
+    np.testing.assert_allclose(masses, [0.2, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(case.desired_forces[1], [7.5, 7.5, 15.0])
+    assert case.sensors.noise_key.numpy().tolist() == [7, 9]
+    bad = dataclasses.replace(base, scene=dataclasses.replace(base.scene, object_size=(0.1, 0.12, 0.1)))
+    with pytest.raises(ValueError, match="scene.object_size cannot vary per world"):
+        batch_of_variants(base, [base, bad])
+
+
+def test_sweep_rows_match_single_runs_of_the_same_variants():
+    """Run 3 variants as one batch and each alone (mujoco_warp both): the metrics agree to 1 %."""
+    import dataclasses
+
+    base = ExperimentCfg(duration=0.4)
+    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_warp"))
+    chunk = [{"id": i, "seed": i, "params": {"object_mass": m}} for i, m in enumerate((0.2, 0.35, 0.5))]
+    batch = run_variants(base, chunk)
+    for v, row in zip(chunk[::2], batch[::2]):
+        alone = run_variants(base, [v])[0]
+        for key in ("object_slip_m", "object_rotation_deg"):
+            assert alone[key] == pytest.approx(row[key], rel=1e-2, abs=1e-5), key  # batch size changes float order
+        for f in ("finger1", "finger2", "thumb"):
+            assert alone["tactile_estimate_rms_error_n"][f] == pytest.approx(row["tactile_estimate_rms_error_n"][f], rel=1e-2)
+
+
+def test_run_command_writes_every_output(tmp_path):
+    """Run 0.3 s from the CLI: config.toml, manifest.json, summary.json, timeseries.npz, figures, recording."""
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", "--duration", "0.3", "--out", str(out), "--seed", "3"])
+    assert result.exit_code == 0, result.output
+    for name in ("config.toml", "manifest.json", "summary.json", "timeseries.npz", "recording.rrd"):
+        assert (out / name).is_file(), name
+    assert (out / "figures" / "fig3_contact_forces.png").is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["held"] is True
+    assert json.loads((out / "manifest.json").read_text())["seed"] == 3
+    assert "seed = 3" in (out / "config.toml").read_text()
+
+
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (["run", "--set", "scene.objct_mass=0.5"], "unknown config key 'scene.objct_mass'"),
+        (["run", "--set", "sim.world_count=0"], "world_count"),
+        (["run", "--duration", "-1"], "duration"),
+        (["run", "--config", "/nonexistent.toml"], "config"),
+        (["sweep", "--param", "gravity=[1,2]"], "gravity"),
+        (["sweep", "--param", "object_mass=[]"], "object_mass"),
+        (["sweep", "--resume", "/nonexistent"], "resume"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(args, text, tmp_path):
+    """Reject bad config keys, values and sweep parameters with one line and exit code 2, writing nothing."""
+    result = runner.invoke(app, args + (["--out", str(tmp_path / "o")] if args[0] == "run" else []))
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and text in lines[0], result.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
+    """Kill a 4-variant sweep after its first chunk; --resume runs only the missing chunk."""
+    import wamhand_warp.experiment as ex
+
+    calls = []
+    real = ex.run_variants
+
+    def flaky(base, chunk):
+        calls.append([v["id"] for v in chunk])
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the process is interrupted during chunk 2
+        return real(base, chunk)
+
+    monkeypatch.setattr(ex, "run_variants", flaky)
+    out = tmp_path / "sweep"
+    args = ["sweep", "--param", "object_mass=[0.2,0.3,0.4,0.5]", "--chunk-size", "2", "--duration", "0.1", "--out", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code != 0
+    assert len(list((out / "chunks").glob("chunk_*"))) == 1
+    result = runner.invoke(app, ["sweep", "--resume", str(out), "--chunk-size", "2"])
+    assert result.exit_code == 0, result.output
+    assert calls == [[0, 1], [2, 3], [2, 3]]
+    from wamhand_warp.sweep import load_results
+
+    rows = load_results(out)
+    assert sorted(r["id"] for r in rows) == [0, 1, 2, 3]
+    assert sorted(r["param.object_mass"] for r in rows) == [0.2, 0.3, 0.4, 0.5]
