@@ -191,3 +191,15 @@ def test_per_world_friction_changes_the_physics():
     drop = z0 - s.object_pose.numpy()[:, 2]
     assert drop[0] < 2e-3
     assert drop[1] > 2e-2
+
+
+def test_direct_mujoco_path_matches_newton_solver_step():
+    """Step one world 1 s through SolverMuJoCo.step and directly: same signals to float32 rounding."""
+    a = _run(_engine(mujoco_fast_path=False), 1000)
+    b = _run(_engine(mujoco_fast_path=True), 1000)
+    # arm_q, hand_q, object_pose, wrist_wrench, contact_force_n, contact_point
+    np.testing.assert_allclose(a[0], b[0], atol=1e-5)
+    np.testing.assert_allclose(a[1], b[1], atol=1e-5)
+    np.testing.assert_allclose(a[2], b[2], atol=1e-5)
+    np.testing.assert_allclose(a[3], b[3], atol=2e-3)
+    np.testing.assert_allclose(np.sort(a[4], axis=1), np.sort(b[4], axis=1), atol=2e-3)

@@ -109,7 +109,9 @@ def test_push_profile_is_deterministic_and_covers_the_axes():
     assert not np.allclose(a.start, c.start)
     assert a.count == 6
     assert np.all((a.duration >= 0.8) & (a.duration <= 2.0))
-    assert np.all((a.peak_force >= cfg.push_force_range[0]) & (a.peak_force <= cfg.push_force_range[1]))
+    axis_scale = np.asarray(cfg.push_axis_scale)[np.argmax(np.abs(a.direction), axis=1)]
+    lo, hi = cfg.push_force_range
+    assert np.all((a.peak_force >= lo * axis_scale - 1e-12) & (a.peak_force <= hi * axis_scale + 1e-12))
     assert np.all(a.start >= 24.5) and np.all(a.start + a.duration <= 31.5 + 1e-12)
     # every signed base axis once: pushes and pulls along x, z (compliant) and y (stiff)
     dominant = np.argmax(np.abs(a.direction), axis=1) * 2 + (a.direction[np.arange(6), np.argmax(np.abs(a.direction), 1)] < 0)

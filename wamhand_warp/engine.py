@@ -6,8 +6,9 @@ nothing else. Actuation goes in through :meth:`set_references` (joint references
 servos) and :meth:`set_object_wrench` (the person's push on the handle).
 
 Solver (measured on this scene, see README "Engine choice"): Newton's MuJoCo family. One world on
-the CPU runs MuJoCo C (``SolverMuJoCo(use_mujoco_cpu=True)``); batches, and any CUDA device, run
-mujoco_warp. Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
+the CPU runs MuJoCo C (``SolverMuJoCo(use_mujoco_cpu=True)``; by default its compiled model is stepped
+directly, :mod:`wamhand_warp.mujoco_fast`, which removes ~1 ms of Python glue per step); batches, and
+any CUDA device, run mujoco_warp. Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
 Newton solver), so a variant gives the same physics alone and in a batch, up to float32 vs float64.
 
 Per-world parameters (object mass, friction, table height) are Newton model arrays changed in place
@@ -106,6 +107,12 @@ class NewtonEngine:
         self.object_wrench = wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device)
         self.steps = 0
         self._gather()
+        #: One CPU world: step Newton's compiled MuJoCo model directly (see wamhand_warp.mujoco_fast).
+        self._fast = None
+        if use_cpu and sim.mujoco_fast_path:
+            from wamhand_warp.mujoco_fast import MujocoFastPath
+
+            self._fast = MujocoFastPath(self)
 
     # ------------------------------------------------------------------------------------------
     # construction
@@ -254,11 +261,16 @@ class NewtonEngine:
         self.signals.time.zero_()
         self.steps = 0
         self._push_active = False
+        self.object_wrench.zero_()
         self._gather()
+        if self._fast is not None:
+            self._fast.sync_from_newton()
 
     def body_poses(self) -> np.ndarray:
         """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (a host copy,
         for recording; not used in the control loop)."""
+        if self._fast is not None:
+            return self._fast.body_poses()
         return self.state_0.body_q.numpy()[self._world_bodies].copy()
 
     # ------------------------------------------------------------------------------------------
@@ -317,8 +329,7 @@ class NewtonEngine:
         wp.copy(self.arm_qd_ref, arm_qd_ref)
         wp.copy(self.hand_q_ref, hand_q_ref)
 
-    def step(self) -> None:
-        """Advance every world by one time step ``dt`` and refresh :attr:`signals`."""
+    def _launch_servo(self) -> None:
         from wamhand_warp.kernels import servo
 
         wp.launch(
@@ -335,6 +346,14 @@ class NewtonEngine:
             outputs=[self.control.joint_f, self.arm_tau],
             device=self.device,
         )  # fmt: skip
+
+    def step(self) -> None:
+        """Advance every world by one time step ``dt`` and refresh :attr:`signals`."""
+        if self._fast is not None:
+            self._fast.step(self._push_active)
+            self.steps += 1
+            return
+        self._launch_servo()
         self.state_0.clear_forces()
         if self._push_active:
             from wamhand_warp.kernels import engine_io

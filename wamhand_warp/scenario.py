@@ -140,6 +140,11 @@ class ScenarioCfg:
     """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5). The grasp
     holds the object by friction: with 5 + 5 + 10 N of squeeze and mu = 0.8 it carries ~16 N
     tangentially, of which the object's weight takes 3 N; 15 N pushes along the pads slide it out."""
+    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 0.3)
+    """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. A vertical
+    push on the handle (0.085 m off the centre) twists the object about the grasp axis, where this
+    fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at mu = 0.8 and 5 N each), so
+    vertical pushes stay under ~2.5 N."""
     push_direction_jitter: float = 0.15
     """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
     push_shape: str = "raised_cosine"
@@ -205,6 +210,7 @@ class ScenarioCfg:
             raise ValueError(f"push_window: expected low < high, got {self.push_window!r}")
         _range("push_duration_range", self.push_duration_range, 0.0, lo_open=True)
         _range("push_force_range", self.push_force_range, 0.0)
+        _vec("push_axis_scale", self.push_axis_scale, 3, 0.0)
         _num("push_direction_jitter", self.push_direction_jitter, 0.0, math.pi / 2)
         if self.push_shape not in PUSH_SHAPES:
             raise ValueError(f"push_shape: expected one of {', '.join(PUSH_SHAPES)}, got {self.push_shape!r}")
@@ -507,6 +513,8 @@ def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=N
         direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     else:
         start, dur, peak, direction = _generate(cfg, cfg.push_seed if seed is None else seed)
+        axis = np.argmax(np.abs(direction), axis=-1)
+        peak = peak * np.asarray(cfg.push_axis_scale, dtype=np.float64)[axis]
     if not cfg.push_enabled:
         start, dur, peak, direction = start[:0], dur[:0], peak[:0], direction[:0]
     scale = cfg.push_amplitude_scale if amplitude_scale is None else float(amplitude_scale)

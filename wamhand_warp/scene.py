@@ -98,6 +98,9 @@ class SimCfg:
     """Physics time step [s]."""
     seed: int = 0
     """Seed of every random draw (sensor noise, randomized variants)."""
+    mujoco_fast_path: bool = True
+    """With the mujoco_cpu solver, step Newton's compiled MuJoCo model directly (same model and
+    pipeline, ~1 ms less Python per step); False: through ``SolverMuJoCo.step``."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
