@@ -155,26 +155,23 @@ class CaseStudy:
             )
         self.world_params[name] = values
 
-    def _set_desired(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Desired wrist trajectory of every world at ``t``; returns the desired object (p, q)."""
+    def _desired_block(self, t: np.ndarray):
+        """Desired object and wrist trajectories at times ``t`` (T,), all worlds: arrays (T, W, ...)."""
         from wamhand_warp import scenario as sc
 
-        d = sc.object_desired_pose(self.cfg.scenario, t, self._object_start)
-        r_o = _quat_to_matrix(d.quaternion)  # (W, 3, 3)
+        d = sc.object_desired_pose(self.cfg.scenario, t[:, None], self._object_start)
+        r_o = _quat_to_matrix(d.quaternion)  # (T, W, 3, 3)
         t_po = self._palm_in_object
-        r = np.einsum("wij,j->wi", r_o, t_po[:3, 3])  # object origin -> palm origin, world
-        p_palm = d.position + r
-        r_palm = r_o @ t_po[:3, :3]
+        r = np.einsum("twij,j->twi", r_o, t_po[:3, 3])  # object origin -> palm origin, world
         w_, a_ = d.angular_velocity, d.angular_acceleration
-        v_palm = d.linear_velocity + np.cross(w_, r)
-        acc_palm = d.linear_acceleration + np.cross(a_, r) + np.cross(w_, np.cross(w_, r))
-        from wamhand_warp.scenario import matrix_to_quat
-
-        self.desired.p_d.assign(p_palm.astype(np.float32))
-        self.desired.q_d.assign(matrix_to_quat(r_palm).astype(np.float32))
-        self.desired.v_d.assign(np.concatenate([v_palm, w_], 1).astype(np.float32))
-        self.desired.a_d.assign(np.concatenate([acc_palm, a_], 1).astype(np.float32))
-        return d.position, d.quaternion
+        return {
+            "object_p": d.position,
+            "object_q": d.quaternion,
+            "p": (d.position + r).astype(np.float32),
+            "q": sc.matrix_to_quat(r_o @ t_po[:3, :3]).astype(np.float32),
+            "v": np.concatenate([d.linear_velocity + np.cross(w_, r), w_], -1).astype(np.float32),
+            "a": np.concatenate([d.linear_acceleration + np.cross(a_, r) + np.cross(w_, np.cross(w_, r)), a_], -1).astype(np.float32),
+        }
 
     # ------------------------------------------------------------------------------------------
     def run(self, progress=None) -> dict:
@@ -193,6 +190,15 @@ class CaseStudy:
         push = np.zeros((w, 6))
         push_wp = wp.zeros((w, 6), dtype=wp.float32, device=eng.device)
         rec: dict[str, list] = {}
+        cpu = eng.device.is_cpu
+        des = self.desired
+        # CPU: write the per-step inputs through zero-copy views; elsewhere copy to the device
+        views = {k: getattr(des, f"{k}_d").numpy() for k in ("p", "q", "v", "a")} if cpu else None
+        push_view = push_wp.numpy() if cpu else None
+        handle = np.asarray(cfg.scenario.handle_point, dtype=np.float64)
+        times = (np.arange(steps) + 1) * dt
+        block_len = 500
+        pushing = False
 
         def add(key, value):
             rec.setdefault(key, []).append(value)
@@ -207,12 +213,29 @@ class CaseStudy:
         compliant = False
         t_start = time.perf_counter()
         for k in range(steps):
-            t = (k + 1) * dt
-            p_od, q_od = self._set_desired(t)
-            if cfg.scenario.push_enabled:
-                push = sc.push_wrench(cfg.scenario, self.pushes, t, s.object_pose.numpy())
-                push_wp.assign(push.astype(np.float32))
-                eng.set_object_wrench(push_wp)
+            t = float(times[k])
+            if k % block_len == 0:
+                block_t = times[k : k + block_len]
+                block = self._desired_block(block_t)
+                block_push = sc.push_force(self.pushes, block_t[:, None]) if cfg.scenario.push_enabled else None
+            b = k % block_len
+            for key in ("p", "q", "v", "a"):
+                if views is not None:
+                    views[key][...] = block[key][b]
+                else:
+                    getattr(des, f"{key}_d").assign(block[key][b])
+            p_od, q_od = block["object_p"][b], block["object_q"][b]
+            if block_push is not None:
+                f = block_push[b]
+                if np.any(f) or pushing:
+                    rot = _quat_to_matrix(s.object_pose.numpy()[:, 3:].astype(np.float64))
+                    push = np.concatenate([f, np.cross(rot @ handle, f)], 1)
+                    if push_view is not None:
+                        push_view[...] = push
+                    else:
+                        push_wp.assign(push.astype(np.float32))
+                    eng.set_object_wrench(push_wp)
+                    pushing = bool(np.any(f))
             eng.step()
             sens.step(s)
             if not compliant and t >= cfg.scenario.trajectory_start - 1e-9:

@@ -207,6 +207,7 @@ class Sensors:
         #: Noise stream of each world (default its index). A sweep sets it to the variant id, so a
         #: variant draws the same noise alone or at any place in a batch.
         self.noise_key = wp.array(np.arange(world_count, dtype=np.int32), dtype=wp.int32, device=device)
+        self._signals_time = None
         self.device = wp.get_device(device)
         self.layout = bake_tactile_layout(self.device)
 
@@ -296,6 +297,13 @@ class Sensors:
             value = np.asarray(getattr(cfg, name), dtype=np.float64)
             per_world = np.broadcast_to(value, (w, *value.shape)) if value.ndim else np.full(w, value)
             self._write_param(name, per_world)
+        # Zero-copy host views of the clock state (CPU only) for the launch-skipping test in step().
+        self._host_views = self.device.is_cpu
+        if self._host_views:
+            self._next_time_view = self._next_time.numpy()
+            self._rate_view = self._clock_rate.numpy()
+            self._count_view = self.sample_count.numpy()
+            self._due_view = self.due.numpy()
         self.reset()
 
     # ----------------------------------------------------------------------------------------------
@@ -396,13 +404,17 @@ class Sensors:
         if signals.time.device != self.device:
             raise ValueError(f"signals device: expected {self.device}, got {signals.time.device}")
         w, dev, lay = self.world_count, self.device, self.layout
-        wp.launch(
-            k._tick_sensor_clocks_kernel,
-            dim=(w, CLOCK_COUNT),
-            inputs=[signals.time, self._next_time, self._last_time, self.sample_count, self._clock_rate],
-            outputs=[self.due, self.sample_time, self._sample_dt],
-            device=dev,
-        )
+        may = self._clocks_that_may_be_due(signals)
+        if may[CLOCK_TACTILE] or may[CLOCK_FT] or may[CLOCK_ARM] or may[CLOCK_HAND]:
+            wp.launch(
+                k._tick_sensor_clocks_kernel,
+                dim=(w, CLOCK_COUNT),
+                inputs=[signals.time, self._next_time, self._last_time, self.sample_count, self._clock_rate],
+                outputs=[self.due, self.sample_time, self._sample_dt],
+                device=dev,
+            )
+        else:
+            self.due.zero_() if not self._host_views else self._due_view.fill(0)
         wp.launch(
             k._synthesize_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
@@ -414,6 +426,62 @@ class Sensors:
             outputs=[self.tactile_true_pressure],
             device=dev,
         )
+        if may[CLOCK_TACTILE]:
+            self._sample_tactile(signals)
+        if may[CLOCK_FT]:
+            wp.launch(
+                k._sample_wrist_wrench_kernel,
+                dim=w,
+                inputs=[
+                    self.due, self.sample_count, signals.wrist_wrench, signals.sensor_pose,
+                    self._ft_bias, self._ft_noise, self._ft_resolution, self._ft_range, self.noise_key, self.seed,
+                    CLOCK_FT,
+                ],  # fmt: skip
+                outputs=[self.ft_wrench],
+                device=dev,
+            )
+        for clock, q_true, res, sigma, cutoff, q, qd_raw, qd in (
+            (CLOCK_ARM, signals.arm_q, self._arm_resolution, self._arm_noise, self._arm_cutoff,
+             self.arm_q, self._arm_qd_raw, self.arm_qd),
+            (CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
+             self.hand_q, self._hand_qd_raw, self.hand_qd),
+        ):  # fmt: skip
+            if not may[clock]:
+                continue
+            wp.launch(
+                k._sample_joint_encoders_kernel,
+                dim=q.shape,
+                inputs=[
+                    self.due, self.sample_count, self._sample_dt, q_true,
+                    res, sigma, cutoff, self.noise_key, self.seed, clock,
+                ],  # fmt: skip
+                outputs=[q, qd_raw, qd],
+                device=dev,
+            )
+
+    def _clocks_that_may_be_due(self, signals: EngineSignals) -> list[bool]:
+        """Per clock: could any world sample at this step? A conservative host-side test on the CPU
+        (zero-copy views of the clock state), used only to skip launches that would do nothing; the
+        kernels still decide per world. On other devices every clock is launched (no host sync)."""
+        if not self._host_views:
+            return [True] * CLOCK_COUNT
+        t = float(self._time_view(signals).max())
+        nt = self._next_time_view.min(axis=0)
+        tol = 0.02 / np.maximum(self._rate_view.min(axis=0), 1e-9)
+        return [bool(t + tol[c] >= nt[c]) or bool((self._count_view[:, c] == 0).any()) for c in range(CLOCK_COUNT)]
+
+    def _time_view(self, signals: EngineSignals):
+        if self._signals_time is not signals.time:
+            self._signals_time = signals.time
+            self._signals_time_view = signals.time.numpy()
+        return self._signals_time_view
+
+    def _sample_tactile(self, signals: EngineSignals) -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import sensors as k
+
+        w, dev, lay = self.world_count, self.device, self.layout
         wp.launch(
             k._sample_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
@@ -438,32 +506,6 @@ class Sensors:
             ],  # fmt: skip
             device=dev,
         )
-        wp.launch(
-            k._sample_wrist_wrench_kernel,
-            dim=w,
-            inputs=[
-                self.due, self.sample_count, signals.wrist_wrench, signals.sensor_pose,
-                self._ft_bias, self._ft_noise, self._ft_resolution, self._ft_range, self.noise_key, self.seed, CLOCK_FT,
-            ],  # fmt: skip
-            outputs=[self.ft_wrench],
-            device=dev,
-        )
-        for clock, q_true, res, sigma, cutoff, q, qd_raw, qd in (
-            (CLOCK_ARM, signals.arm_q, self._arm_resolution, self._arm_noise, self._arm_cutoff,
-             self.arm_q, self._arm_qd_raw, self.arm_qd),
-            (CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
-             self.hand_q, self._hand_qd_raw, self.hand_qd),
-        ):  # fmt: skip
-            wp.launch(
-                k._sample_joint_encoders_kernel,
-                dim=q.shape,
-                inputs=[
-                    self.due, self.sample_count, self._sample_dt, q_true,
-                    res, sigma, cutoff, self.noise_key, self.seed, clock,
-                ],  # fmt: skip
-                outputs=[q, qd_raw, qd],
-                device=dev,
-            )
 
 
 __all__ = [
