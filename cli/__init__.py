@@ -31,6 +31,7 @@ def _quiet_warp() -> None:
     import warp as wp
 
     wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines
     warnings.filterwarnings("ignore", message=".*CUDA driver.*")
 
 
@@ -190,15 +191,27 @@ def sweep(
     from wamhand_warp.experiment import run_variants
 
     typer.echo(f"{len(variants)} variants in chunks of {chunk_size} -> {out_dir}", err=True)
-    t0 = [__import__("time").perf_counter()]
+    import time
+
+    state = {"done": 0, "failed": 0, "ran": 0, "t0": time.perf_counter()}
+
+    def run_chunk(chunk):
+        metrics = run_variants(base, chunk)
+        state["ran"] += len(chunk)
+        state["failed"] += sum(not m.get("success", False) for m in metrics)
+        return metrics
 
     def progress(index: int, count: int, ran: bool) -> None:
-        el = __import__("time").perf_counter() - t0[0]
-        typer.echo(f"  chunk {index + 1}/{count} {'done' if ran else 'already on disk'}  elapsed {el:.0f} s", err=True)
+        state["done"] = min(len(variants), (index + 1) * chunk_size)
+        el = time.perf_counter() - state["t0"]
+        rate = el / state["ran"] if state["ran"] else float("nan")
+        left = (len(variants) - state["done"]) * rate
+        eta = f"{left:.0f} s" if left == left else "?"
+        typer.echo(f"  variants {state['done']}/{len(variants)}  failures so far {state['failed']}"
+                   f"{'' if ran else ' (chunk already on disk)'}  elapsed {el:.0f} s  left ~{eta}", err=True)  # fmt: skip
 
     try:
-        rows = sw.run_sweep(spec_obj, out_dir, lambda chunk: run_variants(base, chunk), chunk_size,
-                            resume=resume is not None, progress=progress)  # fmt: skip
+        rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress)
     except ValueError as exc:
         _fail(str(exc))
     typer.echo(sw.failure_table(rows))

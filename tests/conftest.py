@@ -9,6 +9,7 @@ def pytest_configure(config):
     import warp as wp
 
     wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -37,6 +37,8 @@ HELD_DISPLACEMENT_M = 0.01
 HELD_ROTATION_DEG = 5.0
 #: Windows of the force metrics [s] (the paper's Fig. 3: regulated by ~19 s; motion 24-40 s).
 GRASP_WINDOW = (19.0, 24.0)
+#: Time of the first tare of the interaction wrench [s] (grasp established); tared again at motion start.
+TARE_TIME = 2.0
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -211,6 +213,8 @@ class CaseStudy:
         selection = np.tile(np.asarray(cfg.scenario.wrist_selection, dtype=np.float64), (w, 1))
         ctl.set_world_param("impedance.selection", np.zeros_like(selection))
         compliant = False
+        tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
+        tared = False
         t_start = time.perf_counter()
         for k in range(steps):
             t = float(times[k])
@@ -238,6 +242,9 @@ class CaseStudy:
                     pushing = bool(np.any(f))
             eng.step()
             sens.step(s)
+            if not tared and t >= tare_time - 1e-9:
+                ctl.tare()  # the grasp is established: bias the F/T interaction wrench (object weight)
+                tared = True
             if not compliant and t >= cfg.scenario.trajectory_start - 1e-9:
                 ctl.tare()
                 ctl.set_world_param("impedance.selection", selection)
