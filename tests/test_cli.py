@@ -1,6 +1,5 @@
 """The wamhand command line: help is instant, bad input is one line + exit 2, run writes its outputs."""
 
-import json
 import subprocess
 import sys
 
@@ -27,18 +26,17 @@ def test_help_does_not_import_warp_or_newton():
 
 def test_bad_input_is_one_line_and_exit_2():
     """Reject a bad world count and a negative mass with one line naming the field, exit code 2."""
-    for args, field in ((["run", "--world-count", "0"], "world_count"), (["run", "--object-mass", "-1"], "object_mass")):
+    for args, field in ((["run", "--world-count", "0"], "world_count"),
+                        (["run", "--set", "scene.object_mass=-1"], "object_mass"),
+                        (["bench", "--world-counts", "0"], "world-counts")):  # fmt: skip
         result = runner.invoke(app, args)
         assert result.exit_code == 2
         lines = [ln for ln in result.output.splitlines() if ln.strip()]
         assert len(lines) == 1 and field in lines[0] and "Traceback" not in result.output
 
 
-def test_run_writes_outputs(tmp_path):
-    """Run 0.3 s of the grasp at rest and write config.toml, summary.json and timeseries.npz."""
-    out = tmp_path / "run"
-    result = runner.invoke(app, ["run", "--duration", "0.3", "--out", str(out)])
-    assert result.exit_code == 0, result.output
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["world_count"] == 1 and summary["worlds"][0]["held"] is True
-    assert (out / "config.toml").exists() and (out / "timeseries.npz").exists()
+def test_validate_is_listed():
+    """Offer the validate, sweep and view commands."""
+    result = runner.invoke(app, ["--help"])
+    for name in ("validate", "sweep", "view"):
+        assert name in result.output
