@@ -12,6 +12,7 @@ import numpy as np
 import warp as wp
 
 from wamhand_warp import robot
+from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import clik as k
 from wamhand_warp.kernels import kinematics as kin
 
@@ -94,16 +95,6 @@ class ClikCfg:
             raise ValueError(f"finger_limit_margin: expected 0 <= margin < {half_inner:g} rad, got {got}")
         if not (robot.SPREAD_RANGE[0] <= self.spread <= robot.SPREAD_RANGE[1]):
             raise ValueError(f"spread: expected a value in {robot.SPREAD_RANGE} rad, got {self.spread}")
-
-
-def _check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
-    if not isinstance(arr, wp.array):
-        raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
-    if arr.dtype != dtype:
-        want, got = wp.types.type_repr(dtype), wp.types.type_repr(arr.dtype)
-        raise TypeError(f"{name}: expected dtype {want}, got {got}")
-    if tuple(arr.shape) != tuple(shape):
-        raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
 
 
 class Clik:

@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from wamhand_warp import robot, signals
+from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import hand_model as k
 
 __all__ = [
@@ -100,16 +101,6 @@ class HandModelCfg:
             msg = f"body_inertia: expected 9 rows of 10 numbers, got ragged rows ({exc})"
             raise ValueError(msg) from None
         _check_body_inertia("body_inertia", table, ())
-
-
-def _check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
-    if not isinstance(arr, wp.array):
-        raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
-    if arr.dtype != dtype:
-        want, got = wp.types.type_repr(dtype), wp.types.type_repr(arr.dtype)
-        raise TypeError(f"{name}: expected dtype {want}, got {got}")
-    if tuple(arr.shape) != tuple(shape):
-        raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
 
 
 class HandModel:

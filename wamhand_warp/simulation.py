@@ -1,20 +1,20 @@
-"""A run of the scene: engine + sensors stepped together, with a time-series record and a summary.
+"""The bare scene: engine + sensors stepped together, with a time-series record and a summary.
 
-This is what ``wamhand run`` drives. Until the controller (issue 3) is wired in, the hand's servos
-hold the initial squeeze and the arm holds its pose: the "grasp at rest" experiment, in which the
-object must stay in the hand and the tactile estimate must track the engine's true contact forces.
+No controller: the hand's servos hold the initial squeeze and the arm holds its pose (the "grasp at
+rest" experiment, in which the object must stay in the hand and the tactile estimate must track the
+engine's true contact forces). ``wamhand bench`` measures this; the controller tests and
+``wamhand validate`` close their loops on it. The case study is :mod:`wamhand_warp.experiment`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 from wamhand_warp.sensors import SensorCfg
 
@@ -40,19 +40,6 @@ class RunCfg:
             raise ValueError(f"duration: expected a finite number > 0 s, got {self.duration!r}")
         if not (isinstance(self.record_rate_hz, (int, float)) and self.record_rate_hz > 0):
             raise ValueError(f"record_rate_hz: expected > 0, got {self.record_rate_hz!r}")
-
-
-def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(..., 4) Warp (x, y, z, w) quaternions -> (..., 3, 3) rotation matrices."""
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
 
 
 def object_in_palm(palm_pose: np.ndarray, object_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -166,23 +153,3 @@ def summarize(record: dict, p0: np.ndarray, r0: np.ndarray, diverged: np.ndarray
         "held_all": all(w["held"] for w in worlds),
         "worlds": worlds,
     }
-
-
-def write_outputs(out: Path, cfg: RunCfg, result: dict) -> None:
-    """Write config.toml, summary.json and timeseries.npz into ``out``."""
-    import tomli_w
-
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.toml").write_text(tomli_w.dumps(_plain(asdict(cfg))))
-    (out / "summary.json").write_text(json.dumps(result["summary"], indent=2))
-    np.savez_compressed(out / "timeseries.npz", **result["record"])
-
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items() if v is not None}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return obj

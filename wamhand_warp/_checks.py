@@ -1,0 +1,16 @@
+"""Argument checks shared by the runtime classes (raised before any launch)."""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+def check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
+    """Raise TypeError for a non-array or a wrong dtype, ValueError for a wrong shape, naming ``name``."""
+    if not isinstance(arr, wp.array):
+        raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
+    if arr.dtype != dtype:
+        want, got = wp.types.type_repr(dtype), wp.types.type_repr(arr.dtype)
+        raise TypeError(f"{name}: expected dtype {want}, got {got}")
+    if tuple(arr.shape) != tuple(shape):
+        raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
