@@ -130,3 +130,23 @@ def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
     rows = load_results(out)
     assert sorted(r["id"] for r in rows) == [0, 1, 2, 3]
     assert sorted(r["param.object_mass"] for r in rows) == [0.2, 0.3, 0.4, 0.5]
+
+
+def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
+    """Blow up world 1 with a 1e6 N push: it is flagged diverged, world 0 is held as if alone."""
+    import dataclasses
+
+    from wamhand_warp import scenario as sc
+
+    base = ExperimentCfg(duration=0.3)
+    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"))
+    case = CaseStudy(base)
+    pulses = sc.push_profile(dataclasses.replace(base.scenario, push_count=0))
+    blast = sc.PushProfile(start=np.array([[0.05], [0.05]]), duration=np.array([[0.2], [0.2]]),
+                           peak_force=np.array([[0.0], [1e6]]), direction=np.array([[[0.0, 1.0, 0.0]]] * 2))  # fmt: skip
+    assert pulses.count == 0
+    case.pushes = blast
+    s = case.run()["summary"]
+    assert s["worlds"][1]["diverged"] is True and s["worlds"][1]["held"] is False
+    assert s["worlds"][0]["diverged"] is False and s["worlds"][0]["held"] is True
+    assert np.isfinite(s["worlds"][0]["object_slip_m"])
