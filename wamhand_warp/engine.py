@@ -80,7 +80,7 @@ class NewtonEngine:
             cone="elliptic",
             solver="newton",
             iterations=20,
-            ls_iterations=10,
+            ls_iterations=20,
             impratio=10.0,
             nconmax=48,
             njmax=220,
