@@ -150,3 +150,21 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
     assert s["worlds"][1]["diverged"] is True and s["worlds"][1]["held"] is False
     assert s["worlds"][0]["diverged"] is False and s["worlds"][0]["held"] is True
     assert np.isfinite(s["worlds"][0]["object_slip_m"])
+
+
+def test_randomized_copies_start_from_their_own_yaw():
+    """With scenario.randomize, world 1 starts at its drawn yaw (own IK), world 0 nominal; both held."""
+    import dataclasses
+
+    from wamhand_warp import scenario as sc
+
+    base = ExperimentCfg(duration=0.3)
+    cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),
+                              scenario=dataclasses.replace(base.scenario, randomize=True))  # fmt: skip
+    case = CaseStudy(cfg)
+    yaw = sc.world_randomization(cfg.scenario, 2, cfg.sim.seed)["initial_object_yaw"]
+    x_axis = sc.quat_to_matrix(case.engine.signals.object_pose.numpy()[:, 3:].astype(np.float64))[:, :, 0]
+    np.testing.assert_allclose(np.arctan2(x_axis[:, 1], x_axis[:, 0]), yaw, atol=2e-3)
+    assert yaw[0] == cfg.scenario.initial_object_yaw and yaw[1] != yaw[0]
+    s = case.run()["summary"]
+    assert all(w["held"] for w in s["worlds"])

@@ -205,12 +205,12 @@ class NewtonEngine:
         self.shape_world = wp.array(np.maximum(sworld, 0).astype(np.int32), dtype=wp.int32, device=d)
         self.shape_body = wp.array(shape_body.astype(np.int32), dtype=wp.int32, device=d)
 
-    def _set_initial_state(self, arm_q: np.ndarray | None = None) -> None:
+    def _set_initial_state(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
         q = self.model.joint_q.numpy()
         for w in range(self.world_count):
             q[self._arm_qi[w]] = self.init.arm_q if arm_q is None else arm_q[w]
             q[self._hand_qi[w]] = self.init.hand_q
-            o = self.init.object_pose
+            o = self.init.object_pose if object_pose is None else object_pose[w]
             quat = _quat_xyzw(o[:3, :3])
             q[self._obj_qi[w, 0] : self._obj_qi[w, 0] + 7] = np.concatenate([o[:3, 3], quat])
         self.model.joint_q.assign(q)
@@ -240,16 +240,21 @@ class NewtonEngine:
         self.base_rot = wp.array(np.tile(np.eye(3), (wc, 1, 1)), dtype=wp.mat33, device=d)
         self.sensor_in_palm = wp.transform_identity()
 
-    def reset(self, arm_q: np.ndarray | None = None) -> None:
+    def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
         """Put every world back at t = 0; optionally with per-world arm joints ``arm_q`` ``(world_count, 7)``
-        (the hand keeps its initial joints; the servos hold the new pose)."""
+        and object poses ``object_pose`` ``(world_count, 4, 4)`` (the hand keeps its initial joints; the
+        servos hold the new pose)."""
         import newton
 
         if arm_q is not None:
             arm_q = np.asarray(arm_q, dtype=np.float64)
             if arm_q.shape != (self.world_count, robot.ARM_DOF_COUNT):
                 raise ValueError(f"arm_q: expected shape ({self.world_count}, 7), got {arm_q.shape}")
-        self._set_initial_state(arm_q)
+        if object_pose is not None:
+            object_pose = np.asarray(object_pose, dtype=np.float64)
+            if object_pose.shape != (self.world_count, 4, 4):
+                raise ValueError(f"object_pose: expected shape ({self.world_count}, 4, 4), got {object_pose.shape}")
+        self._set_initial_state(arm_q, object_pose)
         self.solver.reset(self.state_0)
         wp.copy(self.state_0.joint_q, self.model.joint_q)
         self.state_0.joint_qd.zero_()

@@ -111,6 +111,17 @@ class CaseStudy:
         self.engine = NewtonEngine(scene, cfg.sim)
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         ini = self.engine.init
+        rnd = sc.world_randomization(cfg.scenario, w, cfg.sim.seed)
+        arm_q0 = np.tile(ini.arm_q, (w, 1))
+        object0 = np.tile(ini.object_pose, (w, 1, 1))
+        if np.any(rnd["initial_object_yaw"] != scene.palm_yaw):
+            # randomized start yaw per world: its own set-up IK, same grasp
+            from wamhand_warp.scene import initial_configuration
+
+            for k in range(w):
+                ini_k = initial_configuration(dataclasses.replace(scene, palm_yaw=float(rnd["initial_object_yaw"][k])))
+                arm_q0[k], object0[k] = ini_k.arm_q, ini_k.object_pose
+            self.engine.reset(arm_q=arm_q0, object_pose=object0)
         ctl_cfg = dataclasses.replace(
             cfg.controller,
             grasp=dataclasses.replace(cfg.controller.grasp, desired_normal_forces=tuple(cfg.scenario.desired_normal_forces)),
@@ -118,16 +129,16 @@ class CaseStudy:
         )
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
         self.controller = ArmHandController(
-            ctl_cfg, w, cfg.sim.device, ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
+            ctl_cfg, w, cfg.sim.device, arm_q0, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
         )
-        self.desired = DesiredWrist.hold(w, ini.palm_pose, cfg.sim.device)
+        palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
+        self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
         self._palm_in_object = np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose)
-        self._object_start = np.tile(_pose7(ini.object_pose), (w, 1))
+        self._object_start = np.stack([_pose7(o) for o in object0])
         self.pushes = sc.world_push_profiles(cfg.scenario, w, cfg.sim.seed)
         self._wp = wp
         self.world_params: dict[str, np.ndarray] = {}
-        rnd = sc.world_randomization(cfg.scenario, w, cfg.sim.seed)
         if cfg.scenario.randomize:
             self.set_world_param("object_mass", scene.object_mass * rnd["object_mass_scale"])
             self.set_world_param("friction", scene.friction * rnd["friction_scale"])
