@@ -5,8 +5,9 @@ from __future__ import annotations
 import warp as wp
 
 
-def check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
-    """Raise TypeError for a non-array or a wrong dtype, ValueError for a wrong shape, naming ``name``."""
+def check_array(name: str, arr, shape: tuple[int, ...], dtype, device=None) -> None:
+    """Raise TypeError for a non-array or a wrong dtype, ValueError for a wrong shape (or, when
+    ``device`` is given, another device), naming ``name``."""
     if not isinstance(arr, wp.array):
         raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
     if arr.dtype != dtype:
@@ -14,3 +15,5 @@ def check_array(name: str, arr, shape: tuple[int, ...], dtype) -> None:
         raise TypeError(f"{name}: expected dtype {want}, got {got}")
     if tuple(arr.shape) != tuple(shape):
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
+    if device is not None and arr.device != device:
+        raise ValueError(f"{name}: expected device {device}, got {arr.device}")

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wamhand_warp._checks import check_array
+
 __all__ = ["CASE_STUDY_SELECTION", "WristImpedance", "WristImpedanceCfg"]
 
 #: Compliant along/about base x and z, not along/about base y (paper section IV).
@@ -125,18 +127,7 @@ class WristImpedanceCfg:
         }
 
 
-def _check_input(name: str, arr, shape: tuple[int, ...], dtype, device) -> None:
-    import warp as wp
-
-    if not isinstance(arr, wp.array):
-        raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
-    if arr.dtype != dtype:
-        got = getattr(arr.dtype, "__name__", arr.dtype)
-        raise TypeError(f"{name}: expected dtype {dtype.__name__}, got {got}")
-    if tuple(arr.shape) != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {tuple(arr.shape)}")
-    if arr.device != device:
-        raise ValueError(f"{name}: expected device {device}, got {arr.device}")
+_check_input = check_array
 
 
 class WristImpedance:

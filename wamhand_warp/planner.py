@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wamhand_warp._checks import check_array
+
 __all__ = ["FingerPlanner", "FingerPlannerCfg"]
 
 FINGER_COUNT = 3
@@ -113,18 +115,7 @@ class FingerPlannerCfg:
             )
 
 
-def _check_input(name: str, arr, shape: tuple[int, ...], dtype, device) -> None:
-    import warp as wp
-
-    if not isinstance(arr, wp.array):
-        raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
-    if arr.dtype != dtype:
-        got = getattr(arr.dtype, "__name__", arr.dtype)
-        raise TypeError(f"{name}: expected dtype {dtype.__name__}, got {got}")
-    if tuple(arr.shape) != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {tuple(arr.shape)}")
-    if arr.device != device:
-        raise ValueError(f"{name}: expected device {device}, got {arr.device}")
+_check_input = check_array
 
 
 class FingerPlanner:
