@@ -17,10 +17,11 @@ def test_help_lists_commands():
     assert "run" in result.output and "bench" in result.output
 
 
-def test_help_does_not_import_warp_or_newton():
+def test_help_does_not_import_warp_or_newton(tmp_path):
     """Keep `wamhand --help` instant: the CLI module imports neither warp nor newton."""
     code = "import sys; import wamhand_warp.cli; print('warp' in sys.modules, 'newton' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    # run outside the checkout, so that the installed package is imported (not the source folder)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path).stdout
     assert out.split() == ["False", "False"]
 
 

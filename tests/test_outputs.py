@@ -234,10 +234,13 @@ def test_manifest(tmp_path):
     assert man["packages"]["numpy"] == np.__version__
     assert man["seed"] == 7 and man["cfg_hash"] == "abc123" and man["wall_time_s"] == 1.5 and man["extra"] == {"n": 3}
     assert man["created_utc"].endswith("+00:00")
-    repo = Path(manifest.__file__).resolve().parent.parent
-    if shutil.which("git") is None or not (repo / ".git").exists():
+    # the revision is that of the work tree holding the installed package (a venv inside a clone
+    # reports the clone), or absent
+    expected = manifest.git_info()
+    if shutil.which("git") is None or expected is None:
         assert "git" not in man
         pytest.skip("not in a git work tree")
+    assert man["git"]["revision"] == expected["revision"]
     assert re.fullmatch(r"[0-9a-f]{40}", man["git"]["revision"])
     assert isinstance(man["git"]["dirty"], bool)
 
