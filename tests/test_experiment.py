@@ -133,7 +133,7 @@ def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
 
 
 def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
-    """Blow up world 1 with a 1e6 N push: it is flagged diverged, world 0 is held as if alone."""
+    """Blow up world 1 with a 1e9 N push: it is flagged diverged, world 0 is held as if alone."""
     import dataclasses
 
     from wamhand_warp import scenario as sc
@@ -143,7 +143,7 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
     case = CaseStudy(base)
     pulses = sc.push_profile(dataclasses.replace(base.scenario, push_count=0))
     blast = sc.PushProfile(start=np.array([[0.05], [0.05]]), duration=np.array([[0.2], [0.2]]),
-                           peak_force=np.array([[0.0], [1e6]]), direction=np.array([[[0.0, 1.0, 0.0]]] * 2))  # fmt: skip
+                           peak_force=np.array([[0.0], [1e9]]), direction=np.array([[[0.0, 1.0, 0.0]]] * 2))  # fmt: skip
     assert pulses.count == 0
     case.pushes = blast
     s = case.run()["summary"]

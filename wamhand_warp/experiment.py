@@ -37,6 +37,9 @@ HELD_DISPLACEMENT_M = 0.01
 HELD_ROTATION_DEG = 5.0
 #: Windows of the force metrics [s] (the paper's Fig. 3: regulated by ~19 s; motion 24-40 s).
 GRASP_WINDOW = (19.0, 24.0)
+#: The person stops pushing when the object is this far from its place in the grasp [m] (it has been
+#: dropped or knocked out of the hand; a hand does not keep pushing a falling handle).
+PUSH_RELEASE_DISTANCE = 0.03
 #: Time of the first tare of the interaction wrench [s] (grasp established); tared again at motion start.
 TARE_TIME = 2.0
 
@@ -135,6 +138,7 @@ class CaseStudy:
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
         self._palm_in_object = np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose)
+        self._object_in_palm = (np.linalg.inv(ini.palm_pose) @ ini.object_pose)[:3, 3]
         self._object_start = np.stack([_pose7(o) for o in object0])
         self.pushes = sc.world_push_profiles(cfg.scenario, w, cfg.sim.seed)
         self._wp = wp
@@ -243,7 +247,13 @@ class CaseStudy:
             if block_push is not None:
                 f = block_push[b]
                 if np.any(f) or pushing:
-                    rot = _quat_to_matrix(s.object_pose.numpy()[:, 3:].astype(np.float64))
+                    obj_now = s.object_pose.numpy().astype(np.float64)
+                    palm_now = s.palm_pose.numpy().astype(np.float64)
+                    # the person lets go of a handle whose object has left the hand
+                    in_grasp = palm_now[:, :3] + np.einsum("wij,j->wi", _quat_to_matrix(palm_now[:, 3:]), self._object_in_palm)
+                    away = np.linalg.norm(obj_now[:, :3] - in_grasp, axis=1) > PUSH_RELEASE_DISTANCE
+                    f = np.where(away[:, None], 0.0, f)
+                    rot = _quat_to_matrix(obj_now[:, 3:])
                     push = np.concatenate([f, np.cross(rot @ handle, f)], 1)
                     if push_view is not None:
                         push_view[...] = push
