@@ -219,7 +219,7 @@ def sweep(
     typer.echo(sw.failure_table(rows))
     from wamhand_warp.figures import plot_sweep
 
-    for name in spec_obj.params:
+    for name in spec_obj.names:
         plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png")
     typer.echo(f"results in {sw.results_path(out_dir)}")
 

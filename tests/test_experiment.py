@@ -128,6 +128,8 @@ def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
     from wamhand_warp.sweep import load_results
 
     rows = load_results(out)
+    assert (out / "figures" / "success_vs_object_mass.png").is_file()
+    assert "object_mass" in result.output  # the failure table
     assert sorted(r["id"] for r in rows) == [0, 1, 2, 3]
     assert sorted(r["param.object_mass"] for r in rows) == [0.2, 0.3, 0.4, 0.5]
 
