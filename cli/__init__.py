@@ -216,7 +216,7 @@ def sweep(
         rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress)
     except ValueError as exc:
         _fail(str(exc))
-    typer.echo(sw.failure_table(rows))
+    typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
     from wamhand_warp.figures import plot_sweep
 
     for name in spec_obj.names:
