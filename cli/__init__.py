@@ -157,6 +157,8 @@ def sweep(
     chunk_size: int = typer.Option(64, "--chunk-size", help="Variants per batched run (worlds per chunk)."),
     set_: list[str] = typer.Option([], "--set", help="Override of the base configuration, kept in the spec (repeatable)."),
     duration: float | None = typer.Option(None, "--duration", help="Simulated time per variant [s] (kept in the spec)."),
+    jobs: int = typer.Option(1, "--jobs", help="Processes sharing the chunks (Warp runs a CPU kernel on one core)."),
+    worker: str | None = typer.Option(None, "--worker", hidden=True, help="k/n: run only chunks k mod n (internal)."),
 ) -> None:
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table."""
     from wamhand_warp import sweep as sw
@@ -183,6 +185,15 @@ def sweep(
         base = _build_cfg(None, list(spec_obj.overrides))
         if chunk_size < 1:
             raise ValueError(f"chunk-size: expected an integer >= 1, got {chunk_size}")
+        if jobs < 1:
+            raise ValueError(f"jobs: expected an integer >= 1, got {jobs}")
+        worker_kn = None
+        if worker is not None:
+            try:
+                k_s, n_s = worker.split("/")
+                worker_kn = (int(k_s), int(n_s))
+            except ValueError:
+                raise ValueError(f"worker: expected k/n, got {worker!r}") from None
         variants = sw.variants(spec_obj)
         # check every variant applies to the base config before anything is written
         for v in variants:
@@ -209,11 +220,31 @@ def sweep(
         rate = el / state["ran"] if state["ran"] else float("nan")
         left = (len(variants) - state["done"]) * rate
         eta = f"{left:.0f} s" if left == left else "?"
-        typer.echo(f"  variants {state['done']}/{len(variants)}  failures so far {state['failed']}"
+        who = f"[process {worker_kn[0] + 1}/{worker_kn[1]}] " if worker_kn else ""
+        typer.echo(f"  {who}chunk {index + 1}/{count}: variants {state['done']}/{len(variants)}  failures so far {state['failed']}"
                    f"{'' if ran else ' (chunk already on disk)'}  elapsed {el:.0f} s  left ~{eta}", err=True)  # fmt: skip
 
     try:
-        rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress)
+        if worker_kn is not None:  # one of the --jobs processes: its share of the chunks, no assembly
+            sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=True, progress=progress, worker=worker_kn)
+            return
+        procs = []
+        if jobs > 1:
+            import subprocess
+
+            sw.prepare_sweep(spec_obj, out_dir, chunk_size, resume=resume is not None)
+            out_abs = out_dir.resolve()
+            for k in range(1, jobs):
+                # run from the output folder so that the installed package is imported, never a source tree
+                procs.append(subprocess.Popen(
+                    [sys.executable, "-m", "wamhand_warp.cli", "sweep", "--resume", str(out_abs),
+                     "--chunk-size", str(chunk_size), "--worker", f"{k}/{jobs}"], cwd=out_abs))  # fmt: skip
+            sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=True, progress=progress, worker=(0, jobs))
+            for p in procs:
+                p.wait()
+        # runs what is still missing (all of it with --jobs 1; a crashed worker's share otherwise), assembles
+        rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None or jobs > 1,
+                            progress=progress)  # fmt: skip
     except ValueError as exc:
         _fail(str(exc))
     typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))

@@ -170,3 +170,17 @@ def test_randomized_copies_start_from_their_own_yaw():
     assert yaw[0] == cfg.scenario.initial_object_yaw and yaw[1] != yaw[0]
     s = case.run()["summary"]
     assert all(w["held"] for w in s["worlds"])
+
+
+def test_sweep_shares_chunks_between_processes(tmp_path):
+    """Run a 4-chunk sweep with --jobs 2: a second process takes the odd chunks; every variant once."""
+    from wamhand_warp.sweep import load_results
+
+    out = tmp_path / "sweep"
+    args = ["sweep", "--param", "friction=[0.5,0.6,0.7,0.8]", "--chunk-size", "1", "--duration", "0.05",
+            "--jobs", "2", "--out", str(out)]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert len(list((out / "chunks").glob("chunk_*"))) == 4
+    rows = load_results(out)
+    assert sorted(r["param.friction"] for r in rows) == [0.5, 0.6, 0.7, 0.8]

@@ -522,25 +522,12 @@ def load_results(path: str | os.PathLike) -> list[dict[str, Any]]:
 RunChunk = Callable[[list[dict[str, Any]]], Sequence[Mapping[str, Any] | None]]
 
 
-def run_sweep(
-    spec: SweepSpec,
-    out_dir: str | os.PathLike,
-    run_chunk: RunChunk,
-    chunk_size: int,
-    resume: bool = False,
-    progress: Callable[[int, int, bool], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run every variant of ``spec``, ``chunk_size`` per call of ``run_chunk``; returns the result rows.
+def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, *, resume: bool = False):
+    """Check ``out_dir`` against ``spec`` and write ``sweep.toml`` / ``sweep.json``; nothing is run.
 
-    ``run_chunk(variants) -> [metrics dict per variant]`` (nested dicts are flattened to
-    ``name.key`` columns; ``diverged: True`` keeps the row, flagged; ``None`` = no metrics, diverged).
-    Writes ``out_dir/sweep.toml`` and ``sweep.json`` (hash, chunk size, counts) first, then each
-    chunk atomically; ``resume=True`` requires the folder's sweep to be this one (else ``ValueError``,
-    nothing written) and runs only the missing chunks. ``progress(chunk_index, chunk_count, ran)``
-    is called after each chunk. If ``run_chunk`` raises, the finished chunks stay on disk.
+    Returns ``(out, chunk_dir, chunks, variants)``. Raises ``ValueError`` (nothing written) when the
+    folder holds another sweep, the same sweep with another chunk size, or this sweep without ``resume``.
     """
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
     out = Path(out_dir)
     all_variants = variants(spec)
     chunks = [all_variants[i : i + chunk_size] for i in range(0, len(all_variants), chunk_size)]
@@ -577,7 +564,41 @@ def run_sweep(
     config.write_text_atomic(out / "sweep.toml", spec.dumps_toml())
     config.write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
 
+    return out, chunk_dir, chunks, all_variants
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: str | os.PathLike,
+    run_chunk: RunChunk,
+    chunk_size: int,
+    resume: bool = False,
+    progress: Callable[[int, int, bool], None] | None = None,
+    worker: tuple[int, int] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every variant of ``spec``, ``chunk_size`` per call of ``run_chunk``; returns the result rows.
+
+    ``run_chunk(variants) -> [metrics dict per variant]`` (nested dicts are flattened to
+    ``name.key`` columns; ``diverged: True`` keeps the row, flagged; ``None`` = no metrics, diverged).
+    Writes ``out_dir/sweep.toml`` and ``sweep.json`` (hash, chunk size, counts) first, then each
+    chunk atomically; ``resume=True`` requires the folder's sweep to be this one (else ``ValueError``,
+    nothing written) and runs only the missing chunks. ``progress(chunk_index, chunk_count, ran)``
+    is called after each chunk. If ``run_chunk`` raises, the finished chunks stay on disk.
+
+    ``worker=(k, n)`` runs only the chunks whose index is ``k`` modulo ``n`` (one of ``n`` processes
+    sharing the folder; each chunk file is written atomically) and returns no rows: a final call
+    without ``worker`` (``resume=True``) runs whatever is still missing and assembles the results.
+    """
+    if worker is not None:
+        k_w, n_w = worker
+        if not (isinstance(n_w, int) and n_w >= 1 and isinstance(k_w, int) and 0 <= k_w < n_w):
+            raise ValueError(f"worker: expected (k, n) with 0 <= k < n, got {worker!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
+    out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume)
     for k, chunk in enumerate(chunks):
+        if worker is not None and k % worker[1] != worker[0]:
+            continue
         path = chunk_dir / _chunk_name(k)
         ran = False
         if not (resume and path.exists()):
@@ -591,6 +612,8 @@ def run_sweep(
         if progress is not None:
             progress(k, len(chunks), ran)
 
+    if worker is not None:
+        return []
     rows: list[dict[str, Any]] = []
     for k in range(len(chunks)):
         rows.extend(read_rows(chunk_dir / _chunk_name(k)))
