@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from wamhand_warp import robot
+from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 
 
@@ -11,17 +12,6 @@ def _engine(scene=None, **sim):
     from wamhand_warp.engine import NewtonEngine
 
     return NewtonEngine(scene or SceneCfg(), SimCfg(**sim))
-
-
-def _quat_to_matrix(q):
-    x, y, z, w = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def hand_mass_and_com(palm_pose: np.ndarray, hand_q: np.ndarray) -> tuple[float, np.ndarray]:

@@ -46,6 +46,7 @@ from wamhand_warp.grasp import GraspCfg, GraspModel
 from wamhand_warp.hand_model import HandModel, HandModelCfg
 from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
+from wamhand_warp.scenario import matrix_to_quat
 from wamhand_warp.kernels.controller import (
     _build_contacts_kernel,
     _finger_reference_kernel,
@@ -138,24 +139,6 @@ class ControllerCfg:
 # --------------------------------------------------------------------------------------------------
 
 
-def _quat_xyzw_from_matrix(r: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> unit quaternion (x, y, z, w), Shepperd's method (stable for every angle)."""
-    t = np.trace(r)
-    if t > 0:
-        s = 2.0 * math.sqrt(1.0 + t)
-        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(max(1.0 + r[i, i] - r[j, j] - r[k, k], 1e-300))
-        q = [0.0, 0.0, 0.0, (r[k, j] - r[j, k]) / s]
-        q[i] = 0.25 * s
-        q[j] = (r[j, i] + r[i, j]) / s
-        q[k] = (r[k, i] + r[i, k]) / s
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
-
-
 @dataclass
 class DesiredWrist:
     """Desired (offline) wrist trajectory of W per world, world frame; overwrite in place to move it.
@@ -179,7 +162,7 @@ class DesiredWrist:
             a = np.broadcast_to(a, (world_count, *a.shape))
         if a.shape == (world_count, 4, 4):
             p = a[:, :3, 3]
-            q = np.stack([_quat_xyzw_from_matrix(m[:3, :3]) for m in a])
+            q = matrix_to_quat(a[:, :3, :3])
         elif a.shape == (world_count, 7):
             p, q = a[:, :3], a[:, 3:] / np.linalg.norm(a[:, 3:], axis=1, keepdims=True)
         else:

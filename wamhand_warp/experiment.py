@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from wamhand_warp import robot
 from wamhand_warp.controller import ControllerCfg
 from wamhand_warp.scenario import ScenarioCfg
+from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 from wamhand_warp.sensors import SensorCfg
+from wamhand_warp.signals import pad_forces
+from wamhand_warp.simulation import object_in_palm
 
 FINGERS = ("finger1", "finger2", "thumb")
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
@@ -72,12 +74,6 @@ class ExperimentCfg:
     @property
     def run_duration(self) -> float:
         return float(self.scenario.duration if self.duration is None else self.duration)
-
-
-def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    from wamhand_warp.scenario import quat_to_matrix
-
-    return quat_to_matrix(q)
 
 
 def _quat_error_vec(q_d: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -277,7 +273,7 @@ class CaseStudy:
                 bad = ~np.isfinite(obj).all(axis=1) | (np.abs(obj[:, :3]) > 10.0).any(axis=1)
                 diverged |= bad
                 add("time", t)
-                add("true_force", _pad_forces(s))
+                add("true_force", pad_forces(s))
                 add("tactile_force", sens.tactile_force.numpy().copy())
                 add("desired_force", desired_force)
                 h_h = ctl.h_h.numpy().astype(np.float64)
@@ -320,12 +316,6 @@ class CaseStudy:
         return out
 
 
-def _pad_forces(s) -> np.ndarray:
-    pad = s.contact_pad.numpy()
-    fn = s.contact_force_n.numpy()
-    return np.stack([(fn * (pad == p)).sum(axis=1) for p in range(4)], axis=1)
-
-
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return (t >= lo) & (t <= hi)
 
@@ -344,10 +334,7 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
     t = record["time"]
     palm = record["palm_pose"]
     obj = record["object_pose"]
-    rp = _quat_to_matrix(palm[..., 3:])
-    ro = _quat_to_matrix(obj[..., 3:])
-    rel_p = np.einsum("twji,twj->twi", rp, obj[..., :3] - palm[..., :3])
-    rel_r = np.einsum("twji,twjk->twik", rp, ro)
+    rel_p, rel_r = object_in_palm(palm, obj)
     slip = np.linalg.norm(rel_p - rel_p[:1], axis=2)
     rel = np.einsum("wji,twjk->twik", rel_r[0], rel_r)
     rot = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=2, axis2=3) - 1) / 2, -1, 1)))

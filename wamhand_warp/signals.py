@@ -76,3 +76,13 @@ class EngineSignals:
             object_twist=z((w, 6)),
             env_force=z(w),
         )
+
+
+def pad_forces(signals: EngineSignals):
+    """(world_count, PAD_COUNT) engine normal force per pad [N] (finger 1, finger 2, thumb, palm),
+    summed over the contact slots; a host-side reduction for records and checks."""
+    import numpy as np
+
+    pad = signals.contact_pad.numpy()
+    fn = signals.contact_force_n.numpy()
+    return np.stack([(fn * (pad == p)).sum(axis=1) for p in range(PAD_COUNT)], axis=1)

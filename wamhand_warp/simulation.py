@@ -43,11 +43,11 @@ class RunCfg:
 
 
 def object_in_palm(palm_pose: np.ndarray, object_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Object position (W, 3) and rotation (W, 3, 3) in the palm frame, from (W, 7) world poses."""
-    rp = _quat_to_matrix(palm_pose[:, 3:].astype(np.float64))
-    ro = _quat_to_matrix(object_pose[:, 3:].astype(np.float64))
-    dp = (object_pose[:, :3] - palm_pose[:, :3]).astype(np.float64)
-    return np.einsum("wji,wj->wi", rp, dp), np.einsum("wji,wjk->wik", rp, ro)
+    """Object position (..., 3) and rotation (..., 3, 3) in the palm frame, from (..., 7) world poses."""
+    rp = _quat_to_matrix(palm_pose[..., 3:].astype(np.float64))
+    ro = _quat_to_matrix(object_pose[..., 3:].astype(np.float64))
+    dp = (object_pose[..., :3] - palm_pose[..., :3]).astype(np.float64)
+    return np.einsum("...ji,...j->...i", rp, dp), np.einsum("...ji,...jk->...ik", rp, ro)
 
 
 class Simulation:
@@ -69,10 +69,9 @@ class Simulation:
 
     def true_pad_forces(self) -> np.ndarray:
         """(W, 4) engine normal force per pad [N] (finger 1, finger 2, thumb, palm), summed over contacts."""
-        s = self.engine.signals
-        pad = s.contact_pad.numpy()
-        fn = s.contact_force_n.numpy()
-        return np.stack([(fn * (pad == p)).sum(axis=1) for p in range(4)], axis=1)
+        from wamhand_warp.signals import pad_forces
+
+        return pad_forces(self.engine.signals)
 
     def run(self, progress=None) -> dict:
         """Run ``cfg.duration`` seconds; return the record (dict of arrays) and the summary."""
