@@ -23,28 +23,19 @@ def _time_steps(fn, steps: int, repeats: int) -> list[float]:
 
 
 def mujoco_baseline(steps: int, repeats: int) -> float:
-    """env-steps/s of MuJoCo C stepping the same scene MJCF (no Newton, no sensors)."""
+    """env-steps/s of plain ``mj_step`` on the MuJoCo model Newton compiled for one world (same MJCF,
+    options, contacts and no-slip as the engine; no Newton, no servos, no sensors)."""
     import mujoco
 
-    from wamhand_warp.scene import SceneCfg, initial_configuration, scene_mjcf
+    from wamhand_warp.engine import NewtonEngine
+    from wamhand_warp.scene import SceneCfg, SimCfg
 
-    cfg = SceneCfg()
-    m = mujoco.MjModel.from_xml_string(scene_mjcf(cfg))
-    m.opt.timestep = 0.001
-    m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    m.opt.impratio = 10.0
-    m.opt.noslip_iterations = 5
+    engine = NewtonEngine(SceneCfg(), SimCfg())
+    m = engine.solver.mj_model
     d = mujoco.MjData(m)
-    init = initial_configuration(cfg)
-    d.qpos[:7] = init.arm_q
-    d.qpos[7:15] = init.hand_q
-    from wamhand_warp.mjcf import _quat_wxyz
-
-    d.qpos[15:18] = init.object_pose[:3, 3]
-    d.qpos[18:22] = _quat_wxyz(init.object_pose[:3, :3])
+    d.qpos[:] = engine.solver.mj_data.qpos
     mujoco.mj_forward(m, d)
-    # the baseline has no servo: hold the pose with MuJoCo's own joint damping and gravity only
+    # no servo: the arm sags under gravity, damped by the joints; the grasp is held by the initial squeeze
     times = _time_steps(lambda: mujoco.mj_step(m, d), steps, repeats)
     return steps / statistics.median(times)
 
