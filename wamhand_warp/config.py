@@ -429,3 +429,66 @@ def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
             raise ValueError(f"override {item!r}: expected dotted.key=value")
         cfg = replace_path(cfg, key, parse_value(text))
     return cfg
+
+
+# ------------------------------------------------------------------------------------------ describe
+
+
+def field_docs(cls) -> dict[str, str]:
+    """The docstring under each field of a dataclass (read from its source; '' where none)."""
+    import ast
+    import inspect
+    import textwrap
+
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, nxt in zip(body, body[1:] + [None]):
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                doc = ""
+                if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                    doc = " ".join(nxt.value.value.split())
+                out[node.target.id] = doc
+    return out
+
+
+_UNIT = re.compile(r"\[([^\]\[]{1,24})\]")
+_RANGE = re.compile(r"(?:(?:>=|<=|>|<|!=)\s*-?[0-9.]+(?:e-?[0-9]+)?(?:\s*(?:s|Hz|N|m|kg|rad))?|in \[[^\]]+\]|in \([^)]+\))")
+
+
+def describe(cls, prefix: str = "") -> list[dict[str, str]]:
+    """Every key of a config tree: ``{"key", "type", "default", "unit", "allowed", "doc"}`` per leaf field,
+    nested dataclasses flattened to dotted keys (unit and allowed range parsed from the field docstring;
+    ``Literal`` choices listed)."""
+    rows: list[dict[str, str]] = []
+    docs = field_docs(cls)
+    hints = _hints(cls)
+    for f in _init_fields(cls):
+        key = f"{prefix}{f.name}"
+        hint = hints.get(f.name, Any)
+        default = _default_of(f)
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            rows.extend(describe(hint, key + "."))
+            continue
+        doc = docs.get(f.name, "")
+        unit = next((u for u in _UNIT.findall(doc) if not u.replace(".", "").replace(",", "").strip(" -0123456789e")
+                     == "" or any(c.isalpha() for c in u)), "")  # fmt: skip
+        if typing.get_origin(hint) is typing.Literal:
+            allowed = " | ".join(map(str, typing.get_args(hint)))
+        else:
+            allowed = "; ".join(m.strip().rstrip(".") for m in _RANGE.findall(doc))
+        if default is _MISSING:
+            shown = "(required)"
+        elif dataclasses.is_dataclass(default) and not isinstance(default, type):
+            shown = "(table)"
+        else:
+            shown = "none" if default is None else json.dumps(_plain(default, hint))
+        rows.append({"key": key, "type": _type_name(hint), "default": shown, "unit": unit, "allowed": allowed,
+                     "doc": doc})  # fmt: skip
+    return rows

@@ -187,8 +187,12 @@ class CaseStudy:
         }
 
     # ------------------------------------------------------------------------------------------
-    def run(self, progress=None) -> dict:
-        """Run the case study; return ``{"record": ..., "summary": ..., "phases": ...}``."""
+    def run(self, progress=None, should_stop=None) -> dict:
+        """Run the case study; return ``{"record": ..., "summary": ..., "phases": ...}``.
+
+        ``should_stop()`` (polled at every recorded sample) ends the run early: the result then holds
+        what was simulated so far and its summary says ``"interrupted": true``.
+        """
         from wamhand_warp import scenario as sc
 
         wp = self._wp
@@ -226,6 +230,7 @@ class CaseStudy:
         compliant = False
         tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
         tared = False
+        stopped = False
         t_start = time.perf_counter()
         for k in range(steps):
             t = float(times[k])
@@ -298,12 +303,17 @@ class CaseStudy:
                     add("tactile_pressure", sens.tactile_pressure.numpy().copy())
                 if progress is not None:
                     progress(k + 1, steps, time.perf_counter() - t_start, int(diverged.sum()))
+                if should_stop is not None and should_stop():
+                    stopped = True
+                    break
         wall = time.perf_counter() - t_start
         record = {k: np.asarray(v) for k, v in rec.items()}
         if scene_rec:
             record["body_names"] = np.asarray(eng.body_names)
         phases = self.phases(record)
         summary = summarize(record, cfg, diverged, wall, phases)
+        if stopped:
+            summary["interrupted"] = True
         return {"record": record, "summary": summary, "phases": phases}
 
     def phases(self, record: dict) -> dict[str, float]:
@@ -320,13 +330,14 @@ def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return (t >= lo) & (t <= hi)
 
 
-def _nanmax(values) -> float:
-    arr = np.asarray(values, dtype=np.float64)
-    return float(np.nanmax(arr)) if np.isfinite(arr).any() else float("nan")
+def _nanmax(values) -> float | None:
+    arr = np.asarray([np.nan if v is None else v for v in values], dtype=np.float64)
+    return float(np.nanmax(arr)) if np.isfinite(arr).any() else None
 
 
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+def _rms(x: np.ndarray) -> float | None:
+    """RMS, or None (JSON null) for an empty window: a metric whose window the run did not reach."""
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
 
 
 def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict) -> dict:
@@ -359,9 +370,9 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
                 "tactile_estimate_rms_error_n": {f: _rms(tact[settled, w, i]) for i, f in enumerate(FINGERS)},
                 "object_slip_m": float(np.nanmax(slip[:, w])),
                 "object_rotation_deg": float(np.nanmax(rot[:, w])),
-                "y_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 1]))) if carry.any() else float("nan"),
-                "x_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 0]))) if carry.any() else float("nan"),
-                "z_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 2]))) if carry.any() else float("nan"),
+                "y_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 1]))) if carry.any() else None,
+                "x_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 0]))) if carry.any() else None,
+                "z_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 2]))) if carry.any() else None,
                 "table_contact_time_s": float(t[hit[0]]) if hit.size else None,
                 "table_press_force_n": float(np.mean(env[t >= t[-1] - 1.0])) if hit.size else 0.0,
             }
@@ -371,20 +382,40 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
         "world_count": len(worlds),
         "duration_s": sim_time,
         "wall_time_s": wall,
-        "real_time_factor": sim_time / wall if wall > 0 else float("inf"),
+        "real_time_factor": sim_time / wall if wall > 0 else None,
         "solver": cfg.sim.resolved_solver(),
         "phases": phases,
     }
+    # why a metric is null: its window was not reached (summary.json stays strict JSON, never NaN)
+    reasons = {}
+    if not grasp.any():
+        reasons["grasp_force_rms_error_n"] = f"grasp window {GRASP_WINDOW[0]:g}-{GRASP_WINDOW[1]:g} s not reached (run ended at {sim_time:g} s)"
+    if not carry.any():
+        why = f"motion window {sc.trajectory_start:g}-{sc.trajectory_end:g} s not reached (run ended at {sim_time:g} s)"
+        reasons.update({k: why for k in ("carry_force_rms_error_n", "x_error_max_m", "y_error_max_m", "z_error_max_m")})
+    if reasons:
+        out["null_reasons"] = reasons
     if len(worlds) == 1:
         out.update({k: v for k, v in worlds[0].items() if k != "world"})
     out["worlds"] = worlds
     out["aggregate"] = {
-        "held_fraction": float(np.mean([x["held"] for x in worlds])) if worlds else float("nan"),
+        "held_fraction": float(np.mean([x["held"] for x in worlds])) if worlds else None,
         "diverged_count": int(sum(x["diverged"] for x in worlds)),
         "object_slip_m_max": _nanmax([x["object_slip_m"] for x in worlds]),
         "y_error_max_m": _nanmax([x["y_error_max_m"] for x in worlds]),
     }
     return out
+
+
+def _json_safe(x):
+    """A copy with non-finite floats (a diverged world's NaN slip) as None: summary.json is strict JSON."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None) -> list[Path]:
@@ -395,8 +426,8 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
 
     out.mkdir(parents=True, exist_ok=True)
     dump_toml(cfg, out / "config.toml")
-    summary = result["summary"]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    summary = _json_safe(result["summary"])
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     record = result["record"]
     np.savez_compressed(out / "timeseries.npz", **record)
     paths = write_figures(record, out, world=0, phases=result["phases"])
@@ -491,14 +522,15 @@ def _diff_paths(a: dict, b: dict, prefix: str = "") -> set[str]:
 def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
     """Run a chunk of sweep variants (``{"id", "seed", "params"}``) as one batch; metrics per variant.
 
-    Each variant is one world; its sensor noise stream is its id, so the result of a variant does not
-    depend on the chunk it falls in. ``success`` = held and not diverged.
+    Each variant is one world; its sensor noise stream is keyed by its seed (the row's ``seed``
+    column), so the noise of a variant does not depend on the chunk it falls in, and replicates with
+    other seeds draw other noise. ``success`` = held and not diverged.
     """
     from wamhand_warp import sweep as sw
 
     run_base = dataclasses.replace(base, record_scene=False, record_rate_hz=min(base.record_rate_hz, 100.0))
     cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
-    case = batch_of_variants(run_base, cfgs, keys=[int(v["id"]) for v in chunk])
+    case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
     result = case.run()
     out = []
     for world in result["summary"]["worlds"]:

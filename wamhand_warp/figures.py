@@ -300,8 +300,10 @@ def sweep_rates(results_rows: Sequence[Mapping[str, Any]], param_name: str, max_
     return out
 
 
-def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_path: str | Path) -> Path:
-    """Plot the success rate (with 95 % Wilson intervals and counts) against a swept parameter."""
+def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_path: str | Path,
+               title: str | None = None) -> Path:  # fmt: skip
+    """Plot the success rate (with 95 % Wilson intervals and counts) against a swept parameter;
+    ``title`` says what success measured (e.g. a grasp-only run's "held 0-2 s, no transport")."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -325,7 +327,7 @@ def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_p
     ax.set_ylim(-5, 110)
     ax.set_xlabel(param_name)
     ax.set_ylabel("success rate [%]")
-    ax.set_title(f"Grasp-and-transport success vs {param_name} (paper Sec. IV task)")
+    ax.set_title(title or f"Grasp-and-transport success vs {param_name} (paper Sec. IV task)")
     ax.grid(True, linewidth=0.4, alpha=0.6)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)

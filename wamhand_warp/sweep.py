@@ -154,6 +154,13 @@ class ParamValues:
     def discrete(self) -> bool:
         return self.kind in ("list", "grid")
 
+    @property
+    def point_count(self) -> int:
+        """Discrete points (list / grid) without making them; 0 for a distribution."""
+        if self.kind == "list":
+            return len(self.values)
+        return int(self.count) if self.kind == "grid" else 0
+
     def points(self) -> np.ndarray:
         """The discrete values (list / grid)."""
         if self.kind == "list":
@@ -226,6 +233,9 @@ class SweepSpec:
     """Seed of the random draws and of every variant's own seed, >= 0."""
     overrides: tuple[str, ...] = ()
     """Config overrides (``scene.object_size=[0.1,0.12,0.1]``) applied to the base config of every variant."""
+    replicates: int = 1
+    """Independent seeds per parameter point, >= 1: replicate r of point i is its own row with its own
+    sensor-noise (and, with ``scenario.randomize``, randomization) seed."""
 
     def __post_init__(self) -> None:
         if not self.params:
@@ -245,6 +255,8 @@ class SweepSpec:
             raise ValueError(f"samples: random mode needs samples >= 1, got {self.samples!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
+        if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
+            raise ValueError(f"replicates: expected an integer >= 1, got {self.replicates!r}")
         for o in self.overrides:
             if not isinstance(o, str) or "=" not in o:
                 raise ValueError(f"overrides: expected 'dotted.key=value' strings, got {o!r}")
@@ -253,7 +265,7 @@ class SweepSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SweepSpec:
-        allowed = ("mode", "samples", "seed", "overrides", "params")
+        allowed = ("mode", "samples", "seed", "overrides", "replicates", "params")
         unknown = [k for k in data if k not in allowed]
         if unknown:
             raise ValueError(f"unknown sweep key '{unknown[0]}'; allowed: {', '.join(allowed)}")
@@ -269,6 +281,7 @@ class SweepSpec:
             samples=data.get("samples", 0),
             seed=data.get("seed", 0),
             overrides=tuple(data.get("overrides", ())),
+            replicates=data.get("replicates", 1),
         )
 
     @classmethod
@@ -284,7 +297,7 @@ class SweepSpec:
 
     @classmethod
     def from_cli(cls, params: Iterable[str], *, mode: str | None = None, samples: int = 0, seed: int = 0,
-                 overrides: Iterable[str] = ()) -> SweepSpec:  # fmt: skip
+                 overrides: Iterable[str] = (), replicates: int = 1) -> SweepSpec:  # fmt: skip
         """From ``--param name=values`` strings (``"friction=grid(0.3,1.0,8)"``)."""
         table: dict[str, Any] = {}
         for item in params:
@@ -296,6 +309,7 @@ class SweepSpec:
             table[name.strip()] = text
         data: dict[str, Any] = {"params": table, "samples": samples, "seed": seed}
         data["overrides"] = list(overrides)
+        data["replicates"] = replicates
         if mode is not None:
             data["mode"] = mode
         return cls.from_dict(data)
@@ -303,13 +317,16 @@ class SweepSpec:
     # ---- output
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "mode": self.mode,
             "samples": self.samples,
             "seed": self.seed,
             "overrides": list(self.overrides),
-            "params": {p.name: p.expr() for p in self.params},
         }
+        if self.replicates != 1:  # absent when 1: the hash of a sweep without replicates is unchanged
+            out["replicates"] = self.replicates
+        out["params"] = {p.name: p.expr() for p in self.params}
+        return out
 
     def dumps_toml(self) -> str:
         return config.dumps_dict(self.to_dict())
@@ -322,18 +339,35 @@ class SweepSpec:
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.params)
 
+    @property
+    def point_count(self) -> int:
+        """Parameter points (grid: the product of the point counts; random: ``samples``), computed
+        without making them, so that a size limit can be checked first."""
+        if self.mode == "random":
+            return int(self.samples)
+        return math.prod(p.point_count for p in self.params)
+
+    @property
+    def variant_count(self) -> int:
+        """Rows of the sweep: points x replicates."""
+        return self.point_count * self.replicates
+
 
 # ------------------------------------------------------------------------------------------ variants
 
 
-def variant_seed(sweep_seed: int, index: int) -> int:
-    """Seed of variant ``index``: a 31-bit draw of SeedSequence([sweep_seed, index])."""
-    return int(np.random.SeedSequence([int(sweep_seed), int(index)]).generate_state(1)[0] & 0x7FFFFFFF)
+def variant_seed(sweep_seed: int, index: int, replicate: int = 0) -> int:
+    """Seed of replicate ``replicate`` of point ``index``: a 31-bit draw of SeedSequence([sweep_seed,
+    index]) (replicate 0, so a sweep without replicates keeps its seeds) or of SeedSequence([sweep_seed,
+    index, replicate]). It is the row's ``seed`` column and keys the variant's sensor noise."""
+    key = [int(sweep_seed), int(index)] + ([int(replicate)] if replicate else [])
+    return int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
 
 
 def variants(spec: SweepSpec) -> list[dict[str, Any]]:
-    """Every variant: ``{"id": i, "seed": s, "params": {name: value}}``, in a fixed order (grid: the
-    last parameter varies fastest; random: ``samples`` draws from ``spec.seed``)."""
+    """Every variant: ``{"id", "point", "replicate", "seed", "params": {name: value}}``, in a fixed order
+    (grid: the last parameter varies fastest; random: ``samples`` draws from ``spec.seed``; each point
+    ``replicates`` times in a row, ``id = point * replicates + replicate``)."""
     if spec.mode == "grid":
         axes = [p.points() for p in spec.params]
         mesh = np.meshgrid(*axes, indexing="ij")
@@ -350,10 +384,13 @@ def variants(spec: SweepSpec) -> list[dict[str, Any]]:
             else:
                 cols.append(np.exp(rng.uniform(math.log(p.low), math.log(p.high), spec.samples)))
         table = np.stack(cols, -1)
+    k = spec.replicates
     return [
-        {"id": i, "seed": variant_seed(spec.seed, i), "params": dict(zip(spec.names, map(_tidy, row)))}
+        {"id": i * k + r, "point": i, "replicate": r, "seed": variant_seed(spec.seed, i, r),
+         "params": dict(zip(spec.names, map(_tidy, row)))}
         for i, row in enumerate(table)
-    ]
+        for r in range(k)
+    ]  # fmt: skip
 
 
 def _tidy(v) -> float:
@@ -427,17 +464,59 @@ def flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _row(variant: Mapping[str, Any], metrics: Mapping[str, Any] | None) -> dict[str, Any]:
-    row: dict[str, Any] = {"id": int(variant["id"]), "seed": int(variant["seed"])}
+    row: dict[str, Any] = {"id": int(variant["id"]), "point": int(variant.get("point", variant["id"])),
+                           "replicate": int(variant.get("replicate", 0)), "seed": int(variant["seed"])}  # fmt: skip
     for k, v in variant["params"].items():
         row[f"param.{k}"] = float(v)
     flat = flatten_metrics(metrics or {})
     clash = [k for k in flat if k in row]
     if clash:
-        raise ValueError(f"metric name(s) {clash} clash with the id/seed/param.* columns")
-    row.update(flat)
+        raise ValueError(f"metric name(s) {clash} clash with the id/point/replicate/seed/param.* columns")
+    # a metric whose window the run did not reach is null (never NaN): the table is plain data
+    row.update({k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in flat.items()})
     diverged = flat.get("diverged", metrics is None)
     row["diverged"] = bool(diverged) if diverged is not None else True
     return row
+
+
+#: Columns of every sweep table, with their Arrow types (metrics are added from the rows).
+ID_COLUMNS = {"id": "int64", "point": "int64", "replicate": "int64", "seed": "int64"}
+#: Units of metric columns by name ending (the summary's naming convention).
+_UNIT_SUFFIXES = (("_n", "N"), ("_m", "m"), ("_deg", "deg"), ("_s", "s"), ("_fraction", "-"), ("_count", "-"))
+
+
+def column_unit(name: str) -> str:
+    """Unit of a sweep column: a parameter's registry unit, else from the metric's name ending."""
+    if name.startswith("param."):
+        p = REGISTRY.get(name[6:])
+        return p.unit if p is not None else ""
+    base = name.split(".")[0]
+    for suffix, unit in _UNIT_SUFFIXES:
+        if base.endswith(suffix):
+            return unit
+    return "-"
+
+
+def _arrow_type(name: str, values: list):
+    if name in ID_COLUMNS:
+        return pa.int64()
+    if name.startswith("param."):
+        return pa.float64()
+    kinds = {type(v) for v in values if v is not None}
+    if kinds and kinds <= {bool}:
+        return pa.bool_()
+    if kinds and kinds <= {str}:
+        return pa.string()
+    return pa.float64()  # numbers, and a column that is null in every row of a chunk (stays float)
+
+
+def table_schema(rows: list[dict[str, Any]], metadata: Mapping[str, str] | None = None):
+    """The explicit Arrow schema of sweep rows: ids int64, parameters float64, flags bool, text string,
+    every other metric float64 (also when all null); each field's unit in its metadata."""
+    cols, rows = _normalize_columns(rows)
+    fields = [pa.field(c, _arrow_type(c, [r[c] for r in rows]), nullable=c not in ID_COLUMNS,
+                       metadata={"unit": column_unit(c)}) for c in cols]  # fmt: skip
+    return pa.schema(fields, metadata=dict(metadata or {}))
 
 
 def _chunk_name(index: int) -> str:
@@ -461,15 +540,17 @@ def _normalize_columns(rows: list[dict[str, Any]]) -> tuple[list[str], list[dict
     return cols, [{c: r.get(c) for c in cols} for r in rows]
 
 
-def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike) -> Path:
-    """Write rows atomically (temp file + ``os.replace``): parquet, or CSV when the suffix is .csv."""
+def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Mapping[str, str] | None = None) -> Path:
+    """Write rows atomically (temp file + ``os.replace``): parquet with the explicit
+    :func:`table_schema` (``metadata`` in its key-value metadata), or CSV when the suffix is .csv."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     cols, rows = _normalize_columns(rows)
     tmp = _tmp_path(path)
     try:
         if path.suffix == ".parquet":
-            table = pa.Table.from_pylist(rows) if rows else pa.table({})
+            schema = table_schema(rows, metadata)
+            table = pa.Table.from_pylist(rows, schema=schema) if rows else pa.table({})
             pq.write_table(table, tmp)
         else:
             with open(tmp, "w", newline="", encoding="utf-8") as fh:
@@ -520,13 +601,27 @@ def load_results(path: str | os.PathLike) -> list[dict[str, Any]]:
 # -------------------------------------------------------------------------------------------- runner
 
 RunChunk = Callable[[list[dict[str, Any]]], Sequence[Mapping[str, Any] | None]]
+SWEEP_META = "sweep.json"
 
 
-def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, *, resume: bool = False):
+def read_meta(out_dir: str | os.PathLike) -> dict[str, Any]:
+    """The folder's ``sweep.json`` (spec hash, chunk size, counts, format, ...); ``ValueError`` if absent."""
+    path = Path(out_dir) / SWEEP_META
+    if not path.is_file():
+        raise ValueError(f"resume: {str(out_dir)!r} holds no sweep ({SWEEP_META} missing)")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"resume: {path} is unreadable: {exc}") from None
+
+
+def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, *, resume: bool = False,
+                  extra_meta: Mapping[str, Any] | None = None):  # fmt: skip
     """Check ``out_dir`` against ``spec`` and write ``sweep.toml`` / ``sweep.json``; nothing is run.
 
     Returns ``(out, chunk_dir, chunks, variants)``. Raises ``ValueError`` (nothing written) when the
     folder holds another sweep, the same sweep with another chunk size, or this sweep without ``resume``.
+    ``extra_meta`` (e.g. the solver and base config hash) is stored in ``sweep.json`` too.
     """
     out = Path(out_dir)
     all_variants = variants(spec)
@@ -536,9 +631,11 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
         "chunk_size": chunk_size,
         "variant_count": len(all_variants),
         "chunk_count": len(chunks),
+        "replicates": spec.replicates,
         "format": "parquet" if HAVE_ARROW else "csv",
     }
-    meta_path = out / "sweep.json"
+    meta.update(extra_meta or {})
+    meta_path = out / SWEEP_META
     if meta_path.exists():
         try:
             old = json.loads(meta_path.read_text(encoding="utf-8"))
@@ -555,6 +652,9 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
                 f"format={old.get('format')}; "
                 f"resume with the same chunk size (got {chunk_size}, {meta['format']})"
             )
+        for key in extra_meta or {}:
+            if key in old and old[key] != meta[key]:
+                raise ValueError(f"output folder holds this sweep with {key}={old[key]!r}; got {meta[key]!r}")
         if not resume:
             raise ValueError(
                 f"output folder already holds this sweep: {out}; pass resume=True to continue it"
@@ -567,6 +667,20 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
     return out, chunk_dir, chunks, all_variants
 
 
+def table_metadata(spec: SweepSpec) -> dict[str, str]:
+    """Key-value metadata of every sweep Parquet file: the spec and its hash, units per column."""
+    from wamhand_warp import __version__
+
+    return {"wamhand.spec_hash": spec.hash(), "wamhand.spec": json.dumps(spec.to_dict()),
+            "wamhand.version": __version__}  # fmt: skip
+
+
+def chunk_files_done(out_dir: str | os.PathLike, chunk_count: int) -> list[int]:
+    """Indices of the chunks already on disk."""
+    chunk_dir = Path(out_dir) / "chunks"
+    return [k for k in range(chunk_count) if (chunk_dir / _chunk_name(k)).exists()]
+
+
 def run_sweep(
     spec: SweepSpec,
     out_dir: str | os.PathLike,
@@ -574,46 +688,45 @@ def run_sweep(
     chunk_size: int,
     resume: bool = False,
     progress: Callable[[int, int, bool], None] | None = None,
-    worker: tuple[int, int] | None = None,
+    executor=None,
+    extra_meta: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every variant of ``spec``, ``chunk_size`` per call of ``run_chunk``; returns the result rows.
 
     ``run_chunk(variants) -> [metrics dict per variant]`` (nested dicts are flattened to
     ``name.key`` columns; ``diverged: True`` keeps the row, flagged; ``None`` = no metrics, diverged).
     Writes ``out_dir/sweep.toml`` and ``sweep.json`` (hash, chunk size, counts) first, then each
-    chunk atomically; ``resume=True`` requires the folder's sweep to be this one (else ``ValueError``,
-    nothing written) and runs only the missing chunks. ``progress(chunk_index, chunk_count, ran)``
-    is called after each chunk. If ``run_chunk`` raises, the finished chunks stay on disk.
+    chunk atomically as it finishes; ``resume=True`` requires the folder's sweep to be this one (else
+    ``ValueError``, nothing written) and runs only the missing chunks. ``progress(chunk_index,
+    chunk_count, ran)`` is called after each chunk (first for those already on disk).
 
-    ``worker=(k, n)`` runs only the chunks whose index is ``k`` modulo ``n`` (one of ``n`` processes
-    sharing the folder; each chunk file is written atomically) and returns no rows: a final call
-    without ``worker`` (``resume=True``) runs whatever is still missing and assembles the results.
+    ``executor`` (:mod:`wamhand_warp.executors`; default: this process, in order) decides where the
+    chunks run; ``run_chunk`` must then be picklable. A chunk that raises stops the sweep with
+    :class:`~wamhand_warp.executors.ChunkFailed` (naming its variants); finished chunks stay on disk.
     """
-    if worker is not None:
-        k_w, n_w = worker
-        if not (isinstance(n_w, int) and n_w >= 1 and isinstance(k_w, int) and 0 <= k_w < n_w):
-            raise ValueError(f"worker: expected (k, n) with 0 <= k < n, got {worker!r}")
+    from wamhand_warp.executors import SerialExecutor
+
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise ValueError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
-    out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume)
+    out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume,
+                                                         extra_meta=extra_meta)  # fmt: skip
+    meta = table_metadata(spec)
+    todo = []
     for k, chunk in enumerate(chunks):
-        if worker is not None and k % worker[1] != worker[0]:
-            continue
-        path = chunk_dir / _chunk_name(k)
-        ran = False
-        if not (resume and path.exists()):
-            metrics = list(run_chunk([dict(v, params=dict(v["params"])) for v in chunk]))
-            if len(metrics) != len(chunk):
-                raise ValueError(
-                    f"run_chunk returned {len(metrics)} metric dicts for a chunk of {len(chunk)} variants"
-                )
-            write_rows([_row(v, m) for v, m in zip(chunk, metrics)], path)
-            ran = True
+        if resume and (chunk_dir / _chunk_name(k)).exists():
+            if progress is not None:
+                progress(k, len(chunks), False)
+        else:
+            todo.append((k, [dict(v, params=dict(v["params"])) for v in chunk]))
+    for k, metrics in (executor or SerialExecutor()).map(run_chunk, todo):
+        metrics = list(metrics)
+        chunk = chunks[k]
+        if len(metrics) != len(chunk):
+            raise ValueError(f"run_chunk returned {len(metrics)} metric dicts for a chunk of {len(chunk)} variants")
+        write_rows([_row(v, m) for v, m in zip(chunk, metrics)], chunk_dir / _chunk_name(k), meta)
         if progress is not None:
-            progress(k, len(chunks), ran)
+            progress(k, len(chunks), True)
 
-    if worker is not None:
-        return []
     rows: list[dict[str, Any]] = []
     for k in range(len(chunks)):
         rows.extend(read_rows(chunk_dir / _chunk_name(k)))
@@ -622,8 +735,47 @@ def run_sweep(
         raise ValueError(f"chunks in {chunk_dir} do not hold every variant exactly once")
     rows.sort(key=lambda r: int(r["id"]))
     _, rows = _normalize_columns(rows)
-    write_rows(rows, results_path(out))
+    write_rows(rows, results_path(out), meta)
     return rows
+
+
+def load_sweep(out_dir: str | os.PathLike, *, as_pandas: bool | None = None):
+    """The results of a sweep folder as a table: pandas ``DataFrame`` if pandas is installed (or
+    ``as_pandas=True``), else a ``pyarrow.Table``; one row per variant. The Parquet schema is explicit:
+    each field's unit is ``table.schema.field(name).metadata[b"unit"]``, the spec and its hash are in
+    ``table.schema.metadata`` (``wamhand.spec_hash``, ``wamhand.spec``).
+
+    Raises:
+        ValueError: the folder holds no finished sweep.
+    """
+    out = Path(out_dir)
+    path = results_path(out)
+    if not path.is_file():
+        meta = read_meta(out) if (out / SWEEP_META).is_file() else None
+        if meta is None:
+            raise ValueError(f"load_sweep: {str(out)!r} holds no sweep results ({path.name} missing)")
+        done = len(chunk_files_done(out, int(meta.get("chunk_count", 0))))
+        raise ValueError(f"load_sweep: {str(out)!r} is unfinished ({done}/{meta.get('chunk_count')} chunks); "
+                         f"finish it with: wamhand sweep --resume {out}")  # fmt: skip
+    if not HAVE_ARROW:
+        rows = read_rows(path)
+        import pandas as pd  # noqa: PLC0415  (CSV fallback needs pandas)
+
+        return pd.DataFrame(rows)
+    table = pq.read_table(path)
+    if as_pandas is None:
+        try:
+            import pandas  # noqa: F401
+
+            as_pandas = True
+        except ImportError:
+            as_pandas = False
+    if as_pandas:
+        df = table.to_pandas()
+        df.attrs["units"] = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in table.schema}
+        df.attrs["spec_hash"] = (table.schema.metadata or {}).get(b"wamhand.spec_hash", b"").decode()
+        return df
+    return table
 
 
 # ------------------------------------------------------------------------------------------ analysis
@@ -733,6 +885,7 @@ __all__ = [
     "failure_table",
     "flatten_metrics",
     "load_results",
+    "load_sweep",
     "parse_values",
     "run_sweep",
     "success_rate_by_param",

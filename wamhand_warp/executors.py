@@ -1,0 +1,194 @@
+"""Where the chunks of a sweep run: in this process, in a local process pool, or as Ray tasks.
+
+An executor has one method, ``map(fn, items)``: ``items`` are ``(chunk_index, chunk)`` pairs, ``fn(chunk)``
+returns the chunk's metrics, and ``map`` yields ``(chunk_index, metrics)`` as chunks finish (in any
+order). The driver (:func:`wamhand_warp.sweep.run_sweep`) writes each chunk file as it arrives, so every
+executor writes the same files, resumes the same way, and needs no shared file system: workers
+return rows, only the driver writes.
+
+A chunk that raises becomes :class:`ChunkFailed`, naming the chunk and its variant ids; the chunks
+that finished before stay on disk. A worker that dies (killed, out of memory) is retried: Ray's
+``max_retries`` for a task whose worker died; the process pool is rebuilt and the unfinished chunks
+are resubmitted, up to ``max_retries`` times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+Chunk = list[dict[str, Any]]
+Item = tuple[int, Chunk]
+
+
+class ChunkFailed(RuntimeError):
+    """A chunk raised or its worker died for good; the message names the chunk and its variant ids."""
+
+    def __init__(self, index: int, chunk: Chunk, reason: str):
+        ids = [int(v["id"]) for v in chunk]
+        span = f"variant {ids[0]}" if len(ids) == 1 else f"variants {ids[0]}-{ids[-1]}"
+        super().__init__(f"chunk {index} ({span}) failed: {reason}")
+        self.index = index
+        self.variant_ids = ids
+
+
+class SerialExecutor:
+    """Every chunk in this process, in order (``--jobs 1``)."""
+
+    name = "serial"
+
+    def map(self, fn: Callable[[Chunk], Sequence], items: Iterable[Item]) -> Iterator[tuple[int, Sequence]]:
+        for k, chunk in items:
+            try:
+                metrics = fn(chunk)
+            except (KeyboardInterrupt, SystemExit, MemoryError):
+                raise
+            except Exception as exc:
+                raise ChunkFailed(k, chunk, f"{type(exc).__name__}: {exc}") from exc
+            yield k, metrics
+
+
+def _call(fn, chunk):
+    return fn(chunk)
+
+
+class ProcessExecutor:
+    """``jobs`` worker processes of a stdlib pool (spawned: no state shared with the driver)."""
+
+    name = "processes"
+
+    def __init__(self, jobs: int, *, max_retries: int = 2):
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs: expected an integer >= 1, got {jobs!r}")
+        self.jobs = jobs
+        self.max_retries = max_retries
+
+    def map(self, fn, items):
+        import multiprocessing as mp
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        pending = dict(items)  # index -> chunk, not finished yet
+        attempts = {k: 0 for k in pending}
+        ctx = mp.get_context("spawn")
+        while pending:
+            pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=ctx)
+            broken = False
+            clean = False
+            try:
+                futures = {pool.submit(_call, fn, chunk): k for k, chunk in sorted(pending.items())}
+                for k in pending:
+                    attempts[k] += 1
+                while futures:
+                    done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        k = futures.pop(fut)
+                        try:
+                            metrics = fut.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            continue
+                        except Exception as exc:
+                            raise ChunkFailed(k, pending[k], f"{type(exc).__name__}: {exc}") from None
+                        del pending[k]
+                        yield k, metrics
+                    if broken:
+                        break
+                clean = True
+            finally:
+                if not clean and not broken:  # a chunk raised, or the driver was interrupted: stop the others now
+                    for proc in list(getattr(pool, "_processes", {}).values()):
+                        proc.terminate()
+                pool.shutdown(wait=clean or broken, cancel_futures=True)
+            if broken:
+                over = [k for k in sorted(pending) if attempts[k] > self.max_retries]
+                if over:
+                    k = over[0]
+                    raise ChunkFailed(k, pending[k], f"a worker process died (killed or crashed) "
+                                                     f"{attempts[k]} times while it ran")  # fmt: skip
+
+
+class RayExecutor:
+    """Chunks as Ray tasks, one CPU each (one GPU each when the chunk runs on CUDA and the cluster has
+    GPUs); a task whose worker died is retried up to ``max_retries`` times (Ray's task retry).
+
+    ``address``: ``"auto"`` (a running cluster, e.g. after ``ray start --head``), ``"ray://host:10001"``
+    / ``"host:6379"``, or ``"local"`` / None (start a local Ray with ``num_cpus`` CPUs, default all).
+    """
+
+    name = "ray"
+
+    def __init__(self, address: str | None = "auto", *, num_cpus: int | None = None, max_retries: int = 3,
+                 use_gpus: bool = False, runtime_env: dict | None = None):  # fmt: skip
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError('ray: not installed; pip install "wamhand-warp[ray]"') from None
+        self.address = None if address in (None, "", "local") else address
+        self.num_cpus = num_cpus
+        self.max_retries = max_retries
+        self.use_gpus = use_gpus
+        self.runtime_env = runtime_env
+        self._started = False
+
+    def _init(self):
+        import ray
+
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
+            if self.address is not None:
+                kwargs["address"] = self.address
+            elif self.num_cpus is not None:
+                kwargs["num_cpus"] = self.num_cpus
+            if self.runtime_env:
+                kwargs["runtime_env"] = self.runtime_env
+            try:
+                ray.init(**kwargs)
+            except ConnectionError as exc:
+                raise ValueError(f"ray: cannot connect to {self.address!r}: {exc}") from None
+            self._started = True
+        return ray
+
+    def map(self, fn, items):
+        ray = self._init()
+        gpus = 1 if self.use_gpus and ray.cluster_resources().get("GPU", 0) > 0 else 0
+        task = ray.remote(num_cpus=1, num_gpus=gpus, max_retries=self.max_retries)(_call)
+        fn_ref = ray.put(fn)
+        chunks = dict(items)
+        refs = {task.remote(fn_ref, chunk): k for k, chunk in sorted(chunks.items())}
+        try:
+            while refs:
+                ready, _ = ray.wait(list(refs), num_returns=1)
+                k = refs.pop(ready[0])
+                try:
+                    metrics = ray.get(ready[0])
+                except ray.exceptions.RayTaskError as exc:
+                    cause = exc.cause if getattr(exc, "cause", None) is not None else exc
+                    raise ChunkFailed(k, chunks[k], f"{type(cause).__name__}: {cause}") from None
+                except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
+                    raise ChunkFailed(k, chunks[k], f"its Ray worker died {self.max_retries + 1} times: "
+                                                    f"{type(exc).__name__}") from None  # fmt: skip
+                yield k, metrics
+        finally:
+            for ref in refs:
+                ray.cancel(ref, force=True)
+
+    def shutdown(self):
+        if self._started:
+            import ray
+
+            ray.shutdown()
+            self._started = False
+
+
+def make_executor(jobs: int = 1, ray_address: str | None = None, *, use_gpus: bool = False):
+    """``--ray ADDRESS`` -> :class:`RayExecutor`; ``--jobs N > 1`` -> :class:`ProcessExecutor`; else serial."""
+    if ray_address is not None:
+        return RayExecutor(ray_address, num_cpus=jobs if ray_address in ("", "local") and jobs > 1 else None,
+                           use_gpus=use_gpus)  # fmt: skip
+    if jobs > 1:
+        return ProcessExecutor(jobs)
+    return SerialExecutor()
+
+
+__all__ = ["ChunkFailed", "ProcessExecutor", "RayExecutor", "SerialExecutor", "make_executor"]

@@ -1,0 +1,229 @@
+"""Limits before work: memory estimates from a run's shapes, and checks of output folders and input files.
+
+Everything here runs before anything is allocated or simulated, and raises :class:`LimitError` (a
+``ValueError``, so the CLI turns it into one line and exit code 2) naming the field, its value, the
+memory it would need and the memory there is.
+
+The estimates are upper-bound style sums of the arrays a run holds, from its shapes:
+
+- the time series: ``record samples x worlds x bytes per world-sample`` (the recorder keeps one copy
+  while the run goes on and stacks a second at the end; the summary works on a few more of that size);
+- the engine, sensors and controller: ``worlds x`` :data:`ENGINE_BYTES_PER_WORLD`;
+- the step times of a run (``steps x 8`` bytes), a sweep's variant table and result rows.
+
+The constants are measured or counted from the record layout (see each one); they are there to refuse a
+run that cannot fit (``--world-count 1000000000``, ``--duration 1e9``), not to predict the last megabyte.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+#: Bytes per world per recorded sample of the case study's time series: 14 arrays (forces, wrenches,
+#: poses, pose errors, joints), about 430 B counted from the record layout (the issue's measurement:
+#: 2.3 GB for 256 worlds x 40 s at 500 Hz, 449 B).
+RECORD_BYTES_PER_WORLD_SAMPLE = 450
+#: Extra bytes per world-sample when the scene is recorded (body poses, 32 contact slots, 4 x 24 tactile
+#: cells; only for world counts <= 4).
+SCENE_BYTES_PER_WORLD_SAMPLE = 3000
+#: Copies of the time series alive at the peak (the per-sample list, the stacked arrays, the summary's
+#: intermediates of the same size).
+RECORD_COPIES = 3
+#: Engine + sensors + controller state per world [B]: mujoco_warp's per-world data (contacts,
+#: constraint rows, Jacobians) dominates; a 100000-world run was measured past 8 GB and growing, so this
+#: is a floor of ~80 kB rounded up.
+ENGINE_BYTES_PER_WORLD = 256 * 1024
+#: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B].
+PROCESS_BYTES = 1024**3
+#: Bytes per sweep variant held by the driver (variant dict, result row with ~30 columns, the table).
+SWEEP_BYTES_PER_VARIANT = 4096
+#: Fraction of the available memory a run may plan to use (the rest is left to the other processes).
+USABLE_FRACTION = 0.8
+
+
+class LimitError(ValueError):
+    """A size, path or file that the run cannot use; the message is one line naming the field."""
+
+
+def _gib(n: float) -> str:
+    if n >= 1024**4:
+        return f"{n / 1024**4:.3g} TiB"
+    if n >= 1024**3:
+        return f"{n / 1024**3:.3g} GiB"
+    return f"{n / 1024**2:.3g} MiB"
+
+
+def available_memory() -> int:
+    """Bytes this process may still allocate: MemAvailable, capped by a cgroup v2/v1 limit if any."""
+    avail = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    if avail is None:  # not Linux: physical memory as the bound
+        try:
+            avail = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            avail = 2**63
+    for limit_file, usage_file in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                                   ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                                    "/sys/fs/cgroup/memory/memory.usage_in_bytes")):  # fmt: skip
+        try:
+            text = Path(limit_file).read_text().strip()
+            if text == "max":
+                continue
+            limit = int(text)
+            usage = int(Path(usage_file).read_text().strip())
+            if limit < 2**60:
+                avail = min(avail, max(0, limit - usage))
+        except (OSError, ValueError):
+            continue
+    return int(avail)
+
+
+def record_samples(duration: float, dt: float, record_rate_hz: float) -> int:
+    """Samples of the time series of a run of ``duration`` [s] (as the run loop records them)."""
+    steps = steps_of(duration, dt)
+    every = max(1, int(round(1.0 / (record_rate_hz * dt))))
+    return steps // every + 1
+
+
+def steps_of(duration: float, dt: float) -> int:
+    return int(round(duration / dt))
+
+
+def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: float, record_scene: bool) -> int:
+    """Estimated peak bytes of one batched run (see the module docstring)."""
+    per = RECORD_BYTES_PER_WORLD_SAMPLE + (SCENE_BYTES_PER_WORLD_SAMPLE if record_scene and world_count <= 4 else 0)
+    samples = record_samples(duration, dt, record_rate_hz)
+    return int(PROCESS_BYTES + world_count * ENGINE_BYTES_PER_WORLD + RECORD_COPIES * samples * world_count * per
+               + 8 * steps_of(duration, dt))  # fmt: skip
+
+
+def check_memory(field: str, value, needed: int, available: int | None = None) -> None:
+    """Raise :class:`LimitError` when ``needed`` bytes exceed the usable share of the available memory."""
+    avail = available_memory() if available is None else available
+    usable = USABLE_FRACTION * avail
+    if needed > usable:
+        raise LimitError(f"{field}: {value} needs about {_gib(needed)} of memory, "
+                         f"{_gib(avail)} available ({_gib(usable)} usable); reduce it")  # fmt: skip
+
+
+def check_run(cfg, *, field_hint: str | None = None, available: int | None = None) -> int:
+    """Check an ExperimentCfg's shapes against the memory; returns the estimate [B]."""
+    duration = cfg.run_duration
+    w = cfg.sim.world_count
+    need = run_bytes(w, duration, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    # name the field that makes it big: the world count, or the duration x record rate
+    alone_worlds = run_bytes(w, 1.0, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    alone_time = run_bytes(1, duration, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    if field_hint is not None:
+        field, value = field_hint, ""
+    elif alone_worlds >= alone_time:
+        field, value = "world_count", w
+    else:
+        field, value = "duration", f"{duration:g} s x {cfg.record_rate_hz:g} Hz record x {w} world(s)"
+    check_memory(field, value, need, available)
+    return need
+
+
+def sweep_bytes(variant_count: int, chunk_size: int, jobs: int, chunk_run_bytes: int) -> int:
+    """Peak bytes of a sweep: the driver's variant table + ``jobs`` chunk runs at once."""
+    per_job = chunk_run_bytes
+    return int(variant_count * SWEEP_BYTES_PER_VARIANT + max(1, jobs) * per_job)
+
+
+def bench_bytes(world_count: int) -> int:
+    return int(PROCESS_BYTES + world_count * ENGINE_BYTES_PER_WORLD)
+
+
+# ------------------------------------------------------------------------------------ paths and files
+
+
+def check_out_dir(path: str | os.PathLike | None, field: str = "out", *, must_be_empty: bool = True) -> Path:
+    """Create the output folder (and parents) and prove it writable with a probe file; returns it.
+
+    Refuses an empty path, a path that is a file, a non-empty folder (``must_be_empty``) and a folder
+    that cannot be created or written (``/proc/x``), with one line naming ``field``.
+    """
+    if path is None or str(path).strip() == "":
+        raise LimitError(f"{field}: expected a folder path, got an empty string")
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise LimitError(f"{field}: {str(p)!r} exists and is not a folder")
+    if must_be_empty and p.is_dir() and any(p.iterdir()):
+        raise LimitError(f"{field}: {str(p)!r} exists and is not empty; choose a new folder")
+    created = not p.exists()
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        if created:
+            try:
+                p.rmdir()
+            except OSError:
+                pass
+        raise LimitError(f"{field}: cannot write into {str(p)!r} ({exc.strerror or exc})") from None
+    return p
+
+
+def remove_if_empty(path: Path) -> None:
+    """Undo :func:`check_out_dir` when nothing was written (bad input found after the folder was made)."""
+    try:
+        path.rmdir()
+    except OSError:
+        pass
+
+
+def check_file(path: str | os.PathLike | None, field: str) -> Path:
+    """An existing, readable regular file, or :class:`LimitError` naming ``field``."""
+    if path is None or str(path).strip() == "":
+        raise LimitError(f"{field}: expected a file path, got an empty string")
+    p = Path(path)
+    if not p.exists():
+        raise LimitError(f"{field}: no such file {str(p)!r}")
+    if p.is_dir():
+        raise LimitError(f"{field}: {str(p)!r} is a folder, expected a file")
+    if not os.access(p, os.R_OK):
+        raise LimitError(f"{field}: cannot read {str(p)!r}")
+    return p
+
+
+def check_dir(path: str | os.PathLike | None, field: str) -> Path:
+    """An existing folder, or :class:`LimitError` naming ``field``."""
+    if path is None or str(path).strip() == "":
+        raise LimitError(f"{field}: expected a folder path, got an empty string")
+    p = Path(path)
+    if not p.exists():
+        raise LimitError(f"{field}: no such folder {str(p)!r}")
+    if not p.is_dir():
+        raise LimitError(f"{field}: {str(p)!r} is a file, expected a folder")
+    return p
+
+
+def finite_positive(field: str, value: float | None) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise LimitError(f"{field}: expected a finite number > 0, got {value!r}")
+
+
+__all__ = [
+    "LimitError",
+    "available_memory",
+    "bench_bytes",
+    "check_dir",
+    "check_file",
+    "check_memory",
+    "check_out_dir",
+    "check_run",
+    "run_bytes",
+    "sweep_bytes",
+]

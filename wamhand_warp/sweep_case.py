@@ -1,0 +1,205 @@
+"""The case study as sweep chunks: the picklable chunk runner, the sweep's base config, and replay.
+
+:mod:`wamhand_warp.sweep` knows nothing of the physics (its tests use a fake ``run_chunk``); this module
+joins it to :func:`wamhand_warp.experiment.run_variants`.
+
+- :class:`CaseStudyChunks`: ``run_chunk`` for :func:`~wamhand_warp.sweep.run_sweep`, picklable (it
+  carries only the base config), so it runs in this process, a process pool or a Ray task alike.
+  Every chunk of a sweep uses the same solver (resolved once for the sweep's chunk size, stored in
+  ``sweep.json`` and in a ``solver`` column), also the last, shorter chunk.
+- :func:`replay`: rerun one row with its recording and figures, and compare its metrics to the row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from wamhand_warp import config as cfgmod
+from wamhand_warp import sweep as sw
+
+#: Time-series rate of sweep chunks [Hz] (the metrics are computed from the recorded samples).
+SWEEP_RECORD_RATE_HZ = 100.0
+
+
+def base_config(spec: sw.SweepSpec):
+    """The ExperimentCfg every variant of ``spec`` starts from (its overrides applied to the defaults)."""
+    from wamhand_warp.experiment import ExperimentCfg
+
+    return cfgmod.apply_overrides(ExperimentCfg(), list(spec.overrides))
+
+
+def sweep_solver(base, chunk_size: int) -> str:
+    """The concrete solver of every chunk of a sweep (``auto`` resolved for ``chunk_size`` worlds)."""
+    sim = dataclasses.replace(base.sim, world_count=chunk_size)
+    return sim.resolved_solver()
+
+
+def chunk_base(base, chunk_size: int):
+    """The base config a chunk runs with: the sweep's solver, the sweep's record rate, no scene record."""
+    solver = sweep_solver(base, chunk_size)
+    return dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver=solver), record_scene=False,
+                               record_rate_hz=min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ))  # fmt: skip
+
+
+class CaseStudyChunks:
+    """``run_chunk`` of a case-study sweep: ``CaseStudyChunks(base, chunk_size)(variants) -> metrics``."""
+
+    def __init__(self, base, chunk_size: int):
+        self.base = chunk_base(base, chunk_size)
+        self.solver = self.base.sim.solver
+
+    def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        from wamhand_warp.experiment import run_variants
+
+        _quiet_warp()
+        metrics = run_variants(self.base, chunk)
+        for m in metrics:
+            m["solver"] = self.solver
+        return metrics
+
+
+def _quiet_warp() -> None:
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
+
+
+def sweep_extra_meta(base, chunk_size: int, duration: float) -> dict[str, Any]:
+    """What ``sweep.json`` keeps besides the spec: solver, base config hash, duration, device."""
+    return {"solver": sweep_solver(base, chunk_size), "base_cfg_hash": cfgmod.config_hash(base),
+            "duration_s": float(duration), "device": base.sim.device,
+            "record_rate_hz": min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)}  # fmt: skip
+
+
+def success_title(base, param: str) -> str:
+    """An honest title for a success-rate figure: what the runs covered (grasp only, part of the motion)."""
+    d = base.run_duration
+    sc = base.scenario
+    if d < sc.trajectory_start:
+        what = f"object held during the grasp only (0-{d:g} s, no transport)"
+    elif d < sc.trajectory_end:
+        what = f"object held through grasp and part of the transport (0-{d:g} s of {sc.trajectory_end:g} s)"
+    else:
+        what = "grasp-and-transport success (paper Sec. IV task)"
+    return f"{what} vs {param}"
+
+
+# --------------------------------------------------------------------------------------------- replay
+
+
+def _same(a, b) -> bool:
+    """Bit for bit: equal floats by repr (so 0.1 != 0.1 + 1 ulp), None == None, NaN-free rows."""
+    if isinstance(a, float) or isinstance(b, float):
+        if a is None or b is None:
+            return a is None and b is None
+        return float(a).hex() == float(b).hex()
+    return a == b
+
+
+def compare_row(row: dict[str, Any], metrics: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+    """Metric columns of ``row`` that differ from ``metrics`` (flattened like a row): (name, row, now)."""
+    flat = sw._row({"id": row["id"], "point": row.get("point", row["id"]), "replicate": row.get("replicate", 0),
+                    "seed": row["seed"], "params": {}}, metrics)  # fmt: skip
+    diff = []
+    for key, value in row.items():
+        if key in sw.ID_COLUMNS or key.startswith("param."):
+            continue
+        if not _same(value, flat.get(key)):
+            diff.append((key, value, flat.get(key)))
+    return diff
+
+
+def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: bool = False, rerun: bool = True):
+    """Rerun row ``variant_id`` of the sweep in ``out_dir``; write a run folder to ``dest``.
+
+    By default the row's whole chunk is rerun (same worlds at the same places as in the sweep) and
+    the outputs of its world are written: bit for bit the row's metrics on the same machine, whatever
+    the engine. ``alone=True`` runs the variant as a batch of one world (same solver, seed and noise
+    key); on mujoco_warp a batch's size changes the float order of the solve, so its metrics can
+    differ from the row's in the last digits.
+
+    Returns ``(row, metrics, differences)``; ``differences`` is empty when every metric is equal.
+    """
+    from wamhand_warp.experiment import batch_of_variants, write_outputs
+    from wamhand_warp.scene import scene_mjcf
+
+    out_dir = Path(out_dir)
+    meta = sw.read_meta(out_dir)
+    spec = sw.SweepSpec.from_toml(out_dir / "sweep.toml")
+    chunk_size = int(meta["chunk_size"])
+    n = spec.variant_count
+    if not (0 <= variant_id < n):
+        raise ValueError(f"variant: expected an id in [0, {n - 1}], got {variant_id}")
+    k = variant_id // chunk_size
+    chunk_path = out_dir / "chunks" / sw._chunk_name(k)
+    if not chunk_path.is_file():
+        raise ValueError(f"variant: {variant_id} is in chunk {k}, which is not on disk yet; "
+                         f"finish the sweep first: wamhand sweep --resume {out_dir}")  # fmt: skip
+    row = next(r for r in sw.read_rows(chunk_path) if int(r["id"]) == variant_id)
+    all_variants = sw.variants(spec)
+    chunk = all_variants[k * chunk_size : (k + 1) * chunk_size] if not alone else [all_variants[variant_id]]
+    place = variant_id - k * chunk_size if not alone else 0
+    base = base_config(spec)
+    if cfgmod.config_hash(base) != meta.get("base_cfg_hash", cfgmod.config_hash(base)):
+        raise ValueError("variant: the sweep's base config hash differs from the one rebuilt from sweep.toml")
+    run_base = chunk_base(base, chunk_size)
+    if meta.get("solver") and run_base.sim.solver != meta["solver"]:
+        run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
+    run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
+    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
+    case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
+    result = case.run()
+    world = result["summary"]["worlds"][place]
+    metrics = {key: value for key, value in world.items() if key != "world"}
+    metrics["success"] = bool(world["held"] and not world["diverged"])
+    metrics["solver"] = run_base.sim.solver
+    diff = compare_row(row, metrics)
+    # the run folder of this variant alone: its world's time series, summary and figures
+    single = _select_world(result, place, cfgs[place])
+    summary = single["summary"]
+    summary["replay"] = {"sweep": str(out_dir), "variant": variant_id, "seed": int(row["seed"]),
+                         "params": chunk[place]["params"], "batch_worlds": len(chunk), "place_in_batch": place,
+                         "metrics_equal_row": not diff,
+                         "differences": [{"metric": d[0], "row": d[1], "replay": d[2]} for d in diff]}  # fmt: skip
+    cfg_single = dataclasses.replace(cfgs[place], sim=dataclasses.replace(cfgs[place].sim, world_count=1))
+    write_outputs(Path(dest), cfg_single, single, rerun=rerun and "body_q" in single["record"],
+                  mjcf_text=scene_mjcf(case.scene_cfg))  # fmt: skip
+    return row, metrics, diff
+
+
+def _select_world(result: dict, w: int, cfg) -> dict:
+    """The result of world ``w`` alone: its slices of the (T, W, ...) time series, its summary."""
+    import numpy as np
+
+    rec = {}
+    for key, value in result["record"].items():
+        arr = np.asarray(value)
+        rec[key] = arr[:, w : w + 1] if arr.ndim >= 2 and key not in ("body_names",) else arr
+    summary = dict(result["summary"])
+    world = dict(summary["worlds"][w], world=0)
+    summary["worlds"] = [world]
+    summary["world_count"] = 1
+    summary.update({k: v for k, v in world.items() if k != "world"})
+    summary["aggregate"] = {"held_fraction": float(world["held"]), "diverged_count": int(world["diverged"]),
+                            "object_slip_m_max": world["object_slip_m"], "y_error_max_m": world["y_error_max_m"]}  # fmt: skip
+    return {"record": rec, "summary": summary, "phases": result["phases"]}
+
+
+def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s: float, executor: str,
+                         interrupted: bool = False) -> Path:  # fmt: skip
+    """``manifest.json`` of a sweep, like a run's: versions, git, device, seed, spec hash, timing."""
+    from wamhand_warp.manifest import write_manifest
+
+    meta = sw.read_meta(out_dir)
+    return write_manifest(out_dir, cfg_hash=cfgmod.config_hash(base), seed=spec.seed, device=base.sim.device,
+                          wall_time_s=wall_time_s,
+                          extra={"kind": "sweep", "spec_hash": spec.hash(), "variant_count": spec.variant_count,
+                                 "chunk_size": meta.get("chunk_size"), "solver": meta.get("solver"),
+                                 "executor": executor, "interrupted": interrupted,
+                                 "chunks_done": len(sw.chunk_files_done(out_dir, int(meta.get("chunk_count", 0))))})  # fmt: skip
+
+
+__all__ = ["CaseStudyChunks", "base_config", "compare_row", "replay", "success_title", "sweep_solver"]
