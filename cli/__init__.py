@@ -217,6 +217,17 @@ def run(
 
 
 def _run_with_progress(fn, duration: float, dt: float, should_stop=None):
+    if not sys.stdout.isatty():  # a log or a pipe: plain lines (a progress bar would print nothing until the end)
+        state = {"next": 0.0}
+        step_s = max(0.5, duration / 20)
+
+        def plain(done: int, total: int, wall: float, diverged: int = 0) -> None:
+            t = done * dt
+            if t + 1e-9 >= state["next"] or done == total:
+                state["next"] = t + step_s
+                typer.echo(f"sim {t:.2f} / {duration:g} s  RTF {t / max(wall, 1e-9):.2f}  diverged {diverged}", err=True)
+
+        return fn(progress=plain, should_stop=should_stop)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     columns = (TextColumn("sim {task.fields[sim]:6.2f} / {task.fields[total_s]:.1f} s"), BarColumn(),
@@ -292,7 +303,7 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     need = limits.sweep_bytes(n, chunk_size, jobs, chunk)
     table = n * limits.SWEEP_BYTES_PER_VARIANT
     if table >= max(1, jobs) * chunk:
-        field = "samples" if spec.mode == "random" else "params"
+        field = "replicates" if spec.replicates > spec.point_count else ("samples" if spec.mode == "random" else "params")
         value = f"{n} variants" + (f" ({spec.point_count} points x {spec.replicates} replicates)" if spec.replicates > 1 else "")
     elif limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False) >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False):
         field, value = "chunk-size", f"{worlds} worlds x {max(1, jobs)} job(s)"
@@ -342,9 +353,10 @@ def sweep(
             limits.finite_positive("duration", duration)
         overrides = list(set_) + ([f"duration={float(duration)!r}"] if duration is not None else [])
         if resume is not None:
-            out_dir = limits.check_out_dir(limits.check_dir(resume, "resume"), "resume", must_be_empty=False)
+            out_dir = limits.check_dir(resume, "resume")
             meta = sw.read_meta(out_dir)
             spec_path = limits.check_file(out_dir / "sweep.toml", "resume")
+            limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             spec_obj = sw.SweepSpec.from_toml(spec_path)
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
                      "--replicates": replicates, "--set": set_ or None, "--duration": duration, "--out": out}  # fmt: skip
@@ -472,7 +484,10 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")
     else:
-        typer.echo(f"metrics equal the row bit for bit ({sum(1 for k in row if '.' in k or k in metrics)} columns); outputs in {dest}")
+        from wamhand_warp.sweep import ID_COLUMNS
+
+        n = sum(1 for k in row if k not in ID_COLUMNS and not k.startswith("param."))
+        typer.echo(f"metrics equal the row bit for bit ({n} metric columns compared); outputs in {dest}")
 
 
 # -------------------------------------------------------------------------------------------- bench
