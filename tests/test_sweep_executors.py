@@ -1,0 +1,163 @@
+"""Executors, replicates, the explicit Parquet schema and load_sweep (with a fake, picklable run_chunk)."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import wamhand_warp
+from wamhand_warp import sweep
+from wamhand_warp.executors import ChunkFailed, ProcessExecutor, SerialExecutor
+from wamhand_warp.sweep import SweepSpec
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _fake_chunks  # noqa: E402  (importable by name in spawned workers)
+
+
+def _spec(**kw):
+    return SweepSpec.from_cli(["object_mass=[0.2,0.3,0.5]", "friction=grid(0.3,1.0,4)"], **kw)
+
+
+def _table(path):
+    return pq.read_table(sweep.results_path(path))
+
+
+def test_replicates_give_each_point_k_rows_with_their_own_seeds():
+    """Make K rows per point: ids point*K + r, replicate 0 keeps the seed of a sweep without replicates."""
+    one, three = sweep.variants(_spec()), sweep.variants(_spec(replicates=3))
+    assert len(three) == 3 * len(one) == _spec(replicates=3).variant_count
+    assert [v["id"] for v in three] == list(range(36))
+    for v in three:
+        assert v["point"] == v["id"] // 3 and v["replicate"] == v["id"] % 3
+        assert v["params"] == one[v["point"]]["params"]
+    assert [v["seed"] for v in three if v["replicate"] == 0] == [v["seed"] for v in one]
+    assert len({v["seed"] for v in three}) == 36
+    assert _spec().hash() != _spec(replicates=3).hash()
+    assert SweepSpec.loads(_spec(replicates=3).dumps_toml()) == _spec(replicates=3)
+    assert "replicates" not in _spec().to_dict()  # old sweeps keep their hash
+
+
+def test_variant_count_is_known_without_making_the_variants():
+    """Count a billion-point grid without allocating it (the size limit is checked first)."""
+    spec = SweepSpec.from_cli(["friction=grid(0.1,1,1000000000)", "object_mass=[0.2,0.3]"], replicates=2)
+    assert spec.point_count == 2_000_000_000 and spec.variant_count == 4_000_000_000
+
+
+def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
+    """Pass each variant's seed (not its id) to the batch as its noise key."""
+    from wamhand_warp import experiment
+
+    seen = {}
+
+    class FakeCase:
+        def run(self):
+            return {"summary": {"worlds": [{"world": i, "held": True, "diverged": False} for i in range(len(seen["keys"]))]}}
+
+    def fake_batch(base, cfgs, keys=None):
+        seen["keys"] = keys
+        return FakeCase()
+
+    monkeypatch.setattr(experiment, "batch_of_variants", fake_batch)
+    chunk = sweep.variants(_spec(replicates=2))[:4]
+    experiment.run_variants(experiment.ExperimentCfg(), chunk)
+    assert seen["keys"] == [v["seed"] for v in chunk]
+
+
+def test_schema_is_explicit_and_chunks_concatenate(tmp_path):
+    """Type an all-null column float64 in every chunk, keep units and the spec hash in the metadata."""
+    spec = _spec()
+    sweep.run_sweep(spec, tmp_path, _fake_chunks.metrics, chunk_size=5)
+    chunks = [pq.read_table(p) for p in sorted((tmp_path / "chunks").iterdir())]
+    assert len({c.schema.remove_metadata() for c in chunks}) == 1
+    table = pa.concat_tables(chunks)
+    assert table.schema.field("table_contact_time_s").type == pa.float64()
+    assert table.schema.field("carry_force_rms_error_n.thumb").type == pa.float64()
+    assert table.schema.field("held").type == pa.bool_()
+    assert table.schema.field("seed").type == pa.int64()
+    assert table.schema.field("object_slip_m").metadata[b"unit"] == b"m"
+    assert table.schema.field("param.object_mass").metadata[b"unit"] == b"kg"
+    assert table.schema.field("table_contact_time_s").metadata[b"unit"] == b"s"
+    res = _table(tmp_path)
+    assert res.schema.metadata[b"wamhand.spec_hash"].decode() == spec.hash()
+    assert json.loads(res.schema.metadata[b"wamhand.spec"]) == spec.to_dict()
+
+
+def test_load_sweep_returns_the_table(tmp_path):
+    """Load a finished sweep from Python; refuse an unfinished one with the resume command."""
+    sweep.run_sweep(_spec(), tmp_path, _fake_chunks.metrics, chunk_size=5)
+    t = wamhand_warp.load_sweep(tmp_path, as_pandas=False)
+    assert isinstance(t, pa.Table) and t.num_rows == 12
+    assert t.column("id").to_pylist() == list(range(12))
+    (tmp_path / "results.parquet").unlink()
+    with pytest.raises(ValueError, match=r"unfinished \(3/3 chunks\).*wamhand sweep --resume"):
+        wamhand_warp.load_sweep(tmp_path)
+    with pytest.raises(ValueError, match="holds no sweep results"):
+        wamhand_warp.load_sweep(tmp_path / "nothing")
+
+
+def test_nan_metrics_become_null(tmp_path):
+    """Write a metric that is NaN as null: the table holds no NaN."""
+    rows = sweep.run_sweep(_spec(), tmp_path, lambda ch: [{"x_error_max_m": float("nan"), "held": True} for _ in ch],
+                           chunk_size=12)  # fmt: skip
+    assert all(r["x_error_max_m"] is None for r in rows)
+    assert _table(tmp_path).column("x_error_max_m").null_count == 12
+
+
+def test_process_pool_table_equals_the_serial_one(tmp_path):
+    """Run the chunks on 2 worker processes: same files, same table as in this process."""
+    sweep.run_sweep(_spec(), tmp_path / "serial", _fake_chunks.metrics, chunk_size=5, executor=SerialExecutor())
+    sweep.run_sweep(_spec(), tmp_path / "pool", _fake_chunks.metrics, chunk_size=5, executor=ProcessExecutor(2))
+    assert _table(tmp_path / "pool").equals(_table(tmp_path / "serial"))
+    assert sorted(p.name for p in (tmp_path / "pool" / "chunks").iterdir()) == ["chunk_00000.parquet", "chunk_00001.parquet", "chunk_00002.parquet"]
+
+
+def test_a_raising_chunk_names_its_variants(tmp_path):
+    """Surface a worker's exception with the chunk and the variant ids; keep the finished chunks."""
+    with pytest.raises(ChunkFailed, match=r"chunk 1 \(variants 5-9\) failed: RuntimeError: the engine blew up"):
+        sweep.run_sweep(_spec(), tmp_path, _fake_chunks.fail_on_variant_7, chunk_size=5, executor=ProcessExecutor(2))
+    with pytest.raises(ChunkFailed, match=r"chunk 1 \(variants 5-9\)"):
+        sweep.run_sweep(_spec(), tmp_path / "s", _fake_chunks.fail_on_variant_7, chunk_size=5)
+    assert (tmp_path / "s" / "chunks" / "chunk_00000.parquet").exists()
+
+
+def test_a_dead_worker_process_is_retried(tmp_path):
+    """Rerun the chunks of a worker process that died (os._exit); the table is complete and right."""
+    marker = tmp_path / "died"
+    rows = sweep.run_sweep(_spec(), tmp_path / "s", _fake_chunks.DieOnce(marker), chunk_size=4,
+                           executor=ProcessExecutor(2))  # fmt: skip
+    assert marker.exists()
+    sweep.run_sweep(_spec(), tmp_path / "ref", _fake_chunks.metrics, chunk_size=4)
+    assert _table(tmp_path / "s").equals(_table(tmp_path / "ref"))
+    assert [r["id"] for r in rows] == list(range(12))
+
+
+def test_ray_table_equals_the_single_process_one(tmp_path):
+    """Run the chunks as Ray tasks on a local Ray (2 CPUs): the table equals the serial one; a task
+    whose worker died is retried."""
+    ray = pytest.importorskip("ray")
+    from ray import cloudpickle
+
+    from wamhand_warp.executors import RayExecutor
+
+    cloudpickle.register_pickle_by_value(_fake_chunks)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        sweep.run_sweep(_spec(), tmp_path / "serial", _fake_chunks.metrics, chunk_size=4)
+        sweep.run_sweep(_spec(), tmp_path / "ray", _fake_chunks.metrics, chunk_size=4, executor=RayExecutor("auto"))
+        assert _table(tmp_path / "ray").equals(_table(tmp_path / "serial"))
+        marker = tmp_path / "died"
+        sweep.run_sweep(_spec(), tmp_path / "ray2", _fake_chunks.DieOnce(marker), chunk_size=4,
+                        executor=RayExecutor("auto", max_retries=2))  # fmt: skip
+        assert marker.exists()
+        assert _table(tmp_path / "ray2").equals(_table(tmp_path / "serial"))
+        with pytest.raises(ChunkFailed, match=r"variants 4-7\) failed: RuntimeError: the engine blew up"):
+            sweep.run_sweep(_spec(), tmp_path / "ray3", _fake_chunks.fail_on_variant_7, chunk_size=4,
+                            executor=RayExecutor("auto"))  # fmt: skip
+    finally:
+        cloudpickle.unregister_pickle_by_value(_fake_chunks)
+        ray.shutdown()
+    np.testing.assert_equal(len(list((tmp_path / "ray" / "chunks").iterdir())), 3)
