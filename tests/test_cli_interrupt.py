@@ -1,0 +1,153 @@
+"""Interrupts and resumes through the real command (subprocesses): SIGINT / SIGTERM during run and
+sweep keep what was done; kill -9 then --resume (non-default chunk size) redoes no finished chunk and
+gives the uninterrupted table; replay reproduces a row bit for bit."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pyarrow.parquet as pq
+import pytest
+
+ENV = dict(os.environ, COLUMNS="200")
+
+
+def _start(args, cwd):
+    return subprocess.Popen([sys.executable, "-m", "wamhand_warp", *args], cwd=cwd, env=ENV, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+
+
+def _wait_for(proc, predicate, timeout=240.0):
+    """Read stderr lines until ``predicate(line)``; returns the lines read."""
+    lines, t0 = [], time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        if predicate(line):
+            return lines
+    proc.kill()
+    raise AssertionError("never saw the expected progress line:\n" + "".join(lines))
+
+
+def _strict_json(path):
+    def no_constants(name):
+        raise ValueError(f"non-JSON constant {name} in {path}")
+
+    return json.loads(path.read_text(), parse_constant=no_constants)
+
+
+def _sim_time(line):
+    return float(line.split()[1]) if line.startswith("sim ") else -1.0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupting_run_writes_what_was_simulated(tmp_path, sig):
+    """Interrupt a 3 s run after 0.5 s: exit 130, say so, keep config, manifest, a summary marked
+    interrupted (strict JSON), the time series and figures so far."""
+    out = tmp_path / "run"
+    proc = _start(["run", "--duration", "3", "--out", str(out), "--no-rerun"], tmp_path)
+    _wait_for(proc, lambda ln: _sim_time(ln) >= 0.5)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert f"interrupted ({signal.Signals(sig).name})" in err and str(out) in err
+    summary = _strict_json(out / "summary.json")
+    assert summary["interrupted"] is True
+    assert 0.5 <= summary["duration_s"] < 3.0
+    assert summary["grasp_force_rms_error_n"]["finger1"] is None and "grasp_force_rms_error_n" in summary["null_reasons"]
+    for name in ("config.toml", "manifest.json", "timeseries.npz", "figures/fig3_contact_forces.png"):
+        assert (out / name).is_file(), name
+    import numpy as np
+
+    t = np.load(out / "timeseries.npz")["time"]
+    assert t[-1] == pytest.approx(summary["duration_s"])
+
+
+def _sweep_args(out, chunk_size):
+    return ["sweep", "--param", "friction=grid(0.4,1.0,6)", "--duration", "0.2", "--chunk-size", str(chunk_size),
+            "--out", str(out)]  # fmt: skip
+
+
+def test_sigint_sweep_keeps_finished_chunks_and_resumes(tmp_path):
+    """Interrupt a sweep after its 2nd chunk: exit 130 with the resume command; --resume (chunk size
+    from sweep.json, with a warning for the options it ignores) finishes only the missing chunks."""
+    out = tmp_path / "sw"
+    proc = _start(_sweep_args(out, 1), tmp_path)
+    _wait_for(proc, lambda ln: "chunk 2/6" in ln)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert f"resume with: wamhand sweep --resume {out}" in err
+    done = sorted(p.name for p in (out / "chunks").iterdir())
+    assert 2 <= len(done) < 6 and not (out / "results.parquet").exists()
+    assert _strict_json(out / "manifest.json")["extra"]["interrupted"] is True
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()}
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "--resume", str(out), "--chunk-size", "4",
+                          "--seed", "3"], cwd=tmp_path, env=ENV, text=True, capture_output=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "warning: --chunk-size 4 ignored: the sweep in" in res.stderr and "chunks of 1" in res.stderr
+    assert "warning: --seed ignored" in res.stderr
+    assert res.stderr.count("(chunk already on disk)") == len(done)
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no finished chunk rewritten
+    assert pq.read_table(out / "results.parquet").num_rows == 6
+
+
+@pytest.mark.slow
+def test_kill_9_then_resume_equals_an_uninterrupted_sweep(tmp_path):
+    """kill -9 a sweep in chunks of 2 after its first chunk; --resume without --chunk-size redoes no
+    finished chunk, and the table equals an uninterrupted run's."""
+    ref = tmp_path / "ref"
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", *_sweep_args(ref, 2)], cwd=tmp_path, env=ENV,
+                         text=True, capture_output=True, timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    out = tmp_path / "sw"
+    proc = _start(_sweep_args(out, 2), tmp_path)
+    _wait_for(proc, lambda ln: "chunk 1/3" in ln, timeout=600)
+    proc.kill()  # SIGKILL: no handler runs
+    proc.wait(timeout=60)
+    done = sorted((out / "chunks").iterdir())
+    assert 1 <= len(done) < 3
+    stamps = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in done}
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "--resume", str(out)], cwd=tmp_path,
+                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.count("(chunk already on disk)") == len(done)
+    assert {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in done} == stamps
+    a, b = pq.read_table(out / "results.parquet"), pq.read_table(ref / "results.parquet")
+    assert a.equals(b)
+
+
+def _replay_check(tmp_path, chunk_size):
+    out = tmp_path / "sw"
+    args = ["sweep", "--param", "object_mass=[0.2,0.4]", "--duration", "0.2", "--chunk-size", str(chunk_size), "--out", str(out)]
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, text=True,
+                         capture_output=True, timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1"], cwd=tmp_path,
+                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "metrics equal the row bit for bit" in res.stdout, res.stdout
+    rep = out / "replay-1"
+    summary = _strict_json(rep / "summary.json")
+    assert summary["replay"]["metrics_equal_row"] is True and summary["replay"]["seed"] > 0
+    row = pq.read_table(out / "results.parquet").to_pylist()[1]
+    assert summary["object_slip_m"] == row["object_slip_m"] and summary["replay"]["seed"] == row["seed"]
+    for name in ("config.toml", "manifest.json", "timeseries.npz", "figures/fig3_contact_forces.png", "recording.rrd"):
+        assert (rep / name).is_file(), name
+    return out
+
+
+def test_replay_reproduces_a_row_bit_for_bit(tmp_path):
+    """Replay row 1 of a sweep (chunks of 1, MuJoCo C): a run folder whose metrics equal the row's."""
+    _replay_check(tmp_path, 1)
+
+
+@pytest.mark.slow
+def test_replay_of_a_batched_row_is_bit_for_bit(tmp_path):
+    """Replay row 1 of a 2-world mujoco_warp chunk (its chunk rerun): metrics equal the row's."""
+    _replay_check(tmp_path, 2)
