@@ -43,7 +43,10 @@ class SceneCfg:
     object_size: tuple[float, float, float] = (0.10, 0.10, 0.10)
     """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m]."""
     object_mass: float = 0.3
-    """Object mass [kg] (a solid box; the handle geoms are massless)."""
+    """Mass of the object's box [kg] (solid, uniform); the handle adds ``handle_mass``."""
+    handle_mass: float = 0.0
+    """Mass of the handle (posts + bar, uniform) [kg], >= 0; 0: massless, the paper's object. The object's
+    inertial (centre of mass, full inertia) is computed from its trimesh meshes (``object_mesh.py``)."""
     handle_length: float = 0.08
     """Length of the handle bar on the object's +x face [m]."""
     handle_offset: float = 0.035
@@ -73,6 +76,8 @@ class SceneCfg:
             _check_positive(f"object_size[{i}]", s)
         _check_positive("object_mass", self.object_mass)
         _check_positive("handle_length", self.handle_length)
+        if not (isinstance(self.handle_mass, (int, float)) and math.isfinite(self.handle_mass) and self.handle_mass >= 0):
+            raise ValueError(f"handle_mass: expected a finite number >= 0 kg, got {self.handle_mass!r}")
         _check_positive("handle_offset", self.handle_offset)
         _check_positive("friction", self.friction)
         _check_vec("table_size", self.table_size, 3)
@@ -201,8 +206,9 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
     from wamhand_warp.mjcf import ENV_BITS, OBJECT_BITS, _fmt
 
+    from wamhand_warp.object_mesh import mjcf_inertial
+
     hx, hy, hz = (0.5 * s for s in cfg.object_size)
-    inertia = object_inertia(cfg.object_mass, cfg.object_size)
     post_x = hx + cfg.handle_offset
     hl = 0.5 * cfg.handle_length
     tb = cfg.table_size
@@ -215,7 +221,7 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     <geom name="table" type="box" pos="{_fmt([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height - 0.5 * tb[2]])}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
-      <inertial pos="0 0 0" mass="{cfg.object_mass:.10g}" diaginertia="{_fmt(inertia)}"/>
+      {mjcf_inertial(cfg, _fmt)}
       <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" friction="{cfg.friction:.6g} 0.005 0.0001" {ob} rgba="0.2 0.45 0.8 1"/>
       <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
       <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
