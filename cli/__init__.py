@@ -111,19 +111,51 @@ def _quiet_warp() -> None:
     warnings.filterwarnings("ignore", message=".*CUDA driver.*")
 
 
+def _flat_keys(d: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat_keys(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+_OPTION_OF = {"sim.seed": "--seed", "sim.device": "--device", "sim.world_count": "--world-count",
+              "sim.solver": "--solver", "duration": "--duration"}  # fmt: skip
+
+
 def _build_cfg(config: str | Path | None, sets: list[str], **fields):
-    """ExperimentCfg from a TOML file, ``--set`` overrides, then the explicit options (None = keep)."""
+    """ExperimentCfg from a TOML file, ``--set`` overrides, then the explicit options (None = keep).
+
+    A value that a later source replaces (a --config key by --set, a --set key by a second --set or by
+    an explicit option) is reported on stderr as a warning."""
+    import tomllib
+
     from wamhand_warp import config as cfgmod
     from wamhand_warp.experiment import ExperimentCfg
     from wamhand_warp.limits import check_file
 
+    given: dict[str, str] = {}  # dotted key -> where it was set
     if config is not None:
-        cfg = cfgmod.load_toml(ExperimentCfg, check_file(config, "config"))
+        path = check_file(config, "config")
+        cfg = cfgmod.load_toml(ExperimentCfg, path)
+        try:
+            given.update({k: f"--config {path}" for k in _flat_keys(tomllib.loads(path.read_text(encoding="utf-8")))})
+        except (tomllib.TOMLDecodeError, OSError):  # pragma: no cover - load_toml raised already
+            pass
     else:
         cfg = ExperimentCfg()
     cfg = cfgmod.apply_overrides(cfg, list(sets))
+    for item in sets:
+        key = item.partition("=")[0].strip()
+        if key in given:
+            _warn(f"--set {item} overrides {key} from {given[key]}")
+        given[key] = f"--set {item}"
     for path, value in fields.items():
         if value is not None:
+            if path in given:
+                _warn(f"{_OPTION_OF.get(path, path)} {value} overrides {path} from {given[path]}")
             cfg = cfgmod.replace_path(cfg, path, value)
     return cfg
 
