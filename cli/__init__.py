@@ -417,6 +417,9 @@ def sweep(
                 raise ValueError("sweep: expected a spec file or at least one --param name=values")
             chunk_size = 64 if chunk_size is None else chunk_size
         base = _build_cfg(None, list(spec_obj.overrides))
+        from wamhand_warp.sweep_case import check_base
+
+        check_base(base)
         _sweep_memory_check(spec_obj, base, chunk_size, jobs)
         variants = sw.variants(spec_obj)
         # check every variant applies to the base config before anything is written
@@ -432,7 +435,11 @@ def sweep(
     from wamhand_warp.executors import ChunkFailed
     from wamhand_warp.sweep_case import CaseStudyChunks, success_title, sweep_extra_meta, write_sweep_manifest
 
-    run_chunk = CaseStudyChunks(base, chunk_size)
+    try:
+        run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names)
+    except ValueError as exc:
+        limits.remove_if_empty(out_dir)
+        _fail(str(exc))
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
@@ -450,7 +457,7 @@ def sweep(
                    err=True)  # fmt: skip
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
-    extra = sweep_extra_meta(base, chunk_size, base.run_duration)
+    extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     t0 = time.perf_counter()
     try:

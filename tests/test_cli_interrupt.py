@@ -124,7 +124,7 @@ def test_kill_9_then_resume_equals_an_uninterrupted_sweep(tmp_path):
 
 def _replay_check(tmp_path, chunk_size):
     out = tmp_path / "sw"
-    args = ["sweep", "--param", "object_mass=[0.2,0.4]", "--duration", "0.2", "--chunk-size", str(chunk_size), "--out", str(out)]
+    args = ["sweep", "--param", "friction=[0.5,0.9]", "--duration", "0.2", "--chunk-size", str(chunk_size), "--out", str(out)]
     res = subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, text=True,
                          capture_output=True, timeout=600)  # fmt: skip
     assert res.returncode == 0, res.stderr

@@ -463,7 +463,7 @@ PER_WORLD_PATHS = {
     "scenario.desired_normal_forces": "controller.grasp.desired_normal_forces",
 }
 #: Scenario paths that change the per-world push profiles.
-PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw")
+PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw", "scenario.push_seed")
 
 
 def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:

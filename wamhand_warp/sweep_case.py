@@ -30,34 +30,103 @@ def base_config(spec: sw.SweepSpec):
     return cfgmod.apply_overrides(ExperimentCfg(), list(spec.overrides))
 
 
-def sweep_solver(base, chunk_size: int) -> str:
-    """The concrete solver of every chunk of a sweep (``auto`` resolved for ``chunk_size`` worlds)."""
+def varies_mass(base, names=()) -> bool:
+    """Whether the variants set the object mass per world (swept, or drawn by ``scenario.randomize``)."""
+    return "object_mass" in names or bool(base.scenario.randomize)
+
+
+def sweep_solver(base, chunk_size: int, names=()) -> str:
+    """The concrete solver of every chunk of a sweep (``auto`` resolved for ``chunk_size`` worlds).
+
+    ``auto`` with chunks of one CPU world would be MuJoCo C; when the variants set the object mass per
+    world it is mujoco_warp instead: the engine's per-world mass update on the MuJoCo C path loses the
+    object (measured: object_mass 0.216 kg, 0.2 s: slip 1.89 m on mujoco_cpu, 0.6 mm on mujoco_warp
+    and in a plain run with that mass), a bug of the engine layer reported to its owner.
+    """
     sim = dataclasses.replace(base.sim, world_count=chunk_size)
-    return sim.resolved_solver()
+    solver = sim.resolved_solver()
+    if solver == "mujoco_cpu" and varies_mass(base, names):
+        if base.sim.solver == "mujoco_cpu":
+            raise ValueError("sim.solver: 'mujoco_cpu' cannot vary the object mass per world (engine bug: the object "
+                             "is lost); use auto or mujoco_warp")  # fmt: skip
+        solver = "mujoco_warp"
+    return solver
 
 
-def chunk_base(base, chunk_size: int):
+def chunk_base(base, chunk_size: int, names=()):
     """The base config a chunk runs with: the sweep's solver, the sweep's record rate, no scene record."""
-    solver = sweep_solver(base, chunk_size)
+    solver = sweep_solver(base, chunk_size, names)
     return dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver=solver), record_scene=False,
                                record_rate_hz=min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ))  # fmt: skip
+
+
+def check_base(base) -> None:
+    """Refuse (``ValueError``, one line) a base config a sweep cannot run per variant."""
+    sc = base.scenario
+    if sc.randomize and tuple(sc.object_yaw_offset_range) != (0.0, 0.0):
+        raise ValueError("scenario.object_yaw_offset_range: a sweep randomizes per variant seed, and the start yaw "
+                         "cannot vary per world of a batch (its set-up IK does); set it to [0, 0] or randomize=false")  # fmt: skip
+
+
+def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
+    """Each variant's config: its parameters applied to ``run_base``, then, with ``scenario.randomize``,
+    its own draws (object mass and friction scales, push amplitude, yaw and seed) from its ``seed``:
+    replicates of a point differ, and a variant's draws do not depend on its place in a chunk."""
+    from wamhand_warp import scenario as scmod
+
+    out = []
+    for v in chunk:
+        cfg = sw.apply_variant(run_base, v["params"])[0]
+        if run_base.scenario.randomize:
+            sc = dataclasses.replace(cfg.scenario, randomize_nominal_first=False)
+            r = {k: val[0] for k, val in scmod.world_randomization(sc, 1, int(v["seed"])).items()}
+            cfg = dataclasses.replace(
+                cfg,
+                scene=dataclasses.replace(cfg.scene, object_mass=float(cfg.scene.object_mass * r["object_mass_scale"]),
+                                          friction=float(cfg.scene.friction * r["friction_scale"])),
+                scenario=dataclasses.replace(cfg.scenario, randomize=False, push_seed=int(r["push_seed"]),
+                                             push_amplitude_scale=float(r["push_amplitude_scale"]),
+                                             push_yaw=float(r["push_yaw"])),
+            )  # fmt: skip
+        out.append(cfg)
+    return out
+
+
+def batch_base(run_base):
+    """The batch's own config: per-variant randomization is in the variant configs, not per world index."""
+    if not run_base.scenario.randomize:
+        return run_base
+    return dataclasses.replace(run_base, scenario=dataclasses.replace(run_base.scenario, randomize=False))
+
+
+def run_chunk_case(run_base, chunk: list[dict[str, Any]]):
+    """``(case, result)`` of one chunk: one world per variant, noise keyed by each variant's seed."""
+    from wamhand_warp.experiment import batch_of_variants
+
+    cfgs = variant_cfgs(run_base, chunk)
+    case = batch_of_variants(batch_base(run_base), cfgs, keys=[int(v["seed"]) for v in chunk])
+    return case, cfgs, case.run()
+
+
+def world_metrics(world: dict[str, Any], solver: str) -> dict[str, Any]:
+    metrics = {k: v for k, v in world.items() if k != "world"}
+    metrics["success"] = bool(world["held"] and not world["diverged"])
+    metrics["solver"] = solver
+    return metrics
 
 
 class CaseStudyChunks:
     """``run_chunk`` of a case-study sweep: ``CaseStudyChunks(base, chunk_size)(variants) -> metrics``."""
 
-    def __init__(self, base, chunk_size: int):
-        self.base = chunk_base(base, chunk_size)
+    def __init__(self, base, chunk_size: int, names=()):
+        check_base(base)
+        self.base = chunk_base(base, chunk_size, names)
         self.solver = self.base.sim.solver
 
     def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        from wamhand_warp.experiment import run_variants
-
         _quiet_warp()
-        metrics = run_variants(self.base, chunk)
-        for m in metrics:
-            m["solver"] = self.solver
-        return metrics
+        _, _, result = run_chunk_case(self.base, chunk)
+        return [world_metrics(w, self.solver) for w in result["summary"]["worlds"]]
 
 
 def _quiet_warp() -> None:
@@ -67,9 +136,9 @@ def _quiet_warp() -> None:
     wp.config.log_level = wp.LOG_WARNING
 
 
-def sweep_extra_meta(base, chunk_size: int, duration: float) -> dict[str, Any]:
+def sweep_extra_meta(base, chunk_size: int, duration: float, names=()) -> dict[str, Any]:
     """What ``sweep.json`` keeps besides the spec: solver, base config hash, duration, device."""
-    return {"solver": sweep_solver(base, chunk_size), "base_cfg_hash": cfgmod.config_hash(base),
+    return {"solver": sweep_solver(base, chunk_size, names), "base_cfg_hash": cfgmod.config_hash(base),
             "duration_s": float(duration), "device": base.sim.device,
             "record_rate_hz": min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)}  # fmt: skip
 
@@ -123,7 +192,7 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
 
     Returns ``(row, metrics, differences)``; ``differences`` is empty when every metric is equal.
     """
-    from wamhand_warp.experiment import batch_of_variants, write_outputs
+    from wamhand_warp.experiment import write_outputs
     from wamhand_warp.scene import scene_mjcf
 
     out_dir = Path(out_dir)
@@ -145,17 +214,12 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     base = base_config(spec)
     if cfgmod.config_hash(base) != meta.get("base_cfg_hash", cfgmod.config_hash(base)):
         raise ValueError("variant: the sweep's base config hash differs from the one rebuilt from sweep.toml")
-    run_base = chunk_base(base, chunk_size)
+    run_base = chunk_base(base, chunk_size, spec.names)
     if meta.get("solver") and run_base.sim.solver != meta["solver"]:
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
-    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
-    case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
-    result = case.run()
-    world = result["summary"]["worlds"][place]
-    metrics = {key: value for key, value in world.items() if key != "world"}
-    metrics["success"] = bool(world["held"] and not world["diverged"])
-    metrics["solver"] = run_base.sim.solver
+    case, cfgs, result = run_chunk_case(run_base, chunk)
+    metrics = world_metrics(result["summary"]["worlds"][place], run_base.sim.solver)
     diff = compare_row(row, metrics)
     # the run folder of this variant alone: its world's time series, summary and figures
     single = _select_world(result, place, cfgs[place])

@@ -1,0 +1,66 @@
+"""The case study as sweep chunks: per-seed randomization, one solver per sweep, honest figure titles."""
+
+import dataclasses
+
+import pytest
+
+from wamhand_warp import config, sweep, sweep_case
+from wamhand_warp.experiment import ExperimentCfg
+
+
+def _randomized_base():
+    return config.apply_overrides(ExperimentCfg(), ["scenario.randomize=true", "scenario.object_yaw_offset_range=[0.0, 0.0]"])
+
+
+def test_randomization_follows_the_seed_not_the_place_in_the_chunk():
+    """Draw each variant's mass, friction and pushes from its seed: replicates differ, and a variant
+    gets the same draws in any chunk, at any place."""
+    spec = sweep.SweepSpec.from_cli(["object_mass=[0.3]"], replicates=4)
+    vs = sweep.variants(spec)
+    base = _randomized_base()
+    a = sweep_case.variant_cfgs(base, vs)
+    b = sweep_case.variant_cfgs(base, vs[::-1])[::-1]
+    assert a == b
+    assert len({c.scene.object_mass for c in a}) == 4 and len({c.scenario.push_seed for c in a}) == 4
+    assert all(not c.scenario.randomize for c in a)
+    lo, hi = base.scenario.object_mass_scale_range
+    assert all(0.3 * lo <= c.scene.object_mass <= 0.3 * hi for c in a)
+    plain = sweep_case.variant_cfgs(ExperimentCfg(), vs)
+    assert {c.scene.object_mass for c in plain} == {0.3}  # without randomize: only the noise seed differs
+
+
+def test_a_randomized_start_yaw_is_refused_before_work():
+    """Refuse scenario.randomize with a start-yaw range: it cannot vary per world of a batch."""
+    base = config.apply_overrides(ExperimentCfg(), ["scenario.randomize=true"])
+    with pytest.raises(ValueError, match=r"scenario.object_yaw_offset_range: .* set it to \[0, 0\]"):
+        sweep_case.check_base(base)
+    sweep_case.check_base(_randomized_base())
+
+
+def test_every_chunk_of_a_sweep_uses_one_solver():
+    """Resolve 'auto' once for the chunk size: a last chunk of 1 world still runs mujoco_warp."""
+    base = ExperimentCfg()
+    assert sweep_case.chunk_base(base, 64).sim.solver == "mujoco_warp"
+    assert sweep_case.chunk_base(base, 1).sim.solver == "mujoco_cpu"
+    assert sweep_case.chunk_base(base, 8).record_rate_hz == sweep_case.SWEEP_RECORD_RATE_HZ
+
+
+@pytest.mark.parametrize("duration, text", [(2.0, "grasp only (0-2 s, no transport)"),
+                                            (30.0, "part of the transport (0-30 s of 40 s)"),
+                                            (None, "grasp-and-transport success")])  # fmt: skip
+def test_success_figure_title_says_what_the_runs_covered(duration, text):
+    """Title a 2 s sweep's success figure as a grasp-only result, not grasp-and-transport."""
+    base = dataclasses.replace(ExperimentCfg(), duration=duration)
+    assert text in sweep_case.success_title(base, "friction")
+
+
+def test_chunks_of_one_world_that_vary_the_mass_avoid_the_mujoco_c_mass_update():
+    """Run 1-world chunks that set the object mass per world on mujoco_warp (MuJoCo C's per-world mass
+    update loses the object); refuse an explicit mujoco_cpu for them."""
+    base = ExperimentCfg()
+    assert sweep_case.sweep_solver(base, 1, ("friction",)) == "mujoco_cpu"
+    assert sweep_case.sweep_solver(base, 1, ("object_mass",)) == "mujoco_warp"
+    assert sweep_case.sweep_solver(_randomized_base(), 1) == "mujoco_warp"
+    explicit = config.apply_overrides(base, ["sim.solver=mujoco_cpu"])
+    with pytest.raises(ValueError, match="sim.solver: 'mujoco_cpu' cannot vary the object mass"):
+        sweep_case.sweep_solver(explicit, 1, ("object_mass",))
