@@ -105,10 +105,10 @@ def test_bad_input_is_one_line_exit_2(args, text, tmp_path):
 
 def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
     """Kill a 4-variant sweep after its first chunk; --resume runs only the missing chunk."""
-    import wamhand_warp.experiment as ex
+    import wamhand_warp.sweep_case as ex
 
     calls = []
-    real = ex.run_variants
+    real = ex.run_chunk_case
 
     def flaky(base, chunk):
         calls.append([v["id"] for v in chunk])
@@ -116,7 +116,7 @@ def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
             raise KeyboardInterrupt  # the process is interrupted during chunk 2
         return real(base, chunk)
 
-    monkeypatch.setattr(ex, "run_variants", flaky)
+    monkeypatch.setattr(ex, "run_chunk_case", flaky)
     out = tmp_path / "sweep"
     args = ["sweep", "--param", "object_mass=[0.2,0.3,0.4,0.5]", "--chunk-size", "2", "--duration", "0.1", "--out", str(out)]
     result = runner.invoke(app, args)
