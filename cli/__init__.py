@@ -232,11 +232,18 @@ def run(
         limits.remove_if_empty(out)
         typer.echo("interrupted before the simulation started; nothing written", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
+    from wamhand_warp.config import config_hash
+    from wamhand_warp.timeseries import TimeseriesWriter
+
     with _StopFlag() as stop:
-        result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop)
+        # the time series go to disk as they are made (chunk by chunk): a crash keeps what was flushed
+        with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
+            result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, recorder=ts)
+            if "body_names" in result["record"]:
+                ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
         interrupted = bool(result["summary"].get("interrupted"))
         typer.echo("writing outputs ...", err=True)
-        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg))
+        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True)
     _print_summary(result["summary"])
     if interrupted:
         name = signal.Signals(stop.signal).name if stop.signal else "signal"
@@ -248,7 +255,7 @@ def run(
         raise typer.Exit(code=EXIT_FAILED)
 
 
-def _run_with_progress(fn, duration: float, dt: float, should_stop=None):
+def _run_with_progress(fn, duration: float, dt: float, should_stop=None, recorder=None):
     if not sys.stdout.isatty():  # a log or a pipe: plain lines (a progress bar would print nothing until the end)
         state = {"next": 0.0}
         step_s = max(0.5, duration / 20)
@@ -259,7 +266,7 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None):
                 state["next"] = t + step_s
                 typer.echo(f"sim {t:.2f} / {duration:g} s  RTF {t / max(wall, 1e-9):.2f}  diverged {diverged}", err=True)
 
-        return fn(progress=plain, should_stop=should_stop)
+        return fn(progress=plain, should_stop=should_stop, recorder=recorder)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     columns = (TextColumn("sim {task.fields[sim]:6.2f} / {task.fields[total_s]:.1f} s"), BarColumn(),
@@ -272,7 +279,7 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None):
                 t = done * dt
                 bar.update(task, completed=done, sim=t, rtf=t / max(wall, 1e-9), bad=diverged)
 
-        return fn(progress=progress, should_stop=should_stop)
+        return fn(progress=progress, should_stop=should_stop, recorder=recorder)
 
 
 def _fmt(value, scale: float = 1.0, spec: str = ".2f") -> str:

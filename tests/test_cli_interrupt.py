@@ -60,11 +60,11 @@ def test_interrupting_run_writes_what_was_simulated(tmp_path, sig):
     assert summary["interrupted"] is True
     assert 0.5 <= summary["duration_s"] < 3.0
     assert summary["grasp_force_rms_error_n"]["finger1"] is None and "grasp_force_rms_error_n" in summary["null_reasons"]
-    for name in ("config.toml", "manifest.json", "timeseries.npz", "figures/fig3_contact_forces.png"):
+    for name in ("config.toml", "manifest.json", "timeseries.h5", "figures/fig3_contact_forces.png"):
         assert (out / name).is_file(), name
-    import numpy as np
+    from wamhand_warp import timeseries
 
-    t = np.load(out / "timeseries.npz")["time"]
+    t = timeseries.read(out / "timeseries.h5")["time"]
     assert t[-1] == pytest.approx(summary["duration_s"])
 
 
@@ -137,7 +137,7 @@ def _replay_check(tmp_path, chunk_size):
     assert summary["replay"]["metrics_equal_row"] is True and summary["replay"]["seed"] > 0
     row = pq.read_table(out / "results.parquet").to_pylist()[1]
     assert summary["object_slip_m"] == row["object_slip_m"] and summary["replay"]["seed"] == row["seed"]
-    for name in ("config.toml", "manifest.json", "timeseries.npz", "figures/fig3_contact_forces.png", "recording.rrd"):
+    for name in ("config.toml", "manifest.json", "timeseries.h5", "figures/fig3_contact_forces.png", "recording.rrd"):
         assert (rep / name).is_file(), name
     return out
 

@@ -69,11 +69,11 @@ def test_sweep_rows_match_single_runs_of_the_same_variants():
 
 
 def test_run_command_writes_every_output(tmp_path):
-    """Run 0.3 s from the CLI: config.toml, manifest.json, summary.json, timeseries.npz, figures, recording."""
+    """Run 0.3 s from the CLI: config.toml, manifest.json, summary.json, timeseries.h5, figures, recording."""
     out = tmp_path / "run"
     result = runner.invoke(app, ["run", "--duration", "0.3", "--out", str(out), "--seed", "3"])
     assert result.exit_code == 0, result.output
-    for name in ("config.toml", "manifest.json", "summary.json", "timeseries.npz", "recording.rrd"):
+    for name in ("config.toml", "manifest.json", "summary.json", "timeseries.h5", "recording.rrd"):
         assert (out / name).is_file(), name
     assert (out / "figures" / "fig3_contact_forces.png").is_file()
     summary = json.loads((out / "summary.json").read_text())

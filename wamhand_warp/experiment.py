@@ -187,11 +187,12 @@ class CaseStudy:
         }
 
     # ------------------------------------------------------------------------------------------
-    def run(self, progress=None, should_stop=None) -> dict:
+    def run(self, progress=None, should_stop=None, recorder=None) -> dict:
         """Run the case study; return ``{"record": ..., "summary": ..., "phases": ...}``.
 
         ``should_stop()`` (polled at every recorded sample) ends the run early: the result then holds
-        what was simulated so far and its summary says ``"interrupted": true``.
+        what was simulated so far and its summary says ``"interrupted": true``. ``recorder.append(sample)``
+        (e.g. :class:`~wamhand_warp.timeseries.TimeseriesWriter`) gets every recorded sample as it is made.
         """
         from wamhand_warp import scenario as sc
 
@@ -301,6 +302,8 @@ class CaseStudy:
                     add("contact_force", fn)
                     add("contact_count", n.copy())
                     add("tactile_pressure", sens.tactile_pressure.numpy().copy())
+                if recorder is not None:
+                    recorder.append({key: values[-1] for key, values in rec.items()})
                 if progress is not None:
                     progress(k + 1, steps, time.perf_counter() - t_start, int(diverged.sum()))
                 if should_stop is not None and should_stop():
@@ -418,8 +421,10 @@ def _json_safe(x):
     return x
 
 
-def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None) -> list[Path]:
-    """config.toml, manifest.json, summary.json, timeseries.npz, figures/*.png, recording.rrd."""
+def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
+                  timeseries_written: bool = False) -> list[Path]:  # fmt: skip
+    """config.toml, manifest.json, summary.json, timeseries.h5 (unless ``timeseries_written``: streamed
+    during the run), figures/*.png, recording.rrd."""
     from wamhand_warp.config import config_hash, dump_toml
     from wamhand_warp.figures import write_figures
     from wamhand_warp.manifest import write_manifest
@@ -429,7 +434,10 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     summary = _json_safe(result["summary"])
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     record = result["record"]
-    np.savez_compressed(out / "timeseries.npz", **record)
+    if not timeseries_written:
+        from wamhand_warp.timeseries import write_record
+
+        write_record(out / "timeseries.h5", record, attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz})
     paths = write_figures(record, out, world=0, phases=result["phases"])
     if rerun and "body_q" in record:
         from wamhand_warp.recording import write_recording

@@ -32,12 +32,13 @@ SCENE_BYTES_PER_WORLD_SAMPLE = 3000
 #: Copies of the time series alive at the peak (the per-sample list, the stacked arrays, the summary's
 #: intermediates of the same size).
 RECORD_COPIES = 3
-#: Engine + sensors + controller state per world [B]: mujoco_warp's per-world data (contacts,
-#: constraint rows, Jacobians) dominates; a 100000-world run was measured past 8 GB and growing, so this
-#: is a floor of ~80 kB rounded up.
-ENGINE_BYTES_PER_WORLD = 256 * 1024
-#: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B].
-PROCESS_BYTES = 1024**3
+#: Engine + sensors + controller state per world [B]: mujoco_warp's per-world data (contact and
+#: constraint buffers, Jacobians) dominates. Measured (peak RSS, `wamhand run --duration 2`, CPU):
+#: 575 MB at 2 worlds, 693 MB at 32 worlds; less the time series, 2.6 MB per world; rounded up.
+ENGINE_BYTES_PER_WORLD = 3 * 1024**2
+#: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B]
+#: (measured ~0.55 GB; rounded up).
+PROCESS_BYTES = 768 * 1024**2
 #: Bytes per sweep variant held by the driver (variant dict, result row with ~30 columns, the table).
 SWEEP_BYTES_PER_VARIANT = 4096
 #: Fraction of the available memory a run may plan to use (the rest is left to the other processes).
