@@ -151,3 +151,19 @@ def test_replay_reproduces_a_row_bit_for_bit(tmp_path):
 def test_replay_of_a_batched_row_is_bit_for_bit(tmp_path):
     """Replay row 1 of a 2-world mujoco_warp chunk (its chunk rerun): metrics equal the row's."""
     _replay_check(tmp_path, 2)
+
+
+@pytest.mark.slow
+def test_pool_and_ray_give_the_single_process_table_with_real_physics(tmp_path):
+    """Run the same 4-variant case-study sweep in this process, on a 2-process pool and on a local Ray:
+    the three results tables are equal."""
+    pytest.importorskip("ray")
+    tables = []
+    for name, extra in (("serial", []), ("pool", ["--jobs", "2"]), ("ray", ["--ray", "local", "--jobs", "2"])):
+        out = tmp_path / name
+        args = ["sweep", "--param", "friction=grid(0.4,1.0,4)", "--chunk-size", "1", "--duration", "0.2", "--out", str(out), *extra]
+        res = subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, text=True,
+                             capture_output=True, timeout=600)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        tables.append(pq.read_table(out / "results.parquet"))
+    assert tables[1].equals(tables[0]) and tables[2].equals(tables[0])
