@@ -161,3 +161,13 @@ def test_ray_table_equals_the_single_process_one(tmp_path):
         cloudpickle.unregister_pickle_by_value(_fake_chunks)
         ray.shutdown()
     np.testing.assert_equal(len(list((tmp_path / "ray" / "chunks").iterdir())), 3)
+
+
+def test_load_sweep_as_pandas_keeps_units_and_hash(tmp_path):
+    """Return a DataFrame when pandas is installed, with the units and spec hash in its attrs."""
+    pytest.importorskip("pandas")
+    sweep.run_sweep(_spec(), tmp_path, _fake_chunks.metrics, chunk_size=5)
+    df = wamhand_warp.load_sweep(tmp_path)
+    assert list(df["id"]) == list(range(12))
+    assert df.attrs["units"]["object_slip_m"] == "m" and df.attrs["spec_hash"] == _spec().hash()
+    assert df["table_contact_time_s"].isna().all()
