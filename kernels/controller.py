@@ -97,3 +97,13 @@ def _world_to_base_kernel(
         for i in range(3):
             v_0[w, 3 * k + i] = v[i]
             a_0[w, 3 * k + i] = a[i]
+
+
+@wp.kernel
+def _copy_rows_kernel(
+    src: wp.array2d[wp.float32],  # (world_count, n)
+    # outputs
+    dst: wp.array2d[wp.float32],  # (world_count, n)
+):
+    w, j = wp.tid()
+    dst[w, j] = src[w, j]

@@ -191,3 +191,31 @@ def _apply_object_wrench_kernel(
     body_f[b] = wp.spatial_vector(
         wp.vec3(wrench[w, 0], wrench[w, 1], wrench[w, 2]), wp.vec3(wrench[w, 3], wrench[w, 4], wrench[w, 5])
     )
+
+
+@wp.kernel
+def _person_push_kernel(
+    force_block: wp.array3d[wp.float32],  # (block_len, world_count, 3) the person's force per step [N], world
+    row: wp.array[wp.int32],  # (1,) step within the block (written by the host before each launch)
+    object_pose: wp.array[wp.transform],  # (world_count,) engine ground truth (the person's hand follows it)
+    palm_pose: wp.array[wp.transform],  # (world_count,)
+    object_in_palm: wp.vec3,  # object origin in the palm frame at the grasp [m]
+    handle_point: wp.vec3,  # where the person holds the handle, object frame [m]
+    release_distance: float,  # the person lets go once the object is this far from its grasp place [m]
+    # outputs
+    wrench: wp.array2d[wp.float32],  # (world_count, 6) [force, torque about the object origin], world
+):
+    """The person's push on the handle: force f at the handle point, torque (R p_h) x f about the
+    object origin; zero once the object has left the grasp (a person does not push a dropped object)."""
+    w = wp.tid()
+    r = row[0]
+    f = wp.vec3(force_block[r, w, 0], force_block[r, w, 1], force_block[r, w, 2])
+    po = wp.transform_get_translation(object_pose[w])
+    in_grasp = wp.transform_point(palm_pose[w], object_in_palm)
+    if wp.length(po - in_grasp) > release_distance:
+        f = wp.vec3(0.0)
+    lever = wp.quat_rotate(wp.transform_get_rotation(object_pose[w]), handle_point)
+    tq = wp.cross(lever, f)
+    for i in range(3):
+        wrench[w, i] = f[i]
+        wrench[w, 3 + i] = tq[i]

@@ -29,13 +29,11 @@ def _dh(a: float, alpha: float, d: float, theta: float) -> wp.mat44:
 
 
 @wp.kernel
-def _apply_joint_servo_kernel(
-    arm_q_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_q
-    arm_qd_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_qd / joint_f
-    hand_q_index: wp.array2d[wp.int32],  # (world_count, 8)
-    hand_qd_index: wp.array2d[wp.int32],  # (world_count, 8)
-    joint_q: wp.array[wp.float32],  # (joint_coord_count,) engine joint positions
-    joint_qd: wp.array[wp.float32],  # (joint_dof_count,) engine joint velocities
+def _joint_servo_kernel(
+    arm_q: wp.array2d[wp.float32],  # (world_count, 7) measured arm joints [rad]
+    arm_qd: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
+    hand_q: wp.array2d[wp.float32],  # (world_count, 8) [rad], order robot.HAND_JOINT_NAMES
+    hand_qd: wp.array2d[wp.float32],  # (world_count, 8) [rad/s]
     arm_q_ref: wp.array2d[wp.float32],  # (world_count, 7) [rad]
     arm_qd_ref: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
     hand_q_ref: wp.array2d[wp.float32],  # (world_count, 8) [rad]; only spread and inner entries are used
@@ -52,8 +50,7 @@ def _apply_joint_servo_kernel(
     gravity: float,  # [m/s^2], > 0
     gravity_comp: int,  # 1: add tau_g
     # outputs
-    joint_f: wp.array[wp.float32],  # (joint_dof_count,) generalized forces, overwritten for robot dofs
-    arm_tau: wp.array2d[wp.float32],  # (world_count, 7) commanded arm torques [N m]
+    tau: wp.array2d[wp.float32],  # (world_count, 15) joint torques: arm 7, hand 8 (HAND_JOINT_NAMES order)
 ):
     w = wp.tid()
     # forward kinematics: origins and z axes of frames 0..7, COMs of links 1..7 (frame 0 coordinates)
@@ -75,7 +72,7 @@ def _apply_joint_servo_kernel(
         axes[i, 1] = t[1, 2]
         axes[i, 2] = t[2, 2]
         if i < 7:
-            t = t * _dh(dh[i, 0], dh[i, 1], dh[i, 2], joint_q[arm_q_index[w, i]])
+            t = t * _dh(dh[i, 0], dh[i, 1], dh[i, 2], arm_q[w, i])
     # world "up" in frame 0 coordinates
     up = wp.transpose(base_rot[w]) * wp.vec3(0.0, 0.0, 1.0)
     for j in range(7):
@@ -86,12 +83,8 @@ def _apply_joint_servo_kernel(
             for b in range(j, 7):
                 cb = wp.vec3(coms[b, 0], coms[b, 1], coms[b, 2])
                 tau_g += link_mass_com[b, 0] * gravity * wp.dot(up, wp.cross(z, cb - o))
-        qi = arm_q_index[w, j]
-        di = arm_qd_index[w, j]
-        pd = arm_kp[w, j] * (arm_q_ref[w, j] - joint_q[qi]) + arm_kd[w, j] * (arm_qd_ref[w, j] - joint_qd[di])
-        tau = wp.clamp(wp.clamp(pd, -arm_limit[w, j], arm_limit[w, j]) + tau_g, -arm_ceiling[w, j], arm_ceiling[w, j])
-        joint_f[di] = tau
-        arm_tau[w, j] = tau
+        pd = arm_kp[w, j] * (arm_q_ref[w, j] - arm_q[w, j]) + arm_kd[w, j] * (arm_qd_ref[w, j] - arm_qd[w, j])
+        tau[w, j] = wp.clamp(wp.clamp(pd, -arm_limit[w, j], arm_limit[w, j]) + tau_g, -arm_ceiling[w, j], arm_ceiling[w, j])
     # hand: inner joints (1, 4, 6), spread (0, 3), outer (2, 5, 7) passive
     for f in range(3):
         k = 1
@@ -99,14 +92,25 @@ def _apply_joint_servo_kernel(
             k = 4
         if f == 2:
             k = 6
-        qi = hand_q_index[w, k]
-        di = hand_qd_index[w, k]
-        tau = hand_kp[w, f] * (hand_q_ref[w, k] - joint_q[qi]) - hand_kd[w, f] * joint_qd[di]
-        joint_f[di] = wp.clamp(tau, -hand_limit[w, f], hand_limit[w, f])
-        joint_f[hand_qd_index[w, k + 1]] = 0.0
+        u = hand_kp[w, f] * (hand_q_ref[w, k] - hand_q[w, k]) - hand_kd[w, f] * hand_qd[w, k]
+        tau[w, 7 + k] = wp.clamp(u, -hand_limit[w, f], hand_limit[w, f])
+        tau[w, 7 + k + 1] = 0.0
     for s in range(2):
         k = 3 * s
-        qi = hand_q_index[w, k]
-        di = hand_qd_index[w, k]
-        tau = hand_kp[w, 3] * (hand_q_ref[w, k] - joint_q[qi]) - hand_kd[w, 3] * joint_qd[di]
-        joint_f[di] = wp.clamp(tau, -hand_limit[w, 3], hand_limit[w, 3])
+        u = hand_kp[w, 3] * (hand_q_ref[w, k] - hand_q[w, k]) - hand_kd[w, 3] * hand_qd[w, k]
+        tau[w, 7 + k] = wp.clamp(u, -hand_limit[w, 3], hand_limit[w, 3])
+
+
+@wp.kernel
+def _scatter_joint_torque_kernel(
+    arm_qd_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_f
+    hand_qd_index: wp.array2d[wp.int32],  # (world_count, 8)
+    tau: wp.array2d[wp.float32],  # (world_count, 15) arm 7, hand 8
+    # outputs
+    joint_f: wp.array[wp.float32],  # (joint_dof_count,) Newton generalized forces, robot dofs overwritten
+):
+    w, j = wp.tid()
+    if j < 7:
+        joint_f[arm_qd_index[w, j]] = tau[w, j]
+    else:
+        joint_f[hand_qd_index[w, j - 7]] = tau[w, j]

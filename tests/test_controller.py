@@ -26,6 +26,7 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
     ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, "cpu", ini.arm_q, ini.hand_q,
                             initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
+    sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
     slip = 0.0
@@ -34,7 +35,6 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
     for k in range(steps):
         sim.step()
         ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
         if (k + 1) % 100 == 0:
             p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
             slip = max(slip, float(np.linalg.norm(p - p0)))

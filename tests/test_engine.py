@@ -8,10 +8,35 @@ from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 
 
-def _engine(scene=None, **sim):
-    from wamhand_warp.engine import NewtonEngine
+class _Held:
+    """An engine whose joint servos hold the initial pose (the servos are a stage of their own)."""
 
-    return NewtonEngine(scene or SceneCfg(), SimCfg(**sim))
+    def __init__(self, engine):
+        from wamhand_warp.servos import JointServos
+
+        self.engine = engine
+        ini = engine.init
+        self.servos = JointServos(engine.world_count, ini.hand_q, ini.arm_q, ini.hand_q_ref, device=engine.device)
+        self.servos.bind(engine.signals)
+        engine.bind_inputs(self.servos.tau)
+
+    def step(self):
+        self.servos.step()
+        self.engine.step()
+
+    def reset(self, arm_q=None, object_pose=None):
+        self.engine.reset(arm_q=arm_q, object_pose=object_pose)
+        if arm_q is not None:
+            self.servos.arm_q_hold.assign(np.asarray(arm_q, dtype=np.float32))
+
+    def __getattr__(self, name):
+        return getattr(self.engine, name)
+
+
+def _engine(scene=None, **sim):
+    from wamhand_warp.engine import make_engine
+
+    return _Held(make_engine(scene or SceneCfg(), SimCfg(**sim)))
 
 
 def hand_mass_and_com(palm_pose: np.ndarray, hand_q: np.ndarray) -> tuple[float, np.ndarray]:
@@ -183,10 +208,11 @@ def test_per_world_friction_changes_the_physics():
     assert drop[1] > 2e-2
 
 
-def test_direct_mujoco_path_matches_newton_solver_step():
-    """Step one world 1 s through SolverMuJoCo.step and directly: same signals to float32 rounding."""
-    a = _run(_engine(mujoco_fast_path=False), 1000)
-    b = _run(_engine(mujoco_fast_path=True), 1000)
+def test_mujoco_c_engine_matches_newton_solver_step():
+    """Step one world 1 s through Newton's SolverMuJoCo.step and on the mujoco_c engine (the same
+    compiled model, one MjData kept in float64): same signals to float32 rounding."""
+    a = _run(_engine(solver="mujoco_cpu"), 1000)
+    b = _run(_engine(solver="mujoco_c"), 1000)
     # arm_q, hand_q, object_pose, wrist_wrench, contact_force_n, contact_point
     np.testing.assert_allclose(a[0], b[0], atol=1e-5)
     np.testing.assert_allclose(a[1], b[1], atol=1e-5)

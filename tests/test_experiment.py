@@ -43,8 +43,8 @@ def test_batch_of_variants_sets_per_world_parameters():
         for m, f, k in ((0.2, 0.8, 1.0), (0.5, 0.6, 1.5))
     ]  # fmt: skip
     case = batch_of_variants(base, variants, keys=[7, 9])
-    masses = case.engine.model.body_mass.numpy()[case.engine._object_body]
-    np.testing.assert_allclose(masses, [0.2, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(case.engine.get_world_param("object_mass"), [0.2, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(case.engine.get_world_param("friction"), [0.8, 0.6], rtol=1e-6)
     np.testing.assert_allclose(case.desired_forces[1], [7.5, 7.5, 15.0])
     assert case.sensors.noise_key.numpy().tolist() == [7, 9]
     bad = dataclasses.replace(base, scene=dataclasses.replace(base.scene, object_size=(0.1, 0.12, 0.1)))

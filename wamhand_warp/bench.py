@@ -1,68 +1,188 @@
-"""Throughput benchmark of the bare scene (grasp at rest): env-steps per second per world count.
+"""``wamhand bench``: env-steps/s of what users run, against world count, with same-run baselines.
 
-Each configuration is built once, warmed up, then timed ``repeats`` times over ``steps`` steps; the
-median is reported with the spread. A plain MuJoCo C ``mj_step`` loop on the same MJCF runs in the
-same process as a baseline, so numbers from a shared, noisy machine can be compared run to run.
+For each world count N, in one process and one sitting (the machine is shared and noisy: compare
+numbers of one run only):
+
+* **baseline** (once): single-core ``mj_step`` of Newton's compiled MuJoCo model of one world, from
+  a grasp state, joint torques held at the grasp's servo torques;
+* **rollout**: ``mujoco.rollout.Rollout(nthread=T)`` stepping N copies of that model one physics
+  step per call, state fed back (sim only, the same torques), T = the engine's thread count;
+* **sim**: the ``mujoco_c`` engine's step alone (N worlds, the same torques);
+* **closed**: the closed loop of the case study (grasp phase, records at 100 Hz): input stages,
+  joint servos, engine, sensors, controller, recorder, with the time share of each stage.
+
+Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
 """
 
 from __future__ import annotations
+
 
 import os
 import statistics
 import time
 
+import numpy as np
 
-def _time_steps(fn, steps: int, repeats: int) -> list[float]:
-    out = []
+
+def _median_rate(fn, n_worlds: int, steps: int, repeats: int) -> tuple[float, list[float]]:
+    rates = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        for _ in range(steps):
-            fn()
-        out.append(time.perf_counter() - t0)
-    return out
+        fn(steps)
+        rates.append(n_worlds * steps / (time.perf_counter() - t0))
+    return statistics.median(rates), rates
 
 
-def mujoco_baseline(steps: int, repeats: int) -> float:
-    """env-steps/s of plain ``mj_step`` on the MuJoCo model Newton compiled for one world (same MJCF,
-    options, contacts and no-slip as the engine; no Newton, no servos, no sensors)."""
+def _grasp_state(warm_steps: int = 300):
+    """A one-world engine after ``warm_steps`` of the closed loop (grasp established): its model,
+    data and the servo torques of that moment."""
+    from wamhand_warp.experiment import CaseStudy, ExperimentCfg
+
+    case = CaseStudy(ExperimentCfg(duration=warm_steps * 1e-3, record_scene=False, record_rate_hz=100.0))
+    case.run()
+    eng = case.engine
+    return eng, eng.models[0], eng.datas[0], case.servos.tau.numpy()[0].copy()
+
+
+def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, modes=("sim", "closed"),
+              echo=print) -> dict:  # fmt: skip
+    """Run the benchmark; returns ``{"machine", "baseline", "rows"}`` (rows: one per N)."""
     import mujoco
+    from mujoco import rollout as mj_rollout
 
-    from wamhand_warp.engine import NewtonEngine
+    from wamhand_warp.experiment import CaseStudy, ExperimentCfg
+    from wamhand_warp.mujoco_batch import MujocoBatchEngine, default_thread_count
     from wamhand_warp.scene import SceneCfg, SimCfg
 
-    engine = NewtonEngine(SceneCfg(), SimCfg())
-    m = engine.solver.mj_model
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    nthread = threads or default_thread_count()
+    echo(f"machine: {cores} cores usable ({os.cpu_count()} logical); physics threads {nthread}; "
+         f"{steps} steps x {repeats} repeats, median")  # fmt: skip
+    eng1, m, d0, tau = _grasp_state()
+    dof = np.concatenate([eng1._layout["arm_dof"], eng1._layout["hand_dof"]])
+    qfrc = np.zeros(m.nv)
+    qfrc[dof] = tau
+
     d = mujoco.MjData(m)
-    d.qpos[:] = engine.solver.mj_data.qpos
-    mujoco.mj_forward(m, d)
-    # no servo: the arm sags under gravity, damped by the joints; the grasp is held by the initial squeeze
-    times = _time_steps(lambda: mujoco.mj_step(m, d), steps, repeats)
-    return steps / statistics.median(times)
 
+    def baseline(n):
+        mujoco.mj_copyData(d, m, d0)
+        d.qfrc_applied[:] = qfrc
+        for _ in range(n):
+            mujoco.mj_step(m, d)
 
-def run_bench(counts, *, steps: int, repeats: int, device: str, solver: str, echo=print) -> list[dict]:
-    from wamhand_warp.scene import SceneCfg, SimCfg
-    from wamhand_warp.simulation import RunCfg, Simulation
-
-    echo(f"machine: {os.cpu_count()} logical cores; device {device}; {steps} steps x {repeats} repeats, median")
-    base = mujoco_baseline(steps * 5, repeats)
-    echo(f"baseline MuJoCo C mj_step, same scene, 1 world: {base:,.0f} env-steps/s")
+    base, _ = _median_rate(baseline, 1, steps * 4, repeats)
+    echo(f"baseline: mj_step, one world, one core: {base:,.0f} env-steps/s")
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d0, state0, spec)
     rows = []
     for n in counts:
-        cfg = RunCfg(scene=SceneCfg(), sim=SimCfg(world_count=n, device=device, solver=solver))
-        t0 = time.perf_counter()
-        sim = Simulation(cfg)
-        build = time.perf_counter() - t0
-        for _ in range(20):
-            sim.step()
-        times = _time_steps(sim.step, steps, repeats)
-        med = statistics.median(times)
-        rate = n * steps / med
-        spread = (n * steps / max(times), n * steps / min(times))
-        row = {"world_count": n, "solver": cfg.sim.resolved_solver(), "build_s": build, "env_steps_per_s": rate}
+        row = {"world_count": n, "threads": min(nthread, n)}
+        # mujoco.rollout, one step per call, state fed back
+        models = [m] * n
+        datas = [mujoco.MjData(m) for _ in range(min(nthread, n))]
+        control = np.tile(qfrc, (n, 1, 1))
+        with mj_rollout.Rollout(nthread=min(nthread, n)) as r:
+            st = np.tile(state0, (n, 1))
+
+            def roll(k, st=st, r=r):
+                s = st
+                for _ in range(k):
+                    out, _ = r.rollout(models, datas, s, control, control_spec=mujoco.mjtState.mjSTATE_QFRC_APPLIED, nstep=1)
+                    s = out[:, -1, :]
+
+            roll(10)
+            row["rollout"], _ = _median_rate(roll, n, steps, repeats)
+        if "sim" in modes:
+            eng = MujocoBatchEngine(SceneCfg(), SimCfg(world_count=n, threads=nthread))
+            for k in range(n):
+                mujoco.mj_copyData(eng.datas[k], m, d0)
+            eng.tau.assign(np.tile(tau, (n, 1)).astype(np.float32))
+
+            def sim(k, eng=eng):
+                for _ in range(k):
+                    eng.step()
+
+            sim(10)
+            row["sim"], _ = _median_rate(sim, n, steps, repeats)
+            eng.close()
+        if "closed" in modes:
+            rates, shares = [], []
+            for _ in range(repeats):
+                cfg = ExperimentCfg(duration=(steps + 20) * 1e-3, record_scene=False, record_rate_hz=100.0,
+                                    sim=SimCfg(world_count=n, threads=nthread))  # fmt: skip
+                case = CaseStudy(cfg)
+                from wamhand_warp.experiment import _DesiredTrajectory, _PersonPush
+                from wamhand_warp.rollout import Rollout
+
+                case._traj = _DesiredTrajectory(case)
+                inputs = [case._traj] + ([_PersonPush(case)] if cfg.scenario.push_enabled else [])
+                loop = Rollout(case.engine, case.sensors, case.servos, case.controller, desired=case.desired,
+                               inputs=inputs, events=case.events(), recorders=[case.recorder(10, False)])  # fmt: skip
+                loop.run(20)  # warm-up: first-use graph capture of every stage
+                out = loop.run(steps, profile=True)
+                rates.append(n * steps / out["wall_time_s"])
+                shares.append({k: v / out["wall_time_s"] for k, v in out["stage_s"].items()})
+                case.engine.close()
+            row["closed"] = statistics.median(rates)
+            row["closed_range"] = (min(rates), max(rates))
+            row["stage_share"] = {k: statistics.median(s[k] for s in shares) for k in shares[0]}
+        row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
         rows.append(row)
+        share = row.get("stage_share", {})
         echo(
-            f"N={n:5d}  {row['solver']:12s} build {build:6.1f} s   {rate:9,.0f} env-steps/s "
-            f"(range {spread[0]:,.0f}-{spread[1]:,.0f})   {1000 * med / steps:7.2f} ms/step"
+            f"N={n:4d}  rollout {row['rollout']:9,.0f}  sim {row.get('sim', float('nan')):9,.0f}  "
+            f"closed {row.get('closed', float('nan')):9,.0f} env-steps/s  closed/rollout {row['closed_over_rollout']:.2f}  "
+            f"closed/baseline {row.get('closed', float('nan')) / base:.2f}  "
+            + " ".join(f"{k} {100 * v:.0f}%" for k, v in share.items())
         )
-    return rows
+    eng1.close()
+    return {"machine": {"cores": cores, "threads": nthread}, "baseline": base, "rows": rows, "steps": steps, "repeats": repeats}
+
+
+def write_report(result: dict, out_dir) -> list:
+    """``bench.md`` (a table) and ``bench.png`` (env-steps/s against N) in ``out_dir``."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, base = result["rows"], result["baseline"]
+    lines = [
+        f"Machine: {result['machine']['cores']} cores, physics threads {result['machine']['threads']}; "
+        f"median of {result['repeats']} x {result['steps']} steps. Baseline single-core mj_step: {base:,.0f} env-steps/s.",
+        "",
+        "| N | rollout (sim only) | mujoco_c sim only | closed loop | closed / rollout | closed / baseline | stage shares of the closed loop |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r.get("stage_share", {}).items())
+        lines.append(
+            f"| {r['world_count']} | {r['rollout']:,.0f} | {r.get('sim', float('nan')):,.0f} | {r.get('closed', float('nan')):,.0f} "
+            f"| {r['closed_over_rollout']:.2f} | {r.get('closed', float('nan')) / base:.2f} | {share} |"
+        )
+    (out / "bench.md").write_text("\n".join(lines) + "\n")
+    fig, ax = plt.subplots(figsize=(6, 4))
+    n = [r["world_count"] for r in rows]
+    for key, label in (("rollout", "mujoco.rollout, sim only"), ("sim", "mujoco_c engine, sim only"), ("closed", "closed loop")):
+        ax.plot(n, [r.get(key, np.nan) for r in rows], "o-", label=label)
+    ax.axhline(base, color="k", ls="--", lw=1, label="mj_step, 1 core")
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("world count N")
+    ax.set_ylabel("env-steps / s")
+    ax.set_title(f"throughput ({result['machine']['cores']} cores)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "bench.png", dpi=120)
+    plt.close(fig)
+    return [out / "bench.md", out / "bench.png"]
+
+
+__all__ = ["run_bench", "write_report"]
+

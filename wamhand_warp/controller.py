@@ -47,8 +47,11 @@ from wamhand_warp.hand_model import HandModel, HandModelCfg
 from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
 from wamhand_warp.scenario import matrix_to_quat
+from wamhand_warp.launch import capturing
+from wamhand_warp.launch import launch as _launch
 from wamhand_warp.kernels.controller import (
     _build_contacts_kernel,
+    _copy_rows_kernel,
     _finger_reference_kernel,
     _rotate_wrist_wrench_kernel,
     _world_to_base_kernel,
@@ -286,9 +289,15 @@ class ArmHandController:
         self._s_r, self._s_r_dot, self._s_r_ddot = z((w, _FINGERS)), z((w, _FINGERS)), z((w, _FINGERS))
         self._p0, self._q0 = z(w, wp.vec3), z(w, wp.quat)
         self._v0, self._a0 = z((w, 6)), z((w, 6))
-        self.arm_q_ref = z((w, robot.ARM_DOF_COUNT))
-        self.arm_qd_ref = z((w, robot.ARM_DOF_COUNT))
+        # The arm references are the CLIK's outputs (written at arm ticks only); the hand references
+        # are published at hand ticks (the pucks' rate) from the CLIK's finger part.
+        self.arm_q_ref = self.clik.arm_q_ref
+        self.arm_qd_ref = self.clik.arm_qd_ref
         self.hand_q_ref = z((w, robot.HAND_DOF_COUNT))
+        #: Shared clock (world_count,) [s] (the engine's time), bound with :meth:`bind_clock`.
+        self._clock: wp.array | None = None
+        self._replays: dict[str, object] = {}
+        self._bound_to = None
 
         self._arm_q0, self._hand_q0, self._hand_ref0 = arm_q0, hand_q0, hand_ref0
         self._arm_period = 1.0 / float(cfg.arm_rate_hz)
@@ -321,6 +330,8 @@ class ArmHandController:
         self.arm_qd_ref.zero_()
         start = self._hand_q0 if self._hand_ref0 is None else self._hand_ref0
         self.hand_q_ref.assign(np.asarray(start, dtype=np.float32).reshape(w, -1))
+        self._replays = {}
+        self._bound_to = None
         self._next_arm = float(t0)
         self._next_hand = float(t0)
         self.arm_ticks = 0
@@ -388,34 +399,80 @@ class ArmHandController:
         hand_due = t + eps >= self._next_hand
         if not (arm_due or hand_due):
             return
-        d, w = self.device, self.world_count
-        # Palm state and contacts from the latest samples (both loops need them).
-        self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
-        wp.launch(
-            _build_contacts_kernel,
-            dim=w,
-            inputs=[self.hand_model.palm_pose, sensors.tactile_force, sensors.tactile_centroid,
-                    self._nominal_point_w, self._nominal_normal_w, self._threshold],  # fmt: skip
-            outputs=[self.contact_point, self.contact_normal, self._contact_force, self._force_n,
-                     self._object_point, self._contact_count],  # fmt: skip
-            device=d,
-        )
+        if self._clock is None or self._bound_to is None or self._bound_to[0] is not sensors or self._bound_to[1] is not desired:
+            self._replays = {}
+            self._bound_to = (sensors, desired) if self._clock is not None else None
+        parts = ["common"]
         if hand_due:
-            self._time.fill_(t)
+            parts.append("hand")
+        if arm_due:
+            parts.append("arm")
+        if hand_due:
+            parts.append("publish")
+        for part in parts:
+            replay = self._replays.get(part)
+            if replay is not None:
+                replay()
+            elif self._bound_to is not None:
+                with capturing(self.device) as rec:
+                    self._run_part(part, sensors, t, desired)
+                self._replays[part] = rec
+            else:
+                self._run_part(part, sensors, t, desired)
+        if arm_due:
+            self._next_arm = _advance(self._next_arm, self._arm_period, t)
+            self.arm_ticks += 1
+        if hand_due:
+            self._next_hand = _advance(self._next_hand, self._hand_period, t)
+            self.hand_ticks += 1
+
+    def bind_clock(self, time: wp.array) -> None:
+        """Read the current time from ``time`` (world_count,) [s] (e.g. the engine's signals) instead of
+        the host float: the loops' launches are then recorded once and replayed (no argument packing,
+        no host write per tick)."""
+        if time.shape != (self.world_count,) or time.dtype != wp.float32:
+            raise ValueError(f"time: expected a float32 array ({self.world_count},), got {time.dtype} {time.shape}")
+        self._clock = time
+        self._replays = {}
+        self._bound_to = None
+
+    def is_graphable(self) -> bool:
+        """True when a step is launches only (clock bound): it can be captured in a CUDA graph."""
+        return self._clock is not None
+
+    def _run_part(self, part: str, sensors, t: float, desired: DesiredWrist) -> None:
+        d, w = self.device, self.world_count
+        if part == "common":
+            # Palm state and contacts from the latest samples (both loops need them).
+            self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
+            _launch(
+                _build_contacts_kernel,
+                dim=w,
+                inputs=[self.hand_model.palm_pose, sensors.tactile_force, sensors.tactile_centroid,
+                        self._nominal_point_w, self._nominal_normal_w, self._threshold],  # fmt: skip
+                outputs=[self.contact_point, self.contact_normal, self._contact_force, self._force_n,
+                         self._object_point, self._contact_count],  # fmt: skip
+                device=d,
+            )
+        elif part == "hand":
+            time = self._clock
+            if time is None:
+                self._time.fill_(t)
+                time = self._time
             self.grasp.step(self._object_point, self.contact_point, self.contact_normal, self._force_n)
             self.planner.step(self.grasp.desired_internal_normal, self.grasp.f_internal_n, self._force_n,
-                              sensors.tactile_time, self._time, self._hand_period)  # fmt: skip
-            wp.launch(
+                              sensors.tactile_time, time, self._hand_period)  # fmt: skip
+            _launch(
                 _finger_reference_kernel,
                 dim=(w, _FINGERS),
                 inputs=[self._nominal_normal_w, self._rest_tip_w, self.planner.x_d, self.planner.nu, self.planner.nu_dot],
                 outputs=[self._s_r, self._s_r_dot, self._s_r_ddot],
                 device=d,
             )
-        if arm_due:
-            wp.launch(_rotate_wrist_wrench_kernel, dim=w,
-                      inputs=[self.hand_model.palm_pose, sensors.ft_wrench, self.wrench_offset],
-                      outputs=[self.h_h], device=d)  # fmt: skip
+        elif part == "arm":
+            _launch(_rotate_wrist_wrench_kernel, dim=w,
+                    inputs=[self.hand_model.palm_pose, sensors.ft_wrench, self.wrench_offset],
+                    outputs=[self.h_h], device=d)  # fmt: skip
             self.hand_model.step(
                 hand_q=sensors.hand_q, hand_qd=sensors.hand_qd, hand_qdd=self._hand_qdd,
                 contact_count=self._contact_count, contact_point=self.contact_point,
@@ -424,21 +481,16 @@ class ArmHandController:
             self.impedance.step(desired.p_d, desired.q_d, desired.v_d, desired.a_d, self.h_h, self.h_comp,
                                 self._arm_period)  # fmt: skip
             imp = self.impedance
-            wp.launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
-                      outputs=[self._p0, self._q0, self._v0, self._a0], device=d)  # fmt: skip
+            _launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
+                    outputs=[self._p0, self._q0, self._v0, self._a0], device=d)  # fmt: skip
             self.clik.step(
                 wrist_pos_ref=self._p0, wrist_quat_ref=self._q0, wrist_twist_ref=self._v0, wrist_accel_ref=self._a0,
                 finger_pos_ref=self._s_r, finger_vel_ref=self._s_r_dot, finger_acc_ref=self._s_r_ddot,
                 finger_normal=self._nominal_normal_w, dt=self._arm_period,
             )  # fmt: skip
-            wp.copy(self.arm_q_ref, self.clik.arm_q_ref)
-            wp.copy(self.arm_qd_ref, self.clik.arm_qd_ref)
-            self._next_arm = _advance(self._next_arm, self._arm_period, t)
-            self.arm_ticks += 1
-        if hand_due:
-            wp.copy(self.hand_q_ref, self.clik.hand_q_ref)
-            self._next_hand = _advance(self._next_hand, self._hand_period, t)
-            self.hand_ticks += 1
+        else:  # publish the hand references (the pucks' rate)
+            _launch(_copy_rows_kernel, dim=(w, robot.HAND_DOF_COUNT), inputs=[self.clik.hand_q_ref],
+                    outputs=[self.hand_q_ref], device=d)  # fmt: skip
 
 
 def _advance(next_time: float, period: float, now: float) -> float:

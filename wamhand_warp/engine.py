@@ -31,20 +31,6 @@ NOSLIP_ITERATIONS = 5
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 
 
-def _lumped_link7(hand_q: np.ndarray) -> tuple[float, np.ndarray]:
-    """Mass and COM (DH frame 7) of link 7 + F/T sensor + hand with the fingers at ``hand_q``."""
-    t_w = robot.hand_base_in_tool_plate()
-    m_hand, c_hand = robot.hand_mass_properties(hand_q)
-    parts = [
-        (robot.WAM_LINK_MASS[6], robot.WAM_LINK_COM[6]),
-        (robot.FT_MASS, robot.FT_COM),
-        (m_hand, t_w[:3, :3] @ c_hand + t_w[:3, 3]),
-    ]
-    mass = sum(m for m, _ in parts)
-    com = sum(m * np.asarray(c) for m, c in parts) / mass
-    return mass, com
-
-
 class NewtonEngine:
     """N worlds of WAM + BH8-280 + object + table in one Newton model, stepped together."""
 
@@ -72,7 +58,7 @@ class NewtonEngine:
         self._build_index_tables(world)
         self._set_initial_state()
 
-        use_cpu = self.solver_name == "mujoco_cpu"
+        use_cpu = self.solver_name in ("mujoco_cpu", "mujoco_c")
         self.solver = newton.solvers.SolverMuJoCo(
             self.model,
             use_mujoco_cpu=use_cpu,
@@ -103,16 +89,13 @@ class NewtonEngine:
         self.observables = self.solver.observables(kinds=kinds, contacts=self.contacts)
 
         self.signals = EngineSignals.allocate(self.world_count, self.device)
-        self._alloc_servo()
+        self.sensor_in_palm = wp.transform_identity()
+        #: Inputs read at every step (bind others with :meth:`bind_inputs`): joint torques (W, 15)
+        #: [arm 7, hand 8] from :class:`~wamhand_warp.servos.JointServos`, push (W, 6) on the object.
+        self.tau = wp.zeros((self.world_count, 15), dtype=wp.float32, device=self.device)
         self.object_wrench = wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device)
         self.steps = 0
         self._gather()
-        #: One CPU world: step Newton's compiled MuJoCo model directly (see wamhand_warp.mujoco_fast).
-        self._fast = None
-        if use_cpu and sim.mujoco_fast_path:
-            from wamhand_warp.mujoco_fast import MujocoFastPath
-
-            self._fast = MujocoFastPath(self)
 
     # ------------------------------------------------------------------------------------------
     # construction
@@ -217,29 +200,6 @@ class NewtonEngine:
         self.model.joint_qd.zero_()
         self._joint_q0 = q.copy()
 
-    def _alloc_servo(self) -> None:
-        d, wc = self.device, self.world_count
-        self.arm_q_ref = wp.array(np.tile(self.init.arm_q, (wc, 1)), dtype=wp.float32, device=d)
-        self.arm_qd_ref = wp.zeros((wc, 7), dtype=wp.float32, device=d)
-        self.hand_q_ref = wp.array(np.tile(self.init.hand_q_ref, (wc, 1)), dtype=wp.float32, device=d)
-        self.arm_kp = wp.array(np.tile(robot.WAM_SERVO_KP, (wc, 1)), dtype=wp.float32, device=d)
-        self.arm_kd = wp.array(np.tile(robot.WAM_SERVO_KD, (wc, 1)), dtype=wp.float32, device=d)
-        self.arm_limit = wp.array(np.tile(robot.WAM_TORQUE_LIMIT, (wc, 1)), dtype=wp.float32, device=d)
-        self.arm_ceiling = wp.array(np.tile(robot.WAM_TORQUE_CEILING, (wc, 1)), dtype=wp.float32, device=d)
-        hk = [robot.HAND_SERVO_KP] * 3 + [robot.SPREAD_SERVO_KP]
-        hd = [robot.HAND_SERVO_KD] * 3 + [robot.SPREAD_SERVO_KD]
-        self.hand_kp = wp.array(np.tile(hk, (wc, 1)), dtype=wp.float32, device=d)
-        self.hand_kd = wp.array(np.tile(hd, (wc, 1)), dtype=wp.float32, device=d)
-        self.hand_limit = wp.array(np.full((wc, 4), robot.HAND_TORQUE_LIMIT), dtype=wp.float32, device=d)
-        self.arm_tau = wp.zeros((wc, 7), dtype=wp.float32, device=d)
-        self.dh = wp.array(robot.WAM_DH, dtype=wp.float32, device=d)
-        m7, c7 = _lumped_link7(self.init.hand_q)
-        mc = np.concatenate([robot.WAM_LINK_MASS[:, None], robot.WAM_LINK_COM], axis=1)
-        mc[6] = [m7, *c7]
-        self.link_mass_com = wp.array(mc, dtype=wp.float32, device=d)
-        self.base_rot = wp.array(np.tile(np.eye(3), (wc, 1, 1)), dtype=wp.mat33, device=d)
-        self.sensor_in_palm = wp.transform_identity()
-
     def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
         """Put every world back at t = 0; optionally with per-world arm joints ``arm_q`` ``(world_count, 7)``
         and object poses ``object_pose`` ``(world_count, 4, 4)`` (the hand keeps its initial joints; the
@@ -259,23 +219,16 @@ class NewtonEngine:
         wp.copy(self.state_0.joint_q, self.model.joint_q)
         self.state_0.joint_qd.zero_()
         newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0)
-        ref = np.tile(self.init.arm_q, (self.world_count, 1)) if arm_q is None else arm_q
-        self.arm_q_ref.assign(ref.astype(np.float32))
-        self.arm_qd_ref.zero_()
-        self.hand_q_ref.assign(np.tile(self.init.hand_q_ref, (self.world_count, 1)).astype(np.float32))
         self.signals.time.zero_()
         self.steps = 0
         self._push_active = False
         self.object_wrench.zero_()
+        self.tau.zero_()
         self._gather()
-        if self._fast is not None:
-            self._fast.sync_from_newton()
 
     def body_poses(self) -> np.ndarray:
         """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (a host copy,
         for recording; not used in the control loop)."""
-        if self._fast is not None:
-            return self._fast.body_poses()
         return self.state_0.body_q.numpy()[self._world_bodies].copy()
 
     # ------------------------------------------------------------------------------------------
@@ -325,40 +278,42 @@ class NewtonEngine:
             self.model.shape_transform.assign(xf)
             self.solver.notify_model_changed(ModelFlags.SHAPE_PROPERTIES)
 
+    def get_world_param(self, name: str) -> np.ndarray:
+        """(world_count,) current values of a per-world physical parameter."""
+        if name == "object_mass":
+            return self.model.body_mass.numpy()[self._object_body].astype(np.float64)
+        if name == "friction":
+            mu = self.model.shape_material_mu.numpy()
+            sworld = self.model.shape_world.numpy()
+            obj = np.nonzero(self._shape_role == ROLE_OBJECT)[0]
+            out = np.zeros(self.world_count)
+            out[sworld[obj]] = mu[obj]
+            return out
+        if name == "table_height":
+            xf = self.model.shape_transform.numpy()
+            return xf[self._table_shape, 2].astype(np.float64) + 0.5 * self.scene_cfg.table_size[2]
+        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+
     # ------------------------------------------------------------------------------------------
     # stepping
     # ------------------------------------------------------------------------------------------
-    def set_references(self, arm_q_ref: wp.array, arm_qd_ref: wp.array, hand_q_ref: wp.array) -> None:
-        """Copy joint references (``(world_count, 7)``, ``(world_count, 7)``, ``(world_count, 8)``)."""
-        wp.copy(self.arm_q_ref, arm_q_ref)
-        wp.copy(self.arm_qd_ref, arm_qd_ref)
-        wp.copy(self.hand_q_ref, hand_q_ref)
+    def bind_inputs(self, tau: wp.array, push: wp.array | None = None) -> None:
+        """Read the joint torques ``tau`` (world_count, 15) and the push ``push`` (world_count, 6) from
+        these arrays at every step."""
+        if tau.shape != (self.world_count, 15):
+            raise ValueError(f"tau: expected ({self.world_count}, 15), got {tau.shape}")
+        self.tau = tau
+        if push is not None:
+            self.object_wrench = push
 
-    def _launch_servo(self) -> None:
+    def step(self) -> int:
+        """Advance every world by one time step ``dt`` and refresh :attr:`signals`; returns 0 (a
+        diverged world shows as a non-finite object pose in the signals)."""
         from wamhand_warp.kernels import servo
 
-        wp.launch(
-            servo._apply_joint_servo_kernel,
-            dim=self.world_count,
-            inputs=[
-                self.arm_q_index, self.arm_qd_index, self.hand_q_index, self.hand_qd_index,
-                self.state_0.joint_q, self.state_0.joint_qd,
-                self.arm_q_ref, self.arm_qd_ref, self.hand_q_ref,
-                self.dh, self.link_mass_com, self.base_rot,
-                self.arm_kp, self.arm_kd, self.arm_limit, self.arm_ceiling, self.hand_kp, self.hand_kd, self.hand_limit,
-                9.81, 1,
-            ],
-            outputs=[self.control.joint_f, self.arm_tau],
-            device=self.device,
-        )  # fmt: skip
-
-    def step(self) -> None:
-        """Advance every world by one time step ``dt`` and refresh :attr:`signals`."""
-        if self._fast is not None:
-            self._fast.step(self._push_active)
-            self.steps += 1
-            return
-        self._launch_servo()
+        wp.launch(servo._scatter_joint_torque_kernel, dim=(self.world_count, 15),
+                  inputs=[self.arm_qd_index, self.hand_qd_index, self.tau], outputs=[self.control.joint_f],
+                  device=self.device)  # fmt: skip
         self.state_0.clear_forces()
         if self._push_active:
             from wamhand_warp.kernels import engine_io
@@ -369,13 +324,19 @@ class NewtonEngine:
         self.state_0, self.state_1 = self.state_1, self.state_0
         self.steps += 1
         self._gather()
+        return 0
 
     _push_active = False
 
-    def set_object_wrench(self, wrench: wp.array) -> None:
-        """Apply ``wrench`` ``(world_count, 6)`` [N, N m] (world frame, about the object COM) from now on."""
-        wp.copy(self.object_wrench, wrench)
+    def set_object_wrench(self, wrench: wp.array | None = None) -> None:
+        """Apply the bound push array (or a copy of ``wrench`` (world_count, 6) [N, N m], world frame,
+        about the object COM) from now on."""
+        if wrench is not None and wrench is not self.object_wrench:
+            wp.copy(self.object_wrench, wrench)
         self._push_active = True
+
+    def close(self) -> None:
+        """Nothing to release (for the engine interface)."""
 
     def _gather(self) -> None:
         from wamhand_warp.kernels import engine_io as k
@@ -414,8 +375,19 @@ class NewtonEngine:
 
 
 def _quat_xyzw(rot: np.ndarray) -> np.ndarray:
-    from wamhand_warp.mjcf import _quat_wxyz
+    from wamhand_warp.spatial import matrix_to_quat
 
-    w, x, y, z = _quat_wxyz(rot)
-    return np.array([x, y, z, w])
+    return matrix_to_quat(rot)
+
+
+def make_engine(scene: SceneCfg, sim: SimCfg):
+    """The engine ``sim`` asks for: :class:`~wamhand_warp.mujoco_batch.MujocoBatchEngine` ("mujoco_c",
+    the CPU default for any world count) or :class:`NewtonEngine` ("mujoco_warp"; "mujoco_cpu": Newton's
+    own single-world MuJoCo C path, kept as a cross-check)."""
+    name = sim.resolved_solver()
+    if name == "mujoco_c":
+        from wamhand_warp.mujoco_batch import MujocoBatchEngine
+
+        return MujocoBatchEngine(scene, sim)
+    return NewtonEngine(scene, sim)
 

@@ -27,11 +27,13 @@ import numpy as np
 
 from wamhand_warp.controller import ControllerCfg
 from wamhand_warp.scenario import ScenarioCfg
-from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 from wamhand_warp.sensors import SensorCfg
-from wamhand_warp.signals import pad_forces
+from wamhand_warp.signals import pad_force_sums
 from wamhand_warp.simulation import object_in_palm
+from wamhand_warp.spatial import pose7 as _pose7
+from wamhand_warp.spatial import quat_error_vector as _quat_error_vec
+from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
 
 FINGERS = ("finger1", "finger2", "thumb")
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
@@ -76,21 +78,6 @@ class ExperimentCfg:
         return float(self.scenario.duration if self.duration is None else self.duration)
 
 
-def _quat_error_vec(q_d: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Vector part of q_d * q^-1 (xyzw, shortest), (..., 3)."""
-    from wamhand_warp.scenario import quat_multiply
-
-    q_inv = q * np.array([-1.0, -1.0, -1.0, 1.0])
-    e = quat_multiply(q_d, q_inv)
-    return np.where(e[..., 3:4] < 0, -e[..., :3], e[..., :3])
-
-
-def _pose7(t: np.ndarray) -> np.ndarray:
-    from wamhand_warp.scenario import matrix_to_quat
-
-    return np.concatenate([t[..., :3, 3], matrix_to_quat(t[..., :3, :3])], -1)
-
-
 class CaseStudy:
     """Builds the worlds of an :class:`ExperimentCfg` and runs the case study."""
 
@@ -99,15 +86,16 @@ class CaseStudy:
 
         from wamhand_warp import scenario as sc
         from wamhand_warp.controller import ArmHandController, DesiredWrist
-        from wamhand_warp.engine import NewtonEngine
+        from wamhand_warp.engine import make_engine
         from wamhand_warp.sensors import Sensors
+        from wamhand_warp.servos import JointServos
 
         self.cfg = cfg
         w = cfg.sim.world_count
         self.world_count = w
         scene = sc.scene_for_scenario(cfg.scenario, cfg.scene)
         self.scene_cfg = scene
-        self.engine = NewtonEngine(scene, cfg.sim)
+        self.engine = make_engine(scene, cfg.sim)
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         ini = self.engine.init
         rnd = sc.world_randomization(cfg.scenario, w, cfg.sim.seed)
@@ -130,6 +118,12 @@ class CaseStudy:
         self.controller = ArmHandController(
             ctl_cfg, w, cfg.sim.device, arm_q0, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
         )
+        # Low-level joint servos: a stage of their own, tracking the controller's references.
+        self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, device=cfg.sim.device)
+        self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
+                         self.controller.hand_q_ref)  # fmt: skip
+        self.push_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.engine.device)
+        self.engine.bind_inputs(self.servos.tau, self.push_wrench)
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
@@ -187,123 +181,112 @@ class CaseStudy:
         }
 
     # ------------------------------------------------------------------------------------------
-    def run(self, progress=None) -> dict:
-        """Run the case study; return ``{"record": ..., "summary": ..., "phases": ...}``."""
-        from wamhand_warp import scenario as sc
+    def events(self) -> list:
+        """The timed events of the case study: tare of the interaction wrench once the grasp is
+        established, and at the start of the motion the second tare and the switch of the wrist to the
+        scenario's compliant axes (during the grasp phase the wrist holds its pose: impedance input
+        gated off). The tactile pads see normal forces only, so the object's weight carried by friction
+        reads as interaction until tared."""
+        from wamhand_warp.rollout import Event
 
-        wp = self._wp
+        cfg, ctl, w = self.cfg, self.controller, self.world_count
+        selection = np.tile(np.asarray(cfg.scenario.wrist_selection, dtype=np.float64), (w, 1))
+        ctl.set_world_param("impedance.selection", np.zeros_like(selection))
+
+        def compliant():
+            ctl.tare()
+            ctl.set_world_param("impedance.selection", selection)
+
+        tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
+        return [Event(tare_time, ctl.tare, "tare"), Event(cfg.scenario.trajectory_start, compliant, "compliance on")]
+
+    def recorder(self, every: int, scene: bool):
+        """The time series of the case study (see README "Outputs"), derived per block."""
+        from wamhand_warp.rollout import BlockRecorder
+
+        s, sens, ctl, eng = self.engine.signals, self.sensors, self.controller, self.engine
+        fields = {
+            "contact_pad": s.contact_pad, "contact_force_n": s.contact_force_n,
+            "tactile_force": sens.tactile_force, "h_h": ctl.h_h, "h_comp": ctl.h_comp, "ft_wrench": sens.ft_wrench,
+            "clik_error": ctl.clik.task_error, "object_pose": s.object_pose, "palm_pose": s.palm_pose,
+            "push_wrench": self.push_wrench, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
+            "object_p_d": self._traj.object_p, "object_q_d": self._traj.object_q,
+        }  # fmt: skip
+        before = None
+        if scene:
+            body_pose = getattr(eng, "body_pose", None)
+            if body_pose is not None:  # the C engine exports body poses into this array on request
+                before = eng.export_body_poses
+                fields["body_q"] = body_pose
+            else:
+                fields["body_q"] = lambda: eng.body_poses()
+            fields.update({
+                "contact_point": s.contact_point, "contact_normal": s.contact_normal,
+                "contact_force_t": s.contact_force_t, "contact_count": s.contact_count,
+                "tactile_pressure": sens.tactile_pressure,
+            })  # fmt: skip
+        desired_force = self.desired_forces
+
+        def derive(b: dict) -> dict:
+            obj = b["object_pose"].astype(np.float64)
+            out = {
+                "time": b["time"],
+                "true_force": pad_force_sums(b["contact_pad"], b["contact_force_n"]),
+                "tactile_force": b["tactile_force"],
+                "desired_force": np.broadcast_to(desired_force, (len(b["time"]), *desired_force.shape)).copy(),
+                "interaction_wrench": b["h_h"].astype(np.float64) - b["h_comp"],
+                "ft_wrench": b["ft_wrench"],
+                "clik_error": b["clik_error"],
+                "object_pose_error": np.concatenate(
+                    [b["object_p_d"] - obj[..., :3], _quat_error_vec(b["object_q_d"], obj[..., 3:])], -1),
+                "object_pose": obj,
+                "palm_pose": b["palm_pose"].astype(np.float64),
+                "push_wrench": b["push_wrench"].astype(np.float64),
+                "env_force": b["env_force"],
+                "arm_q": b["arm_q"],
+                "hand_q": b["hand_q"],
+            }
+            if scene:
+                out["body_q"] = b["body_q"].reshape(b["body_q"].shape[0], b["body_q"].shape[1], -1, 7)
+                out["contact_point"] = b["contact_point"]
+                out["contact_force"] = b["contact_force_n"][..., None] * b["contact_normal"] + b["contact_force_t"]
+                out["contact_count"] = b["contact_count"]
+                out["tactile_pressure"] = b["tactile_pressure"]
+            return out
+
+        return BlockRecorder(fields, every, block_rows=256, derive=derive, before_capture=before)
+
+    def run(self, progress=None, should_stop=None) -> dict:
+        """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
+        is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept)."""
+        from wamhand_warp.rollout import Rollout
+
         cfg = self.cfg
-        eng, sens, ctl = self.engine, self.sensors, self.controller
-        s = eng.signals
         dt = cfg.sim.dt
         w = self.world_count
         steps = int(round(cfg.run_duration / dt))
         every = max(1, int(round(1.0 / (cfg.record_rate_hz * dt))))
         scene_rec = cfg.record_scene and w <= 4
-        push = np.zeros((w, 6))
-        push_wp = wp.zeros((w, 6), dtype=wp.float32, device=eng.device)
-        rec: dict[str, list] = {}
-        cpu = eng.device.is_cpu
-        des = self.desired
-        # CPU: write the per-step inputs through zero-copy views; elsewhere copy to the device
-        views = {k: getattr(des, f"{k}_d").numpy() for k in ("p", "q", "v", "a")} if cpu else None
-        push_view = push_wp.numpy() if cpu else None
-        handle = np.asarray(cfg.scenario.handle_point, dtype=np.float64)
-        times = (np.arange(steps) + 1) * dt
-        block_len = 500
-        pushing = False
-
-        def add(key, value):
-            rec.setdefault(key, []).append(value)
-
-        desired_force = self.desired_forces
-        diverged = np.zeros(w, dtype=bool)
-        # Grasp phase: the wrist holds its pose (impedance input gated off); at the start of the motion
-        # the interaction wrench is tared (the object's weight, carried by friction, is invisible to the
-        # tactile pads) and the compliant axes of the scenario are switched on.
-        selection = np.tile(np.asarray(cfg.scenario.wrist_selection, dtype=np.float64), (w, 1))
-        ctl.set_world_param("impedance.selection", np.zeros_like(selection))
-        compliant = False
-        tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
-        tared = False
-        t_start = time.perf_counter()
-        for k in range(steps):
-            t = float(times[k])
-            if k % block_len == 0:
-                block_t = times[k : k + block_len]
-                block = self._desired_block(block_t)
-                block_push = sc.push_force(self.pushes, block_t[:, None]) if cfg.scenario.push_enabled else None
-            b = k % block_len
-            for key in ("p", "q", "v", "a"):
-                if views is not None:
-                    views[key][...] = block[key][b]
-                else:
-                    getattr(des, f"{key}_d").assign(block[key][b])
-            p_od, q_od = block["object_p"][b], block["object_q"][b]
-            if block_push is not None:
-                f = block_push[b]
-                if np.any(f) or pushing:
-                    obj_now = s.object_pose.numpy().astype(np.float64)
-                    palm_now = s.palm_pose.numpy().astype(np.float64)
-                    # the person lets go of a handle whose object has left the hand
-                    in_grasp = palm_now[:, :3] + np.einsum("wij,j->wi", _quat_to_matrix(palm_now[:, 3:]), self._object_in_palm)
-                    away = np.linalg.norm(obj_now[:, :3] - in_grasp, axis=1) > PUSH_RELEASE_DISTANCE
-                    f = np.where(away[:, None], 0.0, f)
-                    rot = _quat_to_matrix(obj_now[:, 3:])
-                    push = np.concatenate([f, np.cross(rot @ handle, f)], 1)
-                    if push_view is not None:
-                        push_view[...] = push
-                    else:
-                        push_wp.assign(push.astype(np.float32))
-                    eng.set_object_wrench(push_wp)
-                    pushing = bool(np.any(f))
-            eng.step()
-            sens.step(s)
-            if not tared and t >= tare_time - 1e-9:
-                ctl.tare()  # the grasp is established: bias the F/T interaction wrench (object weight)
-                tared = True
-            if not compliant and t >= cfg.scenario.trajectory_start - 1e-9:
-                ctl.tare()
-                ctl.set_world_param("impedance.selection", selection)
-                compliant = True
-            ctl.step(sens, t, self.desired)
-            eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
-            if (k + 1) % every == 0 or k == steps - 1:
-                obj = s.object_pose.numpy().astype(np.float64)
-                bad = ~np.isfinite(obj).all(axis=1) | (np.abs(obj[:, :3]) > 10.0).any(axis=1)
-                diverged |= bad
-                add("time", t)
-                add("true_force", pad_forces(s))
-                add("tactile_force", sens.tactile_force.numpy().copy())
-                add("desired_force", desired_force)
-                h_h = ctl.h_h.numpy().astype(np.float64)
-                add("interaction_wrench", h_h - ctl.h_comp.numpy())
-                add("ft_wrench", sens.ft_wrench.numpy().copy())
-                add("clik_error", ctl.clik.task_error.numpy().copy())
-                err_p = p_od - obj[:, :3]
-                add("object_pose_error", np.concatenate([err_p, _quat_error_vec(q_od, obj[:, 3:])], 1))
-                add("object_pose", obj)
-                add("palm_pose", s.palm_pose.numpy().astype(np.float64))
-                add("push_wrench", push.copy())
-                add("env_force", s.env_force.numpy().copy())
-                add("arm_q", s.arm_q.numpy().copy())
-                add("hand_q", s.hand_q.numpy().copy())
-                if scene_rec:
-                    add("body_q", eng.body_poses())
-                    n = s.contact_count.numpy()
-                    fn = s.contact_force_n.numpy()[..., None] * s.contact_normal.numpy() + s.contact_force_t.numpy()
-                    add("contact_point", s.contact_point.numpy().copy())
-                    add("contact_force", fn)
-                    add("contact_count", n.copy())
-                    add("tactile_pressure", sens.tactile_pressure.numpy().copy())
-                if progress is not None:
-                    progress(k + 1, steps, time.perf_counter() - t_start, int(diverged.sum()))
-        wall = time.perf_counter() - t_start
-        record = {k: np.asarray(v) for k, v in rec.items()}
+        if not hasattr(self, "_traj"):
+            self._traj = _DesiredTrajectory(self)
+        inputs = [self._traj]
+        if cfg.scenario.push_enabled:
+            inputs.append(_PersonPush(self))
+        recorder = self.recorder(every, scene_rec)
+        loop = Rollout(self.engine, self.sensors, self.servos, self.controller, desired=self.desired,
+                       inputs=inputs, events=self.events(), recorders=[recorder])  # fmt: skip
+        self.rollout = loop
+        out = loop.run(steps, progress=progress, should_stop=should_stop)
+        record = recorder.result()
+        if not record:
+            record = {"time": np.zeros(0)}
         if scene_rec:
-            record["body_names"] = np.asarray(eng.body_names)
+            record["body_names"] = np.asarray(self.engine.body_names)
         phases = self.phases(record)
-        summary = summarize(record, cfg, diverged, wall, phases)
+        summary = summarize(record, cfg, loop.diverged, out["wall_time_s"], phases)
+        summary["interrupted"] = bool(out["interrupted"])
+        summary["steps"] = int(out["steps"])
+        summary["env_steps_per_s"] = w * out["steps"] / out["wall_time_s"] if out["wall_time_s"] > 0 else None
         return {"record": record, "summary": summary, "phases": phases}
 
     def phases(self, record: dict) -> dict[str, float]:
@@ -314,6 +297,105 @@ class CaseStudy:
         if hit.size:
             out["table contact"] = float(record["time"][hit[0]])
         return out
+
+
+class _DesiredTrajectory:
+    """Input stage: the desired object pose and the desired wrist trajectory at each step, computed
+    per block of steps and written into the controller's :class:`DesiredWrist` (zero-copy views on
+    the CPU); blocks in which the trajectory does not change (the grasp phase) write it once."""
+
+    def __init__(self, case: "CaseStudy") -> None:
+        self.case = case
+        des = case.desired
+        self._arrays = {k: getattr(des, f"{k}_d") for k in ("p", "q", "v", "a")}
+        cpu = case.engine.device.is_cpu
+        self._views = {k: a.numpy() for k, a in self._arrays.items()} if cpu else None
+        #: Desired object position / quaternion of the current step (host arrays updated in place).
+        self.object_p = case._object_start[:, :3].copy()
+        self.object_q = case._object_start[:, 3:].copy()
+        self._block = None
+        self._constant = False
+        self._written = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        if times[-1] < self.case.cfg.scenario.trajectory_start:
+            # the grasp phase: the trajectory holds its start pose (one row is enough)
+            if self._block is not None and self._constant:
+                self._written = False
+                return
+            blk = self.case._desired_block(times[:1])
+            self._block = {k: np.repeat(v, 1, axis=0) for k, v in blk.items()}
+            self._constant = True
+            self._written = False
+            return
+        blk = self.case._desired_block(times)
+        self._block = blk
+        self._constant = all(np.ptp(blk[key], axis=0).max() == 0.0 for key in ("p", "q", "v", "a", "object_p", "object_q"))
+        self._written = False
+
+    def before_step(self, k: int, row: int) -> None:
+        if self._constant:
+            if self._written:
+                return
+            row = 0
+        blk = self._block
+        if self._views is not None:
+            for key, view in self._views.items():
+                view[...] = blk[key][row]
+        else:
+            for key, arr in self._arrays.items():
+                arr.assign(blk[key][row])
+        self.object_p[...] = blk["object_p"][row]
+        self.object_q[...] = blk["object_q"][row]
+        self._written = True
+
+
+class _PersonPush:
+    """Input stage: the person's pushes on the handle (forces precomputed per block; the torque about
+    the object origin and the release of a dropped object computed per step in one kernel)."""
+
+    def __init__(self, case: "CaseStudy", block_len: int = 500) -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import engine_io
+        from wamhand_warp.launch import Recorded
+
+        self.case = case
+        eng = case.engine
+        w = case.world_count
+        self._n = block_len
+        self._forces = wp.zeros((block_len, w, 3), dtype=wp.float32, device=eng.device)
+        self._active = np.zeros(block_len, dtype=bool)
+        self._row = wp.zeros(1, dtype=wp.int32, device=eng.device)
+        self._row_view = self._row.numpy() if eng.device.is_cpu else None
+        s = eng.signals
+        handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
+        offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
+        self._cmd = Recorded(
+            engine_io._person_push_kernel, w,
+            [self._forces, self._row, s.object_pose, s.palm_pose, offset, handle, float(PUSH_RELEASE_DISTANCE)],
+            [case.push_wrench], device=eng.device,
+        )  # fmt: skip
+        self._was_active = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        from wamhand_warp import scenario as sc
+
+        f = np.zeros((self._n, self.case.world_count, 3), dtype=np.float32)
+        f[: len(times)] = sc.push_force(self.case.pushes, times[:, None])
+        self._active[:] = np.any(f != 0.0, axis=(1, 2))
+        self._forces.assign(f)
+
+    def before_step(self, k: int, row: int) -> None:
+        active = bool(self._active[row])
+        if active or self._was_active:
+            if self._row_view is not None:
+                self._row_view[0] = row
+            else:
+                self._row.fill_(row)
+            self._cmd()
+            self.case.engine._push_active = active
+        self._was_active = active
 
 
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:

@@ -230,62 +230,8 @@ class ScenarioCfg:
 
 
 # ------------------------------------------------------------------------------------ quaternions
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) xyzw quaternions (broadcast)."""
-    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        -1,
-    )
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(..., 4) xyzw -> (..., 3, 3)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation -> (..., 4) xyzw with w >= 0 (Shepperd's method)."""
-    r = np.asarray(r, dtype=np.float64)
-    shape = r.shape[:-2]
-    m = r.reshape(-1, 3, 3)
-    out = np.empty((m.shape[0], 4))
-    for i, a in enumerate(m):
-        tr = np.trace(a)
-        k = int(np.argmax([tr, a[0, 0], a[1, 1], a[2, 2]]))
-        if k == 0:
-            s = 2.0 * math.sqrt(1.0 + tr)
-            q = [(a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s, 0.25 * s]
-        elif k == 1:
-            s = 2.0 * math.sqrt(1.0 + a[0, 0] - a[1, 1] - a[2, 2])
-            q = [0.25 * s, (a[0, 1] + a[1, 0]) / s, (a[0, 2] + a[2, 0]) / s, (a[2, 1] - a[1, 2]) / s]
-        elif k == 2:
-            s = 2.0 * math.sqrt(1.0 + a[1, 1] - a[0, 0] - a[2, 2])
-            q = [(a[0, 1] + a[1, 0]) / s, 0.25 * s, (a[1, 2] + a[2, 1]) / s, (a[0, 2] - a[2, 0]) / s]
-        else:
-            s = 2.0 * math.sqrt(1.0 + a[2, 2] - a[0, 0] - a[1, 1])
-            q = [(a[0, 2] + a[2, 0]) / s, (a[1, 2] + a[2, 1]) / s, 0.25 * s, (a[1, 0] - a[0, 1]) / s]
-        q = np.asarray(q)
-        out[i] = q if q[3] >= 0 else -q
-    return out.reshape(*shape, 4)
+# (one home for the host quaternion helpers: wamhand_warp.spatial; re-exported here)
+from wamhand_warp.spatial import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: E402,F401
 
 
 def _as_pose7(pose) -> np.ndarray:

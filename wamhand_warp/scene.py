@@ -9,13 +9,15 @@ centre (paper Fig. 2). The Newton model itself is built by :mod:`wamhand_warp.en
 from __future__ import annotations
 
 import math
+from typing import Literal
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from wamhand_warp import grasp_geometry, robot
 
-SOLVERS = ("auto", "mujoco_cpu", "mujoco_warp")
+SOLVERS = ("auto", "mujoco_c", "mujoco_warp", "mujoco_cpu")
+Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -92,15 +94,18 @@ class SimCfg:
     """Number of worlds (variants) stepped together, >= 1."""
     device: str = "cpu"
     """Warp device: "cpu" or "cuda[:N]"."""
-    solver: str = "auto"
-    """Newton solver: "auto" (MuJoCo C for one world on the CPU, mujoco_warp otherwise), "mujoco_cpu", "mujoco_warp"."""
+    solver: Solver = "auto"
+    """Engine: "auto" ("mujoco_c" on the CPU, "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo
+    model, one copy per world, stepped by MuJoCo C over all cores (any world count); "mujoco_warp":
+    Newton's SolverMuJoCo on mujoco_warp (the CUDA path, and a cross-check on the CPU); "mujoco_cpu":
+    Newton's own single-world MuJoCo C path through ``SolverMuJoCo.step`` (a cross-check)."""
     dt: float = 0.001
     """Physics time step [s]."""
     seed: int = 0
     """Seed of every random draw (sensor noise, randomized variants)."""
-    mujoco_fast_path: bool = True
-    """With the mujoco_cpu solver, step Newton's compiled MuJoCo model directly (same model and
-    pipeline, ~1 ms less Python per step); False: through ``SolverMuJoCo.step``."""
+    threads: int = 0
+    """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
+    results do not depend on it)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
@@ -113,6 +118,10 @@ class SimCfg:
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
+        if self.solver == "mujoco_c" and self.device != "cpu":
+            raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={self.device!r} (use mujoco_warp)")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not 0 <= self.threads <= 1024:
+            raise ValueError(f"threads: expected an integer 0..1024 (0: all cores), got {self.threads!r}")
         if not (isinstance(self.dt, (int, float)) and 0.0 < self.dt <= 0.005):
             raise ValueError(f"dt: expected 0 < dt <= 0.005 s, got {self.dt!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
@@ -122,7 +131,7 @@ class SimCfg:
         """The concrete solver "auto" stands for, given world count and device."""
         if self.solver != "auto":
             return self.solver
-        return "mujoco_cpu" if (self.world_count == 1 and self.device == "cpu") else "mujoco_warp"
+        return "mujoco_c" if self.device == "cpu" else "mujoco_warp"
 
 
 @dataclass(frozen=True)

@@ -360,6 +360,8 @@ class Sensors:
             raise ValueError(f"{name}: expected {expected}, got {float(v[np.nonzero(bad)][0])!r}")
         view[...] = v
         spec.device.assign(spec.host)
+        self._gate = None
+        self._gate_tol = None
 
     # ----------------------------------------------------------------------------------------------
     # Runtime
@@ -384,6 +386,8 @@ class Sensors:
             self.tactile_estimate_time,
         ):  # fmt: skip
             a.zero_()
+        self._gate = None
+        self._due_dirty = True
         # The puck tares at start-up: model it as removing the cells' offsets exactly.
         wp.copy(self.tactile_tare, self._tactile_offset)
 
@@ -393,43 +397,78 @@ class Sensors:
 
         wp.copy(self.tactile_tare, self.tactile_pressure if from_reading else self._tactile_offset)
 
-    def step(self, signals: EngineSignals) -> None:
-        """Sample every sensor that is due at ``signals.time``; no allocation, no host sync."""
-        import warp as wp
+    def step(self, signals: EngineSignals, time_hint: float | None = None) -> None:
+        """Sample every sensor that is due at ``signals.time``; no allocation, no host sync.
 
+        Each group of launches (clock tick, tactile, F/T, arm and hand encoders) runs eagerly the first
+        time and is then replayed from its recorded launches while the same ``signals`` are passed.
+        On the CPU a group whose clock cannot be due in any world is skipped (host-side test on
+        zero-copy views, recomputed only after a tick; ``time_hint``, the loop's time of this step, saves
+        reading the signals' clock); the kernels still decide per world."""
+        if signals is not self._bound_signals:
+            if signals.world_count != self.world_count:
+                raise ValueError(f"signals.world_count: expected {self.world_count}, got {signals.world_count}")
+            if signals.time.device != self.device:
+                raise ValueError(f"signals device: expected {self.device}, got {signals.time.device}")
+            self._bound_signals = signals
+            self._replays = {}
+            self._gate = None
+        may = self._clocks_that_may_be_due(signals, time_hint)
+        if not any(may):
+            if self._due_dirty:
+                self.due.zero_() if not self._host_views else self._due_view.fill(0)
+                self._due_dirty = False
+            return
+        groups = ["tick"]
+        for clock, name in ((CLOCK_TACTILE, "tactile"), (CLOCK_FT, "ft"), (CLOCK_ARM, "arm"), (CLOCK_HAND, "hand")):
+            if may[clock]:
+                groups.append(name)
+        self._run_groups(tuple(groups), signals)
+        self._due_dirty = True
+        self._gate = None  # a clock ticked somewhere: recompute the host gate next step
+
+    def _run_groups(self, groups: tuple, signals: EngineSignals) -> None:
+        """Run these launch groups: one graph per combination that occurs (a handful: the clocks' rates
+        repeat in a fixed pattern), captured at its first use."""
+        from wamhand_warp.launch import capturing
+
+        replay = self._replays.get(groups)
+        if replay is not None:
+            replay()
+            return
+        with capturing(self.device) as rec:
+            for group in groups:
+                self._launch_group(group, signals)
+        self._replays[groups] = rec
+
+    def _launch_group(self, group: str, signals: EngineSignals) -> None:
         from wamhand_warp.kernels import sensors as k
+        from wamhand_warp.launch import launch
 
-        if signals.world_count != self.world_count:
-            raise ValueError(f"signals.world_count: expected {self.world_count}, got {signals.world_count}")
-        if signals.time.device != self.device:
-            raise ValueError(f"signals device: expected {self.device}, got {signals.time.device}")
         w, dev, lay = self.world_count, self.device, self.layout
-        may = self._clocks_that_may_be_due(signals)
-        if may[CLOCK_TACTILE] or may[CLOCK_FT] or may[CLOCK_ARM] or may[CLOCK_HAND]:
-            wp.launch(
+        if group == "tick":
+            launch(
                 k._tick_sensor_clocks_kernel,
                 dim=(w, CLOCK_COUNT),
                 inputs=[signals.time, self._next_time, self._last_time, self.sample_count, self._clock_rate],
                 outputs=[self.due, self.sample_time, self._sample_dt],
                 device=dev,
             )
-        else:
-            self.due.zero_() if not self._host_views else self._due_view.fill(0)
-        wp.launch(
-            k._synthesize_pad_pressure_kernel,
-            dim=(w, PAD_COUNT),
-            inputs=[
-                lay.cell_pos, lay.cell_area_cm2, lay.pad_lo, lay.pad_hi,
-                signals.contact_count, signals.contact_pad, signals.contact_point, signals.contact_force_n,
-                signals.pad_pose, self._tactile_spread, self._tactile_margin,
-            ],  # fmt: skip
-            outputs=[self.tactile_true_pressure],
-            device=dev,
-        )
-        if may[CLOCK_TACTILE]:
+        elif group == "tactile":
+            launch(
+                k._synthesize_pad_pressure_kernel,
+                dim=(w, PAD_COUNT),
+                inputs=[
+                    lay.cell_pos, lay.cell_area_cm2, lay.pad_lo, lay.pad_hi,
+                    signals.contact_count, signals.contact_pad, signals.contact_point, signals.contact_force_n,
+                    signals.pad_pose, self._tactile_spread, self._tactile_margin,
+                ],  # fmt: skip
+                outputs=[self.tactile_true_pressure],
+                device=dev,
+            )
             self._sample_tactile(signals)
-        if may[CLOCK_FT]:
-            wp.launch(
+        elif group == "ft":
+            launch(
                 k._sample_wrist_wrench_kernel,
                 dim=w,
                 inputs=[
@@ -440,15 +479,16 @@ class Sensors:
                 outputs=[self.ft_wrench],
                 device=dev,
             )
-        for clock, q_true, res, sigma, cutoff, q, qd_raw, qd in (
-            (CLOCK_ARM, signals.arm_q, self._arm_resolution, self._arm_noise, self._arm_cutoff,
-             self.arm_q, self._arm_qd_raw, self.arm_qd),
-            (CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
-             self.hand_q, self._hand_qd_raw, self.hand_qd),
-        ):  # fmt: skip
-            if not may[clock]:
-                continue
-            wp.launch(
+        else:
+            if group == "arm":
+                clock, q_true, res, sigma, cutoff, q, qd_raw, qd = (
+                    CLOCK_ARM, signals.arm_q, self._arm_resolution, self._arm_noise, self._arm_cutoff,
+                    self.arm_q, self._arm_qd_raw, self.arm_qd)  # fmt: skip
+            else:
+                clock, q_true, res, sigma, cutoff, q, qd_raw, qd = (
+                    CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
+                    self.hand_q, self._hand_qd_raw, self.hand_qd)  # fmt: skip
+            launch(
                 k._sample_joint_encoders_kernel,
                 dim=q.shape,
                 inputs=[
@@ -459,16 +499,31 @@ class Sensors:
                 device=dev,
             )
 
-    def _clocks_that_may_be_due(self, signals: EngineSignals) -> list[bool]:
+    _bound_signals = None
+    _replays: dict = {}
+    _gate = None
+    _gate_tol = None
+    _due_dirty = True
+
+    def _clocks_that_may_be_due(self, signals: EngineSignals, time_hint: float | None = None) -> list[bool]:
         """Per clock: could any world sample at this step? A conservative host-side test on the CPU
-        (zero-copy views of the clock state), used only to skip launches that would do nothing; the
-        kernels still decide per world. On other devices every clock is launched (no host sync)."""
+        (zero-copy views of the clock state; the earliest next sample time is recomputed only after a
+        tick), used only to skip launches that would do nothing; the kernels still decide per world.
+        On other devices every clock is launched (no host sync)."""
         if not self._host_views:
             return [True] * CLOCK_COUNT
-        t = float(self._time_view(signals).max())
-        nt = self._next_time_view.min(axis=0)
-        tol = 0.02 / np.maximum(self._rate_view.min(axis=0), 1e-9)
-        return [bool(t + tol[c] >= nt[c]) or bool((self._count_view[:, c] == 0).any()) for c in range(CLOCK_COUNT)]
+        if self._gate is None:
+            if self._gate_tol is None:
+                self._gate_tol = 0.02 / np.maximum(self._rate_view.min(axis=0), 1e-9)
+            if self._count_view.min() == 0:  # a clock that never sampled is due at once
+                first = (self._count_view == 0).any(axis=0)
+                self._gate = [(-np.inf if first[c] else float(self._next_time_view[:, c].min() - self._gate_tol[c]))
+                              for c in range(CLOCK_COUNT)]  # fmt: skip
+            else:
+                self._gate = (self._next_time_view.min(axis=0) - self._gate_tol).tolist()
+        t = float(self._time_view(signals).max()) if time_hint is None else time_hint + 1e-6
+        g = self._gate
+        return [t >= g[0], t >= g[1], t >= g[2], t >= g[3]]
 
     def _time_view(self, signals: EngineSignals):
         if self._signals_time is not signals.time:
@@ -480,9 +535,10 @@ class Sensors:
         import warp as wp
 
         from wamhand_warp.kernels import sensors as k
+        from wamhand_warp.launch import launch
 
         w, dev, lay = self.world_count, self.device, self.layout
-        wp.launch(
+        launch(
             k._sample_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[
@@ -493,7 +549,7 @@ class Sensors:
             outputs=[self.tactile_pressure, self.tactile_pad_pose],
             device=dev,
         )
-        wp.launch(
+        launch(
             k._integrate_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[

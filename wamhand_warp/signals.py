@@ -83,6 +83,14 @@ def pad_forces(signals: EngineSignals):
     summed over the contact slots; a host-side reduction for records and checks."""
     import numpy as np
 
-    pad = signals.contact_pad.numpy()
-    fn = signals.contact_force_n.numpy()
-    return np.stack([(fn * (pad == p)).sum(axis=1) for p in range(PAD_COUNT)], axis=1)
+    return pad_force_sums(signals.contact_pad.numpy(), signals.contact_force_n.numpy())
+
+
+def pad_force_sums(contact_pad, contact_force_n):
+    """(..., PAD_COUNT) normal force per pad [N] from contact slots (..., MAX_CONTACTS) of pad ids and
+    normal forces (any leading dims: worlds, or time x worlds)."""
+    import numpy as np
+
+    pad = np.asarray(contact_pad)
+    fn = np.asarray(contact_force_n, dtype=np.float64)
+    return np.stack([(fn * (pad == p)).sum(axis=-1) for p in range(PAD_COUNT)], axis=-1)

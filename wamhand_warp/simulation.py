@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
+from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.scene import SceneCfg, SimCfg
 from wamhand_warp.sensors import SensorCfg
 
@@ -51,19 +51,26 @@ def object_in_palm(palm_pose: np.ndarray, object_pose: np.ndarray) -> tuple[np.n
 
 
 class Simulation:
-    """Engine + sensors for ``cfg.sim.world_count`` worlds."""
+    """Engine + sensors + joint servos (holding the initial pose) for ``cfg.sim.world_count`` worlds."""
 
     def __init__(self, cfg: RunCfg):
-        from wamhand_warp.engine import NewtonEngine
+        from wamhand_warp.engine import make_engine
         from wamhand_warp.sensors import Sensors
+        from wamhand_warp.servos import JointServos
 
         self.cfg = cfg
-        self.engine = NewtonEngine(cfg.scene, cfg.sim)
-        self.sensors = Sensors(cfg.sensors, cfg.sim.world_count, device=cfg.sim.device, seed=cfg.sim.seed)
+        self.engine = make_engine(cfg.scene, cfg.sim)
+        self.world_count = w = cfg.sim.world_count
+        ini = self.engine.init
+        self.servos = JointServos(w, ini.hand_q, ini.arm_q, ini.hand_q_ref, device=cfg.sim.device)
+        self.servos.bind(self.engine.signals)
+        self.engine.bind_inputs(self.servos.tau)
+        self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         self.sensors.step(self.engine.signals)
-        self.world_count = cfg.sim.world_count
 
     def step(self) -> None:
+        """One physics step: servos -> engine -> sensors."""
+        self.servos.step()
         self.engine.step()
         self.sensors.step(self.engine.signals)
 
@@ -75,37 +82,30 @@ class Simulation:
 
     def run(self, progress=None) -> dict:
         """Run ``cfg.duration`` seconds; return the record (dict of arrays) and the summary."""
+        from wamhand_warp.rollout import BlockRecorder, Rollout
+        from wamhand_warp.signals import pad_force_sums
+
         cfg = self.cfg
         dt = cfg.sim.dt
         steps = int(round(cfg.duration / dt))
         every = max(1, int(round(1.0 / (cfg.record_rate_hz * dt))))
         s, sn = self.engine.signals, self.sensors
-        rows = {k: [] for k in ("time", "object_in_palm_pos", "true_force", "tactile_force", "ft_wrench",
-                                "wrist_wrench_world", "arm_q", "hand_q", "object_pose", "palm_pose")}  # fmt: skip
         p0, r0 = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-        diverged = np.zeros(self.world_count, dtype=bool)
-        t_start = time.perf_counter()
-        for k in range(steps):
-            self.step()
-            if (k + 1) % every == 0 or k == steps - 1:
-                pos, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-                rows["time"].append(s.time.numpy()[0])
-                rows["object_in_palm_pos"].append(pos)
-                rows["true_force"].append(self.true_pad_forces())
-                rows["tactile_force"].append(sn.tactile_force.numpy().copy())
-                rows["ft_wrench"].append(sn.ft_wrench.numpy().copy())
-                rows["wrist_wrench_world"].append(s.wrist_wrench.numpy().copy())
-                rows["arm_q"].append(s.arm_q.numpy().copy())
-                rows["hand_q"].append(s.hand_q.numpy().copy())
-                rows["object_pose"].append(s.object_pose.numpy().copy())
-                rows["palm_pose"].append(s.palm_pose.numpy().copy())
-                bad = ~np.isfinite(s.object_pose.numpy()).all(axis=1) | (np.abs(s.object_pose.numpy()[:, :3]) > 10).any(axis=1)
-                diverged |= bad
-                if progress is not None:
-                    progress(k + 1, steps, time.perf_counter() - t_start)
-        wall = time.perf_counter() - t_start
-        record = {k: np.asarray(v) for k, v in rows.items()}
-        summary = summarize(record, p0, r0, diverged, wall, cfg)
+        fields = {"contact_pad": s.contact_pad, "contact_force_n": s.contact_force_n, "tactile_force": sn.tactile_force,
+                  "ft_wrench": sn.ft_wrench, "wrist_wrench_world": s.wrist_wrench, "arm_q": s.arm_q, "hand_q": s.hand_q,
+                  "object_pose": s.object_pose, "palm_pose": s.palm_pose}  # fmt: skip
+
+        def derive(b):
+            out = {k: v for k, v in b.items() if k not in ("contact_pad", "contact_force_n")}
+            out["true_force"] = pad_force_sums(b["contact_pad"], b["contact_force_n"])
+            out["object_in_palm_pos"], _ = object_in_palm(b["palm_pose"], b["object_pose"])
+            return out
+
+        rec = BlockRecorder(fields, every, derive=derive)
+        loop = Rollout(self.engine, self.sensors, self.servos, recorders=[rec])
+        out = loop.run(steps, progress=(lambda k, n, wall, bad: progress(k, n, wall)) if progress else None)
+        record = rec.result()
+        summary = summarize(record, p0, r0, loop.diverged, out["wall_time_s"], cfg)
         return {"record": record, "summary": summary}
 
 

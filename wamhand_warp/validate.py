@@ -288,7 +288,12 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     s, dt, data = eng.signals, eng.dt, eng.solver.mj_data
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
-    zero7 = wp.zeros((1, 7), dtype=wp.float32, device=eng.device)
+    from wamhand_warp.servos import JointServos
+
+    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, device=eng.device)
+    servos.bind(eng.signals)
+    eng.bind_inputs(servos.tau)
+    arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
     states, wrenches = [], []
     for k in range(steps):
         t = k * dt
@@ -299,8 +304,9 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
         hr = h0.copy()
         for f, i in enumerate(robot.FINGER_INNER_INDEX):
             hr[i] = 0.6 + 0.4 * math.sin(2 * math.pi * 1.5 * t + f)
-        eng.set_references(wp.array(aq[None].astype(np.float32), dtype=wp.float32, device=eng.device), zero7,
-                           wp.array(hr[None].astype(np.float32), dtype=wp.float32, device=eng.device))  # fmt: skip
+        arm_ref[0] = aq
+        hand_ref[0] = hr
+        servos.step()
         sample = k >= start and k % every == 0
         if sample:
             pre = [a.numpy()[0].astype(np.float64).copy() for a in (s.arm_q, s.arm_qd, s.hand_q, s.hand_qd)]
@@ -660,6 +666,7 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     eng, ini = sim.engine, sim.engine.init
     ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
+    sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
     slip, true_f, est_f, times = 0.0, [], [], []
@@ -667,7 +674,6 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     for k in range(steps):
         sim.step()
         ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
         if (k + 1) % 20 == 0:
             p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
             slip = max(slip, float(np.linalg.norm(p - p0)))

@@ -1,0 +1,406 @@
+"""MuJoCo C engine for any world count on the CPU: Newton's compiled model, one copy per world,
+stepped in parallel over the cores by a small native library (``native/mjbatch.c``).
+
+Newton builds the scene (``ModelBuilder`` from the generated MJCF) and compiles it into one MuJoCo
+model (``SolverMuJoCo``: same MJCF conversion, solver options, solref, no-slip as the Newton path).
+This engine takes that single-world ``mj_model``, makes one copy per world (the per-world physical
+parameters — object mass, friction, table height — are fields of each copy, recomputed with
+``mj_setConst``), keeps one ``mj_data`` per world for the whole run (solver warm start included), and
+steps all worlds with one native call per physics step over a persistent thread pool. The native
+step writes the engine seam (:class:`~wamhand_warp.signals.EngineSignals`) straight into the
+float32 Warp arrays; nothing loops over worlds or contacts in Python.
+
+A world's trajectory depends only on its own model and inputs: it is the same alone, at any place
+in any batch, and with any thread count, bit for bit (``tests/test_mujoco_batch.py``).
+
+The joint servos (:class:`~wamhand_warp.servos.JointServos`) are a stage of the loop; this engine
+reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the push wrench ``(world_count,
+6)`` through pointers bound once (:meth:`bind_inputs`).
+
+The library is compiled at first use with the system C compiler against the mujoco wheel's headers
+and ``libmujoco`` and cached under ``$WAMHAND_CACHE`` (default ``~/.cache/wamhand_warp``), keyed by
+the source and mujoco version.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from wamhand_warp import robot
+from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
+from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
+
+_ABI = 3
+_FLAG_PUSH, _FLAG_BODIES = 1, 2
+WORLD_PARAMS = ("object_mass", "friction", "table_height")
+
+
+# ----------------------------------------------------------------------------------------------
+# native library
+# ----------------------------------------------------------------------------------------------
+
+
+class NativeBuildError(RuntimeError):
+    """The native stepping library could not be compiled (no C compiler, or no mujoco headers)."""
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("WAMHAND_CACHE", Path.home() / ".cache" / "wamhand_warp"))
+
+
+_LIB = None
+
+
+def native_library() -> ctypes.CDLL:
+    """The compiled ``mjbatch`` library (compiled once per source + mujoco version, then cached)."""
+    global _LIB
+    if _LIB is not None:
+        return _LIB
+    import mujoco
+
+    src = resources.files("wamhand_warp").joinpath("native/mjbatch.c").read_bytes()
+    mj_dir = Path(mujoco.__file__).parent
+    libs = sorted(mj_dir.glob("libmujoco.so*")) or sorted(mj_dir.glob("libmujoco*.dylib"))
+    if not libs or not (mj_dir / "include" / "mujoco" / "mujoco.h").exists():
+        raise NativeBuildError(f"mujoco {mujoco.__version__}: no libmujoco / headers in {mj_dir}")
+    key = hashlib.sha256(src + mujoco.__version__.encode() + str(libs[0]).encode()).hexdigest()[:16]
+    out = _cache_dir() / f"mjbatch-{key}.so"
+    if not out.exists():
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+        if cc is None:
+            raise NativeBuildError("no C compiler (cc, gcc or clang) on PATH: install one or use --solver mujoco_warp")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            c_file = Path(tmp) / "mjbatch.c"
+            c_file.write_bytes(src)
+            tmp_out = Path(tmp) / out.name
+            cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", f"-I{mj_dir / 'include'}", str(c_file),
+                   str(libs[0]), f"-Wl,-rpath,{mj_dir}", "-lpthread", "-lm", "-o", str(tmp_out)]  # fmt: skip
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise NativeBuildError(f"compiling mjbatch.c failed: {res.stderr.strip().splitlines()[-1:]}")
+            # atomic: parallel sweep workers may compile at the same time
+            fd, tmp_final = tempfile.mkstemp(dir=out.parent, suffix=".so")
+            os.close(fd)
+            shutil.copyfile(tmp_out, tmp_final)
+            os.replace(tmp_final, out)
+    lib = ctypes.CDLL(str(out))
+    lib.wh_abi.restype = ctypes.c_int
+    if lib.wh_abi() != _ABI:
+        raise NativeBuildError(f"mjbatch ABI {lib.wh_abi()}, expected {_ABI}")
+    lib.wh_create.restype = ctypes.c_void_p
+    lib.wh_create.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    lib.wh_set_io.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.wh_step.restype = ctypes.c_int
+    lib.wh_step.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.wh_refresh.argtypes = [ctypes.c_void_p]
+    lib.wh_destroy.argtypes = [ctypes.c_void_p]
+    lib.wh_export_bodies.argtypes = [ctypes.c_void_p]
+    lib.wh_gather.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    _LIB = lib
+    return lib
+
+
+_P = ctypes.c_void_p
+
+
+class _IO(ctypes.Structure):
+    """Mirror of ``wh_io`` in mjbatch.c (same field order)."""
+
+    _fields_ = [
+        ("arm_qpos", ctypes.c_int * 7), ("arm_dof", ctypes.c_int * 7),
+        ("hand_qpos", ctypes.c_int * 8), ("hand_dof", ctypes.c_int * 8),
+        ("obj_qpos", ctypes.c_int), ("obj_dof", ctypes.c_int),
+        ("palm_body", ctypes.c_int), ("obj_body", ctypes.c_int),
+        ("pad_body", ctypes.c_int * 4),
+        ("body_count", ctypes.c_int), ("bodies", _P), ("geom_role", _P), ("max_contacts", ctypes.c_int),
+        ("tau", _P), ("push", _P),
+        ("time", _P), ("arm_q", _P), ("arm_qd", _P), ("hand_q", _P), ("hand_qd", _P),
+        ("contact_count", _P), ("contact_pad", _P), ("contact_point", _P), ("contact_normal", _P),
+        ("contact_force_n", _P), ("contact_force_t", _P), ("pad_pose", _P), ("wrist_wrench", _P),
+        ("sensor_pose", _P), ("palm_pose", _P), ("object_pose", _P), ("object_twist", _P), ("env_force", _P),
+        ("body_pose", _P), ("status", _P),
+    ]  # fmt: skip
+
+
+def default_thread_count() -> int:
+    """Threads for the physics: ``$WAMHAND_THREADS`` or the cores this process may use."""
+    env = os.environ.get("WAMHAND_THREADS")
+    if env:
+        return max(1, int(env))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# engine
+# ----------------------------------------------------------------------------------------------
+
+
+class MujocoBatchEngine:
+    """N worlds of WAM + BH8-280 + object + table, each a MuJoCo C copy of Newton's compiled model.
+
+    Args:
+        scene: the scene.
+        sim: world count, dt, device (must be "cpu"), ``threads`` (0: all cores).
+    """
+
+    solver_name = "mujoco_c"
+
+    def __init__(self, scene: SceneCfg, sim: SimCfg):
+        import mujoco
+
+        from wamhand_warp.engine import NOSLIP_ITERATIONS, NewtonEngine
+
+        if wp.get_device(sim.device).is_cuda:
+            raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
+        self.scene_cfg = scene
+        self.sim_cfg = sim
+        self.world_count = w = int(sim.world_count)
+        self.device = wp.get_device("cpu")
+        self.dt = float(sim.dt)
+        # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam.
+        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"))
+        self._newton = one
+        self.init: InitialConfiguration = one.init
+        self.body_names = one.body_names
+        solver = one.solver
+        base = solver.mj_model
+        base.opt.timestep = self.dt
+        base.opt.noslip_iterations = NOSLIP_ITERATIONS
+        self._base_model = base
+        layout = _layout(one, base)
+        self._layout = layout
+        self._mj = mujoco
+        self.models = [_copy_model(base) for _ in range(w)]
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        threads = int(getattr(sim, "threads", 0) or 0) or default_thread_count()
+        self.thread_count = max(1, min(threads, w))
+
+        self.signals = EngineSignals.allocate(w, self.device)
+        self.tau = wp.zeros((w, 15), dtype=wp.float32, device=self.device)
+        self.object_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.device)
+        self.status = wp.zeros(w, dtype=wp.int32, device=self.device)
+        self.body_pose = wp.zeros((w, len(self.body_names)), dtype=wp.transform, device=self.device)
+        self._push_active = False
+        self.record_bodies = False
+        self.steps = 0
+        self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
+        self._lib = native_library()
+        self._bodies = np.ascontiguousarray(layout["bodies"], dtype=np.int32)
+        self._roles = np.ascontiguousarray(layout["geom_role"], dtype=np.int32)
+        self._model_ptrs = (ctypes.c_void_p * w)(*[m._address for m in self.models])
+        self._data_ptrs = (ctypes.c_void_p * w)(*[d._address for d in self.datas])
+        self._handle = self._lib.wh_create(w, self._model_ptrs, self._data_ptrs, self.thread_count)
+        self.bind_inputs(self.tau, self.object_wrench)
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------
+    def bind_inputs(self, tau: wp.array, push: wp.array | None = None) -> None:
+        """Read the joint torques ``tau`` (world_count, 15) [arm 7, hand 8] and the push ``push``
+        (world_count, 6) from these arrays at every step (float32, CPU, contiguous; kept alive here)."""
+        for name, arr, cols in (("tau", tau, 15), ("push", push, 6)):
+            if arr is None:
+                continue
+            if arr.device != self.device or arr.dtype != wp.float32 or arr.shape != (self.world_count, cols):
+                raise ValueError(f"{name}: expected a float32 cpu array ({self.world_count}, {cols}), got {arr.dtype} {arr.shape} on {arr.device}")
+            if not arr.is_contiguous:
+                raise ValueError(f"{name}: expected a contiguous array")
+        self.tau = tau
+        if push is not None:
+            self.object_wrench = push
+        self._io = self._make_io()
+        self._lib.wh_set_io(self._handle, ctypes.byref(self._io))
+
+    def _make_io(self) -> _IO:
+        lay, s = self._layout, self.signals
+        io = _IO()
+        io.arm_qpos[:] = lay["arm_qpos"].tolist()
+        io.arm_dof[:] = lay["arm_dof"].tolist()
+        io.hand_qpos[:] = lay["hand_qpos"].tolist()
+        io.hand_dof[:] = lay["hand_dof"].tolist()
+        io.obj_qpos, io.obj_dof = lay["obj_qpos"], lay["obj_dof"]
+        io.palm_body, io.obj_body = lay["palm"], lay["obj"]
+        io.pad_body[:] = lay["pads"].tolist()
+        io.body_count = self._bodies.size
+        io.bodies = self._bodies.ctypes.data
+        io.geom_role = self._roles.ctypes.data
+        io.max_contacts = MAX_CONTACTS
+        io.tau, io.push = self.tau.ptr, self.object_wrench.ptr
+        for name in ("time", "arm_q", "arm_qd", "hand_q", "hand_qd", "contact_count", "contact_pad", "contact_point",
+                     "contact_normal", "contact_force_n", "contact_force_t", "pad_pose", "wrist_wrench", "sensor_pose",
+                     "palm_pose", "object_pose", "object_twist", "env_force"):  # fmt: skip
+            setattr(io, name, getattr(s, name).ptr)
+        io.body_pose = self.body_pose.ptr
+        io.status = self.status.ptr
+        return io
+
+    def close(self) -> None:
+        """Stop the thread pool (also on garbage collection)."""
+        if getattr(self, "_handle", None):
+            self._lib.wh_destroy(self._handle)
+            self._handle = None
+
+    def __del__(self):  # pragma: no cover - interpreter shutdown order
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
+        """Every world back at t = 0; optionally per-world arm joints ``arm_q`` (world_count, 7) and object
+        poses ``object_pose`` (world_count, 4, 4) (the hand keeps its initial joints)."""
+        from wamhand_warp.spatial import matrix_to_quat
+
+        w, lay = self.world_count, self._layout
+        if arm_q is not None:
+            arm_q = np.asarray(arm_q, dtype=np.float64)
+            if arm_q.shape != (w, robot.ARM_DOF_COUNT):
+                raise ValueError(f"arm_q: expected shape ({w}, 7), got {arm_q.shape}")
+        if object_pose is not None:
+            object_pose = np.asarray(object_pose, dtype=np.float64)
+            if object_pose.shape != (w, 4, 4):
+                raise ValueError(f"object_pose: expected shape ({w}, 4, 4), got {object_pose.shape}")
+        ini = self.init
+        for k, d in enumerate(self.datas):
+            self._mj.mj_resetData(self.models[k], d)
+            q = self._qpos0[k].copy()
+            q[lay["arm_qpos"]] = ini.arm_q if arm_q is None else arm_q[k]
+            q[lay["hand_qpos"]] = ini.hand_q
+            o = ini.object_pose if object_pose is None else object_pose[k]
+            x, y, z, qw = matrix_to_quat(o[:3, :3])
+            q[lay["obj_qpos"] : lay["obj_qpos"] + 7] = [*o[:3, 3], qw, x, y, z]
+            d.qpos[:] = q
+        self.status.zero_()
+        self.tau.zero_()
+        self.object_wrench.zero_()
+        self._push_active = False
+        self.steps = 0
+        self._lib.wh_refresh(self._handle)
+
+    def export_body_poses(self) -> None:
+        """Write the current body poses of every world into :attr:`body_pose` (world_count, B) transforms."""
+        self._lib.wh_export_bodies(self._handle)
+
+    def body_poses(self) -> np.ndarray:
+        """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (host copy)."""
+        self._lib.wh_export_bodies(self._handle)
+        return self.body_pose.numpy().reshape(self.world_count, -1, 7).copy()
+
+    # ------------------------------------------------------------------------------------------
+    def set_world_param(self, name: str, values) -> None:
+        """Set a per-world physical parameter (one value per world) in that world's model copy.
+
+        Raises:
+            ValueError: unknown name, wrong length, or a value out of range.
+        """
+        values = np.asarray(values, dtype=np.float64).reshape(-1)
+        if name not in WORLD_PARAMS:
+            raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+        if values.shape[0] != self.world_count:
+            raise ValueError(f"{name}: expected {self.world_count} values (one per world), got {values.shape[0]}")
+        if not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
+        # Newton compiles its float32 model: per-world values are rounded the same way, so a value equal
+        # to the compiled one leaves that world's model untouched (bit for bit)
+        values = values.astype(np.float32).astype(np.float64)
+        lay = self._layout
+        mj = self._mj
+        inertia = lambda m_: np.asarray(object_inertia(m_, self.scene_cfg.object_size), dtype=np.float64)  # noqa: E731
+        for k, m in enumerate(self.models):
+            if name == "object_mass":
+                if m.body_mass[lay["obj"]] == values[k]:
+                    continue
+                m.body_mass[lay["obj"]] = values[k]
+                i = inertia(values[k])
+                m.body_inertia[lay["obj"]] = np.diag(i) if i.ndim == 2 else i
+            elif name == "friction":
+                if np.all(m.geom_friction[lay["object_geoms"], 0] == values[k]):
+                    continue
+                m.geom_friction[lay["object_geoms"], 0] = values[k]
+            else:
+                z = float(np.float32(values[k] - 0.5 * self.scene_cfg.table_size[2]))
+                if m.geom_pos[lay["table_geom"], 2] == z:
+                    continue
+                m.geom_pos[lay["table_geom"], 2] = z
+            # derived constants (subtree masses, inverse weights) of the changed model; mj_setConst
+            # overwrites the state of the data it is given, so it works on a scratch copy
+            mj.mj_setConst(m, mj.MjData(m))
+        self._lib.wh_refresh(self._handle)
+
+    def get_world_param(self, name: str) -> np.ndarray:
+        """(world_count,) current values of a per-world physical parameter."""
+        lay = self._layout
+        if name == "object_mass":
+            return np.array([m.body_mass[lay["obj"]] for m in self.models])
+        if name == "friction":
+            return np.array([m.geom_friction[lay["object_geoms"][0], 0] for m in self.models])
+        if name == "table_height":
+            return np.array([m.geom_pos[lay["table_geom"], 2] + 0.5 * self.scene_cfg.table_size[2] for m in self.models])
+        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+
+    # ------------------------------------------------------------------------------------------
+    def set_object_wrench(self, wrench: wp.array | None = None) -> None:
+        """Apply the push array (bound with :meth:`bind_inputs`, or copied from ``wrench``) from now on."""
+        if wrench is not None and wrench is not self.object_wrench:
+            wp.copy(self.object_wrench, wrench)
+        self._push_active = True
+
+    def step(self) -> int:
+        """Advance every world by ``dt`` (servo torques and push read from the bound arrays); returns
+        the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
+        flags = (_FLAG_PUSH if self._push_active else 0) | (_FLAG_BODIES if self.record_bodies else 0)
+        self.steps += 1
+        return self._lib.wh_step(self._handle, flags)
+
+
+def _copy_model(m):
+    import copy
+
+    return copy.copy(m)
+
+
+def _layout(one, m) -> dict:
+    """MuJoCo indices of the seam's joints, bodies and geoms, from a one-world Newton engine."""
+    solver = one.solver
+    body_map = solver.mjc_body_to_newton.numpy().reshape(-1)[: m.nbody]
+    to_mj_body = {int(b): i for i, b in enumerate(body_map) if b >= 0}
+    geom_map = solver.mjc_geom_to_newton_shape.numpy().reshape(-1)[: m.ngeom]
+    geom_role = np.where(geom_map >= 0, one._shape_role[np.maximum(geom_map, 0)], -1).astype(np.int32)
+    jnt_map = solver.mjc_jnt_to_newton_jnt.numpy().reshape(-1)[: m.njnt]
+    newton_q_start = one.model.joint_q_start.numpy()
+    q_to_mj = {int(newton_q_start[jnt_map[j]]): (int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)}
+    from wamhand_warp.engine import ROLE_ENV, ROLE_OBJECT
+
+    table = int(one._table_shape[0])
+    table_geom = [g for g in range(m.ngeom) if int(geom_map[g]) == table]
+    return {
+        "arm_qpos": np.array([q_to_mj[int(i)][0] for i in one._arm_qi[0]]),
+        "arm_dof": np.array([q_to_mj[int(i)][1] for i in one._arm_qi[0]]),
+        "hand_qpos": np.array([q_to_mj[int(i)][0] for i in one._hand_qi[0]]),
+        "hand_dof": np.array([q_to_mj[int(i)][1] for i in one._hand_qi[0]]),
+        "obj_qpos": q_to_mj[int(one._obj_qi[0, 0])][0],
+        "obj_dof": q_to_mj[int(one._obj_qi[0, 0])][1],
+        "palm": to_mj_body[int(one._palm_body[0])],
+        "obj": to_mj_body[int(one._object_body[0])],
+        "pads": np.array([to_mj_body[int(b)] for b in one._pad_body[0]]),
+        "bodies": np.array([to_mj_body.get(int(b), -1) for b in one._world_bodies[0]]),
+        "geom_role": geom_role,
+        "object_geoms": np.nonzero(geom_role == ROLE_OBJECT)[0],
+        "env_geoms": np.nonzero(geom_role == ROLE_ENV)[0],
+        "table_geom": table_geom[0] if table_geom else -1,
+    }

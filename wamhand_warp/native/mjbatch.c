@@ -1,0 +1,396 @@
+/* Batched MuJoCo C stepping of the wamhand scene: every world on its own mjModel / mjData, in
+ * parallel over a persistent pool of threads, one call per physics step for all worlds.
+ *
+ * Each world keeps its own mjData between calls (solver warm start included), so a world's
+ * trajectory depends only on its own model and inputs: the same alone, at any place in any batch
+ * and with any thread count, bit for bit.
+ *
+ * Per step and world (the pipeline Newton's SolverMuJoCo uses for its observables):
+ *   inputs (float32 rows of the Warp arrays) -> qfrc_applied, xfrc_applied
+ *   mj_forward -> mj_rnePostConstraint -> export contacts, wrist wrench, table force
+ *   mj_implicit (implicit-fast Euler) -> mj_kinematics -> export joints and poses
+ * and writes the engine seam (wamhand_warp/signals.py) straight into the float32 Warp arrays whose
+ * pointers the io struct holds. Nothing here is a Python object; the caller keeps the buffers alive.
+ *
+ * Compiled at first use by wamhand_warp/mujoco_batch.py against the mujoco wheel's headers and
+ * libmujoco, cached by source hash.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#if defined(__SSE__) || defined(__x86_64__)
+#include <xmmintrin.h>
+/* Floating-point control is per thread (the caller's may have flush-to-zero / denormals-are-zero
+ * set by another library, the pool's threads do not): every world is stepped under the same
+ * IEEE default control word, so its result does not depend on which thread stepped it. */
+#define WH_FP_BEGIN unsigned int wh_csr_saved = _mm_getcsr(); _mm_setcsr(0x1F80);
+#define WH_FP_END _mm_setcsr(wh_csr_saved);
+#else
+#define WH_FP_BEGIN
+#define WH_FP_END
+#endif
+
+#define WH_MAX_THREADS 64
+#define WH_PADS 4
+#define WH_ABI 3
+
+enum { ROLE_PAD_F1 = 0, ROLE_PAD_PALM = 3, ROLE_HAND = 4, ROLE_OBJECT = 5, ROLE_ENV = 6 };
+
+typedef struct {
+  /* layout of one world (identical in every world's model) */
+  int arm_qpos[7], arm_dof[7];
+  int hand_qpos[8], hand_dof[8];
+  int obj_qpos, obj_dof;
+  int palm_body, obj_body;
+  int pad_body[WH_PADS];
+  int body_count;
+  const int* bodies;    /* (body_count,) MuJoCo body ids of the recorded bodies, -1: none */
+  const int* geom_role; /* (ngeom,) ROLE_* or -1 */
+  int max_contacts;
+
+  /* inputs, rows of world_count */
+  const float* tau;   /* (W, 15): arm 7, hand 8 [N m] */
+  const float* push;  /* (W, 6): force, torque at the object COM, world [N, N m] */
+
+  /* outputs (float32 unless said), rows of world_count */
+  float* time;            /* (W,) */
+  float* arm_q;           /* (W, 7) */
+  float* arm_qd;          /* (W, 7) */
+  float* hand_q;          /* (W, 8) */
+  float* hand_qd;         /* (W, 8) */
+  int32_t* contact_count; /* (W,) */
+  int32_t* contact_pad;   /* (W, C) */
+  float* contact_point;   /* (W, C, 3) */
+  float* contact_normal;  /* (W, C, 3) */
+  float* contact_force_n; /* (W, C) */
+  float* contact_force_t; /* (W, C, 3) */
+  float* pad_pose;        /* (W, 4, 7) p, q xyzw */
+  float* wrist_wrench;    /* (W, 6) */
+  float* sensor_pose;     /* (W, 7) */
+  float* palm_pose;       /* (W, 7) */
+  float* object_pose;     /* (W, 7) */
+  float* object_twist;    /* (W, 6) */
+  float* env_force;       /* (W,) */
+  float* body_pose;       /* (W, B, 7), written when flags & WH_BODIES */
+  int32_t* status;        /* (W,) 0 ok, 1 diverged (frozen from then on) */
+} wh_io;
+
+enum { WH_PUSH = 1, WH_BODIES = 2 };
+
+typedef struct wh_batch {
+  int n;
+  mjModel** m;
+  mjData** d;
+  const wh_io* io;
+  int flags;
+  /* pool */
+  int nthread;
+  pthread_t threads[WH_MAX_THREADS];
+  pthread_mutex_t mu;
+  pthread_cond_t start_cv, done_cv;
+  long generation;
+  int busy;
+  int quit;
+  atomic_int next;
+} wh_batch;
+
+static void pose7(float* out, const mjtNum* pos, const mjtNum* quat) {
+  out[0] = (float)pos[0];
+  out[1] = (float)pos[1];
+  out[2] = (float)pos[2];
+  out[3] = (float)quat[1];
+  out[4] = (float)quat[2];
+  out[5] = (float)quat[3];
+  out[6] = (float)quat[0];
+}
+
+static int finite_state(const mjModel* m, const mjData* d) {
+  for (int i = 0; i < m->nq; i++)
+    if (!isfinite(d->qpos[i])) return 0;
+  for (int i = 0; i < m->nv; i++)
+    if (!isfinite(d->qvel[i]) || fabs(d->qvel[i]) > 1e4) return 0;
+  return 1;
+}
+
+static void export_forces(const wh_io* io, int w, const mjModel* m, mjData* d) {
+  /* wrist wrench: cfrc_int[palm] = [torque about subtree_com(root), force] of the parent on the hand */
+  const mjtNum* cf = d->cfrc_int + 6 * io->palm_body;
+  const mjtNum* c = d->subtree_com + 3 * m->body_rootid[io->palm_body];
+  const mjtNum* s = d->xpos + 3 * io->palm_body;
+  mjtNum r[3] = {c[0] - s[0], c[1] - s[1], c[2] - s[2]};
+  mjtNum f[3] = {cf[3], cf[4], cf[5]};
+  mjtNum ms[3] = {cf[0] + r[1] * f[2] - r[2] * f[1], cf[1] + r[2] * f[0] - r[0] * f[2],
+                  cf[2] + r[0] * f[1] - r[1] * f[0]};
+  float* ww = io->wrist_wrench + 6 * w;
+  for (int k = 0; k < 3; k++) {
+    ww[k] = (float)(-f[k]);
+    ww[3 + k] = (float)(-ms[k]);
+  }
+  /* hand-object contacts into slots; table / floor on the object summed */
+  const int cap = io->max_contacts;
+  int32_t* pads = io->contact_pad + (size_t)cap * w;
+  float* pts = io->contact_point + (size_t)3 * cap * w;
+  float* nrm = io->contact_normal + (size_t)3 * cap * w;
+  float* fn_out = io->contact_force_n + (size_t)cap * w;
+  float* ft_out = io->contact_force_t + (size_t)3 * cap * w;
+  for (int k = 0; k < cap; k++) pads[k] = -1;
+  memset(pts, 0, sizeof(float) * 3 * cap);
+  memset(nrm, 0, sizeof(float) * 3 * cap);
+  memset(fn_out, 0, sizeof(float) * cap);
+  memset(ft_out, 0, sizeof(float) * 3 * cap);
+  int slot = 0;
+  double env = 0.0;
+  const int* role = io->geom_role;
+  for (int i = 0; i < d->ncon; i++) {
+    const mjContact* con = d->contact + i;
+    int r1 = role[con->geom[0]], r2 = role[con->geom[1]];
+    int hand1 = r1 >= 0 && r1 <= ROLE_HAND && r2 == ROLE_OBJECT;
+    int hand2 = r2 >= 0 && r2 <= ROLE_HAND && r1 == ROLE_OBJECT;
+    int env_pair = (r1 == ROLE_OBJECT && r2 == ROLE_ENV) || (r1 == ROLE_ENV && r2 == ROLE_OBJECT);
+    if (!(hand1 || hand2 || env_pair)) continue;
+    mjtNum force[6];
+    mj_contactForce(m, d, i, force);
+    const mjtNum* fr = con->frame; /* rows: normal, tangent 1, tangent 2 */
+    mjtNum f2[3];                  /* force on geom 2, world */
+    for (int j = 0; j < 3; j++) f2[j] = force[0] * fr[j] + force[1] * fr[3 + j] + force[2] * fr[6 + j];
+    const mjtNum* n = fr;
+    if (env_pair) {
+      env += fabs(f2[0] * n[0] + f2[1] * n[1] + f2[2] * n[2]);
+      continue;
+    }
+    mjtNum fo[3], no[3], p[3];
+    int pad;
+    if (hand1) {
+      for (int j = 0; j < 3; j++) {
+        fo[j] = f2[j];
+        no[j] = n[j];
+        p[j] = con->pos[j] - 0.5 * con->dist * n[j];
+      }
+      pad = r1;
+    } else {
+      for (int j = 0; j < 3; j++) {
+        fo[j] = -f2[j];
+        no[j] = -n[j];
+        p[j] = con->pos[j] + 0.5 * con->dist * n[j];
+      }
+      pad = r2;
+    }
+    mjtNum fnv = fo[0] * no[0] + fo[1] * no[1] + fo[2] * no[2];
+    if (fnv <= 0.0 || slot >= cap) continue;
+    pads[slot] = pad == ROLE_HAND ? -1 : pad;
+    for (int j = 0; j < 3; j++) {
+      pts[3 * slot + j] = (float)p[j];
+      nrm[3 * slot + j] = (float)no[j];
+      ft_out[3 * slot + j] = (float)(fo[j] - fnv * no[j]);
+    }
+    fn_out[slot] = (float)fnv;
+    slot++;
+  }
+  io->contact_count[w] = slot;
+  io->env_force[w] = (float)env;
+}
+
+static void export_state(const wh_io* io, int w, const mjModel* m, const mjData* d, int bodies) {
+  (void)m;
+  io->time[w] = (float)d->time;
+  for (int k = 0; k < 7; k++) {
+    io->arm_q[7 * w + k] = (float)d->qpos[io->arm_qpos[k]];
+    io->arm_qd[7 * w + k] = (float)d->qvel[io->arm_dof[k]];
+  }
+  for (int k = 0; k < 8; k++) {
+    io->hand_q[8 * w + k] = (float)d->qpos[io->hand_qpos[k]];
+    io->hand_qd[8 * w + k] = (float)d->qvel[io->hand_dof[k]];
+  }
+  for (int k = 0; k < WH_PADS; k++) {
+    int b = io->pad_body[k];
+    pose7(io->pad_pose + (size_t)7 * (WH_PADS * w + k), d->xpos + 3 * b, d->xquat + 4 * b);
+  }
+  int pb = io->palm_body, ob = io->obj_body;
+  pose7(io->palm_pose + 7 * w, d->xpos + 3 * pb, d->xquat + 4 * pb);
+  memcpy(io->sensor_pose + 7 * w, io->palm_pose + 7 * w, 7 * sizeof(float));
+  pose7(io->object_pose + 7 * w, d->xpos + 3 * ob, d->xquat + 4 * ob);
+  /* free joint qvel: linear velocity of the body origin (world), angular velocity (body frame) */
+  const mjtNum* v = d->qvel + io->obj_dof;
+  const mjtNum* R = d->xmat + 9 * ob;
+  float* tw = io->object_twist + 6 * w;
+  for (int k = 0; k < 3; k++) {
+    tw[k] = (float)v[k];
+    tw[3 + k] = (float)(R[3 * k] * v[3] + R[3 * k + 1] * v[4] + R[3 * k + 2] * v[5]);
+  }
+  if (bodies && io->body_pose) {
+    float* out = io->body_pose + (size_t)7 * io->body_count * w;
+    for (int k = 0; k < io->body_count; k++) {
+      int b = io->bodies[k];
+      if (b < 0) {
+        memset(out + 7 * k, 0, 7 * sizeof(float));
+        out[7 * k + 6] = 1.0f;
+      } else {
+        pose7(out + 7 * k, d->xpos + 3 * b, d->xquat + 4 * b);
+      }
+    }
+  }
+}
+
+static void mark_diverged(const wh_io* io, int w) {
+  io->status[w] = 1;
+  for (int k = 0; k < 7; k++) io->object_pose[7 * w + k] = NAN;
+}
+
+static void step_world(wh_batch* b, int w) {
+  const wh_io* io = b->io;
+  if (io->status[w] != 0) return; /* a diverged world is frozen; the others go on */
+  const mjModel* m = b->m[w];
+  mjData* d = b->d[w];
+  const float* tau = io->tau + 15 * w;
+  for (int k = 0; k < 7; k++) d->qfrc_applied[io->arm_dof[k]] = tau[k];
+  for (int k = 0; k < 8; k++) d->qfrc_applied[io->hand_dof[k]] = tau[7 + k];
+  mjtNum* xf = d->xfrc_applied + 6 * io->obj_body;
+  if (b->flags & WH_PUSH) {
+    for (int k = 0; k < 6; k++) xf[k] = io->push[6 * w + k];
+  } else {
+    for (int k = 0; k < 6; k++) xf[k] = 0.0;
+  }
+  mj_forward(m, d);
+  mj_rnePostConstraint(m, d);
+  export_forces(io, w, m, d);
+  mj_implicit(m, d);
+  mj_kinematics(m, d);
+  if (!finite_state(m, d)) {
+    mark_diverged(io, w);
+    return;
+  }
+  export_state(io, w, m, d, b->flags & WH_BODIES);
+}
+
+static void run_share(wh_batch* b) {
+  int w;
+  WH_FP_BEGIN
+  while ((w = atomic_fetch_add(&b->next, 1)) < b->n) step_world(b, w);
+  WH_FP_END
+}
+
+static void* worker(void* arg) {
+  wh_batch* b = (wh_batch*)arg;
+  long seen = 0;
+  for (;;) {
+    pthread_mutex_lock(&b->mu);
+    while (!b->quit && b->generation == seen) pthread_cond_wait(&b->start_cv, &b->mu);
+    if (b->quit) {
+      pthread_mutex_unlock(&b->mu);
+      return NULL;
+    }
+    seen = b->generation;
+    pthread_mutex_unlock(&b->mu);
+    run_share(b);
+    pthread_mutex_lock(&b->mu);
+    if (--b->busy == 0) pthread_cond_signal(&b->done_cv);
+    pthread_mutex_unlock(&b->mu);
+  }
+}
+
+int wh_abi(void) { return WH_ABI; }
+
+wh_batch* wh_create(int n, mjModel** models, mjData** datas, int nthread) {
+  wh_batch* b = (wh_batch*)calloc(1, sizeof(wh_batch));
+  if (!b) return NULL;
+  b->n = n;
+  b->m = (mjModel**)malloc(sizeof(mjModel*) * n);
+  b->d = (mjData**)malloc(sizeof(mjData*) * n);
+  memcpy(b->m, models, sizeof(mjModel*) * n);
+  memcpy(b->d, datas, sizeof(mjData*) * n);
+  if (nthread > n) nthread = n;
+  if (nthread > WH_MAX_THREADS) nthread = WH_MAX_THREADS;
+  if (nthread < 1) nthread = 1;
+  b->nthread = nthread;
+  pthread_mutex_init(&b->mu, NULL);
+  pthread_cond_init(&b->start_cv, NULL);
+  pthread_cond_init(&b->done_cv, NULL);
+  /* the calling thread is worker 0 */
+  for (int t = 1; t < nthread; t++) pthread_create(&b->threads[t], NULL, worker, b);
+  return b;
+}
+
+void wh_set_io(wh_batch* b, const wh_io* io) { b->io = io; }
+
+/* Step every world once. Returns the number of worlds flagged diverged. */
+int wh_step(wh_batch* b, int flags) {
+  b->flags = flags;
+  atomic_store(&b->next, 0);
+  if (b->nthread > 1) {
+    pthread_mutex_lock(&b->mu);
+    b->busy = b->nthread - 1;
+    b->generation++;
+    pthread_cond_broadcast(&b->start_cv);
+    pthread_mutex_unlock(&b->mu);
+    run_share(b);
+    pthread_mutex_lock(&b->mu);
+    while (b->busy > 0) pthread_cond_wait(&b->done_cv, &b->mu);
+    pthread_mutex_unlock(&b->mu);
+  } else {
+    run_share(b);
+  }
+  int bad = 0;
+  for (int w = 0; w < b->n; w++) bad += b->io->status[w] != 0;
+  return bad;
+}
+
+/* Forward kinematics and export of every world without stepping (after a reset). */
+void wh_refresh(wh_batch* b) {
+  const wh_io* io = b->io;
+  WH_FP_BEGIN
+  for (int w = 0; w < b->n; w++) {
+    mj_forward(b->m[w], b->d[w]);
+    mj_rnePostConstraint(b->m[w], b->d[w]);
+    export_forces(io, w, b->m[w], b->d[w]);
+    export_state(io, w, b->m[w], b->d[w], 1);
+  }
+  WH_FP_END
+}
+
+/* Body poses of every world from the current kinematics (for recording). */
+void wh_export_bodies(wh_batch* b) {
+  const wh_io* io = b->io;
+  for (int w = 0; w < b->n; w++) {
+    float* out = io->body_pose + (size_t)7 * io->body_count * w;
+    const mjData* d = b->d[w];
+    for (int k = 0; k < io->body_count; k++) {
+      int id = io->bodies[k];
+      if (id < 0) {
+        memset(out + 7 * k, 0, 7 * sizeof(float));
+        out[7 * k + 6] = 1.0f;
+      } else {
+        pose7(out + 7 * k, d->xpos + 3 * id, d->xquat + 4 * id);
+      }
+    }
+  }
+}
+
+void wh_destroy(wh_batch* b) {
+  if (!b) return;
+  pthread_mutex_lock(&b->mu);
+  b->quit = 1;
+  pthread_cond_broadcast(&b->start_cv);
+  pthread_mutex_unlock(&b->mu);
+  for (int t = 1; t < b->nthread; t++) pthread_join(b->threads[t], NULL);
+  pthread_mutex_destroy(&b->mu);
+  pthread_cond_destroy(&b->start_cv);
+  pthread_cond_destroy(&b->done_cv);
+  free(b->m);
+  free(b->d);
+  free(b);
+}
+
+/* Copy n (pointer, size) pieces back to back into dst: one record row of a recorder. */
+void wh_gather(int n, void* const* src, const size_t* nbytes, void* dst) {
+  char* o = (char*)dst;
+  for (int i = 0; i < n; i++) {
+    memcpy(o, src[i], nbytes[i]);
+    o += nbytes[i];
+  }
+}
