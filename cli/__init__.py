@@ -258,27 +258,45 @@ def sweep(
 @app.command()
 def bench(
     world_counts: str = typer.Option("1,16,64,256", "--world-counts", help="Comma-separated world counts."),
-    steps: int = typer.Option(200, "--steps", help="Timed steps per repeat."),
+    steps: int = typer.Option(500, "--steps", help="Timed physics steps per repeat."),
     repeats: int = typer.Option(3, "--repeats", help="Repeats (the median is reported)."),
-    device: str = typer.Option("cpu", "--device"),
-    solver: str = typer.Option("auto", "--solver"),
+    threads: int = typer.Option(0, "--threads", help="Physics threads of the mujoco_c engine (0: all cores)."),
+    mode: str = typer.Option("both", "--mode", help="sim, closed or both (sim only and closed loop)."),
+    out: Path | None = typer.Option(None, "--out", help="Folder for bench.md (table), bench.png (plot), bench.json."),
 ) -> None:
-    """Measure env-steps/s of the bare scene (grasp at rest) and a plain MuJoCo C baseline, same run."""
+    """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed
+    loop, with the same-run single-core mj_step baseline and each loop stage's share."""
     try:
         counts = [int(c) for c in world_counts.split(",") if c.strip()]
     except ValueError:
         _fail(f"world-counts: expected comma-separated integers, got {world_counts!r}")
-    if not counts or min(counts) < 1:
-        _fail(f"world-counts: expected integers >= 1, got {world_counts!r}")
-    if steps < 1 or repeats < 1:
-        _fail(f"steps/repeats: expected >= 1, got {steps}/{repeats}")
+    if not counts or min(counts) < 1 or max(counts) > 4096:
+        _fail(f"world-counts: expected integers 1..4096, got {world_counts!r}")
+    if not (1 <= steps <= 100_000) or not (1 <= repeats <= 100):
+        _fail(f"steps/repeats: expected 1..100000 steps and 1..100 repeats, got {steps}/{repeats}")
+    if not 0 <= threads <= 1024:
+        _fail(f"threads: expected 0..1024, got {threads}")
+    modes = {"sim": ("sim",), "closed": ("closed",), "both": ("sim", "closed")}.get(mode)
+    if modes is None:
+        _fail(f"mode: expected sim, closed or both, got {mode!r}")
+    if out is not None:
+        try:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            probe = Path(out) / ".write-test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            _fail(f"out: cannot write into {str(out)!r} ({exc.strerror or exc})")
     _quiet_warp()
-    from wamhand_warp.bench import run_bench
+    import json
 
-    try:
-        run_bench(counts, steps=steps, repeats=repeats, device=device, solver=solver, echo=typer.echo)
-    except ValueError as exc:
-        _fail(str(exc))
+    from wamhand_warp.bench import run_bench, write_report
+
+    result = run_bench(counts, steps=steps, repeats=repeats, threads=threads, modes=modes, echo=typer.echo)
+    if out is not None:
+        paths = write_report(result, out)
+        (Path(out) / "bench.json").write_text(json.dumps(result, indent=2, default=float))
+        typer.echo(f"wrote {', '.join(str(p) for p in paths)}")
 
 
 @app.command()

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,7 +82,7 @@ class ExperimentCfg:
 class CaseStudy:
     """Builds the worlds of an :class:`ExperimentCfg` and runs the case study."""
 
-    def __init__(self, cfg: ExperimentCfg, world_params: dict[str, np.ndarray] | None = None):
+    def __init__(self, cfg: ExperimentCfg, world_params: dict[str, np.ndarray] | None = None, noise_keys=None):
         import warp as wp
 
         from wamhand_warp import scenario as sc
@@ -97,6 +98,8 @@ class CaseStudy:
         self.scene_cfg = scene
         self.engine = make_engine(scene, cfg.sim)
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
+        if noise_keys is not None:  # before the first sample: a world's noise never depends on its index
+            self.sensors.set_noise_keys(np.asarray(noise_keys, dtype=np.int64))
         ini = self.engine.init
         rnd = sc.world_randomization(cfg.scenario, w, cfg.sim.seed)
         arm_q0 = np.tile(ini.arm_q, (w, 1))
@@ -469,6 +472,27 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
     return out
 
 
+#: Samples per time series in the figures (40 s at 100 Hz).
+FIGURE_POINTS = 4000
+
+
+def _thin(record: dict, max_points: int) -> dict:
+    """The record with every time series (first axis = time) taken every k-th sample, k the smallest
+    stride that leaves <= ``max_points`` samples."""
+    t = np.asarray(record.get("time", np.zeros(0)))
+    n = t.shape[0]
+    k = max(1, -(-n // max_points))
+    if k == 1:
+        return record
+    return {key: (v[::k] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n else v) for key, v in record.items()}
+
+
+def _figures_child(record: dict, out: Path, phases: dict) -> None:
+    from wamhand_warp.figures import write_figures
+
+    write_figures(record, out, world=0, phases=phases)
+
+
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None) -> list[Path]:
     """config.toml, manifest.json, summary.json, timeseries.npz, figures/*.png, recording.rrd."""
     from wamhand_warp.config import config_hash, dump_toml
@@ -480,12 +504,30 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     summary = result["summary"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     record = result["record"]
+    # The figures (matplotlib, the slowest output) are drawn in a forked process from a copy of the
+    # record thinned to <= FIGURE_POINTS samples (more than a figure's pixels), while this process
+    # writes the time series and the recording.
+    fig_record = _thin(record, FIGURE_POINTS)
+    child = None
+    if hasattr(os, "fork"):
+        import multiprocessing
+
+        child = multiprocessing.get_context("fork").Process(
+            target=_figures_child, args=(fig_record, out, result["phases"]), daemon=True)
+        child.start()
+    else:
+        write_figures(fig_record, out, world=0, phases=result["phases"])
     np.savez_compressed(out / "timeseries.npz", **record)
-    paths = write_figures(record, out, world=0, phases=result["phases"])
+    paths = []
     if rerun and "body_q" in record:
         from wamhand_warp.recording import write_recording
 
         paths.append(write_recording(record, out / "recording.rrd", mjcf_text, world=0, phases=result["phases"]))
+    if child is not None:
+        child.join()
+        if child.exitcode != 0:
+            raise RuntimeError(f"figures: drawing failed (exit code {child.exitcode})")
+    paths = sorted((out / "figures").glob("*.png")) + paths
     write_manifest(out, cfg_hash=config_hash(cfg), seed=cfg.sim.seed, device=cfg.sim.device, wall_time_s=summary["wall_time_s"],
                    extra={"solver": summary["solver"], "world_count": summary["world_count"]})  # fmt: skip
     return paths
@@ -541,7 +583,7 @@ def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], ke
         if bad:
             raise ValueError(f"variant {i}: {', '.join(bad)} cannot vary per world; allowed: {', '.join(sorted(allowed))}")
     cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=n))
-    case = CaseStudy(cfg)
+    case = CaseStudy(cfg, noise_keys=keys)
     for path, target in PER_WORLD_PATHS.items():
         values = [cfgmod.get_path(v, path) for v in variant_cfgs]
         if all(np.array_equal(np.asarray(x), np.asarray(cfgmod.get_path(base, path))) for x in values):
@@ -553,8 +595,6 @@ def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], ke
     ]
     case.pushes = sc.stack_profiles(profiles)
     case.desired_forces = np.asarray([v.scenario.desired_normal_forces for v in variant_cfgs], dtype=np.float32)
-    if keys is not None:
-        case.sensors.set_noise_keys(np.asarray(keys, dtype=np.int64))
     return case
 
 
