@@ -68,6 +68,15 @@ class Simulation:
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         self.sensors.step(self.engine.signals)
 
+    def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
+        """Every world back at t = 0 (optionally per-world arm joints (W, 7) and object poses (W, 4, 4));
+        the servos hold the new arm pose; the sensors restart."""
+        self.engine.reset(arm_q=arm_q, object_pose=object_pose)
+        hold = np.tile(self.engine.init.arm_q, (self.world_count, 1)) if arm_q is None else np.asarray(arm_q)
+        self.servos.arm_q_hold.assign(hold.astype(np.float32))
+        self.sensors.reset()
+        self.sensors.step(self.engine.signals)
+
     def step(self) -> None:
         """One physics step: servos -> engine -> sensors."""
         self.servos.step()

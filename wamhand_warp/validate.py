@@ -280,12 +280,12 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     import warp as wp
 
     from wamhand_warp.clik import arm_kinematics
-    from wamhand_warp.engine import NewtonEngine
     from wamhand_warp.hand_model import compute_hand_model
+    from wamhand_warp.mujoco_batch import MujocoBatchEngine
     from wamhand_warp.scene import SceneCfg, SimCfg
 
-    eng = NewtonEngine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu", solver="mujoco_cpu"))
-    s, dt, data = eng.signals, eng.dt, eng.solver.mj_data
+    eng = MujocoBatchEngine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu", solver="mujoco_c"))
+    s, dt, data = eng.signals, eng.dt, eng.datas[0]
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
     from wamhand_warp.servos import JointServos
@@ -358,8 +358,7 @@ def check_ft_sensor(rng, orientations=3, settle_steps=1500) -> list[CheckResult]
         q = eng.init.arm_q.copy()
         if k > 0:
             q[4:7] += rng.uniform(-1.0, 1.0, 3)
-        eng.reset(arm_q=q[None])
-        sim.sensors.reset()
+        sim.reset(arm_q=q[None])
         for _ in range(settle_steps):
             sim.step()
         sensor = s.sensor_pose.numpy()[0].astype(np.float64)
