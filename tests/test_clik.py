@@ -232,7 +232,7 @@ def test_step_matches_numpy_reference(device):
     rng = np.random.default_rng(20)
     w = 64
     cfg = ClikCfg()
-    clik = Clik(w, cfg, device=device)
+    clik = Clik(cfg, w, device=device)
     q_arm = rng.uniform(robot.WAM_JOINT_LOWER + 0.2, robot.WAM_JOINT_UPPER - 0.2, (w, 7))
     q_arm[:4, 1:] = 0.0  # near the straight-up singularity: damped worlds
     q_arm[:4, 3] = rng.uniform(0.02, 0.1, 4)
@@ -309,7 +309,7 @@ def test_task_errors_follow_second_order_dynamics(device):
     rng = np.random.default_rng(21)
     w = 3
     kv, ke = 15.0, 100.0
-    clik = Clik(w, ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), device=device)
+    clik = Clik(ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), w, device=device)
     q_arm = well_conditioned_arm(rng, w)
     q_inner = rng.uniform(0.5, 1.5, (w, 3))
     clik.reset(q_arm, _hand(q_inner))
@@ -372,7 +372,7 @@ def test_null_space_velocity_decays_at_ks(device):
     rng = np.random.default_rng(22)
     w = 3
     ks = np.array([2.0, 4.0, 8.0])
-    clik = Clik(w, ClikCfg(ks=1.0), device=device)
+    clik = Clik(ClikCfg(ks=1.0), w, device=device)
     clik.set_gains(ks=ks)
     q_arm = well_conditioned_arm(rng, w, w_min=0.05)
     q_inner = rng.uniform(0.5, 1.5, (w, 3))
@@ -397,7 +397,7 @@ def test_task_unaffected_by_null_space_term(device):
     rng = np.random.default_rng(23)
     q_arm = np.repeat(well_conditioned_arm(rng, 1, w_min=0.05), 3, axis=0)
     q_inner = np.full((3, 3), 1.0)
-    clik = Clik(3, ClikCfg(kv=(20.0,) * 9, ke=(150.0,) * 9), device=device)
+    clik = Clik(ClikCfg(kv=(20.0,) * 9, ke=(150.0,) * 9), 3, device=device)
     clik.set_gains(ks=np.array([1.0, 10.0, 3.0]))
     clik.reset(q_arm, _hand(q_inner))
     qd = null_space_start(rng, q_arm, speed=0.4)
@@ -418,7 +418,7 @@ def test_damping_bounds_acceleration_at_singularity(device):
     """Check that at q = 0 (arm straight up) the damped J^+ keeps |qdd| <= |u| / (2 lambda_max)."""
     w = 2
     cfg = ClikCfg(kv=(20.0,) * 9, ke=(100.0,) * 9)
-    clik = Clik(w, cfg, device=device)
+    clik = Clik(cfg, w, device=device)
     clik.reset(np.zeros((w, 7)), _hand(np.ones((w, 3))))
     refs = hold_pose_refs(np.zeros((w, 7)), np.ones((w, 3)), device)
     refs.pose[0, :3] += [0.0, 0.0, 0.05]  # beyond reach along the stretched arm
@@ -441,7 +441,7 @@ def test_damping_bounds_acceleration_at_singularity(device):
 def test_joint_limits_respected(device):
     """Check q_r stays inside the stops minus the margin and the velocity into the stop is zeroed."""
     cfg = ClikCfg(arm_limit_margin=0.05)
-    clik = Clik(2, cfg, device=device)
+    clik = Clik(cfg, 2, device=device)
     q_arm = np.array([[2.5, 0.3, 0.2, 1.0, 0.1, 0.3, 0.2], [0.2, 0.3, 0.2, 1.0, 0.1, 0.3, -2.9]])
     q_inner = np.array([[0.05, 1, 1], [2.40, 1, 1]])
     clik.reset(q_arm, _hand(q_inner))
@@ -471,7 +471,7 @@ def test_reference_quaternion_sign_is_irrelevant(device):
     q_arm = well_conditioned_arm(rng, 2)
     q_arm[1] = q_arm[0]
     q_inner = np.ones((2, 3))
-    clik = Clik(2, device=device)
+    clik = Clik(ClikCfg(), 2, device=device)
     clik.reset(q_arm, _hand(q_inner))
     refs = hold_pose_refs(q_arm, q_inner, device)
     r = quat_xyzw_matrix(refs.pose[0, 3:])
@@ -492,7 +492,7 @@ def test_world_independence(device):
     q_inner = np.ones((5, 3))
     outs = []
     for bump in (0.0, 0.01):
-        clik = Clik(5, device=device)
+        clik = Clik(ClikCfg(), 5, device=device)
         clik.reset(q_arm, _hand(q_inner))
         refs = hold_pose_refs(q_arm, q_inner, device)
         refs.pose[3, 1] += bump
@@ -526,7 +526,7 @@ def test_config_validation(kwargs, match):
 
 def test_runtime_validation(device):
     """Reject bad per-world gains and wrong-shaped inputs with a ValueError naming them."""
-    clik = Clik(2, device=device)
+    clik = Clik(ClikCfg(), 2, device=device)
     with pytest.raises(ValueError, match=r"kv: expected shape \(9,\) or \(2, 9\), got \(8,\)"):
         clik.set_gains(kv=np.ones(8))
     with pytest.raises(ValueError, match=r"ks: expected finite values > 0"):

@@ -346,7 +346,7 @@ def test_h_comp_is_the_paper_formula(device):
     # the matrix-free path used when the matrices are skipped gives the same h_comp
     inputs = [t.kernel_inputs() for t in trajs]
     w = len(trajs)
-    model = HandModel(w, device=device)
+    model = HandModel(None, w, device=device)
     stack = lambda k: np.stack([d[k] for d in inputs]).astype(np.float32)  # noqa: E731
     arr = lambda k, n: wp.array(stack(k).reshape(w, n), device=device)  # noqa: E731
     pose = np.concatenate([stack("palm_pos"), stack("palm_quat_xyzw")], 1)
@@ -392,7 +392,7 @@ def test_palm_state_from_arm(device):
     q = rng.uniform(robot.WAM_JOINT_LOWER, robot.WAM_JOINT_UPPER, (w, 7))
     qd = rng.normal(size=(w, 7))
     qdd = rng.normal(size=(w, 7)) * 3.0
-    model = HandModel(w, device=device)
+    model = HandModel(None, w, device=device)
     arr = lambda x: wp.array(x.astype(np.float32), device=device)  # noqa: E731
     r_base = exp_so3(np.array([0.2, -0.1, 0.7]))
     qb = quat_from_rot(r_base)
@@ -463,7 +463,7 @@ def test_config_validation(kwargs, match):
 
 def test_step_validation(device):
     """Reject wrong-shaped inputs with a ValueError naming the array and the expected shape."""
-    model = HandModel(2, device=device)
+    model = HandModel(None, 2, device=device)
     good = wp.zeros((2, 8), dtype=wp.float32, device=device)
     bad = wp.zeros((2, 7), dtype=wp.float32, device=device)
     with pytest.raises(ValueError, match=r"hand_qd: expected shape \(2, 8\), got \(2, 7\)"):
@@ -471,4 +471,4 @@ def test_step_validation(device):
     with pytest.raises(ValueError, match=r"full: expected a bool or shape \(2,\)"):
         model.set_compensation(np.ones(3, dtype=bool))
     with pytest.raises(ValueError, match="world_count: expected an int >= 1"):
-        HandModel(0, device=device)
+        HandModel(None, 0, device=device)

@@ -125,7 +125,7 @@ class Clik:
         device: Warp device.
     """
 
-    def __init__(self, world_count: int, cfg: ClikCfg | None = None, *, device=None) -> None:
+    def __init__(self, cfg: ClikCfg | None, world_count: int, *, device=None) -> None:
         if not isinstance(world_count, int) or world_count < 1:
             raise ValueError(f"world_count: expected an int >= 1, got {world_count!r}")
         self.cfg = cfg if cfg is not None else ClikCfg()

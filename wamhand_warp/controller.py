@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import warp as wp
@@ -60,6 +61,7 @@ from wamhand_warp.kernels.controller import (
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
 H_COMP_MODES = ("static", "full")
+HCompMode = Literal["static", "full"]
 #: Wrist impedance of the case study (ESTIMATE, the paper gives no numbers): compliant along x and z
 #: (40 N/m: pressing the object on the table, 0.25 m short of the planned descent, takes ~10 N, and the
 #: last 0.15 m of planned x on the table ~6 N, under the table's friction, so the object does not
@@ -107,7 +109,7 @@ class ControllerCfg:
     """Rate of the arm loop (F/T, impedance, CLIK) [Hz], > 0."""
     hand_rate_hz: float = 100.0
     """Rate of the hand loop (grasp model, planner, hand references) [Hz], > 0, <= arm_rate_hz."""
-    h_comp_mode: str = "static"
+    h_comp_mode: HCompMode = "static"
     """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
     normal_force_threshold: float = 0.2
     """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
@@ -252,9 +254,9 @@ class ArmHandController:
         self.grasp = GraspModel(cfg.grasp, w, device=d)
         self.planner = FingerPlanner(cfg.planner, w, device=d)
         self.impedance = WristImpedance(cfg.impedance, w, device=d)
-        self.clik = Clik(w, cfg.clik, device=d)
+        self.clik = Clik(cfg.clik, w, device=d)
         hm_cfg = dataclasses.replace(cfg.hand_model, compensation=cfg.h_comp_mode)
-        self.hand_model = HandModel(w, hm_cfg, max_contacts=_FINGERS, device=d)
+        self.hand_model = HandModel(hm_cfg, w, max_contacts=_FINGERS, device=d)
 
         # Nominal grasp geometry in W (see the module docstring).
         fk = finger_kinematics(hand_q0, device=d)

@@ -136,8 +136,8 @@ class HandModel:
 
     def __init__(
         self,
+        cfg: HandModelCfg | None,
         world_count: int,
-        cfg: HandModelCfg | None = None,
         *,
         max_contacts: int = signals.MAX_CONTACTS,
         device=None,
@@ -319,7 +319,7 @@ def compute_hand_model(
     quat = batch(palm_quat_xyzw, 4)
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     n_contacts = 0 if contact_point is None else np.asarray(contact_point).shape[-2]
-    model = HandModel(w, cfg, max_contacts=n_contacts, device=device)
+    model = HandModel(cfg, w, max_contacts=n_contacts, device=device)
     model.set_compensation(bool(full))
     pose = wp.array(np.concatenate([batch(pos, 3), quat], axis=1), dtype=wp.transform, device=device)
     arrays = {

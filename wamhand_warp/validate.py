@@ -539,7 +539,7 @@ def check_clik() -> list[CheckResult]:
     q_inner = np.array([[0.8, 1.0, 1.2]])
     # task error decay
     kv, ke = 15.0, 100.0
-    clik = Clik(1, ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), device="cpu")
+    clik = Clik(ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), 1, device="cpu")
     refs, kwargs = _clik_refs(q_arm, q_inner)
     clik.reset(q_arm, refs["hand_q"])
     e_pos = np.array([0.01, -0.006, 0.008])
@@ -572,7 +572,7 @@ def check_clik() -> list[CheckResult]:
     )
     # null-space velocity decay
     ks = 4.0
-    clik = Clik(1, ClikCfg(ks=ks), device="cpu")
+    clik = Clik(ClikCfg(ks=ks), 1, device="cpu")
     clik.reset(q_arm, refs["hand_q"])
     rng = np.random.default_rng(22)
     jac = _w_jacobian_np(q_arm[0])
