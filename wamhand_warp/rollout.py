@@ -227,6 +227,14 @@ class Rollout:
             self.diverged |= new
             self.diverged_at[new] = t
 
+    def _event_steps(self, dt: float) -> dict[int, list[Event]]:
+        """Step index -> events that fire after it (the first step whose end time is >= the event's)."""
+        out: dict[int, list[Event]] = {}
+        for ev in self.events:
+            k = int(math.ceil(ev.time / dt - 1e-6)) - 1
+            out.setdefault(max(k, 0), []).append(ev)
+        return out
+
     def run(self, steps: int, *, progress=None, progress_every: int = 100, should_stop=None, profile: bool = False) -> dict:
         """Step ``steps`` times; returns ``{"wall_time_s", "steps", "interrupted", "diverged"}``.
 
@@ -241,10 +249,7 @@ class Rollout:
         dt = eng.dt
         times = (np.arange(steps) + 1) * dt
         block_len = self.block_len
-        event_steps: dict[int, list[Event]] = {}
-        for ev in self.events:
-            k = int(math.ceil(ev.time / dt - 1e-6)) - 1
-            event_steps.setdefault(max(k, 0), []).append(ev)
+        event_steps = self._event_steps(dt)
         rec_every = [r.every for r in self.recorders]
         health_every = max(1, int(round(0.01 / dt)))  # every 10 ms (the C engine freezes a diverged world at once)
         inputs = self.inputs
@@ -296,6 +301,7 @@ class Rollout:
         signals, dt, block_len = eng.signals, eng.dt, self.block_len
         times = (np.arange(steps) + 1) * dt
         acc = dict.fromkeys(("inputs", "servos", "engine", "sensors", "controller", "record"), 0.0)
+        event_steps = self._event_steps(dt)
         clock = time.perf_counter
         t_start = clock()
         for k in range(steps):
@@ -311,7 +317,11 @@ class Rollout:
             t2 = clock()
             eng.step()
             t3 = clock()
-            sens.step(signals)
+            sens.step(signals, float(times[k]))
+            evs = event_steps.get(k)
+            if evs is not None:
+                for ev in evs:
+                    ev.action()
             t4 = clock()
             if ctl is not None:
                 ctl.step(sens, float(times[k]), des)

@@ -1,0 +1,39 @@
+"""Stage shares of the closed loop over a whole case study (default 40 s), any world count.
+
+    python benchmarks/bench_case_study.py [world_count] [duration_s]
+
+Prints wall time, env-steps/s and the share of each loop stage (inputs, servos, engine, sensors,
+controller, record), timed with Rollout.run(profile=True) (events included).
+"""
+
+import sys
+import time
+
+from wamhand_warp.experiment import CaseStudy, ExperimentCfg, _DesiredTrajectory, _PersonPush
+from wamhand_warp.rollout import Rollout
+from wamhand_warp.scene import SimCfg
+
+
+def main() -> None:
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 1
+    duration = float(sys.argv[2]) if len(sys.argv) > 2 else 40.0
+    cfg = ExperimentCfg(duration=duration, record_scene=n <= 4, record_rate_hz=500.0 if n == 1 else 100.0,
+                        sim=SimCfg(world_count=n))  # fmt: skip
+    t0 = time.perf_counter()
+    case = CaseStudy(cfg)
+    build = time.perf_counter() - t0
+    case._traj = _DesiredTrajectory(case)
+    inputs = [case._traj] + ([_PersonPush(case)] if cfg.scenario.push_enabled else [])
+    every = max(1, round(1.0 / (cfg.record_rate_hz * cfg.sim.dt)))
+    loop = Rollout(case.engine, case.sensors, case.servos, case.controller, desired=case.desired, inputs=inputs,
+                   events=case.events(), recorders=[case.recorder(every, cfg.record_scene and n <= 4)])  # fmt: skip
+    steps = round(duration / cfg.sim.dt)
+    out = loop.run(steps, profile=True)
+    wall = out["wall_time_s"]
+    print(f"N={n} duration {duration} s: build {build:.1f} s, loop {wall:.2f} s, {n * steps / wall:,.0f} env-steps/s")
+    for k, v in out["stage_s"].items():
+        print(f"  {k:10s} {v:7.3f} s  {100 * v / wall:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
