@@ -34,7 +34,9 @@ ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 class NewtonEngine:
     """N worlds of WAM + BH8-280 + object + table in one Newton model, stepped together."""
 
-    def __init__(self, scene: SceneCfg, sim: SimCfg):
+    def __init__(self, scene: SceneCfg, sim: SimCfg, *, compile_only: bool = False):
+        """``compile_only``: build and compile the model (and the index tables) only, no stepping
+        state (what :class:`~wamhand_warp.mujoco_batch.MujocoBatchEngine` takes from Newton)."""
         import newton
 
         self.scene_cfg = scene
@@ -79,6 +81,8 @@ class NewtonEngine:
             self.solver.mj_model.opt.noslip_iterations = NOSLIP_ITERATIONS
         else:
             self.solver.mjw_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+        if compile_only:
+            return
         self.state_0 = self.model.state()
         self.state_1 = self.model.state()
         self.control = self.model.control()

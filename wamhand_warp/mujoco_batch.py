@@ -173,7 +173,7 @@ class MujocoBatchEngine:
         self.device = wp.get_device("cpu")
         self.dt = float(sim.dt)
         # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam.
-        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"))
+        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
         self._newton = one
         self.init: InitialConfiguration = one.init
         self.body_names = one.body_names

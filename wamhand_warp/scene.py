@@ -8,6 +8,8 @@ centre (paper Fig. 2). The Newton model itself is built by :mod:`wamhand_warp.en
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from typing import Literal
 from dataclasses import dataclass, field
@@ -153,7 +155,13 @@ def base_pose(cfg: SceneCfg) -> np.ndarray:
 
 
 def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
-    """Arm pose with the palm at ``cfg.palm_position`` facing down, fingers touching the object."""
+    """Arm pose with the palm at ``cfg.palm_position`` facing down, fingers touching the object
+    (the set-up IK, ~1 s, is solved once per scene config per process; a copy is returned)."""
+    return copy.deepcopy(_initial_configuration(cfg))
+
+
+@functools.lru_cache(maxsize=64)
+def _initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     target = np.eye(4)
     # W z points down; W x along the world x rotated by palm_yaw.
     target[:3, :3] = robot.rot_z(cfg.palm_yaw) @ np.diag([1.0, -1.0, -1.0])
