@@ -23,9 +23,11 @@ from typer.core import HAS_RICH, TyperGroup
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
-Solver = Literal["auto", "mujoco_cpu", "mujoco_warp"]
+#: The closed sets of the options (kept here, not imported, so that `wamhand --help` stays instant;
+#: the config's own Literal types validate the same values).
+Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
 Mode = Literal["grid", "random"]
-BenchDevice = Literal["cpu", "cuda", "cuda:0", "cuda:1", "cuda:2", "cuda:3"]
+BenchMode = Literal["sim", "closed", "both"]
 
 
 def _h(text: str) -> str:
@@ -202,7 +204,7 @@ def run(
     device: str | None = typer.Option(None, "--device", help=_h('Warp device: "cpu" or "cuda:0".')),
     world_count: int | None = typer.Option(None, "--world-count", help=_h("N copies (randomized if scenario.randomize).")),
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
-    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: MuJoCo C for one world on the CPU, else mujoco_warp).")),
+    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
@@ -238,7 +240,7 @@ def run(
     with _StopFlag() as stop:
         # the time series go to disk as they are made (chunk by chunk): a crash keeps what was flushed
         with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
-            result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, recorder=ts)
+            result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
             if "body_names" in result["record"]:
                 ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
         interrupted = bool(result["summary"].get("interrupted"))
@@ -255,7 +257,7 @@ def run(
         raise typer.Exit(code=EXIT_FAILED)
 
 
-def _run_with_progress(fn, duration: float, dt: float, should_stop=None, recorder=None):
+def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=None):
     if not sys.stdout.isatty():  # a log or a pipe: plain lines (a progress bar would print nothing until the end)
         state = {"next": 0.0}
         step_s = max(0.5, duration / 20)
@@ -266,7 +268,7 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None, recorde
                 state["next"] = t + step_s
                 typer.echo(f"sim {t:.2f} / {duration:g} s  RTF {t / max(wall, 1e-9):.2f}  diverged {diverged}", err=True)
 
-        return fn(progress=plain, should_stop=should_stop, recorder=recorder)
+        return fn(progress=plain, should_stop=should_stop, sink=sink)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     columns = (TextColumn("sim {task.fields[sim]:6.2f} / {task.fields[total_s]:.1f} s"), BarColumn(),
@@ -279,7 +281,7 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None, recorde
                 t = done * dt
                 bar.update(task, completed=done, sim=t, rtf=t / max(wall, 1e-9), bad=diverged)
 
-        return fn(progress=progress, should_stop=should_stop, recorder=recorder)
+        return fn(progress=progress, should_stop=should_stop, sink=sink)
 
 
 def _fmt(value, scale: float = 1.0, spec: str = ".2f") -> str:
@@ -542,33 +544,43 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
 @app.command()
 def bench(
     world_counts: str = typer.Option("1,16,64,256", "--world-counts", help=_h("Comma-separated world counts.")),
-    steps: int = typer.Option(200, "--steps", help=_h("Timed steps per repeat.")),
+    steps: int = typer.Option(500, "--steps", help=_h("Timed physics steps per repeat.")),
     repeats: int = typer.Option(3, "--repeats", help=_h("Repeats (the median is reported).")),
-    device: BenchDevice = typer.Option("cpu", "--device", help=_h("Warp device.")),
-    solver: Solver = typer.Option("auto", "--solver", help=_h("Engine (auto: MuJoCo C for one world on the CPU, else mujoco_warp).")),
+    threads: int = typer.Option(0, "--threads", help=_h("Physics threads of the mujoco_c engine (0: all cores).")),
+    mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop) or both.")),
+    out: str | None = typer.Option(None, "--out", help=_h("Folder for bench.md (table), bench.png (plot), bench.json.")),
 ) -> None:
-    """Measure env-steps/s of the bare scene (grasp at rest) and a plain MuJoCo C baseline, same run."""
+    """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed
+    loop, with the same-run single-core mj_step baseline and each loop stage's share."""
     from wamhand_warp import limits
 
     try:
         counts = [int(c) for c in world_counts.split(",") if c.strip()]
     except ValueError:
         _fail(f"world-counts: expected comma-separated integers, got {world_counts!r}")
-    if not counts or min(counts) < 1:
-        _fail(f"world-counts: expected integers >= 1, got {world_counts!r}")
-    if steps < 1 or repeats < 1:
-        _fail(f"steps/repeats: expected >= 1, got {steps}/{repeats}")
+    if not counts or min(counts) < 1 or max(counts) > 4096:
+        _fail(f"world-counts: expected integers 1..4096, got {world_counts!r}")
+    if not (1 <= steps <= 100_000) or not (1 <= repeats <= 100):
+        _fail(f"steps/repeats: expected 1..100000 steps and 1..100 repeats, got {steps}/{repeats}")
+    if not 0 <= threads <= 1024:
+        _fail(f"threads: expected 0..1024, got {threads}")
+    modes = {"sim": ("sim",), "closed": ("closed",), "both": ("sim", "closed")}[mode]
     try:
         limits.check_memory("world-counts", max(counts), limits.bench_bytes(max(counts)))
+        if out is not None:
+            out = limits.check_out_dir(out, "out", must_be_empty=False)
     except ValueError as exc:
         _fail(str(exc))
     _quiet_warp()
-    from wamhand_warp.bench import run_bench
+    import json
 
-    try:
-        run_bench(counts, steps=steps, repeats=repeats, device=device, solver=solver, echo=typer.echo)
-    except ValueError as exc:
-        _fail(str(exc))
+    from wamhand_warp.bench import run_bench, write_report
+
+    result = run_bench(counts, steps=steps, repeats=repeats, threads=threads, modes=modes, echo=typer.echo)
+    if out is not None:
+        paths = write_report(result, out)
+        (Path(out) / "bench.json").write_text(json.dumps(result, indent=2, default=float))
+        typer.echo(f"wrote {', '.join(str(p) for p in paths)}")
 
 
 @app.command()

@@ -90,8 +90,9 @@ CASES = [
     (["bench", "--world-counts", HUGE], "world-counts"),
     (["bench", "--world-counts", "a,b"], "world-counts"),
     (["bench", "--steps", "0"], "steps"),
-    (["bench", "--device", "tpu"], "--device"),
-    (["bench", "--solver", "x"], "--solver"),
+    (["bench", "--mode", "bogus"], "--mode"),
+    (["bench", "--threads", "-1"], "threads"),
+    (["bench", "--out", "/proc/x"], "out"),
     (["view", "{tmp}/missing"], "folder"),
     (["config", "show", "no_such_key_anywhere"], "config show"),
 ]

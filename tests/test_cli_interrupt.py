@@ -143,14 +143,28 @@ def _replay_check(tmp_path, chunk_size):
 
 
 def test_replay_reproduces_a_row_bit_for_bit(tmp_path):
-    """Replay row 1 of a sweep (chunks of 1, MuJoCo C): a run folder whose metrics equal the row's."""
-    _replay_check(tmp_path, 1)
+    """Replay row 1 of a sweep in chunks of 2 (mujoco_c), by its chunk and alone as one world: both
+    give metrics equal to the row's, bit for bit (a variant does not depend on its batch)."""
+    out = _replay_check(tmp_path, 2)
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1", "--alone",
+                          "--out", str(tmp_path / "alone")], cwd=tmp_path, env=ENV, text=True, capture_output=True,
+                         timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "metrics equal the row bit for bit" in res.stdout, res.stdout
+    assert _strict_json(tmp_path / "alone" / "summary.json")["replay"]["batch_worlds"] == 1
 
 
 @pytest.mark.slow
-def test_replay_of_a_batched_row_is_bit_for_bit(tmp_path):
+def test_replay_of_a_mujoco_warp_row_is_bit_for_bit(tmp_path):
     """Replay row 1 of a 2-world mujoco_warp chunk (its chunk rerun): metrics equal the row's."""
-    _replay_check(tmp_path, 2)
+    out = tmp_path / "sw"
+    args = ["sweep", "--param", "friction=[0.5,0.9]", "--duration", "0.2", "--chunk-size", "2", "--set",
+            "sim.solver=mujoco_warp", "--out", str(out)]  # fmt: skip
+    assert subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, capture_output=True,
+                          timeout=600).returncode == 0  # fmt: skip
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1"], cwd=tmp_path,
+                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+    assert res.returncode == 0 and "metrics equal the row bit for bit" in res.stdout, res.stdout + res.stderr
 
 
 @pytest.mark.slow

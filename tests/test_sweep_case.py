@@ -38,10 +38,11 @@ def test_a_randomized_start_yaw_is_refused_before_work():
 
 
 def test_every_chunk_of_a_sweep_uses_one_solver():
-    """Resolve 'auto' once for the chunk size: a last chunk of 1 world still runs mujoco_warp."""
+    """Resolve 'auto' once for the sweep: every chunk, also a last shorter one, runs that solver."""
     base = ExperimentCfg()
-    assert sweep_case.chunk_base(base, 64).sim.solver == "mujoco_warp"
-    assert sweep_case.chunk_base(base, 1).sim.solver == "mujoco_cpu"
+    assert sweep_case.chunk_base(base, 64).sim.solver == sweep_case.chunk_base(base, 1).sim.solver == "mujoco_c"
+    cuda = config.apply_overrides(base, ["sim.device=cuda:0"])
+    assert sweep_case.chunk_base(cuda, 1).sim.solver == "mujoco_warp"
     assert sweep_case.chunk_base(base, 8).record_rate_hz == sweep_case.SWEEP_RECORD_RATE_HZ
 
 
@@ -52,15 +53,3 @@ def test_success_figure_title_says_what_the_runs_covered(duration, text):
     """Title a 2 s sweep's success figure as a grasp-only result, not grasp-and-transport."""
     base = dataclasses.replace(ExperimentCfg(), duration=duration)
     assert text in sweep_case.success_title(base, "friction")
-
-
-def test_chunks_of_one_world_that_vary_the_mass_avoid_the_mujoco_c_mass_update():
-    """Run 1-world chunks that set the object mass per world on mujoco_warp (MuJoCo C's per-world mass
-    update loses the object); refuse an explicit mujoco_cpu for them."""
-    base = ExperimentCfg()
-    assert sweep_case.sweep_solver(base, 1, ("friction",)) == "mujoco_cpu"
-    assert sweep_case.sweep_solver(base, 1, ("object_mass",)) == "mujoco_warp"
-    assert sweep_case.sweep_solver(_randomized_base(), 1) == "mujoco_warp"
-    explicit = config.apply_overrides(base, ["sim.solver=mujoco_cpu"])
-    with pytest.raises(ValueError, match="sim.solver: 'mujoco_cpu' cannot vary the object mass"):
-        sweep_case.sweep_solver(explicit, 1, ("object_mass",))

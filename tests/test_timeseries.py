@@ -63,3 +63,19 @@ def test_bad_samples_are_refused(tmp_path):
             w.append(_sample(1, w=4))
         with pytest.raises(ValueError, match="sample keys changed"):
             w.append({"time": 1.0})
+
+
+def test_blocks_and_samples_give_the_same_file(tmp_path):
+    """Write blocks of 100 samples (the run loop's block recorder): same arrays, labels and units."""
+    samples = [_sample(k) for k in range(250)]
+    with timeseries.TimeseriesWriter(tmp_path / "b.h5", chunk_samples=64) as w:
+        for i in range(0, 250, 100):
+            w.append_block({k: np.stack([np.asarray(s[k]) for s in samples[i : i + 100]]) for k in samples[0]})
+        assert w.samples == 250
+    back = timeseries.read(tmp_path / "b.h5")
+    np.testing.assert_array_equal(back["object_pose"], np.stack([s["object_pose"] for s in samples]))
+    with h5py.File(tmp_path / "b.h5") as f:
+        assert [d.label for d in f["true_force"].dims] == ["time", "world", "pad"] and f["true_force"].attrs["units"] == "N"
+    with pytest.raises(ValueError, match="one length along time"):
+        with timeseries.TimeseriesWriter(tmp_path / "c.h5") as w:
+            w.append_block({"time": np.zeros(3), "true_force": np.zeros((2, 1, 4))})

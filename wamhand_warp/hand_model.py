@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+
 from wamhand_warp import robot, signals
 from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import hand_model as k
+from wamhand_warp.launch import launch as _launch
 
 __all__ = [
     "BODY_COUNT",
@@ -134,8 +136,8 @@ class HandModel:
 
     def __init__(
         self,
+        cfg: HandModelCfg | None,
         world_count: int,
-        cfg: HandModelCfg | None = None,
         *,
         max_contacts: int = signals.MAX_CONTACTS,
         device=None,
@@ -201,7 +203,7 @@ class HandModel:
             _check_array(name, arr, (w, robot.ARM_DOF_COUNT), wp.float32)
         base = self._identity_base if base_pose is None else base_pose
         _check_array("base_pose", base, (w,), wp.transform)
-        wp.launch(
+        _launch(
             k._compute_palm_state_kernel,
             dim=w,
             inputs=[base, arm_q, arm_qd, arm_qdd],
@@ -256,7 +258,7 @@ class HandModel:
             n = contact_point.shape[1] if contact_point.ndim == 2 else -1
             _check_array("contact_point", contact_point, (w, n), wp.vec3)
             _check_array("contact_force", contact_force, (w, n), wp.vec3)
-        wp.launch(
+        _launch(
             k._compute_hand_dynamics_kernel,
             dim=w,
             inputs=[
@@ -317,7 +319,7 @@ def compute_hand_model(
     quat = batch(palm_quat_xyzw, 4)
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     n_contacts = 0 if contact_point is None else np.asarray(contact_point).shape[-2]
-    model = HandModel(w, cfg, max_contacts=n_contacts, device=device)
+    model = HandModel(cfg, w, max_contacts=n_contacts, device=device)
     model.set_compensation(bool(full))
     pose = wp.array(np.concatenate([batch(pos, 3), quat], axis=1), dtype=wp.transform, device=device)
     arrays = {

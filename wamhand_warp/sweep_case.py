@@ -36,21 +36,10 @@ def varies_mass(base, names=()) -> bool:
 
 
 def sweep_solver(base, chunk_size: int, names=()) -> str:
-    """The concrete solver of every chunk of a sweep (``auto`` resolved for ``chunk_size`` worlds).
-
-    ``auto`` with chunks of one CPU world would be MuJoCo C; when the variants set the object mass per
-    world it is mujoco_warp instead: the engine's per-world mass update on the MuJoCo C path loses the
-    object (measured: object_mass 0.216 kg, 0.2 s: slip 1.89 m on mujoco_cpu, 0.6 mm on mujoco_warp
-    and in a plain run with that mass), a bug of the engine layer reported to its owner.
-    """
+    """The concrete solver of every chunk of a sweep (``auto`` resolved once, so that a last, shorter
+    chunk runs on the same engine as the others)."""
     sim = dataclasses.replace(base.sim, world_count=chunk_size)
-    solver = sim.resolved_solver()
-    if solver == "mujoco_cpu" and varies_mass(base, names):
-        if base.sim.solver == "mujoco_cpu":
-            raise ValueError("sim.solver: 'mujoco_cpu' cannot vary the object mass per world (engine bug: the object "
-                             "is lost); use auto or mujoco_warp")  # fmt: skip
-        solver = "mujoco_warp"
-    return solver
+    return sim.resolved_solver()
 
 
 def chunk_base(base, chunk_size: int, names=()):

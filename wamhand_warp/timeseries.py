@@ -98,6 +98,31 @@ class TimeseriesWriter:
         if self._pending >= self.chunk_samples:
             self.flush()
 
+    def append_block(self, block: Mapping[str, Any]) -> None:
+        """A block of samples (``{key: (n, ...) array}``, the same ``n`` for every key), written at once:
+        the run loop's block recorder calls this as each block is made."""
+        if self._file is None:
+            raise ValueError("timeseries: append after close")
+        arrays = {k: np.asarray(v) for k, v in block.items()}
+        sizes = {a.shape[0] if a.ndim else -1 for a in arrays.values()}
+        if len(sizes) != 1 or -1 in sizes:
+            raise ValueError(f"timeseries: a block needs arrays of one length along time, got {sorted(sizes)}")
+        self.flush()
+        n = sizes.pop()
+        if self._shapes and set(arrays) != set(self._shapes):
+            raise ValueError(f"timeseries: block keys changed: expected {sorted(self._shapes)}, got {sorted(arrays)}")
+        n0 = self.samples
+        for key, arr in arrays.items():
+            if key not in self._shapes:
+                self._create(key, arr[0] if n else np.zeros(arr.shape[1:], arr.dtype))
+            elif arr.shape[1:] != self._shapes[key][0]:
+                raise ValueError(f"timeseries: {key}: expected shape {self._shapes[key][0]}, got {arr.shape[1:]}")
+            ds = self._file[key]
+            ds.resize(n0 + n, axis=0)
+            ds[n0:] = arr.astype(self._shapes[key][1], copy=False)
+        self.samples += n
+        self._file.flush()
+
     def _create(self, key: str, arr: np.ndarray) -> None:
         dims, unit = _layout(key, arr.ndim + 1, self.layout)
         dtype = arr.dtype if arr.dtype != np.float16 else np.float32

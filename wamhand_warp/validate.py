@@ -280,15 +280,20 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     import warp as wp
 
     from wamhand_warp.clik import arm_kinematics
-    from wamhand_warp.engine import NewtonEngine
     from wamhand_warp.hand_model import compute_hand_model
+    from wamhand_warp.mujoco_batch import MujocoBatchEngine
     from wamhand_warp.scene import SceneCfg, SimCfg
 
-    eng = NewtonEngine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu", solver="mujoco_cpu"))
-    s, dt, data = eng.signals, eng.dt, eng.solver.mj_data
+    eng = MujocoBatchEngine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu", solver="mujoco_c"))
+    s, dt, data = eng.signals, eng.dt, eng.datas[0]
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
-    zero7 = wp.zeros((1, 7), dtype=wp.float32, device=eng.device)
+    from wamhand_warp.servos import JointServos
+
+    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, device=eng.device)
+    servos.bind(eng.signals)
+    eng.bind_inputs(servos.tau)
+    arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
     states, wrenches = [], []
     for k in range(steps):
         t = k * dt
@@ -299,8 +304,9 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
         hr = h0.copy()
         for f, i in enumerate(robot.FINGER_INNER_INDEX):
             hr[i] = 0.6 + 0.4 * math.sin(2 * math.pi * 1.5 * t + f)
-        eng.set_references(wp.array(aq[None].astype(np.float32), dtype=wp.float32, device=eng.device), zero7,
-                           wp.array(hr[None].astype(np.float32), dtype=wp.float32, device=eng.device))  # fmt: skip
+        arm_ref[0] = aq
+        hand_ref[0] = hr
+        servos.step()
         sample = k >= start and k % every == 0
         if sample:
             pre = [a.numpy()[0].astype(np.float64).copy() for a in (s.arm_q, s.arm_qd, s.hand_q, s.hand_qd)]
@@ -352,8 +358,7 @@ def check_ft_sensor(rng, orientations=3, settle_steps=1500) -> list[CheckResult]
         q = eng.init.arm_q.copy()
         if k > 0:
             q[4:7] += rng.uniform(-1.0, 1.0, 3)
-        eng.reset(arm_q=q[None])
-        sim.sensors.reset()
+        sim.reset(arm_q=q[None])
         for _ in range(settle_steps):
             sim.step()
         sensor = s.sensor_pose.numpy()[0].astype(np.float64)
@@ -534,7 +539,7 @@ def check_clik() -> list[CheckResult]:
     q_inner = np.array([[0.8, 1.0, 1.2]])
     # task error decay
     kv, ke = 15.0, 100.0
-    clik = Clik(1, ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), device="cpu")
+    clik = Clik(ClikCfg(kv=(kv,) * 9, ke=(ke,) * 9, ks=5.0), 1, device="cpu")
     refs, kwargs = _clik_refs(q_arm, q_inner)
     clik.reset(q_arm, refs["hand_q"])
     e_pos = np.array([0.01, -0.006, 0.008])
@@ -567,7 +572,7 @@ def check_clik() -> list[CheckResult]:
     )
     # null-space velocity decay
     ks = 4.0
-    clik = Clik(1, ClikCfg(ks=ks), device="cpu")
+    clik = Clik(ClikCfg(ks=ks), 1, device="cpu")
     clik.reset(q_arm, refs["hand_q"])
     rng = np.random.default_rng(22)
     jac = _w_jacobian_np(q_arm[0])
@@ -660,6 +665,7 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     eng, ini = sim.engine, sim.engine.init
     ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
+    sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
     slip, true_f, est_f, times = 0.0, [], [], []
@@ -667,7 +673,6 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     for k in range(steps):
         sim.step()
         ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
         if (k + 1) % 20 == 0:
             p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
             slip = max(slip, float(np.linalg.norm(p - p0)))
