@@ -29,12 +29,12 @@ RECORD_BYTES_PER_WORLD_SAMPLE = 450
 #: Extra bytes per world-sample when the scene is recorded (body poses, 32 contact slots, 4 x 24 tactile
 #: cells; only for world counts <= 4).
 SCENE_BYTES_PER_WORLD_SAMPLE = 3000
-#: Copies of the time series alive at the peak (the per-sample list, the stacked arrays, the summary's
-#: intermediates of the same size).
+#: Copies of the time series alive at the peak (the recorded blocks, their concatenation, the summary's
+#: intermediates). Measured on mujoco_c, 32 worlds, 2 s -> 8 s: +109 MB = 1.1 kB per world-sample (2.5 x).
 RECORD_COPIES = 3
-#: Engine + sensors + controller state per world [B]: mujoco_warp's per-world data (contact and
-#: constraint buffers, Jacobians) dominates. Measured (peak RSS, `wamhand run --duration 2`, CPU):
-#: 575 MB at 2 worlds, 693 MB at 32 worlds; less the time series, 2.6 MB per world; rounded up.
+#: Engine + sensors + controller state per world [B]. Measured (peak RSS, `wamhand run --duration 2`,
+#: CPU): mujoco_warp 575 MB at 2 worlds, 693 MB at 32 (2.6 MB per world less the time series);
+#: mujoco_c 507 / 560 MB (0.6 MB per world). The larger, rounded up.
 ENGINE_BYTES_PER_WORLD = 3 * 1024**2
 #: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B]
 #: (measured ~0.55 GB; rounded up).
