@@ -148,6 +148,14 @@ HAND_J = (1.0, 1.0, -1.0)
 
 #: Outer joint = inner joint / 3 before TorqueSwitch breakaway (motor ratios 125 : 375).
 FINGER_COUPLING = 1.0 / 3.0
+#: TorqueSwitch breakaway torque at the inner joint [N m]. ESTIMATE (not published; set by a Belleville
+#: preload): 1.5 N m, i.e. the 15 N active fingertip force at 0.1 m from the inner joint (facts 2.4).
+TORQUESWITCH_BREAKAWAY_TORQUE = 1.5
+#: Outer-joint servo when the TorqueSwitch is a servo law (wamhand_warp.torqueswitch) [N m/rad, N m s/rad].
+#: ESTIMATE: the outer worm is not backdrivable either; 20 N m/rad keeps the outer link within 1 deg under
+#: a 10 N pad force (0.3 N m) and is stable at dt = 1 ms with the outer link's 2.8e-4 kg m^2 (kd ~ critical).
+OUTER_SERVO_KP = 20.0
+OUTER_SERVO_KD = 0.12
 #: Joint ranges [rad]: spread 0..pi, inner 0..140 deg, outer 0..48 deg.
 SPREAD_RANGE = (0.0, math.pi)
 INNER_RANGE = (0.0, math.radians(140.0))
@@ -179,6 +187,43 @@ OUTER_INERTIA = np.array([3.1199e-6, 1.6948e-5, 1.5809e-5, 4.5115e-7, -2.9813e-7
 
 #: Palm surface (and palm tactile cell plane) height above the hand base [m].
 PALM_SURFACE_Z = 0.0775
+
+# --------------------------------------------------------------------------------------------------
+# Pad contact: soft finger (MuJoCo condim 4: sliding + torsional friction, elliptic cone)
+# --------------------------------------------------------------------------------------------------
+# The BH8-280 fingertip pads are a tactile array under a rubber skin. A rubber fingertip pressed on a
+# face makes a contact patch of radius a and resists a twist about the normal up to
+#   tau_max = (3 pi / 16) mu a f_n        (Hertzian pressure p ~ sqrt(1 - r^2/a^2) over the patch,
+#                                          Johnson "Contact Mechanics" 1985 sec. 7.5; the soft-finger
+#                                          limit of Howe & Cutkosky 1996 and Xydas & Kao 1999),
+#   a = (3 f_n R / (4 E*))^(1/3),  E* = E / (1 - nu^2)   (Hertz, sphere/cylinder-end of radius R on a plane).
+# MuJoCo's elliptic cone with condim 4 bounds the torsional force by mu_t f_n with a constant mu_t [m]
+# (linear in f_n, where Hertz grows as f_n^(4/3)): mu_t is the soft-finger value at PAD_NOMINAL_FORCE,
+# so the two bounds agree there and differ by (f_n / f_nom)^(1/3) elsewhere (+-26 % over 5-10 N... see
+# contact_model.soft_finger_torque_bound). Rolling friction is left out (condim 4, not 6): the object's
+# rotations about the contact tangents are resisted by the tangential forces of three separated
+# contacts, ~mu f_n x 0.05 m, which is ~10^3 times any rubber rolling resistance (mu_r ~ 1e-5 m).
+
+#: Young's modulus of the pad's rubber skin [Pa]. ESTIMATE (not published by Barrett): 2 MPa, the
+#: middle of the 0.5-3 MPa range of the silicone / urethane rubbers of tactile-sensor skins.
+PAD_YOUNG_MODULUS = 2.0e6
+#: Poisson ratio of the skin (rubber, incompressible). ESTIMATE.
+PAD_POISSON = 0.5
+#: Curvature radius of the pad across the finger [m]: the 8 mm radius of the MJCF's pad capsule
+#: (the pad is 15 mm wide, facts 3.2, and rounded at its edges). ESTIMATE.
+PAD_RADIUS = 0.008
+#: Normal force at which the torsional coefficient is evaluated [N]: the mean of the case study's
+#: desired normal forces 5, 5, 10 N.
+PAD_NOMINAL_FORCE = 20.0 / 3.0
+#: Nominal pad / object sliding friction (rubber on a painted / plastic box; SceneCfg.friction default).
+PAD_NOMINAL_FRICTION = 0.8
+#: Pad compliance (MuJoCo solref = (timeconst [s], dampratio), solimp = (dmin, dmax, width [m], mid,
+#: power)): MuJoCo's defaults, stated explicitly. Measured on a single pad at the nominal force
+#: (tests/test_contact_model.py) they give a ~1.1 mm indentation against Hertz's 0.76 mm for the skin
+#: above. A softer skin (dmin 0.5 over 0.7 mm) was tried and made the case-study object turn 5.5 deg
+#: instead of 3.8 deg in the hand, so the stiffer default is kept. ESTIMATE.
+PAD_SOLREF = (0.02, 1.0)
+PAD_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 
 # --------------------------------------------------------------------------------------------------
 # Small rigid-transform helpers used by the generator and the tests (NumPy, float64)

@@ -199,6 +199,7 @@ def scene_mjcf(cfg: SceneCfg) -> str:
 
 def environment_mjcf(cfg: SceneCfg) -> str:
     """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
+    from wamhand_warp.contact_model import object_geom_attrs
     from wamhand_warp.mjcf import ENV_BITS, OBJECT_BITS, _fmt
 
     hx, hy, hz = (0.5 * s for s in cfg.object_size)
@@ -216,10 +217,10 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       <inertial pos="0 0 0" mass="{cfg.object_mass:.10g}" diaginertia="{_fmt(inertia)}"/>
-      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" friction="{cfg.friction:.6g} 0.005 0.0001" {ob} rgba="0.2 0.45 0.8 1"/>
-      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" {object_geom_attrs(cfg.friction)} {ob} rgba="0.2 0.45 0.8 1"/>
+      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
       <site name="handle" pos="{_fmt([post_x, 0, 0])}" size="0.004"/>
     </body>
   </worldbody>

@@ -1,0 +1,249 @@
+"""Pad contact as a soft finger: MuJoCo contact parameters of the BH8-280 pads and the object.
+
+The model (constants and sources in :mod:`wamhand_warp.robot`, "Pad contact"): a fingertip pad is a
+rubber skin; pressed on the object with a normal force ``f_n`` it makes a Hertzian patch of radius
+``a = (3 f_n R / (4 E*))^(1/3)`` and resists a twist about the normal up to
+``tau_max = (3 pi / 16) mu a f_n``. In MuJoCo this is a ``condim`` 4 contact (elliptic cone
+``(f_t1 / mu)^2 + (f_t2 / mu)^2 + (tau / mu_t)^2 <= f_n^2``) whose torsional coefficient
+``mu_t = (3 pi / 16) mu a(PAD_NOMINAL_FORCE)`` [m] makes the two bounds equal at the nominal force.
+
+Pair rules of MuJoCo (equal priorities): condim = max of the two geoms, friction = element-wise max,
+solref / solimp = the solmix-weighted mean. So:
+
+* pads (``f*_pad_col``): condim 4, friction ``(0.1, mu_t, 0)``, solref / solimp of the rubber skin and
+  a solmix of 1e3 (their compliance rules the pair);
+* the rest of the robot: the MJCF default ``(0.1, 0, 0)``, condim 3: the object's (per-world) sliding
+  coefficient rules every hand/object pair, and only the pads resist twist;
+* the object: condim 3, friction ``(mu, 0, 0)``.
+
+Newton's ``add_mjcf`` keeps condim, the friction triplet, solref, solimp and solmix (checked in
+``tests/test_contact_model.py`` on ``engine.solver.mj_model``); :func:`apply_contact_model` writes
+the same fields into any compiled ``MjModel`` (for engines stepping per-world copies, or to change
+``mu`` per world without a rebuild).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+
+from wamhand_warp import robot
+
+__all__ = [
+    "OBJECT_GEOMS",
+    "IMPRATIO",
+    "PAD_CONDIM",
+    "PAD_GEOMS",
+    "PAD_SOLMIX",
+    "apply_contact_model",
+    "contact_patch_radius",
+    "geom_leaf_ids",
+    "measure_torsion_limit",
+    "object_geom_attrs",
+    "pad_geom_attrs",
+    "soft_finger_torque_bound",
+    "torsional_coefficient",
+]
+
+#: condim of the pads (sliding + torsional friction).
+PAD_CONDIM = 4
+#: solmix of the pads: the pair's solref / solimp are the pad's (weight 1e3 / (1e3 + 1)).
+PAD_SOLMIX = 1000.0
+#: MuJoCo's impratio for the scene (the engine passes it to ``SolverMuJoCo(impratio=...)``). MuJoCo
+#: regularizes a friction row of an elliptic cone by ``R_n (mu / mu_j)^2 / impratio``: the torsional row,
+#: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one, and at impratio 10 a pad twists
+#: (creeps at > 0.01 rad/s) under 6 % of its torsion bound. At 1000 it holds to 2/3 of the bound
+#: (tests/test_contact_model.py), and the tangential rows get stiffer too.
+IMPRATIO = 1000.0
+#: Geom names (MJCF leaves) per role.
+PAD_GEOMS = ("f1_pad_col", "f2_pad_col", "f3_pad_col")
+OBJECT_GEOMS = ("object_box", "handle_post_a", "handle_post_b", "handle_bar")
+#: Sliding coefficient of the robot's own geoms (MuJoCo takes the max of a pair: the object's rules).
+ROBOT_SLIDING = 0.1
+
+
+def _effective_modulus() -> float:
+    return robot.PAD_YOUNG_MODULUS / (1.0 - robot.PAD_POISSON**2)
+
+
+def contact_patch_radius(normal_force) -> np.ndarray:
+    """Hertz contact radius ``a = (3 f_n R / (4 E*))^(1/3)`` [m] of a pad pressed with ``normal_force`` [N]."""
+    f = np.maximum(np.asarray(normal_force, dtype=np.float64), 0.0)
+    return np.cbrt(3.0 * f * robot.PAD_RADIUS / (4.0 * _effective_modulus()))
+
+
+def soft_finger_torque_bound(normal_force, mu: float = robot.PAD_NOMINAL_FRICTION) -> np.ndarray:
+    """Largest torque about the normal a Hertzian soft finger transmits, ``(3 pi/16) mu a f_n`` [N m]."""
+    f = np.maximum(np.asarray(normal_force, dtype=np.float64), 0.0)
+    return 3.0 * math.pi / 16.0 * mu * contact_patch_radius(f) * f
+
+
+def torsional_coefficient(mu: float = robot.PAD_NOMINAL_FRICTION) -> float:
+    """MuJoCo torsional friction ``mu_t`` [m] of a pad for sliding coefficient ``mu``: the soft-finger
+    bound divided by ``f_n`` at ``robot.PAD_NOMINAL_FORCE`` (so ``mu_t f_n`` equals it there)."""
+    f = robot.PAD_NOMINAL_FORCE
+    return float(soft_finger_torque_bound(f, mu) / f)
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in values)
+
+
+def pad_geom_attrs(mu: float = robot.PAD_NOMINAL_FRICTION) -> str:
+    """MJCF attributes of a pad geom (condim, friction, solref, solimp, solmix)."""
+    friction = (ROBOT_SLIDING, torsional_coefficient(mu), 0.0)
+    return (
+        f'condim="{PAD_CONDIM}" friction="{_fmt(friction)}" solref="{_fmt(robot.PAD_SOLREF)}" '
+        f'solimp="{_fmt(robot.PAD_SOLIMP)}" solmix="{PAD_SOLMIX:g}"'
+    )
+
+
+def object_geom_attrs(mu: float) -> str:
+    """MJCF attributes of an object geom: sliding ``mu``, no torsion or rolling of its own, condim 3."""
+    return f'condim="3" friction="{_fmt((mu, 0.0, 0.0))}"'
+
+
+def geom_leaf_ids(mj_model) -> dict[str, list[int]]:
+    """Geom ids of a compiled MjModel per MJCF leaf name (Newton names geoms ``path/leaf_<n>``)."""
+    import mujoco
+
+    out: dict[str, list[int]] = {}
+    for i in range(mj_model.ngeom):
+        name = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
+        leaf = name.split("/")[-1]
+        if leaf not in PAD_GEOMS + OBJECT_GEOMS:
+            leaf = re.sub(r"_\d+$", "", leaf)
+        out.setdefault(leaf, []).append(i)
+    return out
+
+
+def apply_contact_model(
+    mj_model,
+    mu: float | None = None,
+    *,
+    pad_geoms=PAD_GEOMS,
+    object_geoms=OBJECT_GEOMS,
+    geom_ids: dict[str, list[int]] | None = None,
+) -> dict[str, list[int]]:
+    """Write the soft-finger contact fields into a compiled MuJoCo ``mj_model`` (in place).
+
+    Args:
+        mj_model: a ``mujoco.MjModel`` (e.g. Newton's ``solver.mj_model`` or a per-world copy).
+        mu: sliding coefficient pad/object; ``None`` keeps the object geoms' current one. The pads'
+            torsional coefficient is :func:`torsional_coefficient` of it.
+        pad_geoms, object_geoms: MJCF leaf names of the pads and the object's geoms.
+        geom_ids: leaf name -> geom ids (default :func:`geom_leaf_ids` of ``mj_model``).
+
+    Returns:
+        The ``{leaf: ids}`` table used.
+
+    Raises:
+        ValueError: a named geom is missing, or ``mu`` is not > 0.
+    """
+    ids = geom_leaf_ids(mj_model) if geom_ids is None else geom_ids
+    for name in tuple(pad_geoms) + tuple(object_geoms):
+        if name not in ids:
+            raise ValueError(f"apply_contact_model: geom {name!r} not in the model (have {sorted(ids)[:12]}...)")
+    obj = [i for n in object_geoms for i in ids[n]]
+    if mu is None:
+        mu = float(mj_model.geom_friction[obj[0], 0])
+    if not (math.isfinite(mu) and mu > 0):
+        raise ValueError(f"mu: expected a finite value > 0, got {mu!r}")
+    mu_t = torsional_coefficient(mu)
+    for n in pad_geoms:
+        for i in ids[n]:
+            mj_model.geom_condim[i] = PAD_CONDIM
+            mj_model.geom_friction[i] = (ROBOT_SLIDING, mu_t, 0.0)
+            mj_model.geom_solref[i] = robot.PAD_SOLREF
+            mj_model.geom_solimp[i] = robot.PAD_SOLIMP
+            mj_model.geom_solmix[i] = PAD_SOLMIX
+    for i in obj:
+        mj_model.geom_condim[i] = 3
+        mj_model.geom_friction[i] = (mu, 0.0, 0.0)
+    return ids
+
+
+# --------------------------------------------------------------------------------------------------
+# A single pad on the object: the measured torsion limit (test and ``wamhand validate``)
+# --------------------------------------------------------------------------------------------------
+
+_TILT = math.radians(4.0)  # the pad touches with one end, as a fingertip does at a general angle
+_HALF = 0.014  # half length of the pad capsule's segment (MJCF: 0.020 ... 0.048 m along x3)
+
+
+def torsion_fixture_mjcf(mu: float = robot.PAD_NOMINAL_FRICTION, impratio: float | None = None) -> str:
+    """One pad capsule (slide joint along the normal) on a box that turns about the contact normal.
+
+    The box's hinge passes through the contact point, so a torque on it is a pure twist about the
+    normal; gravity is off and the normal force is applied on the slide joint. Solver options are the
+    engine's (elliptic cone, implicit-fast, ``impratio`` default :data:`IMPRATIO`, 5 no-slip iterations).
+    """
+    impratio = IMPRATIO if impratio is None else impratio
+    xc = _HALF * math.cos(_TILT)
+    zc = robot.PAD_RADIUS + _HALF * math.sin(_TILT)
+    qw, qy = math.cos(_TILT / 2), math.sin(_TILT / 2)
+    return f"""<mujoco model="pad_torsion">
+  <option timestep="0.001" gravity="0 0 0" cone="elliptic" impratio="{impratio:g}" integrator="implicitfast"
+          noslip_iterations="5" iterations="50"/>
+  <worldbody>
+    <body name="object" pos="0 0 -0.05">
+      <joint name="twist" type="hinge" axis="0 0 1" pos="{xc:.6g} 0 0.05"/>
+      <geom name="object_box" type="box" size="0.05 0.05 0.05" mass="0.3" {object_geom_attrs(mu)}/>
+    </body>
+    <body name="pad" pos="0 0 {zc:.6g}" quat="{qw:.9g} 0 {qy:.9g} 0">
+      <joint name="press" type="slide" axis="0 0 1"/>
+      <geom name="f1_pad_col" type="capsule" fromto="{-_HALF} 0 0 {_HALF} 0 0" size="{robot.PAD_RADIUS:g}" mass="0.04" {pad_geom_attrs(mu)}/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def measure_torsion_limit(normal_force: float = robot.PAD_NOMINAL_FORCE, mu: float = robot.PAD_NOMINAL_FRICTION,
+                          impratio: float | None = None, settle_s: float = 0.3, ramp_s: float = 1.0,
+                          slip_speed: float = 0.01) -> dict:
+    """Press one pad on the box with ``normal_force`` and ramp a twist torque from 0 to twice ``mu_t f_n``.
+
+    Returns a dict: ``max_torque`` (largest torque about the normal the contact transmitted) [N m],
+    ``normal_force`` (measured then) [N], ``bound`` (``mu_t`` x that force, the model's limit) [N m],
+    ``soft_finger_bound`` (Hertz, at that force) [N m], ``slip_torque`` (applied torque when the box
+    first turned faster than ``slip_speed`` [rad/s]) [N m], ``contacts`` (largest contact count),
+    ``penetration`` [m] at the end of the settle phase and ``hertz_indentation`` ``a^2 / R`` [m].
+    """
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(torsion_fixture_mjcf(mu, impratio))
+    d = mujoco.MjData(m)
+    twist = m.joint("twist").dofadr[0]
+    press = m.joint("press").dofadr[0]
+    mu_t = torsional_coefficient(mu)
+    top = 2.0 * mu_t * normal_force
+    dt = m.opt.timestep
+    steps = int(round((settle_s + ramp_s) / dt))
+    out = {"slip_torque": math.nan, "max_torque": 0.0, "normal_force": math.nan, "contacts": 0, "penetration": math.nan}
+    force = np.zeros(6)
+    for k in range(steps):
+        t = k * dt
+        d.qfrc_applied[press] = -normal_force
+        d.qfrc_applied[twist] = 0.0 if t < settle_s else top * (t - settle_s) / ramp_s
+        mujoco.mj_step(m, d)
+        out["contacts"] = max(out["contacts"], int(d.ncon))
+        if k == int(settle_s / dt) - 1 and d.ncon > 0:
+            out["penetration"] = float(-d.contact[0].dist)
+        fn = tau = 0.0
+        for c in range(d.ncon):
+            mujoco.mj_contactForce(m, d, c, force)
+            fn += force[0]
+            tau += force[3]
+        if abs(tau) > out["max_torque"]:
+            out["max_torque"], out["normal_force"] = abs(tau), fn
+        if t > settle_s and math.isnan(out["slip_torque"]) and abs(d.qvel[twist]) > slip_speed:
+            out["slip_torque"] = float(d.qfrc_applied[twist])
+    fn = out["normal_force"]
+    out["bound"] = mu_t * fn
+    out["soft_finger_bound"] = float(soft_finger_torque_bound(fn, mu))
+    a = contact_patch_radius(normal_force)
+    out["hertz_indentation"] = float(a * a / robot.PAD_RADIUS)
+    return out
