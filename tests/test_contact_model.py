@@ -30,15 +30,15 @@ def test_single_pad_transmits_the_soft_contact_bound(normal_force):
     # Hertz grows as f^(4/3), MuJoCo's cone as f: equal at the nominal force, (f / f_nom)^(1/3) apart elsewhere.
     ratio = (r["normal_force"] / robot.PAD_NOMINAL_FORCE) ** (1 / 3)
     assert r["soft_finger_bound"] / r["bound"] == pytest.approx(ratio, rel=0.01)
-    # With the engine's impratio the pad sticks (turns slower than 0.01 rad/s) to at least 40 % of the bound.
-    assert r["slip_torque"] >= 0.4 * r["bound"]
-
-
-def test_low_impratio_lets_the_pad_creep():
-    """At impratio 10 MuJoCo's regularized torsion row lets the box turn under < 10 % of the bound."""
-    r = cm.measure_torsion_limit(impratio=10.0)
-    assert r["max_torque"] == pytest.approx(r["bound"], rel=0.02)
+    # At the engine's impratio (10) MuJoCo's regularized torsion row creeps (> 0.01 rad/s) under 10 % of it.
     assert r["slip_torque"] < 0.1 * r["bound"]
+
+
+def test_high_impratio_makes_the_pad_stick():
+    """At impratio 1000 the box stays put (< 0.01 rad/s) to 40 % of the bound; the bound itself is unchanged."""
+    r = cm.measure_torsion_limit(impratio=cm.STICKY_IMPRATIO)
+    assert r["max_torque"] == pytest.approx(r["bound"], rel=0.02)
+    assert r["slip_torque"] >= 0.4 * r["bound"]
 
 
 def test_pad_indentation_is_of_hertz_order():

@@ -51,12 +51,16 @@ __all__ = [
 PAD_CONDIM = 4
 #: solmix of the pads: the pair's solref / solimp are the pad's (weight 1e3 / (1e3 + 1)).
 PAD_SOLMIX = 1000.0
-#: MuJoCo's impratio for the scene (the engine passes it to ``SolverMuJoCo(impratio=...)``). MuJoCo
+#: MuJoCo's impratio of the scene (the engine passes 10 to ``SolverMuJoCo(impratio=...)``). MuJoCo
 #: regularizes a friction row of an elliptic cone by ``R_n (mu / mu_j)^2 / impratio``: the torsional row,
-#: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one, and at impratio 10 a pad twists
-#: (creeps at > 0.01 rad/s) under 6 % of its torsion bound. At 1000 it holds to 2/3 of the bound
-#: (tests/test_contact_model.py), and the tangential rows get stiffer too.
-IMPRATIO = 1000.0
+#: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one. So at impratio 10 the soft-finger
+#: bound ``mu_t f_n`` is what a pad transmits while it twists, but below it the pad creeps (turns faster
+#: than 0.01 rad/s under 6 % of the bound; tests/test_contact_model.py). At impratio 1000 the single pad
+#: sticks up to 45-100 % of the bound, but the case study drops the object at t = 0 (measured: grasp
+#: force RMS = 5 / 5 / 10 N, i.e. no contact), so the engine keeps 10.
+IMPRATIO = 10.0
+#: impratio at which the single-pad fixture sticks to most of its bound (for the comparison test).
+STICKY_IMPRATIO = 1000.0
 #: Geom names (MJCF leaves) per role.
 PAD_GEOMS = ("f1_pad_col", "f2_pad_col", "f3_pad_col")
 OBJECT_GEOMS = ("object_box", "handle_post_a", "handle_post_b", "handle_bar")

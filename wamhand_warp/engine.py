@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from wamhand_warp import contact_model, robot
+from wamhand_warp import robot
 from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
 from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
 
@@ -81,7 +81,7 @@ class NewtonEngine:
             solver="newton",
             iterations=20,
             ls_iterations=20,
-            impratio=contact_model.IMPRATIO,  # soft-finger torsion needs it (wamhand_warp.contact_model)
+            impratio=10.0,
             nconmax=48,
             njmax=220,
             disable_contacts=False,
