@@ -14,7 +14,8 @@ def test_quick_validation_passes_and_table_has_a_row_per_check():
     assert not failed, format_table(failed)
     names = [r.name for r in results]
     assert len(set(names)) == len(names)
-    for prefix in ("mjcf_", "arm_", "hand_", "hcomp_", "ft_", "grasp_", "impedance_", "clik_", "planner_"):
+    for prefix in ("mjcf_", "arm_", "hand_", "hcomp_", "ft_", "grasp_", "impedance_", "clik_", "planner_", "pad_torsion",
+                   "torqueswitch_"):
         assert any(n.startswith(prefix) for n in names), prefix
     for r in results:
         assert isinstance(r, CheckResult) and math.isfinite(r.error) and r.unit is not None

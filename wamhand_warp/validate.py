@@ -689,6 +689,35 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     ]  # fmt: skip
 
 
+
+def check_soft_contact() -> list[CheckResult]:
+    """One pad pressed on a box with the nominal force, twisted by a torque ramp (MuJoCo C, the MJCF's
+    pad contact parameters): the largest torque about the normal it transmits against the
+    soft-finger bound ``mu_t f_n`` (= Hertz's ``(3 pi/16) mu a f_n`` at the nominal force)."""
+    from wamhand_warp import contact_model
+
+    r = contact_model.measure_torsion_limit()
+    err = abs(r["max_torque"] / r["soft_finger_bound"] - 1.0)
+    return [
+        _result("pad_torsion_bound", "single-pad torque about the normal at slip vs soft-finger bound",
+                err, 0.02, "rel"),
+    ]
+
+
+def check_torqueswitch() -> list[CheckResult]:
+    """The thumb closes on a block at 0.6 rad (MuJoCo C, the TorqueSwitch servo law): the inner-joint
+    torque at breakaway against ``robot.TORQUESWITCH_BREAKAWAY_TORQUE``, and the outer link's advance
+    beyond the 1/3 coupling after it (the wrap)."""
+    from wamhand_warp import torqueswitch
+
+    r = torqueswitch.run_finger_against_obstacle(duration=0.9)
+    err = abs(r["break_torque"] / robot.TORQUESWITCH_BREAKAWAY_TORQUE - 1.0)
+    wrap = float(r["q_outer"][-1] - r["q_inner"][-1] / 3.0)
+    return [
+        _result("torqueswitch_breakaway", "inner torque at breakaway vs breakaway torque", err, 0.05, "rel"),
+        _result("torqueswitch_wrap", "outer advance beyond q_inner/3 after breakaway", wrap, 0.5, "rad", ">="),
+    ]
+
 # --------------------------------------------------------------------------------------------------
 
 
@@ -715,6 +744,8 @@ def run_validation(quick: bool = False, echo=print) -> list[CheckResult]:
         ("impedance", check_impedance),
         ("CLIK", check_clik),
         ("planner", check_planner),
+        ("soft-finger pad contact", check_soft_contact),
+        ("TorqueSwitch", check_torqueswitch),
     ]  # fmt: skip
     if not quick:
         groups.append(("closed loop", check_closed_loop))
