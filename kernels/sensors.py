@@ -206,22 +206,29 @@ def _integrate_pad_pressure_kernel(
 ):
     """Integrate the sampled pad into a normal force and a centre of pressure.
 
-    ``F = sum_i max(0, p_i - tare_i) A_i`` [N with p in N/cm^2, A in cm^2]. The centroid is the
-    discrete centre of pressure ``sum_i F_i c_i / F`` (pressure-weighted over area), in the pad frame
-    and, through the pad pose held at the sample, in the world. Below the threshold (or at F = 0)
-    the centroids are zero and ``contact`` is 0; the force is reported either way.
+    ``F = sum_i (p_i - tare_i) A_i`` [N with p in N/cm^2, A in cm^2], signed per cell: the tare is the
+    mean unloaded reading (see ``Sensors.reset``), so an unloaded pad reads zero on average; clipping
+    each cell at zero before summing (RCPRG's ``max(0, raw - offset)``) would add the positive half of
+    the noise, +0.1 N per fingertip. The centroid is the discrete centre of pressure
+    ``sum_i F_i+ c_i / sum_i F_i+`` over the positive cell forces, in the pad frame and, through the pad
+    pose held at the sample, in the world (ground truth, for metrics: the controller maps
+    ``centroid_pad`` through the forward kinematics of the measured joints). Below the threshold the
+    centroids are zero and ``contact`` is 0; the force is reported either way.
     """
     w, p = wp.tid()
     total = float(0.0)
+    positive = float(0.0)
     moment = wp.vec3(0.0)
     for i in range(cell_pos.shape[1]):
-        f_i = wp.max(pressure[w, p, i] - tare[w, p, i], 0.0) * cell_area_cm2[p, i]
+        f_i = (pressure[w, p, i] - tare[w, p, i]) * cell_area_cm2[p, i]
         total += f_i
-        moment += f_i * cell_pos[p, i]
+        f_pos = wp.max(f_i, 0.0)
+        positive += f_pos
+        moment += f_pos * cell_pos[p, i]
     force[w, p] = total
     estimate_time[w, p] = sample_time[w, clock]
-    if total > 0.0 and total >= threshold[w, p]:
-        local = moment / total
+    if positive > 0.0 and total > 0.0 and total >= threshold[w, p]:
+        local = moment / positive
         centroid_pad[w, p] = local
         centroid[w, p] = wp.transform_point(sampled_pad_pose[w, p], local)
         contact[w, p] = 1

@@ -181,13 +181,14 @@ def ref_integrate(pressure, tare, poses, threshold):
     for w in range(world_count):
         for p in range(PAD_COUNT):
             moment = np.zeros(3)
+            positive = 0.0
             for i in range(CELLS):
-                excess = max(float(pressure[w, p, i]) - float(tare[w, p, i]), 0.0)
-                f_i = excess * tactile.CELL_AREA[p, i] * 1e4
-                force[w, p] += f_i
-                moment += f_i * tactile.CELL_POS[p, i]
-            if force[w, p] > 0.0 and force[w, p] >= threshold[w, p]:
-                c_pad[w, p] = moment / force[w, p]
+                f_i = (float(pressure[w, p, i]) - float(tare[w, p, i])) * tactile.CELL_AREA[p, i] * 1e4
+                force[w, p] += f_i  # signed: the tare is the mean unloaded reading
+                positive += max(f_i, 0.0)
+                moment += max(f_i, 0.0) * tactile.CELL_POS[p, i]
+            if positive > 0.0 and force[w, p] > 0.0 and force[w, p] >= threshold[w, p]:
+                c_pad[w, p] = moment / positive
                 c_world[w, p] = apply_pose(poses[w, p], c_pad[w, p])
                 flag[w, p] = 1
     return force, c_pad, c_world, flag
@@ -484,6 +485,28 @@ def test_tare_removes_offset():
     fill(sig, time=np.full(n, 0.05, np.float32))
     s.step(sig)
     np.testing.assert_array_equal(s.tactile_force.numpy(), 0.0)
+
+
+def test_unloaded_pad_reads_zero_on_average():
+    """Tare at start-up on unloaded, noisy pads (zero offset: the reading clips at 0): the force reads 0 +- noise."""
+    n = 256
+    s = Sensors(SensorCfg(), n, DEVICE, seed=11)  # default noise 0.05 N/cm^2, offset 0
+    sig = make_signals(n)
+    forces = []
+    for k in range(8):
+        fill(sig, time=np.full(n, 0.025 * k, np.float32))
+        s.step(sig)
+        forces.append(s.tactile_force.numpy().copy())
+    f = np.stack(forces)  # (8, n, 4)
+    # The clip at 0 makes each cell's mean sigma/sqrt(2 pi) = 0.01995 N/cm^2; the tare is that mean.
+    np.testing.assert_allclose(s.tactile_tare.numpy(), 0.05 / math.sqrt(2 * math.pi), rtol=2e-3)
+    for p in range(PAD_COUNT):
+        x = f[:, :, p].ravel()
+        sem = x.std() / math.sqrt(x.size)
+        assert abs(x.mean()) < 4 * sem + 1e-3, (p, x.mean(), sem)
+    # the old estimate, sum_i max(0, p_i - offset) A_i, read high by ~ sigma / sqrt(2 pi) x pad area
+    old = (np.maximum(s.tactile_pressure.numpy() - 0.0, 0.0) * tactile.CELL_AREA * 1e4).sum(axis=2).mean(axis=0)
+    assert old[0] > 0.08 and old[PAD_PALM] > 0.35
 
 
 def test_tactile_noise_level():

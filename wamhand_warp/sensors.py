@@ -122,8 +122,8 @@ class SensorCfg:
     """A contact farther than this outside a pad's active area gives no pressure [m], >= 0."""
     tactile_contact_threshold_finger_n: float = 0.25
     """Fingertip force estimate below which no contact (and no centroid) is reported [N], >= 0.
-    ESTIMATE: about 5 sigma above the noise floor, since sum_i max(0, n_i) A_i of untouched cells at
-    the default 0.05 N/cm^2 noise is 0.10 +- 0.03 N on a fingertip (0.46 +- 0.14 N on the palm)."""
+    ESTIMATE: about 5 sigma of the unloaded estimate, which at the default 0.05 N/cm^2 noise reads
+    0 +- 0.05 N on a fingertip (0 +- 0.24 N on the palm) since the tare is the mean unloaded reading."""
     tactile_contact_threshold_palm_n: float = 1.2
     """Palm force estimate below which no contact (and no centroid) is reported [N], >= 0
     (ESTIMATE, as above)."""
@@ -384,14 +384,43 @@ class Sensors:
             self.tactile_estimate_time,
         ):  # fmt: skip
             a.zero_()
-        # The puck tares at start-up: model it as removing the cells' offsets exactly.
-        wp.copy(self.tactile_tare, self._tactile_offset)
+        # The puck tares at start-up on unloaded pads: the tare is the mean unloaded reading.
+        self.tare()
+
+    def unloaded_reading_mean(self) -> np.ndarray:
+        """Mean reading of an unloaded cell [N/cm^2], (world_count, 4, 24): ``E[clip(offset + n, 0, full)]``.
+
+        The mean of many unloaded samples, as drivers take it (RCPRG: the first 40 samples). With the
+        reading clipped at 0 it exceeds the offset by up to ``sigma / sqrt(2 pi)`` (0.02 N/cm^2 at the
+        default noise and zero offset), the bias a tare to the offset itself leaves in the estimate.
+        """
+        mu = self._tactile_offset.numpy().astype(np.float64)
+        sigma = np.broadcast_to(self._tactile_noise.numpy().astype(np.float64).reshape(-1, 1, 1), mu.shape)
+        top = np.broadcast_to(self._tactile_range.numpy().astype(np.float64).reshape(-1, 1, 1), mu.shape)
+        erf = np.vectorize(math.erf)
+
+        def clipped_mean(lo_z, hi_z, m, s):  # E[clip(X, lo, hi)] for X ~ N(m, s), bounds given as z-scores
+            cdf = lambda z: 0.5 * (1.0 + erf(z / math.sqrt(2.0)))  # noqa: E731
+            pdf = lambda z: np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)  # noqa: E731
+            inside = m * (cdf(hi_z) - cdf(lo_z)) + s * (pdf(lo_z) - pdf(hi_z))
+            return inside + (m + s * hi_z) * (1.0 - cdf(hi_z))  # lo = 0 contributes 0 * cdf(lo_z)
+
+        out = np.clip(mu, 0.0, top)
+        noisy = sigma > 0
+        if np.any(noisy):
+            s = np.where(noisy, sigma, 1.0)
+            mean = clipped_mean((0.0 - mu) / s, (top - mu) / s, mu, s)
+            out = np.where(noisy, mean, out)
+        return out
 
     def tare(self, from_reading: bool = False) -> None:
-        """Tare the tactile pads: to the modelled offsets, or to the current held reading (unloaded pads)."""
+        """Tare the tactile pads (unloaded): to the mean unloaded reading, or to the current held reading."""
         import warp as wp
 
-        wp.copy(self.tactile_tare, self.tactile_pressure if from_reading else self._tactile_offset)
+        if from_reading:
+            wp.copy(self.tactile_tare, self.tactile_pressure)
+        else:
+            self.tactile_tare.assign(self.unloaded_reading_mean().astype(np.float32))
 
     def step(self, signals: EngineSignals) -> None:
         """Sample every sensor that is due at ``signals.time``; no allocation, no host sync."""
