@@ -1,19 +1,26 @@
 """Tests of the arm + hand controller of Fig. 1 (wamhand_warp.controller)."""
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import warp as wp
 
+from wamhand_warp import robot
 from wamhand_warp.clik import ClikCfg
 from wamhand_warp.controller import ArmHandController, ControllerCfg, DesiredWrist
 from wamhand_warp.planner import FingerPlannerCfg
+from wamhand_warp.scenario import quat_to_matrix
 from wamhand_warp.scene import SceneCfg, initial_configuration
 
 #: Faster integral action than the planner defaults (closed-loop time constant ~0.8 s instead of ~2.5 s
 #: on the scene's finger-servo contact stiffness), so the test converges in 5 s of simulated time.
 FAST_PLANNER = FingerPlannerCfg()  # defaults: force-loop time constant ~0.7 s on this contact
+
+
+#: Largest angle between a pad's tactile normal estimate and the engine's contact normal in the grasp [deg].
+MAX_NORMAL_ERROR_DEG = 5.0  # measured 2.6, 2.9, 3.0 deg
 
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():
@@ -43,27 +50,89 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
     final = np.mean(forces[-5:], axis=0)  # last 0.5 s
     np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.10)
     assert slip < 0.01
+    # Cross-check the sensor-only contacts with the engine's truth (read here, never by the controller).
+    true_pad = s.pad_pose.numpy()[0, :3]
+    est_pad = ctl.pad_pose.numpy()[0]
+    np.testing.assert_allclose(est_pad[:, :3], true_pad[:, :3], atol=1e-4)  # encoder FK vs engine pad frames (measured 2e-5 m)
+    pad_id, normal_true = s.contact_pad.numpy()[0], s.contact_normal.numpy()[0]
+    fn_true = s.contact_force_n.numpy()[0]
+    for j in range(3):
+        sel = (pad_id == j) & (fn_true > 0)
+        n_true = (fn_true[sel, None] * normal_true[sel]).sum(axis=0)
+        n_true /= np.linalg.norm(n_true)
+        angle = math.degrees(math.acos(min(1.0, abs(float(n_true @ ctl.contact_normal.numpy()[0, j])))))
+        assert angle < MAX_NORMAL_ERROR_DEG, (j, angle)
+
+
+#: What a controller may read: sensor outputs only (no engine pose, no pose-derived tactile centroid).
+SENSOR_READINGS = ("arm_q", "arm_qd", "hand_q", "hand_qd", "ft_wrench", "tactile_force", "tactile_pressure",
+                   "tactile_tare", "tactile_time")  # fmt: skip
+
+
+class StrictSensors(SimpleNamespace):
+    """Sensor readings only: reading any other attribute (an engine pose, a world-frame centroid) fails."""
+
+    def __getattribute__(self, name):
+        if not name.startswith("__") and name not in SENSOR_READINGS:
+            raise AssertionError(f"the controller read {name!r}, which is not a sensor reading")
+        return super().__getattribute__(name)
 
 
 def _synthetic_sensors(world_count: int, ini) -> SimpleNamespace:
-    """A Sensors-like object: constant readings of the initial grasp (same in every world)."""
-    from wamhand_warp.clik import finger_kinematics
-
+    """A Sensors-like object: constant readings of the initial grasp (same in every world); each pad
+    pressed uniformly on its second row of cells (flat part, normal +y of frame 3)."""
     w = world_count
-    tips = finger_kinematics(ini.hand_q[None])["frames"][0, :, 3, :3]
-    centroid = np.zeros((w, 4, 3), dtype=np.float32)
-    centroid[:, :3] = (ini.palm_pose[:3, :3] @ tips.T).T + ini.palm_pose[:3, 3]
     f = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float32), device="cpu")  # noqa: E731
-    return SimpleNamespace(
+    pressure = np.zeros((w, 4, 24))
+    pressure[:, :3, 3:6] = 2.0
+    return StrictSensors(
         arm_q=f(np.tile(ini.arm_q, (w, 1))),
         arm_qd=f(np.zeros((w, 7))),
         hand_q=f(np.tile(ini.hand_q, (w, 1))),
         hand_qd=f(np.zeros((w, 8))),
         ft_wrench=f(np.tile([0.1, -0.2, 6.0, 0.01, 0.0, -0.01], (w, 1))),
         tactile_force=f(np.tile([3.0, 3.5, 6.0, 0.0], (w, 1))),
-        tactile_centroid=wp.array(centroid, dtype=wp.vec3, device="cpu"),
+        tactile_pressure=f(pressure),
+        tactile_tare=f(np.zeros((w, 4, 24))),
         tactile_time=f(np.zeros(w)),
     )
+
+
+def test_contacts_come_from_encoder_kinematics_and_pressure():
+    """Place contacts from the measured joints: pad frames = FK (NumPy), point = row-2 centre, normal = pad +y."""
+    from wamhand_warp import tactile
+
+    ini = initial_configuration(SceneCfg())
+    sensors = _synthetic_sensors(1, ini)
+    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl.step(sensors, 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
+    palm = ctl.hand_model.palm_pose.numpy()[0]
+    t_w = np.eye(4)
+    t_w[:3, :3] = quat_to_matrix(palm[3:])
+    t_w[:3, 3] = palm[:3]
+    np.testing.assert_allclose(t_w, ini.palm_pose, atol=1e-4)  # W from the arm encoders
+    points, normals = ctl.contact_point.numpy()[0], ctl.contact_normal.numpy()[0]
+    for j in range(3):
+        q = ini.hand_q
+        spread = q[robot.SPREAD_INDEX[j]] if j < 2 else 0.0
+        t3 = t_w @ robot.finger_frames(j, spread, q[robot.FINGER_INNER_INDEX[j]], q[robot.FINGER_OUTER_INDEX[j]])[2]
+        centre = tactile.CELL_POS[j, 3:6].mean(axis=0)
+        np.testing.assert_allclose(points[j], t3[:3, :3] @ centre + t3[:3, 3], atol=2e-5)
+        np.testing.assert_allclose(normals[j], t3[:3, 1], atol=2e-5)
+        pose = ctl.pad_pose.numpy()[0, j]
+        np.testing.assert_allclose(quat_to_matrix(pose[3:]), t3[:3, :3], atol=2e-5)
+
+
+def test_controller_reads_no_engine_pose():
+    """Step the controller on readings only: an access to anything else (e.g. tactile_centroid) fails."""
+    ini = initial_configuration(SceneCfg())
+    sensors = _synthetic_sensors(1, ini)
+    with pytest.raises(AssertionError, match="not a sensor reading"):
+        sensors.tactile_centroid  # noqa: B018 - the guard itself
+    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    for k in range(12):
+        ctl.step(sensors, (k + 1) * 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
+    assert ctl.hand_ticks == 2 and np.isfinite(ctl.arm_q_ref.numpy()).all()
 
 
 def test_world_independence():

@@ -17,12 +17,14 @@ with the finger references held between hand ticks (zero-order hold of ``x_d, nu
 published ``hand_q_ref`` is refreshed only at hand ticks (the hand pucks' 100 Hz), ``arm_q_ref`` /
 ``arm_qd_ref`` at arm ticks.
 
-Contacts: points are the tactile centroids (world) of the fingertip pads whose estimated force is
->= ``normal_force_threshold``; otherwise the nominal contact point of the initial grasp (fingertip
-frame-4 origin at ``initial_hand_q``, held in W). Normals: the tactile pads give no normal estimate, so
-the nominal normals of the initial grasp are used for every contact (held constant in W): the case
-study's fingers 1 and 2 oppose the thumb, ``n_1 = n_2 = -n_3 = unit(p_3 - (p_1 + p_2)/2)`` projected
-on W's x-y plane (from the finger into the object). The object reference point for the grasp
+Contacts (:mod:`wamhand_warp.kernels.tactile`), from sensors only: each fingertip pad's frame is the
+forward kinematics of the measured hand joints on W (itself the FK of the measured arm joints); the
+point is the pad's centre of pressure and, with ``contact_normals="tactile"``, the normal the pad's
+surface normal there (force-weighted mean of the cell normals), for pads whose estimated force is
+>= ``normal_force_threshold``. Otherwise the nominal contact point of the initial grasp (fingertip
+frame-4 origin at ``initial_hand_q``, held in W) and the nominal normal: the case study's fingers 1
+and 2 oppose the thumb, ``n_1 = n_2 = -n_3 = unit(p_3 - (p_1 + p_2)/2)`` projected on W's x-y plane
+(from the finger into the object). The CLIK's finger task directions are the nominal normals. The object reference point for the grasp
 matrix is the mean of the contact points (the null space of ``G`` does not depend on it). ``h_comp``
 uses ``f_c,i = f_n,i n_i`` (tangential forces are not measured: the object's weight, carried by
 friction, stays in ``h_h - h_comp``) and zero finger accelerations (the hand encoders give no
@@ -47,8 +49,8 @@ from wamhand_warp.hand_model import HandModel, HandModelCfg
 from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
 from wamhand_warp.scenario import matrix_to_quat
+from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
-    _build_contacts_kernel,
     _finger_reference_kernel,
     _rotate_wrist_wrench_kernel,
     _world_to_base_kernel,
@@ -108,6 +110,10 @@ class ControllerCfg:
     """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
     normal_force_threshold: float = 0.2
     """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
+    contact_normals: str = "tactile"
+    """Contact normals of the grasp block and h_comp: "tactile" (the pad's surface normal at the centre
+    of pressure, from the pressure distribution and the encoders' forward kinematics) or "nominal"
+    (the initial grasp's normals held in W). The CLIK's finger task directions stay nominal either way."""
 
     def __post_init__(self) -> None:
         for name, typ in (("grasp", GraspCfg), ("planner", FingerPlannerCfg), ("impedance", WristImpedanceCfg),
@@ -125,6 +131,8 @@ class ControllerCfg:
             )
         if self.h_comp_mode not in H_COMP_MODES:
             raise ValueError(f"h_comp_mode: expected one of {H_COMP_MODES}, got {self.h_comp_mode!r}")
+        if self.contact_normals not in ("tactile", "nominal"):
+            raise ValueError(f"contact_normals: expected 'tactile' or 'nominal', got {self.contact_normals!r}")
         thr = self.normal_force_threshold
         if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not (math.isfinite(thr) and thr >= 0):
             raise ValueError(f"normal_force_threshold: expected a finite value >= 0 [N], got {thr!r}")
@@ -268,6 +276,10 @@ class ArmHandController:
         self._nominal_point_w = wp.array(tips.astype(np.float32), dtype=wp.vec3, device=d)
         self._threshold = wp.full((w, _FINGERS), float(cfg.normal_force_threshold), dtype=wp.float32, device=d)
         self._base_pose = wp.array(base.astype(np.float32), dtype=wp.transform, device=d)
+        from wamhand_warp.tactile import bake_tactile_layout
+
+        self._layout = bake_tactile_layout(d)
+        self._use_tactile_normal = 1 if cfg.contact_normals == "tactile" else 0
 
         # Work arrays (allocated once).
         z = lambda shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=d)  # noqa: E731
@@ -277,6 +289,8 @@ class ArmHandController:
         self.h_comp = self.hand_model.h_comp
         self.contact_point = z((w, _FINGERS), wp.vec3)
         self.contact_normal = z((w, _FINGERS), wp.vec3)
+        #: Fingertip pad frames (Barrett frame 3) in the world from the measured joints (world_count, 3).
+        self.pad_pose = z((w, _FINGERS), wp.transform)
         self._contact_force = z((w, _FINGERS), wp.vec3)
         self._force_n = z((w, _FINGERS))
         self._object_point = z(w, wp.vec3)
@@ -374,7 +388,8 @@ class ArmHandController:
         Args:
             sensors: a :class:`wamhand_warp.sensors.Sensors` (or an object with the same output
                 arrays: ``arm_q``, ``arm_qd``, ``hand_q``, ``hand_qd``, ``ft_wrench``,
-                ``tactile_force``, ``tactile_centroid``, ``tactile_time``).
+                ``tactile_force``, ``tactile_pressure``, ``tactile_tare``, ``tactile_time``; nothing
+                derived from an engine pose).
             time_s: current simulation time [s] (a Python float).
             desired: the desired wrist trajectory at ``time_s`` (world frame).
 
@@ -391,13 +406,15 @@ class ArmHandController:
         d, w = self.device, self.world_count
         # Palm state and contacts from the latest samples (both loops need them).
         self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
+        lay = self._layout
         wp.launch(
-            _build_contacts_kernel,
+            _estimate_pad_contacts_kernel,
             dim=w,
-            inputs=[self.hand_model.palm_pose, sensors.tactile_force, sensors.tactile_centroid,
-                    self._nominal_point_w, self._nominal_normal_w, self._threshold],  # fmt: skip
+            inputs=[lay.cell_pos, lay.cell_normal, lay.cell_area_cm2, self.hand_model.palm_pose, sensors.hand_q,
+                    sensors.tactile_pressure, sensors.tactile_tare, sensors.tactile_force,
+                    self._nominal_point_w, self._nominal_normal_w, self._threshold, self._use_tactile_normal],  # fmt: skip
             outputs=[self.contact_point, self.contact_normal, self._contact_force, self._force_n,
-                     self._object_point, self._contact_count],  # fmt: skip
+                     self._object_point, self._contact_count, self.pad_pose],  # fmt: skip
             device=d,
         )
         if hand_due:
