@@ -11,8 +11,13 @@ true_force          (T, W, 4)     engine normal force per pad [N] (finger 1, fin
 tactile_force       (T, W, 4)     tactile estimate of the normal force [N]
 desired_force       (T, W, 3)     desired normal force [N]
 interaction_wrench  (T, W, 6)     h_h - h_comp in the base frame [N, N m]
-clik_error          (T, W, 9)     wrist position [m], wrist orientation (vector part), fingers [m]
-object_pose_error   (T, W, 6)     object position [m] (base frame), orientation [rad]
+clik_error          (T, W, 9)     wrist position [m], wrist orientation (quaternion vector part), fingers [m]
+object_pose_error   (T, W, 6)     object position [m] (base frame), orientation (quaternion vector part)
+palm_pose           (T, W, 7)     measured palm pose [p, quat xyzw] (Fig. 6: the object's lever in W)
+object_pose         (T, W, 7)     object pose [p, quat xyzw]
+
+Fig. 6 plots the object's IK error (:func:`object_ik_error`), Figs. 6 and 7 every orientation error as
+a rotation vector (angle x axis) in rad (:func:`rotation_vector`).
 push_wrench         (T, W, 6)     the person's wrench on the object [N, N m]
 phases              dict          named times [s] drawn as vertical lines (optional)
 ==================  ============  ================================================================
@@ -173,16 +178,67 @@ def _fig5(record, t, world, phases, path: Path) -> Path | None:
     return _save(fig, path)
 
 
+def rotation_vector(eps: np.ndarray) -> np.ndarray:
+    """Quaternion vector part ``eps`` (..., 3) of a shortest (eta >= 0) unit quaternion -> rotation
+    vector ``angle * axis`` [rad] (angle = 2 asin|eps|; ~ 2 eps for small errors)."""
+    eps = np.asarray(eps, dtype=np.float64)
+    n = np.linalg.norm(eps, axis=-1, keepdims=True)
+    angle = 2.0 * np.arcsin(np.clip(n, 0.0, 1.0))
+    return np.where(n > 1e-12, eps * angle / np.maximum(n, 1e-300), 2.0 * eps)
+
+
+def _rotation_from_vector_part(eps: np.ndarray) -> np.ndarray:
+    """(T, 3) vector part (eta >= 0) -> (T, 3, 3) rotation matrices."""
+    x, y, z = eps[:, 0], eps[:, 1], eps[:, 2]
+    w = np.sqrt(np.clip(1.0 - (eps**2).sum(axis=1), 0.0, 1.0))
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def object_ik_error(record: Any, world: int) -> np.ndarray | None:
+    """The object's closed-loop IK error (paper Fig. 6), (T, 6): position [m], rotation vector [rad].
+
+    The object is carried rigidly at ``r`` (its centre in the hand frame W at the first sample), so
+    its reference pose is the wrist reference composed with ``r`` and its IK pose the FK of ``q_r``
+    composed with ``r``: orientation error = the wrist's (``Q_r * Q_e^-1``, as a rotation vector) and
+    position error ``e_p + (dR - I) R_e r`` with ``dR = R_r R_e^T``. ``R_e`` (FK of ``q_r``) is taken as
+    the measured palm orientation (they differ by the joint servos' lag: a second-order term).
+    Without palm/object poses, the wrist's own error (r = 0) is returned.
+    """
+    e = world_series(record, "clik_error", world, 6)
+    if e is None:
+        return None
+    e_p, e_o = e[:, 0:3].astype(np.float64), e[:, 3:6].astype(np.float64)
+    palm = world_series(record, "palm_pose", world, 7)
+    obj = world_series(record, "object_pose", world, 7)
+    if palm is not None and obj is not None and palm.shape[0] == e.shape[0]:
+        from wamhand_warp.scenario import quat_to_matrix
+
+        r_palm = quat_to_matrix(palm[:, 3:])
+        r_w = r_palm[0].T @ (obj[0, :3] - palm[0, :3])
+        d_r = _rotation_from_vector_part(e_o)
+        lever = np.einsum("tij,j->ti", r_palm, r_w)
+        e_p = e_p + np.einsum("tij,tj->ti", d_r, lever) - lever
+    return np.concatenate([e_p, rotation_vector(e_o)], axis=1)
+
+
 def _fig6(record, t, world, phases, path: Path) -> Path | None:
     e = world_series(record, "clik_error", world, 6)
     if e is None:
         return None
+    obj = object_ik_error(record, world)
     rows = 3 if e.shape[1] >= 9 else 2
-    fig, axes = _new_figure(rows, f"Closed-loop inverse kinematics error, world {world} (cf. paper Fig. 6)")
-    _plot_xyz(axes[0], t, e[:, 0:3], 1e3, "e_p,{}")
-    axes[0].set_ylabel("wrist position\nerror [mm]")
-    _plot_xyz(axes[1], t, e[:, 3:6], 1.0, "e_o,{}")
-    axes[1].set_ylabel("wrist orientation error\n(quat. vector part) [-]")
+    fig, axes = _new_figure(rows, f"Closed-loop inverse kinematics error of the object, world {world} (cf. paper Fig. 6)")
+    _plot_xyz(axes[0], t, obj[:, 0:3], 1e3, "e_p,{}")
+    axes[0].set_ylabel("object position\nIK error [mm]")
+    _plot_xyz(axes[1], t, obj[:, 3:6], 1.0, "e_o,{}")
+    axes[1].set_ylabel("object orientation IK error\n(rotation vector) [rad]")
     if rows == 3:
         for i in range(3):
             axes[2].plot(t, 1e3 * e[:, 6 + i], linewidth=1.0, label=_FINGER_NAMES[i])
@@ -199,8 +255,8 @@ def _fig7(record, t, world, phases, path: Path) -> Path | None:
     fig, axes = _new_figure(2, f"Object pose error (base frame), world {world} (cf. paper Fig. 7)", 2.8)
     _plot_xyz(axes[0], t, e[:, 0:3], 1e3, "{}")
     axes[0].set_ylabel("position error [mm]")
-    _plot_xyz(axes[1], t, e[:, 3:6], 1.0, "{}")
-    axes[1].set_ylabel("orientation error [rad]")
+    _plot_xyz(axes[1], t, rotation_vector(e[:, 3:6]), 1.0, "{}")
+    axes[1].set_ylabel("orientation error\n(rotation vector) [rad]")
     _draw_phases(axes, phases, axes[0])
     return _save(fig, path)
 
