@@ -66,15 +66,46 @@ def test_final_object_x_axis_is_parallel_to_world_x():
     np.testing.assert_allclose(r[0], sc.case_study_start_rotation(0.35), atol=1e-12)  # starts where it is
     np.testing.assert_allclose(r[2][:, 0], [1.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(r[2][:, 2], [0.0, 0.0, -1.0], atol=1e-12)  # still palm-down (turned about z)
-    # the turn has its own quintic over 24 s .. rotation_end (default: the table contact, 32 s): done at 32 s
-    assert cfg.rotation_end_time == 32.0
-    x_end = r[1][:, 0]
-    assert math.atan2(x_end[1], x_end[0]) == pytest.approx(0.0, abs=1e-12)
-    # half way of the turn (28 s, s = 0.5): half the yaw, at the quintic's peak rate 1.875 / 8 s
+    # as printed, the turn runs over the whole quintic (24-40 s): half done at 32 s
+    assert cfg.rotation_end_time == 40.0
+    x_half = r[1][:, 0]
+    assert math.atan2(x_half[1], x_half[0]) == pytest.approx(0.175, abs=1e-12)
+    # 28 s: u = 0.25, s = 0.103515625, ds/du = 1.0546875
     mid = sc.object_desired_pose(cfg, 28.0, _start_pose(0.35))
     x_mid = sc.quat_to_matrix(mid.quaternion)[:, 0]
-    assert math.atan2(x_mid[1], x_mid[0]) == pytest.approx(0.175, abs=1e-12)
-    np.testing.assert_allclose(mid.angular_velocity, [0.0, 0.0, -0.35 * 1.875 / 8.0], atol=1e-12)
+    assert math.atan2(x_mid[1], x_mid[0]) == pytest.approx(0.35 * (1 - 0.103515625), abs=1e-12)
+    np.testing.assert_allclose(mid.angular_velocity, [0.0, 0.0, -0.35 * 1.0546875 / 16.0], atol=1e-12)
+    # the turn can end at the table contact instead (the earlier default)
+    early = ScenarioCfg(rotation_end=32.0)
+    x_end = sc.quat_to_matrix(sc.object_desired_pose(early, 32.0, _start_pose(0.35)).quaternion)[:, 0]
+    assert math.atan2(x_end[1], x_end[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_tilted_table_top_passes_through_its_centre():
+    """Tilt the table by (0.02, -0.03) rad: the MJCF box's top face has normal Ry Rx z and passes through
+    (centre, table height); a flat table's top is at the table height."""
+    import dataclasses
+
+    import mujoco
+
+    from wamhand_warp.scene import SceneCfg, environment_mjcf, table_rotation
+
+    for tilt in ((0.0, 0.0), (0.02, -0.03)):
+        scene = sc.scene_for_scenario(ScenarioCfg(table_tilt=tilt), SceneCfg())
+        assert scene.table_tilt == tilt
+        m = mujoco.MjModel.from_xml_string(environment_mjcf(scene))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        g = m.geom("table")
+        rot = d.geom_xmat[g.id].reshape(3, 3)
+        np.testing.assert_allclose(rot, table_rotation(scene), atol=1e-9)
+        top = d.geom_xpos[g.id] + rot @ np.array([0.0, 0.0, g.size[2]])
+        np.testing.assert_allclose(top, [*scene.table_center_xy, scene.table_height], atol=1e-9)
+        n = rot[:, 2]
+        assert math.degrees(math.acos(n[2])) == pytest.approx(math.degrees(math.hypot(*tilt)), abs=0.01)
+    with pytest.raises(ValueError, match="table_tilt"):
+        ScenarioCfg(table_tilt=(0.3, 0.0))
+    del dataclasses
 
 
 def test_angular_velocity_is_the_derivative_of_the_orientation():

@@ -107,14 +107,19 @@ class ScenarioCfg:
     start, Fig. 4a); the motion turns it so that the object's x axis ends parallel to world x.
     :func:`scene_for_scenario` copies it into ``SceneCfg.palm_yaw``."""
     rotation_end: float | None = None
-    """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: the table
-    contact time. The turn to world x is completed before the object is pressed on the table (a
-    grasp cannot twist an object held on a table by friction: the fingertips carry < 1 N m)."""
+    """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: ``trajectory_end``,
+    as printed (the turn to world x runs over the whole quintic, 24-40 s, so it goes on while the object
+    is pressed on the table). ``table_contact_time`` (32.0) ends it at the table contact instead."""
     table_contact_time: float = 32.0
     """Time at which the object's bottom reaches the table top [s], in (trajectory_start, trajectory_end]
     (the paper: "around 32 s")."""
     table_height: float | None = None
     """Table top height [m]; None: :func:`table_height_for_contact` chooses it for ``table_contact_time``."""
+    table_tilt: tuple[float, float] = (0.0, 0.0)
+    """Tilt of the table top about the base x and y axes [rad], length 2, each in [-0.2, 0.2] (the paper
+    blames its steady orientation error on a surface "not either perfectly horizontal or planar").
+    The top still passes through (table centre, table height). Default flat: the paper gives no
+    number for the error it shows, so no tilt is chosen to reproduce it."""
     wrist_selection: tuple[float, float, float, float, float, float] = (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
@@ -140,11 +145,12 @@ class ScenarioCfg:
     """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5). The grasp
     holds the object by friction: with 5 + 5 + 10 N of squeeze and mu = 0.8 it carries ~16 N
     tangentially, of which the object's weight takes 3 N; 15 N pushes along the pads slide it out."""
-    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 0.3)
-    """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. A vertical
-    push on the handle (0.085 m off the centre) twists the object about the grasp axis, where this
-    fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at mu = 0.8 and 5 N each), so
-    vertical pushes stay under ~2.5 N."""
+    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. Default 1 on
+    every axis: the person pushes and pulls along all of them, the compliant x and z included, at the
+    same magnitudes. Note: a vertical push on the handle (0.085 m off the centre) twists the object
+    about the grasp axis, where this fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at
+    mu = 0.8 and 5 N each); (1, 1, 0.3) keeps vertical pushes under ~2.5 N."""
     push_direction_jitter: float = 0.15
     """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
     push_shape: str = "raised_cosine"
@@ -194,6 +200,9 @@ class ScenarioCfg:
         _num("initial_object_yaw", self.initial_object_yaw, -math.pi, math.pi)
         if self.table_height is not None:
             _num("table_height", self.table_height, 0.0, lo_open=True)
+        _vec("table_tilt", self.table_tilt, 2)
+        if any(abs(a) > 0.2 for a in self.table_tilt):
+            raise ValueError(f"table_tilt: expected |angle| <= 0.2 rad about x and y, got {self.table_tilt!r}")
         _vec("wrist_selection", self.wrist_selection, 6)
         if any(v not in (0, 1) for v in self.wrist_selection):
             raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
@@ -226,7 +235,7 @@ class ScenarioCfg:
     @property
     def rotation_end_time(self) -> float:
         """End of the orientation's time law [s]."""
-        return float(self.table_contact_time if self.rotation_end is None else self.rotation_end)
+        return float(self.trajectory_end if self.rotation_end is None else self.rotation_end)
 
 
 # ------------------------------------------------------------------------------------ quaternions
@@ -441,7 +450,7 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
     if height is None:
         z0 = float(scene_mod.initial_configuration(scene).object_pose[2, 3])
         height = table_height_for_contact(cfg, z0, 0.5 * scene.object_size[2])
-    return dataclasses.replace(scene, table_height=height)
+    return dataclasses.replace(scene, table_height=height, table_tilt=tuple(float(a) for a in cfg.table_tilt))
 
 
 # -------------------------------------------------------------------------------------------- pushes

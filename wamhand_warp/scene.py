@@ -56,6 +56,9 @@ class SceneCfg:
     """World x, y of the table centre [m]."""
     table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
+    table_tilt: tuple[float, float] = (0.0, 0.0)
+    """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
+    face keeps passing through (table_center_xy, table_height)."""
     grasp_squeeze: float = 0.03
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
     grasp: bool = True
@@ -80,6 +83,7 @@ class SceneCfg:
             _check_positive(f"table_size[{i}]", s)
         if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
+        _check_vec("table_tilt", self.table_tilt, 2)
         if not (0.0 <= self.grasp_squeeze <= 0.5):
             raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
 
@@ -197,6 +201,13 @@ def scene_mjcf(cfg: SceneCfg) -> str:
     return text.replace("  </worldbody>", inner + "  </worldbody>", 1)
 
 
+def table_rotation(cfg: SceneCfg) -> np.ndarray:
+    """Orientation of the table box in the world: ``Ry(tilt_y) Rx(tilt_x)``."""
+    ax, ay = cfg.table_tilt
+    ry = np.array([[math.cos(ay), 0.0, math.sin(ay)], [0.0, 1.0, 0.0], [-math.sin(ay), 0.0, math.cos(ay)]])
+    return ry @ robot.rot_x(ax)
+
+
 def environment_mjcf(cfg: SceneCfg) -> str:
     """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
     from wamhand_warp.contact_model import object_geom_attrs
@@ -207,13 +218,19 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     post_x = hx + cfg.handle_offset
     hl = 0.5 * cfg.handle_length
     tb = cfg.table_size
+    table_rot = table_rotation(cfg)
+    table_top = np.array([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height])
+    table_pos = table_top - table_rot @ np.array([0.0, 0.0, 0.5 * tb[2]])
+    from wamhand_warp.mjcf import _quat_wxyz
+
+    table_quat = _quat_wxyz(table_rot)
     ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'
     env = f'contype="{ENV_BITS[0]}" conaffinity="{ENV_BITS[1]}"'
     return f"""<mujoco model="case_study_env">
   <compiler angle="radian" autolimits="true"/>
   <worldbody>
     <geom name="floor" type="plane" size="3 3 0.1" {env} rgba="0.85 0.85 0.8 1"/>
-    <geom name="table" type="box" pos="{_fmt([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height - 0.5 * tb[2]])}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
+    <geom name="table" type="box" pos="{_fmt(table_pos)}" quat="{_fmt(table_quat)}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       <inertial pos="0 0 0" mass="{cfg.object_mass:.10g}" diaginertia="{_fmt(inertia)}"/>
