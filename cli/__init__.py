@@ -118,16 +118,19 @@ def _print_summary(s: dict) -> None:
 
     table = Table(title=f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, "
                         f"wall {s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.2f})")  # fmt: skip
-    for col in ("world", "held", "slip mm", "grasp rms N", "carry rms N", "tactile rms N", "y err mm", "table s"):
+    for col in ("world", "held", "slip mm", "twist deg", "grasp rms N", "carry rms N", "min Fn N", "tactile rms N",
+                "y err mm", "table s", "steady deg"):  # fmt: skip
         table.add_column(col, justify="right")
     worst = lambda d: max(d.values())  # noqa: E731  (worst finger)
     for w in s["worlds"][:20]:
         table.add_row(
             str(w["world"]), "yes" if w["held"] else ("DIVERGED" if w["diverged"] else "no"),
-            f"{1000 * w['object_slip_m']:.1f}", f"{worst(w['grasp_force_rms_error_n']):.2f}",
-            f"{worst(w['carry_force_rms_error_n']):.2f}", f"{worst(w['tactile_estimate_rms_error_n']):.2f}",
-            f"{1000 * w['y_error_max_m']:.1f}",
+            f"{1000 * w['object_slip_m']:.1f}", f"{w.get('object_twist_deg_max', float('nan')):.2f}",
+            f"{worst(w['grasp_force_rms_error_n']):.2f}", f"{worst(w['carry_force_rms_error_n']):.2f}",
+            f"{min(w['min_normal_force_motion_n'].values()):.2f}" if "min_normal_force_motion_n" in w else "-",
+            f"{worst(w['tactile_estimate_rms_error_n']):.2f}", f"{1000 * w['y_error_max_m']:.1f}",
             "-" if w["table_contact_time_s"] is None else f"{w['table_contact_time_s']:.2f}",
+            f"{w.get('steady_orientation_error_deg', float('nan')):.2f}",
         )  # fmt: skip
     if len(s["worlds"]) > 20:
         table.caption = f"first 20 of {len(s['worlds'])} worlds; held in {100 * s['aggregate']['held_fraction']:.0f} %"

@@ -329,6 +329,28 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
+#: After the table contact, the orientation error is "steady" from this long after it [s].
+STEADY_AFTER_CONTACT_S = 2.0
+
+
+def _issue9_metrics(record: dict, t: np.ndarray, w: int, carry: np.ndarray, hit: np.ndarray) -> dict:
+    """Object twist in the grasp (max, deg), minimum true normal force per finger during the motion [N],
+    and the steady orientation error after the table contact (mean angle over t >= contact + 2 s, deg)."""
+    from wamhand_warp.figures import rotation_vector
+
+    rel_p, rel_r = object_in_palm(record["palm_pose"][:, w : w + 1], record["object_pose"][:, w : w + 1])
+    rel = np.einsum("ji,tjk->tik", rel_r[0, 0], rel_r[:, 0])
+    twist = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    fn = record["true_force"][:, w, :3]
+    angle = np.degrees(np.linalg.norm(rotation_vector(record["object_pose_error"][:, w, 3:6]), axis=1))
+    steady = (t >= t[hit[0]] + STEADY_AFTER_CONTACT_S) if hit.size else np.zeros_like(t, dtype=bool)
+    return {
+        "object_twist_deg_max": float(np.nanmax(twist)),
+        "min_normal_force_motion_n": {f: float(np.min(fn[carry, i])) if carry.any() else float("nan") for i, f in enumerate(FINGERS)},
+        "steady_orientation_error_deg": float(np.mean(angle[steady])) if steady.any() else float("nan"),
+    }
+
+
 def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict) -> dict:
     """Per-world metrics of the case study and their aggregate (the contract of summary.json)."""
     t = record["time"]
@@ -364,6 +386,7 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
                 "z_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 2]))) if carry.any() else float("nan"),
                 "table_contact_time_s": float(t[hit[0]]) if hit.size else None,
                 "table_press_force_n": float(np.mean(env[t >= t[-1] - 1.0])) if hit.size else 0.0,
+                **_issue9_metrics(record, t, w, carry, hit),
             }
         )
     sim_time = float(t[-1]) if t.size else 0.0
