@@ -341,6 +341,72 @@ class ArmHandController:
         self.hand_ticks = 0
 
     # ---------------------------------------------------------------------------------------------
+    # closing phase (case study: from an open hand until the pads detect the object)
+    # ---------------------------------------------------------------------------------------------
+    def start_closing(self, t0: float, start_hand_q, *, rate: float = 0.2, threshold: float | None = None,
+                      overshoot: float = 0.4) -> None:
+        """Begin closing the fingers at ``t0`` from ``start_hand_q`` ((8,) or (world_count, 8)) [rad].
+
+        Until :meth:`begin_regulation`, :meth:`closing_step` overwrites ``hand_q_ref``: each inner joint
+        closes at ``rate`` [rad/s] (at most ``overshoot`` rad beyond the nominal contact angle) until its
+        pad's force estimate reaches ``threshold`` [N] (default ``cfg.normal_force_threshold``), then
+        holds. The arm loop runs as usual (the wrist holds its pose).
+        """
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate: expected a finite closing speed > 0 [rad/s], got {rate!r}")
+        w, d = self.world_count, self.device
+        start = np.broadcast_to(np.asarray(start_hand_q, dtype=np.float64), (w, robot.HAND_DOF_COUNT))
+        inner = start[:, list(robot.FINGER_INNER_INDEX)]
+        limit = self._hand_q0[:, list(robot.FINGER_INNER_INDEX)] + overshoot
+        thr = self.cfg.normal_force_threshold if threshold is None else float(threshold)
+        self._closing = {
+            "t0": float(t0), "rate": float(rate),
+            "start": wp.array(inner.astype(np.float32), device=d),
+            "limit": wp.array(limit.astype(np.float32), device=d),
+            "threshold": wp.full((w, _FINGERS), thr, dtype=wp.float32, device=d),
+            "latched": wp.zeros((w, _FINGERS), dtype=wp.int32, device=d),
+            "latched_inner": wp.zeros((w, _FINGERS), dtype=wp.float32, device=d),
+            "all": wp.zeros(w, dtype=wp.int32, device=d),
+        }  # fmt: skip
+        self.hand_q_ref.assign(start.astype(np.float32))
+
+    @property
+    def closing(self) -> bool:
+        """True between :meth:`start_closing` and :meth:`begin_regulation`."""
+        return getattr(self, "_closing", None) is not None
+
+    def closing_step(self, sensors, time_s: float) -> None:
+        """Overwrite ``hand_q_ref`` with the closing references at ``time_s`` (call after :meth:`step`)."""
+        from wamhand_warp.kernels.closing import _close_fingers_kernel
+
+        c = self._closing
+        wp.launch(_close_fingers_kernel, dim=self.world_count,
+                  inputs=[sensors.tactile_force, c["threshold"], c["start"], c["limit"], c["rate"],
+                          max(0.0, float(time_s) - c["t0"]), float(self.cfg.clik.spread)],
+                  outputs=[c["latched"], c["latched_inner"], self.hand_q_ref, c["all"]], device=self.device)  # fmt: skip
+
+    def closing_done(self) -> bool:
+        """Whether every pad of every world has detected the object (a host read: call at hand ticks)."""
+        return bool(self._closing["all"].numpy().all())
+
+    def begin_regulation(self, sensors, time_s: float) -> None:
+        """End the closing: grasp-force regulation from the measured hand joints at ``time_s``.
+
+        The rest fingertip positions ``r_s`` become the measured ones (x_d = 0 there), the CLIK's finger
+        state the measured inner joints (its arm state is kept), the planner restarts; so the finger
+        references continue from where the fingers stopped. Host-side, once.
+        """
+        hand_q = sensors.hand_q.numpy().astype(np.float64)
+        fk = finger_kinematics(hand_q, device=self.device)
+        tips = fk["frames"][:, :, 3, :3].astype(np.float32)
+        self._rest_tip_w.assign(tips)
+        self.clik.reset(self.clik.q_r.numpy()[:, :7], hand_q)
+        self.planner.reset(float(time_s))
+        self.grasp.reset()
+        self._closing = None
+        self._next_hand = float(time_s)
+
+    # ---------------------------------------------------------------------------------------------
     PARAM_BLOCKS = ("grasp", "planner", "impedance", "clik", "hand_model")
 
     def set_world_param(self, name: str, values) -> None:

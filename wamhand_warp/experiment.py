@@ -28,7 +28,7 @@ import numpy as np
 from wamhand_warp.controller import ControllerCfg
 from wamhand_warp.scenario import ScenarioCfg
 from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.scene import SceneCfg, SimCfg
+from wamhand_warp.scene import SceneCfg, SimCfg, contact_hand_q
 from wamhand_warp.sensors import SensorCfg
 from wamhand_warp.signals import pad_forces
 from wamhand_warp.simulation import object_in_palm
@@ -127,9 +127,14 @@ class CaseStudy:
             impedance=dataclasses.replace(cfg.controller.impedance, selection=tuple(cfg.scenario.wrist_selection)),
         )
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
+        closing = cfg.scenario.closing
         self.controller = ArmHandController(
-            ctl_cfg, w, cfg.sim.device, arm_q0, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
-        )
+            ctl_cfg, w, cfg.sim.device, arm_q0, contact_hand_q(ini) if closing else ini.hand_q,
+            initial_hand_q_ref=None if closing else ini.hand_q_ref, base_pose=base,
+        )  # fmt: skip
+        if closing:  # the hand starts open; the controller closes it (scenario.closing)
+            self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
+        self._object_mass = np.full(w, scene.object_mass)
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
@@ -155,6 +160,8 @@ class CaseStudy:
         values = np.asarray(values)
         if name in ("object_mass", "friction", "table_height"):
             self.engine.set_world_param(name, values)
+            if name == "object_mass":
+                self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
             self.sensors.set_world_param(name.split(".", 1)[1], values)
         elif name.startswith("controller."):
@@ -225,6 +232,9 @@ class CaseStudy:
         ctl.set_world_param("impedance.selection", np.zeros_like(selection))
         compliant = False
         tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
+        if cfg.scenario.closing:  # tare once the person has let go of the object
+            tare_time = min(cfg.scenario.handover_release[1] + 1.0, cfg.scenario.trajectory_start)
+        handover_end = cfg.scenario.handover_release[1] if cfg.scenario.closing else -1.0
         tared = False
         t_start = time.perf_counter()
         for k in range(steps):
@@ -257,6 +267,14 @@ class CaseStudy:
                         push_wp.assign(push.astype(np.float32))
                     eng.set_object_wrench(push_wp)
                     pushing = bool(np.any(f))
+            if t <= handover_end + dt:  # closing phase: the person holds the object until the hand has it
+                held = sc.handover_wrench(cfg.scenario, t, s.object_pose.numpy(), self._object_start,
+                                          s.object_twist.numpy(), self._object_mass)  # fmt: skip
+                if push_view is not None:
+                    push_view[...] = held
+                else:
+                    push_wp.assign(held.astype(np.float32))
+                eng.set_object_wrench(push_wp)
             eng.step()
             sens.step(s)
             if not tared and t >= tare_time - 1e-9:
@@ -267,6 +285,10 @@ class CaseStudy:
                 ctl.set_world_param("impedance.selection", selection)
                 compliant = True
             ctl.step(sens, t, self.desired)
+            if ctl.closing:  # scenario.closing: close until the pads detect the object, then regulate
+                ctl.closing_step(sens, t)
+                if k % 10 == 9 and (ctl.closing_done() or t >= cfg.scenario.handover_release[0]):
+                    ctl.begin_regulation(sens, t)
             eng.set_references(ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
             if (k + 1) % every == 0 or k == steps - 1:
                 obj = s.object_pose.numpy().astype(np.float64)

@@ -124,6 +124,24 @@ class ScenarioCfg:
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
 
+    closing: bool = True
+    """Closing phase (paper: "a first phase in which the object is grasped"): the hand starts open by
+    ``closing_gap`` while the person holds the object (:func:`handover_wrench`), closes each finger at
+    ``closing_rate`` until its pad detects contact, then regulates the grasp forces; the person lets go
+    over ``handover_release``. False: the fingertips start on the object, squeezed."""
+    closing_gap: float = 0.25
+    """Inner-joint opening of the hand at t = 0 with ``closing`` [rad] (~2 cm at the pads)."""
+    closing_start: float = 0.5
+    """Time the fingers start closing [s], >= 0."""
+    closing_rate: float = 0.2
+    """Closing speed of the inner joints [rad/s], > 0 (ESTIMATE: a slow, careful close, 1/12 of the
+    hand's 140 deg in 1 s)."""
+    handover_release: tuple[float, float] = (8.0, 10.0)
+    """The person's support ramps from full to zero over this window [s] (low < high <= grasp_end)."""
+    handover_stiffness: tuple[float, float] = (300.0, 3.0)
+    """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
+    about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
+
     push_enabled: bool = True
     """Apply the person's pushes; False: no disturbance."""
     handle_point: tuple[float, float, float] = (0.085, 0.0, 0.0)
@@ -200,6 +218,13 @@ class ScenarioCfg:
         _num("initial_object_yaw", self.initial_object_yaw, -math.pi, math.pi)
         if self.table_height is not None:
             _num("table_height", self.table_height, 0.0, lo_open=True)
+        _num("closing_gap", self.closing_gap, 0.0, 0.6)
+        _num("closing_start", self.closing_start, 0.0, self.grasp_end)
+        _num("closing_rate", self.closing_rate, 0.0, 5.0, lo_open=True)
+        _range("handover_release", self.handover_release, 0.0)
+        if self.closing and not (self.handover_release[0] < self.handover_release[1] <= self.grasp_end):
+            raise ValueError(f"handover_release: expected low < high <= grasp_end, got {self.handover_release!r}")
+        _vec("handover_stiffness", self.handover_stiffness, 2, 0.0)
         _vec("table_tilt", self.table_tilt, 2)
         if any(abs(a) > 0.2 for a in self.table_tilt):
             raise ValueError(f"table_tilt: expected |angle| <= 0.2 rad about x and y, got {self.table_tilt!r}")
@@ -450,7 +475,44 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
     if height is None:
         z0 = float(scene_mod.initial_configuration(scene).object_pose[2, 3])
         height = table_height_for_contact(cfg, z0, 0.5 * scene.object_size[2])
-    return dataclasses.replace(scene, table_height=height, table_tilt=tuple(float(a) for a in cfg.table_tilt))
+    return dataclasses.replace(scene, table_height=height, table_tilt=tuple(float(a) for a in cfg.table_tilt),
+                               closing_gap=float(cfg.closing_gap) if cfg.closing else 0.0)
+
+
+def handover_weight(cfg: ScenarioCfg, t) -> np.ndarray:
+    """Share of the person's support at ``t``: 1 before ``handover_release``, a smooth ramp to 0 over it."""
+    lo, hi = cfg.handover_release
+    u = np.clip((np.asarray(t, dtype=np.float64) - lo) / (hi - lo), 0.0, 1.0)
+    return 1.0 - quintic(u)[0]
+
+
+def handover_wrench(cfg: ScenarioCfg, t: float, object_pose, start_pose, object_twist, mass) -> np.ndarray:
+    """The person's hand holding the object during the closing phase, (world_count, 6) [N, N m] world,
+    about the object origin: its weight plus a critically damped spring to its start pose, scaled by
+    :func:`handover_weight`. Zero without ``cfg.closing``.
+
+    Args:
+        object_pose, start_pose: (world_count, 7) [p, quat xyzw]; object_twist: (world_count, 6) [v, omega]
+        world; mass: (world_count,) [kg].
+    """
+    pose = np.asarray(object_pose, dtype=np.float64)
+    w = pose.shape[0]
+    if not cfg.closing:
+        return np.zeros((w, 6))
+    share = float(handover_weight(cfg, t))
+    if share <= 0.0:
+        return np.zeros((w, 6))
+    start = np.asarray(start_pose, dtype=np.float64)
+    twist = np.asarray(object_twist, dtype=np.float64)
+    m = np.broadcast_to(np.asarray(mass, dtype=np.float64), (w,))
+    kp, kr = cfg.handover_stiffness
+    inertia = m * 0.1**2 / 6.0  # a 0.1 m box, order of magnitude for the damping
+    force = (kp * (start[:, :3] - pose[:, :3]) - 2.0 * np.sqrt(kp * m)[:, None] * twist[:, :3])
+    force[:, 2] += m * 9.81
+    err = quat_multiply(start[:, 3:], pose[:, 3:] * np.array([-1.0, -1.0, -1.0, 1.0]))
+    err = np.where(err[:, 3:4] < 0, -err, err)
+    torque = kr * 2.0 * err[:, :3] - 2.0 * np.sqrt(kr * inertia)[:, None] * twist[:, 3:]
+    return share * np.concatenate([force, torque], axis=1)
 
 
 # -------------------------------------------------------------------------------------------- pushes

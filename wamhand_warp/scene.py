@@ -64,6 +64,10 @@ class SceneCfg:
     grasp: bool = True
     """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
     object resting on the table (used to check the F/T sensor against the hand's weight)."""
+    closing_gap: float = 0.0
+    """With ``grasp``: start this much [rad] short of the contact angle on every inner joint (outer =
+    inner / 3), servos holding there, the object in place (the case study's closing phase, where the
+    person holds the object until the hand has it); 0: fingertips on the object, squeezed."""
     open_inner: float = 0.3
     """Inner-joint angle of the open hand [rad] (outer = inner / 3)."""
 
@@ -84,6 +88,8 @@ class SceneCfg:
         if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
         _check_vec("table_tilt", self.table_tilt, 2)
+        if not (isinstance(self.closing_gap, (int, float)) and 0.0 <= self.closing_gap <= 0.6):
+            raise ValueError(f"closing_gap: expected 0 <= value <= 0.6 rad, got {self.closing_gap!r}")
         if not (0.0 <= self.grasp_squeeze <= 0.5):
             raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
 
@@ -175,9 +181,23 @@ def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
         rest = np.eye(4)
         rest[:3, 3] = [cfg.table_center_xy[0] + 0.15, cfg.table_center_xy[1], cfg.table_height + 0.5 * cfg.object_size[2]]
         return InitialConfiguration(arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=rest)
+    if cfg.closing_gap > 0.0:
+        for f in range(robot.FINGER_COUNT):
+            hand_q[robot.FINGER_INNER_INDEX[f]] = inner[f] - cfg.closing_gap
+            hand_q[robot.FINGER_OUTER_INDEX[f]] = (inner[f] - cfg.closing_gap) * robot.FINGER_COUPLING
+        hand_ref = hand_q.copy()
     return InitialConfiguration(
         arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=palm @ obj_in_palm, contact_inner=inner
     )
+
+
+def contact_hand_q(ini: InitialConfiguration) -> np.ndarray:
+    """The hand joints of the planned grasp (pads on the object, unsqueezed): inner = contact angles."""
+    q = np.array(ini.hand_q, dtype=np.float64)
+    for f in range(robot.FINGER_COUNT):
+        q[robot.FINGER_INNER_INDEX[f]] = ini.contact_inner[f]
+        q[robot.FINGER_OUTER_INDEX[f]] = ini.contact_inner[f] * robot.FINGER_COUPLING
+    return q
 
 
 def object_inertia(mass: float, size) -> np.ndarray:
