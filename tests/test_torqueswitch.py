@@ -61,3 +61,15 @@ def test_finger_breaks_away_and_wraps_against_a_block(use_warp):
     mb = r["motor"][t >= r["break_time"]][0]
     np.testing.assert_allclose(qo[after], 4 / 3 * r["motor"][after] - mb, atol=0.02)
     assert math.isfinite(r["break_time"])
+
+
+def test_servo_variant_of_the_mjcf_has_no_coupling_equality():
+    """robot_mjcf('servo') drops the three f*_coupling equalities (the servo law couples instead)."""
+    import mujoco
+
+    from wamhand_warp import mjcf
+
+    assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf()).neq == 3
+    assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf("servo")).neq == 0
+    with pytest.raises(ValueError, match="torqueswitch"):
+        mjcf.robot_mjcf("clutch")
