@@ -141,7 +141,8 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
     from wamhand_warp import scenario as sc
 
     base = ExperimentCfg(duration=0.3)
-    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"))
+    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),
+                               scenario=dataclasses.replace(base.scenario, closing=False))  # squeezed start
     case = CaseStudy(base)
     pulses = sc.push_profile(dataclasses.replace(base.scenario, push_count=0))
     blast = sc.PushProfile(start=np.array([[0.05], [0.05]]), duration=np.array([[0.2], [0.2]]),

@@ -270,6 +270,8 @@ class CaseStudy:
             if t <= handover_end + dt:  # closing phase: the person holds the object until the hand has it
                 held = sc.handover_wrench(cfg.scenario, t, s.object_pose.numpy(), self._object_start,
                                           s.object_twist.numpy(), self._object_mass)  # fmt: skip
+                if pushing:
+                    held = held + push  # a push during the hand-over adds to the person's support
                 if push_view is not None:
                     push_view[...] = held
                 else:

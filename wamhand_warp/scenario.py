@@ -1,10 +1,12 @@
 """The case study of the paper (section IV) as a timeline: grasp, quintic transport, pushes, table.
 
-- 0 .. ``grasp_end`` (24 s): grasp; normal forces regulated to (5, 5, 10) N, spread 0.
+- 0 .. ``grasp_end`` (24 s): grasp. With ``closing`` (default) the hand starts open, the person
+  holds the object (:func:`handover_wrench`), the fingers close until their pads detect it, then the
+  normal forces are regulated to (5, 5, 10) N, spread 0, and the person lets go (8-10 s).
 - ``trajectory_start`` .. ``trajectory_end`` (24 .. 40 s): the object moves by ``displacement``
   (+0.3, 0, -0.5) m in the base frame with the quintic time law ``s = 10 u^3 - 15 u^4 + 6 u^5``; its
-  orientation turns about one fixed world axis (axis-angle, same law) until its x axis is parallel to
-  the world x axis.
+  orientation turns about one fixed world axis (axis-angle, same law, over the whole 24-40 s unless
+  ``rotation_end``) until its x axis is parallel to the world x axis.
 - during the free motion a person pushes and pulls the handle: a force at ``handle_point`` (object
   frame), a sum of smooth bumps (:func:`push_profile`), as a world wrench about the object origin
   (:func:`push_wrench`).
