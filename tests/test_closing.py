@@ -70,4 +70,4 @@ def test_handover_wrench_is_weight_plus_spring_and_ramps_out():
     np.testing.assert_allclose(tq, [0, 0, -3.0 * 2 * math.sin(0.05)], atol=1e-12)
     assert sc.handover_weight(cfg, 9.0) == pytest.approx(0.5)
     np.testing.assert_allclose(sc.handover_wrench(cfg, 10.0, start, start, zero, [0.3]), 0.0)
-    assert not sc.handover_wrench(sc.ScenarioCfg(), 1.0, start, start, zero, [0.3]).any()
+    assert not sc.handover_wrench(sc.ScenarioCfg(closing=False), 1.0, start, start, zero, [0.3]).any()
