@@ -84,8 +84,6 @@ def test_final_object_x_axis_is_parallel_to_world_x():
 def test_tilted_table_top_passes_through_its_centre():
     """Tilt the table by (0.02, -0.03) rad: the MJCF box's top face has normal Ry Rx z and passes through
     (centre, table height); a flat table's top is at the table height."""
-    import dataclasses
-
     import mujoco
 
     from wamhand_warp.scene import SceneCfg, environment_mjcf, table_rotation
@@ -105,7 +103,6 @@ def test_tilted_table_top_passes_through_its_centre():
         assert math.degrees(math.acos(n[2])) == pytest.approx(math.degrees(math.hypot(*tilt)), abs=0.01)
     with pytest.raises(ValueError, match="table_tilt"):
         ScenarioCfg(table_tilt=(0.3, 0.0))
-    del dataclasses
 
 
 def test_angular_velocity_is_the_derivative_of_the_orientation():
