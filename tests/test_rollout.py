@@ -47,9 +47,13 @@ def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
 def test_mujoco_c_and_mujoco_warp_agree_on_a_short_case_study():
     """Run 0.6 s of the case study on both engines: held on both, per-finger normal forces within
     0.3 N (mean over the last 0.2 s), slip within 0.5 mm, tactile estimates within 0.3 N."""
+    from wamhand_warp.scenario import ScenarioCfg
+
     out = {}
     for solver in ("mujoco_c", "mujoco_warp"):
-        cfg = ExperimentCfg(duration=0.6, record_scene=False, record_rate_hz=100.0, sim=SimCfg(solver=solver))
+        # the squeezed start (no closing phase), so that 0.6 s of mujoco_warp on the CPU has a grasp
+        cfg = ExperimentCfg(duration=0.6, record_scene=False, record_rate_hz=100.0, sim=SimCfg(solver=solver),
+                            scenario=ScenarioCfg(closing=False))  # fmt: skip
         case = CaseStudy(cfg)
         res = case.run()
         rec = res["record"]

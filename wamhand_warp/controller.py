@@ -17,12 +17,14 @@ with the finger references held between hand ticks (zero-order hold of ``x_d, nu
 published ``hand_q_ref`` is refreshed only at hand ticks (the hand pucks' 100 Hz), ``arm_q_ref`` /
 ``arm_qd_ref`` at arm ticks.
 
-Contacts: points are the tactile centroids (world) of the fingertip pads whose estimated force is
->= ``normal_force_threshold``; otherwise the nominal contact point of the initial grasp (fingertip
-frame-4 origin at ``initial_hand_q``, held in W). Normals: the tactile pads give no normal estimate, so
-the nominal normals of the initial grasp are used for every contact (held constant in W): the case
-study's fingers 1 and 2 oppose the thumb, ``n_1 = n_2 = -n_3 = unit(p_3 - (p_1 + p_2)/2)`` projected
-on W's x-y plane (from the finger into the object). The object reference point for the grasp
+Contacts (:mod:`wamhand_warp.kernels.tactile`), from sensors only: each fingertip pad's frame is the
+forward kinematics of the measured hand joints on W (itself the FK of the measured arm joints); the
+point is the pad's centre of pressure and, with ``contact_normals="tactile"``, the normal the pad's
+surface normal there (force-weighted mean of the cell normals), for pads whose estimated force is
+>= ``normal_force_threshold``. Otherwise the nominal contact point of the initial grasp (fingertip
+frame-4 origin at ``initial_hand_q``, held in W) and the nominal normal: the case study's fingers 1
+and 2 oppose the thumb, ``n_1 = n_2 = -n_3 = unit(p_3 - (p_1 + p_2)/2)`` projected on W's x-y plane
+(from the finger into the object). The CLIK's finger task directions are the nominal normals. The object reference point for the grasp
 matrix is the mean of the contact points (the null space of ``G`` does not depend on it). ``h_comp``
 uses ``f_c,i = f_n,i n_i`` (tangential forces are not measured: the object's weight, carried by
 friction, stays in ``h_h - h_comp``) and zero finger accelerations (the hand encoders give no
@@ -50,8 +52,8 @@ from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
 from wamhand_warp.scenario import matrix_to_quat
 from wamhand_warp.launch import capturing
 from wamhand_warp.launch import launch as _launch
+from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
-    _build_contacts_kernel,
     _copy_rows_kernel,
     _finger_reference_kernel,
     _rotate_wrist_wrench_kernel,
@@ -113,6 +115,10 @@ class ControllerCfg:
     """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
     normal_force_threshold: float = 0.2
     """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
+    contact_normals: str = "tactile"
+    """Contact normals of the grasp block and h_comp: "tactile" (the pad's surface normal at the centre
+    of pressure, from the pressure distribution and the encoders' forward kinematics) or "nominal"
+    (the initial grasp's normals held in W). The CLIK's finger task directions stay nominal either way."""
 
     def __post_init__(self) -> None:
         for name, typ in (("grasp", GraspCfg), ("planner", FingerPlannerCfg), ("impedance", WristImpedanceCfg),
@@ -130,6 +136,8 @@ class ControllerCfg:
             )
         if self.h_comp_mode not in H_COMP_MODES:
             raise ValueError(f"h_comp_mode: expected one of {H_COMP_MODES}, got {self.h_comp_mode!r}")
+        if self.contact_normals not in ("tactile", "nominal"):
+            raise ValueError(f"contact_normals: expected 'tactile' or 'nominal', got {self.contact_normals!r}")
         thr = self.normal_force_threshold
         if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not (math.isfinite(thr) and thr >= 0):
             raise ValueError(f"normal_force_threshold: expected a finite value >= 0 [N], got {thr!r}")
@@ -273,6 +281,10 @@ class ArmHandController:
         self._nominal_point_w = wp.array(tips.astype(np.float32), dtype=wp.vec3, device=d)
         self._threshold = wp.full((w, _FINGERS), float(cfg.normal_force_threshold), dtype=wp.float32, device=d)
         self._base_pose = wp.array(base.astype(np.float32), dtype=wp.transform, device=d)
+        from wamhand_warp.tactile import bake_tactile_layout
+
+        self._layout = bake_tactile_layout(d)
+        self._use_tactile_normal = 1 if cfg.contact_normals == "tactile" else 0
 
         # Work arrays (allocated once).
         z = lambda shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=d)  # noqa: E731
@@ -282,6 +294,8 @@ class ArmHandController:
         self.h_comp = self.hand_model.h_comp
         self.contact_point = z((w, _FINGERS), wp.vec3)
         self.contact_normal = z((w, _FINGERS), wp.vec3)
+        #: Fingertip pad frames (Barrett frame 3) in the world from the measured joints (world_count, 3).
+        self.pad_pose = z((w, _FINGERS), wp.transform)
         self._contact_force = z((w, _FINGERS), wp.vec3)
         self._force_n = z((w, _FINGERS))
         self._object_point = z(w, wp.vec3)
@@ -340,6 +354,72 @@ class ArmHandController:
         self.hand_ticks = 0
 
     # ---------------------------------------------------------------------------------------------
+    # closing phase (case study: from an open hand until the pads detect the object)
+    # ---------------------------------------------------------------------------------------------
+    def start_closing(self, t0: float, start_hand_q, *, rate: float = 0.2, threshold: float | None = None,
+                      overshoot: float = 0.4) -> None:
+        """Begin closing the fingers at ``t0`` from ``start_hand_q`` ((8,) or (world_count, 8)) [rad].
+
+        Until :meth:`begin_regulation`, :meth:`closing_step` overwrites ``hand_q_ref``: each inner joint
+        closes at ``rate`` [rad/s] (at most ``overshoot`` rad beyond the nominal contact angle) until its
+        pad's force estimate reaches ``threshold`` [N] (default ``cfg.normal_force_threshold``), then
+        holds. The arm loop runs as usual (the wrist holds its pose).
+        """
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate: expected a finite closing speed > 0 [rad/s], got {rate!r}")
+        w, d = self.world_count, self.device
+        start = np.broadcast_to(np.asarray(start_hand_q, dtype=np.float64), (w, robot.HAND_DOF_COUNT))
+        inner = start[:, list(robot.FINGER_INNER_INDEX)]
+        limit = self._hand_q0[:, list(robot.FINGER_INNER_INDEX)] + overshoot
+        thr = self.cfg.normal_force_threshold if threshold is None else float(threshold)
+        self._closing = {
+            "t0": float(t0), "rate": float(rate),
+            "start": wp.array(inner.astype(np.float32), device=d),
+            "limit": wp.array(limit.astype(np.float32), device=d),
+            "threshold": wp.full((w, _FINGERS), thr, dtype=wp.float32, device=d),
+            "latched": wp.zeros((w, _FINGERS), dtype=wp.int32, device=d),
+            "latched_inner": wp.zeros((w, _FINGERS), dtype=wp.float32, device=d),
+            "all": wp.zeros(w, dtype=wp.int32, device=d),
+        }  # fmt: skip
+        self.hand_q_ref.assign(start.astype(np.float32))
+
+    @property
+    def closing(self) -> bool:
+        """True between :meth:`start_closing` and :meth:`begin_regulation`."""
+        return getattr(self, "_closing", None) is not None
+
+    def closing_step(self, sensors, time_s: float) -> None:
+        """Overwrite ``hand_q_ref`` with the closing references at ``time_s`` (call after :meth:`step`)."""
+        from wamhand_warp.kernels.closing import _close_fingers_kernel
+
+        c = self._closing
+        wp.launch(_close_fingers_kernel, dim=self.world_count,
+                  inputs=[sensors.tactile_force, c["threshold"], c["start"], c["limit"], c["rate"],
+                          max(0.0, float(time_s) - c["t0"]), float(self.cfg.clik.spread)],
+                  outputs=[c["latched"], c["latched_inner"], self.hand_q_ref, c["all"]], device=self.device)  # fmt: skip
+
+    def closing_done(self) -> bool:
+        """Whether every pad of every world has detected the object (a host read: call at hand ticks)."""
+        return bool(self._closing["all"].numpy().all())
+
+    def begin_regulation(self, sensors, time_s: float) -> None:
+        """End the closing: grasp-force regulation from the measured hand joints at ``time_s``.
+
+        The rest fingertip positions ``r_s`` become the measured ones (x_d = 0 there), the CLIK's finger
+        state the measured inner joints (its arm state is kept), the planner restarts; so the finger
+        references continue from where the fingers stopped. Host-side, once.
+        """
+        hand_q = sensors.hand_q.numpy().astype(np.float64)
+        fk = finger_kinematics(hand_q, device=self.device)
+        tips = fk["frames"][:, :, 3, :3].astype(np.float32)
+        self._rest_tip_w.assign(tips)
+        self.clik.reset(self.clik.q_r.numpy()[:, :7], hand_q)
+        self.planner.reset(float(time_s))
+        self.grasp.reset()
+        self._closing = None
+        self._next_hand = float(time_s)
+
+    # ---------------------------------------------------------------------------------------------
     PARAM_BLOCKS = ("grasp", "planner", "impedance", "clik", "hand_model")
 
     def set_world_param(self, name: str, values) -> None:
@@ -387,7 +467,8 @@ class ArmHandController:
         Args:
             sensors: a :class:`wamhand_warp.sensors.Sensors` (or an object with the same output
                 arrays: ``arm_q``, ``arm_qd``, ``hand_q``, ``hand_qd``, ``ft_wrench``,
-                ``tactile_force``, ``tactile_centroid``, ``tactile_time``).
+                ``tactile_force``, ``tactile_pressure``, ``tactile_tare``, ``tactile_time``; nothing
+                derived from an engine pose).
             time_s: current simulation time [s] (a Python float).
             desired: the desired wrist trajectory at ``time_s`` (world frame).
 
@@ -447,13 +528,15 @@ class ArmHandController:
         if part == "common":
             # Palm state and contacts from the latest samples (both loops need them).
             self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
+            lay = self._layout
             _launch(
-                _build_contacts_kernel,
+                _estimate_pad_contacts_kernel,
                 dim=w,
-                inputs=[self.hand_model.palm_pose, sensors.tactile_force, sensors.tactile_centroid,
-                        self._nominal_point_w, self._nominal_normal_w, self._threshold],  # fmt: skip
+                inputs=[lay.cell_pos, lay.cell_normal, lay.cell_area_cm2, self.hand_model.palm_pose, sensors.hand_q,
+                        sensors.tactile_pressure, sensors.tactile_tare, sensors.tactile_force,
+                        self._nominal_point_w, self._nominal_normal_w, self._threshold, self._use_tactile_normal],  # fmt: skip
                 outputs=[self.contact_point, self.contact_normal, self._contact_force, self._force_n,
-                         self._object_point, self._contact_count],  # fmt: skip
+                         self._object_point, self._contact_count, self.pad_pose],  # fmt: skip
                 device=d,
             )
         elif part == "hand":

@@ -28,7 +28,7 @@ import numpy as np
 
 from wamhand_warp.controller import ControllerCfg
 from wamhand_warp.scenario import ScenarioCfg
-from wamhand_warp.scene import SceneCfg, SimCfg
+from wamhand_warp.scene import SceneCfg, SimCfg, contact_hand_q
 from wamhand_warp.sensors import SensorCfg
 from wamhand_warp.signals import pad_force_sums
 from wamhand_warp.simulation import object_in_palm
@@ -118,9 +118,14 @@ class CaseStudy:
             impedance=dataclasses.replace(cfg.controller.impedance, selection=tuple(cfg.scenario.wrist_selection)),
         )
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
+        closing = cfg.scenario.closing
         self.controller = ArmHandController(
-            ctl_cfg, w, cfg.sim.device, arm_q0, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref, base_pose=base
-        )
+            ctl_cfg, w, cfg.sim.device, arm_q0, contact_hand_q(ini) if closing else ini.hand_q,
+            initial_hand_q_ref=None if closing else ini.hand_q_ref, base_pose=base,
+        )  # fmt: skip
+        if closing:  # the hand starts open; the controller closes it (scenario.closing)
+            self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
+        self._object_mass = np.full(w, scene.object_mass)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
         self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, device=cfg.sim.device)
         self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
@@ -152,6 +157,8 @@ class CaseStudy:
         values = np.asarray(values)
         if name in ("object_mass", "friction", "table_height"):
             self.engine.set_world_param(name, values)
+            if name == "object_mass":
+                self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
             self.sensors.set_world_param(name.split(".", 1)[1], values)
         elif name.startswith("controller."):
@@ -201,6 +208,8 @@ class CaseStudy:
             ctl.set_world_param("impedance.selection", selection)
 
         tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
+        if cfg.scenario.closing:  # tare once the person has let go of the object
+            tare_time = min(cfg.scenario.handover_release[1] + 1.0, cfg.scenario.trajectory_start)
         return [Event(tare_time, ctl.tare, "tare"), Event(cfg.scenario.trajectory_start, compliant, "compliance on")]
 
     def recorder(self, every: int, scene: bool):
@@ -259,6 +268,35 @@ class CaseStudy:
 
         return BlockRecorder(fields, every, block_rows=256, derive=derive, before_capture=before)
 
+    def input_stages(self) -> list:
+        """The scenario's per-step inputs: desired trajectory, the person's pushes, and (closing phase)
+        the person's support of the object until the hand has it."""
+        cfg = self.cfg
+        if not hasattr(self, "_traj"):
+            self._traj = _DesiredTrajectory(self)
+        stages = [self._traj]
+        push = _PersonPush(self) if cfg.scenario.push_enabled else None
+        if push is not None:
+            stages.append(push)
+        if cfg.scenario.closing:
+            stages.append(_Handover(self, push))
+        return stages
+
+    def after_control_hooks(self) -> list:
+        """Closing phase (``scenario.closing``): after the controller, the closing references; at hand
+        ticks, once every pad detects the object (or the person starts letting go), force regulation."""
+        if not self.cfg.scenario.closing:
+            return []
+        ctl, sens, release = self.controller, self.sensors, self.cfg.scenario.handover_release[0]
+
+        def closing(k: int, t: float) -> None:
+            if ctl.closing:
+                ctl.closing_step(sens, t)
+                if k % 10 == 9 and (ctl.closing_done() or t >= release):
+                    ctl.begin_regulation(sens, t)
+
+        return [closing]
+
     def run(self, progress=None, should_stop=None) -> dict:
         """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
         is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept)."""
@@ -272,12 +310,11 @@ class CaseStudy:
         scene_rec = cfg.record_scene and w <= 4
         if not hasattr(self, "_traj"):
             self._traj = _DesiredTrajectory(self)
-        inputs = [self._traj]
-        if cfg.scenario.push_enabled:
-            inputs.append(_PersonPush(self))
+        inputs = self.input_stages()
         recorder = self.recorder(every, scene_rec)
         loop = Rollout(self.engine, self.sensors, self.servos, self.controller, desired=self.desired,
-                       inputs=inputs, events=self.events(), recorders=[recorder])  # fmt: skip
+                       inputs=inputs, events=self.events(), recorders=[recorder],
+                       after_control=self.after_control_hooks())  # fmt: skip
         self.rollout = loop
         out = loop.run(steps, progress=progress, should_stop=should_stop)
         record = recorder.result()
@@ -401,6 +438,51 @@ class _PersonPush:
         self._was_active = active
 
 
+class _Handover:
+    """Input stage (closing phase): the person holds the object until the hand has it and lets go over
+    ``scenario.handover_release`` (host-side, per step, until then); a push at the same time adds."""
+
+    def __init__(self, case: "CaseStudy", push: "_PersonPush | None") -> None:
+        self.case = case
+        self.push = push
+        sc_cfg = case.cfg.scenario
+        self.end = float(sc_cfg.handover_release[1])
+        self.dt = case.cfg.sim.dt
+        s = case.engine.signals
+        cpu = case.engine.device.is_cpu
+        self._views = (s.object_pose.numpy(), s.object_twist.numpy(), case.push_wrench.numpy()) if cpu else None
+        self._done = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        pass
+
+    def before_step(self, k: int, row: int) -> None:
+        if self._done:
+            return
+        from wamhand_warp import scenario as sc
+
+        case = self.case
+        t = (k + 1) * self.dt
+        eng = case.engine
+        pushing = self.push is not None and self.push._was_active
+        if t > self.end + self.dt:
+            self._done = True
+            eng._push_active = pushing
+            if not pushing:
+                case.push_wrench.zero_()
+            return
+        s = eng.signals
+        obj, twist, out = self._views if self._views is not None else (s.object_pose.numpy(), s.object_twist.numpy(), None)
+        held = sc.handover_wrench(case.cfg.scenario, t, obj, case._object_start, twist, case._object_mass)
+        if pushing:
+            held = held + (out if out is not None else case.push_wrench.numpy())
+        if out is not None:
+            out[...] = held
+        else:
+            case.push_wrench.assign(np.asarray(held, dtype=np.float32))
+        eng._push_active = True
+
+
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return (t >= lo) & (t <= hi)
 
@@ -412,6 +494,28 @@ def _nanmax(values) -> float:
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+
+
+#: After the table contact, the orientation error is "steady" from this long after it [s].
+STEADY_AFTER_CONTACT_S = 2.0
+
+
+def _issue9_metrics(record: dict, t: np.ndarray, w: int, carry: np.ndarray, hit: np.ndarray) -> dict:
+    """Object twist in the grasp (max, deg), minimum true normal force per finger during the motion [N],
+    and the steady orientation error after the table contact (mean angle over t >= contact + 2 s, deg)."""
+    from wamhand_warp.figures import rotation_vector
+
+    rel_p, rel_r = object_in_palm(record["palm_pose"][:, w : w + 1], record["object_pose"][:, w : w + 1])
+    rel = np.einsum("ji,tjk->tik", rel_r[0, 0], rel_r[:, 0])
+    twist = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    fn = record["true_force"][:, w, :3]
+    angle = np.degrees(np.linalg.norm(rotation_vector(record["object_pose_error"][:, w, 3:6]), axis=1))
+    steady = (t >= t[hit[0]] + STEADY_AFTER_CONTACT_S) if hit.size else np.zeros_like(t, dtype=bool)
+    return {
+        "object_twist_deg_max": float(np.nanmax(twist)),
+        "min_normal_force_motion_n": {f: float(np.min(fn[carry, i])) if carry.any() else float("nan") for i, f in enumerate(FINGERS)},
+        "steady_orientation_error_deg": float(np.mean(angle[steady])) if steady.any() else float("nan"),
+    }
 
 
 def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict) -> dict:
@@ -449,6 +553,7 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
                 "z_error_max_m": float(np.nanmax(np.abs(record["object_pose_error"][carry, w, 2]))) if carry.any() else float("nan"),
                 "table_contact_time_s": float(t[hit[0]]) if hit.size else None,
                 "table_press_force_n": float(np.mean(env[t >= t[-1] - 1.0])) if hit.size else 0.0,
+                **_issue9_metrics(record, t, w, carry, hit),
             }
         )
     sim_time = float(t[-1]) if t.size else 0.0

@@ -60,11 +60,18 @@ class SceneCfg:
     """World x, y of the table centre [m]."""
     table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
+    table_tilt: tuple[float, float] = (0.0, 0.0)
+    """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
+    face keeps passing through (table_center_xy, table_height)."""
     grasp_squeeze: float = 0.03
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
     grasp: bool = True
     """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
     object resting on the table (used to check the F/T sensor against the hand's weight)."""
+    closing_gap: float = 0.0
+    """With ``grasp``: start this much [rad] short of the contact angle on every inner joint (outer =
+    inner / 3), servos holding there, the object in place (the case study's closing phase, where the
+    person holds the object until the hand has it); 0: fingertips on the object, squeezed."""
     open_inner: float = 0.3
     """Inner-joint angle of the open hand [rad] (outer = inner / 3)."""
 
@@ -84,6 +91,9 @@ class SceneCfg:
             _check_positive(f"table_size[{i}]", s)
         if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
+        _check_vec("table_tilt", self.table_tilt, 2)
+        if not (isinstance(self.closing_gap, (int, float)) and 0.0 <= self.closing_gap <= 0.6):
+            raise ValueError(f"closing_gap: expected 0 <= value <= 0.6 rad, got {self.closing_gap!r}")
         if not (0.0 <= self.grasp_squeeze <= 0.5):
             raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
 
@@ -188,9 +198,23 @@ def _initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
         rest = np.eye(4)
         rest[:3, 3] = [cfg.table_center_xy[0] + 0.15, cfg.table_center_xy[1], cfg.table_height + 0.5 * cfg.object_size[2]]
         return InitialConfiguration(arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=rest)
+    if cfg.closing_gap > 0.0:
+        for f in range(robot.FINGER_COUNT):
+            hand_q[robot.FINGER_INNER_INDEX[f]] = inner[f] - cfg.closing_gap
+            hand_q[robot.FINGER_OUTER_INDEX[f]] = (inner[f] - cfg.closing_gap) * robot.FINGER_COUPLING
+        hand_ref = hand_q.copy()
     return InitialConfiguration(
         arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=palm @ obj_in_palm, contact_inner=inner
     )
+
+
+def contact_hand_q(ini: InitialConfiguration) -> np.ndarray:
+    """The hand joints of the planned grasp (pads on the object, unsqueezed): inner = contact angles."""
+    q = np.array(ini.hand_q, dtype=np.float64)
+    for f in range(robot.FINGER_COUNT):
+        q[robot.FINGER_INNER_INDEX[f]] = ini.contact_inner[f]
+        q[robot.FINGER_OUTER_INDEX[f]] = ini.contact_inner[f] * robot.FINGER_COUPLING
+    return q
 
 
 def object_inertia(mass: float, size) -> np.ndarray:
@@ -214,8 +238,16 @@ def scene_mjcf(cfg: SceneCfg) -> str:
     return text.replace("  </worldbody>", inner + "  </worldbody>", 1)
 
 
+def table_rotation(cfg: SceneCfg) -> np.ndarray:
+    """Orientation of the table box in the world: ``Ry(tilt_y) Rx(tilt_x)``."""
+    ax, ay = cfg.table_tilt
+    ry = np.array([[math.cos(ay), 0.0, math.sin(ay)], [0.0, 1.0, 0.0], [-math.sin(ay), 0.0, math.cos(ay)]])
+    return ry @ robot.rot_x(ax)
+
+
 def environment_mjcf(cfg: SceneCfg) -> str:
     """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
+    from wamhand_warp.contact_model import object_geom_attrs
     from wamhand_warp.mjcf import ENV_BITS, OBJECT_BITS, _fmt
 
     hx, hy, hz = (0.5 * s for s in cfg.object_size)
@@ -223,20 +255,26 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     post_x = hx + cfg.handle_offset
     hl = 0.5 * cfg.handle_length
     tb = cfg.table_size
+    table_rot = table_rotation(cfg)
+    table_top = np.array([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height])
+    table_pos = table_top - table_rot @ np.array([0.0, 0.0, 0.5 * tb[2]])
+    from wamhand_warp.mjcf import _quat_wxyz
+
+    table_quat = _quat_wxyz(table_rot)
     ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'
     env = f'contype="{ENV_BITS[0]}" conaffinity="{ENV_BITS[1]}"'
     return f"""<mujoco model="case_study_env">
   <compiler angle="radian" autolimits="true"/>
   <worldbody>
     <geom name="floor" type="plane" size="3 3 0.1" {env} rgba="0.85 0.85 0.8 1"/>
-    <geom name="table" type="box" pos="{_fmt([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height - 0.5 * tb[2]])}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
+    <geom name="table" type="box" pos="{_fmt(table_pos)}" quat="{_fmt(table_quat)}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       <inertial pos="0 0 0" mass="{cfg.object_mass:.10g}" diaginertia="{_fmt(inertia)}"/>
-      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" friction="{cfg.friction:.6g} 0.005 0.0001" {ob} rgba="0.2 0.45 0.8 1"/>
-      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" {object_geom_attrs(cfg.friction)} {ob} rgba="0.2 0.45 0.8 1"/>
+      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
       <site name="handle" pos="{_fmt([post_x, 0, 0])}" size="0.004"/>
     </body>
   </worldbody>
