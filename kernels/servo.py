@@ -12,6 +12,8 @@ TorqueSwitch coupling, which the simulator enforces); the spread puck servos bot
 
 import warp as wp
 
+from wamhand_warp.kernels.torqueswitch import torqueswitch_references
+
 
 @wp.func
 def _dh(a: float, alpha: float, d: float, theta: float) -> wp.mat44:
@@ -49,8 +51,14 @@ def _joint_servo_kernel(
     hand_limit: wp.array2d[wp.float32],  # (world_count, 4) [N m]
     gravity: float,  # [m/s^2], > 0
     gravity_comp: int,  # 1: add tau_g
+    torqueswitch: int,  # 1: TorqueSwitch servo law (outer joints driven), 0: rigid coupling in the model
+    breakaway: wp.array2d[wp.float32],  # (world_count, 3) TorqueSwitch breakaway torque [N m]
+    outer_kp: wp.array2d[wp.float32],  # (world_count, 3) outer-joint servo [N m/rad]
+    outer_kd: wp.array2d[wp.float32],  # (world_count, 3) [N m s/rad]
     # outputs
     tau: wp.array2d[wp.float32],  # (world_count, 15) joint torques: arm 7, hand 8 (HAND_JOINT_NAMES order)
+    ts_engaged: wp.array2d[wp.int32],  # (world_count, 3) clutch state, updated in place (1 engaged)
+    ts_break_motor: wp.array2d[wp.float32],  # (world_count, 3) motor position at breakaway [rad], in place
 ):
     w = wp.tid()
     # forward kinematics: origins and z axes of frames 0..7, COMs of links 1..7 (frame 0 coordinates)
@@ -93,8 +101,20 @@ def _joint_servo_kernel(
         if f == 2:
             k = 6
         u = hand_kp[w, f] * (hand_q_ref[w, k] - hand_q[w, k]) - hand_kd[w, f] * hand_qd[w, k]
-        tau[w, 7 + k] = wp.clamp(u, -hand_limit[w, f], hand_limit[w, f])
-        tau[w, 7 + k + 1] = 0.0
+        if torqueswitch == 0:
+            tau[w, 7 + k] = wp.clamp(u, -hand_limit[w, f], hand_limit[w, f])
+            tau[w, 7 + k + 1] = 0.0
+        else:
+            # the puck's motor position is the inner reference; the clutch splits it (breakaway)
+            qi_r, qo_r, e, mb = torqueswitch_references(
+                hand_q_ref[w, k], u, breakaway[w, f], ts_engaged[w, f], ts_break_motor[w, f]
+            )
+            ts_engaged[w, f] = e
+            ts_break_motor[w, f] = mb
+            ui = hand_kp[w, f] * (qi_r - hand_q[w, k]) - hand_kd[w, f] * hand_qd[w, k]
+            uo = outer_kp[w, f] * (qo_r - hand_q[w, k + 1]) - outer_kd[w, f] * hand_qd[w, k + 1]
+            tau[w, 7 + k] = wp.clamp(ui, -hand_limit[w, f], hand_limit[w, f])
+            tau[w, 7 + k + 1] = wp.clamp(uo, -hand_limit[w, f], hand_limit[w, f])
     for s in range(2):
         k = 3 * s
         u = hand_kp[w, 3] * (hand_q_ref[w, k] - hand_q[w, k]) - hand_kd[w, 3] * hand_qd[w, k]

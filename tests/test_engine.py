@@ -16,7 +16,8 @@ class _Held:
 
         self.engine = engine
         ini = engine.init
-        self.servos = JointServos(engine.world_count, ini.hand_q, ini.arm_q, ini.hand_q_ref, device=engine.device)
+        self.servos = JointServos(engine.world_count, ini.hand_q, ini.arm_q, ini.hand_q_ref,
+                                  torqueswitch=engine.scene_cfg.torqueswitch, device=engine.device)
         self.servos.bind(engine.signals)
         engine.bind_inputs(self.servos.tau)
 

@@ -153,3 +153,43 @@ def test_native_engine_rejects_a_cuda_device():
     """Ask for the mujoco_c engine on CUDA: one clear error naming the solver and the device."""
     with pytest.raises(ValueError, match="solver: 'mujoco_c' runs on the CPU"):
         SimCfg(solver="mujoco_c", device="cuda:0")
+
+
+def test_joint_servos_apply_the_torqueswitch_law():
+    """Drive the thumb's motor past the object: below breakaway the outer joint is servoed to inner/3;
+    once the inner torque reaches 1.5 N m the clutch slips (state 0) and the outer reference becomes
+    4 m / 3 - m_b, so the outer torque grows while the inner one holds; world 1 (equal state, motor not
+    moved) stays engaged."""
+    import warp as wp
+
+    from wamhand_warp import robot
+    from wamhand_warp.servos import JointServos
+    from wamhand_warp.signals import EngineSignals
+
+    sig = EngineSignals.allocate(2, "cpu")
+    hand_q = np.zeros((2, 8), dtype=np.float32)
+    hand_q[:, 6] = 0.8  # thumb inner joint stopped by the object at 0.8 rad
+    hand_q[:, 7] = 0.8 / 3.0
+    sig.hand_q.assign(hand_q)
+    ref = wp.array(hand_q, dtype=wp.float32, device="cpu")
+    servos = JointServos(2, np.zeros(8), np.zeros(7), np.zeros(8), torqueswitch="servo", device="cpu")
+    servos.bind(sig, hand_q_ref=ref)
+    kp = robot.HAND_SERVO_KP
+    m_b = 0.8 + robot.TORQUESWITCH_BREAKAWAY_TORQUE / kp  # motor position at which the inner torque reaches breakaway
+    view = ref.numpy()
+    for m in np.linspace(0.8, m_b + 0.05, 40):
+        view[0, 6] = m
+        servos.step()
+        tau = servos.tau.numpy()
+        eng = servos.ts_engaged.numpy()
+        if m < m_b - 1e-4:
+            assert eng[0, 2] == 1
+            np.testing.assert_allclose(tau[0, 7 + 7], robot.OUTER_SERVO_KP * (m / 3.0 - 0.8 / 3.0), rtol=1e-4, atol=1e-6)
+    assert eng[0, 2] == 0 and eng[1, 2] == 1
+    mb = servos.ts_break_motor.numpy()[0, 2]
+    step = (m_b + 0.05 - 0.8) / 39
+    assert m_b - 1e-6 <= mb <= m_b + step + 1e-6  # the first motor position past breakaway
+    m = view[0, 6]
+    np.testing.assert_allclose(tau[0, 7 + 7], robot.OUTER_SERVO_KP * (4.0 / 3.0 * m - mb - 0.8 / 3.0), rtol=1e-4)
+    np.testing.assert_allclose(tau[0, 7 + 6], kp * (mb - 0.8), rtol=1e-4)  # the inner link holds at m_b
+    assert tau[1, 7 + 6] == 0.0 and tau[1, 7 + 7] == 0.0

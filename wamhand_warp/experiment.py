@@ -127,7 +127,8 @@ class CaseStudy:
             self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
         self._object_mass = np.full(w, scene.object_mass)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
-        self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, device=cfg.sim.device)
+        self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, torqueswitch=scene.torqueswitch,
+                                  device=cfg.sim.device)
         self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
                          self.controller.hand_q_ref)  # fmt: skip
         self.push_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.engine.device)

@@ -196,6 +196,7 @@ class MujocoBatchEngine:
         self.status = wp.zeros(w, dtype=wp.int32, device=self.device)
         self.body_pose = wp.zeros((w, len(self.body_names)), dtype=wp.transform, device=self.device)
         self._push_active = False
+        self._geom_ids = None
         self.record_bodies = False
         self.steps = 0
         self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
@@ -331,6 +332,12 @@ class MujocoBatchEngine:
             elif name == "friction":
                 if np.all(m.geom_friction[lay["object_geoms"], 0] == values[k]):
                     continue
+                # sliding mu of the object geoms, and the pads' soft-finger torsion that goes with it
+                from wamhand_warp.contact_model import apply_contact_model, geom_leaf_ids
+
+                if self._geom_ids is None:
+                    self._geom_ids = geom_leaf_ids(m)
+                apply_contact_model(m, mu=float(values[k]), geom_ids=self._geom_ids)
                 m.geom_friction[lay["object_geoms"], 0] = values[k]
             else:
                 z = float(np.float32(values[k] - 0.5 * self.scene_cfg.table_size[2]))

@@ -60,6 +60,9 @@ class SceneCfg:
     """World x, y of the table centre [m]."""
     table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
+    torqueswitch: Literal["servo", "equality"] = "servo"
+    """BarrettHand TorqueSwitch: "servo" (the clutch as a servo law with breakaway, outer joints driven
+    by their own servo: wamhand_warp.torqueswitch) or "equality" (a rigid outer = inner/3 coupling)."""
     table_tilt: tuple[float, float] = (0.0, 0.0)
     """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
     face keeps passing through (table_center_xy, table_height)."""
@@ -229,9 +232,9 @@ def scene_mjcf(cfg: SceneCfg) -> str:
     One document, so that Newton keeps its contype/conaffinity masks (it only preserves masks that
     all come from a single ``add_mjcf`` call).
     """
-    from wamhand_warp.mjcf import _fmt, asset_path
+    from wamhand_warp.mjcf import _fmt, asset_path, robot_mjcf
 
-    text = asset_path().read_text()
+    text = asset_path().read_text() if cfg.torqueswitch == "equality" else robot_mjcf("servo")
     text = text.replace('<body name="wam_base" pos="0 0 0">', f'<body name="wam_base" pos="{_fmt(cfg.base_position)}">', 1)
     env = environment_mjcf(cfg)
     inner = env[env.index("<worldbody>") + len("<worldbody>") : env.index("</worldbody>")]

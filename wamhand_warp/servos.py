@@ -3,8 +3,12 @@
 Arm: libbarrett's joint PD on the references plus model gravity compensation (DH model, link
 inertials of :mod:`wamhand_warp.robot`, F/T sensor and hand lumped into link 7 at the nominal finger
 pose), PD part saturated to libbarrett's control-signal limit, the sum to the joints' ceiling.
-Hand: each finger puck is a position servo on the inner joint (the outer joint follows through the
-TorqueSwitch coupling the simulator enforces); the spread puck servos both spread joints.
+Hand: each finger puck is a position servo; with ``torqueswitch="servo"`` (the scene's default) its
+motor position drives the inner joint and, through the TorqueSwitch law of
+:mod:`wamhand_warp.kernels.torqueswitch`, the outer joint (outer = inner/3 until the inner joint's
+torque reaches the breakaway torque, then the outer link closes alone); with ``"equality"`` the model
+couples the outer joint rigidly and only the inner joint is driven. The spread puck servos both
+spread joints.
 
 Ports (bound once, :meth:`JointServos.bind`): the engine's measured joint state (``EngineSignals``
 ``arm_q/arm_qd/hand_q/hand_qd``) and the joint references (the controller's ``arm_q_ref``,
@@ -49,7 +53,11 @@ class JointServos:
         device: Warp device.
     """
 
-    def __init__(self, world_count: int, nominal_hand_q, arm_q_hold, hand_q_hold, *, device=None):
+    def __init__(self, world_count: int, nominal_hand_q, arm_q_hold, hand_q_hold, *, torqueswitch: str = "equality",
+                 device=None):  # fmt: skip
+        if torqueswitch not in ("servo", "equality"):
+            raise ValueError(f"torqueswitch: expected 'servo' or 'equality', got {torqueswitch!r}")
+        self.torqueswitch = torqueswitch
         d = self.device = wp.get_device(device)
         wc = self.world_count = int(world_count)
         z = lambda shape: wp.zeros(shape, dtype=wp.float32, device=d)  # noqa: E731
@@ -70,6 +78,12 @@ class JointServos:
         mc[6] = [m7, *c7]
         self.link_mass_com = wp.array(mc, dtype=wp.float32, device=d)
         self.base_rot = wp.array(np.tile(np.eye(3), (wc, 1, 1)), dtype=wp.mat33, device=d)
+        #: TorqueSwitch (servo law): breakaway torque, outer-joint servo gains, clutch state per finger.
+        self.breakaway = tile([robot.TORQUESWITCH_BREAKAWAY_TORQUE] * 3, 3)
+        self.outer_kp = tile([robot.OUTER_SERVO_KP] * 3, 3)
+        self.outer_kd = tile([robot.OUTER_SERVO_KD] * 3, 3)
+        self.ts_engaged = wp.ones((wc, 3), dtype=wp.int32, device=d)
+        self.ts_break_motor = z((wc, 3))
         #: Output: joint torques (world_count, 15) [N m], arm 7 then hand 8.
         self.tau = z((wc, 15))
         self._cmd: Recorded | None = None
@@ -95,10 +109,16 @@ class JointServos:
             self.world_count,
             [signals.arm_q, signals.arm_qd, signals.hand_q, signals.hand_qd, *refs,
              self.dh, self.link_mass_com, self.base_rot, self.arm_kp, self.arm_kd, self.arm_limit, self.arm_ceiling,
-             self.hand_kp, self.hand_kd, self.hand_limit, GRAVITY, 1],
-            [self.tau],
+             self.hand_kp, self.hand_kd, self.hand_limit, GRAVITY, 1, int(self.torqueswitch == "servo"),
+             self.breakaway, self.outer_kp, self.outer_kd],
+            [self.tau, self.ts_engaged, self.ts_break_motor],
             device=self.device,
         )  # fmt: skip
+
+    def reset(self) -> None:
+        """Re-engage every TorqueSwitch."""
+        self.ts_engaged.fill_(1)
+        self.ts_break_motor.zero_()
 
     def step(self) -> None:
         """Compute :attr:`tau` from the bound state and references (one launch, all worlds)."""

@@ -62,7 +62,8 @@ class Simulation:
         self.engine = make_engine(cfg.scene, cfg.sim)
         self.world_count = w = cfg.sim.world_count
         ini = self.engine.init
-        self.servos = JointServos(w, ini.hand_q, ini.arm_q, ini.hand_q_ref, device=cfg.sim.device)
+        self.servos = JointServos(w, ini.hand_q, ini.arm_q, ini.hand_q_ref, torqueswitch=cfg.scene.torqueswitch,
+                                  device=cfg.sim.device)
         self.servos.bind(self.engine.signals)
         self.engine.bind_inputs(self.servos.tau)
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)

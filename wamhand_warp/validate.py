@@ -290,7 +290,7 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
     from wamhand_warp.servos import JointServos
 
-    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, device=eng.device)
+    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, torqueswitch=eng.scene_cfg.torqueswitch, device=eng.device)
     servos.bind(eng.signals)
     eng.bind_inputs(servos.tau)
     arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
