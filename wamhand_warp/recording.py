@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from wamhand_warp.spatial import quat_to_matrix, wxyz_to_xyzw
+
 from wamhand_warp.figures import record_get, world_series
 
 #: Bodies carrying the tactile pads, in pad order (finger 1, finger 2, thumb, palm).
@@ -66,19 +68,11 @@ def subsample_indices(t: np.ndarray, max_rate_hz: float) -> np.ndarray:
 
 
 def _quat_wxyz_to_xyzw(q) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    return np.array([q[1], q[2], q[3], q[0]])
+    return wxyz_to_xyzw(np.asarray(q, dtype=np.float64))
 
 
 def _quat_to_mat(q_wxyz) -> np.ndarray:
-    w, x, y, z = q_wxyz
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return quat_to_matrix(wxyz_to_xyzw(np.asarray(q_wxyz, dtype=np.float64)))
 
 
 def _rgba_u8(rgba) -> np.ndarray:

@@ -104,6 +104,7 @@ def pose7(t: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(r: np.ndarray) -> np.ndarray:
-    """Angle [rad] of (..., 3, 3) rotations."""
+    """Angle [rad] of (..., 3, 3) rotations (atan2 form: accurate for small angles, unlike acos of the trace)."""
     r = np.asarray(r, dtype=np.float64)
-    return np.arccos(np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0))
+    vee = 0.5 * np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
+    return np.arctan2(np.linalg.norm(vee, axis=-1), 0.5 * (np.trace(r, axis1=-2, axis2=-1) - 1.0))

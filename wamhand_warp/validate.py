@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wamhand_warp.spatial import quat_to_matrix, rotation_angle
+
 from wamhand_warp import robot
 
 __all__ = ["CheckResult", "format_table", "run_validation"]
@@ -93,19 +95,11 @@ def _vee(m: np.ndarray) -> np.ndarray:
 
 
 def _quat_xyzw_to_matrix(q) -> np.ndarray:
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return quat_to_matrix(np.asarray(q, dtype=np.float64))
 
 
 def _rotation_angle(r: np.ndarray) -> float:
-    """Angle of rotation matrix ``r`` (atan2 form: accurate for small angles, unlike acos of the trace)."""
-    return float(math.atan2(np.linalg.norm(_vee(r)), 0.5 * (np.trace(r) - 1.0)))
+    return float(rotation_angle(r))
 
 
 def _w_pose_np(q) -> np.ndarray:
