@@ -296,19 +296,26 @@ def _print_summary(s: dict) -> None:
     table = Table(title=f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, "
                         f"wall {s['wall_time_s']:.1f} s (RTF {_fmt(rtf)})"
                         f"{'  INTERRUPTED' if s.get('interrupted') else ''}")  # fmt: skip
-    for col in ("world", "held", "slip mm", "grasp rms N", "carry rms N", "tactile rms N", "y err mm", "table s"):
+    for col in ("world", "held", "slip mm", "twist deg", "grasp rms N", "carry rms N", "min Fn N", "tactile rms N",
+                "y err mm", "table s", "steady deg"):  # fmt: skip
         table.add_column(col, justify="right")
 
     def worst(d):  # worst finger; None when the metric's window was not reached
         vals = [v for v in d.values() if v is not None]
         return max(vals) if vals else None
 
+    def least(d):
+        vals = [v for v in d.values() if v is not None]
+        return min(vals) if vals else None
+
     for w in s["worlds"][:20]:
         table.add_row(
             str(w["world"]), "yes" if w["held"] else ("DIVERGED" if w["diverged"] else "no"),
-            _fmt(w["object_slip_m"], 1000, ".1f"), _fmt(worst(w["grasp_force_rms_error_n"])),
-            _fmt(worst(w["carry_force_rms_error_n"])), _fmt(worst(w["tactile_estimate_rms_error_n"])),
-            _fmt(w["y_error_max_m"], 1000, ".1f"), _fmt(w["table_contact_time_s"]),
+            _fmt(w["object_slip_m"], 1000, ".1f"), _fmt(w.get("object_twist_deg_max")),
+            _fmt(worst(w["grasp_force_rms_error_n"])), _fmt(worst(w["carry_force_rms_error_n"])),
+            _fmt(least(w.get("min_normal_force_motion_n") or {})),
+            _fmt(worst(w["tactile_estimate_rms_error_n"])), _fmt(w["y_error_max_m"], 1000, ".1f"),
+            _fmt(w["table_contact_time_s"]), _fmt(w.get("steady_orientation_error_deg")),
         )  # fmt: skip
     notes = []
     if len(s["worlds"]) > 20:

@@ -195,7 +195,7 @@ class Rollout:
     """
 
     def __init__(self, engine, sensors, servos, controller=None, *, desired=None, inputs=(), events=(),
-                 recorders=(), block_len: int = 500):  # fmt: skip
+                 recorders=(), after_control=(), block_len: int = 500):  # fmt: skip
         self.engine = engine
         self.sensors = sensors
         self.servos = servos
@@ -204,6 +204,8 @@ class Rollout:
         self.inputs = list(inputs)
         self.events = sorted(events, key=lambda e: e.time)
         self.recorders = list(recorders)
+        #: Callables ``hook(k, t)`` run after the controller at every step (e.g. the closing phase).
+        self.after_control = list(after_control)
         self.block_len = int(block_len)
         w = engine.world_count
         self.diverged = np.zeros(w, dtype=bool)
@@ -254,6 +256,7 @@ class Rollout:
         health_every = max(1, int(round(0.01 / dt)))  # every 10 ms (the C engine freezes a diverged world at once)
         inputs = self.inputs
         recorders = self.recorders
+        after = self.after_control
         t_start = time.perf_counter()
         done = 0
         try:
@@ -274,6 +277,8 @@ class Rollout:
                         ev.action()
                 if ctl is not None:
                     ctl.step(sens, t, des)
+                for hook in after:
+                    hook(k, t)
                 n = done = k + 1
                 for r in recorders:
                     if n % r.every == 0 or n == steps:
@@ -325,6 +330,8 @@ class Rollout:
             t4 = clock()
             if ctl is not None:
                 ctl.step(sens, float(times[k]), des)
+            for hook in self.after_control:
+                hook(k, float(times[k]))
             t5 = clock()
             n = k + 1
             for r in self.recorders:

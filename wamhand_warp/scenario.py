@@ -1,10 +1,12 @@
 """The case study of the paper (section IV) as a timeline: grasp, quintic transport, pushes, table.
 
-- 0 .. ``grasp_end`` (24 s): grasp; normal forces regulated to (5, 5, 10) N, spread 0.
+- 0 .. ``grasp_end`` (24 s): grasp. With ``closing`` (default) the hand starts open, the person
+  holds the object (:func:`handover_wrench`), the fingers close until their pads detect it, then the
+  normal forces are regulated to (5, 5, 10) N, spread 0, and the person lets go (8-10 s).
 - ``trajectory_start`` .. ``trajectory_end`` (24 .. 40 s): the object moves by ``displacement``
   (+0.3, 0, -0.5) m in the base frame with the quintic time law ``s = 10 u^3 - 15 u^4 + 6 u^5``; its
-  orientation turns about one fixed world axis (axis-angle, same law) until its x axis is parallel to
-  the world x axis.
+  orientation turns about one fixed world axis (axis-angle, same law, over the whole 24-40 s unless
+  ``rotation_end``) until its x axis is parallel to the world x axis.
 - during the free motion a person pushes and pulls the handle: a force at ``handle_point`` (object
   frame), a sum of smooth bumps (:func:`push_profile`), as a world wrench about the object origin
   (:func:`push_wrench`).
@@ -107,17 +109,40 @@ class ScenarioCfg:
     start, Fig. 4a); the motion turns it so that the object's x axis ends parallel to world x.
     :func:`scene_for_scenario` copies it into ``SceneCfg.palm_yaw``."""
     rotation_end: float | None = None
-    """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: the table
-    contact time. The turn to world x is completed before the object is pressed on the table (a
-    grasp cannot twist an object held on a table by friction: the fingertips carry < 1 N m)."""
+    """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: ``trajectory_end``,
+    as printed (the turn to world x runs over the whole quintic, 24-40 s, so it goes on while the object
+    is pressed on the table). ``table_contact_time`` (32.0) ends it at the table contact instead."""
     table_contact_time: float = 32.0
     """Time at which the object's bottom reaches the table top [s], in (trajectory_start, trajectory_end]
     (the paper: "around 32 s")."""
     table_height: float | None = None
     """Table top height [m]; None: :func:`table_height_for_contact` chooses it for ``table_contact_time``."""
+    table_tilt: tuple[float, float] = (0.0, 0.0)
+    """Tilt of the table top about the base x and y axes [rad], length 2, each in [-0.2, 0.2] (the paper
+    blames its steady orientation error on a surface "not either perfectly horizontal or planar").
+    The top still passes through (table centre, table height). Default flat: the paper gives no
+    number for the error it shows, so no tilt is chosen to reproduce it."""
     wrist_selection: tuple[float, float, float, float, float, float] = (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
+
+    closing: bool = True
+    """Closing phase (paper: "a first phase in which the object is grasped"): the hand starts open by
+    ``closing_gap`` while the person holds the object (:func:`handover_wrench`), closes each finger at
+    ``closing_rate`` until its pad detects contact, then regulates the grasp forces; the person lets go
+    over ``handover_release``. False: the fingertips start on the object, squeezed."""
+    closing_gap: float = 0.25
+    """Inner-joint opening of the hand at t = 0 with ``closing`` [rad] (~2 cm at the pads)."""
+    closing_start: float = 0.5
+    """Time the fingers start closing [s], >= 0."""
+    closing_rate: float = 0.2
+    """Closing speed of the inner joints [rad/s], > 0 (ESTIMATE: a slow, careful close, 1/12 of the
+    hand's 140 deg in 1 s)."""
+    handover_release: tuple[float, float] = (8.0, 10.0)
+    """The person's support ramps from full to zero over this window [s] (low < high <= grasp_end)."""
+    handover_stiffness: tuple[float, float] = (300.0, 3.0)
+    """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
+    about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
 
     push_enabled: bool = True
     """Apply the person's pushes; False: no disturbance."""
@@ -140,11 +165,12 @@ class ScenarioCfg:
     """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5). The grasp
     holds the object by friction: with 5 + 5 + 10 N of squeeze and mu = 0.8 it carries ~16 N
     tangentially, of which the object's weight takes 3 N; 15 N pushes along the pads slide it out."""
-    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 0.3)
-    """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. A vertical
-    push on the handle (0.085 m off the centre) twists the object about the grasp axis, where this
-    fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at mu = 0.8 and 5 N each), so
-    vertical pushes stay under ~2.5 N."""
+    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. Default 1 on
+    every axis: the person pushes and pulls along all of them, the compliant x and z included, at the
+    same magnitudes. Note: a vertical push on the handle (0.085 m off the centre) twists the object
+    about the grasp axis, where this fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at
+    mu = 0.8 and 5 N each); (1, 1, 0.3) keeps vertical pushes under ~2.5 N."""
     push_direction_jitter: float = 0.15
     """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
     push_shape: str = "raised_cosine"
@@ -194,6 +220,16 @@ class ScenarioCfg:
         _num("initial_object_yaw", self.initial_object_yaw, -math.pi, math.pi)
         if self.table_height is not None:
             _num("table_height", self.table_height, 0.0, lo_open=True)
+        _num("closing_gap", self.closing_gap, 0.0, 0.6)
+        _num("closing_start", self.closing_start, 0.0, self.grasp_end)
+        _num("closing_rate", self.closing_rate, 0.0, 5.0, lo_open=True)
+        _range("handover_release", self.handover_release, 0.0)
+        if self.closing and not (self.handover_release[0] < self.handover_release[1] <= self.grasp_end):
+            raise ValueError(f"handover_release: expected low < high <= grasp_end, got {self.handover_release!r}")
+        _vec("handover_stiffness", self.handover_stiffness, 2, 0.0)
+        _vec("table_tilt", self.table_tilt, 2)
+        if any(abs(a) > 0.2 for a in self.table_tilt):
+            raise ValueError(f"table_tilt: expected |angle| <= 0.2 rad about x and y, got {self.table_tilt!r}")
         _vec("wrist_selection", self.wrist_selection, 6)
         if any(v not in (0, 1) for v in self.wrist_selection):
             raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
@@ -226,7 +262,7 @@ class ScenarioCfg:
     @property
     def rotation_end_time(self) -> float:
         """End of the orientation's time law [s]."""
-        return float(self.table_contact_time if self.rotation_end is None else self.rotation_end)
+        return float(self.trajectory_end if self.rotation_end is None else self.rotation_end)
 
 
 # ------------------------------------------------------------------------------------ quaternions
@@ -387,7 +423,44 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
     if height is None:
         z0 = float(scene_mod.initial_configuration(scene).object_pose[2, 3])
         height = table_height_for_contact(cfg, z0, 0.5 * scene.object_size[2])
-    return dataclasses.replace(scene, table_height=height)
+    return dataclasses.replace(scene, table_height=height, table_tilt=tuple(float(a) for a in cfg.table_tilt),
+                               closing_gap=float(cfg.closing_gap) if cfg.closing else 0.0)
+
+
+def handover_weight(cfg: ScenarioCfg, t) -> np.ndarray:
+    """Share of the person's support at ``t``: 1 before ``handover_release``, a smooth ramp to 0 over it."""
+    lo, hi = cfg.handover_release
+    u = np.clip((np.asarray(t, dtype=np.float64) - lo) / (hi - lo), 0.0, 1.0)
+    return 1.0 - quintic(u)[0]
+
+
+def handover_wrench(cfg: ScenarioCfg, t: float, object_pose, start_pose, object_twist, mass) -> np.ndarray:
+    """The person's hand holding the object during the closing phase, (world_count, 6) [N, N m] world,
+    about the object origin: its weight plus a critically damped spring to its start pose, scaled by
+    :func:`handover_weight`. Zero without ``cfg.closing``.
+
+    Args:
+        object_pose, start_pose: (world_count, 7) [p, quat xyzw]; object_twist: (world_count, 6) [v, omega]
+        world; mass: (world_count,) [kg].
+    """
+    pose = np.asarray(object_pose, dtype=np.float64)
+    w = pose.shape[0]
+    if not cfg.closing:
+        return np.zeros((w, 6))
+    share = float(handover_weight(cfg, t))
+    if share <= 0.0:
+        return np.zeros((w, 6))
+    start = np.asarray(start_pose, dtype=np.float64)
+    twist = np.asarray(object_twist, dtype=np.float64)
+    m = np.broadcast_to(np.asarray(mass, dtype=np.float64), (w,))
+    kp, kr = cfg.handover_stiffness
+    inertia = m * 0.1**2 / 6.0  # a 0.1 m box, order of magnitude for the damping
+    force = (kp * (start[:, :3] - pose[:, :3]) - 2.0 * np.sqrt(kp * m)[:, None] * twist[:, :3])
+    force[:, 2] += m * 9.81
+    err = quat_multiply(start[:, 3:], pose[:, 3:] * np.array([-1.0, -1.0, -1.0, 1.0]))
+    err = np.where(err[:, 3:4] < 0, -err, err)
+    torque = kr * 2.0 * err[:, :3] - 2.0 * np.sqrt(kr * inertia)[:, None] * twist[:, 3:]
+    return share * np.concatenate([force, torque], axis=1)
 
 
 # -------------------------------------------------------------------------------------------- pushes

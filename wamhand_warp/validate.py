@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wamhand_warp.spatial import quat_to_matrix, rotation_angle
+
 from wamhand_warp import robot
 
 __all__ = ["CheckResult", "format_table", "run_validation"]
@@ -93,19 +95,11 @@ def _vee(m: np.ndarray) -> np.ndarray:
 
 
 def _quat_xyzw_to_matrix(q) -> np.ndarray:
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return quat_to_matrix(np.asarray(q, dtype=np.float64))
 
 
 def _rotation_angle(r: np.ndarray) -> float:
-    """Angle of rotation matrix ``r`` (atan2 form: accurate for small angles, unlike acos of the trace)."""
-    return float(math.atan2(np.linalg.norm(_vee(r)), 0.5 * (np.trace(r) - 1.0)))
+    return float(rotation_angle(r))
 
 
 def _w_pose_np(q) -> np.ndarray:
@@ -290,7 +284,7 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
     from wamhand_warp.servos import JointServos
 
-    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, device=eng.device)
+    servos = JointServos(1, h0, q0, eng.init.hand_q_ref, torqueswitch=eng.scene_cfg.torqueswitch, device=eng.device)
     servos.bind(eng.signals)
     eng.bind_inputs(servos.tau)
     arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
@@ -694,6 +688,35 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     ]  # fmt: skip
 
 
+
+def check_soft_contact() -> list[CheckResult]:
+    """One pad pressed on a box with the nominal force, twisted by a torque ramp (MuJoCo C, the MJCF's
+    pad contact parameters): the largest torque about the normal it transmits against the
+    soft-finger bound ``mu_t f_n`` (= Hertz's ``(3 pi/16) mu a f_n`` at the nominal force)."""
+    from wamhand_warp import contact_model
+
+    r = contact_model.measure_torsion_limit()
+    err = abs(r["max_torque"] / r["soft_finger_bound"] - 1.0)
+    return [
+        _result("pad_torsion_bound", "single-pad torque about the normal at slip vs soft-finger bound",
+                err, 0.02, "rel"),
+    ]
+
+
+def check_torqueswitch() -> list[CheckResult]:
+    """The thumb closes on a block at 0.6 rad (MuJoCo C, the TorqueSwitch servo law): the inner-joint
+    torque at breakaway against ``robot.TORQUESWITCH_BREAKAWAY_TORQUE``, and the outer link's advance
+    beyond the 1/3 coupling after it (the wrap)."""
+    from wamhand_warp import torqueswitch
+
+    r = torqueswitch.run_finger_against_obstacle(duration=0.9)
+    err = abs(r["break_torque"] / robot.TORQUESWITCH_BREAKAWAY_TORQUE - 1.0)
+    wrap = float(r["q_outer"][-1] - r["q_inner"][-1] / 3.0)
+    return [
+        _result("torqueswitch_breakaway", "inner torque at breakaway vs breakaway torque", err, 0.05, "rel"),
+        _result("torqueswitch_wrap", "outer advance beyond q_inner/3 after breakaway", wrap, 0.5, "rad", ">="),
+    ]
+
 # --------------------------------------------------------------------------------------------------
 
 
@@ -720,6 +743,8 @@ def run_validation(quick: bool = False, echo=print) -> list[CheckResult]:
         ("impedance", check_impedance),
         ("CLIK", check_clik),
         ("planner", check_planner),
+        ("soft-finger pad contact", check_soft_contact),
+        ("TorqueSwitch", check_torqueswitch),
     ]  # fmt: skip
     if not quick:
         groups.append(("closed loop", check_closed_loop))
