@@ -148,6 +148,9 @@ def _compute_hand_dynamics_kernel(
     matrices are only built when ``with_matrices`` is set (h_comp does not depend on the flag).
     """
     w = wp.tid()
+    # the inertial terms (velocities, Jacobian rates, H_7 (B lambda_dd + C lambda_d)) only enter the
+    # full compensation and the matrices; the static form (25) needs gravity and contacts only
+    inertial = full_compensation[w] != 0 or with_matrices != 0
     pose = palm_pose[w]
     p_h = wp.transform_get_translation(pose)
     quat = wp.transform_get_rotation(pose)
@@ -278,13 +281,14 @@ def _compute_hand_dynamics_kernel(
             e = wp.vec3(0.0, 0.0, 0.0)
             e[k] = 1.0
             jl = _set_col(jl, k, e)
-        for k in range(4):
-            a = kin.quat_lbar_col(eta, eps, k)
-            ad = kin.quat_lbar_col(eta_d, eps_d, k)
-            jl = _set_col(jl, 3 + k, wp.cross(a, c))
-            ja = _set_col(ja, 3 + k, a)
-            jld = _set_col(jld, 3 + k, wp.cross(ad, c) + wp.cross(a, dc))
-            jad = _set_col(jad, 3 + k, ad)
+        if inertial:  # the quaternion columns enter B, C and H_7 (B lambda_dd + C lambda_d) only
+            for k in range(4):
+                a = kin.quat_lbar_col(eta, eps, k)
+                ad = kin.quat_lbar_col(eta_d, eps_d, k)
+                jl = _set_col(jl, 3 + k, wp.cross(a, c))
+                ja = _set_col(ja, 3 + k, a)
+                jld = _set_col(jld, 3 + k, wp.cross(ad, c) + wp.cross(a, dc))
+                jad = _set_col(jad, 3 + k, ad)
         for lev in range(1, 4):
             if lev <= level and (lev != 1 or finger != 2):
                 z = z1
@@ -303,9 +307,10 @@ def _compute_hand_dynamics_kernel(
                     zd = wp.cross(om2, z3)
                 col = 7 + _finger_joint_index(finger, lev)
                 jl = _set_col(jl, col, wp.cross(z, c - o))
-                ja = _set_col(ja, col, z)
-                jld = _set_col(jld, col, wp.cross(zd, c - o) + wp.cross(z, dc - do))
-                jad = _set_col(jad, col, zd)
+                if inertial:
+                    ja = _set_col(ja, col, z)
+                    jld = _set_col(jld, col, wp.cross(zd, c - o) + wp.cross(z, dc - do))
+                    jad = _set_col(jad, col, zd)
 
         # ---- B and C (optional), and the first 7 rows of B lambda_ddot + C lambda_dot ----------
         if with_matrices != 0:
@@ -321,17 +326,18 @@ def _compute_hand_dynamics_kernel(
                     cmat[i, j] = cmat[i, j] + mass * wp.dot(l_i, ld_j) + wp.dot(a_i, d_j)
         # matrix-free rows: sum_b J_b^T [m (J_b lambda_dd + Jdot_b lambda_d); I a + omega x I omega],
         # identical to H_7 (B lambda_ddot + C lambda_dot) term by term, O(15) instead of O(15^2)
-        acc_l = wp.vec3(0.0, 0.0, 0.0)
-        acc_a = wp.vec3(0.0, 0.0, 0.0)
-        om_c = wp.vec3(0.0, 0.0, 0.0)
-        for j in range(LAMBDA_DIM):
-            acc_l += _col(jl, j) * lam_dd[j] + _col(jld, j) * lam_d[j]
-            acc_a += _col(ja, j) * lam_dd[j] + _col(jad, j) * lam_d[j]
-            om_c += _col(ja, j) * lam_d[j]
-        f_b = mass * acc_l
-        t_b = inertia_w * acc_a + wp.cross(om_c, inertia_w * om_c)
-        for i in range(7):
-            inert7[i] = inert7[i] + wp.dot(_col(jl, i), f_b) + wp.dot(_col(ja, i), t_b)
+        if inertial:
+            acc_l = wp.vec3(0.0, 0.0, 0.0)
+            acc_a = wp.vec3(0.0, 0.0, 0.0)
+            om_c = wp.vec3(0.0, 0.0, 0.0)
+            for j in range(LAMBDA_DIM):
+                acc_l += _col(jl, j) * lam_dd[j] + _col(jld, j) * lam_d[j]
+                acc_a += _col(ja, j) * lam_dd[j] + _col(jad, j) * lam_d[j]
+                om_c += _col(ja, j) * lam_d[j]
+            f_b = mass * acc_l
+            t_b = inertia_w * acc_a + wp.cross(om_c, inertia_w * om_c)
+            for i in range(7):
+                inert7[i] = inert7[i] + wp.dot(_col(jl, i), f_b) + wp.dot(_col(ja, i), t_b)
         mg = mass * g_a
         for r in range(3):
             gvec[r] = gvec[r] + mg[r]
