@@ -219,3 +219,45 @@ def _person_push_kernel(
     for i in range(3):
         wrench[w, i] = f[i]
         wrench[w, 3 + i] = tq[i]
+
+
+@wp.kernel
+def _handover_wrench_kernel(
+    share: wp.array[wp.float32],  # (1,) the person's share of the support this step, 0..1
+    object_pose: wp.array[wp.transform],  # (world_count,) engine ground truth (the person's hand holds it)
+    object_twist: wp.array2d[wp.float32],  # (world_count, 6) [v, omega] world
+    start_pose: wp.array[wp.transform],  # (world_count,) where the person holds it
+    mass: wp.array[wp.float32],  # (world_count,) object mass [kg]
+    kp: float,  # translational stiffness [N/m]
+    kr: float,  # rotational stiffness [N m/rad]
+    gravity: float,  # [m/s^2]
+    add_push: int,  # 1: a push is active; add the push already in ``wrench``
+    # outputs
+    wrench: wp.array2d[wp.float32],  # (world_count, 6) [force, torque about the object origin], world
+):
+    """The person's hand holding the object during the closing phase (scenario.handover_wrench): its
+    weight plus a critically damped spring to the start pose, scaled by the share."""
+    w = wp.tid()
+    s = share[0]
+    m = mass[w]
+    p = wp.transform_get_translation(object_pose[w])
+    q = wp.transform_get_rotation(object_pose[w])
+    p0 = wp.transform_get_translation(start_pose[w])
+    q0 = wp.transform_get_rotation(start_pose[w])
+    v = wp.vec3(object_twist[w, 0], object_twist[w, 1], object_twist[w, 2])
+    om = wp.vec3(object_twist[w, 3], object_twist[w, 4], object_twist[w, 5])
+    inertia = m * 0.1 * 0.1 / 6.0
+    f = kp * (p0 - p) - 2.0 * wp.sqrt(kp * m) * v + wp.vec3(0.0, 0.0, m * gravity)
+    e = q0 * wp.quat_inverse(q)
+    ev = wp.vec3(e[0], e[1], e[2])
+    if e[3] < 0.0:
+        ev = -ev
+    tq = kr * 2.0 * ev - 2.0 * wp.sqrt(kr * inertia) * om
+    for i in range(3):
+        fi = s * f[i]
+        ti = s * tq[i]
+        if add_push != 0:
+            fi += wrench[w, i]
+            ti += wrench[w, 3 + i]
+        wrench[w, i] = fi
+        wrench[w, 3 + i] = ti

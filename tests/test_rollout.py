@@ -23,7 +23,10 @@ def _world(record, key, w):
 def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
     """Run variant A alone, first of 3 and last of 3 (other variants around it), 1 and 2 threads:
     every recorded signal of A is bit-identical (closed loop: servos, sensors, controller)."""
-    base = ExperimentCfg(duration=0.3, record_scene=False, record_rate_hz=100.0)
+    from wamhand_warp.scenario import ScenarioCfg
+
+    # the squeezed start: contacts from the first step, so the variants' physics differ at once
+    base = ExperimentCfg(duration=0.3, record_scene=False, record_rate_hz=100.0, scenario=ScenarioCfg(closing=False))
     a, b, c = _variant(base, 0.25, 0.7), _variant(base, 0.5, 0.9), _variant(base, 0.4, 0.6)
     runs = []
     for variants, place, threads in (([a], 0, 1), ([a, b, c], 0, 2), ([b, c, a], 2, 2), ([c, a], 1, 1)):
@@ -193,3 +196,39 @@ def test_joint_servos_apply_the_torqueswitch_law():
     np.testing.assert_allclose(tau[0, 7 + 7], robot.OUTER_SERVO_KP * (4.0 / 3.0 * m - mb - 0.8 / 3.0), rtol=1e-4)
     np.testing.assert_allclose(tau[0, 7 + 6], kp * (mb - 0.8), rtol=1e-4)  # the inner link holds at m_b
     assert tau[1, 7 + 6] == 0.0 and tau[1, 7 + 7] == 0.0
+
+
+def test_handover_kernel_matches_the_numpy_reference():
+    """Evaluate the person's hand-over support on 64 random worlds (poses, twists, masses, share 0.37):
+    the kernel equals scenario.handover_wrench to float32 rounding, and adds a push when told to."""
+    import warp as wp
+
+    from wamhand_warp import scenario as sc
+    from wamhand_warp.kernels import engine_io
+
+    rng = np.random.default_rng(5)
+    w = 64
+    cfg = sc.ScenarioCfg()
+    t = cfg.handover_release[0] + 0.37 * (cfg.handover_release[1] - cfg.handover_release[0])
+    share = float(sc.handover_weight(cfg, t))
+
+    def poses():
+        q = rng.normal(size=(w, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        return np.concatenate([rng.uniform(-0.5, 0.5, (w, 3)), q], 1)
+
+    pose, start = poses(), poses()
+    twist = rng.normal(scale=0.3, size=(w, 6))
+    mass = rng.uniform(0.2, 0.8, w)
+    ref = sc.handover_wrench(cfg, t, pose, start, twist, mass)
+    f32 = lambda a, dt=wp.float32: wp.array(a.astype(np.float32), dtype=dt, device="cpu")  # noqa: E731
+    push = rng.normal(size=(w, 6)).astype(np.float32)
+    for add in (0, 1):
+        out = wp.array(push, dtype=wp.float32, device="cpu")
+        kp, kr = cfg.handover_stiffness
+        wp.launch(engine_io._handover_wrench_kernel, w,
+                  inputs=[f32(np.array([share])), f32(pose, wp.transform), f32(twist), f32(start, wp.transform),
+                          f32(mass), float(kp), float(kr), 9.81, add],
+                  outputs=[out], device="cpu")  # fmt: skip
+        expected = ref + (push if add else 0.0)
+        np.testing.assert_allclose(out.numpy(), expected, rtol=1e-4, atol=2e-4)

@@ -443,30 +443,52 @@ class _PersonPush:
 
 class _Handover:
     """Input stage (closing phase): the person holds the object until the hand has it and lets go over
-    ``scenario.handover_release`` (host-side, per step, until then); a push at the same time adds."""
+    ``scenario.handover_release``: one kernel per step (:func:`wamhand_warp.scenario.handover_wrench`
+    is its NumPy reference); a push at the same time adds."""
 
     def __init__(self, case: "CaseStudy", push: "_PersonPush | None") -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import engine_io
+        from wamhand_warp.launch import Recorded
+
         self.case = case
         self.push = push
         sc_cfg = case.cfg.scenario
         self.end = float(sc_cfg.handover_release[1])
         self.dt = case.cfg.sim.dt
-        s = case.engine.signals
-        cpu = case.engine.device.is_cpu
-        self._views = (s.object_pose.numpy(), s.object_twist.numpy(), case.push_wrench.numpy()) if cpu else None
+        eng = case.engine
+        d = eng.device
+        s = eng.signals
+        self._share = wp.zeros(1, dtype=wp.float32, device=d)
+        self._share_view = self._share.numpy() if d.is_cpu else None
+        self._start = wp.array(case._object_start.astype(np.float32), dtype=wp.transform, device=d)
+        self._mass = wp.array(np.asarray(case._object_mass, dtype=np.float32), dtype=wp.float32, device=d)
+        kp, kr = (float(x) for x in sc_cfg.handover_stiffness)
+        self._cmds = [
+            Recorded(engine_io._handover_wrench_kernel, case.world_count,
+                     [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81, add],
+                     [case.push_wrench], device=d)  # fmt: skip
+            for add in (0, 1)
+        ]
+        self._shares = np.zeros(0)
+        self._k0 = 0
         self._done = False
 
     def begin_block(self, k0: int, times: np.ndarray) -> None:
-        pass
+        from wamhand_warp import scenario as sc
+
+        if self._done:
+            return
+        self._mass.assign(np.asarray(self.case._object_mass, dtype=np.float32))  # per-world masses may change
+        self._k0 = k0
+        self._shares = np.asarray(sc.handover_weight(self.case.cfg.scenario, times), dtype=np.float64).reshape(-1)
 
     def before_step(self, k: int, row: int) -> None:
         if self._done:
             return
-        from wamhand_warp import scenario as sc
-
-        case = self.case
+        case, eng = self.case, self.case.engine
         t = (k + 1) * self.dt
-        eng = case.engine
         pushing = self.push is not None and self.push._was_active
         if t > self.end + self.dt:
             self._done = True
@@ -474,15 +496,12 @@ class _Handover:
             if not pushing:
                 case.push_wrench.zero_()
             return
-        s = eng.signals
-        obj, twist, out = self._views if self._views is not None else (s.object_pose.numpy(), s.object_twist.numpy(), None)
-        held = sc.handover_wrench(case.cfg.scenario, t, obj, case._object_start, twist, case._object_mass)
-        if pushing:
-            held = held + (out if out is not None else case.push_wrench.numpy())
-        if out is not None:
-            out[...] = held
+        share = float(self._shares[row])
+        if self._share_view is not None:
+            self._share_view[0] = share
         else:
-            case.push_wrench.assign(np.asarray(held, dtype=np.float32))
+            self._share.fill_(share)
+        self._cmds[1 if pushing else 0]()
         eng._push_active = True
 
 
