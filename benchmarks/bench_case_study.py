@@ -3,7 +3,8 @@
     python benchmarks/bench_case_study.py [world_count] [duration_s]
 
 Prints wall time, env-steps/s and the share of each loop stage (inputs, servos, engine, sensors,
-controller, record), timed with Rollout.run(profile=True) (events included).
+controller, record), timed with Rollout.run(profile=True) (events included), and the same-run
+single-core mj_step baseline of the same model (grasp state, as ``wamhand bench``).
 """
 
 import sys
@@ -33,6 +34,25 @@ def main() -> None:
     print(f"N={n} duration {duration} s: build {build:.1f} s, loop {wall:.2f} s, {n * steps / wall:,.0f} env-steps/s")
     for k, v in out["stage_s"].items():
         print(f"  {k:10s} {v:7.3f} s  {100 * v / wall:5.1f} %")
+    import mujoco
+    import numpy as np
+
+    from wamhand_warp.bench import _grasp_state
+
+    eng1, m, d0, tau = _grasp_state()
+    dof = np.concatenate([eng1._layout["arm_dof"], eng1._layout["hand_dof"]])
+    d = mujoco.MjData(m)
+    rates = []
+    for _ in range(3):
+        mujoco.mj_copyData(d, m, d0)
+        d.qfrc_applied[dof] = tau
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            mujoco.mj_step(m, d)
+        rates.append(2000 / (time.perf_counter() - t0))
+    base = sorted(rates)[1]
+    print(f"same-run baseline mj_step, one world, one core: {base:,.0f} env-steps/s; "
+          f"closed loop / baseline = {n * steps / wall / base:.2f}")
 
 
 if __name__ == "__main__":

@@ -4,11 +4,12 @@ For each world count N, in one process and one sitting (the machine is shared an
 numbers of one run only):
 
 * **baseline** (once): single-core ``mj_step`` of Newton's compiled MuJoCo model of one world, from
-  a grasp state, joint torques held at the grasp's servo torques;
+  a grasp state (300 ms into the grasp phase), joint torques held at the grasp's servo torques;
 * **rollout**: ``mujoco.rollout.Rollout(nthread=T)`` stepping N copies of that model one physics
   step per call, state fed back (sim only, the same torques), T = the engine's thread count;
 * **sim**: the ``mujoco_c`` engine's step alone (N worlds, the same torques);
-* **closed**: the closed loop of the case study (grasp phase, records at 100 Hz): input stages,
+* **closed**: the closed loop of the case study (grasp phase: fingertips on the object, the squeezed
+  start ``scenario.closing=False``; records at 100 Hz): input stages,
   joint servos, engine, sensors, controller, recorder, with the time share of each stage.
 
 Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
@@ -22,6 +23,12 @@ import statistics
 import time
 
 import numpy as np
+
+
+def _grasp_phase_scenario():
+    from wamhand_warp.scenario import ScenarioCfg
+
+    return ScenarioCfg(closing=False)
 
 
 def _median_rate(fn, n_worlds: int, steps: int, repeats: int) -> tuple[float, list[float]]:
@@ -38,7 +45,8 @@ def _grasp_state(warm_steps: int = 300):
     data and the servo torques of that moment."""
     from wamhand_warp.experiment import CaseStudy, ExperimentCfg
 
-    case = CaseStudy(ExperimentCfg(duration=warm_steps * 1e-3, record_scene=False, record_rate_hz=100.0))
+    case = CaseStudy(ExperimentCfg(duration=warm_steps * 1e-3, record_scene=False, record_rate_hz=100.0,
+                                   scenario=_grasp_phase_scenario()))  # fmt: skip
     case.run()
     eng = case.engine
     return eng, eng.models[0], eng.datas[0], case.servos.tau.numpy()[0].copy()
@@ -111,7 +119,7 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
             rates, shares = [], []
             for _ in range(repeats):
                 cfg = ExperimentCfg(duration=(steps + 20) * 1e-3, record_scene=False, record_rate_hz=100.0,
-                                    sim=SimCfg(world_count=n, threads=nthread))  # fmt: skip
+                                    sim=SimCfg(world_count=n, threads=nthread), scenario=_grasp_phase_scenario())  # fmt: skip
                 case = CaseStudy(cfg)
                 from wamhand_warp.experiment import _DesiredTrajectory, _PersonPush
                 from wamhand_warp.rollout import Rollout
