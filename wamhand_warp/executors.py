@@ -52,6 +52,15 @@ def _call(fn, chunk):
     return fn(chunk)
 
 
+def _share_cores(workers: int) -> None:
+    """Pool initializer: physics threads per worker = usable cores / workers (unless WAMHAND_THREADS)."""
+    import os
+
+    if "WAMHAND_THREADS" not in os.environ:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        os.environ["WAMHAND_THREADS"] = str(max(1, cores // max(1, workers)))
+
+
 class ProcessExecutor:
     """``jobs`` worker processes of a stdlib pool (spawned: no state shared with the driver)."""
 
@@ -72,7 +81,11 @@ class ProcessExecutor:
         attempts = {k: 0 for k in pending}
         ctx = mp.get_context("spawn")
         while pending:
-            pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=ctx)
+            workers = min(self.jobs, len(pending))
+            # each worker's mujoco_c engine gets its share of the cores (the workers' Warp kernels then
+            # overlap the others' physics instead of oversubscribing the cores)
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_share_cores,
+                                       initargs=(workers,))  # fmt: skip
             broken = False
             clean = False
             try:
