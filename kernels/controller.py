@@ -21,41 +21,6 @@ def _rotate_wrist_wrench_kernel(
 
 
 @wp.kernel
-def _build_contacts_kernel(
-    palm_pose: wp.array[wp.transform],  # (world_count,) W in the world
-    tactile_force: wp.array2d[wp.float32],  # (world_count, 4) [N] pad force estimates
-    tactile_centroid: wp.array2d[wp.vec3],  # (world_count, 4) [m] world centres of pressure
-    nominal_point_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] nominal contact points, W components
-    nominal_normal_w: wp.array2d[wp.vec3],  # (world_count, 3) nominal normals, W components
-    threshold: wp.array2d[wp.float32],  # (world_count, 3) [N] centroid valid above this
-    # outputs
-    contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world
-    contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) world, from the finger into the object
-    contact_force: wp.array2d[wp.vec3],  # (world_count, 3) [N] f_n n, finger on object, world
-    force_n: wp.array2d[wp.float32],  # (world_count, 3) [N]
-    object_point: wp.array[wp.vec3],  # (world_count,) [m] mean of the contact points
-    contact_count: wp.array[wp.int32],  # (world_count,) always 3
-):
-    w = wp.tid()
-    xf = palm_pose[w]
-    q = wp.transform_get_rotation(xf)
-    mean = wp.vec3(0.0, 0.0, 0.0)
-    for j in range(3):
-        fn = wp.max(tactile_force[w, j], 0.0)
-        p = wp.transform_point(xf, nominal_point_w[w, j])
-        if fn >= threshold[w, j]:
-            p = tactile_centroid[w, j]
-        n = wp.quat_rotate(q, nominal_normal_w[w, j])
-        contact_point[w, j] = p
-        contact_normal[w, j] = n
-        contact_force[w, j] = fn * n
-        force_n[w, j] = fn
-        mean = mean + p
-    object_point[w] = mean / 3.0
-    contact_count[w] = 3
-
-
-@wp.kernel
 def _finger_reference_kernel(
     normal_w: wp.array2d[wp.vec3],  # (world_count, 3) unit normals, W components
     rest_tip_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] rest (x_s = 0) tip positions in W

@@ -31,6 +31,22 @@ NOSLIP_ITERATIONS = 5
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 
 
+def check_world_param(name: str, values, world_count: int) -> np.ndarray:
+    """Validate a per-world physical parameter: a known name, one finite value > 0 per world.
+
+    Raises:
+        ValueError: unknown name, wrong length, or a value out of range.
+    """
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    if name not in WORLD_PARAMS:
+        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+    if values.shape[0] != world_count:
+        raise ValueError(f"{name}: expected {world_count} values (one per world), got {values.shape[0]}")
+    if not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
+    return values
+
+
 class NewtonEngine:
     """N worlds of WAM + BH8-280 + object + table in one Newton model, stepped together."""
 
@@ -246,13 +262,7 @@ class NewtonEngine:
         """
         from newton import ModelFlags
 
-        values = np.asarray(values, dtype=np.float64).reshape(-1)
-        if name not in WORLD_PARAMS:
-            raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
-        if values.shape[0] != self.world_count:
-            raise ValueError(f"{name}: expected {self.world_count} values (one per world), got {values.shape[0]}")
-        if not np.all(np.isfinite(values)) or np.any(values <= 0):
-            raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
+        values = check_world_param(name, values, self.world_count)
         if name == "object_mass":
             mass = self.model.body_mass.numpy()
             inertia = self.model.body_inertia.numpy()

@@ -43,7 +43,7 @@ from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
 
 _ABI = 3
 _FLAG_PUSH, _FLAG_BODIES = 1, 2
-WORLD_PARAMS = ("object_mass", "friction", "table_height")
+from wamhand_warp.engine import WORLD_PARAMS  # noqa: E402  (one list for both engines)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -309,13 +309,9 @@ class MujocoBatchEngine:
         Raises:
             ValueError: unknown name, wrong length, or a value out of range.
         """
-        values = np.asarray(values, dtype=np.float64).reshape(-1)
-        if name not in WORLD_PARAMS:
-            raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
-        if values.shape[0] != self.world_count:
-            raise ValueError(f"{name}: expected {self.world_count} values (one per world), got {values.shape[0]}")
-        if not np.all(np.isfinite(values)) or np.any(values <= 0):
-            raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
+        from wamhand_warp.engine import check_world_param
+
+        values = check_world_param(name, values, self.world_count)
         # Newton compiles its float32 model: per-world values are rounded the same way, so a value equal
         # to the compiled one leaves that world's model untouched (bit for bit)
         values = values.astype(np.float32).astype(np.float64)

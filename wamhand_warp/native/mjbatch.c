@@ -196,6 +196,21 @@ static void export_forces(const wh_io* io, int w, const mjModel* m, mjData* d) {
   io->env_force[w] = (float)env;
 }
 
+/* Poses of the recorded bodies of world w (identity for a body the model lacks). */
+static void export_bodies(const wh_io* io, int w, const mjData* d) {
+  if (!io->body_pose) return;
+  float* out = io->body_pose + (size_t)7 * io->body_count * w;
+  for (int k = 0; k < io->body_count; k++) {
+    int b = io->bodies[k];
+    if (b < 0) {
+      memset(out + 7 * k, 0, 7 * sizeof(float));
+      out[7 * k + 6] = 1.0f;
+    } else {
+      pose7(out + 7 * k, d->xpos + 3 * b, d->xquat + 4 * b);
+    }
+  }
+}
+
 static void export_state(const wh_io* io, int w, const mjModel* m, const mjData* d, int bodies) {
   (void)m;
   io->time[w] = (float)d->time;
@@ -223,18 +238,7 @@ static void export_state(const wh_io* io, int w, const mjModel* m, const mjData*
     tw[k] = (float)v[k];
     tw[3 + k] = (float)(R[3 * k] * v[3] + R[3 * k + 1] * v[4] + R[3 * k + 2] * v[5]);
   }
-  if (bodies && io->body_pose) {
-    float* out = io->body_pose + (size_t)7 * io->body_count * w;
-    for (int k = 0; k < io->body_count; k++) {
-      int b = io->bodies[k];
-      if (b < 0) {
-        memset(out + 7 * k, 0, 7 * sizeof(float));
-        out[7 * k + 6] = 1.0f;
-      } else {
-        pose7(out + 7 * k, d->xpos + 3 * b, d->xquat + 4 * b);
-      }
-    }
-  }
+  if (bodies) export_bodies(io, w, d);
 }
 
 static void mark_diverged(const wh_io* io, int w) {
@@ -355,20 +359,7 @@ void wh_refresh(wh_batch* b) {
 
 /* Body poses of every world from the current kinematics (for recording). */
 void wh_export_bodies(wh_batch* b) {
-  const wh_io* io = b->io;
-  for (int w = 0; w < b->n; w++) {
-    float* out = io->body_pose + (size_t)7 * io->body_count * w;
-    const mjData* d = b->d[w];
-    for (int k = 0; k < io->body_count; k++) {
-      int id = io->bodies[k];
-      if (id < 0) {
-        memset(out + 7 * k, 0, 7 * sizeof(float));
-        out[7 * k + 6] = 1.0f;
-      } else {
-        pose7(out + 7 * k, d->xpos + 3 * id, d->xquat + 4 * id);
-      }
-    }
-  }
+  for (int w = 0; w < b->n; w++) export_bodies(b->io, w, b->d[w]);
 }
 
 void wh_destroy(wh_batch* b) {
