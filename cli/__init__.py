@@ -4,7 +4,7 @@ Warp and Newton are imported inside the commands, so ``wamhand --help`` is insta
 ``ValueError`` from a config, a size the machine cannot hold, an unwritable folder, a usage error)
 becomes one line on stderr and exit code 2, before anything is simulated or written.
 
-Exit codes: 0 done; 1 done but the object was not held (``run``), a check failed (``validate``) or a
+Exit codes: 0 done; 1 done but the object was not held (``run --strict``), a check failed (``validate``) or a
 chunk failed (``sweep``); 2 bad input, nothing written; 130 interrupted (Ctrl-C / SIGTERM; what was
 done is kept and the command says where).
 """
@@ -206,6 +206,7 @@ def run(
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
     solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
+    strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held in every world (for scripts).")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
@@ -253,8 +254,12 @@ def run(
                    f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED)
     typer.echo(f"outputs in {out}")
-    if not result["summary"]["aggregate"]["held_fraction"] == 1.0:
-        raise typer.Exit(code=EXIT_FAILED)
+    held = result["summary"]["aggregate"]["held_fraction"]
+    if held != 1.0:
+        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds (held = slip < "
+                   f"1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
+        if strict:
+            raise typer.Exit(code=EXIT_FAILED)
 
 
 def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=None):

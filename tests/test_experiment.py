@@ -185,3 +185,15 @@ def test_sweep_shares_chunks_between_processes(tmp_path):
     assert len(list((out / "chunks").glob("chunk_*"))) == 4
     rows = load_results(out)
     assert sorted(r["param.friction"] for r in rows) == [0.5, 0.6, 0.7, 0.8]
+
+
+def test_run_exits_0_when_the_object_drops_unless_strict(tmp_path):
+    """Run 0.6 s with pad friction 0.05 (the object slides out): exit 0 with a line saying it was not
+    held; with --strict, exit 1."""
+    args = ["run", "--duration", "0.6", "--no-rerun", "--set", "scenario.closing=false", "--set", "scene.friction=0.05"]
+    res = runner.invoke(app, args + ["--out", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    assert "not held" in res.output
+    assert json.loads((tmp_path / "a" / "summary.json").read_text())["held"] is False
+    res = runner.invoke(app, args + ["--out", str(tmp_path / "b"), "--strict"])
+    assert res.exit_code == 1, res.output
