@@ -54,7 +54,7 @@ def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
     seen = {}
 
     class FakeCase:
-        def run(self):
+        def run(self, **kwargs):
             return {"summary": {"worlds": [{"world": i, "held": True, "diverged": False} for i in range(len(seen["keys"]))]}}
 
     def fake_batch(base, cfgs, keys=None):

@@ -299,10 +299,16 @@ class CaseStudy:
 
         return [closing]
 
-    def run(self, progress=None, should_stop=None, sink=None) -> dict:
+    def run(self, progress=None, should_stop=None, sink=None, keep: str | None = None) -> dict:
         """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
         is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept). ``sink``:
-        called with every recorded block as it is made (streaming the time series to disk)."""
+        called with every recorded block as it is made (streaming the time series to disk).
+
+        ``keep``: what of the record stays in memory: "all" (every world), "first" (world 0 only, for
+        the figures and the recording) or "none"; the summary is then accumulated block by block
+        (:class:`SummaryAccumulator`), so memory does not grow with the run length times the world
+        count. Default: "first" when a ``sink`` streams the record and there are several worlds, else
+        "all"."""
         from wamhand_warp.rollout import Rollout
 
         cfg = self.cfg
@@ -314,19 +320,43 @@ class CaseStudy:
         if not hasattr(self, "_traj"):
             self._traj = _DesiredTrajectory(self)
         inputs = self.input_stages()
+        if keep is None:
+            keep = "first" if (sink is not None and w > 1) else "all"
+        if keep not in ("all", "first", "none"):
+            raise ValueError(f"keep: expected 'all', 'first' or 'none', got {keep!r}")
+        # The summary is always accumulated block by block (the same numbers whatever is kept).
+        acc = SummaryAccumulator(cfg, w)
+        first_blocks: list[dict] = []
+        user_sink = sink
+
+        def sink(block, acc=acc, user_sink=user_sink):
+            acc(block)
+            if user_sink is not None:
+                user_sink(block)
+            if keep == "first":
+                first_blocks.append({k: (v if k == "time" else v[:, :1]) for k, v in block.items()})
+
         recorder = self.recorder(every, scene_rec, sink=sink)
+        recorder.keep = keep == "all"
         loop = Rollout(self.engine, self.sensors, self.servos, self.controller, desired=self.desired,
                        inputs=inputs, events=self.events(), recorders=[recorder],
                        after_control=self.after_control_hooks())  # fmt: skip
         self.rollout = loop
         out = loop.run(steps, progress=progress, should_stop=should_stop)
         record = recorder.result()
+        if first_blocks:
+            record = {k: np.concatenate([b[k] for b in first_blocks], axis=0) for k in first_blocks[0]}
         if not record:
             record = {"time": np.zeros(0)}
         if scene_rec:
             record["body_names"] = np.asarray(self.engine.body_names)
-        phases = self.phases(record)
-        summary = summarize(record, cfg, loop.diverged, out["wall_time_s"], phases)
+        if keep == "none":
+            phases = self.phases({"env_force": np.zeros((0, 1)), "time": np.zeros(0)})
+            if acc.w and np.isfinite(acc.contact_t[0]):
+                phases["table contact"] = float(acc.contact_t[0])
+        else:
+            phases = self.phases(record)
+        summary = summarize(record, cfg, loop.diverged, out["wall_time_s"], phases, acc=acc)
         summary["interrupted"] = bool(out["interrupted"])
         summary["steps"] = int(out["steps"])
         summary["env_steps_per_s"] = w * out["steps"] / out["wall_time_s"] if out["wall_time_s"] > 0 else None
@@ -541,8 +571,12 @@ def _issue9_metrics(record: dict, t: np.ndarray, w: int, carry: np.ndarray, hit:
     }
 
 
-def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict) -> dict:
-    """Per-world metrics of the case study and their aggregate (the contract of summary.json)."""
+def summarize(record: dict | None, cfg: ExperimentCfg, diverged: np.ndarray, wall: float, phases: dict,
+              acc: "SummaryAccumulator | None" = None) -> dict:  # fmt: skip
+    """Per-world metrics of the case study and their aggregate (the contract of summary.json), from
+    the whole record or, memory-flat, from a :class:`SummaryAccumulator` fed during the run."""
+    if acc is not None:
+        return _summary(acc.worlds(diverged), acc.t_end, acc.n["grasp"] > 0, acc.n["carry"] > 0, cfg, wall, phases)
     t = record["time"]
     palm = record["palm_pose"]
     obj = record["object_pose"]
@@ -579,7 +613,12 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
                 **_issue9_metrics(record, t, w, carry, hit),
             }
         )
-    sim_time = float(t[-1]) if t.size else 0.0
+    return _summary(worlds, float(t[-1]) if t.size else 0.0, bool(grasp.any()), bool(carry.any()), cfg, wall, phases)
+
+
+def _summary(worlds: list, sim_time: float, grasp_reached: bool, carry_reached: bool, cfg: ExperimentCfg,
+             wall: float, phases: dict) -> dict:  # fmt: skip
+    sc = cfg.scenario
     out = {
         "world_count": len(worlds),
         "duration_s": sim_time,
@@ -590,9 +629,9 @@ def summarize(record: dict, cfg: ExperimentCfg, diverged: np.ndarray, wall: floa
     }
     # why a metric is null: its window was not reached (summary.json stays strict JSON, never NaN)
     reasons = {}
-    if not grasp.any():
+    if not grasp_reached:
         reasons["grasp_force_rms_error_n"] = f"grasp window {GRASP_WINDOW[0]:g}-{GRASP_WINDOW[1]:g} s not reached (run ended at {sim_time:g} s)"
-    if not carry.any():
+    if not carry_reached:
         why = f"motion window {sc.trajectory_start:g}-{sc.trajectory_end:g} s not reached (run ended at {sim_time:g} s)"
         reasons.update({k: why for k in ("carry_force_rms_error_n", "x_error_max_m", "y_error_max_m", "z_error_max_m",
                                          "min_normal_force_motion_n")})
@@ -779,10 +818,127 @@ def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
     run_base = dataclasses.replace(base, record_scene=False, record_rate_hz=min(base.record_rate_hz, 100.0))
     cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
     case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
-    result = case.run()
+    result = case.run(keep="none")
     out = []
     for world in result["summary"]["worlds"]:
         metrics = {k: v for k, v in world.items() if k != "world"}
         metrics["success"] = bool(world["held"] and not world["diverged"])
         out.append(metrics)
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# the summary without the record: metrics accumulated block by block (memory flat in run length)
+# ------------------------------------------------------------------------------------------------
+
+
+class SummaryAccumulator:
+    """Accumulates, block by block of the recorder, everything :func:`summarize` needs (maxima, sums
+    of squares in the metric windows, the table contact, the last second of table force), so that a
+    run's summary needs no record in memory. :meth:`record` returns a small stand-in record that
+    :func:`summarize` turns into the same metrics.
+
+    ``settle_from`` [s]: start of the tactile-error window (``summarize`` uses ``min(1, t_end / 2)``).
+    """
+
+    def __init__(self, cfg: ExperimentCfg, world_count: int):
+        self.cfg = cfg
+        self.w = world_count
+        sc = cfg.scenario
+        self.carry = (sc.trajectory_start, sc.trajectory_end)
+        self.settle_from = min(1.0, 0.5 * cfg.run_duration)
+        w = world_count
+        self.first = None  # (rel_p0, rel_r0) (W, 3), (W, 3, 3)
+        self.slip_max = np.full(w, -np.inf)
+        self.rot_max = np.full(w, -np.inf)
+        self.finite = np.ones(w, dtype=bool)
+        self.sq = {k: np.zeros((w, 3)) for k in ("grasp", "carry", "tactile")}
+        self.n = dict.fromkeys(("grasp", "carry", "tactile"), 0)
+        self.err_max = np.full((w, 3), -np.inf)
+        self.fn_min = np.full((w, 3), np.inf)
+        self.contact_t = np.full(w, np.nan)
+        self.steady_sum = np.zeros(w)
+        self.steady_n = np.zeros(w, dtype=np.int64)
+        self.tail_t: list[np.ndarray] = []
+        self.tail_env: list[np.ndarray] = []
+        self.t_end = 0.0
+        self.rows = 0
+
+    def __call__(self, b: dict) -> None:
+        """Consume one derived block (the recorder's ``sink``)."""
+        from wamhand_warp.figures import rotation_vector
+
+        t = np.asarray(b["time"], dtype=np.float64)
+        if t.size == 0:
+            return
+        rel_p, rel_r = object_in_palm(b["palm_pose"], b["object_pose"])
+        if self.first is None:
+            self.first = (rel_p[0].copy(), rel_r[0].copy())
+        p0, r0 = self.first
+        slip = np.linalg.norm(rel_p - p0[None], axis=2)
+        rel = np.einsum("wji,twjk->twik", r0, rel_r)
+        rot = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=2, axis2=3) - 1) / 2, -1, 1)))
+        self.finite &= np.isfinite(slip).all(axis=0)
+        self.slip_max = np.fmax(self.slip_max, np.nanmax(np.where(np.isfinite(slip), slip, -np.inf), axis=0))
+        self.rot_max = np.fmax(self.rot_max, np.nanmax(np.where(np.isfinite(rot), rot, -np.inf), axis=0))
+        err = b["true_force"][..., :3] - b["desired_force"]
+        tact = b["tactile_force"][..., :3] - b["true_force"][..., :3]
+        for key, mask, x in (("grasp", _window(t, *GRASP_WINDOW), err), ("carry", _window(t, *self.carry), err),
+                             ("tactile", t >= self.settle_from, tact)):  # fmt: skip
+            self.sq[key] += (np.asarray(x[mask], dtype=np.float64) ** 2).sum(axis=0)
+            self.n[key] += int(mask.sum())
+        carry = _window(t, *self.carry)
+        if carry.any():
+            self.err_max = np.fmax(self.err_max, np.nanmax(np.abs(b["object_pose_error"][carry][..., :3]), axis=0))
+            self.fn_min = np.fmin(self.fn_min, np.min(b["true_force"][carry][..., :3], axis=0))
+        env = np.asarray(b["env_force"], dtype=np.float64)
+        hit = env > 0.5
+        new = np.isnan(self.contact_t) & hit.any(axis=0)
+        if new.any():
+            self.contact_t[new] = t[np.argmax(hit[:, new], axis=0)]
+        angle = np.degrees(np.linalg.norm(rotation_vector(b["object_pose_error"][..., 3:6]), axis=2))
+        steady = t[:, None] >= (self.contact_t + STEADY_AFTER_CONTACT_S)[None, :]
+        self.steady_sum += np.where(steady, angle, 0.0).sum(axis=0)
+        self.steady_n += steady.sum(axis=0)
+        # the last second of table force (the press metric), kept as a short tail
+        self.tail_t.append(t)
+        self.tail_env.append(env)
+        self.t_end = float(t[-1])
+        keep_from = self.t_end - 1.0 - 1e-9
+        while len(self.tail_t) > 1 and self.tail_t[1][0] < keep_from:
+            self.tail_t.pop(0)
+            self.tail_env.pop(0)
+        self.rows += t.size
+
+    def worlds(self, diverged: np.ndarray) -> list[dict]:
+        """Per-world metrics, as :func:`summarize` computes them from a whole record."""
+        tail_t = np.concatenate(self.tail_t) if self.tail_t else np.zeros(0)
+        tail_env = np.concatenate(self.tail_env) if self.tail_env else np.zeros((0, self.w))
+        press = tail_t >= tail_t[-1] - 1.0 if tail_t.size else tail_t.astype(bool)
+        rms = lambda key, w, i: float(np.sqrt(self.sq[key][w, i] / self.n[key])) if self.n[key] else None  # noqa: E731
+        out = []
+        for w in range(self.w if self.rows else 0):
+            ok = not bool(diverged[w]) and bool(self.finite[w])
+            slip = float(self.slip_max[w]) if np.isfinite(self.slip_max[w]) else float("nan")
+            rot = float(self.rot_max[w]) if np.isfinite(self.rot_max[w]) else float("nan")
+            hit = np.isfinite(self.contact_t[w])
+            carry = self.n["carry"] > 0
+            out.append({
+                "world": w,
+                "held": bool(ok and slip < HELD_DISPLACEMENT_M and rot < HELD_ROTATION_DEG),
+                "diverged": not ok,
+                "grasp_force_rms_error_n": {f: rms("grasp", w, i) for i, f in enumerate(FINGERS)},
+                "carry_force_rms_error_n": {f: rms("carry", w, i) for i, f in enumerate(FINGERS)},
+                "tactile_estimate_rms_error_n": {f: rms("tactile", w, i) for i, f in enumerate(FINGERS)},
+                "object_slip_m": slip,
+                "object_rotation_deg": rot,
+                "y_error_max_m": float(self.err_max[w, 1]) if carry else None,
+                "x_error_max_m": float(self.err_max[w, 0]) if carry else None,
+                "z_error_max_m": float(self.err_max[w, 2]) if carry else None,
+                "table_contact_time_s": float(self.contact_t[w]) if hit else None,
+                "table_press_force_n": float(np.mean(tail_env[press, w])) if hit else 0.0,
+                "object_twist_deg_max": rot,
+                "min_normal_force_motion_n": {f: float(self.fn_min[w, i]) if carry else None for i, f in enumerate(FINGERS)},
+                "steady_orientation_error_deg": float(self.steady_sum[w] / self.steady_n[w]) if self.steady_n[w] else None,
+            })  # fmt: skip
+        return out

@@ -88,13 +88,13 @@ def batch_base(run_base):
     return dataclasses.replace(run_base, scenario=dataclasses.replace(run_base.scenario, randomize=False))
 
 
-def run_chunk_case(run_base, chunk: list[dict[str, Any]]):
+def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: str = "none"):
     """``(case, result)`` of one chunk: one world per variant, noise keyed by each variant's seed."""
     from wamhand_warp.experiment import batch_of_variants
 
     cfgs = variant_cfgs(run_base, chunk)
     case = batch_of_variants(batch_base(run_base), cfgs, keys=[int(v["seed"]) for v in chunk])
-    return case, cfgs, case.run()
+    return case, cfgs, case.run(keep=keep)
 
 
 def world_metrics(world: dict[str, Any], solver: str) -> dict[str, Any]:
@@ -207,7 +207,7 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     if meta.get("solver") and run_base.sim.solver != meta["solver"]:
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
-    case, cfgs, result = run_chunk_case(run_base, chunk)
+    case, cfgs, result = run_chunk_case(run_base, chunk, keep="all")
     metrics = world_metrics(result["summary"]["worlds"][place], run_base.sim.solver)
     diff = compare_row(row, metrics)
     # the run folder of this variant alone: its world's time series, summary and figures
