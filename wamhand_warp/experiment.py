@@ -334,7 +334,7 @@ class CaseStudy:
             if user_sink is not None:
                 user_sink(block)
             if keep == "first":
-                first_blocks.append({k: (v if k == "time" else v[:, :1]) for k, v in block.items()})
+                first_blocks.append({k: (v if k == "time" else v[:, :1].copy()) for k, v in block.items()})  # a copy: a view would keep the whole block alive
 
         recorder = self.recorder(every, scene_rec, sink=sink)
         recorder.keep = keep == "all"
