@@ -11,12 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-
 from wamhand_warp import robot
 from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import clik as k
 from wamhand_warp.kernels import kinematics as kin
-from wamhand_warp.launch import launch as _launch
 
 __all__ = ["JOINT_COUNT", "TASK_COUNT", "Clik", "ClikCfg", "arm_kinematics", "finger_kinematics"]
 
@@ -247,7 +245,7 @@ class Clik:
         step = self.cfg.dt if dt is None else float(dt)
         if not (math.isfinite(step) and step > 0.0):
             raise ValueError(f"dt: expected a finite value > 0 [s], got {dt}")
-        _launch(
+        wp.launch(
             k._step_clik_kernel,
             dim=w,
             inputs=[

@@ -51,7 +51,6 @@ from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
 from wamhand_warp.scenario import matrix_to_quat
 from wamhand_warp.launch import capturing
-from wamhand_warp.launch import launch as _launch
 from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
     _copy_rows_kernel,
@@ -529,7 +528,7 @@ class ArmHandController:
             # Palm state and contacts from the latest samples (both loops need them).
             self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
             lay = self._layout
-            _launch(
+            wp.launch(
                 _estimate_pad_contacts_kernel,
                 dim=w,
                 inputs=[lay.cell_pos, lay.cell_normal, lay.cell_area_cm2, self.hand_model.palm_pose, sensors.hand_q,
@@ -547,7 +546,7 @@ class ArmHandController:
             self.grasp.step(self._object_point, self.contact_point, self.contact_normal, self._force_n)
             self.planner.step(self.grasp.desired_internal_normal, self.grasp.f_internal_n, self._force_n,
                               sensors.tactile_time, time, self._hand_period)  # fmt: skip
-            _launch(
+            wp.launch(
                 _finger_reference_kernel,
                 dim=(w, _FINGERS),
                 inputs=[self._nominal_normal_w, self._rest_tip_w, self.planner.x_d, self.planner.nu, self.planner.nu_dot],
@@ -555,7 +554,7 @@ class ArmHandController:
                 device=d,
             )
         elif part == "arm":
-            _launch(_rotate_wrist_wrench_kernel, dim=w,
+            wp.launch(_rotate_wrist_wrench_kernel, dim=w,
                     inputs=[self.hand_model.palm_pose, sensors.ft_wrench, self.wrench_offset],
                     outputs=[self.h_h], device=d)  # fmt: skip
             self.hand_model.step(
@@ -566,7 +565,7 @@ class ArmHandController:
             self.impedance.step(desired.p_d, desired.q_d, desired.v_d, desired.a_d, self.h_h, self.h_comp,
                                 self._arm_period)  # fmt: skip
             imp = self.impedance
-            _launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
+            wp.launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
                     outputs=[self._p0, self._q0, self._v0, self._a0], device=d)  # fmt: skip
             self.clik.step(
                 wrist_pos_ref=self._p0, wrist_quat_ref=self._q0, wrist_twist_ref=self._v0, wrist_accel_ref=self._a0,
@@ -574,7 +573,7 @@ class ArmHandController:
                 finger_normal=self._nominal_normal_w, dt=self._arm_period,
             )  # fmt: skip
         else:  # publish the hand references (the pucks' rate)
-            _launch(_copy_rows_kernel, dim=(w, robot.HAND_DOF_COUNT), inputs=[self.clik.hand_q_ref],
+            wp.launch(_copy_rows_kernel, dim=(w, robot.HAND_DOF_COUNT), inputs=[self.clik.hand_q_ref],
                     outputs=[self.hand_q_ref], device=d)  # fmt: skip
 
 

@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from wamhand_warp.launch import launch as _launch
 
 __all__ = [
     "CASE_STUDY_CONTACT_NORMALS",
@@ -359,7 +358,6 @@ class GraspCfg:
 def _check_input(name: str, arr, world_count: int, inner: tuple[int, ...], dtype, device) -> None:
     import warp as wp
 
-
     if not isinstance(arr, wp.array):
         raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
     if arr.dtype != dtype:
@@ -431,7 +429,7 @@ class GraspModel:
         _check_input("contact_point", contact_point, w, (CONTACT_COUNT,), wp.vec3, dev)
         _check_input("contact_normal", contact_normal, w, (CONTACT_COUNT,), wp.vec3, dev)
         _check_input("force_n", force_n, w, (CONTACT_COUNT,), wp.float32, dev)
-        _launch(
+        wp.launch(
             k._project_contact_forces_kernel,
             dim=w,
             inputs=[

@@ -12,11 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-
 from wamhand_warp import robot, signals
 from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import hand_model as k
-from wamhand_warp.launch import launch as _launch
 
 __all__ = [
     "BODY_COUNT",
@@ -203,7 +201,7 @@ class HandModel:
             _check_array(name, arr, (w, robot.ARM_DOF_COUNT), wp.float32)
         base = self._identity_base if base_pose is None else base_pose
         _check_array("base_pose", base, (w,), wp.transform)
-        _launch(
+        wp.launch(
             k._compute_palm_state_kernel,
             dim=w,
             inputs=[base, arm_q, arm_qd, arm_qdd],
@@ -258,7 +256,7 @@ class HandModel:
             n = contact_point.shape[1] if contact_point.ndim == 2 else -1
             _check_array("contact_point", contact_point, (w, n), wp.vec3)
             _check_array("contact_force", contact_force, (w, n), wp.vec3)
-        _launch(
+        wp.launch(
             k._compute_hand_dynamics_kernel,
             dim=w,
             inputs=[

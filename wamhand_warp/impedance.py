@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from wamhand_warp._checks import check_array
-from wamhand_warp.launch import launch as _launch
 
 __all__ = ["CASE_STUDY_SELECTION", "WristImpedance", "WristImpedanceCfg"]
 
@@ -155,7 +154,6 @@ class WristImpedance:
     def __init__(self, cfg: WristImpedanceCfg, world_count: int, device=None) -> None:
         import warp as wp
 
-
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
             raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
         self.cfg = cfg
@@ -203,7 +201,7 @@ class WristImpedance:
         _check_input("q_d", q_d, (w,), wp.quat, dev)
         for name, arr in (("v_d", v_d), ("a_d", a_d), ("h_h", h_h), ("h_comp", h_comp)):
             _check_input(name, arr, (w, 6), wp.float32, dev)
-        _launch(
+        wp.launch(
             k._integrate_wrist_impedance_kernel,
             dim=w,
             inputs=[p_d, q_d, v_d, a_d, h_h, h_comp, self.mass, self.damping, self.stiffness_p,

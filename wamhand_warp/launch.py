@@ -7,7 +7,8 @@ first time inside :class:`capturing`, which records the launches as a Warp graph
 replays the graph with ``wp.capture_launch`` (~1.3 us for five launches on the CPU). The same code
 path captures CUDA graphs on a GPU.
 
-Rules for a captured step: launches only (no host reads or writes, no allocation), every scalar a
+Blocks launch with plain ``wp.launch``; the capture records whatever they launch. Rules for a
+captured step: launches only (no host reads or writes, no allocation), every scalar a
 constant; a value that changes between replays lives in a device array.
 """
 
@@ -16,19 +17,13 @@ from __future__ import annotations
 import warp as wp
 
 
-def launch(kernel, dim, inputs, outputs=(), device=None) -> None:
-    """``wp.launch`` (recorded into the enclosing :class:`capturing`, if any)."""
-    wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=device)
-
-
 class Replay:
     """A captured sequence of launches; calling it replays them."""
 
-    __slots__ = ("graph", "launches")
+    __slots__ = ("graph",)
 
     def __init__(self) -> None:
         self.graph = None
-        self.launches = 0
 
     def __call__(self) -> None:
         wp.capture_launch(self.graph)
@@ -36,11 +31,12 @@ class Replay:
 
 class capturing:
     """``with capturing(device) as replay: block.step(...)`` records the step's launches into
-    ``replay`` (not executed while recording); on exit the graph runs once, so the step has
-    happened exactly once. Later ``replay()`` calls repeat it."""
+    ``replay`` (not executed while recording); on exit the graph runs once (``run=True``), so the
+    step has happened exactly once. Later ``replay()`` calls repeat it."""
 
-    def __init__(self, device) -> None:
+    def __init__(self, device, *, run: bool = True) -> None:
         self.device = wp.get_device(device)
+        self.run = run
         self.replay = Replay()
         self._cap = None
 
@@ -53,24 +49,20 @@ class capturing:
         self._cap.__exit__(exc_type, exc, tb)
         if exc_type is None:
             self.replay.graph = self._cap.graph
-            self.replay()
+            if self.run:
+                self.replay()
 
 
 class Recorded:
-    """One kernel bound to fixed arrays (``inputs`` then ``outputs``), captured as a graph."""
+    """One kernel bound to fixed arrays (``inputs`` then ``outputs``), captured as a graph (not run
+    at construction); calling it replays the launch."""
 
-    __slots__ = ("kernel", "_replay")
+    __slots__ = ("_replay",)
 
-    def __init__(self, kernel, dim, inputs: list, outputs: list | None = None, device=None, *, run: bool = False):
-        self.kernel = kernel
-        d = wp.get_device(device)
-        cap = wp.ScopedCapture(device=d)
-        with cap:
-            wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs or [], device=d)
-        self._replay = Replay()
-        self._replay.graph = cap.graph
-        if run:
-            self._replay()
+    def __init__(self, kernel, dim, inputs: list, outputs: list | None = None, device=None):
+        with capturing(device, run=False) as replay:
+            wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs or [], device=wp.get_device(device))
+        self._replay = replay
 
     def __call__(self) -> None:
         wp.capture_launch(self._replay.graph)

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from wamhand_warp._checks import check_array
-from wamhand_warp.launch import launch as _launch
 
 __all__ = ["FingerPlanner", "FingerPlannerCfg"]
 
@@ -154,7 +153,6 @@ class FingerPlanner:
     def __init__(self, cfg: FingerPlannerCfg, world_count: int, device=None) -> None:
         import warp as wp
 
-
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
             raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
         self.cfg = cfg
@@ -196,7 +194,7 @@ class FingerPlanner:
         _check_input("f_measured", f_measured, shape, wp.float32, dev)
         _check_input("sample_time", sample_time, (w,), wp.float32, dev)
         _check_input("time", time, (w,), wp.float32, dev)
-        _launch(
+        wp.launch(
             k._integrate_finger_reference_kernel,
             dim=shape,
             inputs=[f_desired, f_internal, f_measured, sample_time, time]

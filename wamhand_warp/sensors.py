@@ -471,12 +471,13 @@ class Sensors:
         self._replays[groups] = rec
 
     def _launch_group(self, group: str, signals: EngineSignals) -> None:
+        import warp as wp
+
         from wamhand_warp.kernels import sensors as k
-        from wamhand_warp.launch import launch
 
         w, dev, lay = self.world_count, self.device, self.layout
         if group == "tick":
-            launch(
+            wp.launch(
                 k._tick_sensor_clocks_kernel,
                 dim=(w, CLOCK_COUNT),
                 inputs=[signals.time, self._next_time, self._last_time, self.sample_count, self._clock_rate],
@@ -484,7 +485,7 @@ class Sensors:
                 device=dev,
             )
         elif group == "tactile":
-            launch(
+            wp.launch(
                 k._synthesize_pad_pressure_kernel,
                 dim=(w, PAD_COUNT),
                 inputs=[
@@ -497,7 +498,7 @@ class Sensors:
             )
             self._sample_tactile(signals)
         elif group == "ft":
-            launch(
+            wp.launch(
                 k._sample_wrist_wrench_kernel,
                 dim=w,
                 inputs=[
@@ -517,7 +518,7 @@ class Sensors:
                 clock, q_true, res, sigma, cutoff, q, qd_raw, qd = (
                     CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
                     self.hand_q, self._hand_qd_raw, self.hand_qd)  # fmt: skip
-            launch(
+            wp.launch(
                 k._sample_joint_encoders_kernel,
                 dim=q.shape,
                 inputs=[
@@ -564,10 +565,9 @@ class Sensors:
         import warp as wp
 
         from wamhand_warp.kernels import sensors as k
-        from wamhand_warp.launch import launch
 
         w, dev, lay = self.world_count, self.device, self.layout
-        launch(
+        wp.launch(
             k._sample_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[
@@ -578,7 +578,7 @@ class Sensors:
             outputs=[self.tactile_pressure, self.tactile_pad_pose],
             device=dev,
         )
-        launch(
+        wp.launch(
             k._integrate_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[
