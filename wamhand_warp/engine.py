@@ -23,6 +23,7 @@ import warp as wp
 from wamhand_warp import robot
 from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
 from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
+from wamhand_warp.spatial import matrix_to_quat
 
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
 CONTACT_GAP = 0.002
@@ -214,7 +215,7 @@ class NewtonEngine:
             q[self._arm_qi[w]] = self.init.arm_q if arm_q is None else arm_q[w]
             q[self._hand_qi[w]] = self.init.hand_q
             o = self.init.object_pose if object_pose is None else object_pose[w]
-            quat = _quat_xyzw(o[:3, :3])
+            quat = matrix_to_quat(o[:3, :3])
             q[self._obj_qi[w, 0] : self._obj_qi[w, 0] + 7] = np.concatenate([o[:3, 3], quat])
         self.model.joint_q.assign(q)
         self.model.joint_qd.zero_()
@@ -386,12 +387,6 @@ class NewtonEngine:
         wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
                   inputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_t],
                   device=self.device)  # fmt: skip
-
-
-def _quat_xyzw(rot: np.ndarray) -> np.ndarray:
-    from wamhand_warp.spatial import matrix_to_quat
-
-    return matrix_to_quat(rot)
 
 
 def make_engine(scene: SceneCfg, sim: SimCfg):

@@ -24,6 +24,7 @@ the source and mujoco version.
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import dataclasses
 import hashlib
@@ -42,7 +43,7 @@ from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, object_in
 from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
 
 _ABI = 3
-_FLAG_PUSH, _FLAG_BODIES = 1, 2
+_FLAG_PUSH = 1
 from wamhand_warp.engine import WORLD_PARAMS  # noqa: E402  (one list for both engines)
 
 
@@ -185,7 +186,7 @@ class MujocoBatchEngine:
         layout = _layout(one, base)
         self._layout = layout
         self._mj = mujoco
-        self.models = [_copy_model(base) for _ in range(w)]
+        self.models = [copy.copy(base) for _ in range(w)]  # one MjModel per world (a deep copy)
         self.datas = [mujoco.MjData(m) for m in self.models]
         threads = int(getattr(sim, "threads", 0) or 0) or default_thread_count()
         self.thread_count = max(1, min(threads, w))
@@ -197,7 +198,6 @@ class MujocoBatchEngine:
         self.body_pose = wp.zeros((w, len(self.body_names)), dtype=wp.transform, device=self.device)
         self._push_active = False
         self._geom_ids = None
-        self.record_bodies = False
         self.steps = 0
         self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
         self._lib = native_library()
@@ -366,15 +366,9 @@ class MujocoBatchEngine:
     def step(self) -> int:
         """Advance every world by ``dt`` (servo torques and push read from the bound arrays); returns
         the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
-        flags = (_FLAG_PUSH if self._push_active else 0) | (_FLAG_BODIES if self.record_bodies else 0)
+        flags = _FLAG_PUSH if self._push_active else 0
         self.steps += 1
         return self._lib.wh_step(self._handle, flags)
-
-
-def _copy_model(m):
-    import copy
-
-    return copy.copy(m)
 
 
 def _layout(one, m) -> dict:

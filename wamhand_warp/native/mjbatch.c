@@ -77,11 +77,11 @@ typedef struct {
   float* object_pose;     /* (W, 7) */
   float* object_twist;    /* (W, 6) */
   float* env_force;       /* (W,) */
-  float* body_pose;       /* (W, B, 7), written when flags & WH_BODIES */
+  float* body_pose;       /* (W, B, 7), written by wh_export_bodies / wh_refresh */
   int32_t* status;        /* (W,) 0 ok, 1 diverged (frozen from then on) */
 } wh_io;
 
-enum { WH_PUSH = 1, WH_BODIES = 2 };
+enum { WH_PUSH = 1 };
 
 typedef struct wh_batch {
   int n;
@@ -211,7 +211,7 @@ static void export_bodies(const wh_io* io, int w, const mjData* d) {
   }
 }
 
-static void export_state(const wh_io* io, int w, const mjModel* m, const mjData* d, int bodies) {
+static void export_state(const wh_io* io, int w, const mjModel* m, const mjData* d) {
   (void)m;
   io->time[w] = (float)d->time;
   for (int k = 0; k < 7; k++) {
@@ -238,7 +238,6 @@ static void export_state(const wh_io* io, int w, const mjModel* m, const mjData*
     tw[k] = (float)v[k];
     tw[3 + k] = (float)(R[3 * k] * v[3] + R[3 * k + 1] * v[4] + R[3 * k + 2] * v[5]);
   }
-  if (bodies) export_bodies(io, w, d);
 }
 
 static void mark_diverged(const wh_io* io, int w) {
@@ -269,7 +268,7 @@ static void step_world(wh_batch* b, int w) {
     mark_diverged(io, w);
     return;
   }
-  export_state(io, w, m, d, b->flags & WH_BODIES);
+  export_state(io, w, m, d);
 }
 
 static void run_share(wh_batch* b) {
@@ -352,7 +351,8 @@ void wh_refresh(wh_batch* b) {
     mj_forward(b->m[w], b->d[w]);
     mj_rnePostConstraint(b->m[w], b->d[w]);
     export_forces(io, w, b->m[w], b->d[w]);
-    export_state(io, w, b->m[w], b->d[w], 1);
+    export_state(io, w, b->m[w], b->d[w]);
+    export_bodies(io, w, b->d[w]);
   }
   WH_FP_END
 }
