@@ -10,8 +10,7 @@ single-core mj_step baseline of the same model (grasp state, as ``wamhand bench`
 import sys
 import time
 
-from wamhand_warp.experiment import CaseStudy, ExperimentCfg, _DesiredTrajectory, _PersonPush
-from wamhand_warp.rollout import Rollout
+from wamhand_warp.experiment import CaseStudy, ExperimentCfg
 from wamhand_warp.scene import SimCfg
 
 
@@ -23,11 +22,8 @@ def main() -> None:
     t0 = time.perf_counter()
     case = CaseStudy(cfg)
     build = time.perf_counter() - t0
-    case._traj = _DesiredTrajectory(case)
-    inputs = [case._traj] + ([_PersonPush(case)] if cfg.scenario.push_enabled else [])
     every = max(1, round(1.0 / (cfg.record_rate_hz * cfg.sim.dt)))
-    loop = Rollout(case.engine, case.sensors, case.servos, case.controller, desired=case.desired, inputs=inputs,
-                   events=case.events(), recorders=[case.recorder(every, cfg.record_scene and n <= 4)])  # fmt: skip
+    loop = case.make_rollout([case.recorder(every, cfg.record_scene and n <= 4)])
     steps = round(duration / cfg.sim.dt)
     out = loop.run(steps, profile=True)
     wall = out["wall_time_s"]

@@ -84,9 +84,8 @@ def test_events_fire_once_at_their_step_and_recorders_keep_every_row():
     fired = []
     ev = Event(0.0105, lambda: fired.append(float(case.engine.signals.time.numpy()[0])), "probe")
     rec = BlockRecorder({"object_pose": case.engine.signals.object_pose}, 5, block_rows=7)
-    case._traj = __import__("wamhand_warp.experiment", fromlist=["_DesiredTrajectory"])._DesiredTrajectory(case)
     loop = Rollout(case.engine, case.sensors, case.servos, case.controller, desired=case.desired,
-                   inputs=[case._traj], events=[ev], recorders=[rec])  # fmt: skip
+                   inputs=[case._trajectory()], events=[ev], recorders=[rec])  # fmt: skip
     out = loop.run(100)
     assert out["steps"] == 100 and not out["interrupted"]
     assert fired == [pytest.approx(0.011, abs=1e-6)]

@@ -121,13 +121,7 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
                 cfg = ExperimentCfg(duration=(steps + 20) * 1e-3, record_scene=False, record_rate_hz=100.0,
                                     sim=SimCfg(world_count=n, threads=nthread), scenario=_grasp_phase_scenario())  # fmt: skip
                 case = CaseStudy(cfg)
-                from wamhand_warp.experiment import _DesiredTrajectory, _PersonPush
-                from wamhand_warp.rollout import Rollout
-
-                case._traj = _DesiredTrajectory(case)
-                inputs = [case._traj] + ([_PersonPush(case)] if cfg.scenario.push_enabled else [])
-                loop = Rollout(case.engine, case.sensors, case.servos, case.controller, desired=case.desired,
-                               inputs=inputs, events=case.events(), recorders=[case.recorder(10, False)])  # fmt: skip
+                loop = case.make_rollout([case.recorder(10, False)])
                 loop.run(20)  # warm-up: first-use graph capture of every stage
                 out = loop.run(steps, profile=True)
                 rates.append(n * steps / out["wall_time_s"])

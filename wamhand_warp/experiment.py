@@ -224,7 +224,7 @@ class CaseStudy:
             "tactile_force": sens.tactile_force, "h_h": ctl.h_h, "h_comp": ctl.h_comp, "ft_wrench": sens.ft_wrench,
             "clik_error": ctl.clik.task_error, "object_pose": s.object_pose, "palm_pose": s.palm_pose,
             "push_wrench": self.push_wrench, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
-            "object_p_d": self._traj.object_p, "object_q_d": self._traj.object_q,
+            "object_p_d": self._trajectory().object_p, "object_q_d": self._trajectory().object_q,
         }  # fmt: skip
         before = None
         if scene:
@@ -270,13 +270,17 @@ class CaseStudy:
 
         return BlockRecorder(fields, every, block_rows=256, derive=derive, before_capture=before, sink=sink)
 
+    def _trajectory(self) -> "_DesiredTrajectory":
+        """The desired-trajectory stage (one per case: the recorder reads its current desired pose)."""
+        if not hasattr(self, "_traj"):
+            self._traj = _DesiredTrajectory(self)
+        return self._traj
+
     def input_stages(self) -> list:
         """The scenario's per-step inputs: desired trajectory, the person's pushes, and (closing phase)
         the person's support of the object until the hand has it."""
         cfg = self.cfg
-        if not hasattr(self, "_traj"):
-            self._traj = _DesiredTrajectory(self)
-        stages = [self._traj]
+        stages = [self._trajectory()]
         push = _PersonPush(self) if cfg.scenario.push_enabled else None
         if push is not None:
             stages.append(push)
@@ -299,6 +303,14 @@ class CaseStudy:
 
         return [closing]
 
+    def make_rollout(self, recorders: list):
+        """The case study's loop: its input stages, timed events and closing hooks, these recorders."""
+        from wamhand_warp.rollout import Rollout
+
+        return Rollout(self.engine, self.sensors, self.servos, self.controller, desired=self.desired,
+                       inputs=self.input_stages(), events=self.events(), recorders=recorders,
+                       after_control=self.after_control_hooks())  # fmt: skip
+
     def run(self, progress=None, should_stop=None, sink=None, keep: str | None = None) -> dict:
         """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
         is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept). ``sink``:
@@ -309,17 +321,12 @@ class CaseStudy:
         (:class:`SummaryAccumulator`), so memory does not grow with the run length times the world
         count. Default: "first" when a ``sink`` streams the record and there are several worlds, else
         "all"."""
-        from wamhand_warp.rollout import Rollout
-
         cfg = self.cfg
         dt = cfg.sim.dt
         w = self.world_count
         steps = int(round(cfg.run_duration / dt))
         every = max(1, int(round(1.0 / (cfg.record_rate_hz * dt))))
         scene_rec = cfg.record_scene and w <= 4
-        if not hasattr(self, "_traj"):
-            self._traj = _DesiredTrajectory(self)
-        inputs = self.input_stages()
         if keep is None:
             keep = "first" if (sink is not None and w > 1) else "all"
         if keep not in ("all", "first", "none"):
@@ -338,9 +345,7 @@ class CaseStudy:
 
         recorder = self.recorder(every, scene_rec, sink=sink)
         recorder.keep = keep == "all"
-        loop = Rollout(self.engine, self.sensors, self.servos, self.controller, desired=self.desired,
-                       inputs=inputs, events=self.events(), recorders=[recorder],
-                       after_control=self.after_control_hooks())  # fmt: skip
+        loop = self.make_rollout([recorder])
         self.rollout = loop
         out = loop.run(steps, progress=progress, should_stop=should_stop)
         record = recorder.result()
@@ -350,25 +355,20 @@ class CaseStudy:
             record = {"time": np.zeros(0)}
         if scene_rec:
             record["body_names"] = np.asarray(self.engine.body_names)
-        if keep == "none":
-            phases = self.phases({"env_force": np.zeros((0, 1)), "time": np.zeros(0)})
-            if acc.w and np.isfinite(acc.contact_t[0]):
-                phases["table contact"] = float(acc.contact_t[0])
-        else:
-            phases = self.phases(record)
+        phases = self.phases(float(acc.contact_t[0]) if acc.w and np.isfinite(acc.contact_t[0]) else None)
         summary = summarize(record, cfg, loop.diverged, out["wall_time_s"], phases, acc=acc)
         summary["interrupted"] = bool(out["interrupted"])
         summary["steps"] = int(out["steps"])
         summary["env_steps_per_s"] = w * out["steps"] / out["wall_time_s"] if out["wall_time_s"] > 0 else None
         return {"record": record, "summary": summary, "phases": phases}
 
-    def phases(self, record: dict) -> dict[str, float]:
+    def phases(self, table_contact: float | None = None) -> dict[str, float]:
+        """Times of the phases drawn in the figures; ``table_contact``: world 0's first recorded table
+        force > 0.5 N (from the summary accumulator), if any."""
         sc = self.cfg.scenario
         out = {"motion start": float(sc.trajectory_start), "motion end": float(sc.trajectory_end)}
-        env = record["env_force"][:, 0]
-        hit = np.nonzero(env > 0.5)[0]
-        if hit.size:
-            out["table contact"] = float(record["time"][hit[0]])
+        if table_contact is not None:
+            out["table contact"] = float(table_contact)
         return out
 
 
@@ -396,8 +396,7 @@ class _DesiredTrajectory:
             if self._block is not None and self._constant:
                 self._written = False
                 return
-            blk = self.case._desired_block(times[:1])
-            self._block = {k: np.repeat(v, 1, axis=0) for k, v in blk.items()}
+            self._block = self.case._desired_block(times[:1])
             self._constant = True
             self._written = False
             return
@@ -427,12 +426,14 @@ class _PersonPush:
     """Input stage: the person's pushes on the handle (forces precomputed per block; the torque about
     the object origin and the release of a dropped object computed per step in one kernel)."""
 
-    def __init__(self, case: "CaseStudy", block_len: int = 500) -> None:
+    def __init__(self, case: "CaseStudy", block_len: int | None = None) -> None:
         import warp as wp
 
         from wamhand_warp.kernels import engine_io
         from wamhand_warp.launch import Recorded
+        from wamhand_warp.rollout import BLOCK_LEN
 
+        block_len = BLOCK_LEN if block_len is None else block_len
         self.case = case
         eng = case.engine
         w = case.world_count

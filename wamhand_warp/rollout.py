@@ -30,6 +30,8 @@ from typing import Callable, Protocol
 import numpy as np
 import warp as wp
 
+#: Steps per block of precomputed inputs (the input stages size their block arrays by it).
+BLOCK_LEN = 500
 #: A world whose object is farther than this from the origin has exploded [m].
 EXPLODED_DISTANCE_M = 10.0
 
@@ -195,7 +197,7 @@ class Rollout:
     """
 
     def __init__(self, engine, sensors, servos, controller=None, *, desired=None, inputs=(), events=(),
-                 recorders=(), after_control=(), block_len: int = 500):  # fmt: skip
+                 recorders=(), after_control=(), block_len: int = BLOCK_LEN):  # fmt: skip
         self.engine = engine
         self.sensors = sensors
         self.servos = servos

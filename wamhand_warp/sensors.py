@@ -298,6 +298,13 @@ class Sensors:
             per_world = np.broadcast_to(value, (w, *value.shape)) if value.ndim else np.full(w, value)
             self._write_param(name, per_world)
         # Zero-copy host views of the clock state (CPU only) for the launch-skipping test in step().
+        # launch groups recorded per combination of due clocks, for the signals bound at the first step;
+        # the host gate (earliest next sample per clock), recomputed after a tick
+        self._bound_signals = None
+        self._replays: dict = {}
+        self._gate = None
+        self._gate_tol = None
+        self._due_dirty = True
         self._host_views = self.device.is_cpu
         if self._host_views:
             self._next_time_view = self._next_time.numpy()
@@ -529,11 +536,6 @@ class Sensors:
                 device=dev,
             )
 
-    _bound_signals = None
-    _replays: dict = {}
-    _gate = None
-    _gate_tol = None
-    _due_dirty = True
 
     def _clocks_that_may_be_due(self, signals: EngineSignals, time_hint: float | None = None) -> list[bool]:
         """Per clock: could any world sample at this step? A conservative host-side test on the CPU

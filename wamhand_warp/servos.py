@@ -87,7 +87,6 @@ class JointServos:
         #: Output: joint torques (world_count, 15) [N m], arm 7 then hand 8.
         self.tau = z((wc, 15))
         self._cmd: Recorded | None = None
-        self._refs = (self.arm_q_hold, self.arm_qd_hold, self.hand_q_hold)
 
     @property
     def arm_tau(self) -> wp.array:
@@ -101,7 +100,6 @@ class JointServos:
         for name, arr, n in zip(("arm_q_ref", "arm_qd_ref", "hand_q_ref"), refs, (7, 7, 8)):
             if arr.shape != (self.world_count, n) or arr.device != self.device:
                 raise ValueError(f"{name}: expected ({self.world_count}, {n}) on {self.device}, got {arr.shape} on {arr.device}")
-        self._refs = refs
         from wamhand_warp.kernels import servo
 
         self._cmd = Recorded(
