@@ -244,21 +244,25 @@ class Rollout:
 
         ``progress(done, steps, wall_s, diverged_count)`` is called every ``progress_every`` steps;
         ``should_stop()`` (optional) ends the loop early when it returns True. ``profile=True`` times
-        each stage (``result["stage_s"]``: inputs, servos, engine, sensors, controller, record).
+        each stage (``result["stage_s"]``: inputs, servos, engine, sensors, controller with its
+        after-control hooks, record; events and the health check are not attributed).
         """
-        if profile:
-            return self._run_profiled(steps)
         eng, sens, ctl, servos, des = self.engine, self.sensors, self.controller, self.servos, self.desired
         signals = eng.signals
+        inputs, recorders, after = self.inputs, self.recorders, self.after_control
+        stage_s = None
+        if profile:  # the same loop, its stages behind timing proxies
+            stage_s = dict.fromkeys(("inputs", "servos", "engine", "sensors", "controller", "record"), 0.0)
+            servos, eng, sens = _Timed(servos, "servos", stage_s), _Timed(eng, "engine", stage_s), _Timed(sens, "sensors", stage_s)
+            ctl = _Timed(ctl, "controller", stage_s) if ctl is not None else None
+            inputs = [_Timed(x, "inputs", stage_s) for x in inputs]
+            recorders = [_Timed(x, "record", stage_s) for x in recorders]
+            after = [_Timed(x, "controller", stage_s) for x in after]
         dt = eng.dt
         times = (np.arange(steps) + 1) * dt
         block_len = self.block_len
         event_steps = self._event_steps(dt)
-        rec_every = [r.every for r in self.recorders]
         health_every = max(1, int(round(0.01 / dt)))  # every 10 ms (the C engine freezes a diverged world at once)
-        inputs = self.inputs
-        recorders = self.recorders
-        after = self.after_control
         t_start = time.perf_counter()
         done = 0
         try:
@@ -300,52 +304,32 @@ class Rollout:
         wall = time.perf_counter() - t_start
         if progress is not None and not self.interrupted:
             progress(steps, steps, wall, int(self.diverged.sum()))
-        return {"wall_time_s": wall, "steps": self.steps_done, "interrupted": self.interrupted, "diverged": self.diverged.copy()}
+        out = {"wall_time_s": wall, "steps": self.steps_done, "interrupted": self.interrupted, "diverged": self.diverged.copy()}
+        if stage_s is not None:
+            out["stage_s"] = stage_s
+        return out
 
-    def _run_profiled(self, steps: int) -> dict:
-        """:meth:`run` with a wall-clock timer around each stage (for ``wamhand bench``)."""
-        eng, sens, ctl, servos, des = self.engine, self.sensors, self.controller, self.servos, self.desired
-        signals, dt, block_len = eng.signals, eng.dt, self.block_len
-        times = (np.arange(steps) + 1) * dt
-        acc = dict.fromkeys(("inputs", "servos", "engine", "sensors", "controller", "record"), 0.0)
-        event_steps = self._event_steps(dt)
-        clock = time.perf_counter
-        t_start = clock()
-        for k in range(steps):
-            t0 = clock()
-            row = k % block_len
-            if row == 0:
-                for stage in self.inputs:
-                    stage.begin_block(k, times[k : k + block_len])
-            for stage in self.inputs:
-                stage.before_step(k, row)
-            t1 = clock()
-            servos.step()
-            t2 = clock()
-            eng.step()
-            t3 = clock()
-            sens.step(signals, float(times[k]))
-            evs = event_steps.get(k)
-            if evs is not None:
-                for ev in evs:
-                    ev.action()
-            t4 = clock()
-            if ctl is not None:
-                ctl.step(sens, float(times[k]), des)
-            for hook in self.after_control:
-                hook(k, float(times[k]))
-            t5 = clock()
-            n = k + 1
-            for r in self.recorders:
-                if n % r.every == 0 or n == steps:
-                    r.capture(float(times[k]))
-            t6 = clock()
-            acc["inputs"] += t1 - t0
-            acc["servos"] += t2 - t1
-            acc["engine"] += t3 - t2
-            acc["sensors"] += t4 - t3
-            acc["controller"] += t5 - t4
-            acc["record"] += t6 - t5
-        wall = clock() - t_start
-        self.steps_done = steps
-        return {"wall_time_s": wall, "steps": steps, "interrupted": False, "diverged": self.diverged.copy(), "stage_s": acc}
+
+class _Timed:
+    """Timing proxy for :meth:`Rollout.run` with ``profile=True``: calls of the target's methods (or
+    of the target itself) add their wall time to ``acc[key]``; other attributes pass through."""
+
+    def __init__(self, target, key: str, acc: dict) -> None:
+        self._target, self._key, self._acc = target, key, acc
+
+    def _timed(self, fn):
+        def call(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self._acc[self._key] += time.perf_counter() - t0
+
+        return call
+
+    def __call__(self, *args, **kwargs):
+        return self._timed(self._target)(*args, **kwargs)
+
+    def __getattr__(self, name):
+        attr = getattr(self._target, name)
+        return self._timed(attr) if callable(attr) else attr
