@@ -13,7 +13,8 @@ def _close_fingers_kernel(
     start_inner: wp.array2d[wp.float32],  # (world_count, 3) [rad] inner-joint references at the start
     limit_inner: wp.array2d[wp.float32],  # (world_count, 3) [rad] no reference beyond this
     rate: float,  # [rad/s] closing speed of the inner joints, > 0
-    elapsed: float,  # [s] time since the start of the closing
+    time: wp.array[wp.float32],  # (world_count,) [s] current time (the loop's clock)
+    t0: float,  # [s] start of the closing
     spread: float,  # [rad] spread of fingers 1 and 2
     # outputs (latched state updated in place)
     latched: wp.array2d[wp.int32],  # (world_count, 3): 1 once the pad has detected contact
@@ -25,6 +26,7 @@ def _close_fingers_kernel(
     threshold, then held there (the finger stops where it met the object); outer = inner / 3 (the
     TorqueSwitch before breakaway), spread fixed."""
     w = wp.tid()
+    elapsed = wp.max(0.0, time[w] - t0)
     count = int(0)
     for j in range(3):
         ref = wp.min(start_inner[w, j] + rate * elapsed, limit_inner[w, j])

@@ -392,10 +392,27 @@ class ArmHandController:
         from wamhand_warp.kernels.closing import _close_fingers_kernel
 
         c = self._closing
-        wp.launch(_close_fingers_kernel, dim=self.world_count,
-                  inputs=[sensors.tactile_force, c["threshold"], c["start"], c["limit"], c["rate"],
-                          max(0.0, float(time_s) - c["t0"]), float(self.cfg.clik.spread)],
-                  outputs=[c["latched"], c["latched_inner"], self.hand_q_ref, c["all"]], device=self.device)  # fmt: skip
+        replay = c.get("replay")
+        if replay is not None and c["sensors"] is sensors:
+            replay()
+            return
+        time = self._clock
+        if time is None:  # no bound clock: the host time, launched eagerly
+            self._time.fill_(float(time_s))
+            time = self._time
+
+        def launch():
+            wp.launch(_close_fingers_kernel, dim=self.world_count,
+                      inputs=[sensors.tactile_force, c["threshold"], c["start"], c["limit"], c["rate"],
+                              time, c["t0"], float(self.cfg.clik.spread)],
+                      outputs=[c["latched"], c["latched_inner"], self.hand_q_ref, c["all"]], device=self.device)  # fmt: skip
+
+        if self._clock is None:
+            launch()
+            return
+        with capturing(self.device) as rec:  # the clock is an array: record once, replay every step
+            launch()
+        c["replay"], c["sensors"] = rec, sensors
 
     def closing_done(self) -> bool:
         """Whether every pad of every world has detected the object (a host read: call at hand ticks)."""
