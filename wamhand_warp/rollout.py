@@ -330,6 +330,8 @@ class _Timed:
     def __call__(self, *args, **kwargs):
         return self._timed(self._target)(*args, **kwargs)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name):  # first access only: the wrapper is kept on the proxy
         attr = getattr(self._target, name)
-        return self._timed(attr) if callable(attr) else attr
+        out = self._timed(attr) if callable(attr) else attr
+        setattr(self, name, out)
+        return out
