@@ -1,0 +1,1 @@
+"""Input and output: time series, rerun recording, figures, manifest, limits before work."""

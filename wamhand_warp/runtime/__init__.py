@@ -1,0 +1,1 @@
+"""The run loop, graph capture of the stages, and the bare scene."""

@@ -1,0 +1,1 @@
+"""Parameter sweeps: spec, variants, storage, the resumable runner and where its chunks run."""

@@ -1,0 +1,1 @@
+"""Tasks run on the loop: the paper's case study."""

@@ -1,0 +1,1 @@
+"""Tools shipped with the product: physics cross-checks (validate) and benchmarks (bench)."""
