@@ -10,8 +10,10 @@ single-core mj_step baseline of the same model (grasp state, as ``wamhand bench`
 import sys
 import time
 
-from wamhand_warp.experiment import CaseStudy, ExperimentCfg
-from wamhand_warp.scene import SimCfg
+from wamhand_warp.tasks.case_study.study import CaseStudy
+
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.model.scene import SimCfg
 
 
 def main() -> None:
@@ -33,7 +35,7 @@ def main() -> None:
     import mujoco
     import numpy as np
 
-    from wamhand_warp.bench import _grasp_state
+    from wamhand_warp.tools.bench import _grasp_state
 
     eng1, m, d0, tau = _grasp_state()
     dof = np.concatenate([eng1._layout["arm_dof"], eng1._layout["hand_dof"]])

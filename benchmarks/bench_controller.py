@@ -13,9 +13,9 @@ import warp as wp
 
 wp.config.quiet = True
 
-from wamhand_warp.controller import ArmHandController, ControllerCfg, DesiredWrist  # noqa: E402
-from wamhand_warp.scene import SimCfg  # noqa: E402
-from wamhand_warp.simulation import RunCfg, Simulation  # noqa: E402
+from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist  # noqa: E402
+from wamhand_warp.model.scene import SimCfg  # noqa: E402
+from wamhand_warp.runtime.simulation import RunCfg, Simulation  # noqa: E402
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """Closing phase of the case study: each finger closes until its pad detects the object, then holds.
 
-See :meth:`wamhand_warp.controller.ArmHandController.closing_step`.
+See :meth:`wamhand_warp.control.controller.ArmHandController.closing_step`.
 """
 
 import warp as wp

@@ -1,4 +1,4 @@
-"""Glue kernels of the controller of Fig. 1 (frames, contacts, finger references); see wamhand_warp.controller."""
+"""Glue kernels of the controller of Fig. 1 (frames, contacts, finger references); see wamhand_warp.control.controller."""
 
 import warp as wp
 

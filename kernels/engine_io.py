@@ -1,13 +1,13 @@
 """Kernels that turn Newton's flat state, contacts and observables into the per-world engine seam.
 
 Newton stores all worlds in flat arrays (joints, bodies, contacts); these kernels gather them into the
-``(world_count, ...)`` arrays of :class:`wamhand_warp.signals.EngineSignals` through index tables
+``(world_count, ...)`` arrays of :class:`wamhand_warp.engines.signals.EngineSignals` through index tables
 built once at scene construction. Nothing here allocates.
 """
 
 import warp as wp
 
-MAX_CONTACTS = wp.constant(32)  # must equal wamhand_warp.signals.MAX_CONTACTS
+MAX_CONTACTS = wp.constant(32)  # must equal wamhand_warp.engines.signals.MAX_CONTACTS
 
 
 @wp.kernel

@@ -1,6 +1,6 @@
 """Grasp-model kernel, paper eqs. (20)-(21): grasp matrix and internal/external contact forces.
 
-Launched by :class:`wamhand_warp.grasp.GraspModel`. One thread per world (``dim=world_count``).
+Launched by :class:`wamhand_warp.control.grasp.GraspModel`. One thread per world (``dim=world_count``).
 """
 
 import warp as wp

@@ -1,6 +1,6 @@
 """Wrist impedance-filter kernel, paper eqs. (23)-(24).
 
-Launched by :class:`wamhand_warp.impedance.WristImpedance`. One thread per world (``dim=world_count``),
+Launched by :class:`wamhand_warp.control.impedance.WristImpedance`. One thread per world (``dim=world_count``),
 6x6 work in loops inside.
 """
 

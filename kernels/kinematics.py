@@ -1,6 +1,6 @@
 """Kinematics of the WAM 7-DOF and of the BarrettHand fingers, as ``@wp.func`` helpers (+ 2 kernels).
 
-Conventions (all from :mod:`wamhand_warp.robot`):
+Conventions (all from :mod:`wamhand_warp.model.robot`):
 
 * WAM: standard (distal) DH, ``T(i-1 -> i) = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; joint i turns
   about ``z_{i-1}``; frame 0 is the arm base (J1/J2 intersection, z up). Frame 7 is the tool plate.
@@ -25,7 +25,7 @@ import math
 
 import warp as wp
 
-from wamhand_warp import robot
+from wamhand_warp.model import robot
 
 __all__: list[str] = []
 

@@ -1,6 +1,6 @@
 """Finger dynamic-planner kernel, paper eq. (22) projected on the contact normal (section IV).
 
-Launched by :class:`wamhand_warp.planner.FingerPlanner`. One thread per world and finger
+Launched by :class:`wamhand_warp.control.planner.FingerPlanner`. One thread per world and finger
 (``dim=(world_count, 3)``).
 """
 

@@ -1,6 +1,6 @@
 """Sensor kernels: sensor clocks, tactile pressure synthesis / sampling / integration, wrist F/T, encoders.
 
-Launched by :class:`wamhand_warp.sensors.Sensors`; every launch covers all worlds. Per-world
+Launched by :class:`wamhand_warp.devices.sensors.Sensors`; every launch covers all worlds. Per-world
 parameters (rates, noise, biases, resolutions) are arrays, so a sweep varies them without a
 recompile. Units: tactile pressures in N/cm^2 (the pad's unit, 1 N/cm^2 = 1e4 Pa), cell areas in
 cm^2, lengths in m, forces in N, moments in N m, angles in rad.

@@ -3,7 +3,7 @@
 Arm: joint PD on the references plus model-based gravity compensation, as libbarrett's
 ``joint_position_control`` with its gravity term: ``tau = sat_pd(Kp (q_r - q) + Kd (qd_r - qd)) + tau_g(q)``,
 the PD part saturated to libbarrett's control-signal limit, the sum to the joints' physical ceiling. ``tau_g`` is computed from the DH model and the link inertials of
-:mod:`wamhand_warp.robot` (F/T sensor and hand lumped into link 7 with the fingers at their nominal
+:mod:`wamhand_warp.model.robot` (F/T sensor and hand lumped into link 7 with the fingers at their nominal
 pose), i.e. the robot's own model, not the simulator's state.
 
 Hand: each finger's puck is a position servo on the inner joint (the outer joint follows through the

@@ -1,6 +1,6 @@
 """Contacts the controller sees: tactile pads placed by the forward kinematics of the measured joints.
 
-See :mod:`wamhand_warp.controller` ("Contacts"). No engine pose enters: the pad frame (Barrett frame 3 of
+See :mod:`wamhand_warp.control.controller` ("Contacts"). No engine pose enters: the pad frame (Barrett frame 3 of
 each finger) comes from the hand encoders, the palm frame W from the arm encoders, and the contact
 point and normal from the pad's sampled pressure distribution.
 """

@@ -5,10 +5,10 @@ import dataclasses
 import pytest
 
 from wamhand_warp import config
-from wamhand_warp.grasp import GraspCfg
-from wamhand_warp.scenario import PushPulse, ScenarioCfg
-from wamhand_warp.scene import SceneCfg, SimCfg
-from wamhand_warp.simulation import RunCfg
+from wamhand_warp.control.grasp import GraspCfg
+from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg
+from wamhand_warp.model.scene import SceneCfg, SimCfg
+from wamhand_warp.runtime.simulation import RunCfg
 
 
 def _custom_run():

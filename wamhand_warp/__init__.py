@@ -3,13 +3,23 @@
 Importing this package is cheap: Warp and Newton load only when a component that needs them is used.
 """
 
+from pathlib import Path as _Path
+
 __version__ = "0.1.0"
+
+# kernels/, cli/ and assets/ install as wamhand_warp.kernels / .cli / .assets (package-dir mapping). Where
+# Python finds this source tree first (the repo root as working folder, Ray workers started there, a
+# git worktree), the installed mapping is shadowed: the repo root then joins this package's search path
+# so that those three folders resolve to the tree they sit in.
+_SOURCE_ROOT = _Path(__file__).resolve().parent.parent
+if (_SOURCE_ROOT / "pyproject.toml").is_file() and (_SOURCE_ROOT / "kernels" / "__init__.py").is_file():
+    __path__.append(str(_SOURCE_ROOT))  # noqa: F821 (the package's own __path__)
 
 
 def load_sweep(out_dir, *, as_pandas: bool | None = None):
     """The results table of a sweep folder (pandas if installed, else pyarrow); see
-    :func:`wamhand_warp.sweep.load_sweep`."""
-    from wamhand_warp.sweep import load_sweep as _load
+    :func:`wamhand_warp.sweep.runner.load_sweep`."""
+    from wamhand_warp.sweep.runner import load_sweep as _load
 
     return _load(out_dir, as_pandas=as_pandas)
 

@@ -62,7 +62,7 @@ def test_interrupting_run_writes_what_was_simulated(tmp_path, sig):
     assert summary["grasp_force_rms_error_n"]["finger1"] is None and "grasp_force_rms_error_n" in summary["null_reasons"]
     for name in ("config.toml", "manifest.json", "timeseries.h5", "figures/fig3_contact_forces.png"):
         assert (out / name).is_file(), name
-    from wamhand_warp import timeseries
+    from wamhand_warp.io import timeseries
 
     t = timeseries.read(out / "timeseries.h5")["time"]
     assert t[-1] == pytest.approx(summary["duration_s"])

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from wamhand_warp import config
 from wamhand_warp.cli import app
-from wamhand_warp.experiment import ExperimentCfg
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
 runner = CliRunner()
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.clik import Clik, ClikCfg, arm_kinematics
+from wamhand_warp.model import robot
+from wamhand_warp.control.clik import Clik, ClikCfg, arm_kinematics
 
 DT = 0.002
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp import scenario as sc
-from wamhand_warp.controller import ArmHandController, ControllerCfg
-from wamhand_warp.scene import SceneCfg, contact_hand_q, initial_configuration
+from wamhand_warp.model import robot
+from wamhand_warp.tasks.case_study import scenario as sc
+from wamhand_warp.control.controller import ArmHandController, ControllerCfg
+from wamhand_warp.model.scene import SceneCfg, contact_hand_q, initial_configuration
 
 
 def test_open_start_is_short_of_contact_by_the_gap():

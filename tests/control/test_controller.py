@@ -1,4 +1,4 @@
-"""Tests of the arm + hand controller of Fig. 1 (wamhand_warp.controller)."""
+"""Tests of the arm + hand controller of Fig. 1 (wamhand_warp.control.controller)."""
 
 import math
 from types import SimpleNamespace
@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.clik import ClikCfg
-from wamhand_warp.controller import ArmHandController, ControllerCfg, DesiredWrist
-from wamhand_warp.planner import FingerPlannerCfg
-from wamhand_warp.scenario import quat_to_matrix
-from wamhand_warp.scene import SceneCfg, initial_configuration
+from wamhand_warp.model import robot
+from wamhand_warp.control.clik import ClikCfg
+from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
+from wamhand_warp.control.planner import FingerPlannerCfg
+from wamhand_warp.tasks.case_study.scenario import quat_to_matrix
+from wamhand_warp.model.scene import SceneCfg, initial_configuration
 
 #: Faster integral action than the planner defaults (closed-loop time constant ~0.8 s instead of ~2.5 s
 #: on the scene's finger-servo contact stiffness), so the test converges in 5 s of simulated time.
@@ -25,7 +25,7 @@ MAX_NORMAL_ERROR_DEG = 5.0  # measured 2.6, 2.9, 3.0 deg
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():
     """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 10 %, no slip."""
-    from wamhand_warp.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
 
     duration = 5.0
     sim = Simulation(RunCfg(duration=duration))
@@ -100,7 +100,7 @@ def _synthetic_sensors(world_count: int, ini) -> SimpleNamespace:
 
 def test_contacts_come_from_encoder_kinematics_and_pressure():
     """Place contacts from the measured joints: pad frames = FK (NumPy), point = row-2 centre, normal = pad +y."""
-    from wamhand_warp import tactile
+    from wamhand_warp.model import tactile
 
     ini = initial_configuration(SceneCfg())
     sensors = _synthetic_sensors(1, ini)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp.grasp import (
+from wamhand_warp.control.grasp import (
     CASE_STUDY_CONTACT_NORMALS,
     CASE_STUDY_CONTACT_POINTS,
     GraspCfg,

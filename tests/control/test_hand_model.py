@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.hand_model import HandModel, HandModelCfg, compute_hand_model, default_body_inertia
+from wamhand_warp.model import robot
+from wamhand_warp.control.hand_model import HandModel, HandModelCfg, compute_hand_model, default_body_inertia
 
 GRAV = 9.81
 G_UP = np.array([0.0, 0.0, GRAV])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp.impedance import CASE_STUDY_SELECTION, WristImpedance, WristImpedanceCfg
+from wamhand_warp.control.impedance import CASE_STUDY_SELECTION, WristImpedance, WristImpedanceCfg
 
 WORLDS = 64
 

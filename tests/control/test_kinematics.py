@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wamhand_warp import robot
-from wamhand_warp.clik import arm_kinematics, finger_kinematics
+from wamhand_warp.model import robot
+from wamhand_warp.control.clik import arm_kinematics, finger_kinematics
 
 
 def quat_xyzw_to_matrix(q):

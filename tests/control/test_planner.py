@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
+from wamhand_warp.control.planner import FingerPlanner, FingerPlannerCfg
 
 WORLDS = 64
 PARAMS = FingerPlanner.PARAMS

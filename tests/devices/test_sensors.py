@@ -1,4 +1,4 @@
-"""Tests of the sensor models (wamhand_warp.sensors, kernels/sensors.py, wamhand_warp.tactile).
+"""Tests of the sensor models (wamhand_warp.devices.sensors, kernels/sensors.py, wamhand_warp.model.tactile).
 
 Each kernel is checked against a separately written NumPy reference (plain loops) on random
 64-world batches, plus analytic cases. Everything runs on "cpu".
@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot, tactile
+from wamhand_warp.model import robot
+
+from wamhand_warp.model import tactile
 from wamhand_warp.kernels import sensors as k
-from wamhand_warp.sensors import (
+from wamhand_warp.devices.sensors import (
     ARM_ENCODER_RESOLUTION,
     CLOCK_ARM,
     CLOCK_FT,
@@ -25,7 +27,7 @@ from wamhand_warp.sensors import (
     SensorCfg,
     Sensors,
 )
-from wamhand_warp.signals import MAX_CONTACTS, PAD_COUNT, PAD_FINGER1, PAD_NONE, PAD_PALM, EngineSignals
+from wamhand_warp.engines.signals import MAX_CONTACTS, PAD_COUNT, PAD_FINGER1, PAD_NONE, PAD_PALM, EngineSignals
 
 wp.config.quiet = True
 DEVICE = "cpu"

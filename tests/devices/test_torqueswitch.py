@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp import torqueswitch as ts
+from wamhand_warp.model import robot
+from wamhand_warp.devices import torqueswitch as ts
 
 
 def test_warp_law_matches_numpy_reference(device):
@@ -67,7 +67,7 @@ def test_servo_variant_of_the_mjcf_has_no_coupling_equality():
     """robot_mjcf('servo') drops the three f*_coupling equalities (the servo law couples instead)."""
     import mujoco
 
-    from wamhand_warp import mjcf
+    from wamhand_warp.model import mjcf
 
     assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf()).neq == 3
     assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf("servo")).neq == 0

@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from wamhand_warp import robot
-from wamhand_warp.scenario import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.scene import SceneCfg, SimCfg
+from wamhand_warp.model import robot
+from wamhand_warp.tasks.case_study.scenario import quat_to_matrix as _quat_to_matrix
+from wamhand_warp.model.scene import SceneCfg, SimCfg
 
 
 class _Held:
     """An engine whose joint servos hold the initial pose (the servos are a stage of their own)."""
 
     def __init__(self, engine):
-        from wamhand_warp.servos import JointServos
+        from wamhand_warp.devices.servos import JointServos
 
         self.engine = engine
         ini = engine.init
@@ -35,7 +35,7 @@ class _Held:
 
 
 def _engine(scene=None, **sim):
-    from wamhand_warp.engine import make_engine
+    from wamhand_warp.engines.newton import make_engine
 
     return _Held(make_engine(scene or SceneCfg(), SimCfg(**sim)))
 

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from wamhand_warp.figures import object_ik_error, rotation_vector
-from wamhand_warp.scenario import matrix_to_quat, quat_to_matrix
+from wamhand_warp.io.figures import object_ik_error, rotation_vector
+from wamhand_warp.tasks.case_study.scenario import matrix_to_quat, quat_to_matrix
 
 
 def _rot(axis, angle):

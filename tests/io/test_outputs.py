@@ -11,7 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wamhand_warp import figures, manifest, recording
+from wamhand_warp.io import figures
+
+from wamhand_warp.io import manifest
+
+from wamhand_warp.io import recording
 
 T, W = 200, 2
 PHASES = {"motion start": 2.4, "table contact": 3.2, "motion end": 4.0}
@@ -26,7 +30,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 
 @pytest.fixture(scope="module")
 def mjcf_text() -> str:
-    from wamhand_warp.scene import SceneCfg, scene_mjcf
+    from wamhand_warp.model.scene import SceneCfg, scene_mjcf
 
     return scene_mjcf(SceneCfg())
 

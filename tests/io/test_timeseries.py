@@ -4,7 +4,7 @@ import h5py
 import numpy as np
 import pytest
 
-from wamhand_warp import timeseries
+from wamhand_warp.io import timeseries
 
 
 def _sample(k, w=3):

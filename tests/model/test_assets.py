@@ -6,7 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from wamhand_warp import mjcf, robot
+from wamhand_warp.model import mjcf
+
+from wamhand_warp.model import robot
 
 
 def _model():
@@ -14,8 +16,8 @@ def _model():
 
 
 def test_committed_asset_matches_generator():
-    """Regenerate the MJCF from wamhand_warp.robot and compare it with the packaged file."""
-    assert mjcf.asset_path().read_text() == mjcf.robot_mjcf(), "run `python -m wamhand_warp.mjcf`"
+    """Regenerate the MJCF from wamhand_warp.model.robot and compare it with the packaged file."""
+    assert mjcf.asset_path().read_text() == mjcf.robot_mjcf(), "run `python -m wamhand_warp.model.mjcf`"
 
 
 def test_tool_plate_pose_matches_dh_table():

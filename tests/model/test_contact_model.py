@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from wamhand_warp import contact_model as cm
-from wamhand_warp import robot
+from wamhand_warp.model import contact_model as cm
+from wamhand_warp.model import robot
 
 
 def test_torsional_coefficient_is_hertz_soft_finger_at_nominal_force():
@@ -49,7 +49,7 @@ def test_pad_indentation_is_of_hertz_order():
 
 def test_committed_mjcf_pads_are_condim4():
     """Compile the committed robot MJCF: pads condim 4 with (0.1, mu_t, 0), the other robot geoms condim 3."""
-    from wamhand_warp import mjcf
+    from wamhand_warp.model import mjcf
 
     m = mujoco.MjModel.from_xml_path(str(mjcf.asset_path()))
     for k in (1, 2, 3):
@@ -64,8 +64,8 @@ def test_committed_mjcf_pads_are_condim4():
 
 def test_newton_keeps_contact_fields_and_apply_contact_model_writes_them():
     """Build the engine: Newton's compiled mj_model carries condim, friction, solimp, solmix; apply_contact_model rewrites mu."""
-    from wamhand_warp.engine import NewtonEngine
-    from wamhand_warp.scene import SceneCfg, SimCfg
+    from wamhand_warp.engines.newton import NewtonEngine
+    from wamhand_warp.model.scene import SceneCfg, SimCfg
 
     e = NewtonEngine(SceneCfg(friction=0.6), SimCfg())
     m = e.solver.mj_model

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from wamhand_warp import object_mesh
-from wamhand_warp.scene import SceneCfg, environment_mjcf, object_inertia
+from wamhand_warp.model import object_mesh
+from wamhand_warp.model.scene import SceneCfg, environment_mjcf, object_inertia
 
 
 def test_box_alone_gives_the_analytic_inertia():

@@ -6,8 +6,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wamhand_warp.experiment import CaseStudy, ExperimentCfg, batch_of_variants, run_variants
-from wamhand_warp.scene import SimCfg
+from wamhand_warp.tasks.case_study.study import CaseStudy
+
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+from wamhand_warp.tasks.case_study.variants import batch_of_variants, run_variants
+from wamhand_warp.model.scene import SimCfg
 
 KEYS = ("true_force", "tactile_force", "object_pose", "arm_q", "hand_q", "interaction_wrench", "clik_error")
 
@@ -23,7 +27,7 @@ def _world(record, key, w):
 def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
     """Run variant A alone, first of 3 and last of 3 (other variants around it), 1 and 2 threads:
     every recorded signal of A is bit-identical (closed loop: servos, sensors, controller)."""
-    from wamhand_warp.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
     # the squeezed start: contacts from the first step, so the variants' physics differ at once
     base = ExperimentCfg(duration=0.3, record_scene=False, record_rate_hz=100.0, scenario=ScenarioCfg(closing=False))
@@ -50,7 +54,7 @@ def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
 def test_mujoco_c_and_mujoco_warp_agree_on_a_short_case_study():
     """Run 0.6 s of the case study on both engines: held on both, per-finger normal forces within
     0.3 N (mean over the last 0.2 s), slip within 0.5 mm, tactile estimates within 0.3 N."""
-    from wamhand_warp.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
     out = {}
     for solver in ("mujoco_c", "mujoco_warp"):
@@ -78,7 +82,7 @@ def test_mujoco_c_and_mujoco_warp_agree_on_a_short_case_study():
 def test_events_fire_once_at_their_step_and_recorders_keep_every_row():
     """Put an event at 0.0105 s: it fires once, after the step that ends at 0.011 s; a recorder every
     5 steps keeps 20 rows for 100 steps, with the right times."""
-    from wamhand_warp.rollout import BlockRecorder, Event, Rollout
+    from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
 
     case = CaseStudy(ExperimentCfg(duration=0.1, record_scene=False))
     fired = []
@@ -164,9 +168,9 @@ def test_joint_servos_apply_the_torqueswitch_law():
     moved) stays engaged."""
     import warp as wp
 
-    from wamhand_warp import robot
-    from wamhand_warp.servos import JointServos
-    from wamhand_warp.signals import EngineSignals
+    from wamhand_warp.model import robot
+    from wamhand_warp.devices.servos import JointServos
+    from wamhand_warp.engines.signals import EngineSignals
 
     sig = EngineSignals.allocate(2, "cpu")
     hand_q = np.zeros((2, 8), dtype=np.float32)
@@ -202,7 +206,7 @@ def test_handover_kernel_matches_the_numpy_reference():
     the kernel equals scenario.handover_wrench to float32 rounding, and adds a push when told to."""
     import warp as wp
 
-    from wamhand_warp import scenario as sc
+    from wamhand_warp.tasks.case_study import scenario as sc
     from wamhand_warp.kernels import engine_io
 
     rng = np.random.default_rng(5)
@@ -237,8 +241,8 @@ def test_summary_accumulated_per_block_equals_the_whole_record_summary():
     """Run 2 worlds 0.5 s (squeezed start): the summary accumulated block by block (what every run
     reports) equals summarize() of the whole record to 1e-9 for every metric, and keep='none' keeps no
     record while reporting the same summary."""
-    from wamhand_warp.experiment import summarize
-    from wamhand_warp.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.metrics import summarize
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
     cfg = ExperimentCfg(duration=0.5, record_scene=False, record_rate_hz=100.0, sim=SimCfg(world_count=2),
                         scenario=ScenarioCfg(closing=False))  # fmt: skip

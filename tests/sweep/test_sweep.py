@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from wamhand_warp import sweep
-from wamhand_warp.scenario import ScenarioCfg
-from wamhand_warp.simulation import RunCfg
+from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+from wamhand_warp.runtime.simulation import RunCfg
 from wamhand_warp.sweep import SweepSpec
 
 
@@ -210,7 +210,7 @@ def test_binned_success_rate_for_continuous_parameters():
 
 
 def test_csv_fallback_without_pyarrow(tmp_path, monkeypatch):
-    monkeypatch.setattr(sweep, "HAVE_ARROW", False)
+    monkeypatch.setattr(sweep.storage, "HAVE_ARROW", False)
     rows = sweep.run_sweep(_grid_spec(), tmp_path, lambda ch: [_metrics(v) for v in ch], chunk_size=10)
     assert sorted(os.listdir(tmp_path / "chunks")) == ["chunk_00000.csv", "chunk_00001.csv", "chunk_00002.csv"]
     disk = sweep.load_results(tmp_path / "results.csv")

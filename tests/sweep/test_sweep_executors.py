@@ -11,7 +11,7 @@ import pytest
 
 import wamhand_warp
 from wamhand_warp import sweep
-from wamhand_warp.executors import ChunkFailed, ProcessExecutor, SerialExecutor
+from wamhand_warp.sweep.executors import ChunkFailed, ProcessExecutor, SerialExecutor
 from wamhand_warp.sweep import SweepSpec
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -49,7 +49,8 @@ def test_variant_count_is_known_without_making_the_variants():
 
 def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
     """Pass each variant's seed (not its id) to the batch as its noise key."""
-    from wamhand_warp import experiment
+    from wamhand_warp.tasks.case_study import variants
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
     seen = {}
 
@@ -61,9 +62,9 @@ def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
         seen["keys"] = keys
         return FakeCase()
 
-    monkeypatch.setattr(experiment, "batch_of_variants", fake_batch)
+    monkeypatch.setattr(variants, "batch_of_variants", fake_batch)
     chunk = sweep.variants(_spec(replicates=2))[:4]
-    experiment.run_variants(experiment.ExperimentCfg(), chunk)
+    variants.run_variants(ExperimentCfg(), chunk)
     assert seen["keys"] == [v["seed"] for v in chunk]
 
 
@@ -141,7 +142,7 @@ def test_ray_table_equals_the_single_process_one(tmp_path):
     ray = pytest.importorskip("ray")
     from ray import cloudpickle
 
-    from wamhand_warp.executors import RayExecutor
+    from wamhand_warp.sweep.executors import RayExecutor
 
     cloudpickle.register_pickle_by_value(_fake_chunks)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)

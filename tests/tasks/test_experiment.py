@@ -7,7 +7,9 @@ import pytest
 from typer.testing import CliRunner
 
 from wamhand_warp.cli import app
-from wamhand_warp.experiment import CaseStudy, ExperimentCfg, batch_of_variants, run_variants
+from wamhand_warp.tasks.case_study.study import CaseStudy
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.variants import batch_of_variants, run_variants
 
 runner = CliRunner()
 
@@ -105,7 +107,7 @@ def test_bad_input_is_one_line_exit_2(args, text, tmp_path):
 
 def test_sweep_resumes_after_a_crash(tmp_path, monkeypatch):
     """Kill a 4-variant sweep after its first chunk; --resume runs only the missing chunk."""
-    import wamhand_warp.sweep_case as ex
+    import wamhand_warp.tasks.case_study.sweep_chunks as ex
 
     calls = []
     real = ex.run_chunk_case
@@ -138,7 +140,7 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
     """Blow up world 1 with a 1e9 N push: it is flagged diverged, world 0 is held as if alone."""
     import dataclasses
 
-    from wamhand_warp import scenario as sc
+    from wamhand_warp.tasks.case_study import scenario as sc
 
     base = ExperimentCfg(duration=0.3)
     base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),
@@ -159,7 +161,7 @@ def test_randomized_copies_start_from_their_own_yaw():
     """With scenario.randomize, world 1 starts at its drawn yaw (own IK), world 0 nominal; both held."""
     import dataclasses
 
-    from wamhand_warp import scenario as sc
+    from wamhand_warp.tasks.case_study import scenario as sc
 
     base = ExperimentCfg(duration=0.3)
     cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),

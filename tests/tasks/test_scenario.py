@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from wamhand_warp import scenario as sc
-from wamhand_warp.scenario import PushPulse, ScenarioCfg
+from wamhand_warp.tasks.case_study import scenario as sc
+from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg
 
 P0 = np.array([0.55, 0.0, 0.47])
 
@@ -86,7 +86,7 @@ def test_tilted_table_top_passes_through_its_centre():
     (centre, table height); a flat table's top is at the table height."""
     import mujoco
 
-    from wamhand_warp.scene import SceneCfg, environment_mjcf, table_rotation
+    from wamhand_warp.model.scene import SceneCfg, environment_mjcf, table_rotation
 
     for tilt in ((0.0, 0.0), (0.02, -0.03)):
         scene = sc.scene_for_scenario(ScenarioCfg(table_tilt=tilt), SceneCfg())

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from wamhand_warp.experiment import STEADY_AFTER_CONTACT_S, _issue9_metrics
-from wamhand_warp.scenario import matrix_to_quat
+from wamhand_warp.tasks.case_study.metrics import STEADY_AFTER_CONTACT_S, _issue9_metrics
+from wamhand_warp.tasks.case_study.scenario import matrix_to_quat
 
 
 def _rz(a):

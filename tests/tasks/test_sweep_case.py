@@ -4,8 +4,12 @@ import dataclasses
 
 import pytest
 
-from wamhand_warp import config, sweep, sweep_case
-from wamhand_warp.experiment import ExperimentCfg
+from wamhand_warp import config
+
+from wamhand_warp import sweep
+
+from wamhand_warp.tasks.case_study import sweep_chunks as sweep_case
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
 
 def _randomized_base():

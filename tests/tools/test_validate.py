@@ -1,8 +1,8 @@
-"""The physics cross-checks of wamhand_warp.validate (quick mode) and their table."""
+"""The physics cross-checks of wamhand_warp.tools.validate (quick mode) and their table."""
 
 import math
 
-from wamhand_warp.validate import CheckResult, format_table, run_validation
+from wamhand_warp.tools.validate import CheckResult, format_table, run_validation
 
 
 def test_quick_validation_passes_and_table_has_a_row_per_check():

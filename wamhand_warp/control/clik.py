@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot
+from wamhand_warp.model import robot
 from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import clik as k
 from wamhand_warp.kernels import kinematics as kin

@@ -43,14 +43,14 @@ from typing import Literal
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.clik import Clik, ClikCfg, finger_kinematics
-from wamhand_warp.grasp import GraspCfg, GraspModel
-from wamhand_warp.hand_model import HandModel, HandModelCfg
-from wamhand_warp.impedance import WristImpedance, WristImpedanceCfg
-from wamhand_warp.planner import FingerPlanner, FingerPlannerCfg
-from wamhand_warp.scenario import matrix_to_quat
-from wamhand_warp.launch import capturing
+from wamhand_warp.model import robot
+from wamhand_warp.control.clik import Clik, ClikCfg, finger_kinematics
+from wamhand_warp.control.grasp import GraspCfg, GraspModel
+from wamhand_warp.control.hand_model import HandModel, HandModelCfg
+from wamhand_warp.control.impedance import WristImpedance, WristImpedanceCfg
+from wamhand_warp.control.planner import FingerPlanner, FingerPlannerCfg
+from wamhand_warp.tasks.case_study.scenario import matrix_to_quat
+from wamhand_warp.runtime.capture import capturing
 from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
     _copy_rows_kernel,
@@ -280,7 +280,7 @@ class ArmHandController:
         self._nominal_point_w = wp.array(tips.astype(np.float32), dtype=wp.vec3, device=d)
         self._threshold = wp.full((w, _FINGERS), float(cfg.normal_force_threshold), dtype=wp.float32, device=d)
         self._base_pose = wp.array(base.astype(np.float32), dtype=wp.transform, device=d)
-        from wamhand_warp.tactile import bake_tactile_layout
+        from wamhand_warp.model.tactile import bake_tactile_layout
 
         self._layout = bake_tactile_layout(d)
         self._use_tactile_normal = 1 if cfg.contact_normals == "tactile" else 0
@@ -481,7 +481,7 @@ class ArmHandController:
         """Run the loops whose period has elapsed at ``time_s`` (all worlds share the clock).
 
         Args:
-            sensors: a :class:`wamhand_warp.sensors.Sensors` (or an object with the same output
+            sensors: a :class:`wamhand_warp.devices.sensors.Sensors` (or an object with the same output
                 arrays: ``arm_q``, ``arm_qd``, ``hand_q``, ``hand_qd``, ``ft_wrench``,
                 ``tactile_force``, ``tactile_pressure``, ``tactile_tare``, ``tactile_time``; nothing
                 derived from an engine pose).

@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot, signals
+from wamhand_warp.model import robot
+
+from wamhand_warp.engines import signals
 from wamhand_warp._checks import check_array as _check_array
 from wamhand_warp.kernels import hand_model as k
 

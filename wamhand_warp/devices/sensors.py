@@ -1,6 +1,6 @@
 """Sensor models of the WAM + BH8-280: joint encoders, wrist F/T, tactile pads (batched over worlds).
 
-:class:`Sensors` turns the engine seam (:class:`wamhand_warp.signals.EngineSignals`) into what the
+:class:`Sensors` turns the engine seam (:class:`wamhand_warp.engines.signals.EngineSignals`) into what the
 real robot's drivers report, each sensor on its own clock with sample-and-hold:
 
 * **Joint encoders** (arm 500 Hz, hand 100 Hz): ``q = round((q_true + n) / r) r`` with ``r`` one
@@ -31,9 +31,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from wamhand_warp import robot
-from wamhand_warp.signals import PAD_COUNT, PAD_FINGER1, PAD_PALM, PAD_THUMB, EngineSignals
-from wamhand_warp.tactile import CELL_COUNT
+from wamhand_warp.model import robot
+from wamhand_warp.engines.signals import PAD_COUNT, PAD_FINGER1, PAD_PALM, PAD_THUMB, EngineSignals
+from wamhand_warp.model.tactile import CELL_COUNT
 
 #: Motor-to-joint drive ratio |N| per arm joint (libbarrett j2mp diagonal; J5/J6 9.7).
 ARM_DRIVE_RATIO = (42.0, 28.25, 28.25, 18.0, 9.7, 9.7, 14.93)
@@ -193,7 +193,7 @@ class Sensors:
     def __init__(self, cfg: SensorCfg, world_count: int, device=None, seed: int = 0):
         import warp as wp
 
-        from wamhand_warp.tactile import bake_tactile_layout
+        from wamhand_warp.model.tactile import bake_tactile_layout
 
         if not isinstance(cfg, SensorCfg):
             raise TypeError(f"cfg: expected SensorCfg, got {type(cfg).__name__}")
@@ -466,7 +466,7 @@ class Sensors:
     def _run_groups(self, groups: tuple, signals: EngineSignals) -> None:
         """Run these launch groups: one graph per combination that occurs (a handful: the clocks' rates
         repeat in a fixed pattern), captured at its first use."""
-        from wamhand_warp.launch import capturing
+        from wamhand_warp.runtime.capture import capturing
 
         replay = self._replays.get(groups)
         if replay is not None:

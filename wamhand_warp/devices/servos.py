@@ -1,7 +1,7 @@
 """The robot's low-level joint servos as a stage of the loop (the same for every engine).
 
 Arm: libbarrett's joint PD on the references plus model gravity compensation (DH model, link
-inertials of :mod:`wamhand_warp.robot`, F/T sensor and hand lumped into link 7 at the nominal finger
+inertials of :mod:`wamhand_warp.model.robot`, F/T sensor and hand lumped into link 7 at the nominal finger
 pose), PD part saturated to libbarrett's control-signal limit, the sum to the joints' ceiling.
 Hand: each finger puck is a position servo; with ``torqueswitch="servo"`` (the scene's default) its
 motor position drives the inner joint and, through the TorqueSwitch law of
@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.launch import Recorded
+from wamhand_warp.model import robot
+from wamhand_warp.runtime.capture import Recorded
 
 GRAVITY = 9.81
 

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from wamhand_warp import robot
+from wamhand_warp.model import robot
 
 __all__ = ["TorqueSwitch", "finger_fixture_mjcf", "run_finger_against_obstacle", "torqueswitch_reference"]
 
@@ -89,7 +89,7 @@ FIXTURE_BLOCK_ANGLE = 0.6
 
 def finger_fixture_mjcf(block_angle: float = FIXTURE_BLOCK_ANGLE) -> str:
     """A fixed palm with the thumb (no coupling equality) and a block touching its inner link at ``block_angle``."""
-    from wamhand_warp.mjcf import OBJECT_BITS, _finger_xml, _fmt, _quat_wxyz
+    from wamhand_warp.model.mjcf import OBJECT_BITS, _finger_xml, _fmt, _quat_wxyz
 
     lines = _finger_xml(2, "      ")
     frames = robot.finger_frames(2, 0.0, block_angle, block_angle / 3)

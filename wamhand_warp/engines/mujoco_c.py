@@ -7,13 +7,13 @@ This engine takes that single-world ``mj_model``, makes one copy per world (the 
 parameters — object mass, friction, table height — are fields of each copy, recomputed with
 ``mj_setConst``), keeps one ``mj_data`` per world for the whole run (solver warm start included), and
 steps all worlds with one native call per physics step over a persistent thread pool. The native
-step writes the engine seam (:class:`~wamhand_warp.signals.EngineSignals`) straight into the
+step writes the engine seam (:class:`~wamhand_warp.engines.signals.EngineSignals`) straight into the
 float32 Warp arrays; nothing loops over worlds or contacts in Python.
 
 A world's trajectory depends only on its own model and inputs: it is the same alone, at any place
 in any batch, and with any thread count, bit for bit (``tests/test_mujoco_batch.py``).
 
-The joint servos (:class:`~wamhand_warp.servos.JointServos`) are a stage of the loop; this engine
+The joint servos (:class:`~wamhand_warp.devices.servos.JointServos`) are a stage of the loop; this engine
 reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the push wrench ``(world_count,
 6)`` through pointers bound once (:meth:`bind_inputs`).
 
@@ -38,13 +38,13 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
-from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
+from wamhand_warp.model import robot
+from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
+from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _ABI = 3
 _FLAG_PUSH = 1
-from wamhand_warp.engine import WORLD_PARAMS  # noqa: E402  (one list for both engines)
+from wamhand_warp.engines.newton import WORLD_PARAMS  # noqa: E402  (one list for both engines)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -70,7 +70,7 @@ def native_library() -> ctypes.CDLL:
         return _LIB
     import mujoco
 
-    src = resources.files("wamhand_warp").joinpath("native/mjbatch.c").read_bytes()
+    src = resources.files("wamhand_warp").joinpath("engines/native/mjbatch.c").read_bytes()
     mj_dir = Path(mujoco.__file__).parent
     libs = sorted(mj_dir.glob("libmujoco.so*")) or sorted(mj_dir.glob("libmujoco*.dylib"))
     if not libs or not (mj_dir / "include" / "mujoco" / "mujoco.h").exists():
@@ -164,7 +164,7 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-        from wamhand_warp.engine import NOSLIP_ITERATIONS, NewtonEngine
+        from wamhand_warp.engines.newton import NOSLIP_ITERATIONS, NewtonEngine
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
@@ -309,7 +309,7 @@ class MujocoBatchEngine:
         Raises:
             ValueError: unknown name, wrong length, or a value out of range.
         """
-        from wamhand_warp.engine import check_world_param
+        from wamhand_warp.engines.newton import check_world_param
 
         values = check_world_param(name, values, self.world_count)
         # Newton compiles its float32 model: per-world values are rounded the same way, so a value equal
@@ -329,7 +329,7 @@ class MujocoBatchEngine:
                 if np.all(m.geom_friction[lay["object_geoms"], 0] == values[k]):
                     continue
                 # sliding mu of the object geoms, and the pads' soft-finger torsion that goes with it
-                from wamhand_warp.contact_model import apply_contact_model, geom_leaf_ids
+                from wamhand_warp.model.contact_model import apply_contact_model, geom_leaf_ids
 
                 if self._geom_ids is None:
                     self._geom_ids = geom_leaf_ids(m)
@@ -381,7 +381,7 @@ def _layout(one, m) -> dict:
     jnt_map = solver.mjc_jnt_to_newton_jnt.numpy().reshape(-1)[: m.njnt]
     newton_q_start = one.model.joint_q_start.numpy()
     q_to_mj = {int(newton_q_start[jnt_map[j]]): (int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)}
-    from wamhand_warp.engine import ROLE_ENV, ROLE_OBJECT
+    from wamhand_warp.engines.newton import ROLE_ENV, ROLE_OBJECT
 
     table = int(one._table_shape[0])
     table_geom = [g for g in range(m.ngeom) if int(geom_map[g]) == table]

@@ -1,7 +1,7 @@
 """Newton engine behind the seam: builds N worlds of the case-study scene and steps them.
 
 Everything Newton-specific lives here. After each :meth:`NewtonEngine.step` the engine fills
-:attr:`NewtonEngine.signals` (:class:`~wamhand_warp.signals.EngineSignals`); the rest of the code sees
+:attr:`NewtonEngine.signals` (:class:`~wamhand_warp.engines.signals.EngineSignals`); the rest of the code sees
 nothing else. Actuation goes in through :meth:`set_references` (joint references for the low-level
 servos) and :meth:`set_object_wrench` (the person's push on the handle).
 
@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from wamhand_warp import robot
-from wamhand_warp.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
-from wamhand_warp.signals import MAX_CONTACTS, EngineSignals
+from wamhand_warp.model import robot
+from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
+from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 from wamhand_warp.spatial import matrix_to_quat
 
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
@@ -53,7 +53,7 @@ class NewtonEngine:
 
     def __init__(self, scene: SceneCfg, sim: SimCfg, *, compile_only: bool = False):
         """``compile_only``: build and compile the model (and the index tables) only, no stepping
-        state (what :class:`~wamhand_warp.mujoco_batch.MujocoBatchEngine` takes from Newton)."""
+        state (what :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` takes from Newton)."""
         import newton
 
         self.scene_cfg = scene
@@ -112,7 +112,7 @@ class NewtonEngine:
         self.signals = EngineSignals.allocate(self.world_count, self.device)
         self.sensor_in_palm = wp.transform_identity()
         #: Inputs read at every step (bind others with :meth:`bind_inputs`): joint torques (W, 15)
-        #: [arm 7, hand 8] from :class:`~wamhand_warp.servos.JointServos`, push (W, 6) on the object.
+        #: [arm 7, hand 8] from :class:`~wamhand_warp.devices.servos.JointServos`, push (W, 6) on the object.
         self.tau = wp.zeros((self.world_count, 15), dtype=wp.float32, device=self.device)
         self.object_wrench = wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device)
         self.steps = 0
@@ -390,12 +390,12 @@ class NewtonEngine:
 
 
 def make_engine(scene: SceneCfg, sim: SimCfg):
-    """The engine ``sim`` asks for: :class:`~wamhand_warp.mujoco_batch.MujocoBatchEngine` ("mujoco_c",
+    """The engine ``sim`` asks for: :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` ("mujoco_c",
     the CPU default for any world count) or :class:`NewtonEngine` ("mujoco_warp"; "mujoco_cpu": Newton's
     own single-world MuJoCo C path, kept as a cross-check)."""
     name = sim.resolved_solver()
     if name == "mujoco_c":
-        from wamhand_warp.mujoco_batch import MujocoBatchEngine
+        from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
 
         return MujocoBatchEngine(scene, sim)
     return NewtonEngine(scene, sim)

@@ -218,7 +218,7 @@ def object_ik_error(record: Any, world: int) -> np.ndarray | None:
     palm = world_series(record, "palm_pose", world, 7)
     obj = world_series(record, "object_pose", world, 7)
     if palm is not None and obj is not None and palm.shape[0] == e.shape[0]:
-        from wamhand_warp.scenario import quat_to_matrix
+        from wamhand_warp.tasks.case_study.scenario import quat_to_matrix
 
         r_palm = quat_to_matrix(palm[:, 3:])
         r_w = r_palm[0].T @ (obj[0, :3] - palm[0, :3])

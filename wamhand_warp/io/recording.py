@@ -1,6 +1,6 @@
 """Rerun (.rrd) recording of one world of a case-study run.
 
-:func:`write_recording` writes, for one world of a record (see :mod:`wamhand_warp.figures` for the
+:func:`write_recording` writes, for one world of a record (see :mod:`wamhand_warp.io.figures` for the
 time-series keys), a Rerun 0.41 recording with
 
 * ``world/bodies/<body>``: each MJCF body's pose over time (``Transform3D`` on the ``sim_time``
@@ -35,7 +35,7 @@ import numpy as np
 
 from wamhand_warp.spatial import quat_to_matrix, wxyz_to_xyzw
 
-from wamhand_warp.figures import record_get, world_series
+from wamhand_warp.io.figures import record_get, world_series
 
 #: Bodies carrying the tactile pads, in pad order (finger 1, finger 2, thumb, palm).
 PAD_BODIES = ("bh_f1_outer", "bh_f2_outer", "bh_f3_outer", "bh_palm")
@@ -277,7 +277,7 @@ def _log_contacts(rec, record, world: int, idx: np.ndarray, times: np.ndarray, f
 
 def _pad_grid(pad: int) -> tuple[tuple[int, int], np.ndarray, np.ndarray]:
     """Image shape and (row, col) of each of the 24 cells of a pad (fingertip 8 x 3, palm 4 x 7)."""
-    from wamhand_warp import tactile
+    from wamhand_warp.model import tactile
 
     pos = np.asarray(tactile.CELL_POS[pad])
     n = pos.shape[0]
@@ -310,7 +310,7 @@ def _log_tactile(rec, record, world: int, idx: np.ndarray, times: np.ndarray, pl
     vmax = vmax if vmax > 0 else 1.0
     tindex = [rr.TimeColumn(TIMELINE, duration=times)]
     try:
-        from wamhand_warp import tactile
+        from wamhand_warp.model import tactile
 
         cell_pos = np.asarray(tactile.CELL_POS)
     except Exception:  # noqa: BLE001 - warp unavailable: no 3D cells, images on a plain grid

@@ -1,6 +1,6 @@
 """Pad contact as a soft finger: MuJoCo contact parameters of the BH8-280 pads and the object.
 
-The model (constants and sources in :mod:`wamhand_warp.robot`, "Pad contact"): a fingertip pad is a
+The model (constants and sources in :mod:`wamhand_warp.model.robot`, "Pad contact"): a fingertip pad is a
 rubber skin; pressed on the object with a normal force ``f_n`` it makes a Hertzian patch of radius
 ``a = (3 f_n R / (4 E*))^(1/3)`` and resists a twist about the normal up to
 ``tau_max = (3 pi / 16) mu a f_n``. In MuJoCo this is a ``condim`` 4 contact (elliptic cone
@@ -29,7 +29,7 @@ import re
 
 import numpy as np
 
-from wamhand_warp import robot
+from wamhand_warp.model import robot
 
 __all__ = [
     "OBJECT_GEOMS",

@@ -1,7 +1,7 @@
 """Set-up geometry of the case-study grasp (NumPy, run once at scene build, never per step).
 
 * :func:`solve_arm_ik` places the hand base frame W at a target pose by damped least squares on the
-  DH model of :mod:`wamhand_warp.robot` (a set-up tool; the controller's CLIK is the run-time IK).
+  DH model of :mod:`wamhand_warp.model.robot` (a set-up tool; the controller's CLIK is the run-time IK).
 * :func:`finger_contact_angle` finds the inner-joint angle (outer = inner/3) at which a finger's
   pad capsule touches a plane face of the object, so the scene can start with the fingers on the
   object and the fingertips symmetric about its centre, as in the paper's Fig. 2.
@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from wamhand_warp import robot
+from wamhand_warp.model import robot
 
-#: Pad capsule of the outer link in frame 3 (must match wamhand_warp.mjcf): segment x in [0.02, 0.048]
+#: Pad capsule of the outer link in frame 3 (must match wamhand_warp.model.mjcf): segment x in [0.02, 0.048]
 #: at y = D3 - radius, radius 8 mm.
 PAD_CAPSULE_X = (0.02, 0.048)
 PAD_CAPSULE_RADIUS = 0.008

@@ -1,7 +1,7 @@
 """Published parameters of the Barrett WAM 7-DOF, the wrist F/T sensor and the BarrettHand BH8-280.
 
 The single source of truth for the robot: the MJCF in ``assets/`` is generated from these numbers
-(:mod:`wamhand_warp.mjcf`), and the controller kernels (CLIK, floating-base hand model, gravity
+(:mod:`wamhand_warp.model.mjcf`), and the controller kernels (CLIK, floating-base hand model, gravity
 compensation) read the same tables, so the model the controller believes in and the model the
 simulator steps cannot drift apart silently (``tests/test_assets.py`` checks the committed XML).
 
@@ -151,7 +151,7 @@ FINGER_COUPLING = 1.0 / 3.0
 #: TorqueSwitch breakaway torque at the inner joint [N m]. ESTIMATE (not published; set by a Belleville
 #: preload): 1.5 N m, i.e. the 15 N active fingertip force at 0.1 m from the inner joint (facts 2.4).
 TORQUESWITCH_BREAKAWAY_TORQUE = 1.5
-#: Outer-joint servo when the TorqueSwitch is a servo law (wamhand_warp.torqueswitch) [N m/rad, N m s/rad].
+#: Outer-joint servo when the TorqueSwitch is a servo law (wamhand_warp.devices.torqueswitch) [N m/rad, N m s/rad].
 #: ESTIMATE: the outer worm is not backdrivable either; 20 N m/rad keeps the outer link within 1 deg under
 #: a 10 N pad force (0.3 N m) and is stable at dt = 1 ms with the outer link's 2.8e-4 kg m^2 (kd ~ critical).
 OUTER_SERVO_KP = 20.0

@@ -3,7 +3,7 @@
 :class:`SceneCfg` holds every number of the set-up; :func:`initial_configuration` computes (NumPy, once)
 the arm pose that puts the palm where asked and the finger angles at which the pads touch the object,
 so each world starts with the object in a 3-finger fingertip grasp, fingertips symmetric about its
-centre (paper Fig. 2). The Newton model itself is built by :mod:`wamhand_warp.engine`.
+centre (paper Fig. 2). The Newton model itself is built by :mod:`wamhand_warp.engines.newton`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wamhand_warp import grasp_geometry, robot
+from wamhand_warp.model import grasp_geometry
+
+from wamhand_warp.model import robot
 
 SOLVERS = ("auto", "mujoco_c", "mujoco_warp", "mujoco_cpu")
 Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
@@ -65,7 +67,7 @@ class SceneCfg:
     """Table top edge lengths [m]."""
     torqueswitch: Literal["servo", "equality"] = "servo"
     """BarrettHand TorqueSwitch: "servo" (the clutch as a servo law with breakaway, outer joints driven
-    by their own servo: wamhand_warp.torqueswitch) or "equality" (a rigid outer = inner/3 coupling)."""
+    by their own servo: wamhand_warp.devices.torqueswitch) or "equality" (a rigid outer = inner/3 coupling)."""
     table_tilt: tuple[float, float] = (0.0, 0.0)
     """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
     face keeps passing through (table_center_xy, table_height)."""
@@ -237,7 +239,7 @@ def scene_mjcf(cfg: SceneCfg) -> str:
     One document, so that Newton keeps its contype/conaffinity masks (it only preserves masks that
     all come from a single ``add_mjcf`` call).
     """
-    from wamhand_warp.mjcf import _fmt, asset_path, robot_mjcf
+    from wamhand_warp.model.mjcf import _fmt, asset_path, robot_mjcf
 
     text = asset_path().read_text() if cfg.torqueswitch == "equality" else robot_mjcf("servo")
     text = text.replace('<body name="wam_base" pos="0 0 0">', f'<body name="wam_base" pos="{_fmt(cfg.base_position)}">', 1)
@@ -255,10 +257,10 @@ def table_rotation(cfg: SceneCfg) -> np.ndarray:
 
 def environment_mjcf(cfg: SceneCfg) -> str:
     """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
-    from wamhand_warp.contact_model import object_geom_attrs
-    from wamhand_warp.mjcf import ENV_BITS, OBJECT_BITS, _fmt
+    from wamhand_warp.model.contact_model import object_geom_attrs
+    from wamhand_warp.model.mjcf import ENV_BITS, OBJECT_BITS, _fmt
 
-    from wamhand_warp.object_mesh import mjcf_inertial
+    from wamhand_warp.model.object_mesh import mjcf_inertial
 
     hx, hy, hz = (0.5 * s for s in cfg.object_size)
     post_x = hx + cfg.handle_offset
@@ -267,7 +269,7 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     table_rot = table_rotation(cfg)
     table_top = np.array([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height])
     table_pos = table_top - table_rot @ np.array([0.0, 0.0, 0.5 * tb[2]])
-    from wamhand_warp.mjcf import _quat_wxyz
+    from wamhand_warp.model.mjcf import _quat_wxyz
 
     table_quat = _quat_wxyz(table_rot)
     ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'

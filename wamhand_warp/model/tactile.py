@@ -1,6 +1,6 @@
 """Tactile pad layout of the BarrettHand BH8-280: 4 pads x 24 cells (NumPy float64 source tables).
 
-Pads are indexed by the ``PAD_*`` ids of :mod:`wamhand_warp.signals` (finger 1, finger 2, thumb,
+Pads are indexed by the ``PAD_*`` ids of :mod:`wamhand_warp.engines.signals` (finger 1, finger 2, thumb,
 palm); cell ``i`` of a pad is entry ``i`` of each table. Geometry is RCPRG's measurement as
 transcribed in ``shared/robot/wam_barretthand_facts.md`` sections 3.2 and 3.3.
 
@@ -21,7 +21,7 @@ Frames
 ------------
 ``PAD_LO`` / ``PAD_HI`` bound each pad's active area: the axis-aligned box, in the pad frame, of
 all cell corners. The sensor model counts a contact when its distance outside this box is within a
-margin (see :class:`wamhand_warp.sensors.SensorCfg`). The box is a conservative stand-in for the
+margin (see :class:`wamhand_warp.devices.sensors.SensorCfg`). The box is a conservative stand-in for the
 curved fingertip surface: contacts are always reported on the hand surface, so a point inside the
 box is on (or just under) the pad, while the back and the sides of the link lie outside it.
 
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wamhand_warp import robot
-from wamhand_warp.signals import PAD_COUNT, PAD_PALM
+from wamhand_warp.model import robot
+from wamhand_warp.engines.signals import PAD_COUNT, PAD_PALM
 
 #: Cells per pad (fingertip 8 x 3, palm 5-7-7-5).
 CELL_COUNT = 24

@@ -1,7 +1,7 @@
 """The one run loop: engine -> sensors -> controller -> servos, with timed events and recorders.
 
-Every run (the bare scene of :mod:`wamhand_warp.simulation`, the case study of
-:mod:`wamhand_warp.experiment`, each chunk of a sweep) is a :class:`Rollout`. One physics step of
+Every run (the bare scene of :mod:`wamhand_warp.runtime.simulation`, the case study of
+:mod:`wamhand_warp.tasks.case_study`, each chunk of a sweep) is a :class:`Rollout`. One physics step of
 every world:
 
 1. input stages write what the scenario prescribes for this step (:meth:`InputStage.before_step`:
@@ -112,7 +112,7 @@ class BlockRecorder:
         import ctypes
 
         try:
-            from wamhand_warp.mujoco_batch import native_library
+            from wamhand_warp.engines.mujoco_c import native_library
 
             lib = native_library()
         except Exception:  # no compiler: per-field NumPy copies
@@ -185,11 +185,11 @@ class Rollout:
 
     Args:
         engine: a seam engine (``MujocoBatchEngine`` or ``NewtonEngine``).
-        sensors: :class:`~wamhand_warp.sensors.Sensors`.
-        servos: :class:`~wamhand_warp.servos.JointServos`, bound to the references it should track.
-        controller: optional :class:`~wamhand_warp.controller.ArmHandController` (``None``: the servos
+        sensors: :class:`~wamhand_warp.devices.sensors.Sensors`.
+        servos: :class:`~wamhand_warp.devices.servos.JointServos`, bound to the references it should track.
+        controller: optional :class:`~wamhand_warp.control.controller.ArmHandController` (``None``: the servos
             hold their references).
-        desired: the controller's :class:`~wamhand_warp.controller.DesiredWrist`.
+        desired: the controller's :class:`~wamhand_warp.control.controller.DesiredWrist`.
         inputs: :class:`InputStage` objects, in order.
         events: :class:`Event` objects.
         recorders: :class:`BlockRecorder` objects.

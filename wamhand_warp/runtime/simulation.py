@@ -3,7 +3,7 @@
 No controller: the hand's servos hold the initial squeeze and the arm holds its pose (the "grasp at
 rest" experiment, in which the object must stay in the hand and the tactile estimate must track the
 engine's true contact forces). ``wamhand bench`` measures this; the controller tests and
-``wamhand validate`` close their loops on it. The case study is :mod:`wamhand_warp.experiment`.
+``wamhand validate`` close their loops on it. The case study is :mod:`wamhand_warp.tasks.case_study`.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.scene import SceneCfg, SimCfg
-from wamhand_warp.sensors import SensorCfg
+from wamhand_warp.model.scene import SceneCfg, SimCfg
+from wamhand_warp.devices.sensors import SensorCfg
 
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
 HELD_DISPLACEMENT_M = 0.01
@@ -54,9 +54,9 @@ class Simulation:
     """Engine + sensors + joint servos (holding the initial pose) for ``cfg.sim.world_count`` worlds."""
 
     def __init__(self, cfg: RunCfg):
-        from wamhand_warp.engine import make_engine
-        from wamhand_warp.sensors import Sensors
-        from wamhand_warp.servos import JointServos
+        from wamhand_warp.engines.newton import make_engine
+        from wamhand_warp.devices.sensors import Sensors
+        from wamhand_warp.devices.servos import JointServos
 
         self.cfg = cfg
         self.engine = make_engine(cfg.scene, cfg.sim)
@@ -86,14 +86,14 @@ class Simulation:
 
     def true_pad_forces(self) -> np.ndarray:
         """(W, 4) engine normal force per pad [N] (finger 1, finger 2, thumb, palm), summed over contacts."""
-        from wamhand_warp.signals import pad_forces
+        from wamhand_warp.engines.signals import pad_forces
 
         return pad_forces(self.engine.signals)
 
     def run(self, progress=None) -> dict:
         """Run ``cfg.duration`` seconds; return the record (dict of arrays) and the summary."""
-        from wamhand_warp.rollout import BlockRecorder, Rollout
-        from wamhand_warp.signals import pad_force_sums
+        from wamhand_warp.runtime.rollout import BlockRecorder, Rollout
+        from wamhand_warp.engines.signals import pad_force_sums
 
         cfg = self.cfg
         dt = cfg.sim.dt

@@ -1,1 +1,45 @@
-"""Parameter sweeps: spec, variants, storage, the resumable runner and where its chunks run."""
+"""Parameter sweeps: spec, variants, storage, the resumable runner and where its chunks run.
+
+The public namespace of the layer (``from wamhand_warp import sweep``); the modules own their parts:
+:mod:`~wamhand_warp.sweep.spec` (registry, values, variants), :mod:`~wamhand_warp.sweep.storage`
+(rows, schema, chunk files, sweep.json), :mod:`~wamhand_warp.sweep.runner` (prepare, run, load),
+:mod:`~wamhand_warp.sweep.analysis` (failures, rates, worst cases), :mod:`~wamhand_warp.sweep.executors`.
+"""
+
+from wamhand_warp.sweep.analysis import failed_mask, failure_table, success_rate_by_param
+from wamhand_warp.sweep.runner import chunk_files_done, load_sweep, prepare_sweep, run_sweep, table_metadata
+from wamhand_warp.sweep.spec import (
+    KINDS,
+    MODES,
+    REGISTRY,
+    ParamValues,
+    SweepParam,
+    SweepSpec,
+    apply_variant,
+    parse_values,
+    registry_param,
+    variant_seed,
+    variants,
+)
+from wamhand_warp.sweep.storage import (
+    ID_COLUMNS,
+    SWEEP_META,
+    chunk_name,
+    column_unit,
+    flatten_metrics,
+    load_results,
+    read_meta,
+    read_rows,
+    result_row,
+    results_path,
+    table_schema,
+    write_rows,
+)
+
+__all__ = [
+    "ID_COLUMNS", "KINDS", "MODES", "REGISTRY", "SWEEP_META", "ParamValues", "SweepParam", "SweepSpec",
+    "apply_variant", "chunk_files_done", "chunk_name", "column_unit", "failed_mask", "failure_table",
+    "flatten_metrics", "load_results", "load_sweep", "parse_values", "prepare_sweep", "read_meta", "read_rows",
+    "registry_param", "result_row", "results_path", "run_sweep", "success_rate_by_param", "table_metadata",
+    "table_schema", "variant_seed", "variants", "write_rows",
+]

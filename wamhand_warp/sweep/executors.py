@@ -2,7 +2,7 @@
 
 An executor has one method, ``map(fn, items)``: ``items`` are ``(chunk_index, chunk)`` pairs, ``fn(chunk)``
 returns the chunk's metrics, and ``map`` yields ``(chunk_index, metrics)`` as chunks finish (in any
-order). The driver (:func:`wamhand_warp.sweep.run_sweep`) writes each chunk file as it arrives, so every
+order). The driver (:func:`wamhand_warp.sweep.runner.run_sweep`) writes each chunk file as it arrives, so every
 executor writes the same files, resumes the same way, and needs no shared file system: workers
 return rows, only the driver writes.
 

@@ -17,7 +17,6 @@ Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a w
 
 from __future__ import annotations
 
-
 import os
 import statistics
 import time
@@ -26,7 +25,7 @@ import numpy as np
 
 
 def _grasp_phase_scenario():
-    from wamhand_warp.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
     return ScenarioCfg(closing=False)
 
@@ -43,7 +42,8 @@ def _median_rate(fn, n_worlds: int, steps: int, repeats: int) -> tuple[float, li
 def _grasp_state(warm_steps: int = 300):
     """A one-world engine after ``warm_steps`` of the closed loop (grasp established): its model,
     data and the servo torques of that moment."""
-    from wamhand_warp.experiment import CaseStudy, ExperimentCfg
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
 
     case = CaseStudy(ExperimentCfg(duration=warm_steps * 1e-3, record_scene=False, record_rate_hz=100.0,
                                    scenario=_grasp_phase_scenario()))  # fmt: skip
@@ -58,9 +58,10 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
     import mujoco
     from mujoco import rollout as mj_rollout
 
-    from wamhand_warp.experiment import CaseStudy, ExperimentCfg
-    from wamhand_warp.mujoco_batch import MujocoBatchEngine, default_thread_count
-    from wamhand_warp.scene import SceneCfg, SimCfg
+    from wamhand_warp.engines.mujoco_c import MujocoBatchEngine, default_thread_count
+    from wamhand_warp.model.scene import SceneCfg, SimCfg
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     nthread = threads or default_thread_count()

@@ -9,10 +9,10 @@
  *   inputs (float32 rows of the Warp arrays) -> qfrc_applied, xfrc_applied
  *   mj_forward -> mj_rnePostConstraint -> export contacts, wrist wrench, table force
  *   mj_implicit (implicit-fast Euler) -> mj_kinematics -> export joints and poses
- * and writes the engine seam (wamhand_warp/signals.py) straight into the float32 Warp arrays whose
+ * and writes the engine seam (wamhand_warp/engines/signals.py) straight into the float32 Warp arrays whose
  * pointers the io struct holds. Nothing here is a Python object; the caller keeps the buffers alive.
  *
- * Compiled at first use by wamhand_warp/mujoco_batch.py against the mujoco wheel's headers and
+ * Compiled at first use by wamhand_warp/engines/mujoco_c.py against the mujoco wheel's headers and
  * libmujoco, cached by source hash.
  */
 #include <math.h>

@@ -416,7 +416,7 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
     """The ``SceneCfg`` of the case study: palm yaw = ``initial_object_yaw`` and the table height
     (``cfg.table_height`` or, when None, the one giving contact at ``table_contact_time``, from the
     set-up IK's object height)."""
-    from wamhand_warp import scene as scene_mod
+    from wamhand_warp.model import scene as scene_mod
 
     scene = dataclasses.replace(scene, palm_yaw=cfg.initial_object_yaw)
     height = cfg.table_height

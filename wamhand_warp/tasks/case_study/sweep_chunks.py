@@ -1,9 +1,9 @@
 """The case study as sweep chunks: the picklable chunk runner, the sweep's base config, and replay.
 
 :mod:`wamhand_warp.sweep` knows nothing of the physics (its tests use a fake ``run_chunk``); this module
-joins it to :func:`wamhand_warp.experiment.run_variants`.
+joins it to :func:`wamhand_warp.tasks.case_study.variants.run_variants`.
 
-- :class:`CaseStudyChunks`: ``run_chunk`` for :func:`~wamhand_warp.sweep.run_sweep`, picklable (it
+- :class:`CaseStudyChunks`: ``run_chunk`` for :func:`~wamhand_warp.sweep.runner.run_sweep`, picklable (it
   carries only the base config), so it runs in this process, a process pool or a Ray task alike.
   Every chunk of a sweep uses the same solver (resolved once for the sweep's chunk size, stored in
   ``sweep.json`` and in a ``solver`` column), also the last, shorter chunk.
@@ -25,7 +25,7 @@ SWEEP_RECORD_RATE_HZ = 100.0
 
 def base_config(spec: sw.SweepSpec):
     """The ExperimentCfg every variant of ``spec`` starts from (its overrides applied to the defaults)."""
-    from wamhand_warp.experiment import ExperimentCfg
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
     return cfgmod.apply_overrides(ExperimentCfg(), list(spec.overrides))
 
@@ -61,7 +61,7 @@ def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
     """Each variant's config: its parameters applied to ``run_base``, then, with ``scenario.randomize``,
     its own draws (object mass and friction scales, push amplitude, yaw and seed) from its ``seed``:
     replicates of a point differ, and a variant's draws do not depend on its place in a chunk."""
-    from wamhand_warp import scenario as scmod
+    from wamhand_warp.tasks.case_study import scenario as scmod
 
     out = []
     for v in chunk:
@@ -90,7 +90,7 @@ def batch_base(run_base):
 
 def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: str = "none"):
     """``(case, result)`` of one chunk: one world per variant, noise keyed by each variant's seed."""
-    from wamhand_warp.experiment import batch_of_variants
+    from wamhand_warp.tasks.case_study.variants import batch_of_variants
 
     cfgs = variant_cfgs(run_base, chunk)
     case = batch_of_variants(batch_base(run_base), cfgs, keys=[int(v["seed"]) for v in chunk])
@@ -159,7 +159,7 @@ def _same(a, b) -> bool:
 
 def compare_row(row: dict[str, Any], metrics: dict[str, Any]) -> list[tuple[str, Any, Any]]:
     """Metric columns of ``row`` that differ from ``metrics`` (flattened like a row): (name, row, now)."""
-    flat = sw._row({"id": row["id"], "point": row.get("point", row["id"]), "replicate": row.get("replicate", 0),
+    flat = sw.result_row({"id": row["id"], "point": row.get("point", row["id"]), "replicate": row.get("replicate", 0),
                     "seed": row["seed"], "params": {}}, metrics)  # fmt: skip
     diff = []
     for key, value in row.items():
@@ -181,8 +181,8 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
 
     Returns ``(row, metrics, differences)``; ``differences`` is empty when every metric is equal.
     """
-    from wamhand_warp.experiment import write_outputs
-    from wamhand_warp.scene import scene_mjcf
+    from wamhand_warp.model.scene import scene_mjcf
+    from wamhand_warp.tasks.case_study.outputs import write_outputs
 
     out_dir = Path(out_dir)
     meta = sw.read_meta(out_dir)
@@ -192,7 +192,7 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     if not (0 <= variant_id < n):
         raise ValueError(f"variant: expected an id in [0, {n - 1}], got {variant_id}")
     k = variant_id // chunk_size
-    chunk_path = out_dir / "chunks" / sw._chunk_name(k)
+    chunk_path = out_dir / "chunks" / sw.chunk_name(k)
     if not chunk_path.is_file():
         raise ValueError(f"variant: {variant_id} is in chunk {k}, which is not on disk yet; "
                          f"finish the sweep first: wamhand sweep --resume {out_dir}")  # fmt: skip
@@ -244,7 +244,7 @@ def _select_world(result: dict, w: int, cfg) -> dict:
 def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s: float, executor: str,
                          interrupted: bool = False) -> Path:  # fmt: skip
     """``manifest.json`` of a sweep, like a run's: versions, git, device, seed, spec hash, timing."""
-    from wamhand_warp.manifest import write_manifest
+    from wamhand_warp.io.manifest import write_manifest
 
     meta = sw.read_meta(out_dir)
     return write_manifest(out_dir, cfg_hash=cfgmod.config_hash(base), seed=spec.seed, device=base.sim.device,

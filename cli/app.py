@@ -1,0 +1,184 @@
+"""The typer app of ``wamhand``, its one-line error handling, and the helpers every command shares."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from typing import Literal
+
+import typer
+from typer.core import HAS_RICH, TyperGroup
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: The closed sets of the options (kept here, not imported, so that `wamhand --help` stays instant;
+#: the config's own Literal types validate the same values).
+Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
+Mode = Literal["grid", "random"]
+BenchMode = Literal["sim", "closed", "both"]
+
+
+def _h(text: str) -> str:
+    """A help text with its [unit] brackets escaped, so that rich markup shows them."""
+    if not HAS_RICH:
+        return text
+    from rich.markup import escape
+
+    return escape(text)
+
+
+class _OneLineErrors(TyperGroup):
+    """Usage errors (a bad integer, an unknown option, a wrong choice) as one line + exit 2, like the
+    config errors, instead of click's usage box."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        from typer._click.exceptions import ClickException, NoArgsIsHelpError
+        from typer.exceptions import Abort
+
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except NoArgsIsHelpError as exc:  # bare `wamhand` / `wamhand config`: the help, as typer shows it
+            if HAS_RICH:
+                from typer import rich_utils
+
+                rich_utils.rich_format_error(exc)
+            else:
+                exc.show()
+            sys.exit(exc.exit_code)
+        except ClickException as exc:
+            msg = " ".join(exc.format_message().split())
+            sys.stderr.write(f"error: {msg}\n")
+            sys.exit(EXIT_BAD_INPUT if exc.exit_code == 2 else exc.exit_code)
+        except Abort:
+            sys.stderr.write("interrupted\n")
+            sys.exit(EXIT_INTERRUPTED)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(
+    cls=_OneLineErrors,
+    no_args_is_help=True,
+    add_completion=True,
+    help="wamhand: batched WAM 7-DOF + BarrettHand BH8-280 simulator (Warp + Newton).",
+)
+config_app = typer.Typer(no_args_is_help=True, help="Show the configuration keys.")
+app.add_typer(config_app, name="config")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from wamhand_warp import __version__
+
+        typer.echo(__version__)
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """wamhand: batched WAM 7-DOF + BarrettHand BH8-280 simulator (Warp + Newton)."""
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"error: {' '.join(str(message).split())}", err=True)
+    raise typer.Exit(code=EXIT_BAD_INPUT)
+
+
+def _warn(message: str) -> None:
+    typer.echo(f"warning: {message}", err=True)
+
+
+def _quiet_warp() -> None:
+    import warnings
+
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines
+    warnings.filterwarnings("ignore", message=".*CUDA driver.*")
+
+
+def _flat_keys(d: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat_keys(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+_OPTION_OF = {"sim.seed": "--seed", "sim.device": "--device", "sim.world_count": "--world-count",
+              "sim.solver": "--solver", "duration": "--duration"}  # fmt: skip
+
+
+def _build_cfg(config: str | Path | None, sets: list[str], **fields):
+    """ExperimentCfg from a TOML file, ``--set`` overrides, then the explicit options (None = keep).
+
+    A value that a later source replaces (a --config key by --set, a --set key by a second --set or by
+    an explicit option) is reported on stderr as a warning."""
+    import tomllib
+
+    from wamhand_warp import config as cfgmod
+    from wamhand_warp.io.limits import check_file
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+    given: dict[str, str] = {}  # dotted key -> where it was set
+    if config is not None:
+        path = check_file(config, "config")
+        cfg = cfgmod.load_toml(ExperimentCfg, path)
+        try:
+            given.update({k: f"--config {path}" for k in _flat_keys(tomllib.loads(path.read_text(encoding="utf-8")))})
+        except (tomllib.TOMLDecodeError, OSError):  # pragma: no cover - load_toml raised already
+            pass
+    else:
+        cfg = ExperimentCfg()
+    cfg = cfgmod.apply_overrides(cfg, list(sets))
+    for item in sets:
+        key = item.partition("=")[0].strip()
+        if key in given:
+            _warn(f"--set {item} overrides {key} from {given[key]}")
+        given[key] = f"--set {item}"
+    for path, value in fields.items():
+        if value is not None:
+            if path in given:
+                _warn(f"{_OPTION_OF.get(path, path)} {value} overrides {path} from {given[path]}")
+            cfg = cfgmod.replace_path(cfg, path, value)
+    return cfg
+
+
+class _StopFlag:
+    """SIGINT / SIGTERM set a flag that the run loop polls (a second signal stops at once)."""
+
+    def __init__(self):
+        self.signal: int | None = None
+        self._old = {}
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+    def _handler(self, signum, frame):
+        if self.signal is not None:
+            raise KeyboardInterrupt
+        self.signal = signum
+
+    def __enter__(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+# ---------------------------------------------------------------------------------------------- run

@@ -1,0 +1,112 @@
+"""Sweep statistics: failures, success rate per parameter, worst cases (one module for the table and the figure)."""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from wamhand_warp.sweep import storage
+from wamhand_warp.sweep.storage import load_results
+
+MODES = ("grid", "random")
+KINDS = ("list", "grid", "uniform", "loguniform")
+
+
+
+def _rows(results) -> list[dict[str, Any]]:
+    if isinstance(results, (str, os.PathLike)):
+        return load_results(results)
+    if storage.HAVE_ARROW and isinstance(results, storage.pa.Table):
+        return results.to_pylist()
+    return list(results)
+
+
+def failed_mask(rows: list[dict[str, Any]], failed: str | None = None) -> np.ndarray:
+    """Per row: failed = the column ``failed`` is true, or by default diverged, or ``success`` /
+    ``held`` false (when those columns exist)."""
+    out = np.zeros(len(rows), dtype=bool)
+    for i, r in enumerate(rows):
+        if failed is not None:
+            out[i] = bool(r.get(failed))
+            continue
+        bad = bool(r.get("diverged"))
+        for key in ("success", "held"):
+            if key in r and r[key] is not None:
+                bad = bad or not bool(r[key])
+        out[i] = bad
+    return out
+
+
+def _param_names(rows: list[dict[str, Any]]) -> list[str]:
+    names: list[str] = []
+    for r in rows:
+        for k in r:
+            if k.startswith("param.") and k[6:] not in names:
+                names.append(k[6:])
+    return names
+
+
+def _groups(x: np.ndarray, bins: int | None) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Labels, centres and per-row group index: distinct values if few, else ``bins`` equal-width bins."""
+    uniq = np.unique(x)
+    if bins is None and len(uniq) <= 12:
+        idx = np.searchsorted(uniq, x)
+        return [f"{v:.4g}" for v in uniq], uniq, idx
+    nb = bins or 6
+    lo, hi = float(x.min()), float(x.max())
+    edges = np.linspace(lo, hi if hi > lo else lo + 1.0, nb + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, nb - 1)
+    labels = [f"[{edges[i]:.4g}, {edges[i + 1]:.4g}{']' if i == nb - 1 else ')'}" for i in range(nb)]
+    return labels, 0.5 * (edges[:-1] + edges[1:]), idx
+
+
+def success_rate_by_param(results, name: str, *, bins: int | None = None, failed: str | None = None):
+    """``(values, success_rate, count)`` arrays per distinct value (or bin centre) of parameter ``name``."""
+    rows = _rows(results)
+    col = f"param.{name}"
+    if not rows or col not in rows[0]:
+        raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
+    x = np.array([float(r[col]) for r in rows])
+    bad = failed_mask(rows, failed)
+    _, centres, idx = _groups(x, bins)
+    count = np.bincount(idx, minlength=len(centres))
+    fails = np.bincount(idx, weights=bad, minlength=len(centres))
+    keep = count > 0
+    return centres[keep], 1.0 - fails[keep] / count[keep], count[keep]
+
+
+def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed: str | None = None,
+                  bins: int | None = None) -> str:  # fmt: skip
+    """Plain-text table: per parameter and value (or bin) the runs, failures and failure rate; then
+    the ``worst`` failed variants (by ``sort_by`` descending if given, else by id) with their values."""
+    rows = _rows(results)
+    bad = failed_mask(rows, failed)
+    names = _param_names(rows)
+    buf = io.StringIO()
+    pct = 100.0 * bad.mean() if rows else 0.0
+    buf.write(f"{len(rows)} variants, {int(bad.sum())} failed ({pct:.1f} %)\n\n")
+    buf.write(f"{'parameter':<20} {'value':<22} {'runs':>6} {'failed':>7} {'rate':>7}\n")
+    for name in names:
+        x = np.array([float(r[f"param.{name}"]) for r in rows])
+        labels, _, idx = _groups(x, bins)
+        for g, label in enumerate(labels):
+            sel = idx == g
+            n = int(sel.sum())
+            if n == 0:
+                continue
+            f = int(bad[sel].sum())
+            buf.write(f"{name:<20} {label:<22} {n:>6} {f:>7} {100.0 * f / n:>6.1f}%\n")
+    failed_rows = [r for r, b in zip(rows, bad) if b]
+    if sort_by is not None:
+        failed_rows.sort(key=lambda r: -math.inf if r.get(sort_by) is None else -float(r[sort_by]))
+    if failed_rows and worst > 0:
+        buf.write(f"\nworst failed variants{f' (by {sort_by})' if sort_by else ''}:\n")
+        for r in failed_rows[:worst]:
+            vals = ", ".join(f"{n}={r[f'param.{n}']:.4g}" for n in names)
+            extra = f", {sort_by}={r.get(sort_by)}" if sort_by else ""
+            buf.write(f"  id {r['id']}: {vals}{extra}{', diverged' if r.get('diverged') else ''}\n")
+    return buf.getvalue()

@@ -1,0 +1,423 @@
+"""The sweep spec: the registry of what may vary, parsed values, the variants and how one applies to a config."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wamhand_warp import config
+
+MODES = ("grid", "random")
+KINDS = ("list", "grid", "uniform", "loguniform")
+
+
+
+
+# ------------------------------------------------------------------------------------------ registry
+
+
+@dataclass(frozen=True)
+class SweepParam:
+    """A sweepable parameter: where it goes, how, and its allowed range."""
+
+    name: str
+    paths: tuple[str, ...]
+    """Dotted config paths: ``scene.*``, ``sim.*``, ``sensors.*``, ``controller.*`` (RunCfg) or
+    ``scenario.*`` (ScenarioCfg)."""
+    low: float
+    high: float
+    unit: str
+    doc: str
+    apply: str = "set"
+    """"set": the value replaces the field; "scale": the field (number or nested tuple) is multiplied
+    by the value; "force3": a 6-vector gets (v, v, v, 0, 0, 0); "torque3": (0, 0, 0, v, v, v)."""
+
+
+REGISTRY: dict[str, SweepParam] = {
+    p.name: p
+    for p in (
+        SweepParam("object_mass", ("scene.object_mass",), 0.01, 5.0, "kg", "object mass"),
+        SweepParam("friction", ("scene.friction",), 0.05, 2.0, "-", "pad/object friction coefficient"),
+        SweepParam("push_amplitude", ("scenario.push_amplitude_scale",), 0.0, 5.0, "x",
+                   "factor on the person's push forces"),
+        SweepParam("push_yaw", ("scenario.push_yaw",), -math.pi, math.pi, "rad",
+                   "rotation of the push directions about base z"),
+        SweepParam("tactile_rate", ("sensors.tactile_rate_hz",), 5.0, 1000.0, "Hz", "tactile sample rate"),
+        SweepParam("tactile_noise", ("sensors.tactile_noise_sigma_n_cm2",), 0.0, 2.0, "N/cm^2",
+                   "tactile cell noise sigma"),
+        SweepParam("ft_bias_force", ("sensors.ft_bias",), -20.0, 20.0, "N",
+                   "F/T bias on each force axis (torques 0)", "force3"),
+        SweepParam("ft_bias_torque", ("sensors.ft_bias",), -1.0, 1.0, "N m",
+                   "F/T bias on each torque axis (forces 0)", "torque3"),
+        SweepParam("ft_noise", ("sensors.ft_noise_sigma",), 0.0, 50.0, "x", "factor on the F/T noise sigma",
+                   "scale"),
+        SweepParam("impedance_stiffness",
+                   ("controller.impedance.stiffness_p", "controller.impedance.stiffness_o"),
+                   0.05, 20.0, "x", "factor on the wrist impedance K_p and K_o", "scale"),
+        SweepParam("impedance_damping", ("controller.impedance.damping",), 0.05, 20.0, "x",
+                   "factor on the wrist impedance K_d", "scale"),
+        SweepParam("planner_gain", ("controller.planner.force_gain", "controller.planner.integral_gain"),
+                   0.05, 20.0, "x", "factor on the finger planner's C_f and C_I", "scale"),
+        SweepParam("internal_force", ("scenario.desired_normal_forces",), 0.1, 5.0, "x",
+                   "factor on the desired normal (internal) forces", "scale"),
+    )
+}  # fmt: skip
+
+
+def _registry_help() -> str:
+    return ", ".join(f"{p.name} [{p.low:g}, {p.high:g}] {p.unit}" for p in REGISTRY.values())
+
+
+def registry_param(name: str) -> SweepParam:
+    if name not in REGISTRY:
+        raise ValueError(f"unknown sweep parameter {name!r}; allowed: {_registry_help()}")
+    return REGISTRY[name]
+
+
+# ---------------------------------------------------------------------------------------------- spec
+
+
+@dataclass(kw_only=True, frozen=True)
+class ParamValues:
+    """The values of one swept parameter."""
+
+    name: str
+    """Registry name (:data:`REGISTRY`)."""
+    kind: str = "list"
+    """"list" (``values``), "grid" (``count`` points from ``low`` to ``high``), "uniform" / "loguniform"
+    (random mode only)."""
+    values: tuple[float, ...] = ()
+    """The values of a "list"."""
+    low: float = 0.0
+    """Lower end of a grid / distribution."""
+    high: float = 0.0
+    """Upper end of a grid / distribution, >= low."""
+    count: int = 0
+    """Points of a "grid", >= 1."""
+
+    def __post_init__(self) -> None:
+        p = registry_param(self.name)
+        if self.kind not in KINDS:
+            raise ValueError(f"{self.name}: expected a kind in {', '.join(KINDS)}, got {self.kind!r}")
+        if self.kind == "list":
+            if len(self.values) == 0:
+                raise ValueError(
+                    f"{self.name}: empty value list; give at least one value in [{p.low:g}, {p.high:g}]"
+                )
+            ends = list(self.values)
+        else:
+            if not (self.low <= self.high):
+                raise ValueError(f"{self.name}: expected low <= high, got {self.low!r}, {self.high!r}")
+            ends = [self.low, self.high]
+            bad_count = isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 1
+            if self.kind == "grid" and bad_count:
+                raise ValueError(f"{self.name}: grid needs a point count >= 1, got {self.count!r}")
+            if self.kind == "loguniform" and self.low <= 0:
+                raise ValueError(f"{self.name}: loguniform needs low > 0, got {self.low!r}")
+        for v in ends:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (p.low <= v <= p.high):
+                raise ValueError(
+                    f"{self.name}: value {v!r} out of range; allowed [{p.low:g}, {p.high:g}] {p.unit}"
+                )
+
+    @property
+    def discrete(self) -> bool:
+        return self.kind in ("list", "grid")
+
+    @property
+    def point_count(self) -> int:
+        """Discrete points (list / grid) without making them; 0 for a distribution."""
+        if self.kind == "list":
+            return len(self.values)
+        return int(self.count) if self.kind == "grid" else 0
+
+    def points(self) -> np.ndarray:
+        """The discrete values (list / grid)."""
+        if self.kind == "list":
+            return np.asarray(self.values, dtype=np.float64)
+        if self.kind == "grid":
+            return np.linspace(self.low, self.high, self.count)
+        raise ValueError(f"{self.name}: {self.kind}(...) has no discrete points; use mode = 'random'")
+
+    def expr(self):
+        """The TOML form: a list of numbers or a string ``grid(a, b, n)`` / ``uniform(a, b)``."""
+        if self.kind == "list":
+            return [float(v) for v in self.values]
+        if self.kind == "grid":
+            return f"grid({self.low!r}, {self.high!r}, {self.count})"
+        return f"{self.kind}({self.low!r}, {self.high!r})"
+
+
+_CALL = re.compile(r"^\s*(grid|uniform|loguniform|list)\s*\((.*)\)\s*$")
+
+
+def parse_values(name: str, value) -> ParamValues:
+    """``[0.2, 0.3]`` / ``"0.2,0.3"`` / ``"grid(0.3, 1, 8)"`` / ``"uniform(2, 20)"`` -> ParamValues."""
+    registry_param(name)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return ParamValues(name=name, values=(float(value),))
+    if isinstance(value, (list, tuple)):
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ValueError(f"{name}: expected numbers, got {value!r}")
+        return ParamValues(name=name, values=tuple(float(v) for v in value))
+    if not isinstance(value, str):
+        raise ValueError(
+            f"{name}: expected a list of numbers or grid(...)/uniform(...)/loguniform(...), got {value!r}"
+        )
+    text = value.strip()
+    m = _CALL.match(text)
+    try:
+        if m:
+            kind, args = m.group(1), [a.strip() for a in m.group(2).split(",") if a.strip()]
+            if kind == "list":
+                return ParamValues(name=name, values=tuple(float(a) for a in args))
+            if kind == "grid":
+                if len(args) != 3:
+                    raise ValueError(f"{name}: grid(low, high, count) takes 3 arguments, got {value!r}")
+                lo, hi, n = float(args[0]), float(args[1]), int(args[2])
+                return ParamValues(name=name, kind="grid", low=lo, high=hi, count=n)
+            if len(args) != 2:
+                raise ValueError(f"{name}: {kind}(low, high) takes 2 arguments, got {value!r}")
+            return ParamValues(name=name, kind=kind, low=float(args[0]), high=float(args[1]))
+        if text.startswith("["):
+            return parse_values(name, config.parse_value(text))
+        parts = [a.strip() for a in text.split(",") if a.strip()]
+        return ParamValues(name=name, values=tuple(float(a) for a in parts))
+    except (TypeError, ValueError) as exc:
+        if str(exc).startswith(name):
+            raise
+        raise ValueError(f"{name}: cannot parse values {value!r}: {exc}") from exc
+
+
+@dataclass(kw_only=True, frozen=True)
+class SweepSpec:
+    """What to sweep. TOML: ``mode``, ``samples``, ``seed``, ``overrides`` and a ``[params]`` table."""
+
+    params: tuple[ParamValues, ...]
+    """The swept parameters, distinct names, at least one."""
+    mode: str = "grid"
+    """"grid": cartesian product of the (discrete) values; "random": ``samples`` draws."""
+    samples: int = 0
+    """Variants drawn in random mode, >= 1 there."""
+    seed: int = 0
+    """Seed of the random draws and of every variant's own seed, >= 0."""
+    overrides: tuple[str, ...] = ()
+    """Config overrides (``scene.object_size=[0.1,0.12,0.1]``) applied to the base config of every variant."""
+    replicates: int = 1
+    """Independent seeds per parameter point, >= 1: replicate r of point i is its own row with its own
+    sensor-noise (and, with ``scenario.randomize``, randomization) seed."""
+
+    def __post_init__(self) -> None:
+        if not self.params:
+            raise ValueError(f"params: expected at least one parameter; allowed: {_registry_help()}")
+        names = [p.name for p in self.params]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"params: parameter(s) given twice: {', '.join(dup)}")
+        if self.mode not in MODES:
+            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.mode == "grid":
+            cont = [p.name for p in self.params if not p.discrete]
+            if cont:
+                raise ValueError(f"mode: 'grid' needs lists or grid(...) values; {', '.join(cont)} "
+                                 "is a distribution: use mode = 'random'")  # fmt: skip
+        elif isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
+            raise ValueError(f"samples: random mode needs samples >= 1, got {self.samples!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
+        if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
+            raise ValueError(f"replicates: expected an integer >= 1, got {self.replicates!r}")
+        for o in self.overrides:
+            if not isinstance(o, str) or "=" not in o:
+                raise ValueError(f"overrides: expected 'dotted.key=value' strings, got {o!r}")
+
+    # ---- construction
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SweepSpec:
+        allowed = ("mode", "samples", "seed", "overrides", "replicates", "params")
+        unknown = [k for k in data if k not in allowed]
+        if unknown:
+            raise ValueError(f"unknown sweep key '{unknown[0]}'; allowed: {', '.join(allowed)}")
+        params = data.get("params", {})
+        if not isinstance(params, Mapping):
+            raise ValueError(f"params: expected a table name = values, got {params!r}")
+        mode = data.get("mode")
+        if mode is None:
+            mode = "grid" if all(parse_values(k, v).discrete for k, v in params.items()) else "random"
+        return cls(
+            params=tuple(parse_values(k, v) for k, v in params.items()),
+            mode=mode,
+            samples=data.get("samples", 0),
+            seed=data.get("seed", 0),
+            overrides=tuple(data.get("overrides", ())),
+            replicates=data.get("replicates", 1),
+        )
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
+        return cls.loads(Path(path).read_text(encoding="utf-8"))
+
+    @classmethod
+    def loads(cls, text: str) -> SweepSpec:
+        try:
+            return cls.from_dict(tomllib.loads(text))
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"invalid sweep TOML: {exc}") from exc
+
+    @classmethod
+    def from_cli(cls, params: Iterable[str], *, mode: str | None = None, samples: int = 0, seed: int = 0,
+                 overrides: Iterable[str] = (), replicates: int = 1) -> SweepSpec:  # fmt: skip
+        """From ``--param name=values`` strings (``"friction=grid(0.3,1.0,8)"``)."""
+        table: dict[str, Any] = {}
+        for item in params:
+            name, sep, text = item.partition("=")
+            if not sep or not name.strip():
+                raise ValueError(f"--param {item!r}: expected name=values")
+            if name.strip() in table:
+                raise ValueError(f"--param {name.strip()!r} given twice")
+            table[name.strip()] = text
+        data: dict[str, Any] = {"params": table, "samples": samples, "seed": seed}
+        data["overrides"] = list(overrides)
+        data["replicates"] = replicates
+        if mode is not None:
+            data["mode"] = mode
+        return cls.from_dict(data)
+
+    # ---- output
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "mode": self.mode,
+            "samples": self.samples,
+            "seed": self.seed,
+            "overrides": list(self.overrides),
+        }
+        if self.replicates != 1:  # absent when 1: the hash of a sweep without replicates is unchanged
+            out["replicates"] = self.replicates
+        out["params"] = {p.name: p.expr() for p in self.params}
+        return out
+
+    def dumps_toml(self) -> str:
+        return config.dumps_dict(self.to_dict())
+
+    def hash(self) -> str:
+        """sha256 of the canonical JSON of :meth:`to_dict` (parameter order kept: it orders variants)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=False).encode()).hexdigest()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.params)
+
+    @property
+    def point_count(self) -> int:
+        """Parameter points (grid: the product of the point counts; random: ``samples``), computed
+        without making them, so that a size limit can be checked first."""
+        if self.mode == "random":
+            return int(self.samples)
+        return math.prod(p.point_count for p in self.params)
+
+    @property
+    def variant_count(self) -> int:
+        """Rows of the sweep: points x replicates."""
+        return self.point_count * self.replicates
+
+
+# ------------------------------------------------------------------------------------------ variants
+
+
+def variant_seed(sweep_seed: int, index: int, replicate: int = 0) -> int:
+    """Seed of replicate ``replicate`` of point ``index``: a 31-bit draw of SeedSequence([sweep_seed,
+    index]) (replicate 0, so a sweep without replicates keeps its seeds) or of SeedSequence([sweep_seed,
+    index, replicate]). It is the row's ``seed`` column and keys the variant's sensor noise."""
+    key = [int(sweep_seed), int(index)] + ([int(replicate)] if replicate else [])
+    return int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def variants(spec: SweepSpec) -> list[dict[str, Any]]:
+    """Every variant: ``{"id", "point", "replicate", "seed", "params": {name: value}}``, in a fixed order
+    (grid: the last parameter varies fastest; random: ``samples`` draws from ``spec.seed``; each point
+    ``replicates`` times in a row, ``id = point * replicates + replicate``)."""
+    if spec.mode == "grid":
+        axes = [p.points() for p in spec.params]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        table = np.stack([m.ravel() for m in mesh], -1)
+    else:
+        rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x53EE9]))
+        cols = []
+        for p in spec.params:
+            if p.discrete:
+                pts = p.points()
+                cols.append(pts[rng.integers(0, len(pts), spec.samples)])
+            elif p.kind == "uniform":
+                cols.append(rng.uniform(p.low, p.high, spec.samples))
+            else:
+                cols.append(np.exp(rng.uniform(math.log(p.low), math.log(p.high), spec.samples)))
+        table = np.stack(cols, -1)
+    k = spec.replicates
+    return [
+        {"id": i * k + r, "point": i, "replicate": r, "seed": variant_seed(spec.seed, i, r),
+         "params": dict(zip(spec.names, map(_tidy, row)))}
+        for i, row in enumerate(table)
+        for r in range(k)
+    ]  # fmt: skip
+
+
+def _tidy(v) -> float:
+    """12 significant digits: grid points print as 0.4, not 0.39999999999999997."""
+    return float(f"{float(v):.12g}")
+
+
+def _scaled(value, factor: float):
+    if isinstance(value, (tuple, list)):
+        return tuple(_scaled(v, factor) for v in value)
+    return float(value) * factor
+
+
+def apply_variant(cfg, params: Mapping[str, float], *, scenario=None):
+    """Apply a variant's parameter values to the base configs; returns ``(cfg, scenario)``.
+
+    ``cfg`` is the RunCfg (any dataclass holding ``scene``/``sim``/``sensors``/``controller``);
+    ``scenario.*`` paths go to ``scenario`` when given, else to ``cfg.scenario``. A path the config
+    lacks raises ``ValueError`` naming the parameter.
+    """
+    for name, value in params.items():
+        p = registry_param(name)
+        for path in p.paths:
+            head, _, rest = path.partition(".")
+            target_is_scenario = head == "scenario" and scenario is not None
+            root = scenario if target_is_scenario else cfg
+            sub = rest if target_is_scenario else path
+            try:
+                current = config.get_path(root, sub)
+                if p.apply == "set":
+                    new = float(value)
+                elif p.apply == "scale":
+                    new = _scaled(current, float(value))
+                elif p.apply == "force3":
+                    new = (float(value),) * 3 + tuple(current[3:])
+                elif p.apply == "torque3":
+                    new = tuple(current[:3]) + (float(value),) * 3
+                else:  # pragma: no cover
+                    raise ValueError(f"unknown apply {p.apply!r}")
+                root = config.replace_path(root, sub, new)
+            except ValueError as exc:
+                raise ValueError(f"sweep parameter {name!r} -> {path}: {exc}") from exc
+            if target_is_scenario:
+                scenario = root
+            else:
+                cfg = root
+    return cfg, scenario
+
+
+# ------------------------------------------------------------------------------------------- storage

@@ -1,0 +1,177 @@
+"""The case study's input stages: desired trajectory, the person's push, the hand-over support."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wamhand_warp.tasks.case_study.cfg import PUSH_RELEASE_DISTANCE
+
+if TYPE_CHECKING:
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+
+
+class DesiredTrajectory:
+    """Input stage: the desired object pose and the desired wrist trajectory at each step, computed
+    per block of steps and written into the controller's :class:`DesiredWrist` (zero-copy views on
+    the CPU); blocks in which the trajectory does not change (the grasp phase) write it once."""
+
+    def __init__(self, case: "CaseStudy") -> None:
+        self.case = case
+        des = case.desired
+        self._arrays = {k: getattr(des, f"{k}_d") for k in ("p", "q", "v", "a")}
+        cpu = case.engine.device.is_cpu
+        self._views = {k: a.numpy() for k, a in self._arrays.items()} if cpu else None
+        #: Desired object position / quaternion of the current step (host arrays updated in place).
+        self.object_p = case._object_start[:, :3].copy()
+        self.object_q = case._object_start[:, 3:].copy()
+        self._block = None
+        self._constant = False
+        self._written = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        if times[-1] < self.case.cfg.scenario.trajectory_start:
+            # the grasp phase: the trajectory holds its start pose (one row is enough)
+            if self._block is not None and self._constant:
+                self._written = False
+                return
+            self._block = self.case._desired_block(times[:1])
+            self._constant = True
+            self._written = False
+            return
+        blk = self.case._desired_block(times)
+        self._block = blk
+        self._constant = all(np.ptp(blk[key], axis=0).max() == 0.0 for key in ("p", "q", "v", "a", "object_p", "object_q"))
+        self._written = False
+
+    def before_step(self, k: int, row: int) -> None:
+        if self._constant:
+            if self._written:
+                return
+            row = 0
+        blk = self._block
+        if self._views is not None:
+            for key, view in self._views.items():
+                view[...] = blk[key][row]
+        else:
+            for key, arr in self._arrays.items():
+                arr.assign(blk[key][row])
+        self.object_p[...] = blk["object_p"][row]
+        self.object_q[...] = blk["object_q"][row]
+        self._written = True
+
+
+class PersonPush:
+    """Input stage: the person's pushes on the handle (forces precomputed per block; the torque about
+    the object origin and the release of a dropped object computed per step in one kernel)."""
+
+    def __init__(self, case: "CaseStudy", block_len: int | None = None) -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import engine_io
+        from wamhand_warp.runtime.capture import Recorded
+        from wamhand_warp.runtime.rollout import BLOCK_LEN
+
+        block_len = BLOCK_LEN if block_len is None else block_len
+        self.case = case
+        eng = case.engine
+        w = case.world_count
+        self._n = block_len
+        self._forces = wp.zeros((block_len, w, 3), dtype=wp.float32, device=eng.device)
+        self._active = np.zeros(block_len, dtype=bool)
+        self._row = wp.zeros(1, dtype=wp.int32, device=eng.device)
+        self._row_view = self._row.numpy() if eng.device.is_cpu else None
+        s = eng.signals
+        handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
+        offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
+        self._cmd = Recorded(
+            engine_io._person_push_kernel, w,
+            [self._forces, self._row, s.object_pose, s.palm_pose, offset, handle, float(PUSH_RELEASE_DISTANCE)],
+            [case.push_wrench], device=eng.device,
+        )  # fmt: skip
+        self._was_active = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        from wamhand_warp.tasks.case_study import scenario as sc
+
+        f = np.zeros((self._n, self.case.world_count, 3), dtype=np.float32)
+        f[: len(times)] = sc.push_force(self.case.pushes, times[:, None])
+        self._active[:] = np.any(f != 0.0, axis=(1, 2))
+        self._forces.assign(f)
+
+    def before_step(self, k: int, row: int) -> None:
+        active = bool(self._active[row])
+        if active or self._was_active:
+            if self._row_view is not None:
+                self._row_view[0] = row
+            else:
+                self._row.fill_(row)
+            self._cmd()
+            self.case.engine._push_active = active
+        self._was_active = active
+
+
+class Handover:
+    """Input stage (closing phase): the person holds the object until the hand has it and lets go over
+    ``scenario.handover_release``: one kernel per step (:func:`wamhand_warp.tasks.case_study.scenario.handover_wrench`
+    is its NumPy reference); a push at the same time adds."""
+
+    def __init__(self, case: "CaseStudy", push: "PersonPush | None") -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import engine_io
+        from wamhand_warp.runtime.capture import Recorded
+
+        self.case = case
+        self.push = push
+        sc_cfg = case.cfg.scenario
+        self.end = float(sc_cfg.handover_release[1])
+        self.dt = case.cfg.sim.dt
+        eng = case.engine
+        d = eng.device
+        s = eng.signals
+        self._share = wp.zeros(1, dtype=wp.float32, device=d)
+        self._share_view = self._share.numpy() if d.is_cpu else None
+        self._start = wp.array(case._object_start.astype(np.float32), dtype=wp.transform, device=d)
+        self._mass = wp.array(np.asarray(case._object_mass, dtype=np.float32), dtype=wp.float32, device=d)
+        kp, kr = (float(x) for x in sc_cfg.handover_stiffness)
+        self._cmds = [
+            Recorded(engine_io._handover_wrench_kernel, case.world_count,
+                     [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81, add],
+                     [case.push_wrench], device=d)  # fmt: skip
+            for add in (0, 1)
+        ]
+        self._shares = np.zeros(0)
+        self._k0 = 0
+        self._done = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        from wamhand_warp.tasks.case_study import scenario as sc
+
+        if self._done:
+            return
+        self._mass.assign(np.asarray(self.case._object_mass, dtype=np.float32))  # per-world masses may change
+        self._k0 = k0
+        self._shares = np.asarray(sc.handover_weight(self.case.cfg.scenario, times), dtype=np.float64).reshape(-1)
+
+    def before_step(self, k: int, row: int) -> None:
+        if self._done:
+            return
+        case, eng = self.case, self.case.engine
+        t = (k + 1) * self.dt
+        pushing = self.push is not None and self.push._was_active
+        if t > self.end + self.dt:
+            self._done = True
+            eng._push_active = pushing
+            if not pushing:
+                case.push_wrench.zero_()
+            return
+        share = float(self._shares[row])
+        if self._share_view is not None:
+            self._share_view[0] = share
+        else:
+            self._share.fill_(share)
+        self._cmds[1 if pushing else 0]()
+        eng._push_active = True

@@ -1,0 +1,101 @@
+"""Batches of variants (sweeps): one world per variant, per-world parameters from config paths."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.study import CaseStudy
+
+#: Config paths that may differ between the variants of one batch, and how each becomes a per-world
+#: parameter of :meth:`CaseStudy.set_world_param` (everything else must be equal across the batch).
+PER_WORLD_PATHS = {
+    "scene.object_mass": "object_mass",
+    "scene.friction": "friction",
+    "sensors.tactile_rate_hz": "sensors.tactile_rate_hz",
+    "sensors.tactile_noise_sigma_n_cm2": "sensors.tactile_noise_sigma_n_cm2",
+    "sensors.ft_bias": "sensors.ft_bias",
+    "sensors.ft_noise_sigma": "sensors.ft_noise_sigma",
+    "controller.impedance.stiffness_p": "controller.impedance.stiffness_p",
+    "controller.impedance.stiffness_o": "controller.impedance.stiffness_o",
+    "controller.impedance.damping": "controller.impedance.damping",
+    "controller.planner.force_gain": "controller.planner.force_gain",
+    "controller.planner.integral_gain": "controller.planner.integral_gain",
+    "scenario.desired_normal_forces": "controller.grasp.desired_normal_forces",
+}
+#: Scenario paths that change the per-world push profiles.
+PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw", "scenario.push_seed")
+
+
+def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
+    """A :class:`CaseStudy` with one world per variant config (all built from ``base``).
+
+    Variants may differ only in :data:`PER_WORLD_PATHS` and :data:`PUSH_PATHS`; world k then gets
+    variant k's values as per-world arrays (no rebuild, no recompile). ``keys`` (e.g. variant ids)
+    set each world's sensor-noise stream, so a variant draws the same noise alone or in any batch.
+
+    Raises:
+        ValueError: a variant differs from ``base`` in a field that cannot vary per world.
+    """
+    from wamhand_warp import config as cfgmod
+    from wamhand_warp.tasks.case_study import scenario as sc
+
+    n = len(variant_cfgs)
+    if n < 1:
+        raise ValueError("variants: expected at least one variant, got 0")
+    allowed = set(PER_WORLD_PATHS) | set(PUSH_PATHS)
+    flat_base = cfgmod.to_dict(base)
+    for i, v in enumerate(variant_cfgs):
+        diff = _diff_paths(flat_base, cfgmod.to_dict(v))
+        bad = sorted(p for p in diff if p not in allowed and not p.startswith("sim."))
+        if bad:
+            raise ValueError(f"variant {i}: {', '.join(bad)} cannot vary per world; allowed: {', '.join(sorted(allowed))}")
+    cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=n))
+    case = CaseStudy(cfg, noise_keys=keys)
+    for path, target in PER_WORLD_PATHS.items():
+        values = [cfgmod.get_path(v, path) for v in variant_cfgs]
+        if all(np.array_equal(np.asarray(x), np.asarray(cfgmod.get_path(base, path))) for x in values):
+            continue
+        case.set_world_param(target, np.asarray(values, dtype=np.float64))
+    profiles = [
+        sc.push_profile(v.scenario, v.scenario.push_seed, amplitude_scale=v.scenario.push_amplitude_scale, yaw=v.scenario.push_yaw)
+        for v in variant_cfgs
+    ]
+    case.pushes = sc.stack_profiles(profiles)
+    case.desired_forces = np.asarray([v.scenario.desired_normal_forces for v in variant_cfgs], dtype=np.float32)
+    return case
+
+
+def _diff_paths(a: dict, b: dict, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for key in set(a) | set(b):
+        path = f"{prefix}{key}"
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out |= _diff_paths(va, vb, path + ".")
+        elif va != vb:
+            out.add(path)
+    return out
+
+
+def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
+    """Run a chunk of sweep variants (``{"id", "seed", "params"}``) as one batch; metrics per variant.
+
+    Each variant is one world; its sensor noise stream is keyed by its seed (the row's ``seed``
+    column), so the noise of a variant does not depend on the chunk it falls in, and replicates with
+    other seeds draw other noise. ``success`` = held and not diverged.
+    """
+    from wamhand_warp import sweep as sw
+
+    run_base = dataclasses.replace(base, record_scene=False, record_rate_hz=min(base.record_rate_hz, 100.0))
+    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
+    case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
+    result = case.run(keep="none")
+    out = []
+    for world in result["summary"]["worlds"]:
+        metrics = {k: v for k, v in world.items() if k != "world"}
+        metrics["success"] = bool(world["held"] and not world["diverged"])
+        out.append(metrics)
+    return out
