@@ -125,8 +125,8 @@ def _pinv_from_qr(vs: mat136f, r: mat66f) -> mat76f:
         for jj in range(6):
             j = 5 - jj
             s = qt[i, j]
-            for l in range(j + 1, 6):
-                s -= p[i, l] * r[j, l]
+            for m in range(j + 1, 6):
+                s -= p[i, m] * r[j, m]
             rjj = r[j, j]
             if wp.abs(rjj) < 1.0e-20:
                 rjj = 1.0e-20  # only reachable with damping_max = 0 at an exact singularity

@@ -7,7 +7,6 @@ counterparts are the @wp.func helpers of :mod:`wamhand_warp.kernels.spatial`.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

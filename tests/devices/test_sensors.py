@@ -495,8 +495,8 @@ def test_unloaded_pad_reads_zero_on_average():
     s = Sensors(SensorCfg(), n, DEVICE, seed=11)  # default noise 0.05 N/cm^2, offset 0
     sig = make_signals(n)
     forces = []
-    for k in range(8):
-        fill(sig, time=np.full(n, 0.025 * k, np.float32))
+    for tick in range(8):
+        fill(sig, time=np.full(n, 0.025 * tick, np.float32))
         s.step(sig)
         forces.append(s.tactile_force.numpy().copy())
     f = np.stack(forces)  # (8, n, 4)

@@ -383,7 +383,6 @@ class Sensors:
 
     def reset(self) -> None:
         """Re-arm every clock (the next step samples at once), clear held outputs, tare to the offsets."""
-        import warp as wp
 
         for a in (
             self._next_time, self._last_time, self.sample_count, self.due, self.sample_time, self._sample_dt,

@@ -81,7 +81,6 @@ class EngineSignals:
 def pad_forces(signals: EngineSignals):
     """(world_count, PAD_COUNT) engine normal force per pad [N] (finger 1, finger 2, thumb, palm),
     summed over the contact slots; a host-side reduction for records and checks."""
-    import numpy as np
 
     return pad_force_sums(signals.contact_pad.numpy(), signals.contact_force_n.numpy())
 

@@ -9,7 +9,6 @@ engine's true contact forces). ``wamhand bench`` measures this; the controller t
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
