@@ -38,7 +38,7 @@ def main() -> None:
     from wamhand_warp.tools.bench import _grasp_state
 
     eng1, m, d0, tau = _grasp_state()
-    dof = np.concatenate([eng1._layout["arm_dof"], eng1._layout["hand_dof"]])
+    dof = np.concatenate([eng1.compiled.arm_dof, eng1.compiled.hand_dof])
     d = mujoco.MjData(m)
     rates = []
     for _ in range(3):

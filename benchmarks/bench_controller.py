@@ -1,13 +1,17 @@
-"""Cost of one controller tick (all kernels, all worlds) against one simulation step, same run.
+"""Cost of the controller against the physics, measured on the production loop, same run.
 
-Usage: python benchmarks/bench_controller.py [world_count] [repeats]
-Prints medians over `repeats` timings of: sim.step() (engine + sensors), an arm-loop tick, and an
-arm + hand tick (every 10 ms both loops fire), all at the given world count, CPU.
+Usage: python benchmarks/bench_controller.py [world_count] [repeats] [steps]
+
+Runs the bare scene closed by :class:`~wamhand_warp.control.controller.ArmHandController` (holding the
+palm, 5/5/10 N) on :class:`~wamhand_warp.runtime.rollout.Rollout` with ``profile=True`` (the captured
+stages behind timing proxies) ``repeats`` times for ``steps`` physics steps, and prints the medians of
+each stage's time per step: engine, sensors, servos, controller (arm loop every 2 ms, hand loop every
+10 ms, as in a run), at the given world count, CPU.
 """
 
+import os
 import statistics
 import sys
-import time
 
 import warp as wp
 
@@ -15,40 +19,31 @@ wp.config.quiet = True
 
 from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist  # noqa: E402
 from wamhand_warp.model.scene import SimCfg  # noqa: E402
-from wamhand_warp.runtime.simulation import RunCfg, Simulation  # noqa: E402
+from wamhand_warp.tasks.bare_scene import RunCfg, Simulation  # noqa: E402
 
 
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 256
-    repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 50
-    sim = Simulation(RunCfg(sim=SimCfg(world_count=n)))
-    ini = sim.engine.init
-    ctl = ArmHandController(ControllerCfg(), n, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
-    desired = DesiredWrist.hold(n, ini.palm_pose, "cpu")
-    dt = sim.engine.dt
-    for k in range(20):
-        sim.step()
-        ctl.step(sim.sensors, (k + 1) * dt, desired)
-    step_t, arm_t, both_t = [], [], []
-    t = 1.0
+    repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 5
+    steps = int(sys.argv[3]) if len(sys.argv) > 3 else 500
+    shares: dict[str, list[float]] = {}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        sim.step()
-        step_t.append(time.perf_counter() - t0)
-        t += 0.01  # both loops due
-        t0 = time.perf_counter()
-        ctl.step(sim.sensors, t, desired)
-        both_t.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        ctl.step(sim.sensors, t + 0.002, desired)  # arm only
-        arm_t.append(time.perf_counter() - t0)
-        t += 0.002
-    s, a, b = (statistics.median(x) for x in (step_t, arm_t, both_t))
-    print(f"N={n}, CPU, median of {repeats}")
-    print(f"simulation step (engine + sensors): {1e3 * s:8.3f} ms  = {1e6 * s / n:7.2f} us/world")
-    print(f"controller arm tick:                {1e3 * a:8.3f} ms  = {1e6 * a / n:7.2f} us/world ({100 * a / s:.1f} % of a step)")
-    print(f"controller arm + hand tick:         {1e3 * b:8.3f} ms  = {1e6 * b / n:7.2f} us/world ({100 * b / s:.1f} % of a step)")
-    print(f"per 1 ms step on average (arm every 2 ms, hand every 10 ms): {100 * (0.5 * a + 0.1 * (b - a)) / s:.1f} % of a step")
+        sim = Simulation(RunCfg(sim=SimCfg(world_count=n)))
+        ini = sim.engine.init
+        ctl = ArmHandController(ControllerCfg(), n, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+        sim.servos.bind(sim.engine.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+        out = sim.rollout(ctl, desired=DesiredWrist.hold(n, ini.palm_pose, "cpu")).run(steps, profile=True)
+        for stage, seconds in out["stage_s"].items():
+            shares.setdefault(stage, []).append(seconds / steps)
+        shares.setdefault("whole loop", []).append(out["wall_time_s"] / steps)
+        sim.engine.close()
+    med = {k: statistics.median(v) for k, v in shares.items()}
+    physics = med["engine"] + med["sensors"]
+    print(f"N={n}, CPU ({os.cpu_count()} cores), median of {repeats} runs of {steps} steps, per physics step:")
+    for stage in ("engine", "sensors", "servos", "controller", "whole loop"):
+        print(f"  {stage:<11} {1e3 * med[stage]:8.3f} ms = {1e6 * med[stage] / n:7.2f} us/world")
+    print(f"controller / (engine + sensors): {100 * med['controller'] / physics:.1f} %")
+    print(f"env-steps/s (whole loop): {n / med['whole loop']:,.0f}")
 
 
 if __name__ == "__main__":

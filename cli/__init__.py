@@ -15,7 +15,9 @@ import sys
 import typer
 
 # the commands register on the app in this order (the order of `wamhand --help`)
-from wamhand_warp.cli import bench, config_cmd, run, sweep, validate, view  # noqa: E402, F401, I001
+# isort: off
+from wamhand_warp.cli import run, view, sweep, bench, validate, config_cmd  # noqa: F401
+# isort: on
 from wamhand_warp.cli.app import EXIT_INTERRUPTED, app  # noqa: E402
 
 

@@ -190,7 +190,7 @@ def sweep(
     from wamhand_warp.io.figures import plot_sweep
 
     for name in spec_obj.names:
-        plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
+        plot_sweep(rows, name, out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
 
 

@@ -8,7 +8,7 @@ from wamhand_warp import config
 from wamhand_warp.control.grasp import GraspCfg
 from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
-from wamhand_warp.runtime.simulation import RunCfg
+from wamhand_warp.tasks.bare_scene import RunCfg
 
 
 def _custom_run():

@@ -5,7 +5,7 @@ Importing this package is cheap: Warp and Newton load only when a component that
 
 from pathlib import Path as _Path
 
-__version__ = "0.1.0"
+from wamhand_warp.version import __version__
 
 # kernels/, cli/ and assets/ install as wamhand_warp.kernels / .cli / .assets (package-dir mapping). Where
 # Python finds this source tree first (the repo root as working folder, Ray workers started there, a

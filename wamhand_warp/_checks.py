@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import warp as wp
+import math
 
 
 def check_array(name: str, arr, shape: tuple[int, ...], dtype, device=None) -> None:
     """Raise TypeError for a non-array or a wrong dtype, ValueError for a wrong shape (or, when
     ``device`` is given, another device), naming ``name``."""
+    import warp as wp  # here, not at module level: config classes import this module and stay light
+
     if not isinstance(arr, wp.array):
         raise TypeError(f"{name}: expected a wp.array, got {type(arr).__name__}")
     if arr.dtype != dtype:
@@ -17,3 +19,22 @@ def check_array(name: str, arr, shape: tuple[int, ...], dtype, device=None) -> N
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
     if device is not None and arr.device != device:
         raise ValueError(f"{name}: expected device {device}, got {arr.device}")
+
+
+def check_scalar(name: str, value, rule: str) -> None:
+    """A finite number; ``rule`` ">0" or ">=0" bounds it (anything else: finite only)."""
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    if rule == ">0" and not v > 0.0:
+        raise ValueError(f"{name}: expected > 0, got {value!r}")
+    if rule == ">=0" and not v >= 0.0:
+        raise ValueError(f"{name}: expected >= 0, got {value!r}")
+
+
+def check_tuple(name: str, value, length: int, rule: str) -> None:
+    """A sequence of ``length`` numbers, each passing :func:`check_scalar` with ``rule``."""
+    if len(value) != length:
+        raise ValueError(f"{name}: expected length {length}, got {len(value)}")
+    for i, v in enumerate(value):
+        check_scalar(f"{name}[{i}]", v, rule)

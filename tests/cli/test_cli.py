@@ -10,11 +10,25 @@ from wamhand_warp.cli import app
 runner = CliRunner()
 
 
-def test_help_lists_commands():
-    """List run and bench in --help."""
-    result = runner.invoke(app, ["--help"])
+COMMANDS = ("run", "view", "sweep", "bench", "validate", "version", "config")
+
+
+def test_help_lists_every_command_once_with_its_summary():
+    """List each command in --help's command table, in order, each with the first line of its docstring."""
+    import typer.main
+
+    group = typer.main.get_command(app)
+    assert list(group.commands) == list(COMMANDS)  # registered, in this order
+    result = runner.invoke(app, ["--help"], terminal_width=200)
     assert result.exit_code == 0
-    assert "run" in result.output and "bench" in result.output
+    rows = [ln.strip("│ ").split(None, 1) for ln in result.output.splitlines() if ln.startswith("│ ")]
+    listed = [r[0] for r in rows if r and r[0] in COMMANDS]
+    assert listed == list(COMMANDS)
+    for name in COMMANDS:  # a command row carries its own summary, not another's
+        cmd = group.commands[name]
+        summary = (cmd.help or cmd.short_help or "").strip().split("\n")[0].split(".")[0]
+        row = next(r for r in rows if r and r[0] == name)
+        assert summary and summary[:25] in row[1]
 
 
 def test_help_does_not_import_warp_or_newton(tmp_path):
@@ -34,10 +48,3 @@ def test_bad_input_is_one_line_and_exit_2():
         assert result.exit_code == 2
         lines = [ln for ln in result.output.splitlines() if ln.strip()]
         assert len(lines) == 1 and field in lines[0] and "Traceback" not in result.output
-
-
-def test_validate_is_listed():
-    """Offer the validate, sweep and view commands."""
-    result = runner.invoke(app, ["--help"])
-    for name in ("validate", "sweep", "view"):
-        assert name in result.output

@@ -25,7 +25,9 @@ MAX_NORMAL_ERROR_DEG = 5.0  # measured 2.6, 2.9, 3.0 deg
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():
     """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 10 %, no slip."""
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.engines.signals import pad_force_sums
+    from wamhand_warp.runtime.rollout import BlockRecorder
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
 
     duration = 5.0
     sim = Simulation(RunCfg(duration=duration))
@@ -36,16 +38,14 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-    slip = 0.0
-    forces = []
+    rec = BlockRecorder({"palm_pose": s.palm_pose, "object_pose": s.object_pose, "contact_pad": s.contact_pad,
+                         "contact_force_n": s.contact_force_n}, 100)  # fmt: skip
     steps = int(round(duration / eng.dt))
-    for k in range(steps):
-        sim.step()
-        ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        if (k + 1) % 100 == 0:
-            p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-            slip = max(slip, float(np.linalg.norm(p - p0)))
-            forces.append(sim.true_pad_forces()[0, :3])
+    sim.rollout(ctl, desired=desired, recorders=[rec]).run(steps)  # the production loop, captured stages
+    r = rec.result()
+    p, _ = object_in_palm(r["palm_pose"][:, 0], r["object_pose"][:, 0])
+    slip = float(np.linalg.norm(p - p0[0], axis=-1).max())
+    forces = pad_force_sums(r["contact_pad"], r["contact_force_n"])[:, 0, :3]
     assert ctl.arm_ticks == steps // 2 + 1 and ctl.hand_ticks == steps // 10 + 1  # first tick at t = dt
     final = np.mean(forces[-5:], axis=0)  # last 0.5 s
     np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.10)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.model import robot
 from wamhand_warp.tasks.case_study.scenario import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.model.scene import SceneCfg, SimCfg
@@ -19,7 +20,7 @@ class _Held:
         self.servos = JointServos(engine.world_count, ini.hand_q, ini.arm_q, ini.hand_q_ref,
                                   torqueswitch=engine.scene_cfg.torqueswitch, device=engine.device)
         self.servos.bind(engine.signals)
-        engine.bind_inputs(self.servos.tau)
+        engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=engine.inputs.handle_wrench))
 
     def step(self):
         self.servos.step()
@@ -35,7 +36,7 @@ class _Held:
 
 
 def _engine(scene=None, **sim):
-    from wamhand_warp.engines.newton import make_engine
+    from wamhand_warp.engines.factory import make_engine
 
     return _Held(make_engine(scene or SceneCfg(), SimCfg(**sim)))
 

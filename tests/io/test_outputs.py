@@ -111,15 +111,24 @@ def test_write_figures_skips_missing_data(tmp_path):
 
 
 def test_plot_sweep_discrete_and_continuous(tmp_path):
+    """Group discrete values and bin continuous ones with the table's rate_table; draw each."""
+    from wamhand_warp.sweep.analysis import failure_table, rate_table, wilson_interval
+
     rng = np.random.default_rng(1)
-    discrete = [{"friction": f, "success": bool(rng.random() < f)} for f in (0.2, 0.4, 0.8) for _ in range(10)]
-    rates = figures.sweep_rates(discrete, "friction")
+    discrete = [{"id": i, "param.friction": f, "success": bool(rng.random() < f), "diverged": False}
+                for i, f in enumerate(np.repeat([0.2, 0.4, 0.8], 10))]  # fmt: skip
+    rates = rate_table(discrete, "friction")
     assert [r[3] for r in rates] == [10, 10, 10]
-    cont = [{"mass": float(m), "success": bool(m < 0.5)} for m in rng.uniform(0.1, 1.0, 60)]
-    rates = figures.sweep_rates(cont, "mass", bins=6)
+    for label, x, ok, n in rates:  # the figure's numbers are the printed table's
+        assert f"{label:<22} {n:>6} {n - ok:>7}" in failure_table(discrete)
+        assert ok == sum(r["success"] for r in discrete if r["param.friction"] == x)
+    cont = [{"id": i, "param.mass": float(m), "success": bool(m < 0.5)} for i, m in enumerate(rng.uniform(0.1, 1.0, 60))]
+    rates = rate_table(cont, "mass", bins=6)
     assert 1 <= len(rates) <= 6 and sum(r[3] for r in rates) == 60
     assert rates[0][2] / rates[0][3] == 1.0 and rates[-1][2] == 0
-    for rows, name in ((discrete, "friction"), (cont, "mass"), ([{"x": 1}], "x")):
+    lo, hi = wilson_interval(5, 10)  # p = 0.5, n = 10: 0.237 .. 0.763
+    assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+    for rows, name in ((discrete, "friction"), (cont, "mass"), ([{"param.x": 1.0, "success": True}], "x")):
         out = figures.plot_sweep(rows, name, tmp_path / f"sweep_{name}.png")
         _png_size(out)
         assert out.stat().st_size > 5_000

@@ -9,7 +9,7 @@ import pytest
 
 from wamhand_warp import sweep
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
-from wamhand_warp.runtime.simulation import RunCfg
+from wamhand_warp.tasks.bare_scene import RunCfg
 from wamhand_warp.sweep import SweepSpec
 
 
@@ -130,7 +130,7 @@ def test_chunked_run_resumes_after_a_failure(tmp_path):
 
     with pytest.raises(RuntimeError, match="chunk 2"):
         sweep.run_sweep(spec, tmp_path, failing, chunk_size=5)
-    ext = "parquet" if sweep.HAVE_ARROW else "csv"
+    ext = "parquet" if sweep.storage.HAVE_ARROW else "csv"
     assert sorted(os.listdir(tmp_path / "chunks")) == [f"chunk_00000.{ext}", f"chunk_00001.{ext}"]
     assert not (tmp_path / f"results.{ext}").exists()
     meta = json.loads((tmp_path / "sweep.json").read_text())

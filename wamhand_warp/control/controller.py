@@ -49,7 +49,7 @@ from wamhand_warp.control.grasp import GraspCfg, GraspModel
 from wamhand_warp.control.hand_model import HandModel, HandModelCfg
 from wamhand_warp.control.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.control.planner import FingerPlanner, FingerPlannerCfg
-from wamhand_warp.tasks.case_study.scenario import matrix_to_quat
+from wamhand_warp.control.desired import DesiredWrist  # noqa: F401  (part of this module's API)
 from wamhand_warp.runtime.capture import capturing
 from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
@@ -144,50 +144,6 @@ class ControllerCfg:
             dt, rate = getattr(self, name).dt, getattr(self, rate_name)
             if not _period_matches(rate, dt):
                 raise ValueError(f"{name}.dt: expected 1/{rate_name} = {1.0 / rate:g} s, got {dt!r}")
-
-
-# --------------------------------------------------------------------------------------------------
-# desired trajectory
-# --------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class DesiredWrist:
-    """Desired (offline) wrist trajectory of W per world, world frame; overwrite in place to move it.
-
-    Attributes:
-        p_d: (world_count,) vec3 [m]; q_d: (world_count,) quat (x, y, z, w);
-        v_d: (world_count, 6) [m/s; rad/s]; a_d: (world_count, 6) [m/s^2; rad/s^2].
-    """
-
-    p_d: wp.array
-    q_d: wp.array
-    v_d: wp.array
-    a_d: wp.array
-
-    @classmethod
-    def hold(cls, world_count: int, pose, device=None) -> "DesiredWrist":
-        """A constant pose hold: ``pose`` a (4, 4) homogeneous matrix or (7,) [p, quat xyzw] (all worlds),
-        or (world_count, 4, 4) / (world_count, 7) per world; zero twist and acceleration."""
-        a = np.asarray(pose, dtype=np.float64)
-        if a.shape in ((4, 4), (7,)):
-            a = np.broadcast_to(a, (world_count, *a.shape))
-        if a.shape == (world_count, 4, 4):
-            p = a[:, :3, 3]
-            q = matrix_to_quat(a[:, :3, :3])
-        elif a.shape == (world_count, 7):
-            p, q = a[:, :3], a[:, 3:] / np.linalg.norm(a[:, 3:], axis=1, keepdims=True)
-        else:
-            raise ValueError(f"pose: expected (4, 4), (7,), ({world_count}, 4, 4) or ({world_count}, 7), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("pose: expected finite values")
-        d = wp.get_device(device)
-        return cls(
-            p_d=wp.array(p.astype(np.float32), dtype=wp.vec3, device=d),
-            q_d=wp.array(q.astype(np.float32), dtype=wp.quat, device=d),
-            v_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
-            a_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
-        )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -309,7 +265,7 @@ class ArmHandController:
         self.arm_q_ref = self.clik.arm_q_ref
         self.arm_qd_ref = self.clik.arm_qd_ref
         self.hand_q_ref = z((w, robot.HAND_DOF_COUNT))
-        #: Shared clock (world_count,) [s] (the engine's time), bound with :meth:`bind_clock`.
+        #: Shared clock (world_count,) [s] (the engine's time), bound with :meth:`bind`.
         self._clock: wp.array | None = None
         self._replays: dict[str, object] = {}
         self._bound_to = None
@@ -525,7 +481,7 @@ class ArmHandController:
             self._next_hand = _advance(self._next_hand, self._hand_period, t)
             self.hand_ticks += 1
 
-    def bind_clock(self, time: wp.array) -> None:
+    def bind(self, time: wp.array) -> None:
         """Read the current time from ``time`` (world_count,) [s] (e.g. the engine's signals) instead of
         the host float: the loops' launches are then recorded once and replayed (no argument packing,
         no host write per tick)."""

@@ -31,43 +31,20 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from wamhand_warp._checks import check_scalar, check_tuple
 from wamhand_warp.model import robot
 from wamhand_warp.engines.signals import PAD_COUNT, PAD_FINGER1, PAD_PALM, PAD_THUMB, EngineSignals
 from wamhand_warp.model.tactile import CELL_COUNT
 
-#: Motor-to-joint drive ratio |N| per arm joint (libbarrett j2mp diagonal; J5/J6 9.7).
-ARM_DRIVE_RATIO = (42.0, 28.25, 28.25, 18.0, 9.7, 9.7, 14.93)
-#: Motor-to-joint ratio per hand joint, order robot.HAND_JOINT_NAMES: spread 17.5, inner 125, outer 375.
-HAND_DRIVE_RATIO = (17.5, 125.0, 375.0, 17.5, 125.0, 375.0, 125.0, 375.0)
-#: Counts per motor revolution of the arm and hand motor encoders.
-ENCODER_COUNTS = 4096
-#: One encoder count at the joint [rad].
-ARM_ENCODER_RESOLUTION = tuple(2.0 * math.pi / (ENCODER_COUNTS * n) for n in ARM_DRIVE_RATIO)
-HAND_ENCODER_RESOLUTION = tuple(2.0 * math.pi / (ENCODER_COUNTS * n) for n in HAND_DRIVE_RATIO)
-#: Tactile read-out: 12-bit value / 256 [N/cm^2].
-TACTILE_RESOLUTION = 1.0 / 256.0
-TACTILE_FULL_SCALE = 4095.0 / 256.0
+# Encoder and tactile read-out resolutions: published numbers, in model.robot.
+from wamhand_warp.model.robot import (  # noqa: E402, F401
+    ARM_DRIVE_RATIO, ARM_ENCODER_RESOLUTION, ENCODER_COUNTS, HAND_DRIVE_RATIO, HAND_ENCODER_RESOLUTION,
+    TACTILE_FULL_SCALE, TACTILE_RESOLUTION,
+)
 
 #: Clock columns of Sensors.sample_time / sample_count / due (also the noise stream ids).
 CLOCK_ARM, CLOCK_HAND, CLOCK_FT, CLOCK_TACTILE = 0, 1, 2, 3
 CLOCK_COUNT = 4
-
-
-def _check_scalar(name: str, value, rule: str) -> None:
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}")
-    if rule == ">0" and not v > 0.0:
-        raise ValueError(f"{name}: expected > 0, got {value!r}")
-    if rule == ">=0" and not v >= 0.0:
-        raise ValueError(f"{name}: expected >= 0, got {value!r}")
-
-
-def _check_tuple(name: str, value, length: int, rule: str) -> None:
-    if len(value) != length:
-        raise ValueError(f"{name}: expected length {length}, got {len(value)}")
-    for i, v in enumerate(value):
-        _check_scalar(f"{name}[{i}]", v, rule)
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -130,9 +107,9 @@ class SensorCfg:
 
     def __post_init__(self) -> None:
         for name in ("arm_encoder_rate_hz", "hand_encoder_rate_hz", "ft_rate_hz", "tactile_rate_hz"):
-            _check_scalar(name, getattr(self, name), ">0")
-        _check_tuple("arm_encoder_resolution_rad", self.arm_encoder_resolution_rad, robot.ARM_DOF_COUNT, ">0")
-        _check_tuple(
+            check_scalar(name, getattr(self, name), ">0")
+        check_tuple("arm_encoder_resolution_rad", self.arm_encoder_resolution_rad, robot.ARM_DOF_COUNT, ">0")
+        check_tuple(
             "hand_encoder_resolution_rad", self.hand_encoder_resolution_rad, robot.HAND_DOF_COUNT, ">0"
         )
         for name in (
@@ -145,19 +122,19 @@ class SensorCfg:
             "tactile_contact_threshold_finger_n",
             "tactile_contact_threshold_palm_n",
         ):
-            _check_scalar(name, getattr(self, name), ">=0")
-        _check_tuple("ft_bias", self.ft_bias, 6, "finite")
-        _check_tuple("ft_noise_sigma", self.ft_noise_sigma, 6, ">=0")
-        _check_tuple("ft_range", self.ft_range, 6, ">0")
-        _check_tuple("ft_resolution", self.ft_resolution, 6, ">0")
-        _check_scalar("tactile_offset_n_cm2", self.tactile_offset_n_cm2, "finite")
+            check_scalar(name, getattr(self, name), ">=0")
+        check_tuple("ft_bias", self.ft_bias, 6, "finite")
+        check_tuple("ft_noise_sigma", self.ft_noise_sigma, 6, ">=0")
+        check_tuple("ft_range", self.ft_range, 6, ">0")
+        check_tuple("ft_resolution", self.ft_resolution, 6, ">0")
+        check_scalar("tactile_offset_n_cm2", self.tactile_offset_n_cm2, "finite")
         for name in (
             "tactile_resolution_n_cm2",
             "tactile_range_n_cm2",
             "tactile_spread_sigma_finger_m",
             "tactile_spread_sigma_palm_m",
         ):
-            _check_scalar(name, getattr(self, name), ">0")
+            check_scalar(name, getattr(self, name), ">0")
 
 
 @dataclass

@@ -11,11 +11,13 @@ step writes the engine seam (:class:`~wamhand_warp.engines.signals.EngineSignals
 float32 Warp arrays; nothing loops over worlds or contacts in Python.
 
 A world's trajectory depends only on its own model and inputs: it is the same alone, at any place
-in any batch, and with any thread count, bit for bit (``tests/test_mujoco_batch.py``).
+in any batch, and with any thread count, bit for bit (``tests/engines/test_engine.py``).
 
 The joint servos (:class:`~wamhand_warp.devices.servos.JointServos`) are a stage of the loop; this engine
-reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the push wrench ``(world_count,
-6)`` through pointers bound once (:meth:`bind_inputs`).
+reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the handle wrench ``(world_count,
+6)``, always applied, through pointers bound once (:meth:`MujocoBatchEngine.bind`,
+:class:`~wamhand_warp.engines.base.EngineInputs`). Of Newton it reads only the public
+:class:`~wamhand_warp.engines.base.CompiledScene`.
 
 The library is compiled at first use with the system C compiler against the mujoco wheel's headers
 and ``libmujoco`` and cached under ``$WAMHAND_CACHE`` (default ``~/.cache/wamhand_warp``), keyed by
@@ -40,11 +42,11 @@ import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
+from wamhand_warp.engines.base import NOSLIP_ITERATIONS, WORLD_PARAMS, CompiledScene, EngineInputs, check_world_param
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _ABI = 3
-_FLAG_PUSH = 1
-from wamhand_warp.engines.newton import WORLD_PARAMS  # noqa: E402  (one list for both engines)
+_FLAG_PUSH = 1  # the handle wrench is applied (always: a stage that does not push leaves it at zero)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -164,7 +166,7 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-        from wamhand_warp.engines.newton import NOSLIP_ITERATIONS, NewtonEngine
+        from wamhand_warp.engines.newton import NewtonEngine
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
@@ -175,15 +177,15 @@ class MujocoBatchEngine:
         self.dt = float(sim.dt)
         # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam.
         one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
-        self._newton = one
-        self.init: InitialConfiguration = one.init
-        self.body_names = one.body_names
-        solver = one.solver
-        base = solver.mj_model
+        #: The compiled one-world scene this engine steps copies of (public fields only).
+        self.compiled: CompiledScene = one.compiled_scene()
+        self.init: InitialConfiguration = self.compiled.init
+        self.body_names = self.compiled.body_names
+        base = self.compiled.mj_model
         base.opt.timestep = self.dt
         base.opt.noslip_iterations = NOSLIP_ITERATIONS
         self._base_model = base
-        layout = _layout(one, base)
+        layout = _layout(self.compiled)
         self._layout = layout
         self._mj = mujoco
         self.models = [copy.copy(base) for _ in range(w)]  # one MjModel per world (a deep copy)
@@ -192,11 +194,10 @@ class MujocoBatchEngine:
         self.thread_count = max(1, min(threads, w))
 
         self.signals = EngineSignals.allocate(w, self.device)
-        self.tau = wp.zeros((w, 15), dtype=wp.float32, device=self.device)
-        self.object_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.device)
+        self.inputs = EngineInputs(wp.zeros((w, 15), dtype=wp.float32, device=self.device),
+                                   wp.zeros((w, 6), dtype=wp.float32, device=self.device))
         self.status = wp.zeros(w, dtype=wp.int32, device=self.device)
         self.body_pose = wp.zeros((w, len(self.body_names)), dtype=wp.transform, device=self.device)
-        self._push_active = False
         self._geom_ids = None
         self.steps = 0
         self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
@@ -206,23 +207,19 @@ class MujocoBatchEngine:
         self._model_ptrs = (ctypes.c_void_p * w)(*[m._address for m in self.models])
         self._data_ptrs = (ctypes.c_void_p * w)(*[d._address for d in self.datas])
         self._handle = self._lib.wh_create(w, self._model_ptrs, self._data_ptrs, self.thread_count)
-        self.bind_inputs(self.tau, self.object_wrench)
+        self.bind(self.inputs)
         self.reset()
 
     # ------------------------------------------------------------------------------------------
-    def bind_inputs(self, tau: wp.array, push: wp.array | None = None) -> None:
-        """Read the joint torques ``tau`` (world_count, 15) [arm 7, hand 8] and the push ``push``
-        (world_count, 6) from these arrays at every step (float32, CPU, contiguous; kept alive here)."""
-        for name, arr, cols in (("tau", tau, 15), ("push", push, 6)):
-            if arr is None:
-                continue
+    def bind(self, inputs: EngineInputs) -> None:
+        """Read the servo torques (world_count, 15) [arm 7, hand 8] and the handle wrench (world_count, 6)
+        from these arrays at every step (float32, CPU, contiguous; kept alive here)."""
+        for name, arr, cols in (("servo_torque", inputs.servo_torque, 15), ("handle_wrench", inputs.handle_wrench, 6)):
             if arr.device != self.device or arr.dtype != wp.float32 or arr.shape != (self.world_count, cols):
                 raise ValueError(f"{name}: expected a float32 cpu array ({self.world_count}, {cols}), got {arr.dtype} {arr.shape} on {arr.device}")
             if not arr.is_contiguous:
                 raise ValueError(f"{name}: expected a contiguous array")
-        self.tau = tau
-        if push is not None:
-            self.object_wrench = push
+        self.inputs = inputs
         self._io = self._make_io()
         self._lib.wh_set_io(self._handle, ctypes.byref(self._io))
 
@@ -240,7 +237,7 @@ class MujocoBatchEngine:
         io.bodies = self._bodies.ctypes.data
         io.geom_role = self._roles.ctypes.data
         io.max_contacts = MAX_CONTACTS
-        io.tau, io.push = self.tau.ptr, self.object_wrench.ptr
+        io.tau, io.push = self.inputs.servo_torque.ptr, self.inputs.handle_wrench.ptr
         for name in ("time", "arm_q", "arm_qd", "hand_q", "hand_qd", "contact_count", "contact_pad", "contact_point",
                      "contact_normal", "contact_force_n", "contact_force_t", "pad_pose", "wrist_wrench", "sensor_pose",
                      "palm_pose", "object_pose", "object_twist", "env_force"):  # fmt: skip
@@ -287,9 +284,8 @@ class MujocoBatchEngine:
             q[lay["obj_qpos"] : lay["obj_qpos"] + 7] = [*o[:3, 3], qw, x, y, z]
             d.qpos[:] = q
         self.status.zero_()
-        self.tau.zero_()
-        self.object_wrench.zero_()
-        self._push_active = False
+        self.inputs.servo_torque.zero_()
+        self.inputs.handle_wrench.zero_()
         self.steps = 0
         self._lib.wh_refresh(self._handle)
 
@@ -309,8 +305,6 @@ class MujocoBatchEngine:
         Raises:
             ValueError: unknown name, wrong length, or a value out of range.
         """
-        from wamhand_warp.engines.newton import check_world_param
-
         values = check_world_param(name, values, self.world_count)
         # Newton compiles its float32 model: per-world values are rounded the same way, so a value equal
         # to the compiled one leaves that world's model untouched (bit for bit)
@@ -357,47 +351,18 @@ class MujocoBatchEngine:
         raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
 
     # ------------------------------------------------------------------------------------------
-    def set_object_wrench(self, wrench: wp.array | None = None) -> None:
-        """Apply the push array (bound with :meth:`bind_inputs`, or copied from ``wrench``) from now on."""
-        if wrench is not None and wrench is not self.object_wrench:
-            wp.copy(self.object_wrench, wrench)
-        self._push_active = True
-
     def step(self) -> int:
-        """Advance every world by ``dt`` (servo torques and push read from the bound arrays); returns
-        the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
-        flags = _FLAG_PUSH if self._push_active else 0
+        """Advance every world by ``dt`` (servo torques and handle wrench read from the bound arrays);
+        returns the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
         self.steps += 1
-        return self._lib.wh_step(self._handle, flags)
+        return self._lib.wh_step(self._handle, _FLAG_PUSH)
 
 
-def _layout(one, m) -> dict:
-    """MuJoCo indices of the seam's joints, bodies and geoms, from a one-world Newton engine."""
-    solver = one.solver
-    body_map = solver.mjc_body_to_newton.numpy().reshape(-1)[: m.nbody]
-    to_mj_body = {int(b): i for i, b in enumerate(body_map) if b >= 0}
-    geom_map = solver.mjc_geom_to_newton_shape.numpy().reshape(-1)[: m.ngeom]
-    geom_role = np.where(geom_map >= 0, one._shape_role[np.maximum(geom_map, 0)], -1).astype(np.int32)
-    jnt_map = solver.mjc_jnt_to_newton_jnt.numpy().reshape(-1)[: m.njnt]
-    newton_q_start = one.model.joint_q_start.numpy()
-    q_to_mj = {int(newton_q_start[jnt_map[j]]): (int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)}
-    from wamhand_warp.engines.newton import ROLE_ENV, ROLE_OBJECT
-
-    table = int(one._table_shape[0])
-    table_geom = [g for g in range(m.ngeom) if int(geom_map[g]) == table]
+def _layout(c: CompiledScene) -> dict:
+    """The MuJoCo indices of the seam as the native library's io block takes them."""
     return {
-        "arm_qpos": np.array([q_to_mj[int(i)][0] for i in one._arm_qi[0]]),
-        "arm_dof": np.array([q_to_mj[int(i)][1] for i in one._arm_qi[0]]),
-        "hand_qpos": np.array([q_to_mj[int(i)][0] for i in one._hand_qi[0]]),
-        "hand_dof": np.array([q_to_mj[int(i)][1] for i in one._hand_qi[0]]),
-        "obj_qpos": q_to_mj[int(one._obj_qi[0, 0])][0],
-        "obj_dof": q_to_mj[int(one._obj_qi[0, 0])][1],
-        "palm": to_mj_body[int(one._palm_body[0])],
-        "obj": to_mj_body[int(one._object_body[0])],
-        "pads": np.array([to_mj_body[int(b)] for b in one._pad_body[0]]),
-        "bodies": np.array([to_mj_body.get(int(b), -1) for b in one._world_bodies[0]]),
-        "geom_role": geom_role,
-        "object_geoms": np.nonzero(geom_role == ROLE_OBJECT)[0],
-        "env_geoms": np.nonzero(geom_role == ROLE_ENV)[0],
-        "table_geom": table_geom[0] if table_geom else -1,
-    }
+        "arm_qpos": c.arm_qpos, "arm_dof": c.arm_dof, "hand_qpos": c.hand_qpos, "hand_dof": c.hand_dof,
+        "obj_qpos": c.obj_qpos, "obj_dof": c.obj_dof, "palm": c.palm_body, "obj": c.obj_body,
+        "pads": c.pad_bodies, "bodies": c.bodies, "geom_role": c.geom_role,
+        "object_geoms": c.object_geoms, "env_geoms": c.env_geoms, "table_geom": c.table_geom,
+    }  # fmt: skip

@@ -2,13 +2,14 @@
 
 Everything Newton-specific lives here. After each :meth:`NewtonEngine.step` the engine fills
 :attr:`NewtonEngine.signals` (:class:`~wamhand_warp.engines.signals.EngineSignals`); the rest of the code sees
-nothing else. Actuation goes in through :meth:`set_references` (joint references for the low-level
-servos) and :meth:`set_object_wrench` (the person's push on the handle).
+nothing else. Its inputs are the arrays bound with :meth:`NewtonEngine.bind`
+(:class:`~wamhand_warp.engines.base.EngineInputs`: the servo torques and the handle wrench, both read at
+every step). The interface is :class:`~wamhand_warp.engines.base.Engine`.
 
 Solver (measured on this scene, see README "Engine choice"): Newton's MuJoCo family. One world on
-the CPU runs MuJoCo C (``SolverMuJoCo(use_mujoco_cpu=True)``; by default its compiled model is stepped
-directly, :mod:`wamhand_warp.mujoco_fast`, which removes ~1 ms of Python glue per step); batches, and
-any CUDA device, run mujoco_warp. Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
+the CPU ("mujoco_cpu") runs MuJoCo C through ``SolverMuJoCo(use_mujoco_cpu=True)``; batches, and any
+CUDA device, run mujoco_warp ("mujoco_warp"). :meth:`NewtonEngine.compiled_scene` gives the compiled
+one-world model that :mod:`wamhand_warp.engines.mujoco_c` steps (the CPU default). Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
 Newton solver), so a variant gives the same physics alone and in a batch, up to float32 vs float64.
 
 Per-world parameters (object mass, friction, table height) are Newton model arrays changed in place
@@ -22,30 +23,12 @@ import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
+from wamhand_warp.engines.base import (
+    CONTACT_GAP, NOSLIP_ITERATIONS, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
+    EngineInputs, check_world_param,
+)
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 from wamhand_warp.spatial import matrix_to_quat
-
-WORLD_PARAMS = ("object_mass", "friction", "table_height")
-CONTACT_GAP = 0.002
-NOSLIP_ITERATIONS = 5
-
-ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
-
-
-def check_world_param(name: str, values, world_count: int) -> np.ndarray:
-    """Validate a per-world physical parameter: a known name, one finite value > 0 per world.
-
-    Raises:
-        ValueError: unknown name, wrong length, or a value out of range.
-    """
-    values = np.asarray(values, dtype=np.float64).reshape(-1)
-    if name not in WORLD_PARAMS:
-        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
-    if values.shape[0] != world_count:
-        raise ValueError(f"{name}: expected {world_count} values (one per world), got {values.shape[0]}")
-    if not np.all(np.isfinite(values)) or np.any(values <= 0):
-        raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
-    return values
 
 
 class NewtonEngine:
@@ -53,7 +36,7 @@ class NewtonEngine:
 
     def __init__(self, scene: SceneCfg, sim: SimCfg, *, compile_only: bool = False):
         """``compile_only``: build and compile the model (and the index tables) only, no stepping
-        state (what :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` takes from Newton)."""
+        state (what :meth:`compiled_scene` needs)."""
         import newton
 
         self.scene_cfg = scene
@@ -111,10 +94,10 @@ class NewtonEngine:
 
         self.signals = EngineSignals.allocate(self.world_count, self.device)
         self.sensor_in_palm = wp.transform_identity()
-        #: Inputs read at every step (bind others with :meth:`bind_inputs`): joint torques (W, 15)
-        #: [arm 7, hand 8] from :class:`~wamhand_warp.devices.servos.JointServos`, push (W, 6) on the object.
-        self.tau = wp.zeros((self.world_count, 15), dtype=wp.float32, device=self.device)
-        self.object_wrench = wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device)
+        #: Inputs read at every step (bind others with :meth:`bind`): servo torques (W, 15) [arm 7, hand 8]
+        #: from :class:`~wamhand_warp.devices.servos.JointServos`, handle wrench (W, 6) on the object.
+        self.inputs = EngineInputs(wp.zeros((self.world_count, 15), dtype=wp.float32, device=self.device),
+                                   wp.zeros((self.world_count, 6), dtype=wp.float32, device=self.device))
         self.steps = 0
         self._gather()
 
@@ -242,10 +225,35 @@ class NewtonEngine:
         newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0)
         self.signals.time.zero_()
         self.steps = 0
-        self._push_active = False
-        self.object_wrench.zero_()
-        self.tau.zero_()
+        self.inputs.handle_wrench.zero_()
+        self.inputs.servo_torque.zero_()
         self._gather()
+
+    def compiled_scene(self) -> CompiledScene:
+        """World 0 of this engine's model as MuJoCo compiles it, with the seam's MuJoCo indices (needs
+        a MuJoCo C solver: "mujoco_cpu" or ``compile_only``)."""
+        m = self.solver.mj_model
+        body_map = self.solver.mjc_body_to_newton.numpy().reshape(-1)[: m.nbody]
+        to_mj_body = {int(b): i for i, b in enumerate(body_map) if b >= 0}
+        geom_map = self.solver.mjc_geom_to_newton_shape.numpy().reshape(-1)[: m.ngeom]
+        geom_role = np.where(geom_map >= 0, self._shape_role[np.maximum(geom_map, 0)], -1).astype(np.int32)
+        jnt_map = self.solver.mjc_jnt_to_newton_jnt.numpy().reshape(-1)[: m.njnt]
+        newton_q_start = self.model.joint_q_start.numpy()
+        q_to_mj = {int(newton_q_start[jnt_map[j]]): (int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)}
+        table_geom = [g for g in range(m.ngeom) if int(geom_map[g]) == int(self._table_shape[0])]
+        obj = q_to_mj[int(self._obj_qi[0, 0])]
+        return CompiledScene(
+            mj_model=m, init=self.init, body_names=self.body_names,
+            arm_qpos=np.array([q_to_mj[int(i)][0] for i in self._arm_qi[0]]),
+            arm_dof=np.array([q_to_mj[int(i)][1] for i in self._arm_qi[0]]),
+            hand_qpos=np.array([q_to_mj[int(i)][0] for i in self._hand_qi[0]]),
+            hand_dof=np.array([q_to_mj[int(i)][1] for i in self._hand_qi[0]]),
+            obj_qpos=obj[0], obj_dof=obj[1],
+            palm_body=to_mj_body[int(self._palm_body[0])], obj_body=to_mj_body[int(self._object_body[0])],
+            pad_bodies=np.array([to_mj_body[int(b)] for b in self._pad_body[0]]),
+            bodies=np.array([to_mj_body.get(int(b), -1) for b in self._world_bodies[0]]),
+            geom_role=geom_role, table_geom=table_geom[0] if table_geom else -1,
+        )  # fmt: skip
 
     def body_poses(self) -> np.ndarray:
         """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (a host copy,
@@ -312,14 +320,13 @@ class NewtonEngine:
     # ------------------------------------------------------------------------------------------
     # stepping
     # ------------------------------------------------------------------------------------------
-    def bind_inputs(self, tau: wp.array, push: wp.array | None = None) -> None:
-        """Read the joint torques ``tau`` (world_count, 15) and the push ``push`` (world_count, 6) from
-        these arrays at every step."""
-        if tau.shape != (self.world_count, 15):
-            raise ValueError(f"tau: expected ({self.world_count}, 15), got {tau.shape}")
-        self.tau = tau
-        if push is not None:
-            self.object_wrench = push
+    def bind(self, inputs: EngineInputs) -> None:
+        """Read the servo torques (world_count, 15) and the handle wrench (world_count, 6) from these
+        arrays at every step."""
+        for name, arr, cols in (("servo_torque", inputs.servo_torque, 15), ("handle_wrench", inputs.handle_wrench, 6)):
+            if arr.shape != (self.world_count, cols):
+                raise ValueError(f"{name}: expected ({self.world_count}, {cols}), got {arr.shape}")
+        self.inputs = inputs
 
     def step(self) -> int:
         """Advance every world by one time step ``dt`` and refresh :attr:`signals`; returns 0 (a
@@ -327,28 +334,18 @@ class NewtonEngine:
         from wamhand_warp.kernels import servo
 
         wp.launch(servo._scatter_joint_torque_kernel, dim=(self.world_count, 15),
-                  inputs=[self.arm_qd_index, self.hand_qd_index, self.tau], outputs=[self.control.joint_f],
+                  inputs=[self.arm_qd_index, self.hand_qd_index, self.inputs.servo_torque], outputs=[self.control.joint_f],
                   device=self.device)  # fmt: skip
         self.state_0.clear_forces()
-        if self._push_active:
-            from wamhand_warp.kernels import engine_io
+        from wamhand_warp.kernels import engine_io
 
-            wp.launch(engine_io._apply_object_wrench_kernel, dim=self.world_count,
-                      inputs=[self.object_body, self.object_wrench], outputs=[self.state_0.body_f], device=self.device)  # fmt: skip
+        wp.launch(engine_io._apply_object_wrench_kernel, dim=self.world_count,
+                  inputs=[self.object_body, self.inputs.handle_wrench], outputs=[self.state_0.body_f], device=self.device)  # fmt: skip
         self.solver.step(self.state_0, self.state_1, self.control, self.contacts, self.dt, observables=self.observables)
         self.state_0, self.state_1 = self.state_1, self.state_0
         self.steps += 1
         self._gather()
         return 0
-
-    _push_active = False
-
-    def set_object_wrench(self, wrench: wp.array | None = None) -> None:
-        """Apply the bound push array (or a copy of ``wrench`` (world_count, 6) [N, N m], world frame,
-        about the object COM) from now on."""
-        if wrench is not None and wrench is not self.object_wrench:
-            wp.copy(self.object_wrench, wrench)
-        self._push_active = True
 
     def close(self) -> None:
         """Nothing to release (for the engine interface)."""
@@ -387,16 +384,4 @@ class NewtonEngine:
         wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
                   inputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_t],
                   device=self.device)  # fmt: skip
-
-
-def make_engine(scene: SceneCfg, sim: SimCfg):
-    """The engine ``sim`` asks for: :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` ("mujoco_c",
-    the CPU default for any world count) or :class:`NewtonEngine` ("mujoco_warp"; "mujoco_cpu": Newton's
-    own single-world MuJoCo C path, kept as a cross-check)."""
-    name = sim.resolved_solver()
-    if name == "mujoco_c":
-        from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
-
-        return MujocoBatchEngine(scene, sim)
-    return NewtonEngine(scene, sim)
 

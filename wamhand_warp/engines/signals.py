@@ -17,11 +17,8 @@ import warp as wp
 
 #: Per-world contact slots between the hand and the object.
 MAX_CONTACTS = 32
-#: Pad ids: the tactile pads of finger 1, finger 2, thumb (finger 3) and the palm.
-PAD_FINGER1, PAD_FINGER2, PAD_THUMB, PAD_PALM = 0, 1, 2, 3
-PAD_COUNT = 4
-#: Contact on a hand link that carries no pad (inner links, knuckles, palm outside the pad).
-PAD_NONE = -1
+# Pad ids (finger 1, finger 2, thumb, palm; PAD_NONE: a hand link without a pad), defined in model.names.
+from wamhand_warp.model.names import PAD_COUNT, PAD_FINGER1, PAD_FINGER2, PAD_NONE, PAD_PALM, PAD_THUMB  # noqa: E402, F401
 
 
 @dataclass

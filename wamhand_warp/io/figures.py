@@ -218,7 +218,7 @@ def object_ik_error(record: Any, world: int) -> np.ndarray | None:
     palm = world_series(record, "palm_pose", world, 7)
     obj = world_series(record, "object_pose", world, 7)
     if palm is not None and obj is not None and palm.shape[0] == e.shape[0]:
-        from wamhand_warp.tasks.case_study.scenario import quat_to_matrix
+        from wamhand_warp.spatial import quat_to_matrix
 
         r_palm = quat_to_matrix(palm[:, 3:])
         r_w = r_palm[0].T @ (obj[0, :3] - palm[0, :3])
@@ -297,89 +297,37 @@ def write_figures(record: Any, out_dir: str | Path, world: int = 0, phases: Mapp
     return out
 
 
-_SUCCESS_KEYS = ("success", "succeeded", "ok", "passed")
-
-
-def _row_success(row: Mapping[str, Any]) -> bool | None:
-    for k in _SUCCESS_KEYS:
-        if k in row and row[k] is not None:
-            return bool(row[k])
-    return None
-
-
-def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 0.0)
-    p = k / n
-    den = 1.0 + z * z / n
-    c = (p + z * z / (2 * n)) / den
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, c - h), min(1.0, c + h))
-
-
-def sweep_rates(results_rows: Sequence[Mapping[str, Any]], param_name: str, max_levels: int = 10, bins: int = 8):
-    """Success rate per parameter level: list of (label, x, successes, count).
-
-    A parameter with at most ``max_levels`` distinct values (or non-numeric) is grouped by value;
-    a continuous one is cut into ``bins`` equal-width bins (x = bin centre). Rows without the
-    parameter or without a success flag (``success`` / ``succeeded`` / ``ok`` / ``passed``) are ignored.
-    """
-    pairs = []
-    for row in results_rows:
-        if param_name not in row:
-            continue
-        s = _row_success(row)
-        if s is None:
-            continue
-        pairs.append((row[param_name], s))
-    if not pairs:
-        return []
-    values = [v for v, _ in pairs]
-    numeric = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values)
-    distinct = sorted(set(values), key=lambda v: (v if numeric else str(v)))
-    if not numeric or len(distinct) <= max_levels:
-        out = []
-        for i, d in enumerate(distinct):
-            ss = [s for v, s in pairs if v == d]
-            out.append((f"{d:g}" if numeric else str(d), float(d) if numeric else float(i), sum(ss), len(ss)))
-        return out
-    x = np.asarray(values, dtype=np.float64)
-    s = np.asarray([s for _, s in pairs], dtype=bool)
-    edges = np.linspace(x.min(), x.max(), bins + 1)
-    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
-    out = []
-    for b in range(bins):
-        m = idx == b
-        if not m.any():
-            continue
-        out.append((f"[{edges[b]:.3g}, {edges[b + 1]:.3g}]", 0.5 * (edges[b] + edges[b + 1]), int(s[m].sum()), int(m.sum())))
-    return out
-
-
 def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_path: str | Path,
                title: str | None = None) -> Path:  # fmt: skip
-    """Plot the success rate (with 95 % Wilson intervals and counts) against a swept parameter;
-    ``title`` says what success measured (e.g. a grasp-only run's "held 0-2 s, no transport")."""
+    """Plot the success rate (with 95 % Wilson intervals and counts) against swept parameter
+    ``param_name`` (column ``param.<name>``), grouped and judged by :func:`wamhand_warp.sweep.analysis.rate_table`
+    (the same numbers as the printed table); ``title`` says what success measured (e.g. a grasp-only
+    run's "held 0-2 s, no transport")."""
+    from wamhand_warp.sweep.analysis import rate_table, wilson_interval
+
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    rates = sweep_rates(results_rows, param_name)
+    try:
+        rates = rate_table(list(results_rows), param_name)
+    except ValueError:  # no such parameter column: an empty figure that says so
+        rates = []
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
     if rates:
         xs = np.array([r[1] for r in rates])
         p = np.array([r[2] / r[3] for r in rates])
-        lo_hi = np.array([_wilson(r[2], r[3]) for r in rates])
+        lo_hi = np.array([wilson_interval(r[2], r[3]) for r in rates])
         yerr = np.vstack([p - lo_hi[:, 0], lo_hi[:, 1] - p])
         ax.errorbar(xs, 100 * p, yerr=100 * yerr, marker="o", capsize=3, linewidth=1.2)
         for x, pp, r in zip(xs, p, rates, strict=True):
             ax.annotate(f"{r[2]}/{r[3]}", (x, 100 * pp), textcoords="offset points", xytext=(0, 7), ha="center", fontsize=7)
-        if not all(r[0] == f"{r[1]:g}" for r in rates):
+        if not all(r[0] == f"{r[1]:.4g}" for r in rates):
             ax.set_xticks(xs)
             ax.set_xticklabels([r[0] for r in rates], rotation=30, ha="right", fontsize=7)
     else:
-        ax.text(0.5, 0.5, "no rows with this parameter and a success flag", transform=ax.transAxes, ha="center")
+        ax.text(0.5, 0.5, "no rows with this parameter", transform=ax.transAxes, ha="center")
     ax.set_ylim(-5, 110)
     ax.set_xlabel(param_name)
     ax.set_ylabel("success rate [%]")

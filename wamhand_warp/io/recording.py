@@ -34,12 +34,12 @@ from typing import Any
 import numpy as np
 
 from wamhand_warp.spatial import quat_to_matrix, wxyz_to_xyzw
+from wamhand_warp.model.names import PAD_NAMES
 
 from wamhand_warp.io.figures import record_get, world_series
 
 #: Bodies carrying the tactile pads, in pad order (finger 1, finger 2, thumb, palm).
 PAD_BODIES = ("bh_f1_outer", "bh_f2_outer", "bh_f3_outer", "bh_palm")
-PAD_NAMES = ("finger1", "finger2", "thumb", "palm")
 TIMELINE = "sim_time"
 _PLANE_HALF_EXTENT = 3.0  # [m], for an infinite MuJoCo plane (size 0)
 _PLANE_THICKNESS = 0.002  # [m]

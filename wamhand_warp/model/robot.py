@@ -120,7 +120,7 @@ HAND_MOUNT_YAW = math.pi / 2
 # --------------------------------------------------------------------------------------------------
 
 FINGER_COUNT = 3
-FINGER_NAMES = ("finger1", "finger2", "thumb")
+from wamhand_warp.model.names import FINGER_NAMES  # noqa: E402, F401  (the one definition)
 #: Hand joint order used everywhere (engine seam, sensors, controller).
 HAND_JOINT_NAMES = (
     "f1_spread", "f1_inner", "f1_outer",
@@ -187,6 +187,22 @@ OUTER_INERTIA = np.array([3.1199e-6, 1.6948e-5, 1.5809e-5, 4.5115e-7, -2.9813e-7
 
 #: Palm surface (and palm tactile cell plane) height above the hand base [m].
 PALM_SURFACE_Z = 0.0775
+
+# --------------------------------------------------------------------------------------------------
+# Encoders and tactile read-out (libbarrett, Barrett's tactile firmware)
+# --------------------------------------------------------------------------------------------------
+#: Motor-to-joint drive ratio |N| per arm joint (libbarrett j2mp diagonal; J5/J6 9.7).
+ARM_DRIVE_RATIO = (42.0, 28.25, 28.25, 18.0, 9.7, 9.7, 14.93)
+#: Motor-to-joint ratio per hand joint, order robot.HAND_JOINT_NAMES: spread 17.5, inner 125, outer 375.
+HAND_DRIVE_RATIO = (17.5, 125.0, 375.0, 17.5, 125.0, 375.0, 125.0, 375.0)
+#: Counts per motor revolution of the arm and hand motor encoders.
+ENCODER_COUNTS = 4096
+#: One encoder count at the joint [rad].
+ARM_ENCODER_RESOLUTION = tuple(2.0 * math.pi / (ENCODER_COUNTS * n) for n in ARM_DRIVE_RATIO)
+HAND_ENCODER_RESOLUTION = tuple(2.0 * math.pi / (ENCODER_COUNTS * n) for n in HAND_DRIVE_RATIO)
+#: Tactile read-out: 12-bit value / 256 [N/cm^2].
+TACTILE_RESOLUTION = 1.0 / 256.0
+TACTILE_FULL_SCALE = 4095.0 / 256.0
 
 # --------------------------------------------------------------------------------------------------
 # Pad contact: soft finger (MuJoCo condim 4: sliding + torsional friction, elliptic cone)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wamhand_warp.model import robot
-from wamhand_warp.engines.signals import PAD_COUNT, PAD_PALM
+from wamhand_warp.model.names import PAD_COUNT, PAD_PALM
 
 #: Cells per pad (fingertip 8 x 3, palm 5-7-7-5).
 CELL_COUNT = 24

@@ -1,6 +1,6 @@
 """The one run loop: engine -> sensors -> controller -> servos, with timed events and recorders.
 
-Every run (the bare scene of :mod:`wamhand_warp.runtime.simulation`, the case study of
+Every run (the bare scene of :mod:`wamhand_warp.tasks.bare_scene`, the case study of
 :mod:`wamhand_warp.tasks.case_study`, each chunk of a sweep) is a :class:`Rollout`. One physics step of
 every world:
 
@@ -218,7 +218,7 @@ class Rollout:
         self._status = getattr(engine, "status", None)
         self._status_view = self._status.numpy() if self._status is not None else None
         if controller is not None:
-            controller.bind_clock(engine.signals.time)
+            controller.bind(engine.signals.time)
 
     def check_health(self, t: float) -> None:
         """Flag worlds whose object state is non-finite or exploded, or that the engine froze."""

@@ -64,19 +64,39 @@ def _groups(x: np.ndarray, bins: int | None) -> tuple[list[str], np.ndarray, np.
     return labels, 0.5 * (edges[:-1] + edges[1:]), idx
 
 
-def success_rate_by_param(results, name: str, *, bins: int | None = None, failed: str | None = None):
-    """``(values, success_rate, count)`` arrays per distinct value (or bin centre) of parameter ``name``."""
+def rate_table(results, name: str, *, bins: int | None = None, failed: str | None = None) -> list[tuple[str, float, int, int]]:
+    """Per distinct value (or bin) of parameter ``name``: ``(label, value or bin centre, successes, runs)``,
+    success = not :func:`failed_mask`. The one grouping and failure definition of the printed table
+    (:func:`failure_table`) and the figure (:func:`~wamhand_warp.io.figures.plot_sweep`)."""
     rows = _rows(results)
     col = f"param.{name}"
     if not rows or col not in rows[0]:
         raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
     x = np.array([float(r[col]) for r in rows])
     bad = failed_mask(rows, failed)
-    _, centres, idx = _groups(x, bins)
+    labels, centres, idx = _groups(x, bins)
     count = np.bincount(idx, minlength=len(centres))
-    fails = np.bincount(idx, weights=bad, minlength=len(centres))
-    keep = count > 0
-    return centres[keep], 1.0 - fails[keep] / count[keep], count[keep]
+    fails = np.bincount(idx, weights=bad, minlength=len(centres)).astype(int)
+    return [(labels[g], float(centres[g]), int(count[g] - fails[g]), int(count[g])) for g in range(len(centres)) if count[g] > 0]
+
+
+def success_rate_by_param(results, name: str, *, bins: int | None = None, failed: str | None = None):
+    """``(values, success_rate, count)`` arrays per distinct value (or bin centre) of parameter ``name``."""
+    table = rate_table(results, name, bins=bins, failed=failed)
+    x = np.array([r[1] for r in table])
+    count = np.array([r[3] for r in table])
+    return x, np.array([r[2] for r in table]) / count, count
+
+
+def wilson_interval(successes: int, runs: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % (``z`` = 1.96) Wilson score interval of a success rate ``successes / runs``."""
+    if runs == 0:
+        return (0.0, 0.0)
+    p = successes / runs
+    den = 1.0 + z * z / runs
+    c = (p + z * z / (2 * runs)) / den
+    h = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / den
+    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed: str | None = None,

@@ -93,7 +93,7 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
 
 def table_metadata(spec: SweepSpec) -> dict[str, str]:
     """Key-value metadata of every sweep Parquet file: the spec and its hash, units per column."""
-    from wamhand_warp import __version__
+    from wamhand_warp.version import __version__
 
     return {"wamhand.spec_hash": spec.hash(), "wamhand.spec": json.dumps(spec.to_dict()),
             "wamhand.version": __version__}  # fmt: skip

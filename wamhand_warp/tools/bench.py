@@ -68,7 +68,7 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
     echo(f"machine: {cores} cores usable ({os.cpu_count()} logical); physics threads {nthread}; "
          f"{steps} steps x {repeats} repeats, median")  # fmt: skip
     eng1, m, d0, tau = _grasp_state()
-    dof = np.concatenate([eng1._layout["arm_dof"], eng1._layout["hand_dof"]])
+    dof = np.concatenate([eng1.compiled.arm_dof, eng1.compiled.hand_dof])
     qfrc = np.zeros(m.nv)
     qfrc[dof] = tau
 
@@ -107,7 +107,7 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
             eng = MujocoBatchEngine(SceneCfg(), SimCfg(world_count=n, threads=nthread))
             for k in range(n):
                 mujoco.mj_copyData(eng.datas[k], m, d0)
-            eng.tau.assign(np.tile(tau, (n, 1)).astype(np.float32))
+            eng.inputs.servo_torque.assign(np.tile(tau, (n, 1)).astype(np.float32))
 
             def sim(k, eng=eng):
                 for _ in range(k):

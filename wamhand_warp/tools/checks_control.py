@@ -21,11 +21,10 @@ from wamhand_warp.tools.checks import (
 def check_grasp(settle_s=0.5) -> list[CheckResult]:
     """rank G at the simulated grasp's contact points; G f = 0 for the 5/5/10 N nominal internal set."""
     from wamhand_warp.control.grasp import GraspCfg, grasp_matrix, grasp_rank
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
 
     sim = Simulation(RunCfg(duration=settle_s))
-    for _ in range(int(round(settle_s / sim.engine.dt))):
-        sim.step()
+    sim.advance(int(round(settle_s / sim.engine.dt)))
     s = sim.engine.signals
     count = int(s.contact_count.numpy()[0])
     pad = s.contact_pad.numpy()[0][:count]
@@ -294,7 +293,9 @@ def check_planner() -> list[CheckResult]:
 def check_closed_loop(duration=5.0) -> list[CheckResult]:
     """Simulation + ArmHandController holding the initial palm pose, desired 5/5/10 N."""
     from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.engines.signals import pad_force_sums
+    from wamhand_warp.runtime.rollout import BlockRecorder
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
 
     sim = Simulation(RunCfg(duration=duration))
     eng, ini = sim.engine, sim.engine.init
@@ -303,18 +304,14 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-    slip, true_f, est_f, times = 0.0, [], [], []
-    steps = int(round(duration / eng.dt))
-    for k in range(steps):
-        sim.step()
-        ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        if (k + 1) % 20 == 0:
-            p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-            slip = max(slip, float(np.linalg.norm(p - p0)))
-            true_f.append(sim.true_pad_forces()[0, :3])
-            est_f.append(sim.sensors.tactile_force.numpy()[0, :3].astype(np.float64))
-            times.append((k + 1) * eng.dt)
-    true_f, est_f, times = np.array(true_f), np.array(est_f), np.array(times)
+    rec = BlockRecorder({"palm_pose": s.palm_pose, "object_pose": s.object_pose, "contact_pad": s.contact_pad,
+                         "contact_force_n": s.contact_force_n, "tactile_force": sim.sensors.tactile_force}, 20)  # fmt: skip
+    sim.rollout(ctl, desired=desired, recorders=[rec]).run(int(round(duration / eng.dt)))
+    r = rec.result()
+    p, _ = object_in_palm(r["palm_pose"][:, 0], r["object_pose"][:, 0])
+    slip = float(np.linalg.norm(p - p0[0], axis=-1).max())
+    true_f = pad_force_sums(r["contact_pad"], r["contact_force_n"])[:, 0, :3]
+    est_f, times = r["tactile_force"][:, 0, :3].astype(np.float64), r["time"]
     target = np.array([5.0, 5.0, 10.0])
     final = true_f[times > duration - 0.5].mean(axis=0)
     rel = float((np.abs(final - target) / target).max())

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.model import robot
 from wamhand_warp.tools.checks import (
     CheckResult,
@@ -168,7 +169,7 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
 
     servos = JointServos(1, h0, q0, eng.init.hand_q_ref, torqueswitch=eng.scene_cfg.torqueswitch, device=eng.device)
     servos.bind(eng.signals)
-    eng.bind_inputs(servos.tau)
+    eng.bind(EngineInputs(servo_torque=servos.tau, handle_wrench=eng.inputs.handle_wrench))
     arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
     states, wrenches = [], []
     for k in range(steps):
@@ -224,7 +225,7 @@ def check_ft_sensor(rng, orientations=3, settle_steps=1500) -> list[CheckResult]
     """Noise-free F/T reading vs the open hand's weight and COM moment, several wrist orientations."""
     from wamhand_warp.devices.sensors import SensorCfg
     from wamhand_warp.model.scene import SceneCfg
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
 
     cfg = RunCfg(scene=SceneCfg(grasp=False), sensors=SensorCfg(ft_noise_sigma=(0.0,) * 6), duration=1.0)
     sim = Simulation(cfg)
@@ -235,8 +236,7 @@ def check_ft_sensor(rng, orientations=3, settle_steps=1500) -> list[CheckResult]
         if k > 0:
             q[4:7] += rng.uniform(-1.0, 1.0, 3)
         sim.reset(arm_q=q[None])
-        for _ in range(settle_steps):
-            sim.step()
+        sim.advance(settle_steps)
         sensor = s.sensor_pose.numpy()[0].astype(np.float64)
         r = _quat_xyzw_to_matrix(sensor[3:])
         mass, com_w = robot.hand_mass_properties(s.hand_q.numpy()[0].astype(np.float64))

@@ -8,9 +8,10 @@ from dataclasses import dataclass, field
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
+from wamhand_warp.model.names import FINGER_NAMES
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
-FINGERS = ("finger1", "finger2", "thumb")
+FINGERS = FINGER_NAMES
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
 HELD_DISPLACEMENT_M = 0.01
 HELD_ROTATION_DEG = 5.0

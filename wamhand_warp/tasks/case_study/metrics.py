@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wamhand_warp.runtime.simulation import object_in_palm
+from wamhand_warp.tasks.bare_scene import object_in_palm
 from wamhand_warp.tasks.case_study.cfg import (
     FINGERS,
     GRASP_WINDOW,

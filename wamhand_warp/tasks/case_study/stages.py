@@ -109,7 +109,6 @@ class PersonPush:
             else:
                 self._row.fill_(row)
             self._cmd()
-            self.case.engine._push_active = active
         self._was_active = active
 
 
@@ -159,12 +158,11 @@ class Handover:
     def before_step(self, k: int, row: int) -> None:
         if self._done:
             return
-        case, eng = self.case, self.case.engine
+        case = self.case
         t = (k + 1) * self.dt
         pushing = self.push is not None and self.push._was_active
         if t > self.end + self.dt:
             self._done = True
-            eng._push_active = pushing
             if not pushing:
                 case.push_wrench.zero_()
             return
@@ -174,4 +172,3 @@ class Handover:
         else:
             self._share.fill_(share)
         self._cmds[1 if pushing else 0]()
-        eng._push_active = True

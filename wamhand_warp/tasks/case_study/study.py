@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.engines.signals import pad_force_sums
 from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
@@ -39,7 +40,7 @@ class CaseStudy:
         from wamhand_warp.control.controller import ArmHandController, DesiredWrist
         from wamhand_warp.devices.sensors import Sensors
         from wamhand_warp.devices.servos import JointServos
-        from wamhand_warp.engines.newton import make_engine
+        from wamhand_warp.engines.factory import make_engine
         from wamhand_warp.tasks.case_study import scenario as sc
 
         self.cfg = cfg
@@ -83,7 +84,7 @@ class CaseStudy:
         self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
                          self.controller.hand_q_ref)  # fmt: skip
         self.push_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.engine.device)
-        self.engine.bind_inputs(self.servos.tau, self.push_wrench)
+        self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.push_wrench))
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)

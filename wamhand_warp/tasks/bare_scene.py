@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.devices.sensors import SensorCfg
@@ -53,7 +54,7 @@ class Simulation:
     """Engine + sensors + joint servos (holding the initial pose) for ``cfg.sim.world_count`` worlds."""
 
     def __init__(self, cfg: RunCfg):
-        from wamhand_warp.engines.newton import make_engine
+        from wamhand_warp.engines.factory import make_engine
         from wamhand_warp.devices.sensors import Sensors
         from wamhand_warp.devices.servos import JointServos
 
@@ -64,7 +65,7 @@ class Simulation:
         self.servos = JointServos(w, ini.hand_q, ini.arm_q, ini.hand_q_ref, torqueswitch=cfg.scene.torqueswitch,
                                   device=cfg.sim.device)
         self.servos.bind(self.engine.signals)
-        self.engine.bind_inputs(self.servos.tau)
+        self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.engine.inputs.handle_wrench))
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         self.sensors.step(self.engine.signals)
 
@@ -77,11 +78,16 @@ class Simulation:
         self.sensors.reset()
         self.sensors.step(self.engine.signals)
 
-    def step(self) -> None:
-        """One physics step: servos -> engine -> sensors."""
-        self.servos.step()
-        self.engine.step()
-        self.sensors.step(self.engine.signals)
+    def rollout(self, controller=None, *, desired=None, recorders=()):
+        """The production loop (:class:`~wamhand_warp.runtime.rollout.Rollout`) over this scene, with an
+        optional controller (bind the servos to its references first) and recorders."""
+        from wamhand_warp.runtime.rollout import Rollout
+
+        return Rollout(self.engine, self.sensors, self.servos, controller, desired=desired, recorders=recorders)
+
+    def advance(self, steps: int) -> dict:
+        """Run ``steps`` physics steps from the current state on the production loop (servos hold)."""
+        return self.rollout().run(int(steps))
 
     def true_pad_forces(self) -> np.ndarray:
         """(W, 4) engine normal force per pad [N] (finger 1, finger 2, thumb, palm), summed over contacts."""
@@ -91,7 +97,7 @@ class Simulation:
 
     def run(self, progress=None) -> dict:
         """Run ``cfg.duration`` seconds; return the record (dict of arrays) and the summary."""
-        from wamhand_warp.runtime.rollout import BlockRecorder, Rollout
+        from wamhand_warp.runtime.rollout import BlockRecorder
         from wamhand_warp.engines.signals import pad_force_sums
 
         cfg = self.cfg
@@ -111,7 +117,7 @@ class Simulation:
             return out
 
         rec = BlockRecorder(fields, every, derive=derive)
-        loop = Rollout(self.engine, self.sensors, self.servos, recorders=[rec])
+        loop = self.rollout(recorders=[rec])
         out = loop.run(steps, progress=(lambda k, n, wall, bad: progress(k, n, wall)) if progress else None)
         record = rec.result()
         summary = summarize(record, p0, r0, loop.diverged, out["wall_time_s"], cfg)

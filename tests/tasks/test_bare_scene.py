@@ -6,7 +6,7 @@ from wamhand_warp.model import robot
 from wamhand_warp.model.scene import SceneCfg
 from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.tasks.case_study.scenario import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.runtime.simulation import RunCfg, Simulation
+from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
 
 
 def test_tactile_estimate_tracks_true_force_in_a_real_grasp():

@@ -1,0 +1,111 @@
+"""The house rules of the package, checked on its source: layers, no import cycle, module size."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Layers, lowest first: a module may import its own layer and the ones below, never one above.
+LAYERS = [
+    {"version", "spatial", "config", "_checks"},
+    {"model", "kernels"},
+    {"engines", "sweep", "io"},
+    {"runtime"},
+    {"devices"},
+    {"control"},
+    {"tasks"},
+    {"tools"},
+    {"cli", "", "__main__"},  # "": the package's public API (wamhand_warp/__init__.py)
+]
+MAX_LINES = 600
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for top in ("wamhand_warp", "kernels", "cli"):
+        for p in (ROOT / top).rglob("*.py"):
+            parts = list(p.relative_to(ROOT).with_suffix("").parts)
+            if parts[0] != "wamhand_warp":
+                parts = ["wamhand_warp", *parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = p
+    return out
+
+
+def _runtime_imports(tree: ast.AST):
+    """ImportFrom / Import nodes, lazy ones (inside functions) included, TYPE_CHECKING blocks excluded."""
+    skip = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skip.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in skip:
+            yield node
+
+
+def _graph() -> dict[str, set[str]]:
+    mods = _modules()
+
+    def resolve(name: str) -> str:
+        while name and name not in mods:
+            name = name.rsplit(".", 1)[0] if "." in name else ""
+        return name
+
+    graph = {}
+    for name, path in mods.items():
+        deps = set()
+        for node in _runtime_imports(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("wamhand_warp"):
+                for alias in node.names:
+                    deps.add(resolve(f"{node.module}.{alias.name}"))
+            elif isinstance(node, ast.Import):
+                deps.update(resolve(a.name) for a in node.names if a.name.startswith("wamhand_warp"))
+        deps.discard(name)
+        deps.discard("")
+        graph[name] = deps
+    return graph
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    key = parts[1] if len(parts) > 1 else ""
+    return next(i for i, layer in enumerate(LAYERS) if key in layer)
+
+
+def test_no_import_cycle_lazy_imports_included():
+    """Find no cycle among the package's modules (imports inside functions count)."""
+    graph = _graph()
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(v, stack):
+        state[v] = 1
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if state.get(w) == 1:
+                cycles.append(stack[stack.index(w):] + [w])
+            elif w not in state:
+                visit(w, stack)
+        stack.pop()
+        state[v] = 2
+
+    for v in sorted(graph):
+        if v not in state:
+            visit(v, [])
+    assert cycles == []
+
+
+def test_lower_layers_never_import_higher_ones():
+    """Check every import against the layer order of LAYERS (model < engines < ... < cli)."""
+    bad = [f"{m} -> {d}" for m, deps in _graph().items() for d in deps if _layer(d) > _layer(m)]
+    assert bad == []
+
+
+@pytest.mark.parametrize("path", sorted(_modules().values()), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_module_is_short_and_says_what_it_owns(path):
+    """Keep each module under MAX_LINES lines, opening with a docstring."""
+    text = path.read_text()
+    assert len(text.splitlines()) <= MAX_LINES
+    assert ast.get_docstring(ast.parse(text)), "module docstring missing"
