@@ -30,7 +30,7 @@ def main() -> None:
     for _ in range(repeats):
         sim = Simulation(RunCfg(sim=SimCfg(world_count=n)))
         ini = sim.engine.init
-        ctl = ArmHandController(ControllerCfg(), n, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+        ctl = ArmHandController(ControllerCfg(), n, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
         sim.servos.bind(sim.engine.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
         out = sim.rollout(ctl, desired=DesiredWrist.hold(n, ini.palm_pose, "cpu")).run(steps, profile=True)
         for stage, seconds in out["stage_s"].items():

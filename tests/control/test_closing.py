@@ -27,7 +27,7 @@ def test_open_start_is_short_of_contact_by_the_gap():
 def test_fingers_close_at_the_rate_and_latch_on_contact():
     """Close at 0.2 rad/s: references ramp from the start; finger 2 touches at 0.5 s and holds; all latched -> done."""
     ini = initial_configuration(SceneCfg(closing_gap=0.25))
-    ctl = ArmHandController(ControllerCfg(), 2, "cpu", ini.arm_q, contact_hand_q(ini))
+    ctl = ArmHandController(ControllerCfg(), 2, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=contact_hand_q(ini))
     ctl.start_closing(1.0, ini.hand_q, rate=0.2)
     force = np.zeros((2, 4), np.float32)
     sensors = type("S", (), {})()

@@ -32,7 +32,7 @@ def test_closed_loop_reaches_desired_forces_and_holds_object():
     duration = 5.0
     sim = Simulation(RunCfg(duration=duration))
     eng, ini = sim.engine, sim.engine.init
-    ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, "cpu", ini.arm_q, ini.hand_q,
+    ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
                             initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
@@ -104,7 +104,7 @@ def test_contacts_come_from_encoder_kinematics_and_pressure():
 
     ini = initial_configuration(SceneCfg())
     sensors = _synthetic_sensors(1, ini)
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     ctl.step(sensors, 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
     palm = ctl.hand_model.palm_pose.numpy()[0]
     t_w = np.eye(4)
@@ -129,7 +129,7 @@ def test_controller_reads_no_engine_pose():
     sensors = _synthetic_sensors(1, ini)
     with pytest.raises(AssertionError, match="not a sensor reading"):
         sensors.tactile_centroid  # noqa: B018 - the guard itself
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     for k in range(12):
         ctl.step(sensors, (k + 1) * 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
     assert ctl.hand_ticks == 2 and np.isfinite(ctl.arm_q_ref.numpy()).all()
@@ -140,7 +140,7 @@ def test_world_independence():
     ini = initial_configuration(SceneCfg())
     desired = DesiredWrist.hold(2, ini.palm_pose, "cpu")
     sensors = _synthetic_sensors(2, ini)
-    ctls = [ArmHandController(ControllerCfg(), 2, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctls = [ArmHandController(ControllerCfg(), 2, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
             for _ in range(2)]  # fmt: skip
     ctls[1].set_world_param("grasp.desired_normal_forces", [[5.0, 5.0, 10.0], [3.0, 3.0, 6.0]])
     ctls[1].set_world_param("planner.damping", [[40.0] * 3, [60.0] * 3])
@@ -196,14 +196,14 @@ def test_runtime_validation():
     """Reject bad constructor arguments and unknown parameter names."""
     ini = initial_configuration(SceneCfg())
     with pytest.raises(ValueError, match="initial_arm_q"):
-        ArmHandController(ControllerCfg(), 2, "cpu", np.zeros(6), ini.hand_q)
+        ArmHandController(ControllerCfg(), 2, device="cpu", initial_arm_q=np.zeros(6), initial_hand_q=ini.hand_q)
     with pytest.raises(ValueError, match="initial_hand_q"):
-        ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, None)
+        ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=None)
     with pytest.raises(ValueError, match="world_count"):
-        ArmHandController(ControllerCfg(), 0, "cpu", ini.arm_q, ini.hand_q)
+        ArmHandController(ControllerCfg(), 0, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
     with pytest.raises(TypeError, match="cfg"):
-        ArmHandController(object(), 1, "cpu", ini.arm_q, ini.hand_q)
-    ctl = ArmHandController(ControllerCfg(h_comp_mode="full"), 1, "cpu", ini.arm_q, ini.hand_q)
+        ArmHandController(object(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
+    ctl = ArmHandController(ControllerCfg(h_comp_mode="full"), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
     with pytest.raises(ValueError, match="name: expected one of"):
         ctl.set_world_param("planner.bogus", [1.0])
     with pytest.raises(ValueError, match="desired_normal_forces"):

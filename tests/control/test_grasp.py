@@ -92,7 +92,7 @@ def test_kernel_matches_numpy_reference(device):
     """Compare G, f_cI, f_cE and n . f_cI with a pinv-based NumPy reference on 64 random worlds."""
     rng = np.random.default_rng(0)
     po, pts, nrm, fn = _f32(*_random_batch(rng))
-    model = GraspModel(GraspCfg(), WORLDS, device)
+    model = GraspModel(GraspCfg(), WORLDS, device=device)
     g, fi, fe, fin = _run(model, po, pts, nrm, fn, device)
     g_ref, fi_ref, fin_ref = _ref_grasp(po, pts, nrm, fn)
     fc = fn[:, :, None] * nrm
@@ -122,7 +122,7 @@ def test_case_study_grasp_rank_and_internal_set(device):
     f = (np.array([5.0, 5.0, 10.0])[:, None] * nrm).reshape(-1)
     assert np.abs(g @ f).max() < 1e-12
     cfg = GraspCfg()  # validates 5, 5, 10 N as internal
-    model = GraspModel(cfg, 2, device)
+    model = GraspModel(cfg, 2, device=device)
     np.testing.assert_allclose(model.desired_internal_normal.numpy(), [[5, 5, 10]] * 2, atol=1e-6)
     po = np.array([[0.3, -0.1, 0.8], [0.0, 0.0, 0.0]])
     _, fi, fe, fin = _run(model, po, pts[None] + po[:, None], np.stack([nrm] * 2), np.array([[5.0, 5.0, 10.0]] * 2), device)
@@ -133,7 +133,7 @@ def test_case_study_grasp_rank_and_internal_set(device):
     # An unbalanced measurement (finger 1 at 6 N): the external part carries the 1 N net force
     # along +x and the moment about z; the internal part is self-balancing (values from the
     # float64 pinv projector: n . f_cI = 5.58772, 4.74561, 10.33333 N).
-    one = GraspModel(cfg, 1, device)
+    one = GraspModel(cfg, 1, device=device)
     _, fi, fe, fin = _run(one, po[:1], pts[None] + po[:1, None], nrm[None], np.array([[6.0, 5.0, 10.0]]), device)
     np.testing.assert_allclose(fe[0].sum(axis=0), [1.0, 0.0, 0.0], atol=2e-5)
     np.testing.assert_allclose(fin[0], [5.5877193, 4.7456140, 10.3333333], atol=2e-5)
@@ -148,7 +148,7 @@ def test_collinear_contacts_rank_deficient(device):
     nrm = rng.normal(size=(1, 3, 3))
     nrm /= np.linalg.norm(nrm, axis=2, keepdims=True)
     fn = np.array([[3.0, 4.0, 5.0]])
-    model = GraspModel(GraspCfg(), 1, device)
+    model = GraspModel(GraspCfg(), 1, device=device)
     po = np.array([[0.0, 0.02, 0.0]])  # reference point off the line: P still singular
     g, fi, _, fin = _run(model, po, line[None], nrm, fn, device)
     assert model.full_rank.numpy()[0] == 0
@@ -257,7 +257,7 @@ def test_cfg_validation(kwargs, match):
 
 def test_set_world_param_validates_each_world(device):
     """Reject a per-world desired set that is not internal, naming the world; accept scaled sets."""
-    model = GraspModel(GraspCfg(), 3, device)
+    model = GraspModel(GraspCfg(), 3, device=device)
     vals = np.array([[5.0, 5.0, 10.0], [2.0, 2.0, 4.0], [5.0, 5.0, 9.0]])
     with pytest.raises(ValueError, match=r"desired_normal_forces\[2\]: expected internal"):
         model.set_world_param("desired_normal_forces", vals)
@@ -270,7 +270,7 @@ def test_set_world_param_validates_each_world(device):
 
 def test_step_rejects_bad_inputs(device):
     """Reject inputs of the wrong shape or dtype before the launch."""
-    model = GraspModel(GraspCfg(), 4, device)
+    model = GraspModel(GraspCfg(), 4, device=device)
     good = dict(
         object_position=wp.zeros(4, dtype=wp.vec3, device=device),
         contact_point=wp.zeros((4, 3), dtype=wp.vec3, device=device),
@@ -287,7 +287,7 @@ def test_world_independence(device):
     """Perturb world k's inputs and check that only world k's outputs change."""
     rng = np.random.default_rng(2)
     po, pts, nrm, fn = _f32(*_random_batch(rng, 8))
-    model = GraspModel(GraspCfg(), 8, device)
+    model = GraspModel(GraspCfg(), 8, device=device)
     base = [a.copy() for a in _run(model, po, pts, nrm, fn, device)]
     k = 5
     pts2, fn2 = pts.copy(), fn.copy()

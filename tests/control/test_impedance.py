@@ -130,7 +130,7 @@ def test_kernel_matches_numpy_reference(device):
     rng = np.random.default_rng(0)
     prm, st, inp = _random_case(rng)
     dt = 0.002
-    imp = WristImpedance(WristImpedanceCfg(), WORLDS, device)
+    imp = WristImpedance(WristImpedanceCfg(), WORLDS, device=device)
     _load(imp, prm, st)
     imp.step(**_arrays(inp, device), dt=dt)
     st_ref, out_ref = _ref_step(st, inp, prm, dt)
@@ -186,7 +186,7 @@ def test_translational_step_response(device):
     m, d, k, hx, dt = 4.0, 24.0, 400.0, 8.0, 0.002
     cfg = WristImpedanceCfg(mass=(m, m, m, 0.2, 0.2, 0.2), damping=(d, d, d, 1.2, 1.2, 1.2),
                             stiffness_p=(k, k, k), stiffness_o=(20.0, 20.0, 20.0))  # fmt: skip
-    imp = WristImpedance(cfg, 1, device)
+    imp = WristImpedance(cfg, 1, device=device)
     dps, rots = _step_response(imp, device, [hx, 0, 0, 0, 0, 0], 3000, dt)
     x = dps[:, 0, 0]
     np.testing.assert_allclose(x[-1], hx / k, rtol=1e-4)  # K_p^-1 h, in the direction of h
@@ -203,7 +203,7 @@ def test_full_stiffness_steady_state(device):
     """Settle at dp = K_p^-1 h for a full SPD K_p with all axes selected."""
     kp = np.array([[500.0, 100.0, -50.0], [100.0, 400.0, 30.0], [-50.0, 30.0, 300.0]])
     cfg = WristImpedanceCfg(stiffness_p=tuple(map(tuple, kp)), selection=(1.0,) * 6)
-    imp = WristImpedance(cfg, 1, device)
+    imp = WristImpedance(cfg, 1, device=device)
     h = np.array([3.0, -2.0, 5.0])
     dps, _ = _step_response(imp, device, [*h, 0, 0, 0], 2500, 0.002)
     np.testing.assert_allclose(dps[-1, 0], np.linalg.solve(kp, h), rtol=1e-4, atol=1e-8)
@@ -219,7 +219,7 @@ def test_rotational_step_response(device):
     m, d, k, mu, dt = 0.2, 1.2, 20.0, 0.2, 0.002
     cfg = WristImpedanceCfg(mass=(4.0, 4.0, 4.0, m, m, m), damping=(24.0, 24.0, 24.0, d, d, d),
                             stiffness_o=(k, k, k))  # fmt: skip
-    imp = WristImpedance(cfg, 1, device)
+    imp = WristImpedance(cfg, 1, device=device)
     dps, rots = _step_response(imp, device, [0, 0, 0, 0, 0, mu], 3000, dt)
     th = rots[:, 0, 2]
     np.testing.assert_allclose(th[-1], math.asin(mu / k), rtol=1e-4)
@@ -233,7 +233,7 @@ def test_rotational_step_response(device):
 def test_large_moment_uses_energy_consistent_stiffness(device):
     """Settle at sin(theta) = mu/k = 1/2, theta = pi/6 (K_o eps alone would give pi/3)."""
     cfg = WristImpedanceCfg(stiffness_o=(20.0, 20.0, 20.0), damping=(72.0,) * 3 + (3.6,) * 3)
-    imp = WristImpedance(cfg, 1, device)
+    imp = WristImpedance(cfg, 1, device=device)
     _, rots = _step_response(imp, device, [0, 0, 0, 10.0, 0, 0], 3000, 0.002)
     np.testing.assert_allclose(rots[-1, 0], [math.pi / 6, 0.0, 0.0], atol=1e-4)
     q = imp.dq.numpy()[0].astype(np.float64)
@@ -242,7 +242,7 @@ def test_large_moment_uses_energy_consistent_stiffness(device):
 
 def test_non_compliant_axes_ignore_the_wrench(device):
     """Move nothing for a force along and a moment about base y with the case-study selection."""
-    imp = WristImpedance(WristImpedanceCfg(selection=CASE_STUDY_SELECTION), 2, device)
+    imp = WristImpedance(WristImpedanceCfg(selection=CASE_STUDY_SELECTION), 2, device=device)
     dps, rots = _step_response(imp, device, [0, 25.0, 0, 0, 3.0, 0], 500, 0.002)
     assert np.abs(dps).max() == 0.0 and np.abs(rots).max() == 0.0
     assert np.abs(imp.dv.numpy()).max() == 0.0
@@ -256,7 +256,7 @@ def _quintic(t, T):
 def test_zero_wrench_tracks_desired_exactly(device):
     """Reproduce the desired pose, twist and acceleration bit for bit while no wrench acts."""
     w, dt, T = 3, 0.002, 1.0
-    imp = WristImpedance(WristImpedanceCfg(), w, device)
+    imp = WristImpedance(WristImpedanceCfg(), w, device=device)
     zeros6 = wp.zeros((w, 6), dtype=wp.float32, device=device)
     dp_goal = np.array([0.3, 0.0, -0.5])
     axis = np.array([0.0, 0.6, 0.8])
@@ -284,7 +284,7 @@ def test_zero_wrench_tracks_desired_exactly(device):
 def test_quaternion_stays_unit_under_fast_rotation(device):
     """Keep |Q_rd| = 1 to float32 precision over 5000 steps of a large oscillating moment."""
     cfg = WristImpedanceCfg(selection=(1.0,) * 6, damping=(72.0,) * 3 + (0.3,) * 3)
-    imp = WristImpedance(cfg, 4, device)
+    imp = WristImpedance(cfg, 4, device=device)
     _step_response(imp, device, [0, 0, 0, 15.0, -12.0, 9.0], 5000, 0.002)
     n = np.linalg.norm(imp.dq.numpy().astype(np.float64), axis=1)
     assert np.abs(n - 1).max() < 1e-6
@@ -314,7 +314,7 @@ def test_cfg_validation(kwargs, match):
 
 def test_set_world_param_validation(device):
     """Reject per-world gains that are not SPD or selections not 0/1, naming the world; accept diagonals."""
-    imp = WristImpedance(WristImpedanceCfg(), 3, device)
+    imp = WristImpedance(WristImpedanceCfg(), 3, device=device)
     kp = np.tile(np.eye(3) * 300.0, (3, 1, 1))
     kp[1, 2, 2] = -1.0
     with pytest.raises(ValueError, match=r"stiffness_p\[1\]: expected a symmetric positive definite"):
@@ -333,7 +333,7 @@ def test_set_world_param_validation(device):
 
 def test_step_rejects_bad_inputs(device):
     """Reject inputs of the wrong shape or dtype before the launch."""
-    imp = WristImpedance(WristImpedanceCfg(), 2, device)
+    imp = WristImpedance(WristImpedanceCfg(), 2, device=device)
     args = _arrays({k: np.zeros((2, 6)) if k not in ("p_d", "q_d") else np.zeros((2, 3 if k == "p_d" else 4)) for k in _DTYPES}, device)
     args["h_h"] = wp.zeros((2, 3), dtype=wp.float32, device=device)
     with pytest.raises(ValueError, match=r"h_h: expected shape \(2, 6\), got \(2, 3\)"):
@@ -351,7 +351,7 @@ def test_world_independence(device):
     prm["selection"][:] = 1.0
     outs = []
     for perturb in (False, True):
-        imp = WristImpedance(WristImpedanceCfg(), 8, device)
+        imp = WristImpedance(WristImpedanceCfg(), 8, device=device)
         _load(imp, prm, st)
         data = {k: v.copy() for k, v in inp.items()}
         if perturb:

@@ -107,7 +107,7 @@ def test_kernel_matches_numpy_reference(device):
     rng = np.random.default_rng(0)
     prm, inp, state = _random_case(rng)
     dt = 0.01
-    planner = FingerPlanner(FingerPlannerCfg(), WORLDS, device)
+    planner = FingerPlanner(FingerPlannerCfg(), WORLDS, device=device)
     _load(planner, prm, state, device)
     planner.step(*_arrays(inp, device), dt=dt)
     ref = _ref_step(state, inp, prm, dt)
@@ -179,7 +179,7 @@ def test_spring_contact_converges_with_rise_time_of_the_gains(device):
     ci = np.array([2e-3, 4e-3])
     cfg = FingerPlannerCfg(mass=(m,) * 3, damping=(kd,) * 3, stiffness=(kp,) * 3, force_gain=(cf,) * 3,
                            integral_gain=(2e-3,) * 3)  # fmt: skip
-    planner = FingerPlanner(cfg, 2, device)
+    planner = FingerPlanner(cfg, 2, device=device)
     planner.set_world_param("integral_gain", ci)
     t, f, *_ = _spring_loop(planner, device, fd, ke, 0.0, 1000, dt)
 
@@ -203,7 +203,7 @@ def test_spring_contact_converges_with_rise_time_of_the_gains(device):
 
 def test_held_40hz_tactile_samples_still_converge(device):
     """Converge to the set point with zero steady-state error on 40 Hz sample-and-hold force data."""
-    planner = FingerPlanner(FingerPlannerCfg(), 1, device)
+    planner = FingerPlanner(FingerPlannerCfg(), 1, device=device)
     t, f, *_ = _spring_loop(planner, device, np.array([5.0, 5.0, 10.0]), 2000.0, 0.0, 1500, 0.01, tactile_period=0.025)
     np.testing.assert_allclose(f[-1, 0], [5.0, 5.0, 10.0], atol=1e-3)
     assert np.abs(f[-100:, 0] - [5.0, 5.0, 10.0]).max() < 1e-2
@@ -212,7 +212,7 @@ def test_held_40hz_tactile_samples_still_converge(device):
 def test_contact_lost_freezes_integral_and_reapproaches(device):
     """Freeze the integral after the timeout, approach at the bounded speed and regain the force."""
     cfg = FingerPlannerCfg(contact_timeout=(0.25,) * 3, approach_speed=(0.01,) * 3)
-    planner = FingerPlanner(cfg, 1, device)
+    planner = FingerPlanner(cfg, 1, device=device)
     dt, ke, fd = 0.01, 2000.0, 5.0
     t_lose = 10.0
 
@@ -244,7 +244,7 @@ def test_contact_lost_freezes_integral_and_reapproaches(device):
 
 def test_no_runaway_when_object_is_gone(device):
     """Keep the integral frozen and the reference at its bound when the contact never returns."""
-    planner = FingerPlanner(FingerPlannerCfg(), 1, device)
+    planner = FingerPlanner(FingerPlannerCfg(), 1, device=device)
     t, f, x, z, nu, _ = _spring_loop(planner, device, 5.0, 2000.0, lambda t: 0.0 if t < 5.0 else 1.0, 3000, 0.01)
     late = t > 10.0
     assert np.ptp(z[late]) == 0.0
@@ -256,7 +256,7 @@ def test_no_runaway_when_object_is_gone(device):
 def test_reference_saturation_stops_integration(device):
     """Hold the integral while x_d sits at reference_max and the error pushes further; release at once."""
     cfg = FingerPlannerCfg(reference_max=(0.002,) * 3)  # the spring gives 4 N at the bound: 5 N unreachable
-    planner = FingerPlanner(cfg, 1, device)
+    planner = FingerPlanner(cfg, 1, device=device)
     t, f, x, z, nu, _ = _spring_loop(planner, device, 5.0, 2000.0, 0.0, 800, 0.01)
     sat = np.isclose(x[:, 0, 0], 0.002)
     assert sat[-300:].all()
@@ -292,7 +292,7 @@ def test_cfg_validation(kwargs, match):
 
 def test_set_world_param_validation(device):
     """Reject per-world gains of the wrong shape, sign or stability; accept (W,) broadcast to fingers."""
-    planner = FingerPlanner(FingerPlannerCfg(), 4, device)
+    planner = FingerPlanner(FingerPlannerCfg(), 4, device=device)
     with pytest.raises(ValueError, match=r"stiffness: expected shape \(4, 3\) or \(4,\)"):
         planner.set_world_param("stiffness", np.ones((4, 2)))
     with pytest.raises(ValueError, match=r"damping: expected values > 0"):
@@ -311,7 +311,7 @@ def test_world_independence(device):
     prm, inp, state = _random_case(rng, 8)
     outs = []
     for perturb in (False, True):
-        planner = FingerPlanner(FingerPlannerCfg(), 8, device)
+        planner = FingerPlanner(FingerPlannerCfg(), 8, device=device)
         _load(planner, prm, state, device)
         data = {k: v.copy() for k, v in inp.items()}
         if perturb:

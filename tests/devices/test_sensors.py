@@ -303,7 +303,7 @@ def test_synthesis_matches_reference():
     rng = np.random.default_rng(1)
     n = 64
     contacts = random_contacts(rng, n)
-    s = Sensors(SensorCfg(**QUIET), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), n, device=DEVICE)
     finger_sigma = rng.uniform(0.002, 0.008, n)
     palm_sigma = rng.uniform(0.004, 0.010, n)
     margin = rng.uniform(0.0, 0.006, n)
@@ -322,7 +322,7 @@ def test_sampling_matches_reference_without_noise():
     """Compare sampled readings (offset, quantisation, saturation) with a float32 NumPy reference."""
     rng = np.random.default_rng(2)
     n = 64
-    s = Sensors(SensorCfg(**QUIET), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), n, device=DEVICE)
     offset = rng.uniform(-0.5, 0.5, (n, PAD_COUNT, CELLS))
     res = rng.choice([1.0 / 256.0, 1.0 / 128.0, 0.01], n)
     top = rng.uniform(4.0, 16.0, n)
@@ -412,7 +412,7 @@ def test_single_contact_force_recovered(pad, point, force, yaw):
     """Recover a contact's normal force through synthesis, sampling and integration within quantisation."""
     pose = [0.1, -0.2, 0.3, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
     sig = single_contact(2, pad, point, force, pose)
-    s = Sensors(SensorCfg(**QUIET), 2, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), 2, device=DEVICE)
     s.step(sig)
     # Round-to-nearest errs by at most res/2 per cell: |F_est - F| <= sum_i A_i / 512.
     bound = tactile.PAD_AREA[pad] * 1e4 / 512.0  # 0.0100 N fingertip, 0.0455 N palm
@@ -444,7 +444,7 @@ def test_contact_off_pad_gives_zero():
     f[:, 0] = 5.0
     count = np.array([1, 1, 1, 0], np.int32)
     fill(sig, contact_count=count, contact_pad=cp, contact_point=pts, contact_force_n=f)
-    s = Sensors(SensorCfg(**QUIET), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), n, device=DEVICE)
     s.step(sig)
     assert np.all(s.tactile_true_pressure.numpy() == 0.0) and np.all(s.tactile_force.numpy() == 0.0)
     # Inside the margin (2.5 mm outside the box) the same palm contact counts.
@@ -463,7 +463,7 @@ def test_contact_off_pad_gives_zero():
 def test_force_conserved_near_pad_edge(pad, point):
     """Conserve the contact force (sum of cell forces) for contacts at and just beyond the pad's edge."""
     sig = single_contact(1, pad, point, 4.0)
-    s = Sensors(SensorCfg(**QUIET, tactile_margin_m=0.004), 1, DEVICE)
+    s = Sensors(SensorCfg(**QUIET, tactile_margin_m=0.004), 1, device=DEVICE)
     s.step(sig)
     cell_force = s.tactile_true_pressure.numpy()[0, pad] * tactile.CELL_AREA[pad] * 1e4
     np.testing.assert_allclose(cell_force.sum(), 4.0, rtol=2e-6)
@@ -473,7 +473,7 @@ def test_force_conserved_near_pad_edge(pad, point):
 def test_tare_removes_offset():
     """Remove a per-cell offset by the start-up tare; report drift until the next tare."""
     n = 2
-    s = Sensors(SensorCfg(**QUIET, tactile_offset_n_cm2=0.5), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET, tactile_offset_n_cm2=0.5), n, device=DEVICE)
     sig = make_signals(n)
     s.step(sig)
     np.testing.assert_allclose(s.tactile_pressure.numpy(), 0.5)
@@ -492,7 +492,7 @@ def test_tare_removes_offset():
 def test_unloaded_pad_reads_zero_on_average():
     """Tare at start-up on unloaded, noisy pads (zero offset: the reading clips at 0): the force reads 0 +- noise."""
     n = 256
-    s = Sensors(SensorCfg(), n, DEVICE, seed=11)  # default noise 0.05 N/cm^2, offset 0
+    s = Sensors(SensorCfg(), n, device=DEVICE, seed=11)  # default noise 0.05 N/cm^2, offset 0
     sig = make_signals(n)
     forces = []
     for tick in range(8):
@@ -514,7 +514,7 @@ def test_unloaded_pad_reads_zero_on_average():
 def test_tactile_noise_level():
     """Give per-cell reading noise of the configured sigma, unbiased, on an offset pad."""
     n = 64
-    s = Sensors(SensorCfg(tactile_offset_n_cm2=2.0, tactile_noise_sigma_n_cm2=0.05), n, DEVICE, seed=5)
+    s = Sensors(SensorCfg(tactile_offset_n_cm2=2.0, tactile_noise_sigma_n_cm2=0.05), n, device=DEVICE, seed=5)
     s.step(make_signals(n))
     x = s.tactile_pressure.numpy() - 2.0
     assert abs(x.mean()) < 0.003 and abs(x.std() / 0.05 - 1.0) < 0.05
@@ -531,7 +531,7 @@ def ft_reading(wrench, pose=None, **cfg) -> np.ndarray:
     sig = make_signals(n, wrist_wrench=np.asarray([wrench], np.float32))
     if pose is not None:
         fill(sig, sensor_pose=np.asarray([pose], np.float32))
-    s = Sensors(SensorCfg(**{**QUIET, **cfg}), n, DEVICE)
+    s = Sensors(SensorCfg(**{**QUIET, **cfg}), n, device=DEVICE)
     s.step(sig)
     return s.ft_wrench.numpy()[0]
 
@@ -566,7 +566,7 @@ def test_ft_matches_reference():
     poses = random_poses(rng, (n,))
     bias = rng.uniform(-0.1, 0.1, (n, 6)) * robot.FT_RANGE
     res = robot.FT_RESOLUTION * rng.choice([1.0, 0.5, 2.0], (n, 1))
-    s = Sensors(SensorCfg(**QUIET), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), n, device=DEVICE)
     s.set_world_param("ft_bias", bias)
     s.set_world_param("ft_resolution", res)
     s.step(make_signals(n, wrist_wrench=wrench.astype(np.float32), sensor_pose=poses))
@@ -597,7 +597,7 @@ def test_encoders_match_reference():
     hand_rate = rng.uniform(40.0, 400.0, n)
     hand_rate[:2] = (100.0, 250.0)
     cutoff = rng.choice([180.0, 60.0, 0.0], n)
-    s = Sensors(SensorCfg(), n, DEVICE)
+    s = Sensors(SensorCfg(), n, device=DEVICE)
     s.set_world_param("arm_encoder_rate_hz", arm_rate)
     s.set_world_param("hand_encoder_rate_hz", hand_rate)
     s.set_world_param("arm_velocity_cutoff_rad_s", cutoff)
@@ -630,7 +630,7 @@ def test_encoders_match_reference():
 def test_sample_and_hold_clocks():
     """Change a 40 Hz reading exactly at multiples of 25 ms (1 ms steps), timestamped at the sample."""
     n, steps = 2, 101
-    s = Sensors(SensorCfg(**QUIET), n, DEVICE)
+    s = Sensors(SensorCfg(**QUIET), n, device=DEVICE)
     s.set_world_param("tactile_rate_hz", np.array([40.0, 100.0]))
     sig = single_contact(n, PAD_PALM, (0.0, 0.0, robot.PALM_SURFACE_Z), 1.0)
     names = ("tactile_force", "tactile_time", "tactile_estimate_time", "arm_q", "arm_time",
@@ -697,7 +697,7 @@ def noisy_inputs(rng: np.random.Generator, world_count: int) -> dict[str, np.nda
 def run_noisy(arrays: dict[str, np.ndarray], seed: int, steps: int = 3, sigma=None):
     """Run Sensors with every noise source on; return the outputs as NumPy after each step."""
     world_count = len(arrays["contact_count"])
-    s = Sensors(SensorCfg(**NOISY), world_count, DEVICE, seed=seed)
+    s = Sensors(SensorCfg(**NOISY), world_count, device=DEVICE, seed=seed)
     if sigma is not None:
         s.set_world_param("tactile_noise_sigma_n_cm2", sigma)
     sig = make_signals(world_count, **arrays)
@@ -780,7 +780,7 @@ def test_cfg_validation(field, value, match):
 
 def test_world_param_validation():
     """Reject unknown names, wrong shapes and out-of-bound per-world values; accept broadcast shapes."""
-    s = Sensors(SensorCfg(), 4, DEVICE)
+    s = Sensors(SensorCfg(), 4, device=DEVICE)
     with pytest.raises(ValueError, match=r"tactile_rate_hz: expected shape \(4,\), got \(3,\)"):
         s.set_world_param("tactile_rate_hz", np.ones(3))
     with pytest.raises(ValueError, match=r"tactile_rate_hz: expected > 0, got -5.0"):
@@ -792,7 +792,7 @@ def test_world_param_validation():
     with pytest.raises(ValueError, match=r"name: expected one of .*got 'tactile_rate'"):
         s.set_world_param("tactile_rate", np.ones(4))
     with pytest.raises(ValueError, match=r"world_count: expected an integer >= 1, got 0"):
-        Sensors(SensorCfg(), 0, DEVICE)
+        Sensors(SensorCfg(), 0, device=DEVICE)
     with pytest.raises(ValueError, match=r"signals.world_count: expected 4, got 2"):
         s.step(EngineSignals.allocate(2, DEVICE))
     s.set_world_param("ft_bias", np.arange(4.0))

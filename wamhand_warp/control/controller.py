@@ -180,10 +180,10 @@ class ArmHandController:
         self,
         cfg: ControllerCfg,
         world_count: int,
+        *,
         device=None,
         initial_arm_q=None,
         initial_hand_q=None,
-        *,
         initial_hand_q_ref=None,
         base_pose=None,
     ) -> None:

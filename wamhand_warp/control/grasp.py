@@ -392,7 +392,7 @@ class GraspModel:
 
     PARAMS = ("desired_normal_forces",)
 
-    def __init__(self, cfg: GraspCfg, world_count: int, device=None) -> None:
+    def __init__(self, cfg: GraspCfg, world_count: int, *, device=None) -> None:
         import warp as wp
 
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:

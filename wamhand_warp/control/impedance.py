@@ -151,7 +151,7 @@ class WristImpedance:
 
     PARAMS = ("mass", "damping", "stiffness_p", "stiffness_o", "selection")
 
-    def __init__(self, cfg: WristImpedanceCfg, world_count: int, device=None) -> None:
+    def __init__(self, cfg: WristImpedanceCfg, world_count: int, *, device=None) -> None:
         import warp as wp
 
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:

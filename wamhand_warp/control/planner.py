@@ -150,7 +150,7 @@ class FingerPlanner:
         "reference_min", "reference_max", "contact_threshold", "contact_timeout", "approach_speed",
     )  # fmt: skip
 
-    def __init__(self, cfg: FingerPlannerCfg, world_count: int, device=None) -> None:
+    def __init__(self, cfg: FingerPlannerCfg, world_count: int, *, device=None) -> None:
         import warp as wp
 
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:

@@ -167,7 +167,7 @@ class Sensors:
     A timestamp is the seam time of the step at which the sample was taken.
     """
 
-    def __init__(self, cfg: SensorCfg, world_count: int, device=None, seed: int = 0):
+    def __init__(self, cfg: SensorCfg, world_count: int, *, device=None, seed: int = 0):
         import warp as wp
 
         from wamhand_warp.model.tactile import bake_tactile_layout

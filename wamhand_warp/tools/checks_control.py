@@ -81,7 +81,7 @@ def check_impedance() -> list[CheckResult]:
     cfg = WristImpedanceCfg(mass=(m, m, m, 0.2, 0.2, 0.2), damping=(d, d, d, 1.2, 1.2, 1.2),
                             stiffness_p=(k, k, k), stiffness_o=(20.0, 20.0, 20.0),
                             selection=CASE_STUDY_SELECTION)  # fmt: skip
-    imp = WristImpedance(cfg, 2, "cpu")
+    imp = WristImpedance(cfg, 2, device="cpu")
     z6 = wp.zeros((2, 6), dtype=wp.float32, device="cpu")
     p_d = wp.zeros(2, dtype=wp.vec3, device="cpu")
     q_d = wp.zeros(2, dtype=wp.quat, device="cpu")
@@ -247,7 +247,7 @@ def check_planner() -> list[CheckResult]:
     m, kd, kp, cf, ci, ke, fd, dt, steps = 1.0, 20.0, 100.0, 2e-4, 2e-3, 1000.0, 5.0, 0.01, 1000
     cfg = FingerPlannerCfg(mass=(m,) * 3, damping=(kd,) * 3, stiffness=(kp,) * 3, force_gain=(cf,) * 3,
                            integral_gain=(ci,) * 3)  # fmt: skip
-    planner = FingerPlanner(cfg, 1, "cpu")
+    planner = FingerPlanner(cfg, 1, device="cpu")
     f_des = wp.array(np.full((1, 3), fd, np.float32), dtype=wp.float32, device="cpu")
     f_in = wp.zeros((1, 3), dtype=wp.float32, device="cpu")
     ts_arr = wp.zeros(1, dtype=wp.float32, device="cpu")
@@ -299,7 +299,7 @@ def check_closed_loop(duration=5.0) -> list[CheckResult]:
 
     sim = Simulation(RunCfg(duration=duration))
     eng, ini = sim.engine, sim.engine.init
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals

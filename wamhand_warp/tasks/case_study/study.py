@@ -72,7 +72,7 @@ class CaseStudy:
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
         closing = cfg.scenario.closing
         self.controller = ArmHandController(
-            ctl_cfg, w, cfg.sim.device, arm_q0, contact_hand_q(ini) if closing else ini.hand_q,
+            ctl_cfg, w, device=cfg.sim.device, initial_arm_q=arm_q0, initial_hand_q=contact_hand_q(ini) if closing else ini.hand_q,
             initial_hand_q_ref=None if closing else ini.hand_q_ref, base_pose=base,
         )  # fmt: skip
         if closing:  # the hand starts open; the controller closes it (scenario.closing)
