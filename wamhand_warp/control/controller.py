@@ -10,8 +10,11 @@
   part ``n_i . f_cI,i``) -> :class:`FingerPlanner` (22) -> fingertip references along the normals
   ``s_r = n_j . r_s,j + x_d`` (W components) -> the finger part of :class:`Clik`.
 
-Clocks: call :meth:`ArmHandController.step` every physics step with the shared simulation time; each
-loop fires when its period has elapsed (host-side decision on the Python float ``time_s``). The CLIK
+Clocks: :meth:`ArmHandController.step` runs every physics step with the simulation time; each loop
+fires when its period has elapsed (the decision is made on the host from that time). Bound to the
+engine's clock array (:meth:`ArmHandController.bind`, as the run loop does), every launch of a tick
+reads the time from that array and is recorded once and replayed (no argument packing, no host
+write per tick; :meth:`is_graphable`). The CLIK
 is a single kernel over the stacked 10-joint arm + finger task, so it is integrated at the arm rate
 with the finger references held between hand ticks (zero-order hold of ``x_d, nu, nu_dot``); the
 published ``hand_q_ref`` is refreshed only at hand ticks (the hand pucks' 100 Hz), ``arm_q_ref`` /
