@@ -18,9 +18,9 @@ from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.devices.sensors import SensorCfg
 
-#: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
-HELD_DISPLACEMENT_M = 0.01
-HELD_ROTATION_DEG = 5.0
+#: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees (one owner:
+#: :mod:`wamhand_warp.runtime.outcomes`).
+from wamhand_warp.runtime.outcomes import HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: E402
 
 
 @dataclass(kw_only=True, frozen=True)

@@ -8,19 +8,33 @@ from dataclasses import dataclass, field
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
+from wamhand_warp.runtime.outcomes import FINGERS, HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: F401 (one owner)
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
-
-FINGERS = ("finger1", "finger2", "thumb")
-#: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
-HELD_DISPLACEMENT_M = 0.01
-HELD_ROTATION_DEG = 5.0
 #: Windows of the force metrics [s] (the paper's Fig. 3: regulated by ~19 s; motion 24-40 s).
 GRASP_WINDOW = (19.0, 24.0)
 #: The person stops pushing when the object is this far from its place in the grasp [m] (it has been
 #: dropped or knocked out of the hand; a hand does not keep pushing a falling handle).
 PUSH_RELEASE_DISTANCE = 0.03
-#: Time of the first tare of the interaction wrench [s] (grasp established); tared again at motion start.
+#: Time of the first tare of the interaction wrench without the closing phase [s] (grasp established);
+#: tared again at motion start.
 TARE_TIME = 2.0
+
+
+def tare_time(sc: ScenarioCfg) -> float:
+    """Time of the first tare [s]: with the closing phase 1 s after the person has let go of the
+    object, without it :data:`TARE_TIME`; at the latest the motion start."""
+    t = min(TARE_TIME, sc.trajectory_start)
+    if sc.closing:
+        t = min(sc.handover_release[1] + 1.0, sc.trajectory_start)
+    return float(t)
+
+
+def grasp_established_time(sc: ScenarioCfg) -> float:
+    """When the grasp is established [s], the start of the outcomes' window (held / dropped /
+    twisted): with the closing phase the first tare (1 s after the person has let go; before it the
+    hand is still closing on an object the person holds), without it 0 (the fingertips start on the
+    object, squeezed)."""
+    return tare_time(sc) if sc.closing else 0.0
 
 
 @dataclass(kw_only=True, frozen=True)

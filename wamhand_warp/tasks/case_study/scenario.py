@@ -30,59 +30,25 @@ import numpy as np
 PHASES = ("grasp", "move", "press", "hold")
 PHASE_GRASP, PHASE_MOVE, PHASE_PRESS, PHASE_HOLD = range(4)
 
-PUSH_SHAPES = ("raised_cosine", "min_jerk")
-
-#: The six signed base axes the generated pushes cycle through (x, z compliant; y stiff).
-_SIGNED_AXES = np.array(
-    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
+# The person (pulses, force and arm models) lives in person.py; re-exported here for the callers.
+from wamhand_warp.tasks.case_study.person import (  # noqa: E402,F401
+    PERSON_DAMPING,
+    PERSON_EXCURSION,
+    PERSON_MODELS,
+    PERSON_STIFFNESS,
+    PUSH_SHAPES,
+    PushProfile,
+    PushPulse,
+    _as_pose7,
+    _num,
+    _range,
+    _vec,
+    bump,
+    push_force,
+    push_profile,
+    push_wrench,
+    stack_profiles,
 )
-
-
-def _num(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        bound = f"{'>' if lo_open else '>='} {lo:g}" if lo > -math.inf else "finite"
-        if hi < math.inf:
-            bound += f" and <= {hi:g}"
-        raise ValueError(f"{name}: expected a number {bound}, got {value!r}")
-
-
-def _vec(name: str, value, n: int, lo: float = -math.inf, *, lo_open: bool = False) -> None:
-    if not isinstance(value, (tuple, list)) or len(value) != n:
-        raise ValueError(f"{name}: expected {n} numbers, got {value!r}")
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, lo_open=lo_open)
-
-
-def _range(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    _vec(name, value, 2)
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
-    if value[0] > value[1]:
-        raise ValueError(f"{name}: expected (low, high) with low <= high, got {value!r}")
-
-
-@dataclass(kw_only=True, frozen=True)
-class PushPulse:
-    """One push or pull of the person on the handle: a smooth bump of force."""
-
-    start: float
-    """Start time [s], >= 0."""
-    duration: float
-    """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
-    peak_force: float
-    """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
-    direction: tuple[float, float, float]
-    """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
-
-    def __post_init__(self) -> None:
-        _num("start", self.start, 0.0)
-        _num("duration", self.duration, 0.0, lo_open=True)
-        _num("peak_force", self.peak_force, 0.0)
-        _vec("direction", self.direction, 3)
-        if math.hypot(*self.direction) < 1e-9:
-            raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -143,6 +109,23 @@ class ScenarioCfg:
     handover_stiffness: tuple[float, float] = (300.0, 3.0)
     """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
     about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
+
+    person: str = "arm"
+    """How the person acts on the handle during the free motion, one of "arm", "force". "arm"
+    (default): the person's hand is a target making smooth seeded excursions (the pulses' timing and
+    directions, peak ``person_excursion``) and pulls the handle through a human endpoint stiffness
+    and damping (``person_stiffness``, ``person_damping``): the handle force emerges from the robot's
+    compliance. "force": the pulses are forces at the handle (``push_force_range``), a pure force source
+    that bypasses the wrist compliance (the grasp carries the whole handle wrench)."""
+    person_stiffness: float = PERSON_STIFFNESS
+    """Human arm endpoint stiffness [N/m], in [10, 5000] (ESTIMATE 300: posture stiffness is about
+    100-800 N/m, Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et al. 1995; sweep: person_stiffness)."""
+    person_damping: float = PERSON_DAMPING
+    """Human arm endpoint damping [N s/m], in [0, 200] (ESTIMATE 15: ~10-20 N s/m, Tsuji et al. 1995)."""
+    person_excursion: float = PERSON_EXCURSION
+    """Peak excursion of the person's hand target per pulse [m], in [0, 0.2] (calibrated 0.02: the paper
+    gives no number; README "What wamhand run does" gives the range over which the object is held;
+    sweep: person_excursion). Times ``push_axis_scale`` and ``push_amplitude_scale``."""
 
     push_enabled: bool = True
     """Apply the person's pushes; False: no disturbance."""
@@ -234,6 +217,11 @@ class ScenarioCfg:
         if any(v not in (0, 1) for v in self.wrist_selection):
             raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
         _vec("handle_point", self.handle_point, 3)
+        if self.person not in PERSON_MODELS:
+            raise ValueError(f"person: expected one of {', '.join(PERSON_MODELS)}, got {self.person!r}")
+        _num("person_stiffness", self.person_stiffness, 10.0, 5000.0)
+        _num("person_damping", self.person_damping, 0.0, 200.0)
+        _num("person_excursion", self.person_excursion, 0.0, 0.2)
         if self.pushes is not None:
             if not isinstance(self.pushes, tuple) or not all(isinstance(p, PushPulse) for p in self.pushes):
                 raise ValueError(f"pushes: expected a tuple of PushPulse, got {self.pushes!r}")
@@ -268,18 +256,6 @@ class ScenarioCfg:
 # ------------------------------------------------------------------------------------ quaternions
 # (one home for the host quaternion helpers: wamhand_warp.spatial; re-exported here)
 from wamhand_warp.spatial import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: E402,F401
-
-
-def _as_pose7(pose) -> np.ndarray:
-    """(..., 7) [p, q xyzw] from (..., 7) or (..., 4, 4)."""
-    pose = np.asarray(pose, dtype=np.float64)
-    if pose.shape[-2:] == (4, 4):
-        return np.concatenate([pose[..., :3, 3], matrix_to_quat(pose[..., :3, :3])], -1)
-    if pose.shape[-1] != 7:
-        raise ValueError(
-            f"pose: expected (..., 7) [position, quaternion xyzw] or (..., 4, 4), got {pose.shape}"
-        )
-    return pose
 
 
 # ---------------------------------------------------------------------------------------- timeline
@@ -463,134 +439,6 @@ def handover_wrench(cfg: ScenarioCfg, t: float, object_pose, start_pose, object_
     return share * np.concatenate([force, torque], axis=1)
 
 
-# -------------------------------------------------------------------------------------------- pushes
-
-
-@dataclass(frozen=True)
-class PushProfile:
-    """Pulses as arrays; leading shape B = () for one world or (W,) for per-world profiles."""
-
-    start: np.ndarray  # B + (P,) [s]
-    duration: np.ndarray  # B + (P,) [s]
-    peak_force: np.ndarray  # B + (P,) [N]
-    direction: np.ndarray  # B + (P, 3) unit, base frame
-    shape: str = "raised_cosine"
-
-    @property
-    def count(self) -> int:
-        return int(self.start.shape[-1])
-
-    def pulses(self) -> tuple[PushPulse, ...]:
-        """The pulses of a one-world profile as config entries."""
-        if self.start.ndim != 1:
-            raise ValueError("pulses: expected a one-world profile")
-        return tuple(
-            PushPulse(start=float(a), duration=float(b), peak_force=float(c), direction=tuple(map(float, d)))
-            for a, b, c, d in zip(self.start, self.duration, self.peak_force, self.direction)
-        )
-
-
-def _rot_z(yaw) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    z, o = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def _generate(cfg: ScenarioCfg, seed: int) -> tuple[np.ndarray, ...]:
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9E3779B9]))
-    n = cfg.push_count
-    lo, hi = cfg.push_window
-    slot = (hi - lo) / max(n, 1)
-    dur = rng.uniform(min(cfg.push_duration_range[0], slot), min(cfg.push_duration_range[1], slot), n)
-    start = lo + slot * np.arange(n) + rng.uniform(0.0, 1.0, n) * (slot - dur)
-    peak = rng.uniform(*cfg.push_force_range, n)
-    order = np.concatenate([rng.permutation(6) for _ in range(-(-n // 6))])[:n] if n else np.zeros(0, int)
-    axes = _SIGNED_AXES[order]
-    # tilt each axis by a random angle <= jitter toward a random perpendicular direction
-    tilt = rng.uniform(0.0, cfg.push_direction_jitter, n)
-    helper = np.where(np.abs(axes[:, :1]) > 0.5, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
-    u = np.cross(axes, helper)
-    u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    v = np.cross(axes, u)
-    phi = rng.uniform(0.0, 2 * np.pi, n)
-    perp = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
-    direction = np.cos(tilt)[:, None] * axes + np.sin(tilt)[:, None] * perp
-    return start, dur, peak, direction
-
-
-def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=None, yaw=None) -> PushProfile:
-    """The person's pulses: ``cfg.pushes`` if given, else generated from ``seed`` (default
-    ``cfg.push_seed``); then peak forces times ``amplitude_scale`` (default ``cfg.push_amplitude_scale``)
-    and directions turned by ``yaw`` about base z (default ``cfg.push_yaw``). No pulses when
-    ``push_enabled`` is False. Deterministic per seed."""
-    if cfg.pushes is not None:
-        ps = cfg.pushes
-        start = np.array([p.start for p in ps], dtype=np.float64)
-        dur = np.array([p.duration for p in ps], dtype=np.float64)
-        peak = np.array([p.peak_force for p in ps], dtype=np.float64)
-        direction = np.array([p.direction for p in ps], dtype=np.float64).reshape(-1, 3)
-        direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
-    else:
-        start, dur, peak, direction = _generate(cfg, cfg.push_seed if seed is None else seed)
-        axis = np.argmax(np.abs(direction), axis=-1)
-        peak = peak * np.asarray(cfg.push_axis_scale, dtype=np.float64)[axis]
-    if not cfg.push_enabled:
-        start, dur, peak, direction = start[:0], dur[:0], peak[:0], direction[:0]
-    scale = cfg.push_amplitude_scale if amplitude_scale is None else float(amplitude_scale)
-    yaw = cfg.push_yaw if yaw is None else float(yaw)
-    direction = direction @ _rot_z(yaw).T
-    return PushProfile(
-        start=start, duration=dur, peak_force=peak * scale, direction=direction, shape=cfg.push_shape
-    )
-
-
-def stack_profiles(profiles: list[PushProfile]) -> PushProfile:
-    """Per-world profiles (same pulse count) -> one profile with a leading world axis (W, P)."""
-    counts = {p.count for p in profiles}
-    if len(counts) != 1:
-        raise ValueError(f"stack_profiles: expected one pulse count in every world, got {sorted(counts)}")
-    return PushProfile(
-        start=np.stack([p.start for p in profiles]),
-        duration=np.stack([p.duration for p in profiles]),
-        peak_force=np.stack([p.peak_force for p in profiles]),
-        direction=np.stack([p.direction for p in profiles]),
-        shape=profiles[0].shape,
-    )
-
-
-def bump(u, shape: str = "raised_cosine") -> np.ndarray:
-    """Unit bump on u in [0, 1] (0 outside), peak 1 at u = 0.5, zero value and slope at both ends."""
-    u = np.asarray(u, dtype=np.float64)
-    inside = (u > 0.0) & (u < 1.0)
-    uc = np.clip(u, 0.0, 1.0)
-    if shape == "raised_cosine":
-        b = 0.5 * (1.0 - np.cos(2.0 * np.pi * uc))
-    elif shape == "min_jerk":
-        b = 64.0 * uc**3 * (1.0 - uc) ** 3
-    else:
-        raise ValueError(f"shape: expected one of {', '.join(PUSH_SHAPES)}, got {shape!r}")
-    return np.where(inside, b, 0.0)
-
-
-def push_force(profile: PushProfile, t) -> np.ndarray:
-    """Handle force [N], base frame, shape broadcast(t, B) + (3,): the sum of the pulses at t [s]."""
-    t = np.asarray(t, dtype=np.float64)[..., None]  # (..., 1) against (B..., P)
-    amp = profile.peak_force * bump((t - profile.start) / profile.duration, profile.shape)  # (..., P)
-    return np.sum(amp[..., None] * profile.direction, axis=-2)
-
-
-def push_wrench(cfg: ScenarioCfg, pulses: PushProfile, t, object_pose) -> np.ndarray:
-    """World wrench (force, moment) [N, N m] about the object origin, shape (..., 6): the handle
-    force and ``r x f`` with ``r = R(object) handle_point``. ``object_pose`` (..., 7) [p, q xyzw] or
-    (..., 4, 4) broadcasts against ``t`` and the profile's world axis."""
-    f = push_force(pulses, t)
-    pose = _as_pose7(object_pose)
-    handle = np.asarray(cfg.handle_point, dtype=np.float64)
-    r = np.einsum("...ij,j->...i", quat_to_matrix(pose[..., 3:]), handle)
-    f, r = np.broadcast_arrays(f, r)
-    return np.concatenate([f, np.cross(r, f)], -1)
-
-
 # ---------------------------------------------------------------------------------- randomization
 
 
@@ -626,13 +474,14 @@ def world_randomization(cfg: ScenarioCfg, world_count: int, seed: int) -> dict[s
 
 
 def world_push_profiles(cfg: ScenarioCfg, world_count: int, seed: int) -> PushProfile:
-    """(W, P) profile of :func:`world_randomization`'s per-world seeds, scales and yaws."""
+    """(W, P) profile of :func:`world_randomization`'s per-world seeds, scales and yaws (a unit
+    excursion profile with ``person = "arm"``, forces with "force")."""
     r = world_randomization(cfg, world_count, seed)
     return stack_profiles(
         [
             push_profile(
                 cfg, int(r["push_seed"][i]), amplitude_scale=r["push_amplitude_scale"][i],
-                yaw=r["push_yaw"][i],
+                yaw=r["push_yaw"][i], unit=cfg.person == "arm",
             )
             for i in range(world_count)
         ]

@@ -1,4 +1,4 @@
-"""The case study's input stages: desired trajectory, the person's push, the hand-over support."""
+"""The case study's input stages: desired trajectory, the person (arm or force pulses), the hand-over support."""
 
 from __future__ import annotations
 
@@ -113,12 +113,85 @@ class PersonPush:
         self._was_active = active
 
 
+class PersonArm:
+    """Input stage (``scenario.person = "arm"``): the person's hand pulls the handle toward a moving
+    hand target through a human endpoint stiffness and damping. Per block the host writes the
+    excursion shape, its rate, the engaged pulse and the planned handle motion (from the scenario's
+    timeline, not from the engine); per step one captured launch of
+    :func:`wamhand_warp.kernels.person.person_arm_kernel` reads the engine's handle pose and velocity
+    (the person is the environment) and writes the wrench for all worlds."""
+
+    def __init__(self, case: "CaseStudy", block_len: int | None = None) -> None:
+        import warp as wp
+
+        from wamhand_warp.kernels import person as person_k
+        from wamhand_warp.runtime.capture import Recorded
+        from wamhand_warp.runtime.rollout import BLOCK_LEN
+
+        block_len = BLOCK_LEN if block_len is None else block_len
+        self.case = case
+        eng = case.engine
+        d = eng.device
+        w = case.world_count
+        self._n = block_len
+        z3 = lambda: wp.zeros((block_len, w, 3), dtype=wp.float32, device=d)  # noqa: E731
+        self._shape, self._rate, self._hd, self._hvd = z3(), z3(), z3(), z3()
+        self._engaged = wp.zeros((block_len, w), dtype=wp.int32, device=d)
+        self._active = np.zeros(block_len, dtype=bool)
+        self._row = wp.zeros(1, dtype=wp.int32, device=d)
+        self._row_view = self._row.numpy() if d.is_cpu else None
+        self._grab = wp.zeros(w, dtype=wp.vec3, device=d)
+        self._grab_id = wp.zeros(w, dtype=wp.int32, device=d)
+        s = eng.signals
+        handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
+        offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
+        p = case.person_params
+        self._cmd = Recorded(
+            person_k.person_arm_kernel, w,
+            [self._shape, self._rate, self._engaged, self._hd, self._hvd, self._row, s.object_pose, s.object_twist,
+             s.palm_pose, offset, handle, float(PUSH_RELEASE_DISTANCE), p["stiffness"], p["damping"], p["excursion"],
+             self._grab, self._grab_id],
+            [case.push_wrench, case.hand_target_offset], device=d,
+        )  # fmt: skip
+        self._was_active = False
+
+    def begin_block(self, k0: int, times: np.ndarray) -> None:
+        from wamhand_warp.tasks.case_study import person as pm
+
+        n, w = len(times), self.case.world_count
+        shape, rate, engaged = pm.excursion_shape(self.case.pushes, times[:, None])
+        self._active[:] = False
+        self._active[:n] = np.any(engaged > 0, axis=1)
+        if not self._active.any():
+            if self._was_active:  # the last step of a pulse ended at the block boundary: zero once
+                self._engaged.zero_()
+            return
+        pad = lambda x: np.concatenate([x, np.zeros((self._n - n, *x.shape[1:]), x.dtype)]).astype(x.dtype)  # noqa: E731
+        hd, hvd = pm.planned_handle(self.case.cfg.scenario, times[:, None], self.case._object_start)
+        self._shape.assign(pad(shape.astype(np.float32)))
+        self._rate.assign(pad(rate.astype(np.float32)))
+        self._engaged.assign(pad(engaged.reshape(n, w).astype(np.int32)))
+        self._hd.assign(pad(hd.astype(np.float32)))
+        self._hvd.assign(pad(hvd.astype(np.float32)))
+
+    def before_step(self, k: int, row: int) -> None:
+        active = bool(self._active[row])
+        if active or self._was_active:
+            if self._row_view is not None:
+                self._row_view[0] = row
+            else:
+                self._row.fill_(row)
+            self._cmd()
+            self.case.engine._push_active = active
+        self._was_active = active
+
+
 class Handover:
     """Input stage (closing phase): the person holds the object until the hand has it and lets go over
     ``scenario.handover_release``: one kernel per step (:func:`wamhand_warp.tasks.case_study.scenario.handover_wrench`
     is its NumPy reference); a push at the same time adds."""
 
-    def __init__(self, case: "CaseStudy", push: "PersonPush | None") -> None:
+    def __init__(self, case: "CaseStudy", push: "PersonPush | PersonArm | None") -> None:
         import warp as wp
 
         from wamhand_warp.kernels import engine_io

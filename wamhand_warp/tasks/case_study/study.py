@@ -25,9 +25,12 @@ from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
 from wamhand_warp.spatial import quat_error_vector as _quat_error_vec
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.tasks.case_study.cfg import TARE_TIME, ExperimentCfg
-from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator, summarize
-from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonPush
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator
+from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonArm, PersonPush
+
+#: Per-world parameters of the person's arm (``set_world_param("person.<name>")``) and their config fields.
+PERSON_PARAMS = {"stiffness": "person_stiffness", "damping": "person_damping", "excursion": "person_excursion"}
 
 
 class CaseStudy:
@@ -83,6 +86,13 @@ class CaseStudy:
         self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
                          self.controller.hand_q_ref)  # fmt: skip
         self.push_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.engine.device)
+        #: The person's hand target offset from where it grabbed the handle [m] (arm model; recorded).
+        self.hand_target_offset = wp.zeros(w, dtype=wp.vec3, device=self.engine.device)
+        #: The person's arm per world: endpoint stiffness [N/m], damping [N s/m], peak excursion [m].
+        self.person_params = {
+            k: wp.full(w, float(getattr(cfg.scenario, f)), dtype=wp.float32, device=self.engine.device)
+            for k, f in PERSON_PARAMS.items()
+        }
         self.engine.bind_inputs(self.servos.tau, self.push_wrench)
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
@@ -105,7 +115,8 @@ class CaseStudy:
     # ------------------------------------------------------------------------------------------
     def set_world_param(self, name: str, values) -> None:
         """Per-world parameter: an engine parameter (object_mass, friction, table_height), a sensor
-        field (``sensors.<field>``) or a controller parameter (``controller.<block>.<param>``)."""
+        field (``sensors.<field>``), a controller parameter (``controller.<block>.<param>``) or the
+        person's arm (``person.stiffness`` [N/m], ``person.damping`` [N s/m], ``person.excursion`` [m])."""
         values = np.asarray(values)
         if name in ("object_mass", "friction", "table_height"):
             self.engine.set_world_param(name, values)
@@ -113,14 +124,21 @@ class CaseStudy:
                 self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
             self.sensors.set_world_param(name.split(".", 1)[1], values)
+        elif name.startswith("person.") and name.split(".", 1)[1] in PERSON_PARAMS:
+            field = PERSON_PARAMS[name.split(".", 1)[1]]
+            arr = np.asarray(values, dtype=np.float64).reshape(self.world_count)
+            lo, hi = {"person_stiffness": (10.0, 5000.0), "person_damping": (0.0, 200.0), "person_excursion": (0.0, 0.2)}[field]
+            if not (np.isfinite(arr).all() and (arr >= lo).all() and (arr <= hi).all()):
+                raise ValueError(f"{field}: expected numbers in [{lo:g}, {hi:g}], got {arr.tolist()!r}")
+            self.person_params[name.split(".", 1)[1]].assign(arr.astype(np.float32))
         elif name.startswith("controller."):
             self.controller.set_world_param(name.split(".", 1)[1], values)
             if name == "controller.grasp.desired_normal_forces":
                 self.desired_forces = np.asarray(values, dtype=np.float32).reshape(self.world_count, 3)
         else:
             raise ValueError(
-                f"world parameter: expected object_mass, friction, table_height, sensors.<field> or "
-                f"controller.<block>.<param>, got {name!r}"
+                f"world parameter: expected object_mass, friction, table_height, sensors.<field>, "
+                f"controller.<block>.<param> or person.(stiffness|damping|excursion), got {name!r}"
             )
         self.world_params[name] = values
 
@@ -159,10 +177,14 @@ class CaseStudy:
             ctl.tare()
             ctl.set_world_param("impedance.selection", selection)
 
-        tare_time = min(TARE_TIME, cfg.scenario.trajectory_start)
-        if cfg.scenario.closing:  # tare once the person has let go of the object
-            tare_time = min(cfg.scenario.handover_release[1] + 1.0, cfg.scenario.trajectory_start)
-        return [Event(tare_time, ctl.tare, "tare"), Event(cfg.scenario.trajectory_start, compliant, "compliance on")]
+        return [Event(self.tare_time(), ctl.tare, "tare"), Event(cfg.scenario.trajectory_start, compliant, "compliance on")]
+
+    def tare_time(self) -> float:
+        """Time of the first tare [s] (the grasp is established: with the closing phase, 1 s after the
+        person has let go of the object)."""
+        from wamhand_warp.tasks.case_study.cfg import tare_time
+
+        return tare_time(self.cfg.scenario)
 
     def recorder(self, every: int, scene: bool, sink=None):
         """The time series of the case study (see README "Outputs"), derived per block; ``sink(block)``
@@ -174,7 +196,7 @@ class CaseStudy:
             "contact_pad": s.contact_pad, "contact_force_n": s.contact_force_n,
             "tactile_force": sens.tactile_force, "h_h": ctl.h_h, "h_comp": ctl.h_comp, "ft_wrench": sens.ft_wrench,
             "clik_error": ctl.clik.task_error, "object_pose": s.object_pose, "palm_pose": s.palm_pose,
-            "push_wrench": self.push_wrench, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
+            "push_wrench": self.push_wrench, "hand_target_offset": self.hand_target_offset, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
             "object_p_d": self._trajectory().object_p, "object_q_d": self._trajectory().object_q,
         }  # fmt: skip
         before = None
@@ -207,6 +229,7 @@ class CaseStudy:
                 "object_pose": obj,
                 "palm_pose": b["palm_pose"].astype(np.float64),
                 "push_wrench": b["push_wrench"].astype(np.float64),
+                "hand_target_offset": b["hand_target_offset"].astype(np.float64),
                 "env_force": b["env_force"],
                 "arm_q": b["arm_q"],
                 "hand_q": b["hand_q"],
@@ -232,7 +255,9 @@ class CaseStudy:
         the person's support of the object until the hand has it."""
         cfg = self.cfg
         stages = [self._trajectory()]
-        push = PersonPush(self) if cfg.scenario.push_enabled else None
+        push = None
+        if cfg.scenario.push_enabled:
+            push = PersonArm(self) if cfg.scenario.person == "arm" else PersonPush(self)
         if push is not None:
             stages.append(push)
         if cfg.scenario.closing:
@@ -307,7 +332,7 @@ class CaseStudy:
         if scene_rec:
             record["body_names"] = np.asarray(self.engine.body_names)
         phases = self.phases(float(acc.contact_t[0]) if acc.w and np.isfinite(acc.contact_t[0]) else None)
-        summary = summarize(record, cfg, loop.diverged, out["wall_time_s"], phases, acc=acc)
+        summary = acc.summary(loop.diverged, out["wall_time_s"], phases)
         summary["interrupted"] = bool(out["interrupted"])
         summary["steps"] = int(out["steps"])
         summary["env_steps_per_s"] = w * out["steps"] / out["wall_time_s"] if out["wall_time_s"] > 0 else None
@@ -317,7 +342,11 @@ class CaseStudy:
         """Times of the phases drawn in the figures; ``table_contact``: world 0's first recorded table
         force > 0.5 N (from the summary accumulator), if any."""
         sc = self.cfg.scenario
-        out = {"motion start": float(sc.trajectory_start), "motion end": float(sc.trajectory_end)}
+        out = {}
+        if sc.closing:
+            out["person lets go"] = float(sc.handover_release[1])
+        out["tare"] = self.tare_time()
+        out.update({"motion start": float(sc.trajectory_start), "motion end": float(sc.trajectory_end)})
         if table_contact is not None:
             out["table contact"] = float(table_contact)
         return out
