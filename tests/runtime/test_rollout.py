@@ -237,36 +237,16 @@ def test_handover_kernel_matches_the_numpy_reference():
         np.testing.assert_allclose(out.numpy(), expected, rtol=1e-4, atol=2e-4)
 
 
-def test_summary_accumulated_per_block_equals_the_whole_record_summary():
-    """Run 2 worlds 0.5 s (squeezed start): the summary accumulated block by block (what every run
-    reports) equals summarize() of the whole record to 1e-9 for every metric, and keep='none' keeps no
-    record while reporting the same summary."""
-    from wamhand_warp.tasks.case_study.metrics import summarize
+def test_summary_is_the_same_whatever_record_is_kept():
+    """Run 2 worlds 0.5 s (squeezed start): keep='none' keeps no record and reports the same summary
+    as keep='all' (the accumulator against a whole-record reference: tests/tasks/test_summary_metrics.py)."""
     from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
     cfg = ExperimentCfg(duration=0.5, record_scene=False, record_rate_hz=100.0, sim=SimCfg(world_count=2),
                         scenario=ScenarioCfg(closing=False))  # fmt: skip
     case = CaseStudy(cfg)
     res = case.run()
-    full = summarize(res["record"], cfg, case.rollout.diverged, res["summary"]["wall_time_s"], res["phases"])
-
-    def flat(d, prefix=""):
-        out = {}
-        for k, v in d.items():
-            if isinstance(v, dict):
-                out.update(flat(v, f"{prefix}{k}."))
-            elif isinstance(v, (int, float, bool)) or v is None:
-                out[prefix + k] = v
-        return out
-
-    got, ref = flat({"w": res["summary"]["worlds"]} if False else {f"w{i}": x for i, x in enumerate(res["summary"]["worlds"])}), \
-        flat({f"w{i}": x for i, x in enumerate(full["worlds"])})  # fmt: skip
-    assert got.keys() == ref.keys()
-    for k in ref:
-        if isinstance(ref[k], float):
-            assert got[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-12), k
-        else:
-            assert got[k] == ref[k], k
+    assert res["record"]["time"].size == 50 and res["summary"]["worlds"][0]["held"] is True
     case2 = CaseStudy(cfg)
     res2 = case2.run(keep="none")
     assert res2["record"]["time"].size == 0

@@ -19,6 +19,7 @@ object_pose         (T, W, 7)     object pose [p, quat xyzw]
 Fig. 6 plots the object's IK error (:func:`object_ik_error`), Figs. 6 and 7 every orientation error as
 a rotation vector (angle x axis) in rad (:func:`rotation_vector`).
 push_wrench         (T, W, 6)     the person's wrench on the object [N, N m]
+hand_target_offset  (T, W, 3)     the person's hand target excursion (arm model) [m]
 phases              dict          named times [s] drawn as vertical lines (optional)
 ==================  ============  ================================================================
 
@@ -262,16 +263,27 @@ def _fig7(record, t, world, phases, path: Path) -> Path | None:
 
 
 def _push(record, t, world, phases, path: Path) -> Path | None:
+    """The person on the handle: with the arm model (a recorded ``hand_target_offset``) the hand
+    target's excursion on top, then the resulting handle force (and torque about the object origin)."""
     p = world_series(record, "push_wrench", world, 3)
     if p is None:
         return None
-    rows = 2 if p.shape[1] >= 6 else 1
-    fig, axes = _new_figure(rows, f"Human push on the object handle, world {world} (paper Sec. IV, Fig. 5 set-up)", 2.8)
-    _plot_xyz(axes[0], t, p[:, 0:3], 1.0, "f{}")
-    axes[0].set_ylabel("push force [N]")
-    if rows == 2:
-        _plot_xyz(axes[1], t, p[:, 3:6], 1.0, "m{}")
-        axes[1].set_ylabel("push torque [N m]")
+    exc = world_series(record, "hand_target_offset", world, 3)
+    arm = exc is not None and bool(np.any(exc != 0.0))
+    rows = (2 if p.shape[1] >= 6 else 1) + int(arm)
+    title = (f"The person's arm on the handle: hand target excursion and handle force, world {world}" if arm
+             else f"Human push on the object handle, world {world} (paper Sec. IV, Fig. 5 set-up)")  # fmt: skip
+    fig, axes = _new_figure(rows, title, 2.8)
+    k = 0
+    if arm:
+        _plot_xyz(axes[0], t, exc, 100.0, "target {}")
+        axes[0].set_ylabel("hand target\nexcursion [cm]")
+        k = 1
+    _plot_xyz(axes[k], t, p[:, 0:3], 1.0, "f{}")
+    axes[k].set_ylabel("handle force [N]" if arm else "push force [N]")
+    if p.shape[1] >= 6:
+        _plot_xyz(axes[k + 1], t, p[:, 3:6], 1.0, "m{}")
+        axes[k + 1].set_ylabel("torque about\nobject origin [N m]" if arm else "push torque [N m]")
     _draw_phases(axes, phases, axes[0])
     return _save(fig, path)
 

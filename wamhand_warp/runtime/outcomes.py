@@ -40,8 +40,8 @@ def outcome(*, diverged: bool, reached: bool, end_s: float, from_s: float, slip_
 
     Args: ``reached``: the run got to ``from_s`` (grasp established); ``slip_m`` / ``rot_deg``: the
     largest slip [m] and in-hand rotation [deg] since then, ``slip_t`` / ``rot_t`` the first time each
-    exceeded its threshold (None: never); ``lost``: (finger name, start [s], duration [s]) of the first
-    lost contact longer than :data:`LOST_CONTACT_S`, or None.
+    exceeded its threshold (None: never); ``lost``: (finger name, start [s]) of the first lost contact
+    longer than :data:`LOST_CONTACT_S`, or None.
     """
     if diverged:
         reason = "diverged: the simulation of this world blew up (NaN or exploded state)"
@@ -51,8 +51,8 @@ def outcome(*, diverged: bool, reached: bool, end_s: float, from_s: float, slip_
         return {"held": None, "dropped": None, "twisted": None, "held_reason": reason, "verdict": f"not judged: {reason}"}
     causes = []  # (time, text)
     if lost is not None:
-        name, start, length = lost
-        causes.append((start, f"dropped: {name} lost contact (< {LOST_CONTACT_N:g} N for {length:.2f} s) at {start:.1f} s"))
+        name, start = lost
+        causes.append((start, f"dropped: {name} lost contact (< {LOST_CONTACT_N:g} N for > {LOST_CONTACT_S:g} s) at {start:.1f} s"))
     if slip_t is not None:
         causes.append((slip_t, f"dropped: slid {1000 * slip_m:.1f} mm > {1000 * SLID_OUT_M:g} mm at {slip_t:.1f} s"))
     twisted = rot_t is not None

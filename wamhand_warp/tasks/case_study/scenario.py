@@ -101,9 +101,10 @@ class ScenarioCfg:
     """Inner-joint opening of the hand at t = 0 with ``closing`` [rad] (~2 cm at the pads)."""
     closing_start: float = 0.5
     """Time the fingers start closing [s], >= 0."""
-    closing_rate: float = 0.2
-    """Closing speed of the inner joints [rad/s], > 0 (ESTIMATE: a slow, careful close, 1/12 of the
-    hand's 140 deg in 1 s)."""
+    closing_rate: float = 2.44
+    """Closing speed of the inner joints [rad/s], > 0: the real hand's, 140 deg open to closed in 1.0 s
+    (BH8-280 spec, /work/shared/robot/wam_barretthand_facts.md section 2.8 [S10]). The first-contact
+    force this gives is in README "What wamhand run does"."""
     handover_release: tuple[float, float] = (8.0, 10.0)
     """The person's support ramps from full to zero over this window [s] (low < high <= grasp_end)."""
     handover_stiffness: tuple[float, float] = (300.0, 3.0)

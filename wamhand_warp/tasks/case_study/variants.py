@@ -24,6 +24,9 @@ PER_WORLD_PATHS = {
     "controller.planner.force_gain": "controller.planner.force_gain",
     "controller.planner.integral_gain": "controller.planner.integral_gain",
     "scenario.desired_normal_forces": "controller.grasp.desired_normal_forces",
+    "scenario.person_stiffness": "person.stiffness",
+    "scenario.person_damping": "person.damping",
+    "scenario.person_excursion": "person.excursion",
 }
 #: Scenario paths that change the per-world push profiles.
 PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw", "scenario.push_seed")
@@ -60,7 +63,8 @@ def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], ke
             continue
         case.set_world_param(target, np.asarray(values, dtype=np.float64))
     profiles = [
-        sc.push_profile(v.scenario, v.scenario.push_seed, amplitude_scale=v.scenario.push_amplitude_scale, yaw=v.scenario.push_yaw)
+        sc.push_profile(v.scenario, v.scenario.push_seed, amplitude_scale=v.scenario.push_amplitude_scale,
+                        yaw=v.scenario.push_yaw, unit=v.scenario.person == "arm")
         for v in variant_cfgs
     ]
     case.pushes = sc.stack_profiles(profiles)
