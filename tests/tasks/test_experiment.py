@@ -20,13 +20,16 @@ SUMMARY_KEYS = {
 
 
 def test_summary_contract_of_a_short_run():
-    """Run 1.2 s of the case study: the summary has every contract key, per finger where it says so."""
+    """Run 1.2 s of the case study: the summary has every contract key, per finger where it says so;
+    the run ends before the grasp is established (11 s), so held / dropped / twisted are null with a reason."""
     result = CaseStudy(ExperimentCfg(duration=1.2)).run()
     s = result["summary"]
     assert SUMMARY_KEYS <= set(s)
     for key in ("grasp_force_rms_error_n", "carry_force_rms_error_n", "tactile_estimate_rms_error_n"):
         assert set(s[key]) == {"finger1", "finger2", "thumb"}
-    assert s["held"] is True and s["diverged"] is False
+    assert s["held"] is None and s["dropped"] is None and s["twisted"] is None and s["diverged"] is False
+    assert s["held_reason"] == "run ended at 1.2 s, before the grasp is established at 11 s"
+    assert s["verdict"] == "not judged: " + s["held_reason"]
     rec = result["record"]
     assert rec["time"].shape[0] == 600  # 500 Hz
     assert rec["clik_error"].shape == (600, 1, 9) and rec["body_q"].shape[:2] == (600, 1)
@@ -79,7 +82,7 @@ def test_run_command_writes_every_output(tmp_path):
         assert (out / name).is_file(), name
     assert (out / "figures" / "fig3_contact_forces.png").is_file()
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["held"] is True
+    assert summary["held"] is None and "before the grasp is established" in summary["held_reason"]
     assert json.loads((out / "manifest.json").read_text())["seed"] == 3
     assert "seed = 3" in (out / "config.toml").read_text()
 
@@ -158,7 +161,8 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
 
 
 def test_randomized_copies_start_from_their_own_yaw():
-    """With scenario.randomize, world 1 starts at its drawn yaw (own IK), world 0 nominal; both held."""
+    """With scenario.randomize, world 1 starts at its drawn yaw (own IK), world 0 nominal; neither
+    diverges (0.3 s: before the grasp is established, so not judged)."""
     import dataclasses
 
     from wamhand_warp.tasks.case_study import scenario as sc
@@ -172,7 +176,7 @@ def test_randomized_copies_start_from_their_own_yaw():
     np.testing.assert_allclose(np.arctan2(x_axis[:, 1], x_axis[:, 0]), yaw, atol=2e-3)
     assert yaw[0] == cfg.scenario.initial_object_yaw and yaw[1] != yaw[0]
     s = case.run()["summary"]
-    assert all(w["held"] for w in s["worlds"])
+    assert all(w["held"] is None and not w["diverged"] for w in s["worlds"]) and s["held"] is None
 
 
 def test_sweep_shares_chunks_between_processes(tmp_path):
@@ -196,6 +200,7 @@ def test_run_exits_0_when_the_object_drops_unless_strict(tmp_path):
     res = runner.invoke(app, args + ["--out", str(tmp_path / "a")])
     assert res.exit_code == 0, res.output
     assert "not held" in res.output
-    assert json.loads((tmp_path / "a" / "summary.json").read_text())["held"] is False
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["held"] is False and summary["dropped"] is True and summary["verdict"].startswith("not held: dropped")
     res = runner.invoke(app, args + ["--out", str(tmp_path / "b"), "--strict"])
     assert res.exit_code == 1, res.output

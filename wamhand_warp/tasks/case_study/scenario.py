@@ -7,9 +7,10 @@
   (+0.3, 0, -0.5) m in the base frame with the quintic time law ``s = 10 u^3 - 15 u^4 + 6 u^5``; its
   orientation turns about one fixed world axis (axis-angle, same law, over the whole 24-40 s unless
   ``rotation_end``) until its x axis is parallel to the world x axis.
-- during the free motion a person pushes and pulls the handle: a force at ``handle_point`` (object
-  frame), a sum of smooth bumps (:func:`push_profile`), as a world wrench about the object origin
-  (:func:`push_wrench`).
+- during the free motion a person pushes and pulls the handle (:mod:`.person`): by default a human
+  arm whose hand target makes smooth seeded excursions and pulls the handle through an endpoint
+  stiffness and damping (``person = "arm"``), or a pure force source, a sum of smooth bumps of force
+  at ``handle_point`` (``person = "force"``; :func:`push_profile`, :func:`push_wrench`).
 - at ``table_contact_time`` (about 32 s) the object meets the table (:func:`table_height_for_contact`)
   and is pressed on it to the end.
 
@@ -22,7 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -111,7 +112,7 @@ class ScenarioCfg:
     """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
     about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
 
-    person: str = "arm"
+    person: Literal["arm", "force"] = "arm"
     """How the person acts on the handle during the free motion, one of "arm", "force". "arm"
     (default): the person's hand is a target making smooth seeded excursions (the pulses' timing and
     directions, peak ``person_excursion``) and pulls the handle through a human endpoint stiffness
@@ -125,8 +126,8 @@ class ScenarioCfg:
     """Human arm endpoint damping [N s/m], in [0, 200] (ESTIMATE 15: ~10-20 N s/m, Tsuji et al. 1995)."""
     person_excursion: float = PERSON_EXCURSION
     """Peak excursion of the person's hand target per pulse [m], in [0, 0.2] (calibrated 0.02: the paper
-    gives no number; README "What wamhand run does" gives the range over which the object is held;
-    sweep: person_excursion). Times ``push_axis_scale`` and ``push_amplitude_scale``."""
+    gives no number; the object is held at 1-2 cm and twists past 5 deg from 2.5 cm, README "What
+    wamhand run does"; sweep: person_excursion). Times ``push_axis_scale`` and ``push_amplitude_scale``."""
 
     push_enabled: bool = True
     """Apply the person's pushes; False: no disturbance."""
