@@ -129,7 +129,7 @@ def test_accumulator_equals_whole_record_reference_with_known_values():
         assert got["table_contact_time_s"] == pytest.approx(r["contact"])
         assert got["table_press_force_n"] == pytest.approx(r["press"], rel=1e-9)
         assert got["steady_orientation_error_deg"] == pytest.approx(r["steady"], rel=1e-9)
-        assert (got["lost_contact"] or {}).get("time_s") == (r["lost"][1] if r["lost"] else None)
+        assert got["lost_contact"]["time_s"] == (r["lost"][1] if r["lost"] else None)
     w0, w1, w2 = s["worlds"]
     # known values: twist 3 / 8 / 1 deg, slip 4 mm (the 5 cm move before 11 s is not counted)
     assert [w["object_twist_deg_max"] for w in s["worlds"]] == pytest.approx([3.0, 8.0, 1.0], abs=1e-6)
@@ -158,7 +158,7 @@ def test_a_short_unload_is_not_a_drop_and_a_run_before_the_grasp_is_not_judged()
     rec["true_force"][(rec["time"] >= 30.0) & (rec["time"] <= 30.5), 2, 1] = 5.0
     rec["true_force"][(rec["time"] >= 30.0) & (rec["time"] <= 30.05), 2, 1] = 0.0  # 0.05 s < LOST_CONTACT_S
     s = _accumulate(rec, cfg).summary(np.zeros(3, bool), 1.0, {})
-    assert s["worlds"][2]["held"] is True and s["worlds"][2]["lost_contact"] is None
+    assert s["worlds"][2]["held"] is True and s["worlds"][2]["lost_contact"] == {"pad": None, "time_s": None}
     short = {k: v[:101] for k, v in rec.items()}  # 0-1 s
     s = _accumulate(short, ExperimentCfg(duration=1.0), splits=(0, 50, 101)).summary(np.zeros(3, bool), 1.0, {})
     assert all(w["held"] is None for w in s["worlds"]) and s["held"] is None

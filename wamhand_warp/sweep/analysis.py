@@ -88,7 +88,11 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     names = _param_names(rows)
     buf = io.StringIO()
     pct = 100.0 * bad.mean() if rows else 0.0
-    buf.write(f"{len(rows)} variants, {int(bad.sum())} failed ({pct:.1f} %)\n\n")
+    outcomes = ""
+    if any("dropped" in r or "twisted" in r for r in rows):  # the case study's outcomes (runtime/outcomes.py)
+        outcomes = (f": {sum(bool(r.get('dropped')) for r in rows)} dropped, "
+                    f"{sum(bool(r.get('twisted')) for r in rows)} twisted")  # fmt: skip
+    buf.write(f"{len(rows)} variants, {int(bad.sum())} failed ({pct:.1f} %){outcomes}\n\n")
     buf.write(f"{'parameter':<20} {'value':<22} {'runs':>6} {'failed':>7} {'rate':>7}\n")
     for name in names:
         x = np.array([float(r[f"param.{name}"]) for r in rows])
@@ -108,5 +112,6 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
         for r in failed_rows[:worst]:
             vals = ", ".join(f"{n}={r[f'param.{n}']:.4g}" for n in names)
             extra = f", {sort_by}={r.get(sort_by)}" if sort_by else ""
-            buf.write(f"  id {r['id']}: {vals}{extra}{', diverged' if r.get('diverged') else ''}\n")
+            why = f" -- {r['held_reason']}" if r.get("held_reason") else ""
+            buf.write(f"  id {r['id']}: {vals}{extra}{', diverged' if r.get('diverged') else ''}{why}\n")
     return buf.getvalue()

@@ -189,7 +189,7 @@ class SummaryAccumulator:
                 "object_slip_m": slip,
                 "object_rotation_deg": rot,
                 "object_twist_deg_max": rot,
-                "lost_contact": {"pad": lost[0], "time_s": lost[1]} if lost else None,
+                "lost_contact": {"pad": lost[0] if lost else None, "time_s": lost[1] if lost else None},
                 "y_error_max_m": float(self.err_max[w, 1]) if carry else None,
                 "x_error_max_m": float(self.err_max[w, 0]) if carry else None,
                 "z_error_max_m": float(self.err_max[w, 2]) if carry else None,

@@ -236,7 +236,10 @@ def _select_world(result: dict, w: int, cfg) -> dict:
     summary["worlds"] = [world]
     summary["world_count"] = 1
     summary.update({k: v for k, v in world.items() if k != "world"})
-    summary["aggregate"] = {"held_fraction": float(world["held"]), "diverged_count": int(world["diverged"]),
+    summary["aggregate"] = {"held": world["held"], "dropped_count": int(bool(world.get("dropped"))),
+                            "twisted_count": int(bool(world.get("twisted"))),
+                            "held_fraction": None if world["held"] is None else float(world["held"]),
+                            "diverged_count": int(world["diverged"]),
                             "object_slip_m_max": world["object_slip_m"], "y_error_max_m": world["y_error_max_m"]}  # fmt: skip
     return {"record": rec, "summary": summary, "phases": result["phases"]}
 
