@@ -20,20 +20,20 @@ SUMMARY_KEYS = {
 
 
 def test_summary_contract_of_a_short_run():
-    """Run 1.2 s of the case study: the summary has every contract key, per finger where it says so;
+    """Run 2 s of the case study: the summary has every contract key, per finger where it says so;
     the run ends before the grasp is established (11 s), so held / dropped / twisted are null with a reason."""
-    result = CaseStudy(ExperimentCfg(duration=1.2)).run()
+    result = CaseStudy(ExperimentCfg(duration=2.0)).run()
     s = result["summary"]
     assert SUMMARY_KEYS <= set(s)
     for key in ("grasp_force_rms_error_n", "carry_force_rms_error_n", "tactile_estimate_rms_error_n"):
         assert set(s[key]) == {"finger1", "finger2", "thumb"}
     assert s["held"] is None and s["dropped"] is None and s["twisted"] is None and s["diverged"] is False
-    assert s["held_reason"] == "run ended at 1.2 s, before the grasp is established at 11 s"
+    assert s["held_reason"] == "run ended at 2 s, before the grasp is established at 11 s"
     assert s["verdict"] == "not judged: " + s["held_reason"]
     rec = result["record"]
-    assert rec["time"].shape[0] == 600  # 500 Hz
-    assert rec["clik_error"].shape == (600, 1, 9) and rec["body_q"].shape[:2] == (600, 1)
-    # the tactile estimate tracks the true forces of the grasp
+    assert rec["time"].shape[0] == 1000  # 500 Hz
+    assert rec["clik_error"].shape == (1000, 1, 9) and rec["body_q"].shape[:2] == (1000, 1)
+    # the tactile estimate tracks the true forces of the grasp (from 1 s: after the first-contact transient at 0.6 s)
     assert max(s["tactile_estimate_rms_error_n"].values()) < 0.25
 
 

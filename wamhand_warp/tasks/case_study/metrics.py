@@ -231,14 +231,16 @@ class SummaryAccumulator:
                                                        f"the run ({t_end:g} s) in some world(s)")  # fmt: skip
         if reasons:
             out["null_reasons"] = reasons
-        if len(worlds) == 1:
+        agg = _aggregate_outcome(worlds)
+        if len(worlds) == 1:  # the world's own metrics and verdict at the top level
             out.update({k: v for k, v in worlds[0].items() if k != "world"})
+            out.update({k: agg[k] for k in ("dropped_count", "twisted_count")})
         else:
-            out.update(_aggregate_outcome(worlds))
+            out.update(agg)
         out["worlds"] = worlds
         judged = [x["held"] for x in worlds if x["held"] is not None]
         out["aggregate"] = {
-            **_aggregate_outcome(worlds),
+            **agg,
             "held_fraction": float(np.mean(judged)) if judged else None,
             "diverged_count": int(sum(x["diverged"] for x in worlds)),
             "object_slip_m_max": _nanmax([x["object_slip_m"] for x in worlds]),
