@@ -62,7 +62,8 @@ def test_sweep_rows_match_single_runs_of_the_same_variants():
     import dataclasses
 
     base = ExperimentCfg(duration=0.4)
-    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_warp"))
+    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_warp"),
+                               scenario=dataclasses.replace(base.scenario, closing=False))  # squeezed: judged from t = 0
     chunk = [{"id": i, "seed": i, "params": {"object_mass": m}} for i, m in enumerate((0.2, 0.35, 0.5))]
     batch = run_variants(base, chunk)
     for v, row in zip(chunk[::2], batch[::2]):
