@@ -6,8 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 import warp as wp
-
 from wamhand_warp.kernels import person as person_k
+
 from wamhand_warp.spatial import matrix_to_quat
 from wamhand_warp.tasks.case_study import person as pm
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
@@ -42,7 +42,7 @@ def _batch(rng, w=64, block=4):
 
 
 def _kernel(b, row, release=0.03):
-    f32 = lambda x: wp.array(np.asarray(x, np.float32), dtype=wp.float32)  # noqa: E731
+    f32 = lambda x: wp.array(np.asarray(x, np.float32), dtype=wp.float32)
     w = b["k"].size
     grab = wp.array(b["grab"].astype(np.float32), dtype=wp.vec3)
     grab_id = wp.array(b["grab_id"].astype(np.int32), dtype=wp.int32)

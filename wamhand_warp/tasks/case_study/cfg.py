@@ -10,6 +10,7 @@ from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.runtime.outcomes import FINGERS, HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: F401 (one owner)
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+
 #: Windows of the force metrics [s] (the paper's Fig. 3: regulated by ~19 s; motion 24-40 s).
 GRASP_WINDOW = (19.0, 24.0)
 #: The person stops pushing when the object is this far from its place in the grasp [m] (it has been

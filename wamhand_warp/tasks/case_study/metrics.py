@@ -167,8 +167,8 @@ class SummaryAccumulator:
         tail_t = np.concatenate(self.tail_t) if self.tail_t else np.zeros(0)
         tail_env = np.concatenate(self.tail_env) if self.tail_env else np.zeros((0, self.w))
         press = tail_t >= tail_t[-1] - 1.0 if tail_t.size else tail_t.astype(bool)
-        rms = lambda key, w, i: float(np.sqrt(self.sq[key][w, i] / self.n[key])) if self.n[key] else None  # noqa: E731
-        num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
+        rms = lambda key, w, i: float(np.sqrt(self.sq[key][w, i] / self.n[key])) if self.n[key] else None
+        num = lambda x: float(x) if np.isfinite(x) else None
         reached = self.first is not None
         out = []
         for w in range(self.w if self.rows else 0):

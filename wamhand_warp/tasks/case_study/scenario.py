@@ -32,7 +32,7 @@ PHASES = ("grasp", "move", "press", "hold")
 PHASE_GRASP, PHASE_MOVE, PHASE_PRESS, PHASE_HOLD = range(4)
 
 # The person (pulses, force and arm models) lives in person.py; re-exported here for the callers.
-from wamhand_warp.tasks.case_study.person import (  # noqa: E402,F401
+from wamhand_warp.tasks.case_study.person import (  # noqa: F401
     PERSON_DAMPING,
     PERSON_EXCURSION,
     PERSON_MODELS,
@@ -257,8 +257,7 @@ class ScenarioCfg:
 
 # ------------------------------------------------------------------------------------ quaternions
 # (one home for the host quaternion helpers: wamhand_warp.spatial; re-exported here)
-from wamhand_warp.spatial import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: E402,F401
-
+from wamhand_warp.spatial import matrix_to_quat, quat_multiply, quat_to_matrix  # noqa: F401
 
 # ---------------------------------------------------------------------------------------- timeline
 

@@ -18,7 +18,7 @@ class DesiredTrajectory:
     per block of steps and written into the controller's :class:`DesiredWrist` (zero-copy views on
     the CPU); blocks in which the trajectory does not change (the grasp phase) write it once."""
 
-    def __init__(self, case: "CaseStudy") -> None:
+    def __init__(self, case: CaseStudy) -> None:
         self.case = case
         des = case.desired
         self._arrays = {k: getattr(des, f"{k}_d") for k in ("p", "q", "v", "a")}
@@ -67,7 +67,7 @@ class PersonPush:
     """Input stage: the person's pushes on the handle (forces precomputed per block; the torque about
     the object origin and the release of a dropped object computed per step in one kernel)."""
 
-    def __init__(self, case: "CaseStudy", block_len: int | None = None) -> None:
+    def __init__(self, case: CaseStudy, block_len: int | None = None) -> None:
         import warp as wp
 
         from wamhand_warp.kernels import engine_io
@@ -121,7 +121,7 @@ class PersonArm:
     :func:`wamhand_warp.kernels.person.person_arm_kernel` reads the engine's handle pose and velocity
     (the person is the environment) and writes the wrench for all worlds."""
 
-    def __init__(self, case: "CaseStudy", block_len: int | None = None) -> None:
+    def __init__(self, case: CaseStudy, block_len: int | None = None) -> None:
         import warp as wp
 
         from wamhand_warp.kernels import person as person_k
@@ -134,7 +134,7 @@ class PersonArm:
         d = eng.device
         w = case.world_count
         self._n = block_len
-        z3 = lambda: wp.zeros((block_len, w, 3), dtype=wp.float32, device=d)  # noqa: E731
+        z3 = lambda: wp.zeros((block_len, w, 3), dtype=wp.float32, device=d)
         self._shape, self._rate, self._hd, self._hvd = z3(), z3(), z3(), z3()
         self._engaged = wp.zeros((block_len, w), dtype=wp.int32, device=d)
         self._active = np.zeros(block_len, dtype=bool)
@@ -166,7 +166,7 @@ class PersonArm:
             if self._was_active:  # the last step of a pulse ended at the block boundary: zero once
                 self._engaged.zero_()
             return
-        pad = lambda x: np.concatenate([x, np.zeros((self._n - n, *x.shape[1:]), x.dtype)]).astype(x.dtype)  # noqa: E731
+        pad = lambda x: np.concatenate([x, np.zeros((self._n - n, *x.shape[1:]), x.dtype)]).astype(x.dtype)
         hd, hvd = pm.planned_handle(self.case.cfg.scenario, times[:, None], self.case._object_start)
         self._shape.assign(pad(shape.astype(np.float32)))
         self._rate.assign(pad(rate.astype(np.float32)))
@@ -191,7 +191,7 @@ class Handover:
     ``scenario.handover_release``: one kernel per step (:func:`wamhand_warp.tasks.case_study.scenario.handover_wrench`
     is its NumPy reference); a push at the same time adds."""
 
-    def __init__(self, case: "CaseStudy", push: "PersonPush | PersonArm | None") -> None:
+    def __init__(self, case: CaseStudy, push: PersonPush | PersonArm | None) -> None:
         import warp as wp
 
         from wamhand_warp.kernels import engine_io
