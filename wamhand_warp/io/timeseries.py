@@ -34,6 +34,7 @@ CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "object_pose": (("time", "world", "pose"), "m | quaternion xyzw"),
     "palm_pose": (("time", "world", "pose"), "m | quaternion xyzw"),
     "push_wrench": (("time", "world", "wrench"), "N | N m"),
+    "hand_target_offset": (("time", "world", "xyz"), "m"),
     "env_force": (("time", "world", "axis"), "N"),
     "arm_q": (("time", "world", "arm_joint"), "rad"),
     "hand_q": (("time", "world", "hand_joint"), "rad"),
