@@ -159,3 +159,20 @@ def test_person_config_validation_and_world_params():
     assert REGISTRY["person_stiffness"].paths == ("scenario.person_stiffness",)
     assert PER_WORLD_PATHS["scenario.person_excursion"] == "person.excursion"
     assert dataclasses.replace(ScenarioCfg(), person="force").person == "force"
+
+
+def test_sweep_variants_set_the_person_per_world_without_a_rebuild():
+    """Two variants differing in person_excursion / person_stiffness: one batch, per-world arrays."""
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.variants import batch_of_variants
+
+    base = ExperimentCfg(duration=0.05, record_scene=False)
+    variants = [dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, person_excursion=e, person_stiffness=k))
+                for e, k in ((0.01, 300.0), (0.03, 800.0))]  # fmt: skip
+    case = batch_of_variants(base, variants)
+    np.testing.assert_allclose(case.person_params["excursion"].numpy(), [0.01, 0.03], rtol=1e-6)
+    np.testing.assert_allclose(case.person_params["stiffness"].numpy(), [300.0, 800.0], rtol=1e-6)
+    np.testing.assert_allclose(case.person_params["damping"].numpy(), [15.0, 15.0], rtol=1e-6)
+    assert case.pushes.peak_force.shape == (2, 6) and np.all(case.pushes.peak_force == 1.0)  # unit excursion profile
+    with pytest.raises(ValueError, match=r"person_excursion: expected numbers in \[0, 0.2\]"):
+        case.set_world_param("person.excursion", [0.01, 0.5])
