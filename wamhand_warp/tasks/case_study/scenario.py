@@ -104,7 +104,7 @@ class ScenarioCfg:
     """Time the fingers start closing [s], >= 0."""
     closing_rate: float = 2.44
     """Closing speed of the inner joints [rad/s], > 0: the real hand's, 140 deg open to closed in 1.0 s
-    (BH8-280 spec, /work/shared/robot/wam_barretthand_facts.md section 2.8 [S10]). The first-contact
+    (Barrett BH8-280 specification sheet: finger open to closed in 1.0 s). The first-contact
     force this gives is in README "What wamhand run does"."""
     handover_release: tuple[float, float] = (8.0, 10.0)
     """The person's support ramps from full to zero over this window [s] (low < high <= grasp_end)."""
