@@ -15,7 +15,7 @@ import sys
 import typer
 
 # the commands register on the app in this order (the order of `wamhand --help`)
-from wamhand_warp.cli import bench, config_cmd, run, sweep, validate, view  # noqa: E402, F401, I001
+from wamhand_warp.cli import bench, config_cmd, run, show, sweep, validate, view  # noqa: E402, F401, I001
 from wamhand_warp.cli.app import EXIT_INTERRUPTED, app  # noqa: E402
 
 

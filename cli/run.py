@@ -83,8 +83,10 @@ def run(
     typer.echo(f"outputs in {out}")
     held = result["summary"]["aggregate"]["held_fraction"]
     if held != 1.0:
-        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds (held = slip < "
-                   f"1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
+        from wamhand_warp.cli.show import verdict_line
+
+        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds ({verdict_line(result['summary'])}; "
+                   f"held = slip < 1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
         if strict:
             raise typer.Exit(code=EXIT_FAILED)
 
@@ -116,43 +118,8 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=No
         return fn(progress=progress, should_stop=should_stop, sink=sink)
 
 
-def _fmt(value, scale: float = 1.0, spec: str = ".2f") -> str:
-    return "-" if value is None else format(scale * value, spec)
-
-
 def _print_summary(s: dict) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    """The per-world table (fits 80 columns) and the verdict line; see :mod:`wamhand_warp.cli.show`."""
+    from wamhand_warp.cli.show import print_run_summary
 
-    rtf = s.get("real_time_factor")
-    table = Table(title=f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, "
-                        f"wall {s['wall_time_s']:.1f} s (RTF {_fmt(rtf)})"
-                        f"{'  INTERRUPTED' if s.get('interrupted') else ''}")  # fmt: skip
-    for col in ("world", "held", "slip mm", "twist deg", "grasp rms N", "carry rms N", "min Fn N", "tactile rms N",
-                "y err mm", "table s", "steady deg"):  # fmt: skip
-        table.add_column(col, justify="right")
-
-    def worst(d):  # worst finger; None when the metric's window was not reached
-        vals = [v for v in d.values() if v is not None]
-        return max(vals) if vals else None
-
-    def least(d):
-        vals = [v for v in d.values() if v is not None]
-        return min(vals) if vals else None
-
-    for w in s["worlds"][:20]:
-        table.add_row(
-            str(w["world"]), "yes" if w["held"] else ("DIVERGED" if w["diverged"] else "no"),
-            _fmt(w["object_slip_m"], 1000, ".1f"), _fmt(w.get("object_twist_deg_max")),
-            _fmt(worst(w["grasp_force_rms_error_n"])), _fmt(worst(w["carry_force_rms_error_n"])),
-            _fmt(least(w.get("min_normal_force_motion_n") or {})),
-            _fmt(worst(w["tactile_estimate_rms_error_n"])), _fmt(w["y_error_max_m"], 1000, ".1f"),
-            _fmt(w["table_contact_time_s"]), _fmt(w.get("steady_orientation_error_deg")),
-        )  # fmt: skip
-    notes = []
-    if len(s["worlds"]) > 20:
-        notes.append(f"first 20 of {len(s['worlds'])} worlds; held in {100 * s['aggregate']['held_fraction']:.0f} %")
-    if s.get("null_reasons"):
-        notes.append("-: " + "; ".join(sorted(set(s["null_reasons"].values()))))
-    table.caption = "\n".join(notes) or None
-    Console(stderr=False).print(table)
+    print_run_summary(s)

@@ -24,4 +24,12 @@ def load_sweep(out_dir, *, as_pandas: bool | None = None):
     return _load(out_dir, as_pandas=as_pandas)
 
 
-__all__ = ["__version__", "load_sweep"]
+def open_run(path):
+    """The summary, config and time series (xarray) of a run folder; see
+    :func:`wamhand_warp.io.run_folder.open_run`."""
+    from wamhand_warp.io.run_folder import open_run as _open
+
+    return _open(path)
+
+
+__all__ = ["__version__", "load_sweep", "open_run"]

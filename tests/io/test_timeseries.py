@@ -27,7 +27,7 @@ def test_streamed_file_equals_the_stacked_record(tmp_path):
     with h5py.File(path) as f:
         ds = f["object_pose"]
         assert ds.chunks == (64, 3, 7) and ds.compression == "gzip"
-        assert [d.label for d in ds.dims] == ["time", "world", "pose"]
+        assert [d.label for d in ds.dims] == ["time", "world", "pose_component"]
         assert ds.attrs["units"] == "m | quaternion xyzw" and f["time"].attrs["units"] == "s"
         assert f.attrs["samples"] == 1000 and f.attrs["cfg_hash"] == "abc"
         assert f["true_force"].dtype == np.float32
@@ -79,3 +79,61 @@ def test_blocks_and_samples_give_the_same_file(tmp_path):
     with pytest.raises(ValueError, match="one length along time"):
         with timeseries.TimeseriesWriter(tmp_path / "c.h5") as w:
             w.append_block({"time": np.zeros(3), "true_force": np.zeros((2, 1, 4))})
+
+
+def _case_study_block(n=40, w=2, bodies=5, contacts=6):
+    rng = np.random.default_rng(0)
+    shapes = {"true_force": (w, 4), "tactile_force": (w, 4), "desired_force": (w, 3), "interaction_wrench": (w, 6),
+              "ft_wrench": (w, 6), "clik_error": (w, 9), "object_pose_error": (w, 6), "object_pose": (w, 7),
+              "palm_pose": (w, 7), "push_wrench": (w, 6), "env_force": (w,), "arm_q": (w, 7), "hand_q": (w, 8),
+              "body_q": (w, bodies, 7), "contact_point": (w, contacts, 3), "contact_force": (w, contacts, 3),
+              "tactile_pressure": (w, 4, 24)}  # fmt: skip
+    block = {"time": 0.002 * np.arange(1, n + 1)}
+    block.update({k: rng.standard_normal((n, *s)).astype(np.float32) for k, s in shapes.items()})
+    block["contact_count"] = rng.integers(0, contacts, (n, w)).astype(np.int32)
+    return block
+
+
+@pytest.mark.parametrize("how", ["streamed", "write_record"])
+def test_xarray_reads_named_dimensions_coordinates_and_units(tmp_path, how):
+    """xarray (engine h5netcdf) opens the case study's file: no phony_dim, a time coordinate equal to
+    the sample times, label coordinates for pads, fingers, joints, wrench components, units."""
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    from wamhand_warp.model import robot
+    from wamhand_warp.io.recording import PAD_NAMES
+
+    block = _case_study_block()
+    names = np.asarray([f"body{i}" for i in range(5)])
+    path = tmp_path / "ts.h5"
+    if how == "streamed":
+        with timeseries.TimeseriesWriter(path, chunk_samples=16) as w:
+            w.append_block({k: v[:25] for k, v in block.items()})
+            w.append_block({k: v[25:] for k, v in block.items()})
+            w.add_static("body_names", names, dims=("body",))
+    else:
+        timeseries.write_record(path, {**block, "body_names": names})
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert not [d for d in ds.sizes if "phony" in d]
+        assert dict(ds.sizes) == {"time": 40, "world": 2, "pad": 4, "finger": 3, "component": 6, "clik_component": 9,
+                                  "error_component": 6, "pose_component": 7, "arm_joint": 7, "hand_joint": 8,
+                                  "body": 5, "contact": 6, "axis": 3, "cell": 24}  # fmt: skip
+        np.testing.assert_array_equal(ds["time"].values, block["time"])
+        assert ds["time"].attrs["units"] == "s"
+        assert list(ds["pad"].values) == list(PAD_NAMES)
+        assert list(ds["finger"].values) == list(robot.FINGER_NAMES)
+        assert list(ds["hand_joint"].values) == list(robot.HAND_JOINT_NAMES)
+        assert list(ds["component"].values) == ["fx", "fy", "fz", "tx", "ty", "tz"]
+        assert list(ds["component_units"].values) == ["N", "N", "N", "N m", "N m", "N m"]
+        assert list(ds["world"].values) == [0, 1]
+        assert list(ds["body_names"].values) == list(names)
+        assert ds["true_force"].dims == ("time", "world", "pad") and ds["true_force"].attrs["units"] == "N"
+        assert ds["env_force"].dims == ("time", "world")
+        assert ds["body_q"].dims == ("time", "world", "body", "pose_component")
+        # label selection picks the same numbers as the index
+        np.testing.assert_array_equal(ds["ft_wrench"].sel(component="tz", world=1).values, block["ft_wrench"][:, 1, 5])
+        np.testing.assert_array_equal(ds["tactile_force"].sel(pad="thumb").values, block["tactile_force"][:, :, 2])
+    back = timeseries.read(path)
+    assert "pad" not in back and "component_units" not in back
+    np.testing.assert_array_equal(back["body_q"], block["body_q"])
+    assert back["body_names"].tolist() == list(names)

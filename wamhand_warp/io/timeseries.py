@@ -1,15 +1,23 @@
-"""Time series on disk as they are made: chunked, compressed HDF5 with dimension names and units.
+"""Time series on disk as they are made: chunked, compressed HDF5 in the netCDF-4 conventions.
 
 :class:`TimeseriesWriter` takes one recorded sample at a time (``append({"time": t, "object_pose": (W, 7),
-...})``) and writes every ``chunk_samples`` samples to ``timeseries.h5``, so the writer holds at most
-one chunk in memory whatever the run length, and a run that stops (Ctrl-C, a crash) keeps what was
-flushed. Each dataset is ``(time, ...)``, resizable along time, chunked ``chunk_samples`` samples
-deep, gzip-compressed, with attributes ``units`` and ``dims`` and labelled HDF5 dimensions (xarray /
-h5py read them: ``ds.dims[1].label == "world"``).
+...})``) or a block (``append_block``) and writes every ``chunk_samples`` samples to ``timeseries.h5``,
+so the writer holds at most one chunk in memory whatever the run length, and a run that stops
+(Ctrl-C, a crash) keeps what was flushed. Each dataset is ``(time, ...)``, resizable along time,
+chunked ``chunk_samples`` samples deep, gzip-compressed, with a ``units`` attribute.
+
+Every dimension is an HDF5 dimension scale (``h5py`` ``make_scale`` / ``attach_scale``) backed by a
+coordinate dataset of the same name: ``time`` [s] (the sample times), ``world`` (ids), label
+coordinates for the pads, fingers, joints, wrench / pose / error components and the xyz axis, and
+integer indices for the rest (``contact``, ``cell``, ``body``; ``body_names`` labels the bodies). So
+``xarray.open_dataset(path, engine="h5netcdf")`` reads it with named dimensions and coordinates and no
+``phony_dim``; mixed-unit components carry a ``<dim>_units`` coordinate (e.g. ``component_units`` =
+N, N, N, N m, N m, N m).
 
 :data:`CASE_STUDY_LAYOUT` names the dimensions and units of the case study's record; keys not in it
-get ``("time", "dim1", ...)`` and unit ``""``. :func:`write_record` writes a whole in-memory record
-with the same layout; :func:`read` loads a file back as a dict of arrays.
+get ``("time", "<key>_dim1", ...)`` and unit ``""``. :func:`write_record` writes a whole in-memory
+record with the same layout; :func:`read` loads a file back as a dict of arrays (the data and
+``time``, without the label coordinates).
 """
 
 from __future__ import annotations
@@ -27,31 +35,148 @@ CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "true_force": (("time", "world", "pad"), "N"),
     "tactile_force": (("time", "world", "pad"), "N"),
     "desired_force": (("time", "world", "finger"), "N"),
-    "interaction_wrench": (("time", "world", "wrench"), "N | N m"),
-    "ft_wrench": (("time", "world", "wrench"), "N | N m"),
+    "interaction_wrench": (("time", "world", "component"), "N | N m"),
+    "ft_wrench": (("time", "world", "component"), "N | N m"),
     "clik_error": (("time", "world", "clik_component"), "m | rad"),
-    "object_pose_error": (("time", "world", "pose_error"), "m | rad"),
-    "object_pose": (("time", "world", "pose"), "m | quaternion xyzw"),
-    "palm_pose": (("time", "world", "pose"), "m | quaternion xyzw"),
-    "push_wrench": (("time", "world", "wrench"), "N | N m"),
-    "env_force": (("time", "world", "axis"), "N"),
+    "object_pose_error": (("time", "world", "error_component"), "m | rad"),
+    "object_pose": (("time", "world", "pose_component"), "m | quaternion xyzw"),
+    "palm_pose": (("time", "world", "pose_component"), "m | quaternion xyzw"),
+    "push_wrench": (("time", "world", "component"), "N | N m"),
+    "env_force": (("time", "world"), "N"),
     "arm_q": (("time", "world", "arm_joint"), "rad"),
     "hand_q": (("time", "world", "hand_joint"), "rad"),
-    "body_q": (("time", "world", "body", "pose"), "m | quaternion xyzw"),
-    "contact_point": (("time", "world", "contact", "xyz"), "m"),
-    "contact_force": (("time", "world", "contact", "xyz"), "N"),
-    "contact_count": (("time", "world"), "-"),
+    "body_q": (("time", "world", "body", "pose_component"), "m | quaternion xyzw"),
+    "contact_point": (("time", "world", "contact", "axis"), "m"),
+    "contact_force": (("time", "world", "contact", "axis"), "N"),
+    "contact_count": (("time", "world"), "1"),
     "tactile_pressure": (("time", "world", "pad", "cell"), "N/cm^2"),
+    "grasp_margin": (("time", "world"), "1"),
 }
+
+#: dimension -> (labels, per-label units or None, description) of the label coordinates. A dimension
+#: not here (or whose size differs from its labels) gets an integer index 0..n-1.
+LABELS: dict[str, tuple[tuple[str, ...], tuple[str, ...] | None, str]] = {
+    "pad": (("finger1", "finger2", "thumb", "palm"), None, "tactile pad (the finger's outer link; palm)"),
+    "finger": (("finger1", "finger2", "thumb"), None, "finger"),
+    "component": (("fx", "fy", "fz", "tx", "ty", "tz"), ("N", "N", "N", "N m", "N m", "N m"),
+                  "wrench component (force, torque)"),
+    "pose_component": (("x", "y", "z", "qx", "qy", "qz", "qw"), ("m", "m", "m", "1", "1", "1", "1"),
+                       "position and unit quaternion x, y, z, w"),
+    "error_component": (("ex", "ey", "ez", "eox", "eoy", "eoz"), ("m", "m", "m", "rad", "rad", "rad"),
+                        "desired minus actual position; orientation error (rotation vector)"),
+    "clik_component": (("x", "y", "z", "ox", "oy", "oz", "finger1", "finger2", "thumb"),
+                       ("m", "m", "m", "rad", "rad", "rad", "m", "m", "m"),
+                       "CLIK task error: wrist position, wrist orientation, fingertip"),
+    "arm_joint": (tuple(f"wam_j{i}" for i in range(1, 8)), None, "WAM joint"),
+    "hand_joint": (("f1_spread", "f1_inner", "f1_outer", "f2_spread", "f2_inner", "f2_outer", "f3_inner", "f3_outer"),
+                   None, "BarrettHand joint"),
+    "axis": (("x", "y", "z"), None, "world axis"),
+}  # fmt: skip
 #: Samples per HDF5 chunk (and per flush).
 CHUNK_SAMPLES = 256
+_COORD_ATTR = "wamhand_coordinate"  # marks the label/index coordinates that read() leaves out
 
 
 def _layout(key: str, ndim: int, layout: Mapping[str, tuple[tuple[str, ...], str]]) -> tuple[tuple[str, ...], str]:
     dims, unit = layout.get(key, ((), ""))
     if len(dims) != ndim:
-        dims = ("time",) + tuple(f"dim{i}" for i in range(1, ndim))
+        dims = ("time",) + tuple(f"{key}_dim{i}" for i in range(1, ndim))
     return tuple(dims), unit
+
+
+def _str_array(values) -> np.ndarray:
+    import h5py
+
+    return np.asarray([str(v) for v in values], dtype=h5py.string_dtype("utf-8"))
+
+
+def _dimension(f, name: str, size: int, owner: str) -> str:
+    """The name of a dimension scale of ``size`` for ``name``, created if missing (a label coordinate
+    or an integer index); ``<owner>_<name>`` when ``name`` exists with another size."""
+    if name in f:
+        if f[name].shape == (size,):
+            return name
+        name = f"{owner}_{name}"
+        if name in f:
+            return name
+    labels, units, about = LABELS.get(name, (None, None, ""))
+    if labels is not None and len(labels) == size:
+        ds = f.create_dataset(name, data=_str_array(labels))
+        if units is not None:
+            u = f.create_dataset(f"{name}_units", data=_str_array(units))
+            u.attrs["long_name"] = f"unit of each {name}"
+            u.attrs[_COORD_ATTR] = 1
+        ds.attrs["long_name"] = about
+    else:
+        ds = f.create_dataset(name, data=np.arange(size, dtype=np.int64))
+        ds.attrs["long_name"] = f"{name} index"
+    ds.attrs[_COORD_ATTR] = 1
+    ds.make_scale(name)
+    if f"{name}_units" in f:
+        f[f"{name}_units"].dims[0].attach_scale(ds)
+    return name
+
+
+def _attach(f, ds, key: str, dims: tuple[str, ...]) -> list[str]:
+    """Attach ``ds`` to its dimension scales (``time`` first: the ``time`` dataset itself); the names
+    actually used (see :func:`_dimension`)."""
+    used = []
+    for i, name in enumerate(dims):
+        if i == 0 and name == "time":
+            if key == "time":
+                ds.make_scale("time")
+                ds.attrs["long_name"] = "simulated time"
+                used.append("time")
+                continue
+            if "time" not in f:
+                raise ValueError(f"timeseries: {key}: the 'time' dataset must come first")
+            scale = f["time"]
+        else:
+            name = _dimension(f, name, ds.shape[i], key)
+            scale = f[name]
+        ds.dims[i].attach_scale(scale)
+        used.append(name)
+    for i, name in enumerate(used):
+        ds.dims[i].label = name
+    extra = [f"{d}_units" for d in used if f"{d}_units" in f]
+    if extra:
+        ds.attrs["coordinates"] = " ".join(extra)
+    return used
+
+
+def _new_dataset(f, key: str, tail: tuple[int, ...], dtype, layout, chunk_samples: int, data=None):
+    dims, unit = _layout(key, len(tail) + 1, layout)
+    n = 0 if data is None else data.shape[0]
+    ds = f.create_dataset(key, shape=(n, *tail), maxshape=(None, *tail), dtype=dtype, data=data,
+                          chunks=(max(1, chunk_samples), *tail), compression="gzip", compression_opts=1,
+                          shuffle=True)  # fmt: skip
+    ds.attrs["units"] = unit
+    ds.attrs["dims"] = list(_attach(f, ds, key, dims))
+    return ds
+
+
+def _time_first(keys) -> list[str]:
+    keys = list(keys)
+    if "time" not in keys:
+        raise ValueError("timeseries: a sample needs a 'time' key (the time coordinate)")
+    return ["time"] + [k for k in keys if k != "time"]
+
+
+def _static(f, key: str, value, dims: tuple[str, ...], unit: str) -> None:
+    value = np.asarray(value)
+    data = _str_array(value.ravel()).reshape(value.shape) if value.dtype.kind in "US" else value
+    ds = f.create_dataset(key, data=data)
+    ds.attrs["units"] = unit
+    used = [_dimension(f, d, ds.shape[i], key) for i, d in enumerate(dims[: ds.ndim])]
+    for i, name in enumerate(used):
+        ds.dims[i].attach_scale(f[name])
+    ds.attrs["dims"] = used
+    if key == "body_names":  # the bodies' names label every dataset over `body` (a CF auxiliary coordinate)
+        for name in f:
+            other = f[name]
+            if name != key and hasattr(other, "dims") and "body" in [str(d) for d in other.attrs.get("dims", [])]:
+                coords = str(other.attrs.get("coordinates", "")).split()
+                other.attrs["coordinates"] = " ".join([*coords, key])
 
 
 class TimeseriesWriter:
@@ -82,13 +207,14 @@ class TimeseriesWriter:
         self._pending = 0
 
     def append(self, sample: Mapping[str, Any]) -> None:
-        """One recorded sample: every key a scalar or an array of fixed shape (same keys each time)."""
+        """One recorded sample: every key a scalar or an array of fixed shape (same keys each time),
+        ``time`` among them."""
         if self._file is None:
             raise ValueError("timeseries: append after close")
         if self._shapes and set(sample) != set(self._shapes):
             raise ValueError(f"timeseries: sample keys changed: expected {sorted(self._shapes)}, got {sorted(sample)}")
-        for key, value in sample.items():
-            arr = np.asarray(value)
+        for key in _time_first(sample):
+            arr = np.asarray(sample[key])
             if key not in self._shapes:
                 self._create(key, arr)
             elif arr.shape != self._shapes[key][0]:
@@ -112,7 +238,8 @@ class TimeseriesWriter:
         if self._shapes and set(arrays) != set(self._shapes):
             raise ValueError(f"timeseries: block keys changed: expected {sorted(self._shapes)}, got {sorted(arrays)}")
         n0 = self.samples
-        for key, arr in arrays.items():
+        for key in _time_first(arrays):
+            arr = arrays[key]
             if key not in self._shapes:
                 self._create(key, arr[0] if n else np.zeros(arr.shape[1:], arr.dtype))
             elif arr.shape[1:] != self._shapes[key][0]:
@@ -124,15 +251,8 @@ class TimeseriesWriter:
         self._file.flush()
 
     def _create(self, key: str, arr: np.ndarray) -> None:
-        dims, unit = _layout(key, arr.ndim + 1, self.layout)
         dtype = arr.dtype if arr.dtype != np.float16 else np.float32
-        ds = self._file.create_dataset(key, shape=(0, *arr.shape), maxshape=(None, *arr.shape), dtype=dtype,
-                                       chunks=(self.chunk_samples, *arr.shape), compression="gzip",
-                                       compression_opts=1, shuffle=True)  # fmt: skip
-        ds.attrs["units"] = unit
-        ds.attrs["dims"] = list(dims)
-        for i, name in enumerate(dims):
-            ds.dims[i].label = name
+        _new_dataset(self._file, key, arr.shape, dtype, self.layout, self.chunk_samples)
         self._shapes[key] = (arr.shape, dtype)
 
     def flush(self) -> None:
@@ -150,18 +270,15 @@ class TimeseriesWriter:
         self._file.flush()
 
     def add_static(self, key: str, value, *, dims: tuple[str, ...] = (), unit: str = "") -> None:
-        """A dataset without a time axis (e.g. body names)."""
-        value = np.asarray(value)
-        if value.dtype.kind == "U":
-            value = value.astype("S")
-        ds = self._file.create_dataset(key, data=value)
-        ds.attrs["units"] = unit
-        ds.attrs["dims"] = list(dims)
+        """A dataset without a time axis (e.g. ``body_names`` over ``body``)."""
+        _static(self._file, key, value, tuple(dims), unit)
 
     def close(self) -> None:
         if self._file is not None:
             self.flush()
             self._file.attrs["samples"] = self.samples
+            if self.layout is CASE_STUDY_LAYOUT:  # say which of the layout's series this run did not keep
+                self._file.attrs["datasets_not_recorded"] = " ".join(k for k in CASE_STUDY_LAYOUT if k not in self._file)
             self._file.close()
             self._file = None
 
@@ -182,40 +299,44 @@ def write_record(path: str | os.PathLike, record: Mapping[str, Any], *, attrs: M
     layout = CASE_STUDY_LAYOUT if layout is None else layout
     n = np.asarray(record["time"]).shape[0]
     path = Path(path)
+    static = {}
     with h5py.File(path, "w") as f:
         for k, v in (attrs or {}).items():
             f.attrs[k] = v
-        for key, value in record.items():
-            arr = np.asarray(value)
+        for key in _time_first(record):
+            arr = np.asarray(record[key])
             if key == "body_names" or arr.ndim == 0 or arr.shape[0] != n:
-                ds = f.create_dataset(key, data=arr.astype("S") if arr.dtype.kind == "U" else arr)
-                ds.attrs["units"] = ""
-                ds.attrs["dims"] = ["body"] if key == "body_names" else []
+                static[key] = arr
                 continue
-            dims, unit = _layout(key, arr.ndim, layout)
-            ds = f.create_dataset(key, data=arr, maxshape=(None, *arr.shape[1:]),
-                                  chunks=(max(1, min(CHUNK_SAMPLES, n)), *arr.shape[1:]), compression="gzip",
-                                  compression_opts=1, shuffle=True)  # fmt: skip
-            ds.attrs["units"] = unit
-            ds.attrs["dims"] = list(dims)
-            for i, name in enumerate(dims):
-                ds.dims[i].label = name
+            _new_dataset(f, key, arr.shape[1:], arr.dtype, layout, min(CHUNK_SAMPLES, n), data=arr)
+        for key, arr in static.items():
+            _static(f, key, arr, ("body",) if key == "body_names" else tuple(f"{key}_dim{i}" for i in range(arr.ndim)), "")
         f.attrs["samples"] = n
     return path
 
 
 def read(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """The datasets of a time-series file as arrays (byte strings decoded)."""
+    """The datasets of a time-series file as arrays (strings decoded), without the label and index
+    coordinates (``time`` and ``body_names`` are kept)."""
     import h5py
 
     out: dict[str, np.ndarray] = {}
     with h5py.File(path, "r") as f:
         for key in f:
+            if _COORD_ATTR in f[key].attrs:
+                continue
             arr = f[key][()]
-            if isinstance(arr, np.ndarray) and arr.dtype.kind == "S":
-                arr = arr.astype("U")
+            if isinstance(arr, np.ndarray) and arr.dtype.kind in "SO":
+                arr = np.asarray([v.decode() if isinstance(v, bytes) else str(v) for v in arr.ravel()]).reshape(arr.shape)
             out[key] = arr
     return out
 
 
-__all__ = ["CASE_STUDY_LAYOUT", "TimeseriesWriter", "read", "write_record"]
+def open_dataset(path: str | os.PathLike):
+    """The file as an :class:`xarray.Dataset` (engine h5netcdf; needs ``xarray`` and ``h5netcdf``)."""
+    import xarray as xr
+
+    return xr.open_dataset(path, engine="h5netcdf", decode_timedelta=False)
+
+
+__all__ = ["CASE_STUDY_LAYOUT", "LABELS", "TimeseriesWriter", "open_dataset", "read", "write_record"]

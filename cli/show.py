@@ -1,0 +1,178 @@
+"""``wamhand show DIR``: reprint a run's or a sweep's summary; and the run summary's terminal form.
+
+Owns how a case-study summary looks in a terminal (:func:`print_run_summary`, used by ``wamhand run``
+too): a per-world table that fits 80 columns (no value is cut: the columns are sized to their
+numbers, headers on two lines) and a verdict line naming the criterion that failed and when
+(the summary's ``verdict``; older summaries without it get a verdict from ``held`` and the slip /
+rotation metrics).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from wamhand_warp.cli.app import _fail, _h, app
+
+#: The criteria of ``held`` (mirrors wamhand_warp.tasks.case_study.cfg; kept here so that the CLI
+#: does not import Warp to print a summary).
+_HELD_SLIP_MM, _HELD_ROTATION_DEG = 10.0, 5.0
+#: Rows of the per-world table (the rest are counted in the caption).
+MAX_ROWS = 20
+
+
+def _fmt(value, scale: float = 1.0, spec: str = ".2f") -> str:
+    return "-" if value is None else format(scale * value, spec)
+
+
+def _worst(d):  # worst finger; None when the metric's window was not reached
+    vals = [v for v in (d or {}).values() if v is not None]
+    return max(vals) if vals else None
+
+
+def _least(d):
+    vals = [v for v in (d or {}).values() if v is not None]
+    return min(vals) if vals else None
+
+
+def _world_verdict(w: dict) -> str:
+    if w.get("verdict"):
+        return str(w["verdict"])
+    if w.get("diverged"):
+        return "not held: diverged"
+    if w.get("held") is None:
+        return "undecided: " + str(w.get("held_reason") or "the run ended before the grasp")
+    if w.get("held"):
+        return "held"
+    why = []
+    slip = w.get("object_slip_m")
+    rot = w.get("object_rotation_deg", w.get("object_twist_deg_max"))
+    if slip is None or 1000 * slip >= _HELD_SLIP_MM:
+        why.append(f"slip {_fmt(slip, 1000, '.1f')} mm >= {_HELD_SLIP_MM:g} mm")
+    if rot is None or rot >= _HELD_ROTATION_DEG:
+        why.append(f"rotation {_fmt(rot, 1, '.1f')} deg >= {_HELD_ROTATION_DEG:g} deg")
+    return "not held: " + ("; ".join(why) or str(w.get("held_reason") or "see summary.json"))
+
+
+def verdict_line(s: dict) -> str:
+    """One line: the summary's ``verdict`` (top level), else one built from the worlds."""
+    if s.get("verdict"):
+        return str(s["verdict"])
+    worlds = s.get("worlds") or [s]
+    if len(worlds) == 1:
+        return _world_verdict(worlds[0])
+    bad = [(w.get("world", i), _world_verdict(w)) for i, w in enumerate(worlds)]
+    bad = [(i, v) for i, v in bad if v != "held"]
+    if not bad:
+        return f"held in all {len(worlds)} worlds"
+    first = f"world {bad[0][0]}: {bad[0][1]}"
+    return f"not held in {len(bad)} of {len(worlds)} worlds; first: {first}"
+
+
+def _held_cell(w: dict) -> str:
+    if w.get("diverged"):
+        return "DIV"
+    held = w.get("held")
+    if held is None:
+        return "-"
+    if held:
+        return "yes"
+    reason = str(w.get("held_reason") or _world_verdict(w))
+    for word, short in (("twist", "twist"), ("rotation", "twist"), ("drop", "drop"), ("slip", "slip")):
+        if word in reason:
+            return short
+    return "no"
+
+
+#: (header, width of the numbers) of the per-world table; headers break at "\n".
+_COLUMNS = (("world", 5), ("held", 5), ("slip\nmm", 5), ("twist\ndeg", 5), ("grasp\nrms N", 5), ("carry\nrms N", 5),
+            ("min\nFn N", 5), ("tact.\nrms N", 5), ("y err\nmm", 5), ("table\ns", 5), ("steady\ndeg", 6))  # fmt: skip
+
+
+def summary_table(s: dict):
+    """The per-world rich Table of a case-study summary (at most :data:`MAX_ROWS` rows)."""
+    from rich import box
+    from rich.table import Table
+
+    rtf = s.get("real_time_factor")
+    title = (f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, wall "
+             f"{s['wall_time_s']:.1f} s (RTF {_fmt(rtf)}){'  INTERRUPTED' if s.get('interrupted') else ''}")  # fmt: skip
+    table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), collapse_padding=True, show_edge=False,
+                  title_justify="left", caption_justify="left")  # fmt: skip
+    for head, width in _COLUMNS:
+        table.add_column(head, justify="right", no_wrap=True, min_width=width)
+    for w in s["worlds"][:MAX_ROWS]:
+        table.add_row(
+            str(w["world"]), _held_cell(w), _fmt(w.get("object_slip_m"), 1000, ".1f"), _fmt(w.get("object_twist_deg_max"), 1, ".1f"),
+            _fmt(_worst(w.get("grasp_force_rms_error_n"))), _fmt(_worst(w.get("carry_force_rms_error_n"))),
+            _fmt(_least(w.get("min_normal_force_motion_n"))), _fmt(_worst(w.get("tactile_estimate_rms_error_n"))),
+            _fmt(w.get("y_error_max_m"), 1000, ".1f"), _fmt(w.get("table_contact_time_s"), 1, ".1f"),
+            _fmt(w.get("steady_orientation_error_deg"), 1, ".1f"),
+        )  # fmt: skip
+    notes = ["forces: worst finger (min Fn: least); held: yes, twist, drop, slip, DIV(erged), - (not decided)"]
+    if len(s["worlds"]) > MAX_ROWS:
+        frac = (s.get("aggregate") or {}).get("held_fraction")
+        notes.append(f"first {MAX_ROWS} of {len(s['worlds'])} worlds; held in {_fmt(frac, 100, '.0f')} %")
+    if s.get("null_reasons"):
+        notes.append("-: " + "; ".join(sorted(set(s["null_reasons"].values()))))
+    table.caption = "\n".join(notes)
+    return table
+
+
+def print_run_summary(s: dict, console=None) -> None:
+    """The per-world table and the verdict line (stdout unless ``console`` is given)."""
+    from rich.console import Console
+
+    console = console or Console()
+    console.print(summary_table(s))
+    console.print(f"verdict: {verdict_line(s)}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _show_sweep(folder: Path) -> None:
+    from wamhand_warp import sweep as sw
+
+    path = sw.results_path(folder)
+    if not path.is_file():
+        meta = sw.read_meta(folder)
+        done = len(sw.chunk_files_done(folder, int(meta.get("chunk_count", 0))))
+        typer.echo(f"sweep {folder}: unfinished, {done}/{meta.get('chunk_count')} chunks on disk; "
+                   f"finish it with: wamhand sweep --resume {folder}")  # fmt: skip
+        return
+    rows = sw.load_results(path)
+    man = folder / "manifest.json"
+    if man.is_file():
+        m = json.loads(man.read_text(encoding="utf-8"))
+        wall = m.get("wall_time_s")
+        typer.echo(f"sweep {folder}: {len(rows)} variants, executor {m.get('extra', {}).get('executor', m.get('executor', '?'))}"
+                   f", wall {_fmt(wall, 1, '.0f')} s{'  INTERRUPTED' if m.get('interrupted') or m.get('status') == 'interrupted' else ''}")  # fmt: skip
+    typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
+    typer.echo(f"results in {path}  (Python: wamhand_warp.load_sweep({str(folder)!r}))")
+
+
+@app.command()
+def show(
+    folder: str = typer.Argument(..., help=_h("A run folder (summary.json) or a sweep folder (sweep.json).")),
+    json_: bool = typer.Option(False, "--json", help=_h("Print summary.json itself (runs only). Default: off.")),
+) -> None:
+    """Reprint the summary of a finished run (table and verdict) or sweep (failure table)."""
+    path = Path(folder)
+    if not path.is_dir():
+        _fail(f"folder: {folder!r} is not a folder; expected a run or sweep folder")
+    if (path / "sweep.json").is_file():
+        if json_:
+            _fail(f"--json: {folder!r} is a sweep folder; its table is results.parquet (wamhand_warp.load_sweep)")
+        _show_sweep(path)
+        return
+    summary = path / "summary.json"
+    if not summary.is_file():
+        _fail(f"folder: {folder!r} has no summary.json or sweep.json; expected a run or sweep folder")
+    try:
+        s = json.loads(summary.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        _fail(f"folder: cannot read {summary}: {exc}")
+    if json_:
+        typer.echo(json.dumps(s, indent=2))
+        return
+    print_run_summary(s)
+    typer.echo(f"outputs in {path}")

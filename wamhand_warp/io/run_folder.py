@@ -1,0 +1,75 @@
+"""A run folder read back from Python: :func:`open_run` (summary, config, manifest, time series).
+
+Owns reading a ``wamhand run`` (or ``sweep replay``) folder; the sweep table is
+:func:`wamhand_warp.load_sweep`. Imports nothing heavy: the config classes, h5py and xarray load on use.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run folder. ``summary`` and ``manifest`` are the parsed JSON files; ``config`` is the
+    resolved :class:`~wamhand_warp.tasks.case_study.cfg.ExperimentCfg` (from ``config.toml``);
+    ``timeseries`` opens ``timeseries.h5`` as an :class:`xarray.Dataset` (named dimensions, a
+    ``time`` coordinate, label coordinates, ``units``); :meth:`arrays` gives it as plain NumPy arrays
+    without xarray."""
+
+    path: Path
+    summary: dict[str, Any]
+    manifest: dict[str, Any] = field(repr=False)
+
+    @property
+    def config(self):
+        from wamhand_warp import config as cfgmod
+        from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+        return cfgmod.load_toml(ExperimentCfg, self.path / "config.toml")
+
+    @property
+    def timeseries_path(self) -> Path:
+        return self.path / "timeseries.h5"
+
+    @property
+    def timeseries(self):
+        try:
+            from wamhand_warp.io.timeseries import open_dataset
+
+            return open_dataset(self.timeseries_path)
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError(f"open_run(...).timeseries needs xarray and h5netcdf (pip install xarray h5netcdf): {exc}; "
+                              "Run.arrays() reads the same data without them") from exc  # fmt: skip
+
+    def arrays(self) -> dict:
+        """The time series as ``{name: ndarray}`` (h5py only)."""
+        from wamhand_warp.io.timeseries import read
+
+        return read(self.timeseries_path)
+
+
+def open_run(path: str | os.PathLike) -> Run:
+    """The summary, config and time series of a run folder (``runs/<timestamp>``, ``--out DIR``).
+
+    Raises ``ValueError`` naming the folder when it is not a run folder (a sweep folder: use
+    :func:`wamhand_warp.load_sweep`)."""
+    folder = Path(path)
+    if not folder.is_dir():
+        raise ValueError(f"open_run: {str(folder)!r} is not a folder")
+    if (folder / "sweep.json").is_file():
+        raise ValueError(f"open_run: {str(folder)!r} is a sweep folder; use wamhand_warp.load_sweep({str(folder)!r})")
+    missing = [n for n in ("summary.json", "config.toml") if not (folder / n).is_file()]
+    if missing:
+        raise ValueError(f"open_run: {str(folder)!r} is not a run folder (no {', '.join(missing)})")
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    mpath = folder / "manifest.json"
+    manifest = json.loads(mpath.read_text(encoding="utf-8")) if mpath.is_file() else {}
+    return Run(path=folder, summary=summary, manifest=manifest)
+
+
+__all__ = ["Run", "open_run"]
