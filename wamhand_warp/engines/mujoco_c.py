@@ -164,7 +164,7 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-        from wamhand_warp.engines.newton import NOSLIP_ITERATIONS, NewtonEngine
+        from wamhand_warp.engines.newton import NOSLIP_ITERATIONS
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
@@ -173,17 +173,18 @@ class MujocoBatchEngine:
         self.world_count = w = int(sim.world_count)
         self.device = wp.get_device("cpu")
         self.dt = float(sim.dt)
-        # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam.
-        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
-        self._newton = one
+        # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam (cached on
+        # disk, keyed by the scene: a later run loads it without Newton; engines/scene_cache.py).
+        from wamhand_warp.engines.scene_cache import compiled_scene
+
+        one = compiled_scene(scene, sim)
         self.init: InitialConfiguration = one.init
         self.body_names = one.body_names
-        solver = one.solver
-        base = solver.mj_model
+        base = one.mj_model
         base.opt.timestep = self.dt
         base.opt.noslip_iterations = NOSLIP_ITERATIONS
         self._base_model = base
-        layout = _layout(one, base)
+        layout = one.layout
         self._layout = layout
         self._mj = mujoco
         self.models = [copy.copy(base) for _ in range(w)]  # one MjModel per world (a deep copy)

@@ -180,8 +180,18 @@ def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     return copy.deepcopy(_initial_configuration(cfg))
 
 
+#: The modules whose source shapes the set-up IK (its disk-cache key, wamhand_warp.model.disk_cache).
+_IK_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.grasp_geometry", "wamhand_warp.model.robot")
+
+
 @functools.lru_cache(maxsize=64)
 def _initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
+    from wamhand_warp.model.disk_cache import cached_value
+
+    return cached_value("ik", [repr(cfg)], _IK_MODULES, lambda: _solve_initial_configuration(cfg))
+
+
+def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     target = np.eye(4)
     # W z points down; W x along the world x rotated by palm_yaw.
     target[:3, :3] = robot.rot_z(cfg.palm_yaw) @ np.diag([1.0, -1.0, -1.0])

@@ -1,0 +1,85 @@
+"""The compiled one-world scene of the MuJoCo C engine, cached on disk.
+
+Owns :func:`compiled_scene`: what :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` takes from
+Newton (the compiled ``mj_model`` of one world, the seam's MuJoCo index layout, the body names) and
+the set-up IK. Building it imports Newton and mujoco_warp and compiles the scene (seconds); the
+result is stored in the start-up cache (:mod:`wamhand_warp.model.disk_cache`) as an MJB binary
+(``mujoco.mj_saveModel`` / ``MjModel.from_binary_path``: every model field, bit for bit) plus the
+pickled layout, keyed by the MJCF text, the scene config, the mujoco / newton / warp versions and the
+source of the modules that build it. A later run with the same scene loads it without importing
+Newton. ``WAMHAND_STARTUP_CACHE=0`` builds every time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+from pathlib import Path
+from typing import Any
+
+#: The modules whose source shapes the compiled scene and its layout (part of the cache key).
+SCENE_MODULES = (
+    "wamhand_warp.engines.newton", "wamhand_warp.engines.mujoco_c", "wamhand_warp.engines.scene_cache",
+    "wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.contact_model",
+    "wamhand_warp.model.object_mesh", "wamhand_warp.model.robot", "wamhand_warp.model.grasp_geometry",
+)  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class CompiledScene:
+    """One world's compiled MuJoCo model (no-slip iterations set, timestep not), the seam's index
+    layout, the MJCF body names and the initial configuration."""
+
+    mj_model: Any
+    layout: dict
+    body_names: tuple[str, ...]
+    init: Any
+    from_cache: bool = False
+
+
+def _build(scene, sim) -> CompiledScene:
+    from wamhand_warp.engines.mujoco_c import _layout
+    from wamhand_warp.engines.newton import NewtonEngine
+
+    one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
+    model = one.solver.mj_model
+    return CompiledScene(mj_model=model, layout=_layout(one, model), body_names=tuple(one.body_names), init=one.init)
+
+
+def scene_key(scene) -> str:
+    from wamhand_warp.model import disk_cache
+    from wamhand_warp.model.scene import scene_mjcf
+
+    return disk_cache.key("scene", [scene_mjcf(scene), repr(scene)], SCENE_MODULES)
+
+
+def compiled_scene(scene, sim) -> CompiledScene:
+    """The compiled one-world scene of ``scene`` (from the disk cache when an entry matches)."""
+    import mujoco
+
+    from wamhand_warp.model import disk_cache
+
+    if not disk_cache.enabled():
+        return _build(scene, sim)
+    name = scene_key(scene)
+    folder = disk_cache.load(name)
+    if folder is not None:
+        try:
+            meta = pickle.loads((folder / "meta.pkl").read_bytes())
+            model = mujoco.MjModel.from_binary_path(str(folder / "model.mjb"))
+            return CompiledScene(mj_model=model, layout=meta["layout"], body_names=tuple(meta["body_names"]),
+                                 init=meta["init"], from_cache=True)  # fmt: skip
+        except Exception:  # noqa: BLE001 - an unreadable entry: build again
+            pass
+    built = _build(scene, sim)
+
+    def write(d: Path) -> None:
+        mujoco.mj_saveModel(built.mj_model, str(d / "model.mjb"), None)
+        meta = {"layout": built.layout, "body_names": built.body_names, "init": built.init}
+        (d / "meta.pkl").write_bytes(pickle.dumps(meta, protocol=pickle.HIGHEST_PROTOCOL))
+
+    disk_cache.store(name, write)
+    return built
+
+
+__all__ = ["SCENE_MODULES", "CompiledScene", "compiled_scene", "scene_key"]
