@@ -25,12 +25,6 @@ def _thin(record: dict, max_points: int) -> dict:
     return {key: (v[::k] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n else v) for key, v in record.items()}
 
 
-def _figures_child(record: dict, out: Path, phases: dict) -> None:
-    from wamhand_warp.io.figures import write_figures
-
-    write_figures(record, out, world=0, phases=phases)
-
-
 def _json_safe(x):
     """A copy with non-finite floats (a diverged world's NaN slip) as None: summary.json is strict JSON."""
     if isinstance(x, dict):
@@ -47,7 +41,6 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     """config.toml, manifest.json, summary.json, timeseries.h5 (unless ``timeseries_written``: streamed
     during the run), figures/*.png, recording.rrd."""
     from wamhand_warp.config import config_hash, dump_toml
-    from wamhand_warp.io.figures import write_figures
     from wamhand_warp.io.manifest import write_manifest
 
     out.mkdir(parents=True, exist_ok=True)
@@ -55,18 +48,23 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     summary = _json_safe(result["summary"])
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     record = result["record"]
-    # The figures (matplotlib, the slowest output) are drawn in a forked process from a copy of the
-    # record thinned to <= FIGURE_POINTS samples (more than a figure's pixels), while this process
-    # writes the time series and the recording.
+    # The figures (matplotlib, the slowest output) are drawn in a spawned process (a fresh interpreter:
+    # fork is unsafe while the native engine's thread pool lives) from a copy of the record thinned to
+    # <= FIGURE_POINTS samples (more than a figure's pixels), while this process writes the time series
+    # and the recording. WAMHAND_FIGURES_INLINE=1 draws them in this process.
     fig_record = _thin(record, FIGURE_POINTS)
     child = None
-    if hasattr(os, "fork"):
+    if os.environ.get("WAMHAND_FIGURES_INLINE", "0") != "1":
         import multiprocessing
 
-        child = multiprocessing.get_context("fork").Process(
-            target=_figures_child, args=(fig_record, out, result["phases"]), daemon=True)
+        from wamhand_warp.io.figure_worker import draw
+
+        child = multiprocessing.get_context("spawn").Process(
+            target=draw, args=(fig_record, str(out), result["phases"]), daemon=True, name="wamhand-figures")
         child.start()
     else:
+        from wamhand_warp.io.figures import write_figures
+
         write_figures(fig_record, out, world=0, phases=result["phases"])
     if not timeseries_written:
         from wamhand_warp.io.timeseries import write_record
