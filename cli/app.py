@@ -28,6 +28,41 @@ def _h(text: str) -> str:
     return escape(text)
 
 
+def _plain_help_types() -> None:
+    """Option help without typer's ``<bool>`` / ``<str>`` placeholders: flags show no type, values an
+    upper-case name (TEXT, INTEGER, FLOAT, a|b|c), or the option's own metavar (DIR, FILE, ...)."""
+    from typer import core
+
+    if getattr(core._TyperParameter, "_wamhand_plain", False):
+        return
+    display_type = core._TyperParameter.display_type
+    names = {"str": "TEXT", "int": "INTEGER", "float": "FLOAT", "bool": "BOOLEAN", "path": "PATH"}
+
+    def plain(self, ctx):
+        label = display_type(self, ctx)
+        if not isinstance(label, str):
+            return label
+        label = label.strip("<>")
+        if label.startswith("list[") and label.endswith("]"):
+            label = label[5:-1]
+        return "|".join(names.get(part, part) for part in label.split("|"))
+
+    def rich(self, ctx):
+        if getattr(self, "is_flag", False):
+            return None
+        if self.metavar is not None:
+            return self.metavar
+        label = plain(self, ctx)
+        return f"{label}..." if (self.nargs != 1 and label) else label
+
+    core._TyperParameter.display_type = plain
+    core.TyperOption.display_type_rich = rich
+    core._TyperParameter._wamhand_plain = True
+
+
+_plain_help_types()
+
+
 class _OneLineErrors(TyperGroup):
     """Usage errors (a bad integer, an unknown option, a wrong choice) as one line + exit 2, like the
     config errors, instead of click's usage box."""
@@ -92,14 +127,41 @@ def _warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
 
 
-def _quiet_warp() -> None:
+#: Lines Warp's native library writes at start-up that say nothing on a machine without a GPU.
+_NOISE = ("Warp CUDA warning: Could not find or load the NVIDIA CUDA driver",)
+
+
+def _quiet_warp(verbose: bool = False) -> None:
+    """Load Warp without its per-module lines, and (unless ``verbose``) without the CUDA-driver warning
+    its native library prints on a CPU-only machine: Warp is initialized with stderr captured, and
+    every other line it wrote is passed on."""
+    import os
+    import tempfile
     import warnings
 
     import warp as wp
 
-    wp.config.quiet = True
-    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines
+    wp.config.quiet = not verbose
+    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING  # no per-module load lines
+    if verbose:
+        wp.init()
+        return
     warnings.filterwarnings("ignore", message=".*CUDA driver.*")
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        text = tmp.read().decode("utf-8", "replace")
+    kept = [line for line in text.splitlines() if line.strip() and not line.startswith(_NOISE)]
+    if kept:
+        sys.stderr.write("\n".join(kept) + "\n")
 
 
 def _flat_keys(d: dict, prefix: str = "") -> dict[str, object]:

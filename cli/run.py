@@ -23,16 +23,17 @@ from wamhand_warp.cli.app import (
 
 @app.command()
 def run(
-    out: str | None = typer.Option(None, "--out", help=_h("Output folder, created and checked writable first (default: runs/<timestamp>).")),
-    config: str | None = typer.Option(None, "--config", help=_h("TOML file of any scene/sim/sensors/controller/scenario value (wamhand config show).")),
-    set_: list[str] = typer.Option([], "--set", help=_h("Override, e.g. --set scene.object_mass=0.5 (repeatable).")),
-    seed: int | None = typer.Option(None, "--seed", help=_h("Seed of sensor noise and randomized variants.")),
-    device: str | None = typer.Option(None, "--device", help=_h('Warp device: "cpu" or "cuda:0".')),
-    world_count: int | None = typer.Option(None, "--world-count", help=_h("N copies (randomized if scenario.randomize).")),
-    duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
-    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
-    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
-    strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held in every world (for scripts).")),
+    out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder, created and checked writable first. Default: runs/<timestamp>.")),
+    config: str | None = typer.Option(None, "--config", metavar="FILE", help=_h("TOML file of any scene/sim/sensors/controller/scenario value (keys: wamhand config show). Default: none (the built-in case study).")),
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override one config value, e.g. --set scene.object_mass=0.5 (repeatable; applied after --config). Default: none.")),
+    seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Seed of the sensor noise and the randomized variants. Default: 0 (sim.seed).")),
+    device: str | None = typer.Option(None, "--device", metavar="DEVICE", help=_h('Warp device, "cpu" or "cuda:0". Default: cpu (sim.device).')),
+    world_count: int | None = typer.Option(None, "--world-count", metavar="N", help=_h("Number of worlds simulated in one batch (randomized copies if scenario.randomize). Default: 1.")),
+    duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time [s]. Default: 40 (the case study).")),
+    solver: Solver | None = typer.Option(None, "--solver", metavar="NAME", help=_h("Engine: auto, mujoco_c, mujoco_warp or mujoco_cpu. Default: auto (mujoco_c on the CPU, mujoco_warp on CUDA).")),
+    rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),
+    strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held in every world (for scripts). Default: off (exit 0, verdict on stderr).")),
+    verbose: bool = typer.Option(False, "--verbose", "-v", show_default=False, help=_h("Show Warp's start-up messages (e.g. its CUDA driver warning on a CPU-only machine). Default: off.")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
@@ -47,7 +48,7 @@ def run(
         out = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     except ValueError as exc:
         _fail(str(exc))
-    _quiet_warp()
+    _quiet_warp(verbose)
     from wamhand_warp.model.scene import scene_mjcf
     from wamhand_warp.tasks.case_study.outputs import write_outputs
     from wamhand_warp.tasks.case_study.study import CaseStudy
