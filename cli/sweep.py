@@ -8,6 +8,7 @@ from datetime import datetime
 from pathlib import Path
 
 import typer
+from typer.core import TyperGroup
 from wamhand_warp.cli.app import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -42,39 +43,86 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     limits.check_memory(field, value, need)
 
 
-@app.command(context_settings={"allow_interspersed_args": True})
+class _SweepProgress:
+    """Progress of a sweep, called once per finished chunk: a rich bar (variants done, elapsed, ETA from
+    the chunks run so far) on a terminal, a plain line per chunk in a log or a pipe."""
+
+    def __init__(self, total: int, chunk_len):
+        import sys
+
+        self.total, self.chunk_len = total, chunk_len
+        self.done = self.ran = 0
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("variants"), BarColumn(), MofNCompleteColumn(), TextColumn("chunk {task.fields[chunk]}"),
+                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True))  # fmt: skip
+            self.task = self.bar.add_task("sweep", total=total, chunk="-")
+            self.bar.start()
+
+    def __call__(self, index: int, count: int, ran: bool) -> None:
+        n = self.chunk_len(index)
+        self.done += n
+        if ran:
+            self.ran += n
+        if self.bar is not None:
+            self.bar.update(self.task, completed=self.done, chunk=f"{index + 1}/{count}{'' if ran else ' (on disk)'}")
+            return
+        el = time.perf_counter() - self.t0
+        left = (self.total - self.done) * el / self.ran if self.ran else None
+        typer.echo(f"  chunk {index + 1}/{count}: variants {self.done}/{self.total}"
+                   f"{'' if ran else ' (chunk already on disk)'}  elapsed {el:.0f} s  left ~{'?' if left is None else f'{left:.0f} s'}",
+                   err=True)  # fmt: skip
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+class _SweepGroup(TyperGroup):
+    """``wamhand sweep``: ``replay`` is a subcommand; anything else (a spec file, options, --help) is
+    the sweep itself (the ``run`` subcommand), so ``wamhand sweep spec.toml`` works as before."""
+
+    def parse_args(self, ctx, args):
+        if not args or args[0] not in self.commands:
+            args = ["run", *args]
+        return super().parse_args(ctx, args)
+
+
+sweep_app = typer.Typer(cls=_SweepGroup, no_args_is_help=False, add_completion=False,
+                        help="Robustness sweeps: run (the default: wamhand sweep SPEC / --param ...) and replay.")  # fmt: skip
+app.add_typer(sweep_app, name="sweep")
+
+
+@sweep_app.command("run", context_settings={"allow_interspersed_args": True})
 def sweep(
-    spec: str | None = typer.Argument(None, help=_h("Sweep spec TOML (or use --param); or 'replay' DIR VARIANT.")),
-    replay_args: list[str] | None = typer.Argument(None, help=_h("With replay: the sweep folder and the variant id."), show_default=False),
-    param: list[str] = typer.Option([], "--param", help=_h("name=values, e.g. object_mass=[0.2,0.5] or friction=grid(0.3,1,8).")),
-    mode: Mode | None = typer.Option(None, "--mode", help=_h("grid or random (default: grid, random if a distribution).")),
-    samples: int | None = typer.Option(None, "--samples", help=_h("Number of random samples (random mode).")),
-    replicates: int | None = typer.Option(None, "--replicates", help=_h("Independent noise/randomization seeds per parameter point (default 1).")),
-    seed: int | None = typer.Option(None, "--seed", help=_h("Sweep seed: random sampling and every row's seed (default 0).")),
-    out: str | None = typer.Option(None, "--out", help=_h("Output folder (default: runs/sweep-<timestamp>; with replay: <DIR>/replay-<id>).")),
-    resume: str | None = typer.Option(None, "--resume", help=_h("Finish the sweep in this folder (only missing chunks; chunk size etc. from its sweep.json).")),
-    chunk_size: int | None = typer.Option(None, "--chunk-size", help=_h("Variants per batched run (worlds per chunk; default 64).")),
-    set_: list[str] = typer.Option([], "--set", help=_h("Override of the base configuration, kept in the spec (repeatable).")),
-    duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time per variant [s] (kept in the spec).")),
-    jobs: int = typer.Option(1, "--jobs", help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core).")),
-    ray: str | None = typer.Option(None, "--ray", help=_h("Run the chunks as Ray tasks: auto (a running cluster), local, or an address (ray://host:10001). Needs .[ray].")),
-    alone: bool = typer.Option(False, "--alone", help=_h("With replay: run the variant as a batch of one world instead of rerunning its chunk.")),
-    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("With replay: write recording.rrd when the scene was recorded.")),
+    spec: str | None = typer.Argument(None, metavar="SPEC", show_default=False, help=_h("Sweep spec TOML file (e.g. examples/sweep_friction_mass.toml). Default: none (use --param).")),
+    param: list[str] = typer.Option([], "--param", metavar="NAME=VALUES", show_default=False, help=_h("A parameter and its values: a list [a,b], grid(a,b,n), uniform(a,b) or loguniform(a,b), e.g. friction=grid(0.3,1,8) (repeatable). Default: none.")),
+    mode: Mode | None = typer.Option(None, "--mode", metavar="grid|random", help=_h("grid (every combination) or random (--samples draws). Default: grid; random when a value is a distribution.")),
+    samples: int | None = typer.Option(None, "--samples", metavar="N", help=_h("Number of random samples (random mode). Default: none (required in random mode).")),
+    replicates: int | None = typer.Option(None, "--replicates", metavar="K", help=_h("Independent noise/randomization seeds per parameter point. Default: 1.")),
+    seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Sweep seed: the random sampling and every row's seed. Default: 0.")),
+    out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder. Default: runs/sweep-<timestamp>.")),
+    resume: str | None = typer.Option(None, "--resume", metavar="DIR", help=_h("Finish the sweep in this folder (only its missing chunks; spec and chunk size from its sweep.toml / sweep.json). Default: none.")),
+    chunk_size: int | None = typer.Option(None, "--chunk-size", metavar="N", help=_h("Variants per batched run (worlds per chunk). Default: 64.")),
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override of the base configuration, kept in the spec (repeatable). Default: none.")),
+    duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time per variant [s] (kept in the spec). Default: 40 (the case study).")),
+    jobs: int = typer.Option(1, "--jobs", metavar="N", show_default=False, help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core). Default: 1 (this process).")),
+    ray: str | None = typer.Option(None, "--ray", metavar="ADDRESS", help=_h("Run the chunks as Ray tasks: auto (a running cluster), local, or an address (HOST:PORT, ray://host:10001). Needs .[ray]. Default: none (no Ray).")),
 ) -> None:
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table.
 
-    `wamhand sweep replay DIR VARIANT` reruns one row as a run folder and compares its metrics.
+    `wamhand sweep replay DIR VARIANT` reruns one row as a run folder (see `wamhand sweep replay --help`).
     Ctrl-C stops after the finished chunks (they are on disk) and prints the resume command, exit 130.
     """
     from wamhand_warp import sweep as sw
     from wamhand_warp.io import limits
 
-    if spec == "replay":
-        _replay(replay_args or [], out, alone, rerun)
-        return
     try:
-        if replay_args:
-            raise ValueError(f"sweep: unexpected extra argument(s) {' '.join(replay_args)!r} (replay takes DIR VARIANT)")
         if jobs < 1:
             raise ValueError(f"jobs: expected an integer >= 1, got {jobs}")
         if chunk_size is not None and chunk_size < 1:
@@ -146,18 +194,7 @@ def sweep(
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
-    state = {"done": 0, "failed": 0, "ran": 0, "t0": time.perf_counter()}
-
-    def progress(index: int, count: int, ran: bool) -> None:
-        n = len(run_chunk_variants[index])
-        state["done"] += n
-        if ran:
-            state["ran"] += n
-        el = time.perf_counter() - state["t0"]
-        left = (len(variants) - state["done"]) * el / state["ran"] if state["ran"] else None
-        typer.echo(f"  chunk {index + 1}/{count}: variants {state['done']}/{len(variants)}"
-                   f"{'' if ran else ' (chunk already on disk)'}  elapsed {el:.0f} s  left ~{'?' if left is None else f'{left:.0f} s'}",
-                   err=True)  # fmt: skip
+    progress = _SweepProgress(len(variants), lambda index: len(run_chunk_variants[index]))
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
     extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
@@ -182,6 +219,7 @@ def sweep(
     except ValueError as exc:
         _fail(str(exc))
     finally:
+        progress.close()
         signal.signal(signal.SIGTERM, old_term)
         if hasattr(executor, "shutdown"):
             executor.shutdown()
@@ -192,6 +230,20 @@ def sweep(
     for name in spec_obj.names:
         plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
+
+
+@sweep_app.command("replay")
+def replay(
+    folder: str | None = typer.Argument(None, metavar="DIR", show_default=False, help=_h("The sweep folder (it has sweep.json).")),
+    variant: str | None = typer.Argument(None, metavar="VARIANT", show_default=False, help=_h("The row's id (the id column of results.parquet).")),
+    out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder of the replayed run. Default: <DIR>/replay-<VARIANT>.")),
+    alone: bool = typer.Option(False, "--alone", show_default=False, help=_h("Run the variant as a batch of one world instead of rerunning its chunk (exact only where the engine does not depend on the batch size). Default: off (its chunk).")),
+    rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd when the chunk recorded the scene (<= 4 worlds). Default: --rerun.")),
+) -> None:
+    """Rerun one row of a sweep as a run folder (config, summary, time series, figures) and say
+    whether its metrics equal the row's bit for bit."""
+    args = [a for a in (folder, variant) if a is not None]
+    _replay(args, out, alone, rerun)
 
 
 def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
