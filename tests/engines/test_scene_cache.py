@@ -118,3 +118,15 @@ def test_the_ik_cache_returns_the_solved_configuration(cache):
     for f in dataclasses.fields(solved):
         np.testing.assert_array_equal(getattr(solved, f.name), getattr(first, f.name))
         np.testing.assert_array_equal(getattr(solved, f.name), getattr(again, f.name))
+
+
+def test_the_mjcf_cache_returns_the_generated_text(cache):
+    """The scene MJCF from disk is the generated text, character for character; another config another text."""
+    from wamhand_warp.model import scene as sc
+
+    cfg = dataclasses.replace(SceneCfg(), object_mass=0.41)
+    made = sc._scene_mjcf(cfg)
+    assert sc.scene_mjcf(cfg) == made  # miss: generated and written
+    assert any(p.name.startswith("mjcf-") for p in cache.iterdir())
+    assert sc.scene_mjcf(cfg) == made  # hit
+    assert sc.scene_mjcf(dataclasses.replace(cfg, object_mass=0.42)) != made

@@ -243,12 +243,28 @@ def object_inertia(mass: float, size) -> np.ndarray:
     return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
 
 
+#: The modules whose source shapes the scene MJCF (its disk-cache key, wamhand_warp.model.disk_cache).
+_MJCF_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.robot",
+                 "wamhand_warp.model.object_mesh", "wamhand_warp.model.contact_model")  # fmt: skip
+
+
 def scene_mjcf(cfg: SceneCfg) -> str:
     """One world's MJCF: the robot (base at ``cfg.base_position``), the object, the table and the floor.
 
     One document, so that Newton keeps its contype/conaffinity masks (it only preserves masks that
-    all come from a single ``add_mjcf`` call).
+    all come from a single ``add_mjcf`` call). Kept in the start-up cache (the object's mass properties
+    come from its meshes, trimesh), keyed by the config, the committed robot MJCF and the source.
     """
+    import hashlib
+
+    from wamhand_warp.model.disk_cache import cached_value
+    from wamhand_warp.model.mjcf import asset_path
+
+    asset = hashlib.sha256(asset_path().read_bytes()).hexdigest()
+    return cached_value("mjcf", [repr(cfg), asset], _MJCF_MODULES, lambda: _scene_mjcf(cfg))
+
+
+def _scene_mjcf(cfg: SceneCfg) -> str:
     from wamhand_warp.model.mjcf import _fmt, asset_path, robot_mjcf
 
     text = asset_path().read_text() if cfg.torqueswitch == "equality" else robot_mjcf("servo")
