@@ -13,6 +13,7 @@ float64 arrays exact: a cached product equals the computed one bit for bit (test
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import pickle
@@ -36,16 +37,26 @@ def enabled() -> bool:
     return os.environ.get("WAMHAND_STARTUP_CACHE", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
-def _versions() -> list[str]:
+#: Where a library's version is read without scanning the installed distributions (slow: ~50 ms
+#: each) when the module is already imported.
+_MODULE_VERSION = {"mujoco": "mujoco", "warp-lang": "warp", "numpy": "numpy"}
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[str, ...]:
     from importlib import metadata
 
     out = [f"python={sys.version_info[:3]}"]
     for name in _VERSIONS:
-        try:
-            out.append(f"{name}={metadata.version(name)}")
-        except metadata.PackageNotFoundError:
-            out.append(f"{name}=-")
-    return out
+        mod = sys.modules.get(_MODULE_VERSION.get(name, ""))
+        version = getattr(mod, "__version__", None) if mod is not None else None
+        if version is None:
+            try:
+                version = metadata.version(name)
+            except metadata.PackageNotFoundError:
+                version = "-"
+        out.append(f"{name}={version}")
+    return tuple(out)
 
 
 def source_digest(modules: Iterable[str]) -> str:
