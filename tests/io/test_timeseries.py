@@ -137,3 +137,17 @@ def test_xarray_reads_named_dimensions_coordinates_and_units(tmp_path, how):
     assert "pad" not in back and "component_units" not in back
     np.testing.assert_array_equal(back["body_q"], block["body_q"])
     assert back["body_names"].tolist() == list(names)
+
+
+def test_a_run_without_the_scene_says_what_it_left_out(tmp_path):
+    """A multi-world run (> 4 worlds) records no scene: the file names the datasets it does not hold,
+    and a series the layout does not name is still (time, world, ...)."""
+    block = {k: v for k, v in _case_study_block(w=6).items()
+             if k not in ("body_q", "contact_point", "contact_force", "contact_count", "tactile_pressure")}  # fmt: skip
+    block["grasp_margin"] = np.zeros((40, 6), np.float32)
+    with timeseries.TimeseriesWriter(tmp_path / "m.h5") as w:
+        w.append_block(block)
+    with h5py.File(tmp_path / "m.h5") as f:
+        assert f.attrs["datasets_not_recorded"].split() == ["body_q", "contact_point", "contact_force", "contact_count",
+                                                           "tactile_pressure"]  # fmt: skip
+        assert list(f["grasp_margin"].attrs["dims"]) == ["time", "world"]

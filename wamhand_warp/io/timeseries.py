@@ -15,7 +15,8 @@ integer indices for the rest (``contact``, ``cell``, ``body``; ``body_names`` la
 N, N, N, N m, N m, N m).
 
 :data:`CASE_STUDY_LAYOUT` names the dimensions and units of the case study's record; keys not in it
-get ``("time", "<key>_dim1", ...)`` and unit ``""``. :func:`write_record` writes a whole in-memory
+get ``("time", "world", "<key>_dim2", ...)`` (``("time", "<key>_dim1", ...)`` in another layout)
+and unit ``""``. :func:`write_record` writes a whole in-memory
 record with the same layout; :func:`read` loads a file back as a dict of arrays (the data and
 ``time``, without the label coordinates).
 """
@@ -50,7 +51,6 @@ CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "contact_force": (("time", "world", "contact", "axis"), "N"),
     "contact_count": (("time", "world"), "1"),
     "tactile_pressure": (("time", "world", "pad", "cell"), "N/cm^2"),
-    "grasp_margin": (("time", "world"), "1"),
 }
 
 #: dimension -> (labels, per-label units or None, description) of the label coordinates. A dimension
@@ -80,7 +80,10 @@ _COORD_ATTR = "wamhand_coordinate"  # marks the label/index coordinates that rea
 def _layout(key: str, ndim: int, layout: Mapping[str, tuple[tuple[str, ...], str]]) -> tuple[tuple[str, ...], str]:
     dims, unit = layout.get(key, ((), ""))
     if len(dims) != ndim:
-        dims = ("time",) + tuple(f"{key}_dim{i}" for i in range(1, ndim))
+        # the case study records every series per world: (time, world, ...) for a key it does not name
+        head = ("time", "world") if (layout is CASE_STUDY_LAYOUT and ndim >= 2) else ("time",)
+        dims = head + tuple(f"{key}_dim{i}" for i in range(len(head), ndim))
+        unit = str(unit or "")
     return tuple(dims), unit
 
 
