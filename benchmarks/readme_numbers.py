@@ -74,9 +74,9 @@ def validate_table(v: dict) -> str:
 
 def case_study(s: dict) -> str:
     w = s["worlds"][0] if s.get("worlds") else s
-    verdict = s.get("verdict")
-    if not verdict:
-        verdict = "held" if s.get("held") else "not held (slip >= 1 cm or rotation >= 5 deg)"
+    from wamhand_warp.cli.show import verdict_line  # the terminal's verdict line (summary["verdict"])
+
+    verdict = verdict_line(s)
     rows = [
         ("verdict", verdict),
         ("object slip in the hand (max)", _g(_mm(w.get("object_slip_m")), ".1f", "mm")),

@@ -21,7 +21,7 @@ def bench(
     repeats: int = typer.Option(3, "--repeats", help=_h("Repeats (the median is reported).")),
     threads: int = typer.Option(0, "--threads", help=_h("Physics threads of the mujoco_c engine (0: all cores).")),
     mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop) or both.")),
-    out: str | None = typer.Option(None, "--out", help=_h("Folder for bench.md (table), bench.png (plot), bench.json.")),
+    out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Folder for bench.md (table), bench.png (plot), bench.json. Default: none (the table is printed only).")),
 ) -> None:
     """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed
     loop, with the same-run single-core mj_step baseline and each loop stage's share."""

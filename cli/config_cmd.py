@@ -22,7 +22,7 @@ def version() -> None:
 @config_app.command("show")
 def config_show(
     grep: str | None = typer.Argument(None, help=_h("Only keys containing this text, e.g. scene or rate_hz.")),
-    as_json: bool = typer.Option(False, "--json", help=_h("One JSON object per key instead of a table.")),
+    as_json: bool = typer.Option(False, "--json", show_default=False, help=_h("One JSON object per key instead of a table. Default: off (a table).")),
 ) -> None:
     """Every configuration key (for --set and --config) with its type, default, unit and allowed range."""
     import json
