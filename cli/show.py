@@ -143,9 +143,10 @@ def _show_sweep(folder: Path) -> None:
     man = folder / "manifest.json"
     if man.is_file():
         m = json.loads(man.read_text(encoding="utf-8"))
-        wall = m.get("wall_time_s")
-        typer.echo(f"sweep {folder}: {len(rows)} variants, executor {m.get('extra', {}).get('executor', m.get('executor', '?'))}"
-                   f", wall {_fmt(wall, 1, '.0f')} s{'  INTERRUPTED' if m.get('interrupted') or m.get('status') == 'interrupted' else ''}")  # fmt: skip
+        extra = m.get("extra") or {}
+        stopped = extra.get("interrupted") or m.get("status") == "interrupted"
+        typer.echo(f"sweep {folder}: {len(rows)} variants, {extra.get('solver') or '?'} on {extra.get('executor') or '?'}, "
+                   f"wall {_fmt(m.get('wall_time_s'), 1, '.0f')} s{'  INTERRUPTED' if stopped else ''}")  # fmt: skip
     typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
     typer.echo(f"results in {path}  (Python: wamhand_warp.load_sweep({str(folder)!r}))")
 
