@@ -105,10 +105,13 @@ def _mm(x):
 def run_timing(t: dict) -> str:
     runs = t["runs"]
     totals = ", ".join(f"{r['total_s']:.1f}" for r in runs)
-    return (f"\nWarm default `wamhand run` on this machine ({t['cpu_count']} cores, {t['date']}, "
+    loads = [r["load_average_1min"] for r in runs if r.get("load_average_1min") is not None]
+    load = f", load average {min(loads):.1f}-{max(loads):.1f}" if loads else ""
+    return (f"\nWarm default `wamhand run` on this machine ({t['cpu_count']} cores{load}, {t['date']}, "
             f"{len(runs)} runs): whole command **{t['median_total_s']:.1f} s** median ({totals} s), of which the "
             f"loop (`wall_time_s`) {t['median_loop_s']:.1f} s: start-up and outputs "
-            f"{t['median_total_s'] - t['median_loop_s']:.1f} s. From `benchmarks/case_study/timing.json`.\n")
+            f"{t['median_total_s'] - t['median_loop_s']:.1f} s{('; ' + t['note']) if t.get('note') else ''}. "
+            f"From `benchmarks/case_study/timing.json`.\n")
 
 
 def blocks() -> dict[str, str]:
@@ -158,7 +161,8 @@ def run_case_study(n: int) -> None:
         _wamhand("run", "--out", str(out), check=True, capture_output=True)
         total = time.perf_counter() - t0
         s = json.loads((out / "summary.json").read_text())
-        runs.append({"total_s": round(total, 2), "loop_s": round(s["wall_time_s"], 2)})
+        runs.append({"total_s": round(total, 2), "loop_s": round(s["wall_time_s"], 2),
+                     "load_average_1min": round(os.getloadavg()[0], 2)})  # other jobs on the machine
         print(f"run {i}: whole command {total:.2f} s, loop {s['wall_time_s']:.2f} s", flush=True)
     shutil.copy(out / "summary.json", SUMMARY_JSON)
     timing = {"runs": runs, "median_total_s": statistics.median(r["total_s"] for r in runs),
