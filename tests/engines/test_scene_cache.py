@@ -90,18 +90,20 @@ def test_the_key_follows_the_config_that_shapes_the_scene():
 
 
 def test_a_cached_run_never_imports_newton(cache, tmp_path):
-    """With the entry on disk, building the C engine does not import Newton or mujoco_warp."""
+    """With the entry on disk (filled here), building the C engine in a fresh process imports neither
+    Newton nor mujoco_warp."""
+    import os
+
+    from wamhand_warp.engines.scene_cache import compiled_scene
+
+    compiled_scene(SceneCfg(), SimCfg(solver="mujoco_c"))  # fills the entry (this process may build it)
     code = ("import sys; from wamhand_warp.model.scene import SceneCfg, SimCfg; "
             "from wamhand_warp.engines.mujoco_c import MujocoBatchEngine; "
             "e = MujocoBatchEngine(SceneCfg(), SimCfg(solver='mujoco_c')); "
-            "print('newton' in sys.modules, 'mujoco_warp' in sys.modules)")  # fmt: skip
-    import os
-
-    env = {**os.environ, "WAMHAND_CACHE": str(tmp_path / "cache")}
-    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert first.stdout.split()[-2:] == ["True", "True"]
-    second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert second.stdout.split()[-2:] == ["False", "False"], second.stderr[-2000:]
+            "print('newton' in sys.modules, 'mujoco_warp' in sys.modules, 'trimesh' in sys.modules)")  # fmt: skip
+    env = {**os.environ, "WAMHAND_CACHE": str(cache.parent)}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert res.stdout.split()[-3:] == ["False", "False", "False"], res.stderr[-2000:]
 
 
 def test_the_ik_cache_returns_the_solved_configuration(cache):
