@@ -54,9 +54,10 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     # and the recording. WAMHAND_FIGURES_INLINE=1 draws them in this process.
     fig_record = _thin(record, FIGURE_POINTS)
     child = None
-    if os.environ.get("WAMHAND_FIGURES_INLINE", "0") != "1":
-        import multiprocessing
+    import multiprocessing
 
+    # a daemonic process (a pool worker) may not start one: it draws them itself
+    if os.environ.get("WAMHAND_FIGURES_INLINE", "0") != "1" and not multiprocessing.current_process().daemon:
         from wamhand_warp.io.figure_worker import draw
 
         child = multiprocessing.get_context("spawn").Process(
