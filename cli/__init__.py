@@ -16,7 +16,7 @@ import typer
 
 # the commands register on the app in this order (the order of `wamhand --help`)
 # isort: off
-from wamhand_warp.cli import run, view, sweep, bench, validate, config_cmd  # noqa: F401
+from wamhand_warp.cli import run, view, show, sweep, bench, validate, config_cmd  # noqa: F401
 # isort: on
 from wamhand_warp.cli.app import EXIT_INTERRUPTED, app  # noqa: E402
 

@@ -23,16 +23,17 @@ from wamhand_warp.cli.app import (
 
 @app.command()
 def run(
-    out: str | None = typer.Option(None, "--out", help=_h("Output folder, created and checked writable first (default: runs/<timestamp>).")),
-    config: str | None = typer.Option(None, "--config", help=_h("TOML file of any scene/sim/sensors/controller/scenario value (wamhand config show).")),
-    set_: list[str] = typer.Option([], "--set", help=_h("Override, e.g. --set scene.object_mass=0.5 (repeatable).")),
-    seed: int | None = typer.Option(None, "--seed", help=_h("Seed of sensor noise and randomized variants.")),
-    device: str | None = typer.Option(None, "--device", help=_h('Warp device: "cpu" or "cuda:0".')),
-    world_count: int | None = typer.Option(None, "--world-count", help=_h("N copies (randomized if scenario.randomize).")),
-    duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
-    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
-    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
-    strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held in every world (for scripts).")),
+    out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder, created and checked writable first. Default: runs/<timestamp>.")),
+    config: str | None = typer.Option(None, "--config", metavar="FILE", help=_h("TOML file of any scene/sim/sensors/controller/scenario value (keys: wamhand config show). Default: none (the built-in case study).")),
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override one config value, e.g. --set scene.object_mass=0.5 (repeatable; applied after --config). Default: none.")),
+    seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Seed of the sensor noise and the randomized variants. Default: 0 (sim.seed).")),
+    device: str | None = typer.Option(None, "--device", metavar="DEVICE", help=_h('Warp device, "cpu" or "cuda:0". Default: cpu (sim.device).')),
+    world_count: int | None = typer.Option(None, "--world-count", metavar="N", help=_h("Number of worlds simulated in one batch (randomized copies if scenario.randomize). Default: 1.")),
+    duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time [s]. Default: 40 (the case study).")),
+    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine. Default: auto (mujoco_c on the CPU, mujoco_warp on CUDA).")),
+    rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),
+    strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held in every world (for scripts). Default: off (exit 0, verdict on stderr).")),
+    verbose: bool = typer.Option(False, "--verbose", "-v", show_default=False, help=_h("Show Warp's start-up messages (e.g. its CUDA driver warning on a CPU-only machine). Default: off.")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
@@ -47,7 +48,7 @@ def run(
         out = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     except ValueError as exc:
         _fail(str(exc))
-    _quiet_warp()
+    _quiet_warp(verbose)
     from wamhand_warp.model.scene import scene_mjcf
     from wamhand_warp.tasks.case_study.outputs import write_outputs
     from wamhand_warp.tasks.case_study.study import CaseStudy
@@ -83,8 +84,10 @@ def run(
     typer.echo(f"outputs in {out}")
     held = result["summary"]["aggregate"]["held_fraction"]
     if held != 1.0:
-        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds (held = slip < "
-                   f"1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
+        from wamhand_warp.cli.show import verdict_line
+
+        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds ({verdict_line(result['summary'])}; "
+                   f"held = slip < 1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
         if strict:
             raise typer.Exit(code=EXIT_FAILED)
 
@@ -116,43 +119,8 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=No
         return fn(progress=progress, should_stop=should_stop, sink=sink)
 
 
-def _fmt(value, scale: float = 1.0, spec: str = ".2f") -> str:
-    return "-" if value is None else format(scale * value, spec)
-
-
 def _print_summary(s: dict) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    """The per-world table (fits 80 columns) and the verdict line; see :mod:`wamhand_warp.cli.show`."""
+    from wamhand_warp.cli.show import print_run_summary
 
-    rtf = s.get("real_time_factor")
-    table = Table(title=f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, "
-                        f"wall {s['wall_time_s']:.1f} s (RTF {_fmt(rtf)})"
-                        f"{'  INTERRUPTED' if s.get('interrupted') else ''}")  # fmt: skip
-    for col in ("world", "held", "slip mm", "twist deg", "grasp rms N", "carry rms N", "min Fn N", "tactile rms N",
-                "y err mm", "table s", "steady deg"):  # fmt: skip
-        table.add_column(col, justify="right")
-
-    def worst(d):  # worst finger; None when the metric's window was not reached
-        vals = [v for v in d.values() if v is not None]
-        return max(vals) if vals else None
-
-    def least(d):
-        vals = [v for v in d.values() if v is not None]
-        return min(vals) if vals else None
-
-    for w in s["worlds"][:20]:
-        table.add_row(
-            str(w["world"]), "yes" if w["held"] else ("DIVERGED" if w["diverged"] else "no"),
-            _fmt(w["object_slip_m"], 1000, ".1f"), _fmt(w.get("object_twist_deg_max")),
-            _fmt(worst(w["grasp_force_rms_error_n"])), _fmt(worst(w["carry_force_rms_error_n"])),
-            _fmt(least(w.get("min_normal_force_motion_n") or {})),
-            _fmt(worst(w["tactile_estimate_rms_error_n"])), _fmt(w["y_error_max_m"], 1000, ".1f"),
-            _fmt(w["table_contact_time_s"]), _fmt(w.get("steady_orientation_error_deg")),
-        )  # fmt: skip
-    notes = []
-    if len(s["worlds"]) > 20:
-        notes.append(f"first 20 of {len(s['worlds'])} worlds; held in {100 * s['aggregate']['held_fraction']:.0f} %")
-    if s.get("null_reasons"):
-        notes.append("-: " + "; ".join(sorted(set(s["null_reasons"].values()))))
-    table.caption = "\n".join(notes) or None
-    Console(stderr=False).print(table)
+    print_run_summary(s)

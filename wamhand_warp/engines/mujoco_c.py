@@ -166,7 +166,6 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-        from wamhand_warp.engines.newton import NewtonEngine
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
@@ -175,10 +174,12 @@ class MujocoBatchEngine:
         self.world_count = w = int(sim.world_count)
         self.device = wp.get_device("cpu")
         self.dt = float(sim.dt)
-        # Newton builds and compiles one world; its maps give the MuJoCo layout of the seam.
-        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
-        #: The compiled one-world scene this engine steps copies of (public fields only).
-        self.compiled: CompiledScene = one.compiled_scene()
+        # Newton builds and compiles one world (CompiledScene: the MuJoCo model and the seam's indices,
+        # public fields only), cached on disk keyed by the scene: a later run loads it without Newton.
+        from wamhand_warp.engines.scene_cache import compiled_scene
+
+        #: The compiled one-world scene this engine steps copies of.
+        self.compiled: CompiledScene = compiled_scene(scene, sim)
         self.init: InitialConfiguration = self.compiled.init
         self.body_names = self.compiled.body_names
         base = self.compiled.mj_model
