@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import copy
 import ctypes
-import dataclasses
 import hashlib
 import os
 import shutil
