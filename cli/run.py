@@ -44,6 +44,9 @@ def run(
         cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
                                          "sim.solver": solver, "duration": duration})  # fmt: skip
         limits.check_run(cfg)
+        from wamhand_warp.tasks.case_study.preflight import check_before_build
+
+        check_before_build(cfg)  # device, set-up IK: before any build and before the folder
         out = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     except ValueError as exc:
         _fail(str(exc))

@@ -118,6 +118,9 @@ def sweep(
         from wamhand_warp.tasks.case_study.sweep_chunks import check_base
 
         check_base(base)
+        from wamhand_warp.tasks.case_study.preflight import check_before_build
+
+        check_before_build(base)  # device, set-up IK: before any build and before the folder
         _sweep_memory_check(spec_obj, base, chunk_size, jobs)
         variants = sw.variants(spec_obj)
         # check every variant applies to the base config before anything is written

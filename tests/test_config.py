@@ -82,9 +82,9 @@ def test_wrong_types_name_key_value_and_type():
 
 
 def test_post_init_errors_get_the_dotted_prefix():
-    with pytest.raises(ValueError, match=r"^scene\.object_size: expected 3 finite numbers"):
+    with pytest.raises(ValueError, match=r"^scene\.object_size: expected length 3, got 2"):
         config.from_dict(RunCfg, {"scene": {"object_size": [0.1, 0.1]}})
-    with pytest.raises(ValueError, match=r"^scene\.object_mass: expected a finite number > 0"):
+    with pytest.raises(ValueError, match=r"^scene\.object_mass: expected a finite number > 0 and <= 10 kg, got -1\.0$"):
         config.from_dict(RunCfg, {"scene": {"object_mass": -1.0}})
 
 
@@ -107,7 +107,7 @@ def test_bad_overrides():
         config.apply_overrides(RunCfg(), ["scene.object_mass"])
     with pytest.raises(ValueError, match=r"'sim\.world_count': expected int, got 4\.0"):
         config.apply_overrides(RunCfg(), ["sim.world_count=4.0"])
-    with pytest.raises(ValueError, match=r"^scene\.object_size: expected 3 finite numbers"):
+    with pytest.raises(ValueError, match=r"^scene\.object_size: expected length 3, got 2"):
         config.apply_overrides(RunCfg(), ["scene.object_size=[0.1,0.12]"])
     with pytest.raises(ValueError, match=r"config key 'duration' is not a table"):
         config.apply_overrides(RunCfg(), ["duration.x=1"])

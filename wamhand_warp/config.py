@@ -1,7 +1,18 @@
-"""Config files: any nested ``@dataclass(kw_only=True, frozen=True)`` to and from TOML.
+"""Config files: any nested ``@dataclass(kw_only=True, frozen=True)`` to and from TOML, and the one
+validator family of every config field.
 
-Generic over the dataclass tree (``RunCfg`` and whatever it nests): the field type hints drive the
-checks, each dataclass's own ``__post_init__`` does the value validation (lengths, signs, bounds).
+Generic over the dataclass tree (``RunCfg``, ``ExperimentCfg`` and whatever they nest):
+
+- **Declared ranges.** A field states its unit and physical range on its type,
+  ``object_mass: Annotated[float, Bounds(gt=0.0, le=20.0, unit="kg")] = 0.3``; a closed set is a
+  ``Literal``. :func:`check_fields` (the first line of every config ``__post_init__``) checks every
+  declared field: type, finiteness, range (element-wise for tuples), fixed tuple lengths, Literal
+  choices. Each ``__post_init__`` keeps only its cross-field checks. ``config show`` lists the same
+  declarations (:func:`describe`).
+- **Derived keys.** A dataclass may declare ``DERIVED_KEYS: ClassVar[dict[str, Derived]]``: keys of its
+  tree that another key sets (the case study sets ``scene.palm_yaw`` from
+  ``scenario.initial_object_yaw``). They are not user keys: setting one (TOML, ``--set``, Python) is
+  refused with one line naming the key to set instead, and they are neither written nor listed.
 
 - :func:`to_dict` / :func:`dumps_toml` / :func:`dump_toml`: plain TOML-able dict (tuples -> lists,
   nested dataclasses -> tables, ``None`` omitted when the field's default is ``None`` too, else
@@ -29,6 +40,245 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
+
+
+# ------------------------------------------------------------------------------------ declarations
+
+
+def _fmt_num(v: float) -> str:
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 2**20:
+        k = v.bit_length() - 1
+        return f"2**{k}" if v == 2**k else f"{v}"
+    return f"{v:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """Unit and physical range of a config field, declared on its type:
+    ``Annotated[float, Bounds(ge=0.0, le=0.6, unit="rad")]``.
+
+    ``ge``/``gt``/``le``/``lt`` bound every number of the value (each element of a tuple, nested
+    tuples included); numbers must be finite unless ``finite=False``; ``None`` (an optional field) is
+    always allowed. An ``int`` field's bounds are its type's range, e.g. ``lt=2**31`` for a seed that
+    the noise kernels take as an int32."""
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    unit: str = ""
+    finite: bool = True
+
+    def allowed(self) -> str:
+        """The range as text: ``> 0 and <= 20`` (``''`` when unbounded)."""
+        lo = f">= {_fmt_num(self.ge)}" if self.ge is not None else (f"> {_fmt_num(self.gt)}" if self.gt is not None else "")
+        hi = f"<= {_fmt_num(self.le)}" if self.le is not None else (f"< {_fmt_num(self.lt)}" if self.lt is not None else "")
+        return " and ".join(p for p in (lo, hi) if p)
+
+    def ok(self, v: float) -> bool:
+        if self.finite and not math.isfinite(v):
+            return False
+        if math.isnan(v):
+            return False
+        return not ((self.ge is not None and not v >= self.ge) or (self.gt is not None and not v > self.gt)
+                    or (self.le is not None and not v <= self.le) or (self.lt is not None and not v < self.lt))  # fmt: skip
+
+    def expected(self, integer: bool = False) -> str:
+        what = "an integer" if integer else ("a finite number" if self.finite else "a number")
+        rng = self.allowed()
+        unit = f" {self.unit}" if self.unit and self.unit != "-" else ""
+        return f"{what} {rng}{unit}" if rng else f"{what}{unit}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Pattern:
+    """An open set of strings, declared on the type: ``Annotated[str, Pattern(r"cpu|cuda(:[0-9]+)?",
+    "cpu | cuda | cuda:N")]``; the value must match ``regex`` in full; ``text`` is what ``config show``
+    lists as its choices."""
+
+    regex: str
+    text: str
+
+    def check(self, name: str, value) -> None:
+        if not isinstance(value, str) or re.fullmatch(self.regex, value) is None:
+            raise ValueError(f"{name}: expected {self.text}, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Derived:
+    """A key of a config tree that another key sets (see ``DERIVED_KEYS``): ``source`` is the dotted key
+    (relative to the declaring dataclass) to set instead, or None when the value is fixed; ``by``
+    says who sets it; ``note`` why (for ``config show``)."""
+
+    source: str | None
+    by: str
+    note: str = ""
+
+
+def _derived_map(cls) -> dict[str, Derived]:
+    return dict(getattr(cls, "DERIVED_KEYS", None) or {})
+
+
+def derived_message(key: str, d: Derived, prefix: str = "") -> str:
+    """The one line that refuses setting derived key ``key`` (dotted from the root)."""
+    if d.source is None:
+        note = f" ({d.note})" if d.note else ""
+        return f"{key} is fixed by {d.by}{note}; it is not a configuration key"
+    return f"{key} is set by {d.by} from {prefix}{d.source}; set that instead"
+
+
+def derived_keys(cls, prefix: str = "") -> dict[str, str]:
+    """Every derived key of a config tree (dotted from the root) -> the line that refuses it."""
+    out = {f"{prefix}{k}": derived_message(f"{prefix}{k}", d, prefix) for k, d in _derived_map(cls).items()}
+    hints = _hints(cls)
+    for f in _init_fields(cls):
+        hint = hints.get(f.name, Any)
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            out.update(derived_keys(hint, f"{prefix}{f.name}."))
+    return out
+
+
+_META_CACHE: dict[tuple[type, type], dict[str, Any]] = {}
+
+
+def field_meta(cls, kind: type) -> dict[str, Any]:
+    """The metadata of class ``kind`` (:class:`Bounds`, :class:`Pattern`) declared on each field of
+    ``cls`` (``Annotated``; fields without one are absent)."""
+    if (cls, kind) not in _META_CACHE:
+        out: dict[str, Any] = {}
+        try:
+            hints = typing.get_type_hints(cls, include_extras=True)
+        except Exception:  # pragma: no cover - unresolvable forward references
+            hints = {}
+        for name, hint in hints.items():
+            for meta in _annotated_metadata(hint):
+                if isinstance(meta, kind):
+                    out[name] = meta
+        _META_CACHE[(cls, kind)] = out
+    return _META_CACHE[(cls, kind)]
+
+
+def field_bounds(cls) -> dict[str, Bounds]:
+    """The :class:`Bounds` declared on each field of ``cls``."""
+    return field_meta(cls, Bounds)
+
+
+def _annotated_metadata(hint) -> tuple:
+    if typing.get_origin(hint) is typing.Annotated:
+        return tuple(hint.__metadata__)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return tuple(m for a in typing.get_args(hint) for m in _annotated_metadata(a))
+    return ()
+
+
+def literal_choices(hint) -> tuple | None:
+    """The choices of a ``Literal`` hint (also inside ``Optional``), else None."""
+    if typing.get_origin(hint) is typing.Literal:
+        return typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        for a in typing.get_args(hint):
+            got = literal_choices(a)
+            if got is not None:
+                return got
+    return None
+
+
+def _fixed_length(hint) -> int | None:
+    """n for ``tuple[X, X, X]`` (also inside Optional), None for ``tuple[X, ...]`` and the rest."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        lengths = {_fixed_length(a) for a in typing.get_args(hint) if a is not type(None)}
+        return lengths.pop() if len(lengths) == 1 else None
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if args and not (len(args) == 2 and args[1] is Ellipsis):
+            return len(args)
+    return None
+
+
+def _is_int_hint(hint) -> bool:
+    if hint is int:
+        return True
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return int in typing.get_args(hint) and float not in typing.get_args(hint)
+    return False
+
+
+def _check_numbers(name: str, value, b: Bounds, integer: bool) -> None:
+    if isinstance(value, (tuple, list)) or (hasattr(value, "shape") and hasattr(value, "tolist") and getattr(value, "ndim", 0) > 0):
+        for i, v in enumerate(list(value)):
+            _check_numbers(f"{name}[{i}]", v, b, integer)
+        return
+    if hasattr(value, "item") and not isinstance(value, (int, float)):  # numpy scalar
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        raise ValueError(f"{name}: expected {b.expected(integer)}, got {value!r}")
+    if not b.ok(value):
+        raise ValueError(f"{name}: expected {b.expected(integer)}, got {value!r}")
+
+
+_DEFAULTS: dict[type, Any] = {}
+_BUILDING: set[type] = set()
+
+
+def default_instance(cls):
+    """``cls()`` (cached), or None when a field has no default."""
+    if cls in _DEFAULTS:
+        return _DEFAULTS[cls]
+    if cls in _BUILDING:
+        return None
+    _BUILDING.add(cls)
+    try:
+        inst = cls()
+    except TypeError:
+        inst = None
+    finally:
+        _BUILDING.discard(cls)
+    _DEFAULTS[cls] = inst
+    return inst
+
+
+def check_fields(obj) -> None:
+    """The generic validator: raise ``ValueError`` (one line: field, value, what is allowed) for the
+    first field of the dataclass ``obj`` that breaks its declaration: a ``Literal`` choice, a fixed
+    tuple length, the :class:`Bounds` of every number. Then refuse a derived key (``DERIVED_KEYS``)
+    holding anything but its default. Call it first in ``__post_init__``; cross-field checks follow."""
+    cls = type(obj)
+    hints = _hints(cls)
+    bounds = field_bounds(cls)
+    for f in _init_fields(obj):
+        value = getattr(obj, f.name)
+        if value is None:
+            continue
+        hint = hints.get(f.name, Any)
+        choices = literal_choices(hint)
+        if choices is not None:
+            if not any(value == c and type(value) is type(c) for c in choices):
+                raise ValueError(f"{f.name}: expected one of {', '.join(map(repr, choices))}, got {value!r}")
+            continue
+        pattern = field_meta(cls, Pattern).get(f.name)
+        if pattern is not None:
+            pattern.check(f.name, value)
+            continue
+        n = _fixed_length(hint)
+        if n is not None and isinstance(value, (tuple, list)) and len(value) != n:
+            raise ValueError(f"{f.name}: expected length {n}, got {len(value)}: {tuple(value)!r}")
+        b = bounds.get(f.name)
+        if b is not None:
+            _check_numbers(f.name, value, b, _is_int_hint(hint))
+    derived = _derived_map(cls)
+    if derived and cls not in _BUILDING:
+        default = default_instance(cls)
+        if default is not None:
+            for key, d in derived.items():
+                if _get(obj, key) != _get(default, key):
+                    raise ValueError(derived_message(key, d))
+
+
+def _get(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 #: How a ``None`` is written for a field whose default is not ``None`` (TOML has no null).
 NONE_STRING = "none"
@@ -101,17 +351,25 @@ def _element_hints(hint, n: int) -> list:
     return [Any] * n
 
 
-def to_dict(cfg) -> dict[str, Any]:
-    """Plain dict of a dataclass (nested dataclasses -> dicts, tuples -> lists, ``None`` omitted)."""
+def to_dict(cfg, _omit: frozenset[str] = frozenset()) -> dict[str, Any]:
+    """Plain dict of a dataclass (nested dataclasses -> dicts, tuples -> lists, ``None`` omitted; derived
+    keys, ``DERIVED_KEYS``, omitted: they are not user keys)."""
     if not (dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)):
         raise TypeError(f"to_dict: expected a dataclass instance, got {type(cfg).__name__}")
     hints = _hints(type(cfg))
+    omit = set(_omit) | set(_derived_map(type(cfg)))
     out: dict[str, Any] = {}
     for f in _init_fields(cfg):
+        if f.name in omit:
+            continue
         value = getattr(cfg, f.name)
         if value is None:
             if _default_of(f) is not None:
                 out[f.name] = NONE_STRING
+            continue
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            sub = frozenset(k.split(".", 1)[1] for k in omit if k.startswith(f.name + "."))
+            out[f.name] = to_dict(value, sub)
             continue
         out[f.name] = _plain(value, hints.get(f.name, Any))
     return out
@@ -323,11 +581,14 @@ def _unknown_key(cls, key: str, path: str) -> ValueError:
     return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {_allowed(cls)}")
 
 
-def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
+def from_dict(cls: type[T], data: dict[str, Any], path: str = "", base=None) -> T:
     """Build ``cls`` from a plain dict, recursing into nested dataclass fields.
 
-    ``path`` is the dotted prefix used in error messages. Unknown keys, wrong types and the
-    dataclass's own ``__post_init__`` errors raise ``ValueError`` naming the dotted key.
+    Keys not given keep the value of ``base`` (default: the default instance ``cls()``), so a partial
+    nested table keeps its parent's defaults (``[controller.impedance] mass = ...`` keeps the
+    ControllerCfg's stiffness, not WristImpedanceCfg's). ``path`` is the dotted prefix used in error
+    messages. Unknown keys, wrong types, derived keys and the dataclass's own ``__post_init__``
+    errors raise ``ValueError`` naming the dotted key.
     """
     if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise TypeError(f"from_dict: expected a dataclass type, got {cls!r}")
@@ -335,12 +596,27 @@ def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
         raise ValueError(f"config key '{path or cls.__name__}': expected a table, got {data!r}")
     fields = {f.name: f for f in _init_fields(cls)}
     hints = _hints(cls)
+    prefix = f"{path}." if path else ""
+    for key, d in _derived_map(cls).items():
+        node = data
+        for part in key.split("."):
+            node = node.get(part, _MISSING) if isinstance(node, dict) else _MISSING
+        if node is not _MISSING:
+            raise ValueError(derived_message(prefix + key, d, prefix))
+    if base is None:
+        base = default_instance(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key not in fields:
             raise _unknown_key(cls, key, path)
         dotted = f"{path}.{key}" if path else key
-        kwargs[key] = _coerce(value, hints.get(key, Any), dotted)
+        hint = hints.get(key, Any)
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            kwargs[key] = from_dict(hint, value, dotted, base=getattr(base, key, None) if base is not None else None)
+        else:
+            kwargs[key] = _coerce(value, hint, dotted)
+    if base is not None:
+        kwargs = {**{n: getattr(base, n) for n in fields if n not in kwargs}, **kwargs}
     missing = [n for n, f in fields.items() if n not in kwargs and _default_of(f) is _MISSING]
     if missing:
         where = f" in '{path}'" if path else ""
@@ -409,6 +685,11 @@ def replace_path(cfg: T, dotted: str, value, _prefix: str = "") -> T:
     names = {f.name for f in _init_fields(cfg)}
     if head not in names:
         raise _unknown_key(type(cfg), head, _prefix)
+    prefix = f"{_prefix}." if _prefix else ""
+    derived = _derived_map(type(cfg))
+    for key_, d in derived.items():
+        if dotted == key_ or dotted.startswith(key_ + "."):
+            raise ValueError(derived_message(prefix + key_, d, prefix))
     key = f"{_prefix}.{head}" if _prefix else head
     if rest:
         new = replace_path(getattr(cfg, head), rest, value, key)
@@ -462,25 +743,44 @@ _UNIT = re.compile(r"\[([^\]\[]{1,24})\]")
 _RANGE = re.compile(r"(?:(?:>=|<=|>|<|!=)\s*-?[0-9.]+(?:e-?[0-9]+)?(?:\s*(?:s|Hz|N|m|kg|rad))?|in \[[^\]]+\]|in \([^)]+\))")
 
 
-def describe(cls, prefix: str = "") -> list[dict[str, str]]:
-    """Every key of a config tree: ``{"key", "type", "default", "unit", "allowed", "doc"}`` per leaf field,
-    nested dataclasses flattened to dotted keys (unit and allowed range parsed from the field docstring;
-    ``Literal`` choices listed)."""
+def describe(cls, prefix: str = "", _default=_MISSING, _omit: frozenset[str] = frozenset()) -> list[dict[str, str]]:
+    """Every user key of a config tree: ``{"key", "type", "default", "unit", "allowed", "doc"}`` per leaf
+    field, nested dataclasses flattened to dotted keys. ``default`` is the value of the default
+    instance ``cls()`` (a nested table's default is its parent's, e.g. ControllerCfg's impedance gains,
+    not WristImpedanceCfg's), so it is what a default run uses. Unit and range come from the field's
+    :class:`Bounds` (else from its docstring), choices from its ``Literal``; derived keys
+    (``DERIVED_KEYS``) are left out (:func:`derived_keys` lists them)."""
     rows: list[dict[str, str]] = []
     docs = field_docs(cls)
     hints = _hints(cls)
+    bounds = field_bounds(cls)
+    inst = default_instance(cls) if _default is _MISSING else _default
+    omit = set(_omit) | set(_derived_map(cls))
     for f in _init_fields(cls):
+        if f.name in omit:
+            continue
         key = f"{prefix}{f.name}"
         hint = hints.get(f.name, Any)
-        default = _default_of(f)
+        default = getattr(inst, f.name) if inst is not None else _default_of(f)
         if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-            rows.extend(describe(hint, key + "."))
+            sub = frozenset(k.split(".", 1)[1] for k in omit if k.startswith(f.name + "."))
+            rows.extend(describe(hint, key + ".", default if default is not _MISSING else None, sub))
             continue
         doc = docs.get(f.name, "")
-        unit = next((u for u in _UNIT.findall(doc) if not u.replace(".", "").replace(",", "").strip(" -0123456789e")
-                     == "" or any(c.isalpha() for c in u)), "")  # fmt: skip
-        if typing.get_origin(hint) is typing.Literal:
-            allowed = " | ".join(map(str, typing.get_args(hint)))
+        b = bounds.get(f.name)
+        choices = literal_choices(hint)
+        if b is not None and b.unit:
+            unit = b.unit
+        else:
+            unit = next((u for u in _UNIT.findall(doc) if not u.replace(".", "").replace(",", "").strip(" -0123456789e")
+                         == "" or any(c.isalpha() for c in u)), "")  # fmt: skip
+        pattern = field_meta(cls, Pattern).get(f.name)
+        if choices is not None:
+            allowed = " | ".join(map(str, choices))
+        elif pattern is not None:
+            allowed = pattern.text
+        elif b is not None:
+            allowed = b.allowed() or ("finite" if b.finite else "")
         else:
             allowed = "; ".join(m.strip().rstrip(".") for m in _RANGE.findall(doc))
         if default is _MISSING:

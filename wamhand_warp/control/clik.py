@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp._checks import check_array as _check_array
+from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.kernels import clik as k
 from wamhand_warp.kernels import kinematics as kin
 
@@ -22,68 +24,49 @@ JOINT_COUNT = k.JOINT_COUNT
 TASK_COUNT = k.TASK_COUNT
 
 
-def _check_positive_tuple(name: str, value, n: int, unit: str) -> None:
-    if len(value) != n:
-        raise ValueError(f"{name}: expected length {n} ({unit}), got length {len(value)}")
-    for v in value:
-        if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f"{name}: expected finite values > 0 ({unit}), got {v}")
-
-
-def _check_scalar(name: str, value: float, *, positive: bool, unit: str) -> None:
-    ok = math.isfinite(value) and (value > 0.0 if positive else value >= 0.0)
-    if not ok:
-        bound = "> 0" if positive else ">= 0"
-        raise ValueError(f"{name}: expected a finite value {bound} ({unit}), got {value}")
-
-
 @dataclass(kw_only=True, frozen=True)
 class ClikCfg:
     """Configuration of the second-order CLIK (values copied into per-world arrays)."""
 
-    kv: tuple[float, ...] = (40.0,) * 9
+    kv: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1e5, unit="1/s")] = (40.0,) * 9
     """K_v, diagonal, length 9: wrist linear (3), wrist angular (3), finger normals (3) [1/s]. > 0."""
 
-    ke: tuple[float, ...] = (400.0,) * 9
+    ke: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1e7, unit="1/s^2")] = (400.0,) * 9
     """K_e, diagonal, length 9, same order [1/s^2]. > 0. The orientation error is vec(Q~) ~ theta/2,
     so the wrist orientation behaves like stiffness K_e/2."""
 
-    ks: float = 5.0
+    ks: Annotated[float, Bounds(gt=0.0, le=1e4, unit="1/s")] = 5.0
     """k_s of (27): null-space velocity decay rate [1/s]. > 0."""
 
-    damping_max: float = 0.04
+    damping_max: Annotated[float, Bounds(ge=0.0, le=10.0)] = 0.04
     """lambda_max of the arm's damped least squares (J mixes m and rad: unit of J). >= 0."""
 
-    manipulability_threshold: float = 0.01
+    manipulability_threshold: Annotated[float, Bounds(gt=0.0, le=10.0)] = 0.01
     """w_0: the arm damping is on where sqrt(det(J_h J_h^T)) < w_0. > 0."""
 
-    finger_damping_max: float = 0.005
+    finger_damping_max: Annotated[float, Bounds(ge=0.0, le=1.0, unit="m/rad")] = 0.005
     """lambda_max of each finger's 1-D pseudo-inverse [m/rad]. >= 0."""
 
-    finger_threshold: float = 0.005
+    finger_threshold: Annotated[float, Bounds(gt=0.0, le=1.0, unit="m/rad")] = 0.005
     """The finger damping is on where |n_j . dp_tip/dq_j| < this [m/rad]. > 0."""
 
-    arm_limit_margin: float = 0.05
+    arm_limit_margin: Annotated[float, Bounds(ge=0.0, unit="rad")] = 0.05
     """q_r is kept in [WAM_JOINT_LOWER + margin, WAM_JOINT_UPPER - margin] [rad]. >= 0."""
 
-    finger_limit_margin: float = 0.0
+    finger_limit_margin: Annotated[float, Bounds(ge=0.0, unit="rad")] = 0.0
     """The inner-joint references are kept in INNER_RANGE shrunk by this [rad]. >= 0."""
 
-    spread: float = 0.0
+    spread: Annotated[float, Bounds(ge=robot.SPREAD_RANGE[0], le=robot.SPREAD_RANGE[1], unit="rad")] = 0.0
     """Spread of fingers 1 and 2 held during the task [rad] (the paper keeps it at 0), in SPREAD_RANGE."""
 
-    dt: float = 0.002
+    dt: Annotated[float, Bounds(gt=0.0, le=0.1, unit="s")] = 0.002
     """Integration step [s] (arm rate 500 Hz). > 0."""
 
     def __post_init__(self) -> None:
-        _check_positive_tuple("kv", self.kv, TASK_COUNT, "1/s")
-        _check_positive_tuple("ke", self.ke, TASK_COUNT, "1/s^2")
-        _check_scalar("ks", self.ks, positive=True, unit="1/s")
-        _check_scalar("damping_max", self.damping_max, positive=False, unit="Jacobian units")
-        _check_scalar("manipulability_threshold", self.manipulability_threshold, positive=True, unit="")
-        _check_scalar("finger_damping_max", self.finger_damping_max, positive=False, unit="m/rad")
-        _check_scalar("finger_threshold", self.finger_threshold, positive=True, unit="m/rad")
-        _check_scalar("dt", self.dt, positive=True, unit="s")
+        check_fields(self)
+        for name in ("kv", "ke"):
+            if len(getattr(self, name)) != TASK_COUNT:
+                raise ValueError(f"{name}: expected length {TASK_COUNT}, got length {len(getattr(self, name))}")
         half_arm = 0.5 * float(np.min(robot.WAM_JOINT_UPPER - robot.WAM_JOINT_LOWER))
         if not (math.isfinite(self.arm_limit_margin) and 0.0 <= self.arm_limit_margin < half_arm):
             raise ValueError(
@@ -93,8 +76,6 @@ class ClikCfg:
         if not (math.isfinite(self.finger_limit_margin) and 0.0 <= self.finger_limit_margin < half_inner):
             got = self.finger_limit_margin
             raise ValueError(f"finger_limit_margin: expected 0 <= margin < {half_inner:g} rad, got {got}")
-        if not (robot.SPREAD_RANGE[0] <= self.spread <= robot.SPREAD_RANGE[1]):
-            raise ValueError(f"spread: expected a value in {robot.SPREAD_RANGE} rad, got {self.spread}")
 
 
 class Clik:

@@ -38,11 +38,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 import warp as wp
 
+from wamhand_warp.config import Bounds, Derived, check_fields
 from wamhand_warp.model import robot
 from wamhand_warp.control.clik import Clik, ClikCfg, finger_kinematics
 from wamhand_warp.control.grasp import GraspCfg, GraspModel
@@ -96,6 +97,12 @@ class ControllerCfg:
     ``1/arm_rate_hz``, ``planner.dt`` = ``1/hand_rate_hz``.
     """
 
+    DERIVED_KEYS: ClassVar[dict[str, Derived]] = {
+        "hand_model.compensation": Derived("h_comp_mode", "the controller"),
+        "hand_model.with_matrices": Derived(None, "the controller", "False: its loop needs h_comp and g only"),
+    }
+    """Keys of the blocks that the controller sets itself (not user keys, see :mod:`wamhand_warp.config`)."""
+
     grasp: GraspCfg = field(default_factory=GraspCfg)
     """Nominal grasp and desired normal forces (default 5, 5, 10 N)."""
     planner: FingerPlannerCfg = field(default_factory=FingerPlannerCfg)
@@ -105,16 +112,16 @@ class ControllerCfg:
     clik: ClikCfg = field(default_factory=ClikCfg)
     """Second-order CLIK (27) gains."""
     hand_model: HandModelCfg = field(default_factory=lambda: HandModelCfg(with_matrices=False))
-    """Hand model used for h_comp (its ``compensation`` is overridden by ``h_comp_mode``)."""
-    arm_rate_hz: float = 500.0
+    """Hand model used for h_comp (its ``compensation`` is ``h_comp_mode``; it never builds B and C)."""
+    arm_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e4, unit="Hz")] = 500.0
     """Rate of the arm loop (F/T, impedance, CLIK) [Hz], > 0."""
-    hand_rate_hz: float = 100.0
+    hand_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e4, unit="Hz")] = 100.0
     """Rate of the hand loop (grasp model, planner, hand references) [Hz], > 0, <= arm_rate_hz."""
     h_comp_mode: HCompMode = "static"
     """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
-    normal_force_threshold: float = 0.2
+    normal_force_threshold: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N")] = 0.2
     """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
-    contact_normals: str = "tactile"
+    contact_normals: Literal["tactile", "nominal"] = "tactile"
     """Contact normals of the grasp block and h_comp: "tactile" (the pad's surface normal at the centre
     of pressure, from the pressure distribution and the encoders' forward kinematics) or "nominal"
     (the initial grasp's normals held in W). The CLIK's finger task directions stay nominal either way."""
@@ -125,21 +132,11 @@ class ControllerCfg:
             val = getattr(self, name)
             if not isinstance(val, typ):
                 raise ValueError(f"{name}: expected a {typ.__name__}, got {type(val).__name__}")
-        for name in ("arm_rate_hz", "hand_rate_hz"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
-                raise ValueError(f"{name}: expected a finite rate > 0 [Hz], got {val!r}")
+        check_fields(self)
         if self.hand_rate_hz > self.arm_rate_hz:
             raise ValueError(
                 f"hand_rate_hz: expected <= arm_rate_hz = {self.arm_rate_hz} Hz, got {self.hand_rate_hz!r}"
             )
-        if self.h_comp_mode not in H_COMP_MODES:
-            raise ValueError(f"h_comp_mode: expected one of {H_COMP_MODES}, got {self.h_comp_mode!r}")
-        if self.contact_normals not in ("tactile", "nominal"):
-            raise ValueError(f"contact_normals: expected 'tactile' or 'nominal', got {self.contact_normals!r}")
-        thr = self.normal_force_threshold
-        if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not (math.isfinite(thr) and thr >= 0):
-            raise ValueError(f"normal_force_threshold: expected a finite value >= 0 [N], got {thr!r}")
         for name, rate_name in (("impedance", "arm_rate_hz"), ("clik", "arm_rate_hz"), ("planner", "hand_rate_hz")):
             dt, rate = getattr(self, name).dt, getattr(self, rate_name)
             if not _period_matches(rate, dt):

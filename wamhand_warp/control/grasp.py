@@ -16,8 +16,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+
+from wamhand_warp.config import Bounds, check_fields
 
 __all__ = [
     "CASE_STUDY_CONTACT_NORMALS",
@@ -252,53 +255,38 @@ class GraspCfg:
     planner's targets are then the normal components of their internal part.
     """
 
-    contact_points: tuple[tuple[float, float, float], ...] = CASE_STUDY_CONTACT_POINTS
+    contact_points: Annotated[tuple[tuple[float, float, float], ...], Bounds(ge=-1.0, le=1.0, unit="m")] = CASE_STUDY_CONTACT_POINTS
     """Contact points relative to the object reference point, object frame [m], shape (3, 3): rows
     finger 1, finger 2, thumb. Default: the case study on a 0.1 m box."""
-    contact_normals: tuple[tuple[float, float, float], ...] = CASE_STUDY_CONTACT_NORMALS
+    contact_normals: Annotated[tuple[tuple[float, float, float], ...], Bounds(ge=-1.0, le=1.0, unit="-")] = CASE_STUDY_CONTACT_NORMALS
     """Unit contact normals from the finger into the object, object frame, shape (3, 3)."""
-    desired_normal_forces: tuple[float, float, float] | None = (5.0, 5.0, 10.0)
+    desired_normal_forces: Annotated[tuple[float, float, float] | None, Bounds(ge=0.0, le=100.0, unit="N")] = (5.0, 5.0, 10.0)
     """Desired normal force of each finger on the object [N], length 3; ``None``: use the GFO."""
-    external_wrench: tuple[float, float, float, float, float, float] = (0.0,) * 6
+    external_wrench: Annotated[tuple[float, float, float, float, float, float], Bounds(ge=-1e3, le=1e3)] = (0.0,) * 6
     """GFO only: ``w_ext`` on the object (gravity, environment) [N, N m], object frame, about the
     reference point, length 6; the forces satisfy ``G f = -w_ext``."""
-    friction_coefficient: float = 0.5
+    friction_coefficient: Annotated[float, Bounds(gt=0.0, le=5.0, unit="-")] = 0.5
     """Coulomb friction coefficient fingertip/object ``mu``, > 0."""
-    cone_facets: int = 8
+    cone_facets: Annotated[int, Bounds(ge=3, le=64)] = 8
     """Sides of each linearized (inscribed) friction pyramid, >= 3."""
-    cone_margin: float = 0.2
+    cone_margin: Annotated[float, Bounds(ge=0.0, lt=1.0, unit="-")] = 0.2
     """Fraction of ``mu`` kept as margin, in [0, 1): forces stay in the cone of ``(1 - margin) mu``."""
-    min_normal_force: float = 1.0
+    min_normal_force: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N")] = 1.0
     """Least normal force per contact [N], >= 0 (part of the cone constraint: keeps the contact)."""
-    internal_tolerance: float = 1e-6
+    internal_tolerance: Annotated[float, Bounds(gt=0.0, lt=1.0, unit="-")] = 1e-6
     """Relative tolerance of the internality check ``|G f| <= tol |f|``, > 0."""
-    rank_tolerance: float = 1e-3
+    rank_tolerance: Annotated[float, Bounds(gt=0.0, lt=1.0, unit="-")] = 1e-3
     """In-kernel full-rank threshold on ``det(P)/(tr(P)/3)^3`` (1 isotropic, 0 collinear), in (0, 1)."""
-    pinv_cutoff: float = 1e-4
+    pinv_cutoff: Annotated[float, Bounds(gt=0.0, lt=1.0, unit="-")] = 1e-4
     """Rank-deficient grasps: eigenvalues of ``P`` below this times ``tr(P)/3`` are dropped, in (0, 1)."""
 
     def __post_init__(self) -> None:
+        check_fields(self)
         pts = _as_matrix("contact_points", self.contact_points, (CONTACT_COUNT, 3))
         nrm = _as_matrix("contact_normals", self.contact_normals, (CONTACT_COUNT, 3))
         lengths = np.linalg.norm(nrm, axis=1)
         if np.any(np.abs(lengths - 1.0) > 1e-6):
             raise ValueError(f"contact_normals: expected unit vectors, got lengths {lengths.tolist()}")
-        _as_matrix("external_wrench", self.external_wrench, (6,))
-        if not (math.isfinite(self.friction_coefficient) and self.friction_coefficient > 0):
-            raise ValueError(f"friction_coefficient: expected > 0, got {self.friction_coefficient!r}")
-        facets = self.cone_facets
-        if isinstance(facets, bool) or not isinstance(facets, int) or facets < 3:
-            raise ValueError(f"cone_facets: expected an integer >= 3, got {self.cone_facets!r}")
-        if not (0.0 <= self.cone_margin < 1.0):
-            raise ValueError(f"cone_margin: expected a fraction in [0, 1), got {self.cone_margin!r}")
-        if not (math.isfinite(self.min_normal_force) and self.min_normal_force >= 0):
-            raise ValueError(f"min_normal_force: expected >= 0 [N], got {self.min_normal_force!r}")
-        if not (self.internal_tolerance > 0):
-            raise ValueError(f"internal_tolerance: expected > 0, got {self.internal_tolerance!r}")
-        for name in ("rank_tolerance", "pinv_cutoff"):
-            val = getattr(self, name)
-            if not (0.0 < val < 1.0):
-                raise ValueError(f"{name}: expected a value in (0, 1), got {val!r}")
         if self.desired_normal_forces is not None:
             fn = _as_matrix("desired_normal_forces", self.desired_normal_forces, (CONTACT_COUNT,))
             self.check_desired_normal_forces(fn, pts=pts, nrm=nrm)

@@ -6,8 +6,8 @@ See :class:`HandModel` for the law and the conventions; the kernels are in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 import warp as wp
@@ -16,6 +16,7 @@ from wamhand_warp.model import robot
 
 from wamhand_warp.engines import signals
 from wamhand_warp._checks import check_array as _check_array
+from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.kernels import hand_model as k
 
 __all__ = [
@@ -76,10 +77,10 @@ def _check_body_inertia(name: str, table: np.ndarray, leading: tuple[int, ...]) 
 class HandModelCfg:
     """Configuration of the floating-base hand model."""
 
-    gravity: float = 9.81
+    gravity: Annotated[float, Bounds(ge=0.0, le=100.0, unit="m/s^2")] = 9.81
     """Gravity acceleration [m/s^2], acting along -z of the world: g_a = [0, 0, gravity] in (9). >= 0."""
 
-    compensation: str = "full"
+    compensation: Literal["full", "static"] = "full"
     """Default h_comp form of every world: "full" (ERRATA item 6) or "static" (eq. (25), Remark 1)."""
 
     with_matrices: bool = True
@@ -93,10 +94,7 @@ class HandModelCfg:
     mass [kg], CoG xyz [m], Ixx Iyy Izz Ixy Ixz Iyz [kg m^2] in the body's Barrett frame."""
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.gravity) and self.gravity >= 0.0):
-            raise ValueError(f"gravity: expected a finite value >= 0 [m/s^2], got {self.gravity}")
-        if self.compensation not in ("full", "static"):
-            raise ValueError(f"compensation: expected 'full' or 'static', got {self.compensation!r}")
+        check_fields(self)
         try:
             table = np.array(self.body_inertia, dtype=np.float64)
         except ValueError as exc:

@@ -23,12 +23,13 @@ on unselected axes: the case study's ``s = (1, 0, 1, 1, 0, 1)`` is stiff along a
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
 from wamhand_warp._checks import check_array
+from wamhand_warp.config import Bounds, check_fields
 
 __all__ = ["CASE_STUDY_SELECTION", "WristImpedance", "WristImpedanceCfg"]
 
@@ -85,32 +86,23 @@ class WristImpedanceCfg:
     Matrices may be given as their diagonal. Axes are base-frame ``(x, y, z, rx, ry, rz)``.
     """
 
-    dt: float = 0.002
+    dt: Annotated[float, Bounds(gt=0.0, le=0.1, unit="s")] = 0.002
     """Filter period [s] (the arm loop runs at 500 Hz), > 0."""
-    mass: tuple[float, ...] = (4.0, 4.0, 4.0, 0.2, 0.2, 0.2)
+    mass: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1e4)] = (4.0, 4.0, 4.0, 0.2, 0.2, 0.2)
     """Diagonal of ``M_d`` [kg, kg, kg, kg m^2, kg m^2, kg m^2], length 6, > 0."""
-    damping: tuple = (72.0, 72.0, 72.0, 3.6, 3.6, 3.6)
+    damping: Annotated[tuple, Bounds(ge=-1e6, le=1e6)] = (72.0, 72.0, 72.0, 3.6, 3.6, 3.6)
     """``K_d`` [N s/m | N m s/rad], 6 diagonal entries or 6x6, symmetric positive definite."""
-    stiffness_p: tuple = (400.0, 400.0, 400.0)
+    stiffness_p: Annotated[tuple, Bounds(ge=-1e6, le=1e6, unit="N/m")] = (400.0, 400.0, 400.0)
     """``K_p`` [N/m], 3 diagonal entries or 3x3, symmetric positive definite."""
-    stiffness_o: tuple = (20.0, 20.0, 20.0)
+    stiffness_o: Annotated[tuple, Bounds(ge=-1e6, le=1e6, unit="N m/rad")] = (20.0, 20.0, 20.0)
     """``K_o`` [N m/rad], 3 diagonal entries or 3x3, symmetric positive definite."""
-    selection: tuple[float, ...] = CASE_STUDY_SELECTION
+    selection: Annotated[tuple[float, ...], Bounds(ge=0.0, le=1.0, unit="-")] = CASE_STUDY_SELECTION
     """Per axis 1 (compliant: the measured wrench drives the filter) or 0 (ignored), length 6."""
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt: expected a period > 0 [s], got {self.dt!r}")
-        try:
-            m = np.asarray(self.mass, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"mass: expected 6 positive entries, got {self.mass!r}") from exc
-        if m.shape != (6,):
-            raise ValueError(f"mass: expected 6 diagonal entries of M_d, got shape {m.shape}")
-        if not np.all(np.isfinite(m)) or np.any(m <= 0):
-            raise ValueError(
-                f"mass: expected 6 entries > 0 (positive definite diagonal M_d), got {m.tolist()}"
-            )
+        check_fields(self)
+        if len(self.mass) != 6:
+            raise ValueError(f"mass: expected 6 diagonal entries of M_d, got {len(self.mass)}")
         _matrix("damping", self.damping, 6)
         _matrix("stiffness_p", self.stiffness_p, 3)
         _matrix("stiffness_o", self.stiffness_o, 3)

@@ -19,12 +19,13 @@ state error (integral action). Anti-windup and the contact-lost re-approach are 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
 from wamhand_warp._checks import check_array
+from wamhand_warp.config import Bounds, check_fields
 
 __all__ = ["FingerPlanner", "FingerPlannerCfg"]
 
@@ -67,46 +68,34 @@ class FingerPlannerCfg:
     The same values start in every world; :meth:`FingerPlanner.set_world_param` changes them per world.
     """
 
-    dt: float = 0.01
+    dt: Annotated[float, Bounds(gt=0.0, le=0.1, unit="s")] = 0.01
     """Planner period [s] (the hand loop runs at 100 Hz), > 0."""
-    mass: _Triple = (1.0, 1.0, 1.0)
+    mass: Annotated[_Triple, Bounds(gt=0.0, le=1e4, unit="N s^2/m")] = (1.0, 1.0, 1.0)
     """``M_df`` [N s^2/m] (virtual: only ``M/K_p`` and ``K_d/K_p`` matter), > 0, length 3."""
-    damping: _Triple = (40.0, 40.0, 40.0)
+    damping: Annotated[_Triple, Bounds(gt=0.0, le=1e6, unit="N s/m")] = (40.0, 40.0, 40.0)
     """``K_df`` [N s/m], > 0, length 3."""
-    stiffness: _Triple = (400.0, 400.0, 400.0)
+    stiffness: Annotated[_Triple, Bounds(gt=0.0, le=1e7, unit="N/m")] = (400.0, 400.0, 400.0)
     """``K_pf`` [N/m], > 0, length 3."""
-    force_gain: _Triple = (1e-4, 1e-4, 1e-4)
+    force_gain: Annotated[_Triple, Bounds(gt=0.0, le=1.0, unit="m/N")] = (1e-4, 1e-4, 1e-4)
     """``C_f``, proportional force-to-displacement gain [m/N], > 0, length 3."""
-    integral_gain: _Triple = (5e-4, 5e-4, 5e-4)
+    integral_gain: Annotated[_Triple, Bounds(gt=0.0, le=1.0, unit="m/(N s)")] = (5e-4, 5e-4, 5e-4)
     """``C_I``, integral gain [m/(N s)], > 0, length 3."""
-    integral_limit: _Triple = (100.0, 100.0, 100.0)
+    integral_limit: Annotated[_Triple, Bounds(gt=0.0, le=1e6, unit="N s")] = (100.0, 100.0, 100.0)
     """Clamp of the force-error integral [N s], > 0; ``C_I * limit`` is the largest steady offset of
     ``x_d`` (default 0.05 m = reference_max)."""
-    reference_min: _Triple = (-0.02, -0.02, -0.02)
+    reference_min: Annotated[_Triple, Bounds(ge=-0.2, le=0.0, unit="m")] = (-0.02, -0.02, -0.02)
     """Lower bound of ``x_d`` [m] (opening), <= 0, length 3."""
-    reference_max: _Triple = (0.05, 0.05, 0.05)
+    reference_max: Annotated[_Triple, Bounds(gt=0.0, le=0.2, unit="m")] = (0.05, 0.05, 0.05)
     """Upper bound of ``x_d`` [m] (closing), > 0 and > reference_min, length 3."""
-    contact_threshold: _Triple = (0.2, 0.2, 0.2)
+    contact_threshold: Annotated[_Triple, Bounds(ge=0.0, le=100.0, unit="N")] = (0.2, 0.2, 0.2)
     """Contact when the measured normal force is >= this [N], >= 0, length 3."""
-    contact_timeout: _Triple = (0.25, 0.25, 0.25)
+    contact_timeout: Annotated[_Triple, Bounds(ge=0.0, le=3600.0, unit="s")] = (0.25, 0.25, 0.25)
     """Contact is lost after this long without a sample in contact [s], >= 0, length 3."""
-    approach_speed: _Triple = (0.01, 0.01, 0.01)
+    approach_speed: Annotated[_Triple, Bounds(gt=0.0, le=1.0, unit="m/s")] = (0.01, 0.01, 0.01)
     """Speed of the re-approach toward the object while contact is lost [m/s], > 0, length 3."""
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt: expected a period > 0 [s], got {self.dt!r}")
-        for name in ("mass", "damping", "stiffness", "force_gain", "integral_gain", "integral_limit",
-                     "approach_speed"):  # fmt: skip
-            _triple(name, getattr(self, name), positive=True)
-        for name in ("contact_threshold", "contact_timeout"):
-            _triple(name, getattr(self, name), nonneg=True)
-        lo = _triple("reference_min", self.reference_min)
-        hi = _triple("reference_max", self.reference_max)
-        if np.any(lo > 0):
-            raise ValueError(f"reference_min: expected <= 0 (the rest x_s = 0 inside), got {lo.tolist()}")
-        if np.any(hi <= lo) or np.any(hi <= 0):
-            raise ValueError(f"reference_max: expected > 0 and > reference_min, got {hi.tolist()}")
+        check_fields(self)
         rho = _filter_spectral_radius(self.mass, self.damping, self.stiffness, self.dt)
         if np.any(rho >= 1.0):
             raise ValueError(

@@ -28,9 +28,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Annotated
 
 import numpy as np
 
+from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.model import robot
 from wamhand_warp.engines.signals import PAD_COUNT, PAD_FINGER1, PAD_PALM, PAD_THUMB, EngineSignals
 from wamhand_warp.model.tactile import CELL_COUNT
@@ -53,111 +55,70 @@ CLOCK_ARM, CLOCK_HAND, CLOCK_FT, CLOCK_TACTILE = 0, 1, 2, 3
 CLOCK_COUNT = 4
 
 
-def _check_scalar(name: str, value, rule: str) -> None:
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}")
-    if rule == ">0" and not v > 0.0:
-        raise ValueError(f"{name}: expected > 0, got {value!r}")
-    if rule == ">=0" and not v >= 0.0:
-        raise ValueError(f"{name}: expected >= 0, got {value!r}")
-
-
-def _check_tuple(name: str, value, length: int, rule: str) -> None:
-    if len(value) != length:
-        raise ValueError(f"{name}: expected length {length}, got {len(value)}")
-    for i, v in enumerate(value):
-        _check_scalar(f"{name}[{i}]", v, rule)
-
-
 @dataclass(kw_only=True, frozen=True)
 class SensorCfg:
     """Sensor rates, noise, bias, resolution and range. Plain values; :class:`Sensors` bakes them."""
 
-    arm_encoder_rate_hz: float = 500.0
+    arm_encoder_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e5, unit="Hz")] = 500.0
     """Arm joint-encoder sample rate [Hz] (libbarrett's 500 Hz real-time loop)."""
-    hand_encoder_rate_hz: float = 100.0
+    hand_encoder_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e5, unit="Hz")] = 100.0
     """Hand joint-encoder sample rate [Hz]."""
-    ft_rate_hz: float = 500.0
+    ft_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e5, unit="Hz")] = 500.0
     """Wrist F/T sample rate [Hz] (read in the 500 Hz loop; the sensor itself runs at 2.5 kHz)."""
-    tactile_rate_hz: float = 40.0
+    tactile_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e5, unit="Hz")] = 40.0
     """Tactile pad sample rate [Hz] (ESTIMATE, not published)."""
-    arm_encoder_resolution_rad: tuple[float, ...] = ARM_ENCODER_RESOLUTION
+    arm_encoder_resolution_rad: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1.0, unit="rad")] = ARM_ENCODER_RESOLUTION
     """One count per arm joint [rad], length 7: 2 pi / (4096 N), N = 42, 28.25, 28.25, 18, 9.7, 9.7, 14.93."""
-    hand_encoder_resolution_rad: tuple[float, ...] = HAND_ENCODER_RESOLUTION
+    hand_encoder_resolution_rad: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1.0, unit="rad")] = HAND_ENCODER_RESOLUTION
     """One count per hand joint [rad], length 8 (robot.HAND_JOINT_NAMES): 2 pi / (4096 N), N = 17.5 spread,
     125 inner, 375 outer."""
-    arm_encoder_noise_sigma_rad: float = 0.0
+    arm_encoder_noise_sigma_rad: Annotated[float, Bounds(ge=0.0, le=1.0, unit="rad")] = 0.0
     """Gaussian noise added to every arm joint before quantisation [rad], >= 0."""
-    hand_encoder_noise_sigma_rad: float = 0.0
+    hand_encoder_noise_sigma_rad: Annotated[float, Bounds(ge=0.0, le=1.0, unit="rad")] = 0.0
     """Gaussian noise added to every hand joint before quantisation [rad], >= 0."""
-    arm_velocity_cutoff_rad_s: float = 180.0
+    arm_velocity_cutoff_rad_s: Annotated[float, Bounds(ge=0.0, le=1e5, unit="rad/s")] = 180.0
     """Arm velocity low-pass omega_p [rad/s] (libbarrett); 0 = plain finite difference."""
-    hand_velocity_cutoff_rad_s: float = 0.0
+    hand_velocity_cutoff_rad_s: Annotated[float, Bounds(ge=0.0, le=1e5, unit="rad/s")] = 0.0
     """Hand velocity low-pass omega_p [rad/s]; 0 (default) = plain difference at the hand rate."""
-    ft_bias: tuple[float, ...] = (0.0,) * 6
+    ft_bias: Annotated[tuple[float, ...], Bounds(ge=-1e3, le=1e3, unit="N, N m")] = (0.0,) * 6
     """F/T bias added in the sensor frame (Fx, Fy, Fz [N], Tx, Ty, Tz [N m]), length 6."""
-    ft_noise_sigma: tuple[float, ...] = tuple(float(x) for x in robot.FT_RESOLUTION)
+    ft_noise_sigma: Annotated[tuple[float, ...], Bounds(ge=0.0, le=1e3, unit="N, N m")] = tuple(float(x) for x in robot.FT_RESOLUTION)
     """F/T Gaussian noise per axis [N, N m], length 6, >= 0. The datasheet gives "2 bits of 12" unfiltered;
     the default is one resolution step per axis."""
-    ft_range: tuple[float, ...] = tuple(float(x) for x in robot.FT_RANGE)
+    ft_range: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1e4, unit="N, N m")] = tuple(float(x) for x in robot.FT_RANGE)
     """F/T symmetric saturation per axis [N, N m], length 6, > 0 (robot.FT_RANGE)."""
-    ft_resolution: tuple[float, ...] = tuple(float(x) for x in robot.FT_RESOLUTION)
+    ft_resolution: Annotated[tuple[float, ...], Bounds(gt=0.0, le=1e3, unit="N, N m")] = tuple(float(x) for x in robot.FT_RESOLUTION)
     """F/T quantisation step per axis [N, N m], length 6, > 0 (robot.FT_RESOLUTION)."""
-    tactile_noise_sigma_n_cm2: float = 0.05
+    tactile_noise_sigma_n_cm2: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N/cm^2")] = 0.05
     """Gaussian noise per cell reading [N/cm^2] (ESTIMATE, about 13 LSB), >= 0."""
-    tactile_offset_n_cm2: float = 0.0
+    tactile_offset_n_cm2: Annotated[float, Bounds(ge=-100.0, le=100.0, unit="N/cm^2")] = 0.0
     """Zero offset of every cell reading [N/cm^2]; the tare removes it (per cell via set_world_param)."""
-    tactile_resolution_n_cm2: float = TACTILE_RESOLUTION
+    tactile_resolution_n_cm2: Annotated[float, Bounds(gt=0.0, le=100.0, unit="N/cm^2")] = TACTILE_RESOLUTION
     """Tactile quantisation step [N/cm^2] (12-bit raw / 256)."""
-    tactile_range_n_cm2: float = TACTILE_FULL_SCALE
+    tactile_range_n_cm2: Annotated[float, Bounds(gt=0.0, le=1e4, unit="N/cm^2")] = TACTILE_FULL_SCALE
     """Tactile saturation: readings are clipped to [0, this] [N/cm^2] (4095 / 256)."""
-    tactile_spread_sigma_finger_m: float = 0.005
+    tactile_spread_sigma_finger_m: Annotated[float, Bounds(gt=0.0, le=0.1, unit="m")] = 0.005
     """Gaussian spread of a contact over fingertip cells [m], > 0. ESTIMATE: the pad's elastomer cover
     spreads a fingertip load over about 1 cm; with 3 mm, the case study's 10 N thumb load (touching
     at the curved tip, 14 mm^2 cells) saturated cells at 16 N/cm^2 and the estimate read 20 % low."""
-    tactile_spread_sigma_palm_m: float = 0.006
+    tactile_spread_sigma_palm_m: Annotated[float, Bounds(gt=0.0, le=0.1, unit="m")] = 0.006
     """Gaussian spread of a contact over palm cells [m], > 0."""
-    tactile_margin_m: float = 0.003
+    tactile_margin_m: Annotated[float, Bounds(ge=0.0, le=0.1, unit="m")] = 0.003
     """A contact farther than this outside a pad's active area gives no pressure [m], >= 0."""
-    tactile_contact_threshold_finger_n: float = 0.25
+    tactile_contact_threshold_finger_n: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N")] = 0.25
     """Fingertip force estimate below which no contact (and no centroid) is reported [N], >= 0.
     ESTIMATE: about 5 sigma of the unloaded estimate, which at the default 0.05 N/cm^2 noise reads
     0 +- 0.05 N on a fingertip (0 +- 0.24 N on the palm) since the tare is the mean unloaded reading."""
-    tactile_contact_threshold_palm_n: float = 1.2
+    tactile_contact_threshold_palm_n: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N")] = 1.2
     """Palm force estimate below which no contact (and no centroid) is reported [N], >= 0
     (ESTIMATE, as above)."""
 
     def __post_init__(self) -> None:
-        for name in ("arm_encoder_rate_hz", "hand_encoder_rate_hz", "ft_rate_hz", "tactile_rate_hz"):
-            _check_scalar(name, getattr(self, name), ">0")
-        _check_tuple("arm_encoder_resolution_rad", self.arm_encoder_resolution_rad, robot.ARM_DOF_COUNT, ">0")
-        _check_tuple(
-            "hand_encoder_resolution_rad", self.hand_encoder_resolution_rad, robot.HAND_DOF_COUNT, ">0"
-        )
-        for name in (
-            "arm_encoder_noise_sigma_rad",
-            "hand_encoder_noise_sigma_rad",
-            "arm_velocity_cutoff_rad_s",
-            "hand_velocity_cutoff_rad_s",
-            "tactile_noise_sigma_n_cm2",
-            "tactile_margin_m",
-            "tactile_contact_threshold_finger_n",
-            "tactile_contact_threshold_palm_n",
-        ):
-            _check_scalar(name, getattr(self, name), ">=0")
-        _check_tuple("ft_bias", self.ft_bias, 6, "finite")
-        _check_tuple("ft_noise_sigma", self.ft_noise_sigma, 6, ">=0")
-        _check_tuple("ft_range", self.ft_range, 6, ">0")
-        _check_tuple("ft_resolution", self.ft_resolution, 6, ">0")
-        _check_scalar("tactile_offset_n_cm2", self.tactile_offset_n_cm2, "finite")
-        for name in (
-            "tactile_resolution_n_cm2",
-            "tactile_range_n_cm2",
-            "tactile_spread_sigma_finger_m",
-            "tactile_spread_sigma_palm_m",
-        ):
-            _check_scalar(name, getattr(self, name), ">0")
+        check_fields(self)
+        for name, n in (("arm_encoder_resolution_rad", robot.ARM_DOF_COUNT), ("hand_encoder_resolution_rad", robot.HAND_DOF_COUNT),
+                        ("ft_bias", 6), ("ft_noise_sigma", 6), ("ft_range", 6), ("ft_resolution", 6)):  # fmt: skip
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name}: expected length {n}, got {len(getattr(self, name))}")
 
 
 @dataclass

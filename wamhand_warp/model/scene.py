@@ -11,22 +11,32 @@ from __future__ import annotations
 import copy
 import functools
 import math
-from typing import Literal
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 
 from wamhand_warp.model import grasp_geometry
 
+from wamhand_warp.config import Bounds, Pattern, check_fields
 from wamhand_warp.model import robot
 
 SOLVERS = ("auto", "mujoco_c", "mujoco_warp", "mujoco_cpu")
 Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
 
 
-def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+#: The palm faces down at the set-up: the wrist centre (J5-J7 axes) is this far above the hand base
+#: frame W [m] (DH d7 + the F/T sensor between the tool plate and W).
+WRIST_TO_PALM = float(robot.WAM_DH[6, 2] + robot.HAND_MOUNT_POS[2])
+#: Farthest the wrist centre gets from the shoulder (J1/J2 intersection): upper arm and forearm in line,
+#: |(a3, d3)| + |(a4, d5)| [m]. (The set-up IK also checks the joint stops, before any build.)
+ARM_REACH = float(math.hypot(robot.WAM_DH[2, 0], robot.WAM_DH[2, 2]) + math.hypot(robot.WAM_DH[3, 0], robot.WAM_DH[4, 2]))
+
+
+def wrist_centre_distance(cfg: "SceneCfg") -> float:
+    """Distance [m] from the shoulder to the wrist centre of the set-up pose (palm facing down)."""
+    wc = np.asarray(cfg.palm_position, dtype=np.float64) + np.array([0.0, 0.0, WRIST_TO_PALM])
+    return float(np.linalg.norm(wc - np.asarray(cfg.base_position, dtype=np.float64)))
 
 
 def _check_vec(name: str, value, length: int) -> None:
@@ -38,116 +48,99 @@ def _check_vec(name: str, value, length: int) -> None:
 class SceneCfg:
     """Geometry and physical parameters of one world (every world starts from these values)."""
 
-    base_position: tuple[float, float, float] = (0.0, 0.0, 0.8)
+    base_position: Annotated[tuple[float, float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.0, 0.0, 0.8)
     """World position of the WAM's DH frame 0 (J1/J2 intersection) [m]; the base stands upright."""
-    palm_position: tuple[float, float, float] = (0.45, 0.0, 1.0)
-    """Initial world position of the hand base frame W [m]."""
-    palm_yaw: float = 0.0
+    palm_position: Annotated[tuple[float, float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.45, 0.0, 1.0)
+    """Initial world position of the hand base frame W [m]; within the arm's reach of ``base_position``
+    (the wrist centre, ``WRIST_TO_PALM`` above the palm facing down, at most ``ARM_REACH`` from it)."""
+    palm_yaw: Annotated[float, Bounds(ge=-math.pi, le=math.pi, unit="rad")] = 0.0
     """Initial yaw of the hand about the world z axis [rad]; the palm faces down (W z = world -z)."""
-    arm_q_guess: tuple[float, ...] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
+    arm_q_guess: Annotated[tuple[float, ...], Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
     """Seed of the set-up IK (chooses the elbow-up branch) [rad], length 7."""
-    object_size: tuple[float, float, float] = (0.10, 0.10, 0.10)
-    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m]."""
-    object_mass: float = 0.3
-    """Mass of the object's box [kg] (solid, uniform); the handle adds ``handle_mass``."""
-    handle_mass: float = 0.0
+    object_size: Annotated[tuple[float, float, float], Bounds(ge=0.01, le=0.5, unit="m")] = (0.10, 0.10, 0.10)
+    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m],
+    each in [0.01, 0.5] m (ESTIMATE: under 1 cm the fingertip pads, about 2.5 cm wide, touch each other;
+    the open hand spans about 0.25 m along y, which the set-up checks exactly)."""
+    object_mass: Annotated[float, Bounds(gt=0.0, le=10.0, unit="kg")] = 0.3
+    """Mass of the object's box [kg] (solid, uniform), in (0, 10] kg (ESTIMATE: over twice the WAM's
+    payload, about 4 kg by Barrett's brochure, so any object the arm can carry); the handle adds
+    ``handle_mass``."""
+    handle_mass: Annotated[float, Bounds(ge=0.0, le=10.0, unit="kg")] = 0.0
     """Mass of the handle (posts + bar, uniform) [kg], >= 0; 0: massless, the paper's object. The object's
     inertial (centre of mass, full inertia) is computed from its trimesh meshes (``object_mesh.py``)."""
-    handle_length: float = 0.08
+    handle_length: Annotated[float, Bounds(gt=0.0, le=0.5, unit="m")] = 0.08
     """Length of the handle bar on the object's +x face [m]."""
-    handle_offset: float = 0.035
+    handle_offset: Annotated[float, Bounds(gt=0.0, le=0.3, unit="m")] = 0.035
     """Distance of the handle bar from the +x face [m]."""
-    friction: float = 0.8
+    friction: Annotated[float, Bounds(gt=0.0, le=5.0, unit="-")] = 0.8
     """Sliding friction coefficient between the pads and the object (MuJoCo takes the max of the pair)."""
-    table_height: float = 0.55
+    table_height: Annotated[float, Bounds(gt=0.0, le=3.0, unit="m")] = 0.55
     """World height of the table top [m]."""
-    table_center_xy: tuple[float, float] = (0.75, 0.0)
+    table_center_xy: Annotated[tuple[float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.75, 0.0)
     """World x, y of the table centre [m]."""
-    table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
+    table_size: Annotated[tuple[float, float, float], Bounds(gt=0.0, le=10.0, unit="m")] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
     torqueswitch: Literal["servo", "equality"] = "servo"
     """BarrettHand TorqueSwitch: "servo" (the clutch as a servo law with breakaway, outer joints driven
     by their own servo: wamhand_warp.devices.torqueswitch) or "equality" (a rigid outer = inner/3 coupling)."""
-    table_tilt: tuple[float, float] = (0.0, 0.0)
+    table_tilt: Annotated[tuple[float, float], Bounds(ge=-0.5, le=0.5, unit="rad")] = (0.0, 0.0)
     """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
     face keeps passing through (table_center_xy, table_height)."""
-    grasp_squeeze: float = 0.03
+    grasp_squeeze: Annotated[float, Bounds(ge=0.0, le=0.5, unit="rad")] = 0.03
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
     grasp: bool = True
     """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
     object resting on the table (used to check the F/T sensor against the hand's weight)."""
-    closing_gap: float = 0.0
+    closing_gap: Annotated[float, Bounds(ge=0.0, le=0.6, unit="rad")] = 0.0
     """With ``grasp``: start this much [rad] short of the contact angle on every inner joint (outer =
     inner / 3), servos holding there, the object in place (the case study's closing phase, where the
     person holds the object until the hand has it); 0: fingertips on the object, squeezed."""
-    open_inner: float = 0.3
+    open_inner: Annotated[float, Bounds(ge=robot.INNER_RANGE[0], le=robot.INNER_RANGE[1], unit="rad")] = 0.3
     """Inner-joint angle of the open hand [rad] (outer = inner / 3)."""
 
     def __post_init__(self) -> None:
-        _check_vec("base_position", self.base_position, 3)
-        _check_vec("palm_position", self.palm_position, 3)
+        check_fields(self)
         _check_vec("arm_q_guess", self.arm_q_guess, robot.ARM_DOF_COUNT)
-        _check_vec("object_size", self.object_size, 3)
-        for i, s in enumerate(self.object_size):
-            _check_positive(f"object_size[{i}]", s)
-        _check_positive("object_mass", self.object_mass)
-        _check_positive("handle_length", self.handle_length)
-        if not (isinstance(self.handle_mass, (int, float)) and math.isfinite(self.handle_mass) and self.handle_mass >= 0):
-            raise ValueError(f"handle_mass: expected a finite number >= 0 kg, got {self.handle_mass!r}")
-        _check_positive("handle_offset", self.handle_offset)
-        _check_positive("friction", self.friction)
-        _check_vec("table_size", self.table_size, 3)
-        for i, s in enumerate(self.table_size):
-            _check_positive(f"table_size[{i}]", s)
-        if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
+        if not (self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
-        _check_vec("table_tilt", self.table_tilt, 2)
-        if not (isinstance(self.closing_gap, (int, float)) and 0.0 <= self.closing_gap <= 0.6):
-            raise ValueError(f"closing_gap: expected 0 <= value <= 0.6 rad, got {self.closing_gap!r}")
-        if not (0.0 <= self.grasp_squeeze <= 0.5):
-            raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
+        reach = wrist_centre_distance(self)
+        if reach > ARM_REACH:
+            raise ValueError(
+                f"palm_position: expected within the arm's reach (wrist centre <= {ARM_REACH:.3f} m from "
+                f"base_position {tuple(self.base_position)}), got {tuple(self.palm_position)} ({reach:.3f} m)"
+            )
 
 
 @dataclass(kw_only=True, frozen=True)
 class SimCfg:
     """How the worlds are simulated."""
 
-    world_count: int = 1
+    world_count: Annotated[int, Bounds(ge=1, lt=2**31)] = 1
     """Number of worlds (variants) stepped together, >= 1."""
-    device: str = "cpu"
+    device: Annotated[str, Pattern(r"cpu|cuda(:[0-9]+)?", "cpu | cuda | cuda:N")] = "cpu"
     """Warp device: "cpu" or "cuda[:N]"."""
     solver: Solver = "auto"
     """Engine: "auto" ("mujoco_c" on the CPU, "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo
     model, one copy per world, stepped by MuJoCo C over all cores (any world count); "mujoco_warp":
     Newton's SolverMuJoCo on mujoco_warp (the CUDA path, and a cross-check on the CPU); "mujoco_cpu":
     Newton's own single-world MuJoCo C path through ``SolverMuJoCo.step`` (a cross-check)."""
-    dt: float = 0.001
+    dt: Annotated[float, Bounds(gt=0.0, le=0.005, unit="s")] = 0.001
     """Physics time step [s]."""
-    seed: int = 0
-    """Seed of every random draw (sensor noise, randomized variants)."""
-    threads: int = 0
+    seed: Annotated[int, Bounds(ge=0, lt=2**31)] = 0
+    """Seed of every random draw (sensor noise, randomized variants), in [0, 2**31): the noise kernels
+    hash it as an int32."""
+    threads: Annotated[int, Bounds(ge=0, le=1024)] = 0
     """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
     results do not depend on it)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
-            raise ValueError(f"world_count: expected an integer >= 1, got {self.world_count!r}")
-        if not (self.device == "cpu" or self.device == "cuda" or self.device.startswith("cuda:")):
-            raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {self.device!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        check_fields(self)
         if self.solver == "mujoco_cpu" and (self.world_count != 1 or self.device != "cpu"):
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
         if self.solver == "mujoco_c" and self.device != "cpu":
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={self.device!r} (use mujoco_warp)")
-        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not 0 <= self.threads <= 1024:
-            raise ValueError(f"threads: expected an integer 0..1024 (0: all cores), got {self.threads!r}")
-        if not (isinstance(self.dt, (int, float)) and 0.0 < self.dt <= 0.005):
-            raise ValueError(f"dt: expected 0 < dt <= 0.005 s, got {self.dt!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
 
     def resolved_solver(self) -> str:
         """The concrete solver "auto" stands for, given world count and device."""

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass, field
+from typing import Annotated, ClassVar
+
+from wamhand_warp.config import Bounds, Derived, check_fields
 
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.devices.sensors import SensorCfg
@@ -27,27 +30,54 @@ TARE_TIME = 2.0
 class ExperimentCfg:
     """Everything one run of the case study needs (``config.toml`` of a run is this, resolved)."""
 
+    DERIVED_KEYS: ClassVar[dict[str, Derived]] = {
+        "scene.palm_yaw": Derived("scenario.initial_object_yaw", "the case study"),
+        "scene.table_height": Derived("scenario.table_height", "the case study",
+                                      "none: the height that gives contact at scenario.table_contact_time"),
+        "scene.table_tilt": Derived("scenario.table_tilt", "the case study"),
+        "scene.closing_gap": Derived("scenario.closing_gap", "the case study", "0 unless scenario.closing"),
+        "controller.grasp.desired_normal_forces": Derived("scenario.desired_normal_forces", "the case study"),
+        "controller.impedance.selection": Derived("scenario.wrist_selection", "the case study",
+                                                  "all 0 until scenario.trajectory_start"),
+        "controller.clik.spread": Derived("scenario.spread", "the case study"),
+    }
+    """Keys of the tree that the case study sets from another key (``tasks/case_study/study.py`` and
+    ``scenario.scene_for_scenario``); not user keys (see :mod:`wamhand_warp.config`)."""
+
     scene: SceneCfg = field(default_factory=SceneCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     sensors: SensorCfg = field(default_factory=SensorCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     scenario: ScenarioCfg = field(default_factory=ScenarioCfg)
-    duration: float | None = None
-    """Simulated time [s]; None: the scenario's duration (40 s)."""
-    record_rate_hz: float = 500.0
-    """Rate of the time series [Hz] (default: the arm loop's), > 0."""
+    duration: Annotated[float | None, Bounds(gt=0.0, le=86400.0, unit="s")] = None
+    """Simulated time [s], at least one physics step (sim.dt) and at most a day; None: the scenario's
+    duration (40 s)."""
+    record_rate_hz: Annotated[float, Bounds(gt=0.0, unit="Hz")] = 500.0
+    """Rate of the time series [Hz] (default: the arm loop's), > 0 and <= 1/sim.dt."""
     record_scene: bool = True
     """Also record body poses, contacts and tactile pressures (for the rerun recording); only for
     world counts <= 4."""
 
     def __post_init__(self) -> None:
-        if self.duration is not None and not (
-            isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0
-        ):
-            raise ValueError(f"duration: expected a finite number > 0 s or None, got {self.duration!r}")
-        if not (isinstance(self.record_rate_hz, (int, float)) and 0 < self.record_rate_hz <= 1.0 / self.sim.dt):
+        check_fields(self)
+        if self.duration is not None and self.duration < self.sim.dt:
+            raise ValueError(f"duration: expected at least one physics step, sim.dt = {self.sim.dt:g} s, got {self.duration!r}")
+        if not self.record_rate_hz <= 1.0 / self.sim.dt:
             raise ValueError(f"record_rate_hz: expected 0 < rate <= 1/dt = {1.0 / self.sim.dt:g} Hz, got {self.record_rate_hz!r}")
 
     @property
     def run_duration(self) -> float:
         return float(self.scenario.duration if self.duration is None else self.duration)
+
+
+def case_study_controller(cfg: ExperimentCfg) -> ControllerCfg:
+    """The controller config the case study runs: ``cfg.controller`` with the keys that
+    :attr:`ExperimentCfg.DERIVED_KEYS` names set from the scenario (the scene's are set by
+    :func:`~wamhand_warp.tasks.case_study.scenario.scene_for_scenario`)."""
+    c, sc = cfg.controller, cfg.scenario
+    return dataclasses.replace(
+        c,
+        grasp=dataclasses.replace(c.grasp, desired_normal_forces=tuple(sc.desired_normal_forces)),
+        impedance=dataclasses.replace(c.impedance, selection=tuple(sc.wrist_selection)),
+        clik=dataclasses.replace(c.clik, spread=float(sc.spread)),
+    )

@@ -22,15 +22,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
+
+from wamhand_warp.config import Bounds, check_fields
 
 #: Phases returned by :func:`phase` (index = code).
 PHASES = ("grasp", "move", "press", "hold")
 PHASE_GRASP, PHASE_MOVE, PHASE_PRESS, PHASE_HOLD = range(4)
 
 PUSH_SHAPES = ("raised_cosine", "min_jerk")
+PushShape = Literal["raised_cosine", "min_jerk"]
 
 #: The six signed base axes the generated pushes cycle through (x, z compliant; y stiff).
 _SIGNED_AXES = np.array(
@@ -38,49 +41,21 @@ _SIGNED_AXES = np.array(
 )
 
 
-def _num(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        bound = f"{'>' if lo_open else '>='} {lo:g}" if lo > -math.inf else "finite"
-        if hi < math.inf:
-            bound += f" and <= {hi:g}"
-        raise ValueError(f"{name}: expected a number {bound}, got {value!r}")
-
-
-def _vec(name: str, value, n: int, lo: float = -math.inf, *, lo_open: bool = False) -> None:
-    if not isinstance(value, (tuple, list)) or len(value) != n:
-        raise ValueError(f"{name}: expected {n} numbers, got {value!r}")
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, lo_open=lo_open)
-
-
-def _range(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    _vec(name, value, 2)
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
-    if value[0] > value[1]:
-        raise ValueError(f"{name}: expected (low, high) with low <= high, got {value!r}")
-
-
 @dataclass(kw_only=True, frozen=True)
 class PushPulse:
     """One push or pull of the person on the handle: a smooth bump of force."""
 
-    start: float
+    start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")]
     """Start time [s], >= 0."""
-    duration: float
+    duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")]
     """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
-    peak_force: float
+    peak_force: Annotated[float, Bounds(ge=0.0, le=500.0, unit="N")]
     """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
-    direction: tuple[float, float, float]
+    direction: Annotated[tuple[float, float, float], Bounds(unit="-")]
     """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
 
     def __post_init__(self) -> None:
-        _num("start", self.start, 0.0)
-        _num("duration", self.duration, 0.0, lo_open=True)
-        _num("peak_force", self.peak_force, 0.0)
-        _vec("direction", self.direction, 3)
+        check_fields(self)
         if math.hypot(*self.direction) < 1e-9:
             raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
 
@@ -89,40 +64,42 @@ class PushPulse:
 class ScenarioCfg:
     """Timeline of the paper's case study; defaults are the paper's numbers (ESTIMATE where marked)."""
 
-    duration: float = 40.0
+    duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")] = 40.0
     """Simulated time of the case study [s], >= trajectory_end."""
-    grasp_end: float = 24.0
+    grasp_end: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")] = 24.0
     """End of the grasp phase (forces regulated, object lifted by nothing) [s], <= trajectory_start."""
-    desired_normal_forces: tuple[float, float, float] = (5.0, 5.0, 10.0)
+    desired_normal_forces: Annotated[tuple[float, float, float], Bounds(gt=0.0, le=100.0, unit="N")] = (5.0, 5.0, 10.0)
     """Desired normal force per finger (finger 1, finger 2, thumb) [N], length 3, > 0; internal for
     the symmetric grasp (5 + 5 = 10)."""
-    spread: float = 0.0
-    """Spread of fingers 1 and 2, held during the whole task [rad]."""
-    trajectory_start: float = 24.0
+    spread: Annotated[float, Bounds(ge=0.0, le=math.pi, unit="rad")] = 0.0
+    """Spread of fingers 1 and 2, held during the whole task [rad] (the case study sets
+    ``controller.clik.spread`` from it)."""
+    trajectory_start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")] = 24.0
     """Start of the object motion [s]."""
-    trajectory_end: float = 40.0
+    trajectory_end: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")] = 40.0
     """End of the object motion [s], > trajectory_start."""
-    displacement: tuple[float, float, float] = (0.3, 0.0, -0.5)
+    displacement: Annotated[tuple[float, float, float], Bounds(ge=-2.0, le=2.0, unit="m")] = (0.3, 0.0, -0.5)
     """Object displacement over the motion, base frame (x, y, z) [m], length 3."""
-    initial_object_yaw: float = 0.35
+    initial_object_yaw: Annotated[float, Bounds(ge=-math.pi, le=math.pi, unit="rad")] = 0.35
     """Yaw of the object (and palm) about world z at t = 0 [rad] (ESTIMATE: the paper shows a rotated
     start, Fig. 4a); the motion turns it so that the object's x axis ends parallel to world x.
     :func:`scene_for_scenario` copies it into ``SceneCfg.palm_yaw``."""
-    rotation_end: float | None = None
+    rotation_end: Annotated[float | None, Bounds(ge=0.0, le=86400.0, unit="s")] = None
     """End of the orientation's quintic [s], in (trajectory_start, trajectory_end]; None: ``trajectory_end``,
     as printed (the turn to world x runs over the whole quintic, 24-40 s, so it goes on while the object
     is pressed on the table). ``table_contact_time`` (32.0) ends it at the table contact instead."""
-    table_contact_time: float = 32.0
+    table_contact_time: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")] = 32.0
     """Time at which the object's bottom reaches the table top [s], in (trajectory_start, trajectory_end]
     (the paper: "around 32 s")."""
-    table_height: float | None = None
+    table_height: Annotated[float | None, Bounds(gt=0.0, le=3.0, unit="m")] = None
     """Table top height [m]; None: :func:`table_height_for_contact` chooses it for ``table_contact_time``."""
-    table_tilt: tuple[float, float] = (0.0, 0.0)
+    table_tilt: Annotated[tuple[float, float], Bounds(ge=-0.2, le=0.2, unit="rad")] = (0.0, 0.0)
     """Tilt of the table top about the base x and y axes [rad], length 2, each in [-0.2, 0.2] (the paper
     blames its steady orientation error on a surface "not either perfectly horizontal or planar").
     The top still passes through (table centre, table height). Default flat: the paper gives no
     number for the error it shows, so no tilt is chosen to reproduce it."""
-    wrist_selection: tuple[float, float, float, float, float, float] = (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
+    wrist_selection: Annotated[tuple[float, float, float, float, float, float], Bounds(ge=0.0, le=1.0, unit="-")] = (
+        1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
 
@@ -131,54 +108,54 @@ class ScenarioCfg:
     ``closing_gap`` while the person holds the object (:func:`handover_wrench`), closes each finger at
     ``closing_rate`` until its pad detects contact, then regulates the grasp forces; the person lets go
     over ``handover_release``. False: the fingertips start on the object, squeezed."""
-    closing_gap: float = 0.25
+    closing_gap: Annotated[float, Bounds(ge=0.0, le=0.6, unit="rad")] = 0.25
     """Inner-joint opening of the hand at t = 0 with ``closing`` [rad] (~2 cm at the pads)."""
-    closing_start: float = 0.5
+    closing_start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")] = 0.5
     """Time the fingers start closing [s], >= 0."""
-    closing_rate: float = 0.2
+    closing_rate: Annotated[float, Bounds(gt=0.0, le=5.0, unit="rad/s")] = 0.2
     """Closing speed of the inner joints [rad/s], > 0 (ESTIMATE: a slow, careful close, 1/12 of the
     hand's 140 deg in 1 s)."""
-    handover_release: tuple[float, float] = (8.0, 10.0)
+    handover_release: Annotated[tuple[float, float], Bounds(ge=0.0, le=86400.0, unit="s")] = (8.0, 10.0)
     """The person's support ramps from full to zero over this window [s] (low < high <= grasp_end)."""
-    handover_stiffness: tuple[float, float] = (300.0, 3.0)
+    handover_stiffness: Annotated[tuple[float, float], Bounds(ge=0.0, le=1e5)] = (300.0, 3.0)
     """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
     about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
 
     push_enabled: bool = True
     """Apply the person's pushes; False: no disturbance."""
-    handle_point: tuple[float, float, float] = (0.085, 0.0, 0.0)
+    handle_point: Annotated[tuple[float, float, float], Bounds(ge=-1.0, le=1.0, unit="m")] = (0.085, 0.0, 0.0)
     """Where the person's force acts, object frame [m], length 3 (default: the middle of the handle bar
     of the default scene, half the 0.1 m box + handle_offset 0.035)."""
     pushes: tuple[PushPulse, ...] | None = None
     """Explicit pulses ([[scenario.pushes]] tables in TOML); None: generated by :func:`push_profile`."""
-    push_seed: int = 0
+    push_seed: Annotated[int, Bounds(ge=0, lt=2**63)] = 0
     """Seed of the generated pulses, >= 0."""
-    push_count: int = 6
+    push_count: Annotated[int, Bounds(ge=0, le=10000)] = 6
     """Number of generated pulses, >= 0; they cycle through +-x, +-y, +-z (seeded order) so 6 cover
     the compliant x/z and the stiff y axis, pushes and pulls."""
-    push_window: tuple[float, float] = (24.5, 31.5)
+    push_window: Annotated[tuple[float, float], Bounds(ge=0.0, le=86400.0, unit="s")] = (24.5, 31.5)
     """Time window of the generated pulses [s], inside the free motion (before the table contact);
     split into ``push_count`` equal slots, one pulse per slot."""
-    push_duration_range: tuple[float, float] = (0.8, 2.0)
+    push_duration_range: Annotated[tuple[float, float], Bounds(gt=0.0, le=86400.0, unit="s")] = (0.8, 2.0)
     """Duration of a generated pulse [s], > 0 (clipped to the slot length)."""
-    push_force_range: tuple[float, float] = (3.0, 8.0)
+    push_force_range: Annotated[tuple[float, float], Bounds(ge=0.0, le=500.0, unit="N")] = (3.0, 8.0)
     """Peak force of a generated pulse [N], >= 0 (ESTIMATE: a person's gentle push, Fig. 5). The grasp
     holds the object by friction: with 5 + 5 + 10 N of squeeze and mu = 0.8 it carries ~16 N
     tangentially, of which the object's weight takes 3 N; 15 N pushes along the pads slide it out."""
-    push_axis_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    push_axis_scale: Annotated[tuple[float, float, float], Bounds(ge=0.0, le=100.0, unit="x")] = (1.0, 1.0, 1.0)
     """Factor on a generated pulse's peak force by its dominant base axis (x, y, z), >= 0. Default 1 on
     every axis: the person pushes and pulls along all of them, the compliant x and z included, at the
     same magnitudes. Note: a vertical push on the handle (0.085 m off the centre) twists the object
     about the grasp axis, where this fingertip grasp is weakest (fingers 1 and 2 at +-25 mm: ~0.2 N m at
     mu = 0.8 and 5 N each); (1, 1, 0.3) keeps vertical pushes under ~2.5 N."""
-    push_direction_jitter: float = 0.15
+    push_direction_jitter: Annotated[float, Bounds(ge=0.0, le=math.pi / 2, unit="rad")] = 0.15
     """Random tilt of a generated pulse's direction away from its axis [rad], >= 0."""
-    push_shape: str = "raised_cosine"
+    push_shape: PushShape = "raised_cosine"
     """Bump shape: "raised_cosine" ``(1 - cos 2 pi u)/2`` or "min_jerk" ``64 u^3 (1 - u)^3``; both
     start and end with zero force and zero force rate."""
-    push_amplitude_scale: float = 1.0
+    push_amplitude_scale: Annotated[float, Bounds(ge=0.0, le=100.0, unit="x")] = 1.0
     """Factor on every pulse's peak force (generated or explicit), >= 0 (sweep: push_amplitude)."""
-    push_yaw: float = 0.0
+    push_yaw: Annotated[float, Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = 0.0
     """Rotation of every pulse's direction about base z [rad] (sweep: push_yaw)."""
 
     randomize: bool = False
@@ -186,20 +163,19 @@ class ScenarioCfg:
     False: every world is the nominal case study."""
     randomize_nominal_first: bool = True
     """With randomize, world 0 keeps the nominal values (a reference run)."""
-    object_mass_scale_range: tuple[float, float] = (0.7, 1.3)
+    object_mass_scale_range: Annotated[tuple[float, float], Bounds(gt=0.0, le=100.0, unit="x")] = (0.7, 1.3)
     """Factor on ``SceneCfg.object_mass`` per world, (low, high), > 0."""
-    friction_scale_range: tuple[float, float] = (0.75, 1.25)
+    friction_scale_range: Annotated[tuple[float, float], Bounds(gt=0.0, le=100.0, unit="x")] = (0.75, 1.25)
     """Factor on ``SceneCfg.friction`` per world, (low, high), > 0."""
-    push_amplitude_scale_range: tuple[float, float] = (0.5, 1.5)
+    push_amplitude_scale_range: Annotated[tuple[float, float], Bounds(ge=0.0, le=100.0, unit="x")] = (0.5, 1.5)
     """Factor on the pulses' peak forces per world, (low, high), >= 0."""
-    push_yaw_range: tuple[float, float] = (-0.5, 0.5)
+    push_yaw_range: Annotated[tuple[float, float], Bounds(ge=-math.pi, le=math.pi, unit="rad")] = (-0.5, 0.5)
     """Offset of ``push_yaw`` per world [rad], (low, high)."""
-    object_yaw_offset_range: tuple[float, float] = (-0.1, 0.1)
+    object_yaw_offset_range: Annotated[tuple[float, float], Bounds(ge=-math.pi, le=math.pi, unit="rad")] = (-0.1, 0.1)
     """Offset of ``initial_object_yaw`` per world [rad], (low, high)."""
 
     def __post_init__(self) -> None:
-        for name in ("duration", "grasp_end", "trajectory_start", "trajectory_end", "table_contact_time"):
-            _num(name, getattr(self, name), 0.0)
+        check_fields(self)
         if not (self.grasp_end <= self.trajectory_start < self.trajectory_end <= self.duration):
             raise ValueError(
                 "trajectory_start: expected grasp_end <= trajectory_start < trajectory_end <= duration, got "
@@ -214,50 +190,22 @@ class ScenarioCfg:
             raise ValueError(
                 f"rotation_end: expected in ({self.trajectory_start}, {self.trajectory_end}] s or None, got {self.rotation_end!r}"
             )
-        _vec("desired_normal_forces", self.desired_normal_forces, 3, 0.0, lo_open=True)
-        _num("spread", self.spread, -math.pi, math.pi)
-        _vec("displacement", self.displacement, 3)
-        _num("initial_object_yaw", self.initial_object_yaw, -math.pi, math.pi)
-        if self.table_height is not None:
-            _num("table_height", self.table_height, 0.0, lo_open=True)
-        _num("closing_gap", self.closing_gap, 0.0, 0.6)
-        _num("closing_start", self.closing_start, 0.0, self.grasp_end)
-        _num("closing_rate", self.closing_rate, 0.0, 5.0, lo_open=True)
-        _range("handover_release", self.handover_release, 0.0)
+        if not self.closing_start <= self.grasp_end:
+            raise ValueError(f"closing_start: expected <= grasp_end = {self.grasp_end:g} s, got {self.closing_start!r}")
         if self.closing and not (self.handover_release[0] < self.handover_release[1] <= self.grasp_end):
             raise ValueError(f"handover_release: expected low < high <= grasp_end, got {self.handover_release!r}")
-        _vec("handover_stiffness", self.handover_stiffness, 2, 0.0)
-        _vec("table_tilt", self.table_tilt, 2)
-        if any(abs(a) > 0.2 for a in self.table_tilt):
-            raise ValueError(f"table_tilt: expected |angle| <= 0.2 rad about x and y, got {self.table_tilt!r}")
-        _vec("wrist_selection", self.wrist_selection, 6)
         if any(v not in (0, 1) for v in self.wrist_selection):
             raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
-        _vec("handle_point", self.handle_point, 3)
         if self.pushes is not None:
             if not isinstance(self.pushes, tuple) or not all(isinstance(p, PushPulse) for p in self.pushes):
                 raise ValueError(f"pushes: expected a tuple of PushPulse, got {self.pushes!r}")
-        if isinstance(self.push_seed, bool) or not isinstance(self.push_seed, int) or self.push_seed < 0:
-            raise ValueError(f"push_seed: expected an integer >= 0, got {self.push_seed!r}")
-        if isinstance(self.push_count, bool) or not isinstance(self.push_count, int) or self.push_count < 0:
-            raise ValueError(f"push_count: expected an integer >= 0, got {self.push_count!r}")
-        _range("push_window", self.push_window, 0.0)
         if self.push_window[1] <= self.push_window[0] and self.push_count > 0:
             raise ValueError(f"push_window: expected low < high, got {self.push_window!r}")
-        _range("push_duration_range", self.push_duration_range, 0.0, lo_open=True)
-        _range("push_force_range", self.push_force_range, 0.0)
-        _vec("push_axis_scale", self.push_axis_scale, 3, 0.0)
-        _num("push_direction_jitter", self.push_direction_jitter, 0.0, math.pi / 2)
-        if self.push_shape not in PUSH_SHAPES:
-            raise ValueError(f"push_shape: expected one of {', '.join(PUSH_SHAPES)}, got {self.push_shape!r}")
-        _num("push_amplitude_scale", self.push_amplitude_scale, 0.0)
-        _num("push_yaw", self.push_yaw, -2 * math.pi, 2 * math.pi)
-        _range("object_mass_scale_range", self.object_mass_scale_range, 0.0, lo_open=True)
-        _range("friction_scale_range", self.friction_scale_range, 0.0, lo_open=True)
-        _range("push_amplitude_scale_range", self.push_amplitude_scale_range, 0.0)
-        _range("push_yaw_range", self.push_yaw_range, -math.pi, math.pi)
-        _range("object_yaw_offset_range", self.object_yaw_offset_range, -math.pi, math.pi)
-
+        for name in ("handover_release", "push_window", "push_duration_range", "push_force_range", "object_mass_scale_range",
+                     "friction_scale_range", "push_amplitude_scale_range", "push_yaw_range", "object_yaw_offset_range"):  # fmt: skip
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: expected (low, high) with low <= high, got {getattr(self, name)!r}")
 
     @property
     def rotation_end_time(self) -> float:

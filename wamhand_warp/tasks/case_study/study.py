@@ -25,7 +25,7 @@ from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
 from wamhand_warp.spatial import quat_error_vector as _quat_error_vec
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.tasks.case_study.cfg import TARE_TIME, ExperimentCfg
+from wamhand_warp.tasks.case_study.cfg import TARE_TIME, ExperimentCfg, case_study_controller
 from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator, summarize
 from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonPush
 
@@ -63,11 +63,7 @@ class CaseStudy:
                 ini_k = initial_configuration(dataclasses.replace(scene, palm_yaw=float(rnd["initial_object_yaw"][k])))
                 arm_q0[k], object0[k] = ini_k.arm_q, ini_k.object_pose
             self.engine.reset(arm_q=arm_q0, object_pose=object0)
-        ctl_cfg = dataclasses.replace(
-            cfg.controller,
-            grasp=dataclasses.replace(cfg.controller.grasp, desired_normal_forces=tuple(cfg.scenario.desired_normal_forces)),
-            impedance=dataclasses.replace(cfg.controller.impedance, selection=tuple(cfg.scenario.wrist_selection)),
-        )
+        ctl_cfg = case_study_controller(cfg)  # the keys ExperimentCfg.DERIVED_KEYS declares
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
         closing = cfg.scenario.closing
         self.controller = ArmHandController(
