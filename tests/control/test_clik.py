@@ -506,16 +506,16 @@ def test_world_independence(device):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"kv": (1.0,) * 8}, r"kv: expected length 9 \(1/s\), got length 8"),
-        ({"ke": (1.0,) * 8 + (0.0,)}, r"ke: expected finite values > 0 \(1/s\^2\), got 0.0"),
-        ({"kv": (-1.0,) * 9}, r"kv: expected finite values > 0"),
-        ({"ks": 0.0}, r"ks: expected a finite value > 0 \(1/s\), got 0.0"),
-        ({"ks": -2.0}, r"ks: expected a finite value > 0"),
-        ({"damping_max": -0.1}, r"damping_max: expected a finite value >= 0"),
-        ({"manipulability_threshold": 0.0}, r"manipulability_threshold: expected a finite value > 0"),
-        ({"dt": 0.0}, r"dt: expected a finite value > 0 \(s\)"),
+        ({"kv": (1.0,) * 8}, r"kv: expected length 9, got length 8"),
+        ({"ke": (1.0,) * 8 + (0.0,)}, r"ke\[8\]: expected a finite number > 0 and <= 1e\+07 1/s\^2, got 0.0"),
+        ({"kv": (-1.0,) * 9}, r"kv\[0\]: expected a finite number > 0 and <= 100000 1/s, got -1.0"),
+        ({"ks": 0.0}, r"ks: expected a finite number > 0 and <= 10000 1/s, got 0.0"),
+        ({"ks": -2.0}, r"ks: expected a finite number > 0 and <= 10000 1/s, got -2.0"),
+        ({"damping_max": -0.1}, r"damping_max: expected a finite number >= 0 and <= 10, got -0.1"),
+        ({"manipulability_threshold": 0.0}, r"manipulability_threshold: expected a finite number > 0 and <= 10, got 0.0"),
+        ({"dt": 0.0}, r"dt: expected a finite number > 0 and <= 0.1 s, got 0.0"),
         ({"arm_limit_margin": 2.0}, r"arm_limit_margin: expected 0 <= margin <"),
-        ({"spread": 4.0}, r"spread: expected a value in"),
+        ({"spread": 4.0}, r"spread: expected a finite number >= 0 and <= 3.14159 rad, got 4.0"),
     ],
 )
 def test_config_validation(kwargs, match):

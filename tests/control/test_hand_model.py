@@ -449,8 +449,8 @@ def test_world_independence(device):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"gravity": -1.0}, "gravity: expected a finite value >= 0"),
-        ({"compensation": "dynamic"}, "compensation: expected 'full' or 'static'"),
+        ({"gravity": -1.0}, "gravity: expected a finite number >= 0 and <= 100 m/s\\^2, got -1.0"),
+        ({"compensation": "dynamic"}, "compensation: expected one of 'full', 'static', got 'dynamic'"),
         ({"body_inertia": ((1.0,) * 10,) * 8}, r"body_inertia: expected shape \(9, 10\)"),
         ({"body_inertia": ((-1.0,) + (1.0,) * 9,) * 9}, "body_inertia: masses must be > 0"),
     ],

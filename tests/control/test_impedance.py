@@ -300,10 +300,10 @@ def test_quaternion_stays_unit_under_fast_rotation(device):
         (dict(stiffness_o=(10.0, 10.0)), r"stiffness_o: expected 3 diagonal entries or an 3x3 matrix"),
         (dict(damping=(1.0,) * 5 + (0.0,)), r"damping: expected a symmetric positive definite"),
         (dict(mass=(1.0,) * 5), r"mass: expected 6 diagonal entries"),
-        (dict(mass=(1.0,) * 5 + (-1.0,)), r"mass: expected 6 entries > 0"),
+        (dict(mass=(1.0,) * 5 + (-1.0,)), r"mass\[5\]: expected a finite number > 0 and <= 10000, got -1.0"),
         (dict(selection=(1, 0, 1, 1, 0)), r"selection: expected \(6,\) entries of 0 or 1"),
         (dict(selection=(1, 0, 1, 1, 0.5, 1)), r"selection: expected only 0 \(ignore the wrench\) or 1"),
-        (dict(dt=-0.002), r"dt: expected a period > 0"),
+        (dict(dt=-0.002), r"dt: expected a finite number > 0 and <= 0.1 s, got -0.002"),
     ],
 )
 def test_cfg_validation(kwargs, match):

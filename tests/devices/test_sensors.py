@@ -761,15 +761,15 @@ def test_world_noise_independent_of_world_count():
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [
-        ("tactile_rate_hz", -1.0, r"tactile_rate_hz: expected > 0, got -1.0"),
-        ("arm_encoder_rate_hz", 0.0, r"arm_encoder_rate_hz: expected > 0, got 0.0"),
+        ("tactile_rate_hz", -1.0, r"tactile_rate_hz: expected a finite number > 0 and <= 100000 Hz, got -1.0"),
+        ("arm_encoder_rate_hz", 0.0, r"arm_encoder_rate_hz: expected a finite number > 0 and <= 100000 Hz, got 0.0"),
         ("ft_rate_hz", float("nan"), r"ft_rate_hz: expected a finite number"),
-        ("tactile_noise_sigma_n_cm2", -0.01, r"tactile_noise_sigma_n_cm2: expected >= 0, got -0.01"),
-        ("ft_noise_sigma", (-0.1, 0, 0, 0, 0, 0), r"ft_noise_sigma\[0\]: expected >= 0, got -0.1"),
+        ("tactile_noise_sigma_n_cm2", -0.01, r"tactile_noise_sigma_n_cm2: expected a finite number >= 0 and <= 100 N/cm\^2, got -0.01"),
+        ("ft_noise_sigma", (-0.1, 0, 0, 0, 0, 0), r"ft_noise_sigma\[0\]: expected a finite number >= 0 and <= 1000 N, N m, got -0.1"),
         ("ft_bias", (0.0,) * 5, r"ft_bias: expected length 6, got 5"),
         ("arm_encoder_resolution_rad", (1e-4,) * 6, r"arm_encoder_resolution_rad: expected length 7, got 6"),
-        ("tactile_spread_sigma_palm_m", 0.0, r"tactile_spread_sigma_palm_m: expected > 0, got 0.0"),
-        ("tactile_margin_m", -1e-3, r"tactile_margin_m: expected >= 0, got -0.001"),
+        ("tactile_spread_sigma_palm_m", 0.0, r"tactile_spread_sigma_palm_m: expected a finite number > 0 and <= 0.1 m, got 0.0"),
+        ("tactile_margin_m", -1e-3, r"tactile_margin_m: expected a finite number >= 0 and <= 0.1 m, got -0.001"),
     ],
 )
 def test_cfg_validation(field, value, match):

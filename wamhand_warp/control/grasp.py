@@ -258,7 +258,7 @@ class GraspCfg:
     contact_points: Annotated[tuple[tuple[float, float, float], ...], Bounds(ge=-1.0, le=1.0, unit="m")] = CASE_STUDY_CONTACT_POINTS
     """Contact points relative to the object reference point, object frame [m], shape (3, 3): rows
     finger 1, finger 2, thumb. Default: the case study on a 0.1 m box."""
-    contact_normals: Annotated[tuple[tuple[float, float, float], ...], Bounds(ge=-1.0, le=1.0, unit="-")] = CASE_STUDY_CONTACT_NORMALS
+    contact_normals: Annotated[tuple[tuple[float, float, float], ...], Bounds(unit="-")] = CASE_STUDY_CONTACT_NORMALS
     """Unit contact normals from the finger into the object, object frame, shape (3, 3)."""
     desired_normal_forces: Annotated[tuple[float, float, float] | None, Bounds(ge=0.0, le=100.0, unit="N")] = (5.0, 5.0, 10.0)
     """Desired normal force of each finger on the object [N], length 3; ``None``: use the GFO."""
