@@ -113,3 +113,302 @@ def test_bad_overrides():
         config.apply_overrides(RunCfg(), ["duration.x=1"])
     with pytest.raises(ValueError, match=r"cannot parse"):
         config.apply_overrides(RunCfg(), ["scene.object_size=[0.1,"])
+
+
+# ------------------------------------------------------------------ declared ranges (one validator)
+
+import json  # noqa: E402
+import math  # noqa: E402
+import typing  # noqa: E402
+
+from wamhand_warp.control.controller import ControllerCfg  # noqa: E402
+from wamhand_warp.tasks.case_study import preflight  # noqa: E402
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, case_study_controller  # noqa: E402
+from wamhand_warp.tasks.case_study.scenario import scene_for_scenario  # noqa: E402
+
+
+def _config_classes(cls=ExperimentCfg, seen=None):
+    """Every dataclass of the run config trees (ExperimentCfg's, RunCfg's) and PushPulse."""
+    seen = {} if seen is None else seen
+    if cls in seen:
+        return seen
+    seen[cls] = None
+    hints = config._hints(cls)
+    for f in dataclasses.fields(cls):
+        h = hints[f.name]
+        if isinstance(h, type) and dataclasses.is_dataclass(h):
+            _config_classes(h, seen)
+    return seen
+
+
+CLASSES = list(_config_classes()) + [c for c in _config_classes(RunCfg) if c not in _config_classes()] + [PushPulse]
+_PULSE = PushPulse(start=25.0, duration=1.0, peak_force=5.0, direction=(1.0, 0.0, 0.0))
+
+
+def _default(cls):
+    return _PULSE if cls is PushPulse else cls()
+
+
+def _numeric(hint) -> bool:
+    if hint in (int, float, tuple):
+        return True
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, __import__("types").UnionType):
+        return any(_numeric(a) for a in args if a is not type(None))
+    if origin is tuple:
+        return all(_numeric(a) for a in args if a is not Ellipsis)
+    return False
+
+
+def test_every_numeric_field_declares_its_range_and_every_string_its_choices():
+    """Each number of every config field has declared Bounds; each string is a Literal or a Pattern."""
+    missing = []
+    for cls in CLASSES:
+        hints, bounds = config._hints(cls), config.field_bounds(cls)
+        for f in dataclasses.fields(cls):
+            h = hints[f.name]
+            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name == "pushes":
+                continue
+            if h is str or (typing.get_origin(h) is not None and str in typing.get_args(h)):
+                if config.field_meta(cls, config.Pattern).get(f.name) is None:
+                    missing.append(f"{cls.__name__}.{f.name} (str)")
+                continue
+            if config.literal_choices(h) is not None:
+                continue
+            if _numeric(h) and f.name not in bounds:
+                missing.append(f"{cls.__name__}.{f.name}")
+    assert not missing, missing
+    assert len(CLASSES) >= 12
+
+
+def _outside(b: config.Bounds, integer: bool):
+    """Values just outside each declared end, and NaN for finite fields."""
+    out = []
+    step = (lambda v: 1) if integer else (lambda v: max(abs(v), 1.0) * 1e-6)
+    if b.gt is not None:
+        out.append(b.gt if not integer else b.gt)
+    if b.ge is not None:
+        out.append(b.ge - step(b.ge))
+    if b.lt is not None:
+        out.append(b.lt)
+    if b.le is not None:
+        out.append(b.le + step(b.le))
+    if b.finite and not integer:
+        out.append(float("nan"))
+    return out
+
+
+def _with_first(default, bad):
+    if isinstance(default, tuple):
+        if default and isinstance(default[0], tuple):
+            return (_with_first(default[0], bad),) + default[1:]
+        return (bad,) + default[1:]
+    return bad
+
+
+def test_every_declared_bound_is_enforced_with_one_line_naming_field_value_and_range():
+    """Just outside every declared end (and NaN) is refused by the generic validator, naming the field
+    (with its element index), the value and the allowed range; the default is accepted."""
+    checked = 0
+    for cls in CLASSES:
+        base = _default(cls)
+        hints = config._hints(cls)
+        for name, b in config.field_bounds(cls).items():
+            integer = config._is_int_hint(hints[name])
+            default = getattr(base, name)
+            for bad in _outside(b, integer):
+                value = _with_first(default if default is not None else 0.0, bad)
+                with pytest.raises(ValueError) as exc:
+                    dataclasses.replace(base, **{name: value})
+                msg = str(exc.value)
+                assert "\n" not in msg and msg.startswith(name), (cls.__name__, name, bad, msg)
+                assert repr(bad) in msg and b.allowed() in msg, (cls.__name__, name, bad, msg)
+                checked += 1
+    assert checked > 300
+
+
+def test_literal_fields_refuse_other_values_and_config_show_lists_the_choices():
+    """A closed set is a Literal: another value is refused naming the choices (also from Python), and
+    config show's "allowed" lists them."""
+    with pytest.raises(ValueError, match=r"^contact_normals: expected one of 'tactile', 'nominal', got 'tactle'$"):
+        ControllerCfg(contact_normals="tactle")
+    with pytest.raises(ValueError, match=r"^push_shape: expected one of 'raised_cosine', 'min_jerk', got 'square'$"):
+        ScenarioCfg(push_shape="square")
+    with pytest.raises(ValueError, match=r"^device: expected cpu \| cuda \| cuda:N, got 'gpu0'$"):
+        SimCfg(device="gpu0")
+    rows = {r["key"]: r for r in config.describe(ExperimentCfg)}
+    for key, choices in [("controller.contact_normals", "tactile | nominal"), ("scenario.push_shape", "raised_cosine | min_jerk"),
+                         ("scene.torqueswitch", "servo | equality"), ("sim.solver", "auto | mujoco_c | mujoco_warp | mujoco_cpu"),
+                         ("controller.h_comp_mode", "static | full"), ("sim.device", "cpu | cuda | cuda:N"),
+                         ("scenario.closing", "true | false")]:  # fmt: skip
+        assert rows[key]["allowed"] == choices, key
+    assert rows["scene.object_mass"]["allowed"] == "> 0 and <= 10" and rows["scene.object_mass"]["unit"] == "kg"
+    assert rows["sim.seed"]["allowed"] == ">= 0 and < 2**31"
+    assert [k for k, r in rows.items() if not r["allowed"]] == ["scenario.pushes"]  # a table array
+
+
+# ----------------------------------------------------------------------------- one owner per key
+
+
+DERIVED = config.derived_keys(ExperimentCfg)
+
+
+def _nested(dotted: str, value):
+    d = value
+    for part in reversed(dotted.split(".")):
+        d = {part: d}
+    return d
+
+
+def test_the_case_study_derived_keys_are_declared():
+    assert set(DERIVED) == {
+        "scene.palm_yaw", "scene.table_height", "scene.table_tilt", "scene.closing_gap",
+        "controller.grasp.desired_normal_forces", "controller.impedance.selection", "controller.clik.spread",
+        "controller.hand_model.compensation", "controller.hand_model.with_matrices",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("key", sorted(DERIVED))
+def test_setting_a_derived_key_is_refused_with_the_key_to_set_instead(key):
+    """TOML, --set and Python construction all refuse a derived key with one line naming its source;
+    it is neither written to config.toml nor listed by config show."""
+    value = config.get_path(ExperimentCfg(), key)
+    line = DERIVED[key]
+    assert line.startswith(key + " is ") and "\n" not in line
+    with pytest.raises(ValueError) as exc:
+        config.from_dict(ExperimentCfg, _nested(key, config._plain(value)))
+    assert str(exc.value) == line
+    with pytest.raises(ValueError) as exc:
+        config.apply_overrides(ExperimentCfg(), [f"{key}={json.dumps(config._plain(value))}"])
+    assert str(exc.value) == line
+    flat = _flat(config.to_dict(ExperimentCfg()))
+    assert key not in flat
+    assert key not in {r["key"] for r in config.describe(ExperimentCfg)}
+
+
+def test_messages_name_the_source_key():
+    assert DERIVED["controller.grasp.desired_normal_forces"] == (
+        "controller.grasp.desired_normal_forces is set by the case study from scenario.desired_normal_forces; "
+        "set that instead")
+    assert DERIVED["controller.hand_model.compensation"].endswith("from controller.h_comp_mode; set that instead")
+    assert "not a configuration key" in DERIVED["controller.hand_model.with_matrices"]
+
+
+def test_a_derived_key_set_from_python_is_refused_too():
+    with pytest.raises(ValueError, match=r"^scene\.palm_yaw is set by the case study from scenario\.initial_object_yaw"):
+        ExperimentCfg(scene=SceneCfg(palm_yaw=0.1))
+    with pytest.raises(ValueError, match=r"^hand_model\.compensation is set by the controller from h_comp_mode"):
+        ControllerCfg(hand_model=ControllerCfg().hand_model.__class__(compensation="static", with_matrices=False))
+    # the bare scene (RunCfg) owns its palm yaw: there it is a user key
+    assert config.apply_overrides(RunCfg(), ["scene.palm_yaw=0.1"]).scene.palm_yaw == 0.1
+
+
+def test_the_derived_values_follow_their_sources():
+    """What the case study runs: each derived key takes its source's value (the scene's from
+    scene_for_scenario, the controller's from case_study_controller)."""
+    sc = ScenarioCfg(initial_object_yaw=0.2, table_height=0.41, table_tilt=(0.1, -0.05), closing_gap=0.3,
+                     desired_normal_forces=(4.0, 4.0, 8.0), wrist_selection=(1.0, 1.0, 0.0, 0.0, 0.0, 1.0), spread=0.1)  # fmt: skip
+    cfg = ExperimentCfg(scenario=sc)
+    scene = scene_for_scenario(cfg.scenario, cfg.scene)
+    assert (scene.palm_yaw, scene.table_height, scene.table_tilt, scene.closing_gap) == (0.2, 0.41, (0.1, -0.05), 0.3)
+    assert scene_for_scenario(dataclasses.replace(sc, closing=False), cfg.scene).closing_gap == 0.0
+    ctl = case_study_controller(cfg)
+    assert ctl.grasp.desired_normal_forces == (4.0, 4.0, 8.0)
+    assert ctl.impedance.selection == (1.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    assert ctl.clik.spread == 0.1
+    assert ctl.impedance.stiffness_p == cfg.controller.impedance.stiffness_p  # user keys untouched
+
+
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def test_config_show_defaults_are_the_default_runs_values():
+    """The listed default of every key is ExperimentCfg()'s (a nested table's default is its parent's:
+    the case study's wrist gains [40, 400, 40], not WristImpedanceCfg's [400, 400, 400])."""
+    rows = {r["key"]: r for r in config.describe(ExperimentCfg)}
+    flat = _flat(config.to_dict(ExperimentCfg()))
+    assert set(flat) <= set(rows)
+    for key, row in rows.items():
+        if key in flat:
+            assert json.loads(row["default"]) == flat[key], key
+        else:  # keys whose default None is not written
+            assert row["default"] == "none", key
+    assert json.loads(rows["controller.impedance.stiffness_p"]["default"]) == [40.0, 400.0, 40.0]
+
+
+def test_a_partial_nested_table_keeps_the_parents_defaults():
+    cfg = config.loads_toml(ExperimentCfg, "[controller.impedance]\nmass = [2.0, 2.0, 2.0, 0.1, 0.1, 0.1]\n")
+    assert cfg.controller.impedance.mass == (2.0, 2.0, 2.0, 0.1, 0.1, 0.1)
+    assert cfg.controller.impedance.stiffness_p == ExperimentCfg().controller.impedance.stiffness_p == (40.0, 400.0, 40.0)
+    assert cfg.controller.hand_model == ExperimentCfg().controller.hand_model
+
+
+# ------------------------------------------------------------------------ checks before the work
+
+
+@pytest.mark.parametrize(
+    ("override", "line"),
+    [
+        ("scene.object_mass=1e30", "scene.object_mass: expected a finite number > 0 and <= 10 kg, got 1e+30"),
+        ("scene.object_size=[1e-6, 0.1, 0.1]", "scene.object_size[0]: expected a finite number >= 0.01 and <= 0.5 m, got 1e-06"),
+        ("duration=1e-9", "duration: expected at least one physics step, sim.dt = 0.001 s, got 1e-09"),
+        (f"sim.seed={2**70}", f"sim.seed: expected an integer >= 0 and < 2**31, got {2**70}"),
+        ("sim.seed=2147483648", "sim.seed: expected an integer >= 0 and < 2**31, got 2147483648"),
+        ("scene.palm_position=[1.5, 0.0, 1.0]", "scene.palm_position: expected within the arm's reach (wrist centre <= "
+                                               "0.855 m from base_position (0.0, 0.0, 0.8)), got (1.5, 0.0, 1.0) (1.525 m)"),
+        ("sim.device=\"cuda:x\"", "sim.device: expected cpu | cuda | cuda:N, got 'cuda:x'"),
+        ("scenario.push_seed=-1", "scenario.push_seed: expected an integer >= 0 and < 2**63, got -1"),
+    ],
+)
+def test_physical_ranges_are_refused_when_the_config_is_built(override, line):
+    """Refused while the config is built (before any model): one line, field, value, what is allowed."""
+    with pytest.raises(ValueError) as exc:
+        config.apply_overrides(ExperimentCfg(), [override])
+    assert str(exc.value) == line
+
+
+def test_the_largest_seed_the_noise_takes_is_accepted():
+    assert config.apply_overrides(ExperimentCfg(), [f"sim.seed={2**31 - 1}"]).sim.seed == 2**31 - 1
+    assert config.apply_overrides(ExperimentCfg(), ["duration=0.001"]).run_duration == 0.001
+
+
+def test_arm_reach_is_the_extended_arm():
+    """ARM_REACH = |(a3, d3)| + |(a4, d5)| of the WAM's DH table; the default palm is inside it."""
+    from wamhand_warp.model import scene as scene_mod
+
+    assert scene_mod.ARM_REACH == pytest.approx(math.hypot(0.045, 0.55) + math.hypot(0.045, 0.30), abs=1e-12)
+    assert scene_mod.wrist_centre_distance(SceneCfg()) < scene_mod.ARM_REACH
+
+
+def test_device_check_without_and_with_gpus(monkeypatch):
+    preflight.check_device("cpu")
+    monkeypatch.setattr(preflight, "cuda_device_count", lambda: 0)
+    for dev in ("cuda", "cuda:0"):
+        with pytest.raises(ValueError, match=rf"^sim\.device: '{dev}' needs a CUDA GPU and this machine has none"):
+            preflight.check_device(dev)
+    monkeypatch.setattr(preflight, "cuda_device_count", lambda: 2)
+    preflight.check_device("cuda:1")
+    with pytest.raises(ValueError, match=r"^sim\.device: expected one of cpu, cuda, cuda:0, cuda:1 on this machine, got 'cuda:2'$"):
+        preflight.check_device("cuda:2")
+
+
+@pytest.mark.slow
+def test_setup_check_refuses_a_pose_inside_the_sphere_the_joint_stops_forbid():
+    """The set-up IK (before the build) refuses a palm pose within the reach sphere that the joint stops
+    forbid (the IK gives up after its restarts: ~20 s)."""
+    cfg = config.apply_overrides(ExperimentCfg(), ["scene.palm_position=[0.0, 0.0, 1.5]"])  # within the sphere
+    with pytest.raises(ValueError, match=r"^scene\.palm_position: \(0\.0, 0\.0, 1\.5\) m .* not reachable within the arm's joint stops"):
+        preflight.check_setup(cfg)
+
+
+def test_setup_check_refuses_an_object_the_fingers_cannot_close_on():
+    cfg = config.apply_overrides(ExperimentCfg(), ["scene.object_size=[0.1, 0.3, 0.1]"])
+    with pytest.raises(ValueError, match=r"^scene\.object_size: the fingers cannot close on a 0\.3 m wide object"):
+        preflight.check_setup(cfg)

@@ -717,6 +717,15 @@ def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
 
 def field_docs(cls) -> dict[str, str]:
     """The docstring under each field of a dataclass (read from its source; '' where none)."""
+    if cls not in _DOC_CACHE:
+        _DOC_CACHE[cls] = _field_docs(cls)
+    return dict(_DOC_CACHE[cls])
+
+
+_DOC_CACHE: dict[type, dict[str, str]] = {}
+
+
+def _field_docs(cls) -> dict[str, str]:
     import ast
     import inspect
     import textwrap
@@ -777,6 +786,8 @@ def describe(cls, prefix: str = "", _default=_MISSING, _omit: frozenset[str] = f
         pattern = field_meta(cls, Pattern).get(f.name)
         if choices is not None:
             allowed = " | ".join(map(str, choices))
+        elif hint is bool:
+            allowed = "true | false"
         elif pattern is not None:
             allowed = pattern.text
         elif b is not None:

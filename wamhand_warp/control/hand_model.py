@@ -87,7 +87,7 @@ class HandModelCfg:
     """Default of step(with_matrices=): also build B and C (15x15 per world). False in a control loop
     that only needs h_comp and g: same h_comp, about 5x cheaper."""
 
-    body_inertia: tuple[tuple[float, ...], ...] = field(
+    body_inertia: Annotated[tuple[tuple[float, ...], ...], Bounds(ge=-100.0, le=100.0, unit="kg, m, kg m^2")] = field(
         default_factory=lambda: tuple(tuple(float(v) for v in row) for row in default_body_inertia())
     )
     """The controller's belief of the hand's mass properties, 9 rows (see BODY_NAMES) of 10 values:

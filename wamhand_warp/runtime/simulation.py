@@ -8,12 +8,13 @@ engine's true contact forces). ``wamhand bench`` measures this; the controller t
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 
+from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.devices.sensors import SensorCfg
@@ -30,16 +31,15 @@ class RunCfg:
     scene: SceneCfg = field(default_factory=SceneCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     sensors: SensorCfg = field(default_factory=SensorCfg)
-    duration: float = 10.0
-    """Simulated time [s], > 0."""
-    record_rate_hz: float = 100.0
+    duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")] = 10.0
+    """Simulated time [s], at least one physics step (sim.dt) and at most a day."""
+    record_rate_hz: Annotated[float, Bounds(gt=0.0, unit="Hz")] = 100.0
     """Rate of the time-series record [Hz], > 0."""
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f"duration: expected a finite number > 0 s, got {self.duration!r}")
-        if not (isinstance(self.record_rate_hz, (int, float)) and self.record_rate_hz > 0):
-            raise ValueError(f"record_rate_hz: expected > 0, got {self.record_rate_hz!r}")
+        check_fields(self)
+        if self.duration < self.sim.dt:
+            raise ValueError(f"duration: expected at least one physics step, sim.dt = {self.sim.dt:g} s, got {self.duration!r}")
 
 
 def object_in_palm(palm_pose: np.ndarray, object_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -11,7 +11,7 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -19,6 +19,8 @@ from wamhand_warp import config
 
 MODES = ("grid", "random")
 KINDS = ("list", "grid", "uniform", "loguniform")
+Mode = Literal["grid", "random"]
+Kind = Literal["list", "grid", "uniform", "loguniform"]
 
 
 
@@ -93,7 +95,7 @@ class ParamValues:
 
     name: str
     """Registry name (:data:`REGISTRY`)."""
-    kind: str = "list"
+    kind: Kind = "list"
     """"list" (``values``), "grid" (``count`` points from ``low`` to ``high``), "uniform" / "loguniform"
     (random mode only)."""
     values: tuple[float, ...] = ()
@@ -205,7 +207,7 @@ class SweepSpec:
 
     params: tuple[ParamValues, ...]
     """The swept parameters, distinct names, at least one."""
-    mode: str = "grid"
+    mode: Mode = "grid"
     """"grid": cartesian product of the (discrete) values; "random": ``samples`` draws."""
     samples: int = 0
     """Variants drawn in random mode, >= 1 there."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Annotated, ClassVar
+from typing import Annotated, ClassVar, Literal
 
 from wamhand_warp.config import Bounds, Derived, check_fields
 
@@ -14,6 +14,8 @@ from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
 FINGERS = ("finger1", "finger2", "thumb")
+#: What of a run's record stays in memory (CaseStudy.run): every world, world 0 only, or nothing.
+Keep = Literal["all", "first", "none"]
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees.
 HELD_DISPLACEMENT_M = 0.01
 HELD_ROTATION_DEG = 5.0

@@ -25,7 +25,7 @@ from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
 from wamhand_warp.spatial import quat_error_vector as _quat_error_vec
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.tasks.case_study.cfg import TARE_TIME, ExperimentCfg, case_study_controller
+from wamhand_warp.tasks.case_study.cfg import TARE_TIME, ExperimentCfg, Keep, case_study_controller
 from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator, summarize
 from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonPush
 
@@ -258,7 +258,7 @@ class CaseStudy:
                        inputs=self.input_stages(), events=self.events(), recorders=recorders,
                        after_control=self.after_control_hooks())  # fmt: skip
 
-    def run(self, progress=None, should_stop=None, sink=None, keep: str | None = None) -> dict:
+    def run(self, progress=None, should_stop=None, sink=None, keep: Keep | None = None) -> dict:
         """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
         is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept). ``sink``:
         called with every recorded block as it is made (streaming the time series to disk).

@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wamhand_warp import config as cfgmod
 from wamhand_warp import sweep as sw
+
+if TYPE_CHECKING:
+    from wamhand_warp.tasks.case_study.cfg import Keep
 
 #: Time-series rate of sweep chunks [Hz] (the metrics are computed from the recorded samples).
 SWEEP_RECORD_RATE_HZ = 100.0
@@ -88,7 +91,7 @@ def batch_base(run_base):
     return dataclasses.replace(run_base, scenario=dataclasses.replace(run_base.scenario, randomize=False))
 
 
-def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: str = "none"):
+def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
     """``(case, result)`` of one chunk: one world per variant, noise keyed by each variant's seed."""
     from wamhand_warp.tasks.case_study.variants import batch_of_variants
 
