@@ -412,3 +412,71 @@ def test_setup_check_refuses_an_object_the_fingers_cannot_close_on():
     cfg = config.apply_overrides(ExperimentCfg(), ["scene.object_size=[0.1, 0.3, 0.1]"])
     with pytest.raises(ValueError, match=r"^scene\.object_size: the fingers cannot close on a 0\.3 m wide object"):
         preflight.check_setup(cfg)
+
+
+# --------------------------------------------------------------- config show tells the truth
+
+
+def _shown():
+    from typer.testing import CliRunner
+
+    from wamhand_warp.cli import app
+
+    res = CliRunner().invoke(app, ["config", "show", "--json"])
+    assert res.exit_code == 0, res.output
+    return {r["key"]: (None if r["default"] == "none" else json.loads(r["default"]))
+            for r in map(json.loads, res.output.splitlines())}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
+    """`wamhand run --duration 0.004` (one build, ~25 s of CPU): every key `wamhand config show` lists
+    has the value of the run's config.toml (its --duration aside), config.toml holds no other key, and
+    the scene and controller the run actually built use the listed values (a key the case study
+    replaced would differ: those are declared derived, and hold their source's value)."""
+    import tomllib
+
+    from typer.testing import CliRunner
+
+    from wamhand_warp.cli import app
+    from wamhand_warp.tasks.case_study import study
+
+    built = []
+
+    class Recording(study.CaseStudy):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            built.append(self)
+
+    monkeypatch.setattr(study, "CaseStudy", Recording)
+    out = tmp_path / "run"
+    res = CliRunner().invoke(app, ["run", "--duration", "0.004", "--no-rerun", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    written = _flat(tomllib.loads((out / "config.toml").read_text(encoding="utf-8")))
+    assert written.pop("duration") == 0.004  # the resolved config: the option given is in it
+    shown = _shown()
+    assert set(written) <= set(shown), set(written) - set(shown)
+    for key, value in shown.items():
+        if key != "duration":
+            assert written.get(key) == value, (key, written.get(key), value)
+    assert shown["controller.impedance.stiffness_p"] == [40.0, 400.0, 40.0]
+
+    (case,) = built
+    used = {"scene": case.scene_cfg, "controller": case.controller.cfg, "sim": case.cfg.sim,
+            "sensors": case.sensors.cfg, "scenario": case.cfg.scenario}  # fmt: skip
+    checked = 0
+    for key, value in shown.items():
+        head, _, rest = key.partition(".")
+        if head in used:
+            parent, _, leaf = rest.rpartition(".")
+            owner = config.get_path(used[head], parent) if parent else used[head]
+            got = getattr(owner, leaf)
+            assert (None if got is None else config._plain(got, config._hints(type(owner))[leaf])) == value, key
+            checked += 1
+    assert checked == len(shown) - 3  # all but duration, record_rate_hz, record_scene
+    assert case.scene_cfg.palm_yaw == case.cfg.scenario.initial_object_yaw
+    assert case.scene_cfg.table_tilt == case.cfg.scenario.table_tilt
+    assert case.scene_cfg.closing_gap == case.cfg.scenario.closing_gap
+    assert case.controller.cfg.grasp.desired_normal_forces == case.cfg.scenario.desired_normal_forces
+    assert case.controller.cfg.impedance.selection == case.cfg.scenario.wrist_selection
+    assert case.controller.cfg.clik.spread == case.cfg.scenario.spread

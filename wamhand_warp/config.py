@@ -515,7 +515,7 @@ def _coerce(value, hint, key: str):
     if origin is typing.Literal:
         if any(value == a and type(value) is type(a) for a in args):
             return value
-        raise ValueError(f"config key '{key}': expected one of {', '.join(map(repr, args))}, got {value!r}")
+        raise ValueError(f"{key}: expected one of {', '.join(map(repr, args))}, got {value!r}")
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         if dataclasses.is_dataclass(value) and isinstance(value, hint):
             return value

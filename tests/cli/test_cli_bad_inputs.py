@@ -128,3 +128,49 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     assert "Traceback" not in result.output
     assert _snapshot(tmp_path) == before
     assert not os.path.exists("/proc/x")
+
+
+# Checks before the work (issue 14 item 4) and one owner per config key (issue 13 item 4): refused while
+# the config is built or by the pre-build checks (tasks/case_study/preflight.py), before any model build
+# and before the output folder; "{derived_toml}" is a config file that sets a derived key.
+CONFIG_CASES = [
+    (["run", "--set", "scene.object_mass=1e30"], "scene.object_mass: expected a finite number > 0 and <= 10 kg, got 1e+30"),
+    (["run", "--set", "scene.object_size=[1e-6,0.1,0.1]"], "scene.object_size[0]: expected a finite number >= 0.01"),
+    (["run", "--set", "scene.object_size=[0.1,0.3,0.1]"], "scene.object_size: the fingers cannot close on a 0.3 m wide"),
+    (["run", "--set", "scene.palm_position=[1.5,0,1]"], "scene.palm_position: expected within the arm's reach"),
+    (["run", "--duration", "1e-9"], "duration: expected at least one physics step, sim.dt = 0.001 s, got 1e-09"),
+    (["run", "--seed", str(2**70)], f"sim.seed: expected an integer >= 0 and < 2**31, got {2**70}"),
+    (["run", "--device", "cuda"], "sim.device: 'cuda' needs a CUDA GPU and this machine has none"),
+    (["run", "--device", "cuda:0"], "sim.device: 'cuda:0' needs a CUDA GPU and this machine has none"),
+    (["run", "--device", "gpu"], "sim.device: expected cpu | cuda | cuda:N, got 'gpu'"),
+    (["run", "--set", "controller.contact_normals=normal"], "controller.contact_normals: expected one of 'tactile', 'nominal'"),
+    (["run", "--set", "scenario.push_shape=square"], "scenario.push_shape: expected one of 'raised_cosine', 'min_jerk'"),
+    (["run", "--set", "scene.palm_yaw=0.1"], "scene.palm_yaw is set by the case study from scenario.initial_object_yaw; set that instead"),
+    (["run", "--set", "controller.grasp.desired_normal_forces=[4,4,8]"],
+     "controller.grasp.desired_normal_forces is set by the case study from scenario.desired_normal_forces; set that instead"),
+    (["run", "--set", "controller.hand_model.compensation=static"],
+     "controller.hand_model.compensation is set by the controller from controller.h_comp_mode; set that instead"),
+    (["run", "--config", "{derived_toml}"], "scene.table_height is set by the case study from scenario.table_height"),
+    (["sweep", "--param", "friction=[0.5]", "--set", "scene.object_mass=1e30"], "scene.object_mass: expected a finite number > 0"),
+    (["sweep", "--param", "friction=[0.5]", "--set", "scene.table_tilt=[0.1,0]"], "scene.table_tilt is set by the case study from scenario.table_tilt"),
+    (["sweep", "--param", "friction=[0.5]", "--set", "sim.device=cuda"], "sim.device: 'cuda' needs a CUDA GPU"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("args, line", CONFIG_CASES, ids=[" ".join(a) for a, _ in CONFIG_CASES])
+def test_config_refusals_come_before_the_work(tmp_path, monkeypatch, args, line):
+    """One line naming the key, the value and what is allowed (or the key to set instead), exit 2, no
+    folder made and nothing written, before any build (the GPU count is that of a machine without one)."""
+    from wamhand_warp.tasks.case_study import preflight
+
+    monkeypatch.setattr(preflight, "cuda_device_count", lambda: 0)
+    (tmp_path / "derived.toml").write_text("[scene]\ntable_height = 0.5\n")
+    argv = [a.replace("{derived_toml}", str(tmp_path / "derived.toml")) for a in args] + ["--out", str(tmp_path / "out")]
+    monkeypatch.chdir(tmp_path)
+    before = _snapshot(tmp_path)
+    result = runner.invoke(app, argv)
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert result.exit_code == 2, result.output
+    assert len(lines) == 1 and lines[0].startswith("error: ") and line in lines[0], result.output
+    assert "building" not in result.output
+    assert _snapshot(tmp_path) == before and not (tmp_path / "out").exists() and not (tmp_path / "runs").exists()
