@@ -408,6 +408,12 @@ def test_setup_check_refuses_a_pose_inside_the_sphere_the_joint_stops_forbid():
         preflight.check_setup(cfg)
 
 
+def test_setup_check_names_the_scenario_key_of_a_derived_scene_value():
+    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.table_height=2.5"])  # over the base + 1 m
+    with pytest.raises(ValueError, match=r"^scenario\.table_height: expected 0 < height < 1\.8 m, got 2\.5$"):
+        preflight.check_setup(cfg)
+
+
 def test_setup_check_refuses_an_object_the_fingers_cannot_close_on():
     cfg = config.apply_overrides(ExperimentCfg(), ["scene.object_size=[0.1, 0.3, 0.1]"])
     with pytest.raises(ValueError, match=r"^scene\.object_size: the fingers cannot close on a 0\.3 m wide object"):
