@@ -1,14 +1,23 @@
-"""Config files: TOML round trip, hash, and the error messages of unknown keys, types and overrides."""
+"""Config files: TOML round trip, hash, the error messages of unknown keys, types and overrides; the
+declared ranges and choices of every field (one validator); derived keys (one owner per key); what
+config show lists; the checks before the build (preflight)."""
 
 import dataclasses
+import json
+import math
+import types
+import typing
 
 import pytest
 
 from wamhand_warp import config
+from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.control.grasp import GraspCfg
-from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.runtime.simulation import RunCfg
+from wamhand_warp.tasks.case_study import preflight
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, case_study_controller
+from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg, scene_for_scenario
 
 
 def _custom_run():
@@ -117,14 +126,6 @@ def test_bad_overrides():
 
 # ------------------------------------------------------------------ declared ranges (one validator)
 
-import json  # noqa: E402
-import math  # noqa: E402
-import typing  # noqa: E402
-
-from wamhand_warp.control.controller import ControllerCfg  # noqa: E402
-from wamhand_warp.tasks.case_study import preflight  # noqa: E402
-from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, case_study_controller  # noqa: E402
-from wamhand_warp.tasks.case_study.scenario import scene_for_scenario  # noqa: E402
 
 
 def _config_classes(cls=ExperimentCfg, seen=None):
@@ -153,7 +154,7 @@ def _numeric(hint) -> bool:
     if hint in (int, float, tuple):
         return True
     origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, __import__("types").UnionType):
+    if origin in (typing.Union, types.UnionType):
         return any(_numeric(a) for a in args if a is not type(None))
     if origin is tuple:
         return all(_numeric(a) for a in args if a is not Ellipsis)
@@ -186,7 +187,7 @@ def _outside(b: config.Bounds, integer: bool):
     out = []
     step = (lambda v: 1) if integer else (lambda v: max(abs(v), 1.0) * 1e-6)
     if b.gt is not None:
-        out.append(b.gt if not integer else b.gt)
+        out.append(b.gt)
     if b.ge is not None:
         out.append(b.ge - step(b.ge))
     if b.lt is not None:
@@ -361,8 +362,8 @@ def test_a_partial_nested_table_keeps_the_parents_defaults():
         ("duration=1e-9", "duration: expected at least one physics step, sim.dt = 0.001 s, got 1e-09"),
         (f"sim.seed={2**70}", f"sim.seed: expected an integer >= 0 and < 2**31, got {2**70}"),
         ("sim.seed=2147483648", "sim.seed: expected an integer >= 0 and < 2**31, got 2147483648"),
-        ("scene.palm_position=[1.5, 0.0, 1.0]", "scene.palm_position: expected within the arm's reach (wrist centre <= "
-                                               "0.855 m from base_position (0.0, 0.0, 0.8)), got (1.5, 0.0, 1.0) (1.525 m)"),
+        ("scene.palm_position=[1.5, 0.0, 1.0]", ("scene.palm_position: expected within the arm's reach (wrist centre <= "
+                                                "0.855 m from base_position (0.0, 0.0, 0.8)), got (1.5, 0.0, 1.0) (1.525 m)")),
         ("sim.device=\"cuda:x\"", "sim.device: expected cpu | cuda | cuda:N, got 'cuda:x'"),
         ("scenario.push_seed=-1", "scenario.push_seed: expected an integer >= 0 and < 2**63, got -1"),
     ],
@@ -425,7 +426,6 @@ def test_setup_check_refuses_an_object_the_fingers_cannot_close_on():
 
 def _shown():
     from typer.testing import CliRunner
-
     from wamhand_warp.cli import app
 
     res = CliRunner().invoke(app, ["config", "show", "--json"])
@@ -443,8 +443,8 @@ def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
     import tomllib
 
     from typer.testing import CliRunner
-
     from wamhand_warp.cli import app
+
     from wamhand_warp.tasks.case_study import study
 
     built = []

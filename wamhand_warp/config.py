@@ -148,7 +148,7 @@ def field_meta(cls, kind: type) -> dict[str, Any]:
         out: dict[str, Any] = {}
         try:
             hints = typing.get_type_hints(cls, include_extras=True)
-        except Exception:  # pragma: no cover - unresolvable forward references
+        except (NameError, TypeError):  # pragma: no cover - unresolvable forward references
             hints = {}
         for name, hint in hints.items():
             for meta in _annotated_metadata(hint):

@@ -33,7 +33,7 @@ WRIST_TO_PALM = float(robot.WAM_DH[6, 2] + robot.HAND_MOUNT_POS[2])
 ARM_REACH = float(math.hypot(robot.WAM_DH[2, 0], robot.WAM_DH[2, 2]) + math.hypot(robot.WAM_DH[3, 0], robot.WAM_DH[4, 2]))
 
 
-def wrist_centre_distance(cfg: "SceneCfg") -> float:
+def wrist_centre_distance(cfg: SceneCfg) -> float:
     """Distance [m] from the shoulder to the wrist centre of the set-up pose (palm facing down)."""
     wc = np.asarray(cfg.palm_position, dtype=np.float64) + np.array([0.0, 0.0, WRIST_TO_PALM])
     return float(np.linalg.norm(wc - np.asarray(cfg.base_position, dtype=np.float64)))

@@ -40,7 +40,7 @@ class SweepParam:
     high: float
     unit: str
     doc: str
-    apply: str = "set"
+    apply: Literal["set", "scale", "force3", "torque3"] = "set"
     """"set": the value replaces the field; "scale": the field (number or nested tuple) is multiplied
     by the value; "force3": a 6-vector gets (v, v, v, 0, 0, 0); "torque3": (0, 0, 0, v, v, v)."""
 

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import Annotated, ClassVar, Literal
 
 from wamhand_warp.config import Bounds, Derived, check_fields
-
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
