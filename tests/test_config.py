@@ -486,3 +486,13 @@ def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
     assert case.controller.cfg.grasp.desired_normal_forces == case.cfg.scenario.desired_normal_forces
     assert case.controller.cfg.impedance.selection == case.cfg.scenario.wrist_selection
     assert case.controller.cfg.clik.spread == case.cfg.scenario.spread
+
+
+def test_a_written_case_study_config_reads_back_equal():
+    """config.toml of a run (derived keys left out) reads back into the same ExperimentCfg, so
+    `wamhand run --config RUN/config.toml` reruns it."""
+    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.initial_object_yaw=0.2", "scenario.table_height=0.45",
+                                                   "controller.h_comp_mode=full", "scene.object_mass=0.5"])  # fmt: skip
+    text = config.dumps_toml(cfg)
+    assert "palm_yaw" not in text and "with_matrices" not in text and "compensation" not in text
+    assert config.loads_toml(ExperimentCfg, text) == cfg
