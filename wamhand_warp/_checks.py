@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 
 def check_array(name: str, arr, shape: tuple[int, ...], dtype, device=None) -> None:
@@ -19,22 +18,3 @@ def check_array(name: str, arr, shape: tuple[int, ...], dtype, device=None) -> N
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {tuple(arr.shape)}")
     if device is not None and arr.device != device:
         raise ValueError(f"{name}: expected device {device}, got {arr.device}")
-
-
-def check_scalar(name: str, value, rule: str) -> None:
-    """A finite number; ``rule`` ">0" or ">=0" bounds it (anything else: finite only)."""
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}")
-    if rule == ">0" and not v > 0.0:
-        raise ValueError(f"{name}: expected > 0, got {value!r}")
-    if rule == ">=0" and not v >= 0.0:
-        raise ValueError(f"{name}: expected >= 0, got {value!r}")
-
-
-def check_tuple(name: str, value, length: int, rule: str) -> None:
-    """A sequence of ``length`` numbers, each passing :func:`check_scalar` with ``rule``."""
-    if len(value) != length:
-        raise ValueError(f"{name}: expected length {length}, got {len(value)}")
-    for i, v in enumerate(value):
-        check_scalar(f"{name}[{i}]", v, rule)

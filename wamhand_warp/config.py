@@ -1,7 +1,19 @@
-"""Config files: any nested ``@dataclass(kw_only=True, frozen=True)`` to and from TOML.
+"""Config files: any nested ``@dataclass(kw_only=True, frozen=True)`` to and from TOML, and the one
+validator family of every config field.
 
-Generic over the dataclass tree (``RunCfg`` and whatever it nests): the field type hints drive the
-checks, each dataclass's own ``__post_init__`` does the value validation (lengths, signs, bounds).
+Generic over the dataclass tree (``RunCfg``, ``ExperimentCfg`` and whatever they nest):
+
+- **Declared ranges.** A field states its unit and physical range on its type,
+  ``object_mass: Annotated[float, Bounds(gt=0.0, le=20.0, unit="kg")] = 0.3``; a closed set is a
+  ``Literal``. :func:`check_fields` (the first line of every config ``__post_init__``) checks every
+  declared field: type, finiteness, range (element-wise for tuples), fixed tuple lengths, Literal
+  choices. Each ``__post_init__`` keeps only its cross-field checks. ``config show`` lists the same
+  declarations (:func:`describe`). The declarations and the validator live in
+  :mod:`wamhand_warp.config_fields` (re-exported here).
+- **Derived keys.** A dataclass may declare ``DERIVED_KEYS: ClassVar[dict[str, Derived]]``: keys of its
+  tree that another key sets (the case study sets ``scene.palm_yaw`` from
+  ``scenario.initial_object_yaw``). They are not user keys: setting one (TOML, ``--set``, Python) is
+  refused with one line naming the key to set instead, and they are neither written nor listed.
 
 - :func:`to_dict` / :func:`dumps_toml` / :func:`dump_toml`: plain TOML-able dict (tuples -> lists,
   nested dataclasses -> tables, ``None`` omitted when the field's default is ``None`` too, else
@@ -28,27 +40,34 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
+from wamhand_warp.config_fields import (  # noqa: F401  (re-exported: the config classes import them from here)
+    _MISSING,
+    Bounds,
+    Derived,
+    Pattern,
+    _default_of,
+    _derived_map,
+    _hints,
+    _init_fields,
+    _is_int_hint,
+    check_fields,
+    default_instance,
+    derived_keys,
+    derived_message,
+    field_bounds,
+    field_meta,
+    literal_choices,
+)
+
 T = TypeVar("T")
+
 
 #: How a ``None`` is written for a field whose default is not ``None`` (TOML has no null).
 NONE_STRING = "none"
 
-_MISSING = dataclasses.MISSING
 
 
 # --------------------------------------------------------------------------------------------- dump
-
-
-def _init_fields(cls_or_obj) -> list[dataclasses.Field]:
-    return [f for f in dataclasses.fields(cls_or_obj) if f.init]
-
-
-def _default_of(f: dataclasses.Field):
-    if f.default is not _MISSING:
-        return f.default
-    if f.default_factory is not _MISSING:  # type: ignore[misc]
-        return f.default_factory()  # type: ignore[misc]
-    return _MISSING
 
 
 def _plain(value, hint=Any):
@@ -101,17 +120,25 @@ def _element_hints(hint, n: int) -> list:
     return [Any] * n
 
 
-def to_dict(cfg) -> dict[str, Any]:
-    """Plain dict of a dataclass (nested dataclasses -> dicts, tuples -> lists, ``None`` omitted)."""
+def to_dict(cfg, _omit: frozenset[str] = frozenset()) -> dict[str, Any]:
+    """Plain dict of a dataclass (nested dataclasses -> dicts, tuples -> lists, ``None`` omitted; derived
+    keys, ``DERIVED_KEYS``, omitted: they are not user keys)."""
     if not (dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)):
         raise TypeError(f"to_dict: expected a dataclass instance, got {type(cfg).__name__}")
     hints = _hints(type(cfg))
+    omit = set(_omit) | set(_derived_map(type(cfg)))
     out: dict[str, Any] = {}
     for f in _init_fields(cfg):
+        if f.name in omit:
+            continue
         value = getattr(cfg, f.name)
         if value is None:
             if _default_of(f) is not None:
                 out[f.name] = NONE_STRING
+            continue
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            sub = frozenset(k.split(".", 1)[1] for k in omit if k.startswith(f.name + "."))
+            out[f.name] = to_dict(value, sub)
             continue
         out[f.name] = _plain(value, hints.get(f.name, Any))
     return out
@@ -206,18 +233,6 @@ def dump_toml(cfg, path: str | os.PathLike) -> Path:
 # --------------------------------------------------------------------------------------------- load
 
 
-_HINT_CACHE: dict[type, dict[str, Any]] = {}
-
-
-def _hints(cls) -> dict[str, Any]:
-    if cls not in _HINT_CACHE:
-        try:
-            _HINT_CACHE[cls] = typing.get_type_hints(cls)
-        except Exception:  # unresolvable forward references: fall back to no checks
-            _HINT_CACHE[cls] = {f.name: Any for f in dataclasses.fields(cls)}
-    return _HINT_CACHE[cls]
-
-
 def _type_name(hint) -> str:
     if hint is type(None):
         return "none"
@@ -257,7 +272,7 @@ def _coerce(value, hint, key: str):
     if origin is typing.Literal:
         if any(value == a and type(value) is type(a) for a in args):
             return value
-        raise ValueError(f"config key '{key}': expected one of {', '.join(map(repr, args))}, got {value!r}")
+        raise ValueError(f"{key}: expected one of {', '.join(map(repr, args))}, got {value!r}")
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         if dataclasses.is_dataclass(value) and isinstance(value, hint):
             return value
@@ -323,11 +338,14 @@ def _unknown_key(cls, key: str, path: str) -> ValueError:
     return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {_allowed(cls)}")
 
 
-def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
+def from_dict(cls: type[T], data: dict[str, Any], path: str = "", base=None) -> T:
     """Build ``cls`` from a plain dict, recursing into nested dataclass fields.
 
-    ``path`` is the dotted prefix used in error messages. Unknown keys, wrong types and the
-    dataclass's own ``__post_init__`` errors raise ``ValueError`` naming the dotted key.
+    Keys not given keep the value of ``base`` (default: the default instance ``cls()``), so a partial
+    nested table keeps its parent's defaults (``[controller.impedance] mass = ...`` keeps the
+    ControllerCfg's stiffness, not WristImpedanceCfg's). ``path`` is the dotted prefix used in error
+    messages. Unknown keys, wrong types, derived keys and the dataclass's own ``__post_init__``
+    errors raise ``ValueError`` naming the dotted key.
     """
     if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise TypeError(f"from_dict: expected a dataclass type, got {cls!r}")
@@ -335,12 +353,27 @@ def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
         raise ValueError(f"config key '{path or cls.__name__}': expected a table, got {data!r}")
     fields = {f.name: f for f in _init_fields(cls)}
     hints = _hints(cls)
+    prefix = f"{path}." if path else ""
+    for key, d in _derived_map(cls).items():
+        node = data
+        for part in key.split("."):
+            node = node.get(part, _MISSING) if isinstance(node, dict) else _MISSING
+        if node is not _MISSING:
+            raise ValueError(derived_message(prefix + key, d, prefix))
+    if base is None:
+        base = default_instance(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key not in fields:
             raise _unknown_key(cls, key, path)
         dotted = f"{path}.{key}" if path else key
-        kwargs[key] = _coerce(value, hints.get(key, Any), dotted)
+        hint = hints.get(key, Any)
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            kwargs[key] = from_dict(hint, value, dotted, base=getattr(base, key, None) if base is not None else None)
+        else:
+            kwargs[key] = _coerce(value, hint, dotted)
+    if base is not None:
+        kwargs = {**{n: getattr(base, n) for n in fields if n not in kwargs}, **kwargs}
     missing = [n for n, f in fields.items() if n not in kwargs and _default_of(f) is _MISSING]
     if missing:
         where = f" in '{path}'" if path else ""
@@ -409,6 +442,11 @@ def replace_path(cfg: T, dotted: str, value, _prefix: str = "") -> T:
     names = {f.name for f in _init_fields(cfg)}
     if head not in names:
         raise _unknown_key(type(cfg), head, _prefix)
+    prefix = f"{_prefix}." if _prefix else ""
+    derived = _derived_map(type(cfg))
+    for key_, d in derived.items():
+        if dotted == key_ or dotted.startswith(key_ + "."):
+            raise ValueError(derived_message(prefix + key_, d, prefix))
     key = f"{_prefix}.{head}" if _prefix else head
     if rest:
         new = replace_path(getattr(cfg, head), rest, value, key)
@@ -436,6 +474,15 @@ def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
 
 def field_docs(cls) -> dict[str, str]:
     """The docstring under each field of a dataclass (read from its source; '' where none)."""
+    if cls not in _DOC_CACHE:
+        _DOC_CACHE[cls] = _field_docs(cls)
+    return dict(_DOC_CACHE[cls])
+
+
+_DOC_CACHE: dict[type, dict[str, str]] = {}
+
+
+def _field_docs(cls) -> dict[str, str]:
     import ast
     import inspect
     import textwrap
@@ -462,25 +509,46 @@ _UNIT = re.compile(r"\[([^\]\[]{1,24})\]")
 _RANGE = re.compile(r"(?:(?:>=|<=|>|<|!=)\s*-?[0-9.]+(?:e-?[0-9]+)?(?:\s*(?:s|Hz|N|m|kg|rad))?|in \[[^\]]+\]|in \([^)]+\))")
 
 
-def describe(cls, prefix: str = "") -> list[dict[str, str]]:
-    """Every key of a config tree: ``{"key", "type", "default", "unit", "allowed", "doc"}`` per leaf field,
-    nested dataclasses flattened to dotted keys (unit and allowed range parsed from the field docstring;
-    ``Literal`` choices listed)."""
+def describe(cls, prefix: str = "", _default=_MISSING, _omit: frozenset[str] = frozenset()) -> list[dict[str, str]]:
+    """Every user key of a config tree: ``{"key", "type", "default", "unit", "allowed", "doc"}`` per leaf
+    field, nested dataclasses flattened to dotted keys. ``default`` is the value of the default
+    instance ``cls()`` (a nested table's default is its parent's, e.g. ControllerCfg's impedance gains,
+    not WristImpedanceCfg's), so it is what a default run uses. Unit and range come from the field's
+    :class:`Bounds` (else from its docstring), choices from its ``Literal``; derived keys
+    (``DERIVED_KEYS``) are left out (:func:`derived_keys` lists them)."""
     rows: list[dict[str, str]] = []
     docs = field_docs(cls)
     hints = _hints(cls)
+    bounds = field_bounds(cls)
+    inst = default_instance(cls) if _default is _MISSING else _default
+    omit = set(_omit) | set(_derived_map(cls))
     for f in _init_fields(cls):
+        if f.name in omit:
+            continue
         key = f"{prefix}{f.name}"
         hint = hints.get(f.name, Any)
-        default = _default_of(f)
+        default = getattr(inst, f.name) if inst is not None else _default_of(f)
         if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-            rows.extend(describe(hint, key + "."))
+            sub = frozenset(k.split(".", 1)[1] for k in omit if k.startswith(f.name + "."))
+            rows.extend(describe(hint, key + ".", default if default is not _MISSING else None, sub))
             continue
         doc = docs.get(f.name, "")
-        unit = next((u for u in _UNIT.findall(doc) if not u.replace(".", "").replace(",", "").strip(" -0123456789e")
-                     == "" or any(c.isalpha() for c in u)), "")  # fmt: skip
-        if typing.get_origin(hint) is typing.Literal:
-            allowed = " | ".join(map(str, typing.get_args(hint)))
+        b = bounds.get(f.name)
+        choices = literal_choices(hint)
+        if b is not None and b.unit:
+            unit = b.unit
+        else:
+            unit = next((u for u in _UNIT.findall(doc) if not u.replace(".", "").replace(",", "").strip(" -0123456789e")
+                         == "" or any(c.isalpha() for c in u)), "")  # fmt: skip
+        pattern = field_meta(cls, Pattern).get(f.name)
+        if choices is not None:
+            allowed = " | ".join(map(str, choices))
+        elif hint is bool:
+            allowed = "true | false"
+        elif pattern is not None:
+            allowed = pattern.text
+        elif b is not None:
+            allowed = b.allowed() or ("finite" if b.finite else "")
         else:
             allowed = "; ".join(m.strip().rstrip(".") for m in _RANGE.findall(doc))
         if default is _MISSING:

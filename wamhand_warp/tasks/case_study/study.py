@@ -26,7 +26,7 @@ from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
 from wamhand_warp.spatial import quat_error_vector as _quat_error_vec
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
-from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, Keep, case_study_controller
 from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator
 from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonArm, PersonPush
 
@@ -67,11 +67,7 @@ class CaseStudy:
                 ini_k = initial_configuration(dataclasses.replace(scene, palm_yaw=float(rnd["initial_object_yaw"][k])))
                 arm_q0[k], object0[k] = ini_k.arm_q, ini_k.object_pose
             self.engine.reset(arm_q=arm_q0, object_pose=object0)
-        ctl_cfg = dataclasses.replace(
-            cfg.controller,
-            grasp=dataclasses.replace(cfg.controller.grasp, desired_normal_forces=tuple(cfg.scenario.desired_normal_forces)),
-            impedance=dataclasses.replace(cfg.controller.impedance, selection=tuple(cfg.scenario.wrist_selection)),
-        )
+        ctl_cfg = case_study_controller(cfg)  # the keys ExperimentCfg.DERIVED_KEYS declares
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
         closing = cfg.scenario.closing
         self.controller = ArmHandController(
@@ -288,7 +284,7 @@ class CaseStudy:
                        inputs=self.input_stages(), events=self.events(), recorders=recorders,
                        after_control=self.after_control_hooks())  # fmt: skip
 
-    def run(self, progress=None, should_stop=None, sink=None, keep: str | None = None) -> dict:
+    def run(self, progress=None, should_stop=None, sink=None, keep: Keep | None = None) -> dict:
         """Run the case study; return ``{"record", "summary", "phases"}`` (``summary["interrupted"]``
         is True when Ctrl-C or ``should_stop`` ended it early: what was simulated is kept). ``sink``:
         called with every recorded block as it is made (streaming the time series to disk).
