@@ -75,7 +75,7 @@ def source_digest(modules: Iterable[str]) -> str:
 
 def key(kind: str, parts: Iterable[str], modules: Iterable[str]) -> str:
     """The entry key of a product of ``kind`` from the text ``parts`` and the source of ``modules``."""
-    from wamhand_warp import __version__
+    from wamhand_warp.version import __version__
 
     h = hashlib.sha256()
     for item in (f"format={FORMAT}", kind, f"wamhand_warp={__version__}", *_versions(), source_digest(modules), *parts):

@@ -250,17 +250,6 @@ def excursion_shape(profile: PushProfile, t) -> tuple[np.ndarray, np.ndarray, np
             engaged)  # fmt: skip
 
 
-def planned_handle(cfg: ScenarioCfg, t, start_pose) -> tuple[np.ndarray, np.ndarray]:
-    """Planned handle point position and velocity [m, m/s], world, on the desired object motion
-    (:func:`~wamhand_warp.tasks.case_study.scenario.object_desired_pose`): p + R h, v + omega x R h.
-    Shapes as ``object_desired_pose`` (t (T, 1) with start_pose (W, 7) gives (T, W, 3))."""
-    from wamhand_warp.tasks.case_study.scenario import object_desired_pose
-
-    d = object_desired_pose(cfg, t, start_pose)
-    r = np.einsum("...ij,j->...i", quat_to_matrix(d.quaternion), np.asarray(cfg.handle_point, dtype=np.float64))
-    return d.position + r, d.linear_velocity + np.cross(d.angular_velocity, r)
-
-
 def arm_wrench(shape, rate, engaged, handle_d, handle_vd, object_pose, object_twist, palm_pose, object_in_palm,
                handle_point, release_distance: float, stiffness, damping, excursion, grab, grab_id):  # fmt: skip
     """NumPy reference of one step of :func:`wamhand_warp.kernels.person.person_arm_kernel`, all worlds.

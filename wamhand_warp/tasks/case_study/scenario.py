@@ -323,6 +323,16 @@ def object_desired_pose(cfg: ScenarioCfg, t, start_pose) -> DesiredPose:
     )
 
 
+
+def planned_handle(cfg: ScenarioCfg, t, start_pose) -> tuple[np.ndarray, np.ndarray]:
+    """Planned handle point position and velocity [m, m/s], world, on the desired object motion
+    (:func:`object_desired_pose`; where the person's hand grabs it): p + R h, v + omega x R h.
+    Shapes as ``object_desired_pose`` (t (T, 1) with start_pose (W, 7) gives (T, W, 3))."""
+    d = object_desired_pose(cfg, t, start_pose)
+    r = np.einsum("...ij,j->...i", quat_to_matrix(d.quaternion), np.asarray(cfg.handle_point, dtype=np.float64))
+    return d.position + r, d.linear_velocity + np.cross(d.angular_velocity, r)
+
+
 def case_study_start_rotation(yaw: float) -> np.ndarray:
     """Object rotation at t = 0 in the scene's convention (object frame = palm frame: z down) [3x3]."""
     c, s = math.cos(yaw), math.sin(yaw)

@@ -156,6 +156,7 @@ class PersonArm:
 
     def begin_block(self, k0: int, times: np.ndarray) -> None:
         from wamhand_warp.tasks.case_study import person as pm
+        from wamhand_warp.tasks.case_study import scenario as sc
 
         n, w = len(times), self.case.world_count
         shape, rate, engaged = pm.excursion_shape(self.case.pushes, times[:, None])
@@ -166,7 +167,7 @@ class PersonArm:
                 self._engaged.zero_()
             return
         pad = lambda x: np.concatenate([x, np.zeros((self._n - n, *x.shape[1:]), x.dtype)]).astype(x.dtype)
-        hd, hvd = pm.planned_handle(self.case.cfg.scenario, times[:, None], self.case._object_start)
+        hd, hvd = sc.planned_handle(self.case.cfg.scenario, times[:, None], self.case._object_start)
         self._shape.assign(pad(shape.astype(np.float32)))
         self._rate.assign(pad(rate.astype(np.float32)))
         self._engaged.assign(pad(engaged.reshape(n, w).astype(np.int32)))
