@@ -17,9 +17,10 @@ The joint servos (:class:`~wamhand_warp.devices.servos.JointServos`) are a stage
 reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the push wrench ``(world_count,
 6)`` through pointers bound once (:meth:`bind_inputs`).
 
-The library is compiled at first use with the system C compiler against the mujoco wheel's headers
-and ``libmujoco`` and cached under ``$WAMHAND_CACHE`` (default ``~/.cache/wamhand_warp``), keyed by
-the source and mujoco version.
+The library is loaded and checked by :mod:`wamhand_warp.engines.mjbatch` (the extension built at
+install time, else a first-use compile in a source tree). Without it,
+:func:`wamhand_warp.engines.newton.make_engine` selects the C-free fallback
+:mod:`wamhand_warp.engines.mujoco_py` with one warning line.
 """
 
 from __future__ import annotations
@@ -27,13 +28,7 @@ from __future__ import annotations
 import copy
 import ctypes
 import dataclasses
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import warp as wp
@@ -42,97 +37,13 @@ from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
-_ABI = 3
 _FLAG_PUSH = 1
+#: Longest wait for the pool in one physics step [s] ($WAMHAND_STEP_TIMEOUT); a step takes milliseconds.
+STEP_TIMEOUT_S = 300.0
+from wamhand_warp.engines.mjbatch import STEP_ERRORS as _STEP_ERRORS  # noqa: E402
+from wamhand_warp.engines.mjbatch import IO as _IO  # noqa: E402
+from wamhand_warp.engines.mjbatch import NativeBuildError, native_available, native_library  # noqa: E402,F401
 from wamhand_warp.engines.newton import WORLD_PARAMS  # noqa: E402  (one list for both engines)
-
-
-# ----------------------------------------------------------------------------------------------
-# native library
-# ----------------------------------------------------------------------------------------------
-
-
-class NativeBuildError(RuntimeError):
-    """The native stepping library could not be compiled (no C compiler, or no mujoco headers)."""
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("WAMHAND_CACHE", Path.home() / ".cache" / "wamhand_warp"))
-
-
-_LIB = None
-
-
-def native_library() -> ctypes.CDLL:
-    """The compiled ``mjbatch`` library (compiled once per source + mujoco version, then cached)."""
-    global _LIB
-    if _LIB is not None:
-        return _LIB
-    import mujoco
-
-    src = resources.files("wamhand_warp").joinpath("engines/native/mjbatch.c").read_bytes()
-    mj_dir = Path(mujoco.__file__).parent
-    libs = sorted(mj_dir.glob("libmujoco.so*")) or sorted(mj_dir.glob("libmujoco*.dylib"))
-    if not libs or not (mj_dir / "include" / "mujoco" / "mujoco.h").exists():
-        raise NativeBuildError(f"mujoco {mujoco.__version__}: no libmujoco / headers in {mj_dir}")
-    key = hashlib.sha256(src + mujoco.__version__.encode() + str(libs[0]).encode()).hexdigest()[:16]
-    out = _cache_dir() / f"mjbatch-{key}.so"
-    if not out.exists():
-        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-        if cc is None:
-            raise NativeBuildError("no C compiler (cc, gcc or clang) on PATH: install one or use --solver mujoco_warp")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            c_file = Path(tmp) / "mjbatch.c"
-            c_file.write_bytes(src)
-            tmp_out = Path(tmp) / out.name
-            cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", f"-I{mj_dir / 'include'}", str(c_file),
-                   str(libs[0]), f"-Wl,-rpath,{mj_dir}", "-lpthread", "-lm", "-o", str(tmp_out)]  # fmt: skip
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise NativeBuildError(f"compiling mjbatch.c failed: {res.stderr.strip().splitlines()[-1:]}")
-            # atomic: parallel sweep workers may compile at the same time
-            fd, tmp_final = tempfile.mkstemp(dir=out.parent, suffix=".so")
-            os.close(fd)
-            shutil.copyfile(tmp_out, tmp_final)
-            os.replace(tmp_final, out)
-    lib = ctypes.CDLL(str(out))
-    lib.wh_abi.restype = ctypes.c_int
-    if lib.wh_abi() != _ABI:
-        raise NativeBuildError(f"mjbatch ABI {lib.wh_abi()}, expected {_ABI}")
-    lib.wh_create.restype = ctypes.c_void_p
-    lib.wh_create.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
-    lib.wh_set_io.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    lib.wh_step.restype = ctypes.c_int
-    lib.wh_step.argtypes = [ctypes.c_void_p, ctypes.c_int]
-    lib.wh_refresh.argtypes = [ctypes.c_void_p]
-    lib.wh_destroy.argtypes = [ctypes.c_void_p]
-    lib.wh_export_bodies.argtypes = [ctypes.c_void_p]
-    lib.wh_gather.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    _LIB = lib
-    return lib
-
-
-_P = ctypes.c_void_p
-
-
-class _IO(ctypes.Structure):
-    """Mirror of ``wh_io`` in mjbatch.c (same field order)."""
-
-    _fields_ = [
-        ("arm_qpos", ctypes.c_int * 7), ("arm_dof", ctypes.c_int * 7),
-        ("hand_qpos", ctypes.c_int * 8), ("hand_dof", ctypes.c_int * 8),
-        ("obj_qpos", ctypes.c_int), ("obj_dof", ctypes.c_int),
-        ("palm_body", ctypes.c_int), ("obj_body", ctypes.c_int),
-        ("pad_body", ctypes.c_int * 4),
-        ("body_count", ctypes.c_int), ("bodies", _P), ("geom_role", _P), ("max_contacts", ctypes.c_int),
-        ("tau", _P), ("push", _P),
-        ("time", _P), ("arm_q", _P), ("arm_qd", _P), ("hand_q", _P), ("hand_qd", _P),
-        ("contact_count", _P), ("contact_pad", _P), ("contact_point", _P), ("contact_normal", _P),
-        ("contact_force_n", _P), ("contact_force_t", _P), ("pad_pose", _P), ("wrist_wrench", _P),
-        ("sensor_pose", _P), ("palm_pose", _P), ("object_pose", _P), ("object_twist", _P), ("env_force", _P),
-        ("body_pose", _P), ("status", _P),
-    ]  # fmt: skip
 
 
 def default_thread_count() -> int:
@@ -200,14 +111,53 @@ class MujocoBatchEngine:
         self._geom_ids = None
         self.steps = 0
         self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
-        self._lib = native_library()
         self._bodies = np.ascontiguousarray(layout["bodies"], dtype=np.int32)
         self._roles = np.ascontiguousarray(layout["geom_role"], dtype=np.int32)
-        self._model_ptrs = (ctypes.c_void_p * w)(*[m._address for m in self.models])
-        self._data_ptrs = (ctypes.c_void_p * w)(*[d._address for d in self.datas])
-        self._handle = self._lib.wh_create(w, self._model_ptrs, self._data_ptrs, self.thread_count)
+        self._start_backend()
         self.bind_inputs(self.tau, self.object_wrench)
         self.reset()
+
+    # ------------------------------------------------------------------------------------------
+    # backend: the native pool (the fallback engine overrides these five)
+    def _start_backend(self) -> None:
+        w = self.world_count
+        self._lib = native_library()
+        self._model_ptrs = (ctypes.c_void_p * w)(*[m._address for m in self.models])
+        self._data_ptrs = (ctypes.c_void_p * w)(*[d._address for d in self.datas])
+        err = ctypes.c_int(0)
+        self._handle = self._lib.wh_create(w, self._model_ptrs, self._data_ptrs, self.thread_count, ctypes.byref(err))
+        if not self._handle:
+            raise MemoryError(f"mujoco_c: cannot create the batch of {w} worlds: {os.strerror(err.value)}")
+        started = self._lib.wh_thread_count(self._handle)
+        if started < self.thread_count:
+            import warnings
+
+            warnings.warn(f"mujoco_c: started {started} of {self.thread_count} physics threads "
+                          f"({os.strerror(err.value)}); the results do not depend on it", RuntimeWarning, stacklevel=2)  # fmt: skip
+            self.thread_count = started
+        timeout = float(os.environ.get("WAMHAND_STEP_TIMEOUT", STEP_TIMEOUT_S))
+        self._lib.wh_set_timeout(self._handle, timeout)
+
+    def _bind_backend(self) -> None:
+        self._io = self._make_io()
+        self._lib.wh_set_io(self._handle, ctypes.byref(self._io))
+
+    def _refresh(self) -> None:
+        self._lib.wh_refresh(self._handle)
+
+    def _export_bodies(self) -> None:
+        self._lib.wh_export_bodies(self._handle)
+
+    def _step_backend(self, flags: int) -> int:
+        bad = self._lib.wh_step(self._handle, flags)
+        if bad < 0:
+            raise RuntimeError(f"mujoco_c: step {self.steps} failed: {_STEP_ERRORS.get(bad, f'error {bad}')}")
+        return bad
+
+    def _stop_backend(self) -> None:
+        if getattr(self, "_handle", None):
+            self._lib.wh_destroy(self._handle)
+            self._handle = None
 
     # ------------------------------------------------------------------------------------------
     def bind_inputs(self, tau: wp.array, push: wp.array | None = None) -> None:
@@ -223,8 +173,7 @@ class MujocoBatchEngine:
         self.tau = tau
         if push is not None:
             self.object_wrench = push
-        self._io = self._make_io()
-        self._lib.wh_set_io(self._handle, ctypes.byref(self._io))
+        self._bind_backend()
 
     def _make_io(self) -> _IO:
         lay, s = self._layout, self.signals
@@ -251,9 +200,7 @@ class MujocoBatchEngine:
 
     def close(self) -> None:
         """Stop the thread pool (also on garbage collection)."""
-        if getattr(self, "_handle", None):
-            self._lib.wh_destroy(self._handle)
-            self._handle = None
+        self._stop_backend()
 
     def __del__(self):  # pragma: no cover - interpreter shutdown order
         try:
@@ -291,15 +238,15 @@ class MujocoBatchEngine:
         self.object_wrench.zero_()
         self._push_active = False
         self.steps = 0
-        self._lib.wh_refresh(self._handle)
+        self._refresh()
 
     def export_body_poses(self) -> None:
         """Write the current body poses of every world into :attr:`body_pose` (world_count, B) transforms."""
-        self._lib.wh_export_bodies(self._handle)
+        self._export_bodies()
 
     def body_poses(self) -> np.ndarray:
         """World poses (world_count, B, 7) [p, q xyzw] of the bodies in :attr:`body_names` (host copy)."""
-        self._lib.wh_export_bodies(self._handle)
+        self._export_bodies()
         return self.body_pose.numpy().reshape(self.world_count, -1, 7).copy()
 
     # ------------------------------------------------------------------------------------------
@@ -343,7 +290,7 @@ class MujocoBatchEngine:
             # derived constants (subtree masses, inverse weights) of the changed model; mj_setConst
             # overwrites the state of the data it is given, so it works on a scratch copy
             mj.mj_setConst(m, mj.MjData(m))
-        self._lib.wh_refresh(self._handle)
+        self._refresh()
 
     def get_world_param(self, name: str) -> np.ndarray:
         """(world_count,) current values of a per-world physical parameter."""
@@ -368,7 +315,7 @@ class MujocoBatchEngine:
         the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
         flags = _FLAG_PUSH if self._push_active else 0
         self.steps += 1
-        return self._lib.wh_step(self._handle, flags)
+        return self._step_backend(flags)
 
 
 def _layout(one, m) -> dict:

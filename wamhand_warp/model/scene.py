@@ -20,8 +20,8 @@ from wamhand_warp.model import grasp_geometry
 
 from wamhand_warp.model import robot
 
-SOLVERS = ("auto", "mujoco_c", "mujoco_warp", "mujoco_cpu")
-Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
+SOLVERS = ("auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu")
+Solver = Literal["auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -117,8 +117,10 @@ class SimCfg:
     device: str = "cpu"
     """Warp device: "cpu" or "cuda[:N]"."""
     solver: Solver = "auto"
-    """Engine: "auto" ("mujoco_c" on the CPU, "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo
-    model, one copy per world, stepped by MuJoCo C over all cores (any world count); "mujoco_warp":
+    """Engine: "auto" ("mujoco_c" on the CPU, or "mujoco_py" where its native library is missing;
+    "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo model, one copy per world, stepped by
+    MuJoCo C over all cores (any world count); "mujoco_py": the same worlds through the mujoco Python
+    bindings on one core (the C-free fallback, no compiler needed); "mujoco_warp":
     Newton's SolverMuJoCo on mujoco_warp (the CUDA path, and a cross-check on the CPU); "mujoco_cpu":
     Newton's own single-world MuJoCo C path through ``SolverMuJoCo.step`` (a cross-check)."""
     dt: float = 0.001
@@ -140,8 +142,8 @@ class SimCfg:
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
-        if self.solver == "mujoco_c" and self.device != "cpu":
-            raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={self.device!r} (use mujoco_warp)")
+        if self.solver in ("mujoco_c", "mujoco_py") and self.device != "cpu":
+            raise ValueError(f"solver: {self.solver!r} runs on the CPU, got device={self.device!r} (use mujoco_warp)")
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not 0 <= self.threads <= 1024:
             raise ValueError(f"threads: expected an integer 0..1024 (0: all cores), got {self.threads!r}")
         if not (isinstance(self.dt, (int, float)) and 0.0 < self.dt <= 0.005):
@@ -153,7 +155,11 @@ class SimCfg:
         """The concrete solver "auto" stands for, given world count and device."""
         if self.solver != "auto":
             return self.solver
-        return "mujoco_c" if self.device == "cpu" else "mujoco_warp"
+        if self.device != "cpu":
+            return "mujoco_warp"
+        from wamhand_warp.engines.mjbatch import native_available
+
+        return "mujoco_c" if native_available() else "mujoco_py"
 
 
 @dataclass(frozen=True)

@@ -157,10 +157,11 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
 
     from wamhand_warp.control.clik import arm_kinematics
     from wamhand_warp.control.hand_model import compute_hand_model
-    from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
+    from wamhand_warp.engines.newton import make_engine
     from wamhand_warp.model.scene import SceneCfg, SimCfg
 
-    eng = MujocoBatchEngine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu", solver="mujoco_c"))
+    # the CPU engine "auto" selects: mujoco_c, or its C-free fallback mujoco_py (both keep eng.datas)
+    eng = make_engine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu"))
     s, dt, data = eng.signals, eng.dt, eng.datas[0]
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)

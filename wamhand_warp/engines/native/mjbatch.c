@@ -12,15 +12,27 @@
  * and writes the engine seam (wamhand_warp/engines/signals.py) straight into the float32 Warp arrays whose
  * pointers the io struct holds. Nothing here is a Python object; the caller keeps the buffers alive.
  *
- * Compiled at first use by wamhand_warp/engines/mujoco_c.py against the mujoco wheel's headers and
- * libmujoco, cached by source hash.
+ * Built at install time as the package extension wamhand_warp.engines._mjbatch (setup.py, against the
+ * headers and libmujoco of the pinned mujoco wheel); in a source tree without that build,
+ * wamhand_warp/engines/mujoco_c.py compiles it at first use (cached by source hash). It is a plain C
+ * library loaded with ctypes: no Python API.
+ *
+ * Failures are error codes, never hangs: wh_create returns NULL (and an errno) when an allocation
+ * fails and keeps the threads it could start when pthread_create fails; wh_step returns a negative
+ * code when no io is bound or the pool's threads do not finish within the step timeout (the batch is
+ * then unusable). wh_io_layout exports sizeof / offsetof of the io struct so that the ctypes mirror
+ * is checked field by field at load.
  */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <math.h>
 #include <pthread.h>
+#include <stddef.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include <mujoco/mujoco.h>
 
@@ -38,7 +50,9 @@
 
 #define WH_MAX_THREADS 64
 #define WH_PADS 4
-#define WH_ABI 3
+#define WH_ABI 4
+
+enum { WH_ERR_NOIO = -1, WH_ERR_TIMEOUT = -2, WH_ERR_BROKEN = -3 };
 
 enum { ROLE_PAD_F1 = 0, ROLE_PAD_PALM = 3, ROLE_HAND = 4, ROLE_OBJECT = 5, ROLE_ENV = 6 };
 
@@ -97,8 +111,15 @@ typedef struct wh_batch {
   long generation;
   int busy;
   int quit;
+  int broken;       /* a step timed out: the pool's state is unknown, every later step fails */
+  double timeout_s; /* longest wait for the pool in one step */
   atomic_int next;
 } wh_batch;
+
+/* Test hooks (tests/engines/test_native.py): 1 = pthread_create fails for every pool thread,
+ * 2 = pool threads stall at the start of a step until the mode is cleared. */
+static atomic_int wh_fault = 0;
+void wh_test_fault(int mode) { atomic_store(&wh_fault, mode); }
 
 static void pose7(float* out, const mjtNum* pos, const mjtNum* quat) {
   out[0] = (float)pos[0];
@@ -290,6 +311,10 @@ static void* worker(void* arg) {
     }
     seen = b->generation;
     pthread_mutex_unlock(&b->mu);
+    while (atomic_load(&wh_fault) == 2) {
+      struct timespec ts = {0, 5000000};
+      nanosleep(&ts, NULL);
+    }
     run_share(b);
     pthread_mutex_lock(&b->mu);
     if (--b->busy == 0) pthread_cond_signal(&b->done_cv);
@@ -299,30 +324,117 @@ static void* worker(void* arg) {
 
 int wh_abi(void) { return WH_ABI; }
 
-wh_batch* wh_create(int n, mjModel** models, mjData** datas, int nthread) {
+/* mjVERSION_HEADER of the headers this library was compiled with (mujoco.mj_version() must equal it). */
+int wh_mujoco_header_version(void) { return mjVERSION_HEADER; }
+
+/* sizeof(wh_io) then the offset of every field, in declaration order; returns how many were
+ * written (at most cap). The ctypes mirror in mujoco_c.py is compared with this at load. */
+#define WH_IO_FIELDS(X)                                                                              \
+  X(arm_qpos) X(arm_dof) X(hand_qpos) X(hand_dof) X(obj_qpos) X(obj_dof) X(palm_body) X(obj_body)    \
+  X(pad_body) X(body_count) X(bodies) X(geom_role) X(max_contacts) X(tau) X(push) X(time) X(arm_q)   \
+  X(arm_qd) X(hand_q) X(hand_qd) X(contact_count) X(contact_pad) X(contact_point) X(contact_normal)  \
+  X(contact_force_n) X(contact_force_t) X(pad_pose) X(wrist_wrench) X(sensor_pose) X(palm_pose)      \
+  X(object_pose) X(object_twist) X(env_force) X(body_pose) X(status)
+int wh_io_layout(long long* out, int cap) {
+  long long all[64];
+  int k = 0;
+  all[k++] = (long long)sizeof(wh_io);
+#define WH_OFF(f) all[k++] = (long long)offsetof(wh_io, f);
+  WH_IO_FIELDS(WH_OFF)
+#undef WH_OFF
+  int n = k < cap ? k : cap;
+  for (int i = 0; i < n; i++) out[i] = all[i];
+  return n;
+}
+
+static void free_batch(wh_batch* b) {
+  free(b->m);
+  free(b->d);
+  free(b);
+}
+
+/* A batch of n worlds stepped by nthread threads (the caller's included). Returns NULL with *err an
+ * errno when memory or the pool's locks cannot be had; when pthread_create fails the pool keeps the
+ * threads that started (wh_thread_count) and *err is that failure's code (0 otherwise). */
+wh_batch* wh_create(int n, mjModel** models, mjData** datas, int nthread, int* err) {
+  int dummy;
+  if (!err) err = &dummy;
+  *err = 0;
+  if (n < 1 || !models || !datas) {
+    *err = EINVAL;
+    return NULL;
+  }
   wh_batch* b = (wh_batch*)calloc(1, sizeof(wh_batch));
-  if (!b) return NULL;
+  if (!b) {
+    *err = ENOMEM;
+    return NULL;
+  }
   b->n = n;
-  b->m = (mjModel**)malloc(sizeof(mjModel*) * n);
-  b->d = (mjData**)malloc(sizeof(mjData*) * n);
-  memcpy(b->m, models, sizeof(mjModel*) * n);
-  memcpy(b->d, datas, sizeof(mjData*) * n);
+  b->timeout_s = 300.0;
+  b->m = (mjModel**)malloc(sizeof(mjModel*) * (size_t)n);
+  b->d = (mjData**)malloc(sizeof(mjData*) * (size_t)n);
+  if (!b->m || !b->d) {
+    free_batch(b);
+    *err = ENOMEM;
+    return NULL;
+  }
+  memcpy(b->m, models, sizeof(mjModel*) * (size_t)n);
+  memcpy(b->d, datas, sizeof(mjData*) * (size_t)n);
   if (nthread > n) nthread = n;
   if (nthread > WH_MAX_THREADS) nthread = WH_MAX_THREADS;
   if (nthread < 1) nthread = 1;
-  b->nthread = nthread;
-  pthread_mutex_init(&b->mu, NULL);
-  pthread_cond_init(&b->start_cv, NULL);
-  pthread_cond_init(&b->done_cv, NULL);
+  int rc = pthread_mutex_init(&b->mu, NULL);
+  if (rc == 0 && (rc = pthread_cond_init(&b->start_cv, NULL)) != 0) pthread_mutex_destroy(&b->mu);
+  if (rc == 0 && (rc = pthread_cond_init(&b->done_cv, NULL)) != 0) {
+    pthread_cond_destroy(&b->start_cv);
+    pthread_mutex_destroy(&b->mu);
+  }
+  if (rc != 0) {
+    free_batch(b);
+    *err = rc;
+    return NULL;
+  }
   /* the calling thread is worker 0 */
-  for (int t = 1; t < nthread; t++) pthread_create(&b->threads[t], NULL, worker, b);
+  b->nthread = 1;
+  for (int t = 1; t < nthread; t++) {
+    rc = atomic_load(&wh_fault) == 1 ? EAGAIN : pthread_create(&b->threads[t], NULL, worker, b);
+    if (rc != 0) {
+      *err = rc;
+      break;
+    }
+    b->nthread = t + 1;
+  }
   return b;
+}
+
+int wh_thread_count(const wh_batch* b) { return b ? b->nthread : 0; }
+
+/* Longest wait for the pool in one wh_step [s] (> 0). */
+void wh_set_timeout(wh_batch* b, double seconds) {
+  if (b && seconds > 0.0) b->timeout_s = seconds;
 }
 
 void wh_set_io(wh_batch* b, const wh_io* io) { b->io = io; }
 
-/* Step every world once. Returns the number of worlds flagged diverged. */
+static struct timespec deadline_after(double seconds) {
+  struct timespec ts;
+  clock_gettime(CLOCK_REALTIME, &ts);
+  double whole = floor(seconds);
+  ts.tv_sec += (time_t)whole;
+  ts.tv_nsec += (long)((seconds - whole) * 1e9);
+  if (ts.tv_nsec >= 1000000000L) {
+    ts.tv_sec += 1;
+    ts.tv_nsec -= 1000000000L;
+  }
+  return ts;
+}
+
+/* Step every world once. Returns the number of worlds flagged diverged, or WH_ERR_NOIO (no io
+ * bound), WH_ERR_TIMEOUT (the pool did not finish within the timeout: the batch is broken from then
+ * on), WH_ERR_BROKEN (a step of this batch timed out before). */
 int wh_step(wh_batch* b, int flags) {
+  if (!b || !b->io) return WH_ERR_NOIO;
+  if (b->broken) return WH_ERR_BROKEN;
   b->flags = flags;
   atomic_store(&b->next, 0);
   if (b->nthread > 1) {
@@ -332,9 +444,14 @@ int wh_step(wh_batch* b, int flags) {
     pthread_cond_broadcast(&b->start_cv);
     pthread_mutex_unlock(&b->mu);
     run_share(b);
+    struct timespec until = deadline_after(b->timeout_s);
     pthread_mutex_lock(&b->mu);
-    while (b->busy > 0) pthread_cond_wait(&b->done_cv, &b->mu);
+    int rc = 0;
+    while (b->busy > 0 && rc != ETIMEDOUT) rc = pthread_cond_timedwait(&b->done_cv, &b->mu, &until);
+    int late = b->busy > 0;
+    if (late) b->broken = 1;
     pthread_mutex_unlock(&b->mu);
+    if (late) return WH_ERR_TIMEOUT;
   } else {
     run_share(b);
   }
@@ -346,6 +463,7 @@ int wh_step(wh_batch* b, int flags) {
 /* Forward kinematics and export of every world without stepping (after a reset). */
 void wh_refresh(wh_batch* b) {
   const wh_io* io = b->io;
+  if (!io || b->broken) return;
   WH_FP_BEGIN
   for (int w = 0; w < b->n; w++) {
     mj_forward(b->m[w], b->d[w]);
@@ -359,6 +477,7 @@ void wh_refresh(wh_batch* b) {
 
 /* Body poses of every world from the current kinematics (for recording). */
 void wh_export_bodies(wh_batch* b) {
+  if (!b->io || b->broken) return;
   for (int w = 0; w < b->n; w++) export_bodies(b->io, w, b->d[w]);
 }
 
@@ -367,14 +486,24 @@ void wh_destroy(wh_batch* b) {
   pthread_mutex_lock(&b->mu);
   b->quit = 1;
   pthread_cond_broadcast(&b->start_cv);
+  /* a broken batch: give the late threads one more timeout to finish; if they do not, leave them
+   * (detached) with the batch's memory rather than wait forever */
+  int rc = 0;
+  if (b->broken) {
+    struct timespec until = deadline_after(b->timeout_s);
+    while (b->busy > 0 && rc != ETIMEDOUT) rc = pthread_cond_timedwait(&b->done_cv, &b->mu, &until);
+  }
+  int stuck = b->busy > 0 && b->broken;
   pthread_mutex_unlock(&b->mu);
+  if (stuck) {
+    for (int t = 1; t < b->nthread; t++) pthread_detach(b->threads[t]);
+    return;
+  }
   for (int t = 1; t < b->nthread; t++) pthread_join(b->threads[t], NULL);
   pthread_mutex_destroy(&b->mu);
   pthread_cond_destroy(&b->start_cv);
   pthread_cond_destroy(&b->done_cv);
-  free(b->m);
-  free(b->d);
-  free(b);
+  free_batch(b);
 }
 
 /* Copy n (pointer, size) pieces back to back into dst: one record row of a recorder. */
