@@ -30,7 +30,7 @@ def run(
     device: str | None = typer.Option(None, "--device", help=_h('Warp device: "cpu" or "cuda:0".')),
     world_count: int | None = typer.Option(None, "--world-count", help=_h("N copies (randomized if scenario.randomize).")),
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
-    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
+    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, or its C-free fallback mujoco_py where the native library is missing; mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
     strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held in every world (for scripts).")),
 ) -> None:

@@ -57,7 +57,7 @@ def sweep(
     set_: list[str] = typer.Option([], "--set", help=_h("Override of the base configuration, kept in the spec (repeatable).")),
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time per variant [s] (kept in the spec).")),
     jobs: int = typer.Option(1, "--jobs", help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core).")),
-    ray: str | None = typer.Option(None, "--ray", help=_h("Run the chunks as Ray tasks: auto (a running cluster), local, or an address (ray://host:10001). Needs .[ray].")),
+    ray: str | None = typer.Option(None, "--ray", help=_h("Run the chunks as Ray tasks: local (a Ray instance on this machine), auto (the cluster of `ray start` on this machine), HOST:PORT (the head of `ray start --head`) or ray://HOST:10001 (Ray client). Needs .[ray].")),
     alone: bool = typer.Option(False, "--alone", help=_h("With replay: run the variant as a batch of one world instead of rerunning its chunk.")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("With replay: write recording.rrd when the scene was recorded.")),
 ) -> None:
@@ -126,6 +126,8 @@ def sweep(
         from wamhand_warp.sweep.executors import make_executor
 
         executor = make_executor(jobs, ray)
+        if ray is not None:
+            executor.connect()  # a bad or unreachable address: one line, before the folder is made
         if resume is None:
             out_dir = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
     except ValueError as exc:

@@ -30,3 +30,38 @@ class DieOnce:
             open(self.marker, "w").close()
             os._exit(9)
         return metrics(chunk)
+
+
+class BothWorkers:
+    """Note the worker's pid in ``folder`` and wait (up to ``wait_s``) until two workers have run a
+    chunk, so that a two-worker executor must use both; then behave like :func:`metrics`."""
+
+    def __init__(self, folder, wait_s=60.0):
+        self.folder = str(folder)
+        self.wait_s = wait_s
+
+    def __call__(self, chunk):
+        import time
+
+        os.makedirs(self.folder, exist_ok=True)
+        open(os.path.join(self.folder, str(os.getpid())), "w").close()
+        t0 = time.monotonic()
+        while len(os.listdir(self.folder)) < 2 and time.monotonic() - t0 < self.wait_s:
+            time.sleep(0.05)
+        return metrics(chunk)
+
+
+class KilledOnce:
+    """SIGKILL the worker in the middle of chunk 1 the first time it runs (marker file), then behave."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __call__(self, chunk):
+        import signal
+
+        out = metrics(chunk[:1])  # part of the chunk done
+        if chunk[0]["id"] == 4 and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return out + metrics(chunk[1:])

@@ -136,32 +136,83 @@ def test_a_dead_worker_process_is_retried(tmp_path):
     assert [r["id"] for r in rows] == list(range(12))
 
 
-def test_ray_table_equals_the_single_process_one(tmp_path):
-    """Run the chunks as Ray tasks on a local Ray (2 CPUs): the table equals the serial one; a task
-    whose worker died is retried."""
+def test_ray_local_uses_both_workers_retries_a_killed_one_and_equals_serial(tmp_path):
+    """``--ray local`` with two CPUs (a Ray instance on this machine only): the chunks run on both
+    workers, the table equals the serial one, a worker SIGKILLed mid-chunk is retried (same table),
+    and a chunk that raises names its variants."""
     ray = pytest.importorskip("ray")
     from ray import cloudpickle
 
     from wamhand_warp.sweep.executors import RayExecutor
 
     cloudpickle.register_pickle_by_value(_fake_chunks)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ex = RayExecutor("local", num_cpus=2, max_retries=2)
     try:
+        ex.connect()
+        assert ray.cluster_resources().get("CPU") == 2
         sweep.run_sweep(_spec(), tmp_path / "serial", _fake_chunks.metrics, chunk_size=4)
-        sweep.run_sweep(_spec(), tmp_path / "ray", _fake_chunks.metrics, chunk_size=4, executor=RayExecutor("auto"))
+        pids = tmp_path / "pids"
+        sweep.run_sweep(_spec(), tmp_path / "ray", _fake_chunks.BothWorkers(pids), chunk_size=4, executor=ex)
+        assert len(list(pids.iterdir())) == 2  # two worker processes ran chunks
         assert _table(tmp_path / "ray").equals(_table(tmp_path / "serial"))
-        marker = tmp_path / "died"
-        sweep.run_sweep(_spec(), tmp_path / "ray2", _fake_chunks.DieOnce(marker), chunk_size=4,
-                        executor=RayExecutor("auto", max_retries=2))  # fmt: skip
+        marker = tmp_path / "killed"
+        sweep.run_sweep(_spec(), tmp_path / "ray2", _fake_chunks.KilledOnce(marker), chunk_size=4, executor=ex)
         assert marker.exists()
         assert _table(tmp_path / "ray2").equals(_table(tmp_path / "serial"))
         with pytest.raises(ChunkFailed, match=r"variants 4-7\) failed: RuntimeError: the engine blew up"):
-            sweep.run_sweep(_spec(), tmp_path / "ray3", _fake_chunks.fail_on_variant_7, chunk_size=4,
-                            executor=RayExecutor("auto"))  # fmt: skip
+            sweep.run_sweep(_spec(), tmp_path / "ray3", _fake_chunks.fail_on_variant_7, chunk_size=4, executor=ex)
     finally:
         cloudpickle.unregister_pickle_by_value(_fake_chunks)
-        ray.shutdown()
+        ex.shutdown()
     np.testing.assert_equal(len(list((tmp_path / "ray" / "chunks").iterdir())), 3)
+
+
+def test_ray_address_forms_are_checked_before_any_work():
+    """A malformed address raises at once; a closed port of this machine fails the TCP probe in
+    connect() (without ray.init's long retries); both are one-line ValueErrors naming the address."""
+    pytest.importorskip("ray")
+    from wamhand_warp.sweep.executors import RayExecutor, _split_host_port
+
+    assert _split_host_port("ray://10.0.0.1:10001") == ("10.0.0.1", 10001)
+    assert _split_host_port("head.example:6379") == ("head.example", 6379)
+    assert _split_host_port("[::1]:6379") == ("::1", 6379)
+    for bad in ("bogus://x", "host-without-port", "h:0", "h:70000", "ray://", "http://h:1"):
+        with pytest.raises(ValueError, match="ray: expected local, auto, HOST:PORT") as err:
+            RayExecutor(bad)
+        assert repr(bad) in str(err.value) and "\n" not in str(err.value)
+    import socket
+
+    with socket.socket() as s:  # a port of this machine that nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ValueError, match=rf"ray: cannot reach 127\.0\.0\.1:{port}: "):
+        RayExecutor(f"127.0.0.1:{port}", connect_timeout_s=2.0).connect()
+
+
+@pytest.mark.parametrize("address", ["bogus://x", "auto"])
+def test_ray_bad_or_unreachable_address_is_one_line_and_no_folder(tmp_path, address):
+    """``wamhand sweep --ray bogus://x`` and ``--ray auto`` with no cluster on this machine: exit 2, one
+    line on stderr naming the address problem, no sweep folder."""
+    pytest.importorskip("ray")
+    if address == "auto":
+        from ray._private.services import find_gcs_addresses
+
+        if find_gcs_addresses():
+            pytest.skip("a Ray cluster is running on this machine: --ray auto would join it")
+    import os
+    import subprocess
+
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    env["RAY_TMPDIR"] = str(tmp_path / "raytmp")  # no ray_current_cluster of another session
+    out = tmp_path / "sweep"
+    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "--param", "object_mass=[0.3]",
+                          "--duration", "0.01", "--ray", address, "--out", str(out)],
+                         capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2, res.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: ray: "), res.stderr
+    assert ("auto" in lines[0]) if address == "auto" else (address in lines[0])
+    assert not out.exists()
 
 
 def test_load_sweep_as_pandas_keeps_units_and_hash(tmp_path):

@@ -121,51 +121,113 @@ class ProcessExecutor:
                                                      f"{attempts[k]} times while it ran")  # fmt: skip
 
 
+def _call_ray(fn, chunk):
+    """A chunk in a Ray worker: one physics thread per task (a task holds one CPU) unless
+    WAMHAND_THREADS says otherwise."""
+    import os
+
+    os.environ.setdefault("WAMHAND_THREADS", "1")
+    return fn(chunk)
+
+
+def _split_host_port(address: str) -> tuple[str, int] | None:
+    """(host, port) of ``HOST:PORT`` / ``ray://HOST:PORT`` (IPv6 in brackets), None if not that form."""
+    import re
+
+    m = re.fullmatch(r"(?:ray://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.\-_]*[A-Za-z0-9])?):([0-9]{1,5})", address)
+    if m is None or not 0 < int(m.group(2)) < 65536:
+        return None
+    return m.group(1).strip("[]"), int(m.group(2))
+
+
+RAY_ADDRESS_FORMS = "local, auto, HOST:PORT (a cluster's GCS, e.g. after `ray start --head`) or ray://HOST:10001 (Ray client)"
+
+
 class RayExecutor:
     """Chunks as Ray tasks, one CPU each (one GPU each when the chunk runs on CUDA and the cluster has
     GPUs); a task whose worker died is retried up to ``max_retries`` times (Ray's task retry).
 
-    ``address``: ``"auto"`` (a running cluster, e.g. after ``ray start --head``), ``"ray://host:10001"``
-    / ``"host:6379"``, or ``"local"`` / None (start a local Ray with ``num_cpus`` CPUs, default all).
+    ``address``: ``"local"`` / None (start a Ray instance on this machine with ``num_cpus`` CPUs,
+    default all: one worker per CPU), ``"auto"`` (the cluster this machine belongs to, e.g. after
+    ``ray start --head``), ``"HOST:PORT"`` (the head's GCS address, from ``ray start --head``) or
+    ``"ray://HOST:10001"`` (Ray client; needs ``ray[client]``, which ``.[ray]`` installs).
+    A malformed address raises ValueError here; :meth:`connect` (called by ``wamhand sweep`` before
+    its folder is made) raises ValueError, one line, when the cluster cannot be reached.
     """
 
     name = "ray"
 
     def __init__(self, address: str | None = "auto", *, num_cpus: int | None = None, max_retries: int = 3,
-                 use_gpus: bool = False, runtime_env: dict | None = None):  # fmt: skip
+                 use_gpus: bool = False, runtime_env: dict | None = None, connect_timeout_s: float = 5.0):  # fmt: skip
         try:
             import ray  # noqa: F401
         except ImportError:
             raise ValueError('ray: not installed; pip install "wamhand-warp[ray]"') from None
+        if address not in (None, "", "local", "auto") and (not isinstance(address, str) or _split_host_port(address) is None):
+            raise ValueError(f"ray: expected {RAY_ADDRESS_FORMS}, got {address!r}")
+        if isinstance(address, str) and address.startswith("ray://"):
+            try:
+                import grpc  # noqa: F401  (the Ray client's transport)
+            except ImportError:
+                raise ValueError('ray: a ray:// address needs the Ray client; pip install "wamhand-warp[ray]" '
+                                 '(ray[client])') from None  # fmt: skip
         self.address = None if address in (None, "", "local") else address
         self.num_cpus = num_cpus
         self.max_retries = max_retries
         self.use_gpus = use_gpus
         self.runtime_env = runtime_env
+        self.connect_timeout_s = connect_timeout_s
         self._started = False
 
+    def connect(self):
+        """Start or join the Ray instance now (idempotent); ValueError (one line) when that fails."""
+        return self._init()
+
+    def _probe(self) -> None:
+        """A TCP connection to HOST:PORT within the timeout (ray.init itself may wait minutes)."""
+        import socket
+
+        host, port = _split_host_port(self.address)
+        try:
+            socket.create_connection((host, port), timeout=self.connect_timeout_s).close()
+        except OSError as exc:
+            raise ValueError(f"ray: cannot reach {self.address}: {exc.strerror or exc}") from None
+
     def _init(self):
+        import logging
+
         import ray
 
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
+            kwargs: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False,
+                                      "logging_level": logging.WARNING}  # fmt: skip
             if self.address is not None:
+                if self.address != "auto":
+                    self._probe()
                 kwargs["address"] = self.address
-            elif self.num_cpus is not None:
-                kwargs["num_cpus"] = self.num_cpus
+            else:  # a new instance on this machine, even where a cluster runs (address="local")
+                kwargs["address"] = "local"
+                kwargs["include_dashboard"] = False
+                if self.num_cpus is not None:
+                    kwargs["num_cpus"] = self.num_cpus
             if self.runtime_env:
                 kwargs["runtime_env"] = self.runtime_env
             try:
                 ray.init(**kwargs)
-            except ConnectionError as exc:
-                raise ValueError(f"ray: cannot connect to {self.address!r}: {exc}") from None
+            except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
+                if self.address == "auto":
+                    raise ValueError("ray: --ray auto found no running Ray cluster on this machine "
+                                     "(start one with `ray start --head`, or use --ray local)") from None  # fmt: skip
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                where = self.address or "a local instance"
+                raise ValueError(f"ray: cannot connect to {where}: {first}") from None
             self._started = True
         return ray
 
     def map(self, fn, items):
         ray = self._init()
         gpus = 1 if self.use_gpus and ray.cluster_resources().get("GPU", 0) > 0 else 0
-        task = ray.remote(num_cpus=1, num_gpus=gpus, max_retries=self.max_retries)(_call)
+        task = ray.remote(num_cpus=1, num_gpus=gpus, max_retries=self.max_retries)(_call_ray)
         fn_ref = ray.put(fn)
         chunks = dict(items)
         refs = {task.remote(fn_ref, chunk): k for k, chunk in sorted(chunks.items())}
