@@ -16,7 +16,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: the config's own Literal types validate the same values).
 Solver = Literal["auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
 Mode = Literal["grid", "random"]
-BenchMode = Literal["sim", "closed", "both"]
+BenchMode = Literal["sim", "closed", "both", "fallback", "all"]
 
 
 def _h(text: str) -> str:

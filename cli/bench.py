@@ -20,7 +20,7 @@ def bench(
     steps: int = typer.Option(500, "--steps", help=_h("Timed physics steps per repeat.")),
     repeats: int = typer.Option(3, "--repeats", help=_h("Repeats (the median is reported).")),
     threads: int = typer.Option(0, "--threads", help=_h("Physics threads of the mujoco_c engine (0: all cores).")),
-    mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop) or both.")),
+    mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop), both, fallback (the C-free mujoco_py engine, sim and closed loop, beside the mujoco_c sim) or all.")),
     out: str | None = typer.Option(None, "--out", help=_h("Folder for bench.md (table), bench.png (plot), bench.json.")),
 ) -> None:
     """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed
@@ -37,7 +37,8 @@ def bench(
         _fail(f"steps/repeats: expected 1..100000 steps and 1..100 repeats, got {steps}/{repeats}")
     if not 0 <= threads <= 1024:
         _fail(f"threads: expected 0..1024, got {threads}")
-    modes = {"sim": ("sim",), "closed": ("closed",), "both": ("sim", "closed")}[mode]
+    modes = {"sim": ("sim",), "closed": ("closed",), "both": ("sim", "closed"), "fallback": ("sim", "fallback"),
+             "all": ("sim", "closed", "fallback")}[mode]
     try:
         limits.check_memory("world-counts", max(counts), limits.bench_bytes(max(counts)))
         if out is not None:

@@ -100,19 +100,22 @@ def _compile_in_cache(mj_dir: Path, libs: list[Path]) -> Path:
 
 
 def check_io_layout(lib: ctypes.CDLL) -> None:
-    """Compare ``sizeof(wh_io)`` and every field offset the library reports with :class:`IO`."""
-    want = [ctypes.sizeof(IO)] + [getattr(IO, name).offset for name, _ in IO._fields_]
+    """Compare every field offset, the field count and ``sizeof(wh_io)`` the library reports with
+    :class:`IO`; NativeBuildError naming the first field that differs."""
+    names = [name for name, _ in IO._fields_]
+    want = [getattr(IO, name).offset for name in names]
     buf = (ctypes.c_longlong * 64)()
     lib.wh_io_layout.restype = ctypes.c_int
     lib.wh_io_layout.argtypes = [ctypes.c_void_p, ctypes.c_int]
     n = lib.wh_io_layout(buf, 64)
-    got = list(buf[:n])
-    if got != want:
-        names = ["sizeof"] + [name for name, _ in IO._fields_]
-        diff = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
-        what = names[diff] if diff < len(names) else f"field {diff}"
-        raise NativeBuildError(f"mjbatch io struct layout differs from its ctypes mirror at {what}: "
-                               f"C {got[diff] if diff < len(got) else '-'}, ctypes {want[diff] if diff < len(want) else '-'}")  # fmt: skip
+    size, got = int(buf[0]), [int(x) for x in buf[1:n]]
+    for name, g, w in zip(names, got, want):
+        if g != w:
+            raise NativeBuildError(f"mjbatch io struct layout differs from its ctypes mirror at {name}: "
+                                   f"offset {g} in C, {w} in ctypes")  # fmt: skip
+    if len(got) != len(want) or size != ctypes.sizeof(IO):
+        raise NativeBuildError(f"mjbatch io struct layout differs from its ctypes mirror: {len(got)} fields, "
+                               f"sizeof {size} in C; {len(want)} fields, sizeof {ctypes.sizeof(IO)} in ctypes")  # fmt: skip
 
 
 def native_library() -> ctypes.CDLL:

@@ -10,7 +10,10 @@ numbers of one run only):
 * **sim**: the ``mujoco_c`` engine's step alone (N worlds, the same torques);
 * **closed**: the closed loop of the case study (grasp phase: fingertips on the object, the squeezed
   start ``scenario.closing=False``; records at 100 Hz): input stages,
-  joint servos, engine, sensors, controller, recorder, with the time share of each stage.
+  joint servos, engine, sensors, controller, recorder, with the time share of each stage;
+* **fallback** (mode ``fallback``): the C-free fallback engine ``mujoco_py`` (no native library: the
+  mujoco Python bindings, one core), sim only (``fallback_sim``) and closed loop (``fallback_closed``),
+  beside the ``mujoco_c`` sim of the same run when the native library loads.
 
 Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
 """
@@ -52,16 +55,56 @@ def _grasp_state(warm_steps: int = 300):
     return eng, eng.models[0], eng.datas[0], case.servos.tau.numpy()[0].copy()
 
 
+def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
+    """Median env-steps/s of an engine's step alone: N worlds from the grasp state, the same torques."""
+    import mujoco
+
+    from wamhand_warp.model.scene import SceneCfg, SimCfg
+
+    eng = engine_cls(SceneCfg(), SimCfg(world_count=n, threads=nthread))
+    for k in range(n):
+        mujoco.mj_copyData(eng.datas[k], m, d0)
+    eng.tau.assign(np.tile(tau, (n, 1)).astype(np.float32))
+
+    def sim(k, eng=eng):
+        for _ in range(k):
+            eng.step()
+
+    sim(10)
+    rate, _ = _median_rate(sim, n, steps, repeats)
+    eng.close()
+    return rate
+
+
+def _closed_rates(n, nthread, steps, repeats, solver) -> dict:
+    """Median env-steps/s of the case study's closed loop (grasp phase), its range and stage shares."""
+    from wamhand_warp.model.scene import SimCfg
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+    rates, shares = [], []
+    for _ in range(repeats):
+        cfg = ExperimentCfg(duration=(steps + 20) * 1e-3, record_scene=False, record_rate_hz=100.0,
+                            sim=SimCfg(world_count=n, threads=nthread, solver=solver), scenario=_grasp_phase_scenario())  # fmt: skip
+        case = CaseStudy(cfg)
+        loop = case.make_rollout([case.recorder(10, False)])
+        loop.run(20)  # warm-up: first-use graph capture of every stage
+        out = loop.run(steps, profile=True)
+        rates.append(n * steps / out["wall_time_s"])
+        shares.append({k: v / out["wall_time_s"] for k, v in out["stage_s"].items()})
+        case.engine.close()
+    return {"closed": statistics.median(rates), "closed_range": (min(rates), max(rates)),
+            "stage_share": {k: statistics.median(s[k] for s in shares) for k in shares[0]}}  # fmt: skip
+
+
 def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, modes=("sim", "closed"),
               echo=print) -> dict:  # fmt: skip
     """Run the benchmark; returns ``{"machine", "baseline", "rows"}`` (rows: one per N)."""
     import mujoco
     from mujoco import rollout as mj_rollout
 
+    from wamhand_warp.engines.mjbatch import native_available
     from wamhand_warp.engines.mujoco_c import MujocoBatchEngine, default_thread_count
-    from wamhand_warp.model.scene import SceneCfg, SimCfg
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.study import CaseStudy
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     nthread = threads or default_thread_count()
@@ -103,37 +146,25 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
 
             roll(10)
             row["rollout"], _ = _median_rate(roll, n, steps, repeats)
-        if "sim" in modes:
-            eng = MujocoBatchEngine(SceneCfg(), SimCfg(world_count=n, threads=nthread))
-            for k in range(n):
-                mujoco.mj_copyData(eng.datas[k], m, d0)
-            eng.tau.assign(np.tile(tau, (n, 1)).astype(np.float32))
-
-            def sim(k, eng=eng):
-                for _ in range(k):
-                    eng.step()
-
-            sim(10)
-            row["sim"], _ = _median_rate(sim, n, steps, repeats)
-            eng.close()
+        native = native_available()
+        if "sim" in modes and native:
+            row["sim"] = _sim_rate(MujocoBatchEngine, n, nthread, m, d0, tau, steps, repeats)
         if "closed" in modes:
-            rates, shares = [], []
-            for _ in range(repeats):
-                cfg = ExperimentCfg(duration=(steps + 20) * 1e-3, record_scene=False, record_rate_hz=100.0,
-                                    sim=SimCfg(world_count=n, threads=nthread), scenario=_grasp_phase_scenario())  # fmt: skip
-                case = CaseStudy(cfg)
-                loop = case.make_rollout([case.recorder(10, False)])
-                loop.run(20)  # warm-up: first-use graph capture of every stage
-                out = loop.run(steps, profile=True)
-                rates.append(n * steps / out["wall_time_s"])
-                shares.append({k: v / out["wall_time_s"] for k, v in out["stage_s"].items()})
-                case.engine.close()
-            row["closed"] = statistics.median(rates)
-            row["closed_range"] = (min(rates), max(rates))
-            row["stage_share"] = {k: statistics.median(s[k] for s in shares) for k in shares[0]}
+            row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
+        if "fallback" in modes:
+            from wamhand_warp.engines.mujoco_py import MujocoPythonEngine
+
+            row["fallback_sim"] = _sim_rate(MujocoPythonEngine, n, nthread, m, d0, tau, steps, repeats)
+            fb = _closed_rates(n, nthread, steps, repeats, "mujoco_py")
+            row["fallback_closed"] = fb["closed"]
+            row["fallback_closed_range"] = fb["closed_range"]
         row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
         rows.append(row)
         share = row.get("stage_share", {})
+        if "fallback" in modes:
+            echo(f"N={n:4d}  fallback mujoco_py: sim {row['fallback_sim']:9,.0f}  closed {row['fallback_closed']:9,.0f} "
+                 f"env-steps/s  sim/baseline {row['fallback_sim'] / base:.2f}  sim/mujoco_c sim "
+                 f"{row['fallback_sim'] / row.get('sim', float('nan')):.2f}")  # fmt: skip
         echo(
             f"N={n:4d}  rollout {row['rollout']:9,.0f}  sim {row.get('sim', float('nan')):9,.0f}  "
             f"closed {row.get('closed', float('nan')):9,.0f} env-steps/s  closed/rollout {row['closed_over_rollout']:.2f}  "
@@ -169,10 +200,21 @@ def write_report(result: dict, out_dir) -> list:
             f"| {r['world_count']} | {r['rollout']:,.0f} | {r.get('sim', float('nan')):,.0f} | {r.get('closed', float('nan')):,.0f} "
             f"| {r['closed_over_rollout']:.2f} | {r.get('closed', float('nan')) / base:.2f} | {share} |"
         )
+    if any("fallback_sim" in r for r in rows):
+        lines += ["", "C-free fallback engine `mujoco_py` (mujoco Python bindings, one core):", "",
+                  "| N | fallback sim only | fallback closed loop | sim / baseline | sim / mujoco_c sim |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for r in rows:
+            if "fallback_sim" in r:
+                lines.append(f"| {r['world_count']} | {r['fallback_sim']:,.0f} | {r['fallback_closed']:,.0f} "
+                             f"| {r['fallback_sim'] / base:.2f} | {r['fallback_sim'] / r.get('sim', float('nan')):.2f} |")  # fmt: skip
     (out / "bench.md").write_text("\n".join(lines) + "\n")
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["world_count"] for r in rows]
-    for key, label in (("rollout", "mujoco.rollout, sim only"), ("sim", "mujoco_c engine, sim only"), ("closed", "closed loop")):
+    for key, label in (("rollout", "mujoco.rollout, sim only"), ("sim", "mujoco_c engine, sim only"), ("closed", "closed loop"),
+                       ("fallback_sim", "mujoco_py fallback, sim only"), ("fallback_closed", "mujoco_py fallback, closed loop")):  # fmt: skip
+        if not any(key in r for r in rows):
+            continue
         ax.plot(n, [r.get(key, np.nan) for r in rows], "o-", label=label)
     ax.axhline(base, color="k", ls="--", lw=1, label="mj_step, 1 core")
     ax.set_xscale("log", base=2)
