@@ -65,3 +65,15 @@ class KilledOnce:
             open(self.marker, "w").close()
             os.kill(os.getpid(), signal.SIGKILL)
         return out + metrics(chunk[1:])
+
+
+def worker_imports(_chunk=None):
+    """Where a worker finds the package's kernels/ and cli/ (and whether any bare module shadows them)."""
+    import sys
+
+    import wamhand_warp.cli
+    import wamhand_warp.kernels
+    import wamhand_warp.tasks.case_study.study  # noqa: F401
+
+    return {"cwd": os.getcwd(), "package": wamhand_warp.__file__, "kernels": wamhand_warp.kernels.__file__, "cli": wamhand_warp.cli.__file__,
+            "bare": sorted(m for m in sys.modules if m.split(".")[0] in ("kernels", "cli", "assets"))}

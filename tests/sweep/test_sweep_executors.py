@@ -150,6 +150,14 @@ def test_ray_local_uses_both_workers_retries_a_killed_one_and_equals_serial(tmp_
     try:
         ex.connect()
         assert ray.cluster_resources().get("CPU") == 2
+        # a worker (Ray puts the driver's folder first on its path: from the repo root, the source tree)
+        # imports the package with kernels/ and cli/ of that same tree, and no bare kernels / cli module
+        got = ray.get(ray.remote(_fake_chunks.worker_imports).remote())
+        pkg = Path(got["package"]).resolve().parent
+        for name in ("kernels", "cli"):
+            assert Path(got[name]).resolve().parent.parent in (pkg, pkg.parent), got  # installed / source tree
+        assert pkg in (Path(wamhand_warp.__file__).resolve().parent, Path(got["cwd"]).resolve() / "wamhand_warp"), got
+        assert got["bare"] == []
         sweep.run_sweep(_spec(), tmp_path / "serial", _fake_chunks.metrics, chunk_size=4)
         pids = tmp_path / "pids"
         sweep.run_sweep(_spec(), tmp_path / "ray", _fake_chunks.BothWorkers(pids), chunk_size=4, executor=ex)
@@ -187,6 +195,24 @@ def test_ray_address_forms_are_checked_before_any_work():
         port = s.getsockname()[1]
     with pytest.raises(ValueError, match=rf"ray: cannot reach 127\.0\.0\.1:{port}: "):
         RayExecutor(f"127.0.0.1:{port}", connect_timeout_s=2.0).connect()
+
+
+@pytest.mark.slow
+def test_cli_sweep_ray_local_from_the_repo_root_equals_serial(tmp_path):
+    """``wamhand sweep ... --ray local --jobs 2`` started in the repo root (where the source tree
+    shadows an installed copy, and Ray workers start in the driver's folder): the same results table
+    as the serial sweep. (Slow: two sweeps of real physics, 2 variants x 0.02 s, and a Ray start.)"""
+    pytest.importorskip("ray")
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[2]
+    args = ["-m", "wamhand_warp", "sweep", "--param", "object_mass=[0.3,0.4]", "--duration", "0.02", "--chunk-size", "1"]
+    for name, extra in (("serial", []), ("ray", ["--ray", "local", "--jobs", "2"])):
+        res = subprocess.run([sys.executable, *args, *extra, "--out", str(tmp_path / name)], cwd=repo,
+                             capture_output=True, text=True, timeout=900)  # fmt: skip
+        assert res.returncode == 0, res.stderr[-3000:]
+    assert _table(tmp_path / "ray").equals(_table(tmp_path / "serial"))
+    assert _table(tmp_path / "ray").num_rows == 2
 
 
 @pytest.mark.parametrize("address", ["bogus://x", "auto"])
