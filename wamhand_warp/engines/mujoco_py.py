@@ -10,7 +10,7 @@ step runs, per world, the pipeline ``native/mjbatch.c`` runs in C — inputs -> 
 ``xfrc_applied``, ``mj_forward``, ``mj_rnePostConstraint``, export of contacts / wrist wrench / table
 force, ``mj_implicit``, ``mj_kinematics``, export of joints and poses — and fills the same
 :class:`~wamhand_warp.engines.signals.EngineSignals` (float32 views of the same Warp arrays), with the
-contact forces decoded like ``mj_contactForce`` in NumPy. Same dynamics calls in the same order: a
+contact forces decoded like ``mj_contactForce``, the arithmetic on Python floats in the C code's order. Same dynamics calls in the same order: a
 world's trajectory matches ``mujoco_c`` to float rounding (``tests/engines/test_fallback.py`` states
 the band).
 
@@ -52,6 +52,8 @@ class MujocoPythonEngine(MujocoBatchEngine):
         self._pads = np.asarray(lay["pads"], dtype=np.intp)
         self._body_ids = np.asarray(self._bodies, dtype=np.intp)
         self._body_ok = self._body_ids >= 0
+        self._role_list = [int(r) for r in self._roles]
+        self._cap = int(self.signals.contact_pad.shape[1])
         s = self.signals
         # host views of the seam's Warp arrays (CPU: the same memory)
         self._out = {name: getattr(s, name).numpy() for name in (
@@ -96,7 +98,8 @@ class MujocoPythonEngine(MujocoBatchEngine):
             self._export_forces(k, m, d)
             mj.mj_implicit(m, d)
             mj.mj_kinematics(m, d)
-            if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.abs(d.qvel).max(initial=0.0) <= 1e4):
+            # NaN in qvel fails the comparison too
+            if not (np.isfinite(d.qpos).all() and np.abs(d.qvel).max(initial=0.0) <= 1e4):
                 self._status[k] = 1
                 self._out["object_pose"][k] = np.nan
                 continue
@@ -108,67 +111,78 @@ class MujocoPythonEngine(MujocoBatchEngine):
 
     # ------------------------------------------------------------------------------------------
     def _export_forces(self, k: int, m, d) -> None:
-        """Wrist wrench, hand-object contact slots and table force of world ``k`` (mjbatch's export_forces)."""
+        """Wrist wrench, hand-object contact slots and table force of world ``k``: mjbatch's
+        export_forces line by line, on Python floats (doubles, the C code's order of operations)."""
         o, lay = self._out, self._layout
         palm = lay["palm"]
-        cf = d.cfrc_int[palm]
-        r = d.subtree_com[self._root_of_palm] - d.xpos[palm]
-        f = cf[3:]
-        ms = cf[:3] + np.cross(r, f)
-        o["wrist_wrench"][k, :3] = -f
-        o["wrist_wrench"][k, 3:] = -ms
-        cap = o["contact_pad"].shape[1]
-        o["contact_pad"][k] = -1
-        o["contact_point"][k] = 0.0
-        o["contact_normal"][k] = 0.0
-        o["contact_force_n"][k] = 0.0
-        o["contact_force_t"][k] = 0.0
+        cf = d.cfrc_int[palm].tolist()
+        c = d.subtree_com[self._root_of_palm].tolist()
+        sp = d.xpos[palm].tolist()
+        r0, r1_, r2_ = c[0] - sp[0], c[1] - sp[1], c[2] - sp[2]
+        f0, f1, f2_ = cf[3], cf[4], cf[5]
+        o["wrist_wrench"][k] = (-f0, -f1, -f2_, -(cf[0] + r1_ * f2_ - r2_ * f1), -(cf[1] + r2_ * f0 - r0 * f2_),
+                                -(cf[2] + r0 * f1 - r1_ * f0))  # fmt: skip
+        cap = self._cap
         ncon = int(d.ncon)
-        if ncon == 0:
-            o["contact_count"][k] = 0
-            o["env_force"][k] = 0.0
-            return
-        con = d.contact
-        geom = np.asarray(con.geom[:ncon])
-        role = self._roles[geom]
-        r1, r2 = role[:, 0], role[:, 1]
-        hand1 = (r1 >= 0) & (r1 <= ROLE_HAND) & (r2 == ROLE_OBJECT)
-        hand2 = (r2 >= 0) & (r2 <= ROLE_HAND) & (r1 == ROLE_OBJECT)
-        env = ((r1 == ROLE_OBJECT) & (r2 == ROLE_ENV)) | ((r1 == ROLE_ENV) & (r2 == ROLE_OBJECT))
-        keep = hand1 | hand2 | env
-        if not keep.any():
-            o["contact_count"][k] = 0
-            o["env_force"][k] = 0.0
-            return
-        idx = np.nonzero(keep)[0]
-        force = _contact_forces(d, con, idx, self._pyramidal)  # (n, 3) in the contact frame
-        frame = np.asarray(con.frame[idx]).reshape(-1, 3, 3)  # rows: normal, tangent 1, tangent 2
-        f2 = np.einsum("ni,nij->nj", force, frame)  # force on geom 2, world
-        n = frame[:, 0]
-        e = env[idx]
-        o["env_force"][k] = float(np.abs((f2[e] * n[e]).sum(axis=1)).sum()) if e.any() else 0.0
-        h = ~e
-        if not h.any():
-            o["contact_count"][k] = 0
-            return
-        h1 = hand1[idx][h]
-        sign = np.where(h1, 1.0, -1.0)[:, None]
-        fo = sign * f2[h]
-        no = sign * n[h]
-        dist = np.asarray(con.dist[idx])[h][:, None]
-        p = np.asarray(con.pos[idx])[h] - sign * 0.5 * dist * n[h]
-        pad = np.where(h1, r1[idx][h], r2[idx][h])
-        fnv = (fo * no).sum(axis=1)
-        ok = np.nonzero(fnv > 0.0)[0][:cap]
-        c = ok.size
-        o["contact_count"][k] = c
-        if c == 0:
-            return
-        o["contact_pad"][k, :c] = np.where(pad[ok] == ROLE_HAND, -1, pad[ok])
-        o["contact_point"][k, :c] = p[ok]
-        o["contact_normal"][k, :c] = no[ok]
-        o["contact_force_t"][k, :c] = fo[ok] - fnv[ok, None] * no[ok]
-        o["contact_force_n"][k, :c] = fnv[ok]
+        env = 0.0
+        pads, pts, nrms, fns, fts = [], [], [], [], []
+        if ncon:
+            con = d.contact
+            geom = con.geom.tolist()
+            role = self._role_list
+            efc = None
+            for i in range(ncon):
+                g1, g2 = geom[i]
+                ra, rb = role[g1], role[g2]
+                hand1 = 0 <= ra <= ROLE_HAND and rb == ROLE_OBJECT
+                hand2 = 0 <= rb <= ROLE_HAND and ra == ROLE_OBJECT
+                env_pair = (ra == ROLE_OBJECT and rb == ROLE_ENV) or (ra == ROLE_ENV and rb == ROLE_OBJECT)
+                if not (hand1 or hand2 or env_pair):
+                    continue
+                if efc is None:
+                    efc = d.efc_force
+                    frames, adrs, dims = con.frame.tolist(), con.efc_address.tolist(), con.dim.tolist()
+                    poss, dists, mus = con.pos.tolist(), con.dist.tolist(), con.friction.tolist()
+                fa, fb, fc = _contact_force(efc, adrs[i], dims[i], mus[i], self._pyramidal)
+                fr = frames[i]  # rows: normal, tangent 1, tangent 2
+                w0 = fa * fr[0] + fb * fr[3] + fc * fr[6]  # force on geom 2, world
+                w1 = fa * fr[1] + fb * fr[4] + fc * fr[7]
+                w2 = fa * fr[2] + fb * fr[5] + fc * fr[8]
+                n0, n1, n2 = fr[0], fr[1], fr[2]
+                if env_pair:
+                    env += abs(w0 * n0 + w1 * n1 + w2 * n2)
+                    continue
+                q, dd = poss[i], dists[i]
+                if hand1:
+                    fo = (w0, w1, w2)
+                    no = (n0, n1, n2)
+                    pt = (q[0] - 0.5 * dd * n0, q[1] - 0.5 * dd * n1, q[2] - 0.5 * dd * n2)
+                    pad = ra
+                else:
+                    fo = (-w0, -w1, -w2)
+                    no = (-n0, -n1, -n2)
+                    pt = (q[0] + 0.5 * dd * n0, q[1] + 0.5 * dd * n1, q[2] + 0.5 * dd * n2)
+                    pad = rb
+                fnv = fo[0] * no[0] + fo[1] * no[1] + fo[2] * no[2]
+                if fnv <= 0.0 or len(pads) >= cap:
+                    continue
+                pads.append(-1 if pad == ROLE_HAND else pad)
+                pts.append(pt)
+                nrms.append(no)
+                fts.append((fo[0] - fnv * no[0], fo[1] - fnv * no[1], fo[2] - fnv * no[2]))
+                fns.append(fnv)
+        n = len(pads)
+        o["contact_count"][k] = n
+        o["env_force"][k] = env
+        o["contact_pad"][k] = -1
+        for name in ("contact_point", "contact_normal", "contact_force_n", "contact_force_t"):
+            o[name][k] = 0.0
+        if n:
+            o["contact_pad"][k, :n] = pads
+            o["contact_point"][k, :n] = pts
+            o["contact_normal"][k, :n] = nrms
+            o["contact_force_n"][k, :n] = fns
+            o["contact_force_t"][k, :n] = fts
 
     def _export_state(self, k: int, d) -> None:
         o, lay = self._out, self._layout
@@ -202,32 +216,24 @@ def _pose7(pos, quat_wxyz) -> np.ndarray:
     return np.concatenate([pos, q[..., 1:4], q[..., :1]], axis=-1)
 
 
-def _contact_forces(d, con, idx: np.ndarray, pyramidal: bool) -> np.ndarray:
-    """(n, 3) normal and two tangential forces of contacts ``idx`` in their frames (``mj_contactForce``,
-    torsional parts dropped): the constraint forces, decoded from the pyramid when the cone is
-    pyramidal; zero for a contact excluded from the constraints."""
-    out = np.zeros((idx.size, 3))
-    adr = np.asarray(con.efc_address[idx])
-    dim = np.asarray(con.dim[idx])
-    mu = np.asarray(con.friction[idx])
-    efc = d.efc_force
-    for j in range(idx.size):  # a few contacts per world
-        a, dm = int(adr[j]), int(dim[j])
-        if a < 0:
-            continue
-        if dm == 1:
-            out[j, 0] = efc[a]
-        elif pyramidal:
-            pyr = efc[a : a + 2 * (dm - 1)]
-            s = 0.0
-            for x in pyr:  # the order of mju_decodePyramid's sum
-                s += x
-            out[j, 0] = s
-            for i in range(min(2, dm - 1)):
-                out[j, 1 + i] = (pyr[2 * i] - pyr[2 * i + 1]) * mu[j, i]
-        else:
-            out[j, : min(3, dm)] = efc[a : a + min(3, dm)]
-    return out
+def _contact_force(efc, adr: int, dim: int, mu, pyramidal: bool) -> tuple[float, float, float]:
+    """Normal and two tangential forces of one contact in its frame (``mj_contactForce``, torsional
+    parts dropped): its constraint forces, decoded from the pyramid when the cone is pyramidal; zero
+    for a contact excluded from the constraints."""
+    if adr < 0:
+        return 0.0, 0.0, 0.0
+    if dim == 1:
+        return float(efc[adr]), 0.0, 0.0
+    if pyramidal:
+        pyr = efc[adr : adr + 2 * (dim - 1)].tolist()
+        s = 0.0
+        for x in pyr:  # the order of mju_decodePyramid's sum
+            s += x
+        t1 = (pyr[0] - pyr[1]) * mu[0]
+        t2 = (pyr[2] - pyr[3]) * mu[1] if dim > 2 else 0.0
+        return s, t1, t2
+    f = efc[adr : adr + 3].tolist()
+    return f[0], f[1], (f[2] if dim > 2 else 0.0)
 
 
 __all__ = ["MujocoPythonEngine"]
