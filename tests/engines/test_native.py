@@ -102,14 +102,24 @@ def test_thread_start_failure_shrinks_the_pool_and_a_stalled_pool_times_out(monk
 
 @native
 def test_fallback_matches_mujoco_c_on_a_short_run():
-    """300 steps (0.3 s) of two held worlds on mujoco_c and on the fallback: the same signals within
+    """300 steps (0.3 s) of two held worlds, the last 100 with a different push on each object, on
+    mujoco_c and on the fallback: the same signals within
     1e-6 rad / 1e-6 m (joints, object pose), 1e-4 N (wrist wrench, contact normal forces) and 1e-6 m
     (contact points). (They are bit-identical on Linux x86_64: the same MuJoCo calls in the same
     order; the band leaves room for another NumPy's summation order in the contact decoding.)"""
-    a = _run(_engine(world_count=2, solver="mujoco_c"), 300)
-    b = _run(_engine(world_count=2, solver="mujoco_py"), 300)
+    import warp as wp
+
+    engines = [_engine(world_count=2, solver=name) for name in ("mujoco_c", "mujoco_py")]
+    push = np.array([[1.5, 0.0, 0.0, 0.0, 0.0, 0.05], [0.0, -1.0, 0.0, 0.0, 0.0, 0.0]], dtype=np.float32)
+    out = []
+    for eng in engines:
+        _run(eng, 200)
+        eng.set_object_wrench(wp.array(push, dtype=wp.float32, device="cpu"))  # per-world pushes
+        out.append(_run(eng, 100))
+    a, b = out
     arm_q, hand_q, pose, wrench, fn, pts = zip(a, b)
     assert a[4].sum() > 1.0  # the grasp's contacts carry force: the comparison covers them
+    assert not np.allclose(a[3][0], a[3][1], atol=1e-2)  # the two pushes show in the wrist wrench
     np.testing.assert_allclose(arm_q[0], arm_q[1], rtol=0, atol=1e-6)
     np.testing.assert_allclose(hand_q[0], hand_q[1], rtol=0, atol=1e-6)
     np.testing.assert_allclose(pose[0], pose[1], rtol=0, atol=1e-6)
