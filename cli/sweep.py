@@ -112,7 +112,7 @@ def sweep(
     set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override of the base configuration, kept in the spec (repeatable). Default: none.")),
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time per variant [s] (kept in the spec). Default: 40 (the case study).")),
     jobs: int = typer.Option(1, "--jobs", metavar="N", show_default=False, help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core). Default: 1 (this process).")),
-    ray: str | None = typer.Option(None, "--ray", metavar="ADDRESS", help=_h("Run the chunks as Ray tasks: auto (a running cluster), local, or an address (HOST:PORT, ray://host:10001). Needs .[ray]. Default: none (no Ray).")),
+    ray: str | None = typer.Option(None, "--ray", metavar="ADDRESS", help=_h("Run the chunks as Ray tasks: local (a Ray instance on this machine), auto (the cluster of `ray start` on this machine), HOST:PORT (the head of `ray start --head`) or ray://HOST:10001 (Ray client). Needs .[ray]. Default: none (no Ray).")),
 ) -> None:
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table.
 
@@ -177,6 +177,8 @@ def sweep(
         from wamhand_warp.sweep.executors import make_executor
 
         executor = make_executor(jobs, ray)
+        if ray is not None:
+            executor.connect()  # a bad or unreachable address: one line, before the folder is made
         if resume is None:
             out_dir = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
     except ValueError as exc:

@@ -98,8 +98,11 @@ def test_no_import_cycle_lazy_imports_included():
 
 
 def test_lower_layers_never_import_higher_ones():
-    """Check every import against the layer order of LAYERS (model < engines < ... < cli)."""
-    bad = [f"{m} -> {d}" for m, deps in _graph().items() for d in deps if _layer(d) > _layer(m)]
+    """Check every import against the layer order of LAYERS (model < engines < ... < cli), leaf modules aside."""
+    graph = _graph()
+    # a leaf module (it imports nothing of the package: the version, the native library's loader) can
+    # close no cycle and carries no layer's logic: any layer may ask it
+    bad = [f"{m} -> {d}" for m, deps in graph.items() for d in deps if _layer(d) > _layer(m) and graph[d]]
     assert bad == []
 
 

@@ -384,4 +384,3 @@ class NewtonEngine:
         wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
                   inputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_t],
                   device=self.device)  # fmt: skip
-
