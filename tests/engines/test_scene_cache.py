@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 
 
@@ -40,7 +41,7 @@ def _signals(eng, steps=200):
     servos = JointServos(eng.world_count, ini.hand_q, ini.arm_q, ini.hand_q_ref, torqueswitch=eng.scene_cfg.torqueswitch,
                          device=eng.device)  # fmt: skip
     servos.bind(eng.signals)
-    eng.bind_inputs(servos.tau)
+    eng.bind(EngineInputs(servo_torque=servos.tau, handle_wrench=eng.inputs.handle_wrench))
     for _ in range(steps):
         servos.step()
         eng.step()

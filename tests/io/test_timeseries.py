@@ -85,7 +85,7 @@ def _case_study_block(n=40, w=2, bodies=5, contacts=6):
     rng = np.random.default_rng(0)
     shapes = {"true_force": (w, 4), "tactile_force": (w, 4), "desired_force": (w, 3), "interaction_wrench": (w, 6),
               "ft_wrench": (w, 6), "clik_error": (w, 9), "object_pose_error": (w, 6), "object_pose": (w, 7),
-              "palm_pose": (w, 7), "push_wrench": (w, 6), "env_force": (w,), "arm_q": (w, 7), "hand_q": (w, 8),
+              "palm_pose": (w, 7), "push_wrench": (w, 6), "hand_target_offset": (w, 3), "env_force": (w,), "arm_q": (w, 7), "hand_q": (w, 8),
               "body_q": (w, bodies, 7), "contact_point": (w, contacts, 3), "contact_force": (w, contacts, 3),
               "tactile_pressure": (w, 4, 24)}  # fmt: skip
     block = {"time": 0.002 * np.arange(1, n + 1)}

@@ -148,7 +148,7 @@ def test_unit_profile_has_the_force_pulses_timing_and_directions():
 
 
 def test_person_config_validation_and_world_params():
-    with pytest.raises(ValueError, match="person: expected one of arm, force"):
+    with pytest.raises(ValueError, match="person: expected one of 'arm', 'force'"):
         ScenarioCfg(person="robot")
     with pytest.raises(ValueError, match="person_stiffness"):
         ScenarioCfg(person_stiffness=1.0)
