@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import signal
 import sys
-from datetime import datetime
 from pathlib import Path
 
 import typer
 from wamhand_warp.cli.app import (
+    EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     Solver,
@@ -17,6 +17,7 @@ from wamhand_warp.cli.app import (
     _h,
     _quiet_warp,
     _StopFlag,
+    _warn,
     app,
 )
 
@@ -32,61 +33,112 @@ def run(
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time [s] (default: the case study's 40 s).")),
     solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine (auto: mujoco_c on the CPU, mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("Write recording.rrd (rerun).")),
-    strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held in every world (for scripts).")),
+    strict: bool = typer.Option(False, "--strict", help=_h("Exit 1 when the object is not held, or a world diverged, in any world (for scripts).")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
-    Ctrl-C or SIGTERM stops the run and writes what was simulated (summary marked interrupted), exit 130.
+    Ctrl-C or SIGTERM stops the run and writes what was simulated (summary marked interrupted), exit 130;
+    one during the writing of the outputs finishes the files being written, then exits 130.
     """
     from wamhand_warp.io import limits
+    from wamhand_warp.io.run_folder import RunFolder, new_run_dir, os_error_line
 
     try:
         cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
                                          "sim.solver": solver, "duration": duration})  # fmt: skip
         limits.check_run(cfg)
-        out = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
+        if out is not None:
+            out = limits.check_out_dir(out)
+        else:  # runs/<timestamp>, made exclusively: two runs started in the same second get two folders
+            try:
+                out = limits.check_out_dir(new_run_dir("runs"), must_be_empty=False)
+            except OSError as exc:
+                raise limits.LimitError(os_error_line(exc, "out")) from None
     except ValueError as exc:
         _fail(str(exc))
+    limits.ensure_caches(warn=_warn)
     _quiet_warp()
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
     from wamhand_warp.model.scene import scene_mjcf
     from wamhand_warp.tasks.case_study.outputs import write_outputs
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
+    folder = RunFolder(out)
+    extra = {"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
+    try:  # config.toml and a manifest saying "running" before anything is built or simulated
+        folder.start(cfg, extra=extra)
+    except OSError as exc:
+        folder.discard()
+        _fail(os_error_line(exc, "out"))
     typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
     try:
         case = CaseStudy(cfg)
-    except ValueError as exc:
-        limits.remove_if_empty(out)
+    except (ValueError, NativeBuildError) as exc:
+        folder.discard()
         _fail(str(exc))
+    except OSError as exc:
+        folder.discard()
+        _fail(os_error_line(exc, "build"))
     except KeyboardInterrupt:
-        limits.remove_if_empty(out)
+        folder.discard()
         typer.echo("interrupted before the simulation started; nothing written", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     from wamhand_warp.config import config_hash
+    from wamhand_warp.io.run_folder import DeferSignals
     from wamhand_warp.io.timeseries import TimeseriesWriter
 
+    def failed(exc: OSError, what: str) -> None:
+        folder.finish("failed", extra={"error": os_error_line(exc, what)})
+        typer.echo(f"error: {os_error_line(exc, what)}; the run in {out} is incomplete (manifest.json says \"failed\")", err=True)
+        raise typer.Exit(code=EXIT_BAD_INPUT)
+
     with _StopFlag() as stop:
-        # the time series go to disk as they are made (chunk by chunk): a crash keeps what was flushed
-        with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
-            result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
-            if "body_names" in result["record"]:
-                ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
-        interrupted = bool(result["summary"].get("interrupted"))
+        # the time series go to disk as they are made (block by block): a crash keeps what was flushed
+        try:
+            with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
+                result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
+                if "body_names" in result["record"]:
+                    ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+        except OSError as exc:
+            failed(exc, "timeseries")
+    interrupted = bool(result["summary"].get("interrupted"))
+    # writing the outputs: a signal now is recorded, the files being written are finished, then exit 130
+    with DeferSignals(stop.signal if interrupted else None) as late:
         typer.echo("writing outputs ...", err=True)
-        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True)
+        try:
+            write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
+                          manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
+        except OSError as exc:
+            failed(exc, "outputs")
+        s = result["summary"]
+        cut_late = late.count > 0 and not interrupted
+        status = "interrupted" if (interrupted or cut_late) else "completed"
+        folder.finish(status, wall_time_s=float(s["wall_time_s"]),
+                      extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                             **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
     _print_summary(result["summary"])
-    if interrupted:
-        name = signal.Signals(stop.signal).name if stop.signal else "signal"
-        typer.echo(f"interrupted ({name}) at {result['summary']['duration_s']:.2f} s of {cfg.run_duration:g} s simulated: "
-                   f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
+    if interrupted or cut_late:
+        sig = late.signal if late.signal else stop.signal
+        name = signal.Signals(sig).name if sig else "signal"
+        if interrupted:
+            typer.echo(f"interrupted ({name}) at {result['summary']['duration_s']:.2f} s of {cfg.run_duration:g} s simulated: "
+                       f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
+        else:
+            typer.echo(f"interrupted ({name}) while writing the outputs: the simulation finished, the files begun were "
+                       f"finished (manifest.json says \"interrupted\") in {out}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED)
     typer.echo(f"outputs in {out}")
-    held = result["summary"]["aggregate"]["held_fraction"]
+    agg = result["summary"]["aggregate"]
+    held = agg["held_fraction"]
+    diverged = int(agg.get("diverged_count") or 0)
+    if diverged:
+        typer.echo(f"DIVERGED in {diverged} of {s['world_count']} world(s): the simulation blew up (non-finite or exploded "
+                   f"object state); their metrics are masked (summary.json \"diverged\")", err=True)  # fmt: skip
     if held != 1.0:
         typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds (held = slip < "
                    f"1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
-        if strict:
-            raise typer.Exit(code=EXIT_FAILED)
+    if strict and (held != 1.0 or diverged):
+        raise typer.Exit(code=EXIT_FAILED)
 
 
 def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=None):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import signal
 import time
-from datetime import datetime
 from pathlib import Path
 
 import typer
 from wamhand_warp.cli.app import (
+    EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     Mode,
@@ -20,6 +20,12 @@ from wamhand_warp.cli.app import (
     _warn,
     app,
 )
+
+
+def _DeferSignals():  # noqa: N802 - a class, imported late (keeps `wamhand --help` instant)
+    from wamhand_warp.io.run_folder import DeferSignals
+
+    return DeferSignals()
 
 
 def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
@@ -42,7 +48,7 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     limits.check_memory(field, value, need)
 
 
-@app.command(context_settings={"allow_interspersed_args": True})
+@app.command(context_settings={"allow_interspersed_args": True, "ignore_unknown_options": True})
 def sweep(
     spec: str | None = typer.Argument(None, help=_h("Sweep spec TOML (or use --param); or 'replay' DIR VARIANT.")),
     replay_args: list[str] | None = typer.Argument(None, help=_h("With replay: the sweep folder and the variant id."), show_default=False),
@@ -56,22 +62,39 @@ def sweep(
     chunk_size: int | None = typer.Option(None, "--chunk-size", help=_h("Variants per batched run (worlds per chunk; default 64).")),
     set_: list[str] = typer.Option([], "--set", help=_h("Override of the base configuration, kept in the spec (repeatable).")),
     duration: float | None = typer.Option(None, "--duration", help=_h("Simulated time per variant [s] (kept in the spec).")),
-    jobs: int = typer.Option(1, "--jobs", help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core).")),
+    jobs: int | None = typer.Option(None, "--jobs", help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core; default 1).")),
     ray: str | None = typer.Option(None, "--ray", help=_h("Run the chunks as Ray tasks: auto (a running cluster), local, or an address (ray://host:10001). Needs .[ray].")),
     alone: bool = typer.Option(False, "--alone", help=_h("With replay: run the variant as a batch of one world instead of rerunning its chunk.")),
-    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help=_h("With replay: write recording.rrd when the scene was recorded.")),
+    rerun: bool | None = typer.Option(None, "--rerun/--no-rerun", help=_h("With replay: write recording.rrd when the scene was recorded (default: yes).")),
 ) -> None:
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table.
 
     `wamhand sweep replay DIR VARIANT` reruns one row as a run folder and compares its metrics.
-    Ctrl-C stops after the finished chunks (they are on disk) and prints the resume command, exit 130.
+    Ctrl-C or SIGTERM stops the sweep: only whole chunks are on disk (a chunk cut short is never
+    written), manifest.json says "interrupted", the resume command is printed, exit 130.
     """
     from wamhand_warp import sweep as sw
     from wamhand_warp.io import limits
 
+    stray = [a for a in [spec, *(replay_args or [])] if a is not None and a.startswith("--")]
+    if stray:  # unknown options are let through (so that `replay DIR -1` reaches the variant check)
+        _fail(f"No such option: {stray[0]}")
     if spec == "replay":
-        _replay(replay_args or [], out, alone, rerun)
+        given = {"--param": param or None, "--mode": mode, "--samples": samples, "--replicates": replicates, "--seed": seed,
+                 "--resume": resume, "--chunk-size": chunk_size, "--set": set_ or None, "--duration": duration,
+                 "--jobs": jobs, "--ray": ray}  # fmt: skip
+        for name, value in given.items():
+            if value is not None:
+                _fail(f"{name}: does not apply to `sweep replay DIR VARIANT` (it reruns the row as the sweep ran it)")
+        _replay(replay_args or [], out, alone, True if rerun is None else rerun)
         return
+    if spec is not None and spec.startswith("-") and not spec.startswith("--"):
+        _fail(f"No such option: {spec}")
+    if alone:
+        _fail("--alone: applies only to `wamhand sweep replay DIR VARIANT`")
+    if rerun is not None:
+        _fail(f"--{'' if rerun else 'no-'}rerun: applies only to `wamhand sweep replay DIR VARIANT`")
+    jobs = 1 if jobs is None else jobs
     try:
         if replay_args:
             raise ValueError(f"sweep: unexpected extra argument(s) {' '.join(replay_args)!r} (replay takes DIR VARIANT)")
@@ -85,9 +108,10 @@ def sweep(
         if resume is not None:
             out_dir = limits.check_dir(resume, "resume")
             meta = sw.read_meta(out_dir)
-            spec_path = limits.check_file(out_dir / "sweep.toml", "resume")
+            spec_path = limits.check_text_file(out_dir / "sweep.toml", "resume")
             limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             spec_obj = sw.SweepSpec.from_toml(spec_path)
+            sw.check_resumable(out_dir, meta, spec_obj)
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
                      "--replicates": replicates, "--set": set_ or None, "--duration": duration, "--out": out}  # fmt: skip
             for name, value in given.items():
@@ -99,7 +123,7 @@ def sweep(
             chunk_size = stored
         else:
             if spec is not None:
-                spec_obj = sw.SweepSpec.from_toml(limits.check_file(spec, "spec"))
+                spec_obj = sw.SweepSpec.from_toml(limits.check_text_file(spec, "spec"))
                 import dataclasses
 
                 for name, value in {"--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
@@ -111,6 +135,9 @@ def sweep(
             elif param:
                 spec_obj = sw.SweepSpec.from_cli(list(param), mode=mode, samples=samples or 0, seed=seed or 0,
                                                  overrides=overrides, replicates=1 if replicates is None else replicates)  # fmt: skip
+                if samples is not None and spec_obj.mode == "grid":
+                    raise ValueError(f"samples: --samples {samples} applies to random mode only; this sweep is a grid "
+                                     f"(--mode random, or give a distribution: name=uniform(a,b))")  # fmt: skip
             else:
                 raise ValueError("sweep: expected a spec file or at least one --param name=values")
             chunk_size = 64 if chunk_size is None else chunk_size
@@ -127,9 +154,20 @@ def sweep(
 
         executor = make_executor(jobs, ray)
         if resume is None:
-            out_dir = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
+            if out is not None:
+                out_dir = limits.check_out_dir(out)
+            else:
+                from wamhand_warp.io.run_folder import new_run_dir, os_error_line
+
+                try:
+                    out_dir = limits.check_out_dir(new_run_dir("runs", "sweep-"), must_be_empty=False)
+                except OSError as exc:
+                    raise limits.LimitError(os_error_line(exc, "out")) from None
     except ValueError as exc:
         _fail(str(exc))
+    limits.ensure_caches(warn=_warn)
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
+    from wamhand_warp.io.run_folder import os_error_line
     from wamhand_warp.sweep.executors import ChunkFailed
     from wamhand_warp.tasks.case_study.sweep_chunks import (
         CaseStudyChunks,
@@ -140,8 +178,9 @@ def sweep(
 
     try:
         run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names)
-    except ValueError as exc:
-        limits.remove_if_empty(out_dir)
+    except (ValueError, NativeBuildError) as exc:
+        if resume is None:
+            limits.remove_if_empty(out_dir)
         _fail(str(exc))
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
@@ -161,37 +200,69 @@ def sweep(
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
     extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     t0 = time.perf_counter()
+
+    def manifest(status: str, **more) -> None:
+        try:
+            write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name,
+                                 status=status, **more)  # fmt: skip
+        except (OSError, ValueError):  # a full disk, or sweep.json not written yet: the one line says enough
+            pass
+
+    def stopped(status: str) -> int:
+        """Chunks on disk, after the manifest says ``status``; further signals wait until it is written."""
+        with _DeferSignals():
+            done = len(sw.chunk_files_done(out_dir, chunk_count))
+            manifest(status, interrupted=status == "interrupted")
+        return done
+
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         if executor.name == "serial":
             _quiet_warp()
         rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress,
-                            executor=executor, extra_meta=extra)  # fmt: skip
+                            executor=executor, extra_meta=extra, started=lambda: manifest("running"))  # fmt: skip
     except KeyboardInterrupt:
-        done = len(sw.chunk_files_done(out_dir, chunk_count))
-        write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name,
-                             interrupted=True)  # fmt: skip
-        typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir}; "
+        done = stopped("interrupted")
+        typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir} (a chunk cut short is not kept); "
                    f"resume with: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     except ChunkFailed as exc:
-        done = len(sw.chunk_files_done(out_dir, chunk_count))
+        done = stopped("failed")
         typer.echo(f"error: {exc}; {done}/{chunk_count} chunks are on disk; after a fix: wamhand sweep --resume {out_dir}", err=True)
         raise typer.Exit(code=EXIT_FAILED) from None
+    except NativeBuildError as exc:
+        stopped("failed")
+        _fail(str(exc))
+    except OSError as exc:
+        done = stopped("failed")
+        typer.echo(f"error: {os_error_line(exc, 'sweep')}; {done}/{chunk_count} chunks are on disk; "
+                   f"after a fix: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT) from None
     except ValueError as exc:
+        if resume is None and not (out_dir / "sweep.json").exists():
+            limits.remove_if_empty(out_dir / "chunks")
+            limits.remove_if_empty(out_dir)
         _fail(str(exc))
     finally:
         signal.signal(signal.SIGTERM, old_term)
         if hasattr(executor, "shutdown"):
             executor.shutdown()
-    write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name)
-    typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
-    from wamhand_warp.io.figures import plot_sweep
+    with _DeferSignals() as late:
+        try:
+            typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
+            from wamhand_warp.io.figures import plot_sweep
 
-    for name in spec_obj.names:
-        plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
+            for name in spec_obj.names:
+                plot_sweep(rows, f"param.{name}", out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
+        except OSError as exc:
+            manifest("failed")
+            _fail(os_error_line(exc, "figures"))
+        manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
+    if late.signal:
+        typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
+        raise typer.Exit(code=EXIT_INTERRUPTED)
 
 
 def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
@@ -207,8 +278,11 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         except ValueError:
             raise ValueError(f"variant: expected an integer id, got {args[1]!r}") from None
         from wamhand_warp import sweep as sw
+        from wamhand_warp.sweep.runner import check_meta
 
         meta = sw.read_meta(folder)
+        check_meta(folder, meta)
+        limits.check_text_file(folder / "sweep.toml", "replay")
         if not 0 <= vid < int(meta["variant_count"]):
             raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
         dest = limits.check_out_dir(out if out is not None else folder / f"replay-{vid}")
@@ -218,11 +292,21 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
     from wamhand_warp.tasks.case_study.sweep_chunks import replay
 
     typer.echo(f"replaying variant {vid} of {folder} ({'alone' if alone else 'its chunk'}) -> {dest}", err=True)
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
+    from wamhand_warp.io.run_folder import os_error_line
+
+    limits.ensure_caches(warn=_warn)
     try:
         row, metrics, diff = replay(folder, vid, dest, alone=alone, rerun=rerun)
-    except ValueError as exc:
+    except (ValueError, NativeBuildError) as exc:
         limits.remove_if_empty(dest)
         _fail(str(exc))
+    except OSError as exc:
+        _fail(os_error_line(exc, "replay"))
+    except KeyboardInterrupt:
+        limits.remove_if_empty(dest)
+        typer.echo(f"interrupted: the replay in {dest} is incomplete (its files are whole, it has no manifest)", err=True)
+        raise typer.Exit(code=EXIT_INTERRUPTED) from None
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")
     else:

@@ -157,24 +157,53 @@ def check_out_dir(path: str | os.PathLike | None, field: str = "out", *, must_be
     if path is None or str(path).strip() == "":
         raise LimitError(f"{field}: expected a folder path, got an empty string")
     p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise LimitError(f"{field}: {str(p)!r} exists and is not a folder")
-    if must_be_empty and p.is_dir() and any(p.iterdir()):
-        raise LimitError(f"{field}: {str(p)!r} exists and is not empty; choose a new folder")
-    created = not p.exists()
+    _check_name_lengths(p, field)
     try:
+        exists = p.exists()
+        if exists and not p.is_dir():
+            raise LimitError(f"{field}: {str(p)!r} exists and is not a folder")
+        if must_be_empty and exists and any(p.iterdir()):
+            raise LimitError(f"{field}: {str(p)!r} exists and is not empty; choose a new folder")
+    except OSError as exc:
+        raise LimitError(f"{field}: cannot use {_short(p)!r} ({exc.strerror or exc})") from None
+    created = not exists
+    made: list[Path] = []
+    try:
+        q = p
+        while not q.exists():  # the folders this call creates (removed again if it fails)
+            made.append(q)
+            q = q.parent
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=p)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
         if created:
-            try:
-                p.rmdir()
-            except OSError:
-                pass
-        raise LimitError(f"{field}: cannot write into {str(p)!r} ({exc.strerror or exc})") from None
+            for q in made:
+                try:
+                    q.rmdir()
+                except OSError:
+                    pass
+        raise LimitError(f"{field}: cannot write into {_short(p)!r} ({exc.strerror or exc})") from None
     return p
+
+
+def _short(p: Path, n: int = 80) -> str:
+    s = str(p)
+    return s if len(s) <= n else s[: n // 2] + "..." + s[-n // 2 :]
+
+
+def _check_name_lengths(p: Path, field: str) -> None:
+    """Refuse a path with a component longer than the file system allows (255 bytes on most)."""
+    try:
+        limit = os.pathconf(next((str(q) for q in [p, *p.parents] if q.exists()), "."), "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    # the longest name this run writes inside the folder is short; the folder's own parts must fit
+    for part in p.parts:
+        if len(os.fsencode(part)) > limit:
+            raise LimitError(f"{field}: the folder name {_short(Path(part), 40)!r} has {len(os.fsencode(part))} bytes, "
+                             f"more than the {limit} the file system allows; choose a shorter name")  # fmt: skip
 
 
 def remove_if_empty(path: Path) -> None:
@@ -183,6 +212,57 @@ def remove_if_empty(path: Path) -> None:
         path.rmdir()
     except OSError:
         pass
+
+
+def check_text_file(path: str | os.PathLike | None, field: str) -> Path:
+    """:func:`check_file`, and its content is UTF-8 text (a TOML file): else one line naming the file."""
+    p = check_file(path, field)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise LimitError(f"{field}: cannot read {str(p)!r} ({exc.strerror or exc})") from None
+    if b"\x00" in data:
+        raise LimitError(f"{field}: {str(p)!r} is a binary file, expected UTF-8 TOML text")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LimitError(f"{field}: {str(p)!r} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                         f"expected UTF-8 TOML")  # fmt: skip
+    return p
+
+
+def ensure_caches(warn=None) -> list[str]:
+    """Make sure the Warp kernel cache and the native engine's cache are writable; when one is not
+    (an unwritable or missing HOME, a read-only cache), point it at a fresh temporary folder (through
+    ``WARP_CACHE_PATH`` / ``WAMHAND_CACHE``, so pool workers inherit it) and ``warn(line)``.
+
+    Must run before Warp initializes. Returns the warning lines."""
+    lines = []
+    home = os.environ.get("HOME") or ""
+    xdg = os.environ.get("XDG_CACHE_HOME") or (os.path.join(home, ".cache") if home else "")
+    for env, default, what in (("WARP_CACHE_PATH", os.path.join(xdg, "warp") if xdg else "", "Warp kernel cache"),
+                               ("WAMHAND_CACHE", os.path.join(xdg, "wamhand_warp") if xdg else "", "native engine cache")):  # fmt: skip
+        path = os.environ.get(env) or default
+        if path and _writable_dir(Path(path)):
+            continue
+        tmp = tempfile.mkdtemp(prefix=f"wamhand-{env.lower()}-")
+        os.environ[env] = tmp
+        line = f"{what}: {path or '(no HOME)'!r} is not writable; using {tmp} for this run (set {env} to keep one)"
+        lines.append(line)
+        if warn is not None:
+            warn(line)
+    return lines
+
+
+def _writable_dir(p: Path) -> bool:
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+        return True
+    except OSError:
+        return False
 
 
 def check_file(path: str | os.PathLike | None, field: str) -> Path:
@@ -223,6 +303,8 @@ __all__ = [
     "check_dir",
     "check_file",
     "check_memory",
+    "check_text_file",
+    "ensure_caches",
     "check_out_dir",
     "check_run",
     "run_bytes",

@@ -1,4 +1,6 @@
-"""Provenance manifest (``manifest.json``) of a run: versions, platform, git revision, seed, timing."""
+"""Provenance manifest (``manifest.json``) of a run: versions, platform, git revision, seed, timing,
+and the run's ``status`` (``running`` before the first step, then ``completed`` / ``interrupted`` /
+``failed``). Written atomically (temp file + ``os.replace``): a reader never sees half a manifest."""
 
 from __future__ import annotations
 
@@ -65,9 +67,11 @@ def _jsonable(x: Any) -> Any:
     return str(x)
 
 
-def build_manifest(*, cfg_hash: str, seed: int, device: str, wall_time_s: float, extra: dict | None = None, repo_path=None) -> dict:
+def build_manifest(*, cfg_hash: str, seed: int, device: str, wall_time_s: float, extra: dict | None = None, repo_path=None,
+                   status: str = "completed") -> dict:  # fmt: skip
     """The manifest as a dict (see :func:`write_manifest`)."""
     man: dict[str, Any] = {
+        "status": str(status),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "cfg_hash": str(cfg_hash),
         "seed": int(seed),
@@ -97,17 +101,19 @@ def write_manifest(
     wall_time_s: float,
     extra: dict | None = None,
     repo_path: str | Path | None = None,
+    status: str = "completed",
 ) -> Path:
     """Write ``<out_dir>/manifest.json`` and return its path.
 
-    Keys: ``created_utc`` (ISO 8601, UTC), ``cfg_hash``, ``seed``, ``device``, ``wall_time_s``,
+    Keys: ``status`` (``running`` | ``completed`` | ``interrupted`` | ``failed``), ``created_utc`` (ISO 8601, UTC), ``cfg_hash``, ``seed``, ``device``, ``wall_time_s``,
     ``python``, ``python_implementation``, ``platform``, ``machine``, ``cpu_count``, ``packages``
     ({distribution: version or None}), ``git`` ({``revision``, ``dirty``}; absent outside a git work
     tree; ``repo_path`` defaults to this package's source) and ``extra`` (when given).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    man = build_manifest(cfg_hash=cfg_hash, seed=seed, device=device, wall_time_s=wall_time_s, extra=extra, repo_path=repo_path)
-    path = out_dir / MANIFEST_NAME
-    path.write_text(json.dumps(man, indent=2, sort_keys=False) + "\n")
-    return path
+    man = build_manifest(cfg_hash=cfg_hash, seed=seed, device=device, wall_time_s=wall_time_s, extra=extra,
+                         repo_path=repo_path, status=status)  # fmt: skip
+    from wamhand_warp.io.run_folder import write_text_atomic
+
+    return write_text_atomic(out_dir / MANIFEST_NAME, json.dumps(man, indent=2, sort_keys=False) + "\n")

@@ -16,8 +16,13 @@ every world:
 
 Divergence (non-finite or exploded object state, or a world the engine froze) is decided here and
 only here; a diverged world is frozen by the C engine and masked from the metrics, the others go on.
-Ctrl-C (``KeyboardInterrupt``) ends the loop early: what was recorded is kept and the result says
-``interrupted``.
+
+Interruption is a result, never a silent truncation. A caller that passes ``should_stop`` handles
+interruption itself: when ``should_stop()`` turns True, or a ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM
+turned into one) arrives, the loop stops, keeps what was recorded and returns ``interrupted: True``.
+A caller that does not (a sweep chunk, a benchmark) gets the ``KeyboardInterrupt`` back as
+:class:`RolloutInterrupted` after the loop's state is made consistent, so a run cut short can never be
+mistaken for a finished one.
 """
 
 from __future__ import annotations
@@ -34,6 +39,19 @@ import warp as wp
 BLOCK_LEN = 500
 #: A world whose object is farther than this from the origin has exploded [m].
 EXPLODED_DISTANCE_M = 10.0
+
+
+class RolloutInterrupted(KeyboardInterrupt):
+    """A :class:`Rollout` stopped by ``KeyboardInterrupt`` whose caller gave no ``should_stop`` (so
+    cannot take a partial result): ``steps_done`` of ``steps`` were simulated."""
+
+    def __init__(self, steps_done: int, steps: int):
+        super().__init__(steps_done, steps)  # args kept as given: picklable (a pool worker sends it back)
+        self.steps_done = steps_done
+        self.steps = steps
+
+    def __str__(self) -> str:
+        return f"interrupted after {self.steps_done} of {self.steps} steps"
 
 
 class InputStage(Protocol):
@@ -243,7 +261,9 @@ class Rollout:
         """Step ``steps`` times; returns ``{"wall_time_s", "steps", "interrupted", "diverged"}``.
 
         ``progress(done, steps, wall_s, diverged_count)`` is called every ``progress_every`` steps;
-        ``should_stop()`` (optional) ends the loop early when it returns True. ``profile=True`` times
+        ``should_stop()`` (optional) ends the loop early when it returns True. With ``should_stop`` a
+        ``KeyboardInterrupt`` also ends the loop with ``interrupted: True`` (the caller takes the partial
+        result); without it, the interrupt is re-raised as :class:`RolloutInterrupted`. ``profile=True`` times
         each stage (``result["stage_s"]``: inputs, servos, engine, sensors, controller with its
         after-control hooks, record; events and the health check are not attributed).
         """
@@ -299,6 +319,9 @@ class Rollout:
                         break
         except KeyboardInterrupt:
             self.interrupted = True
+            if should_stop is None:  # the caller cannot take a partial result: tell it
+                self.steps_done = done
+                raise RolloutInterrupted(done, steps) from None
         self.steps_done = done
         self.check_health(float(self.steps_done * dt))
         wall = time.perf_counter() - t_start

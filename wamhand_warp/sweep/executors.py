@@ -7,7 +7,10 @@ executor writes the same files, resumes the same way, and needs no shared file s
 return rows, only the driver writes.
 
 A chunk that raises becomes :class:`ChunkFailed`, naming the chunk and its variant ids; the chunks
-that finished before stay on disk. A worker that dies (killed, out of memory) is retried: Ray's
+that finished before stay on disk. An interrupted driver (``KeyboardInterrupt``: Ctrl-C, or SIGTERM
+turned into one by the CLI) stops every executor at once: the process pool's workers are killed, Ray's
+tasks cancelled, and ``map`` raises the ``KeyboardInterrupt``; a chunk cut short is never yielded (its
+runner raises :class:`~wamhand_warp.runtime.rollout.RolloutInterrupted` instead of returning). A worker that dies (killed, out of memory) is retried: Ray's
 ``max_retries`` for a task whose worker died; the process pool is rebuilt and the unfinished chunks
 are resubmitted, up to ``max_retries`` times.
 """
@@ -53,8 +56,15 @@ def _call(fn, chunk):
 
 
 def _share_cores(workers: int) -> None:
-    """Pool initializer: physics threads per worker = usable cores / workers (unless WAMHAND_THREADS)."""
+    """Pool initializer: physics threads per worker = usable cores / workers (unless WAMHAND_THREADS).
+
+    The worker ignores SIGINT and SIGTERM: a Ctrl-C (sent to the whole process group) or a SIGTERM is
+    the driver's to handle; it then kills the workers, and their cut chunks are never returned."""
     import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     if "WAMHAND_THREADS" not in os.environ:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -111,7 +121,7 @@ class ProcessExecutor:
             finally:
                 if not clean and not broken:  # a chunk raised, or the driver was interrupted: stop the others now
                     for proc in list(getattr(pool, "_processes", {}).values()):
-                        proc.terminate()
+                        proc.kill()  # SIGKILL: the workers ignore SIGTERM (see _share_cores)
                 pool.shutdown(wait=clean or broken, cancel_futures=True)
             if broken:
                 over = [k for k in sorted(pending) if attempts[k] > self.max_retries]
@@ -155,10 +165,17 @@ class RayExecutor:
                 kwargs["num_cpus"] = self.num_cpus
             if self.runtime_env:
                 kwargs["runtime_env"] = self.runtime_env
+            import signal
+
+            handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
             try:
                 ray.init(**kwargs)
             except ConnectionError as exc:
                 raise ValueError(f"ray: cannot connect to {self.address!r}: {exc}") from None
+            finally:  # ray.init installs its own SIGTERM handler (sys.exit): the driver's stays in charge
+                for s, h in handlers.items():
+                    if h is not None:
+                        signal.signal(s, h)
             self._started = True
         return ray
 
@@ -175,8 +192,12 @@ class RayExecutor:
                 k = refs.pop(ready[0])
                 try:
                     metrics = ray.get(ready[0])
+                except ray.exceptions.TaskCancelledError:
+                    raise KeyboardInterrupt from None
                 except ray.exceptions.RayTaskError as exc:
                     cause = exc.cause if getattr(exc, "cause", None) is not None else exc
+                    if isinstance(cause, KeyboardInterrupt):  # the task was interrupted: not a result
+                        raise KeyboardInterrupt from None
                     raise ChunkFailed(k, chunks[k], f"{type(cause).__name__}: {cause}") from None
                 except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
                     raise ChunkFailed(k, chunks[k], f"its Ray worker died {self.max_retries + 1} times: "

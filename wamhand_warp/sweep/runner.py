@@ -60,6 +60,22 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
     }
     meta.update(extra_meta or {})
     meta_path = out / SWEEP_META
+    if resume and meta_path.exists():
+        # resuming: every check first (sweep.json fields, an edited sweep.toml, every chunk on disk),
+        # and sweep.json / sweep.toml are never rewritten
+        old = read_meta(out)
+        check_resumable(out, old, spec)
+        for key in extra_meta or {}:
+            if key in old and old[key] != meta[key]:
+                raise ValueError(f"resume: {meta_path} says {key}={old[key]!r}, this run would use {meta[key]!r}; "
+                                 f"resume it where it was made, or start a new sweep: wamhand sweep {out / 'sweep.toml'} "
+                                 f"--out NEW_FOLDER")  # fmt: skip
+        if int(old["chunk_size"]) != chunk_size or old.get("format") != meta["format"]:
+            raise ValueError(f"resume: {meta_path} says chunk_size={old['chunk_size']} format={old.get('format')}; "
+                             f"got chunk_size={chunk_size} format={meta['format']}: resume with the same chunk size")  # fmt: skip
+        chunk_dir = out / "chunks"
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        return out, chunk_dir, chunks, all_variants
     if meta_path.exists():
         try:
             old = json.loads(meta_path.read_text(encoding="utf-8"))
@@ -91,6 +107,61 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
     return out, chunk_dir, chunks, all_variants
 
 
+def check_meta(out_dir: str | os.PathLike, meta: Mapping[str, Any]) -> None:
+    """Refuse a ``sweep.json`` whose fields are missing or wrong, naming the field (not a later symptom)."""
+    path = Path(out_dir) / SWEEP_META
+    for key in ("chunk_size", "variant_count", "chunk_count"):
+        v = meta.get(key)
+        low = 0 if key != "chunk_size" else 1
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise ValueError(f"resume: {path}: {key}: expected an integer >= {low}, got {v!r} "
+                             f"(sweep.json was edited or damaged; restore it, or start the sweep again in a new folder)")  # fmt: skip
+    if meta["chunk_count"] != -(-meta["variant_count"] // meta["chunk_size"]):
+        raise ValueError(f"resume: {path}: chunk_count: {meta['chunk_count']} does not match variant_count "
+                         f"{meta['variant_count']} / chunk_size {meta['chunk_size']} (sweep.json was edited or damaged)")  # fmt: skip
+    if not isinstance(meta.get("spec_hash"), str):
+        raise ValueError(f"resume: {path}: spec_hash: expected a string, got {meta.get('spec_hash')!r}")
+
+
+def check_resumable(out_dir: str | os.PathLike, meta: Mapping[str, Any], spec: SweepSpec) -> None:
+    """Everything a resume needs, checked before anything is run or written: ``sweep.json``'s fields,
+    ``sweep.toml`` unedited (its hash is ``sweep.json``'s), and every chunk file on disk readable and
+    holding exactly its variants of this sweep. Raises ``ValueError`` naming the file and the command
+    that fixes it."""
+    out = Path(out_dir)
+    check_meta(out, meta)
+    if spec.hash() != meta["spec_hash"]:
+        raise ValueError(f"resume: {out / 'sweep.toml'} was edited after the sweep started (its hash "
+                         f"{spec.hash()[:12]} != {str(meta['spec_hash'])[:12]} in sweep.json): put it back to resume, "
+                         f"or run the edited spec as a new sweep: wamhand sweep {out / 'sweep.toml'} --out NEW_FOLDER")  # fmt: skip
+    if spec.variant_count != meta["variant_count"]:
+        raise ValueError(f"resume: {out / SWEEP_META}: variant_count: {meta['variant_count']} != the spec's "
+                         f"{spec.variant_count} (sweep.json was edited or damaged)")  # fmt: skip
+    chunk_size = int(meta["chunk_size"])
+    all_variants = variants(spec)
+    expected_hash = spec.hash()
+    for k in range(int(meta["chunk_count"])):
+        path = out / "chunks" / chunk_name(k)
+        if not path.exists():
+            continue
+        fix = f"delete it and resume: rm {path} && wamhand sweep --resume {out}"
+        try:
+            rows = read_rows(path)
+            file_hash = storage.file_spec_hash(path)
+        except Exception as exc:  # noqa: BLE001 - any reader error: the file is damaged
+            raise ValueError(f"resume: chunk file {path} is unreadable ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:120]}); {fix}") from None  # fmt: skip
+        want = [int(v["id"]) for v in all_variants[k * chunk_size : (k + 1) * chunk_size]]
+        try:
+            got = sorted(int(r["id"]) for r in rows)
+        except (KeyError, TypeError, ValueError):
+            got = None
+        if file_hash not in (None, expected_hash) or got != want:
+            what = (f"belongs to another sweep (spec hash {str(file_hash)[:12]})" if file_hash not in (None, expected_hash)
+                    else f"holds variants {got[:3] if got else got}... instead of {want[0]}-{want[-1]}")  # fmt: skip
+            raise ValueError(f"resume: chunk file {path} {what}; {fix}")
+
+
 def table_metadata(spec: SweepSpec) -> dict[str, str]:
     """Key-value metadata of every sweep Parquet file: the spec and its hash, units per column."""
     from wamhand_warp import __version__
@@ -114,6 +185,7 @@ def run_sweep(
     progress: Callable[[int, int, bool], None] | None = None,
     executor=None,
     extra_meta: Mapping[str, Any] | None = None,
+    started: Callable[[], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every variant of ``spec``, ``chunk_size`` per call of ``run_chunk``; returns the result rows.
 
@@ -127,6 +199,9 @@ def run_sweep(
     ``executor`` (:mod:`wamhand_warp.sweep.executors`; default: this process, in order) decides where the
     chunks run; ``run_chunk`` must then be picklable. A chunk that raises stops the sweep with
     :class:`~wamhand_warp.sweep.executors.ChunkFailed` (naming its variants); finished chunks stay on disk.
+    An interrupt (``KeyboardInterrupt``) propagates: the chunk it cut is not written, the others are on
+    disk, and a resume runs it again. ``started()`` is called once the folder is prepared (the CLI
+    writes its manifest saying "running" then).
     """
     from wamhand_warp.sweep.executors import SerialExecutor
 
@@ -135,6 +210,8 @@ def run_sweep(
     out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume,
                                                          extra_meta=extra_meta)  # fmt: skip
     meta = table_metadata(spec)
+    if started is not None:
+        started()
     todo = []
     for k, chunk in enumerate(chunks):
         if resume and (chunk_dir / chunk_name(k)).exists():

@@ -173,6 +173,16 @@ def read_rows(path: str | os.PathLike) -> list[dict[str, Any]]:
         return [{k: _csv_value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
+def file_spec_hash(path: str | os.PathLike) -> str | None:
+    """The spec hash a parquet chunk / results file was written with (None for CSV or when absent)."""
+    path = Path(path)
+    if path.suffix != ".parquet":
+        return None
+    md = pq.read_schema(path).metadata or {}
+    value = md.get(b"wamhand.spec_hash")
+    return value.decode() if value is not None else None
+
+
 def results_path(out_dir: str | os.PathLike) -> Path:
     return Path(out_dir) / f"results.{'parquet' if HAVE_ARROW else 'csv'}"
 
@@ -195,6 +205,10 @@ def read_meta(out_dir: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"resume: {str(out_dir)!r} holds no sweep ({SWEEP_META} missing)")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        meta = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ValueError(f"resume: {path} is unreadable: {exc}") from None
+        raise ValueError(f"resume: {path} is unreadable ({' '.join(str(exc).split())[:100]}); "
+                         f"it cannot be rebuilt: start the sweep again in a new folder") from None  # fmt: skip
+    if not isinstance(meta, dict):
+        raise ValueError(f"resume: {path}: expected a JSON object, got {type(meta).__name__}")
+    return meta

@@ -1,4 +1,9 @@
-"""A run folder's files: config, summary, manifest, time series, figures, recording."""
+"""A run folder's files: config, summary, manifest, time series, figures, recording.
+
+Every file is written atomically (a temp file beside it, then ``os.replace``; the figures are drawn
+into a hidden temp folder and moved into ``figures/`` one by one), so a reader, or a run killed while
+writing, never leaves a half file: a file is there whole or not at all. The figures are drawn by a
+forked child that ignores SIGINT / SIGTERM (the parent decides what a signal means)."""
 
 from __future__ import annotations
 
@@ -26,9 +31,50 @@ def _thin(record: dict, max_points: int) -> dict:
 
 
 def _figures_child(record: dict, out: Path, phases: dict) -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        _write_figures_atomic(record, out, phases)
+    except OSError as exc:  # no traceback from the child: the parent says it in one line
+        os._exit(_CHILD_OSERROR + (exc.errno or 0) if (exc.errno or 0) < 100 else 1)
+    except BaseException:
+        os._exit(1)
+
+
+#: Exit code of the figures child for an ``OSError`` is this + its errno (the parent rebuilds it).
+_CHILD_OSERROR = 100
+
+
+def _write_figures_atomic(record: dict, out: Path, phases: dict) -> None:
+    """The figures drawn into a hidden temp folder of ``out``, then each moved into ``out/figures``."""
+    import shutil
+    import tempfile
+
     from wamhand_warp.io.figures import write_figures
 
-    write_figures(record, out, world=0, phases=phases)
+    tmp = Path(tempfile.mkdtemp(prefix=".figures-", suffix=".tmp", dir=out))
+    try:
+        write_figures(record, tmp, world=0, phases=phases)
+        dest = out / "figures"
+        dest.mkdir(exist_ok=True)
+        for png in sorted((tmp / "figures").glob("*.png")):
+            os.replace(png, dest / png.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _replace_into(path: Path, write) -> Path:
+    """``write(tmp)`` a hidden temp file beside ``path`` (same suffix), then ``os.replace`` it there."""
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
 
 
 def _json_safe(x):
@@ -43,17 +89,20 @@ def _json_safe(x):
 
 
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
-                  timeseries_written: bool = False) -> list[Path]:  # fmt: skip
-    """config.toml, manifest.json, summary.json, timeseries.h5 (unless ``timeseries_written``: streamed
-    during the run), figures/*.png, recording.rrd."""
-    from wamhand_warp.config import config_hash, dump_toml
-    from wamhand_warp.io.figures import write_figures
+                  timeseries_written: bool = False, manifest: bool = True, stop=None) -> list[Path]:  # fmt: skip
+    """config.toml, summary.json, timeseries.h5 (unless ``timeseries_written``: streamed during the
+    run), figures/*.png, recording.rrd, and (``manifest``) manifest.json saying ``completed``.
+
+    ``stop()`` (optional): when it is True before the recording is started (a signal came while the
+    other files were written), the recording is skipped; files already begun are always finished."""
+    from wamhand_warp.config import config_hash, dumps_toml
     from wamhand_warp.io.manifest import write_manifest
+    from wamhand_warp.io.run_folder import write_text_atomic
 
     out.mkdir(parents=True, exist_ok=True)
-    dump_toml(cfg, out / "config.toml")
+    write_text_atomic(out / "config.toml", dumps_toml(cfg))
     summary = _json_safe(result["summary"])
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     record = result["record"]
     # The figures (matplotlib, the slowest output) are drawn in a forked process from a copy of the
     # record thinned to <= FIGURE_POINTS samples (more than a figure's pixels), while this process
@@ -67,21 +116,31 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
             target=_figures_child, args=(fig_record, out, result["phases"]), daemon=True)
         child.start()
     else:
-        write_figures(fig_record, out, world=0, phases=result["phases"])
-    if not timeseries_written:
-        from wamhand_warp.io.timeseries import write_record
+        _write_figures_atomic(fig_record, out, result["phases"])
+    try:
+        if not timeseries_written:
+            from wamhand_warp.io.timeseries import write_record
 
-        write_record(out / "timeseries.h5", record, attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz})
-    paths = []
-    if rerun and "body_q" in record:
-        from wamhand_warp.io.recording import write_recording
+            attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
+            _replace_into(out / "timeseries.h5", lambda tmp: write_record(tmp, record, attrs=attrs))
+        paths = []
+        if rerun and "body_q" in record and not (stop is not None and stop()):
+            from wamhand_warp.io.recording import write_recording
 
-        paths.append(write_recording(record, out / "recording.rrd", mjcf_text, world=0, phases=result["phases"]))
-    if child is not None:
-        child.join()
-        if child.exitcode != 0:
-            raise RuntimeError(f"figures: drawing failed (exit code {child.exitcode})")
+            paths.append(_replace_into(out / "recording.rrd", lambda tmp: write_recording(
+                record, tmp, mjcf_text, world=0, phases=result["phases"])))  # fmt: skip
+    finally:
+        if child is not None:
+            child.join()
+    if child is not None and child.exitcode != 0:
+        code = child.exitcode
+        if code is not None and code > _CHILD_OSERROR:
+            en = code - _CHILD_OSERROR
+            raise OSError(en, os.strerror(en), str(out / "figures"))
+        raise RuntimeError(f"figures: drawing failed (exit code {code})")
     paths = sorted((out / "figures").glob("*.png")) + paths
-    write_manifest(out, cfg_hash=config_hash(cfg), seed=cfg.sim.seed, device=cfg.sim.device, wall_time_s=summary["wall_time_s"],
-                   extra={"solver": summary["solver"], "world_count": summary["world_count"]})  # fmt: skip
+    if manifest:
+        write_manifest(out, cfg_hash=config_hash(cfg), seed=cfg.sim.seed, device=cfg.sim.device,
+                       wall_time_s=summary["wall_time_s"], status="interrupted" if summary.get("interrupted") else "completed",
+                       extra={"solver": summary["solver"], "world_count": summary["world_count"]})  # fmt: skip
     return paths

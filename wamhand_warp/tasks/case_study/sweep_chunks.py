@@ -115,6 +115,10 @@ class CaseStudyChunks:
     def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
         _quiet_warp()
         _, _, result = run_chunk_case(self.base, chunk)
+        if result["summary"].get("interrupted"):  # never hand a truncated chunk back as finished
+            from wamhand_warp.runtime.rollout import RolloutInterrupted
+
+            raise RolloutInterrupted(int(result["summary"].get("steps", 0)), -1)
         return [world_metrics(w, self.solver) for w in result["summary"]["worlds"]]
 
 
@@ -242,13 +246,15 @@ def _select_world(result: dict, w: int, cfg) -> dict:
 
 
 def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s: float, executor: str,
-                         interrupted: bool = False) -> Path:  # fmt: skip
-    """``manifest.json`` of a sweep, like a run's: versions, git, device, seed, spec hash, timing."""
+                         interrupted: bool = False, status: str | None = None) -> Path:  # fmt: skip
+    """``manifest.json`` of a sweep, like a run's: versions, git, device, seed, spec hash, timing, and
+    its ``status`` (running / completed / interrupted / failed; default from ``interrupted``)."""
     from wamhand_warp.io.manifest import write_manifest
 
     meta = sw.read_meta(out_dir)
+    status = status or ("interrupted" if interrupted else "completed")
     return write_manifest(out_dir, cfg_hash=cfgmod.config_hash(base), seed=spec.seed, device=base.sim.device,
-                          wall_time_s=wall_time_s,
+                          wall_time_s=wall_time_s, status=status,
                           extra={"kind": "sweep", "spec_hash": spec.hash(), "variant_count": spec.variant_count,
                                  "chunk_size": meta.get("chunk_size"), "solver": meta.get("solver"),
                                  "executor": executor, "interrupted": interrupted,

@@ -1,0 +1,147 @@
+"""A run folder that is consistent at every instant: its name, its lifecycle, its signals and faults.
+
+- :func:`new_run_dir`: a default folder name (``runs/<timestamp>``) made with an exclusive ``mkdir``,
+  so two runs started in the same second get two folders (the second gets ``-2``, and so on).
+- :class:`RunFolder`: ``config.toml`` and ``manifest.json`` (``status: "running"``) are written before
+  the first step; :meth:`RunFolder.finish` rewrites the manifest with ``completed`` / ``interrupted`` /
+  ``failed``; :meth:`RunFolder.discard` removes what it wrote when the run never started (a bad input
+  found by the build). Every file is written atomically (temp file + ``os.replace``).
+- :class:`DeferSignals`: while the outputs are written, SIGINT / SIGTERM are recorded, not raised, so
+  the files being written are finished; the caller then exits 130.
+- :func:`os_error_line`: an ``OSError`` (disk full, name too long, read-only, permission) as one line.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+from datetime import datetime
+from pathlib import Path
+
+STATUSES = ("running", "completed", "interrupted", "failed")
+
+
+def new_run_dir(parent: str | os.PathLike = "runs", prefix: str = "", *, now: datetime | None = None) -> Path:
+    """Create and return ``parent/<prefix><YYYYmmdd-HHMMSS>`` (``-2``, ``-3``, ... when taken).
+
+    The folder is made with an exclusive ``mkdir``: two processes never get the same one."""
+    parent = Path(parent)
+    parent.mkdir(parents=True, exist_ok=True)
+    stem = prefix + (now or datetime.now()).strftime("%Y%m%d-%H%M%S")
+    for i in range(1, 10_000):
+        path = parent / (stem if i == 1 else f"{stem}-{i}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(errno.EEXIST, "no free run folder name", str(parent / stem))
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """:func:`wamhand_warp.config.write_text_atomic` (temp file + ``os.replace``) with the file mode a
+    plain ``open`` would give (the temp file is made 0600)."""
+    from wamhand_warp.config import write_text_atomic as _atomic
+
+    p = _atomic(path, text)
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.chmod(p, 0o666 & ~umask)
+    except OSError:
+        pass
+    return p
+
+
+def os_error_line(exc: OSError, what: str = "") -> str:
+    """One line for an ``OSError``: what failed, the file, and the reason in words."""
+    reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
+               errno.ENAMETOOLONG: "the file name is too long", errno.EROFS: "the file system is read-only",
+               errno.EACCES: "permission denied", errno.EPERM: "operation not permitted"}  # fmt: skip
+    reason = reasons.get(exc.errno, exc.strerror or str(exc))
+    name = exc.filename if exc.filename is not None else ""
+    where = f" {str(name)!r}" if name else ""
+    return f"{what + ': ' if what else ''}cannot write{where}: {reason}"
+
+
+class RunFolder:
+    """The lifecycle of one run folder: :meth:`start` -> :meth:`finish` (or :meth:`discard`)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.written: list[Path] = []
+        self._manifest_args: dict = {}
+
+    def start(self, cfg, *, extra: dict | None = None) -> None:
+        """Write ``config.toml`` and a manifest saying ``running`` (both atomically)."""
+        from wamhand_warp.config import config_hash, dumps_toml
+
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.written.append(write_text_atomic(self.path / "config.toml", dumps_toml(cfg)))
+        self._manifest_args = {"cfg_hash": config_hash(cfg), "seed": cfg.sim.seed, "device": cfg.sim.device}
+        self._extra = dict(extra or {})
+        self.written.append(self._write_manifest("running", 0.0, {}))
+
+    def _write_manifest(self, status: str, wall_time_s: float, extra: dict) -> Path:
+        from wamhand_warp.io.manifest import write_manifest
+
+        return write_manifest(self.path, wall_time_s=wall_time_s, status=status, extra={**self._extra, **extra},
+                              **self._manifest_args)  # fmt: skip
+
+    def finish(self, status: str, *, wall_time_s: float = 0.0, extra: dict | None = None) -> Path | None:
+        """Rewrite the manifest with the final ``status``; None when even that cannot be written (a
+        full disk: the manifest then still says ``running``, the one line says why)."""
+        if status not in STATUSES:
+            raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {status!r}")
+        try:
+            return self._write_manifest(status, wall_time_s, dict(extra or {}))
+        except OSError:
+            return None
+
+    def discard(self) -> None:
+        """Remove what :meth:`start` wrote (and the folder when it is then empty): nothing written."""
+        for p in self.written:
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        for tmp in self.path.glob(".*.tmp"):
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+        try:
+            self.path.rmdir()
+        except OSError:
+            pass
+
+
+class DeferSignals:
+    """SIGINT / SIGTERM recorded (``self.signal``), not raised, inside the ``with`` block."""
+
+    def __init__(self, first: int | None = None):
+        self.signal = first
+        self.count = 0
+        self._old: dict = {}
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+    def _handler(self, signum, frame):
+        self.count += 1
+        if self.signal is None:
+            self.signal = signum
+
+    def __enter__(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+__all__ = ["DeferSignals", "RunFolder", "STATUSES", "new_run_dir", "os_error_line", "write_text_atomic"]
