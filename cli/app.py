@@ -124,12 +124,12 @@ def _build_cfg(config: str | Path | None, sets: list[str], **fields):
     import tomllib
 
     from wamhand_warp import config as cfgmod
-    from wamhand_warp.io.limits import check_file
+    from wamhand_warp.io.limits import check_text_file
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
     given: dict[str, str] = {}  # dotted key -> where it was set
     if config is not None:
-        path = check_file(config, "config")
+        path = check_text_file(config, "config")
         cfg = cfgmod.load_toml(ExperimentCfg, path)
         try:
             given.update({k: f"--config {path}" for k in _flat_keys(tomllib.loads(path.read_text(encoding="utf-8")))})

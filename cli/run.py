@@ -87,9 +87,11 @@ def run(
     from wamhand_warp.io.run_folder import DeferSignals
     from wamhand_warp.io.timeseries import TimeseriesWriter
 
-    def failed(exc: OSError, what: str) -> None:
-        folder.finish("failed", extra={"error": os_error_line(exc, what)})
-        typer.echo(f"error: {os_error_line(exc, what)}; the run in {out} is incomplete (manifest.json says \"failed\")", err=True)
+    def failed(exc: BaseException, what: str) -> None:
+        line = os_error_line(exc, what, out)
+        kept = folder.finish("failed", extra={"error": line}) is not None
+        typer.echo(f"error: {line}; the run in {out} is incomplete (every file in it is whole; manifest.json says "
+                   f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT)
 
     with _StopFlag() as stop:
@@ -99,7 +101,7 @@ def run(
                 result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
                 if "body_names" in result["record"]:
                     ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either
             failed(exc, "timeseries")
     interrupted = bool(result["summary"].get("interrupted"))
     # writing the outputs: a signal now is recorded, the files being written are finished, then exit 130
@@ -108,7 +110,7 @@ def run(
         try:
             write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
                           manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
-        except OSError as exc:
+        except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
             failed(exc, "outputs")
         s = result["summary"]
         cut_late = late.count > 0 and not interrupted

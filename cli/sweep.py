@@ -35,13 +35,15 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     n = spec.variant_count
     worlds = max(1, min(chunk_size, n))
     rate = min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)
-    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False)
+    solver = base.sim.resolved_solver()
+    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False, keep="none", solver=solver)
     need = limits.sweep_bytes(n, chunk_size, jobs, chunk)
     table = n * limits.SWEEP_BYTES_PER_VARIANT
     if table >= max(1, jobs) * chunk:
         field = "replicates" if spec.replicates > spec.point_count else ("samples" if spec.mode == "random" else "params")
         value = f"{n} variants" + (f" ({spec.point_count} points x {spec.replicates} replicates)" if spec.replicates > 1 else "")
-    elif limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False) >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False):
+    elif (limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False, keep="none", solver=solver)
+          >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False, keep="all", solver=solver)):  # fmt: skip
         field, value = "chunk-size", f"{worlds} worlds x {max(1, jobs)} job(s)"
     else:
         field, value = "duration", f"{base.run_duration:g} s x {rate:g} Hz x {worlds} worlds x {max(1, jobs)} job(s)"
@@ -109,9 +111,11 @@ def sweep(
             out_dir = limits.check_dir(resume, "resume")
             meta = sw.read_meta(out_dir)
             spec_path = limits.check_text_file(out_dir / "sweep.toml", "resume")
-            limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             spec_obj = sw.SweepSpec.from_toml(spec_path)
-            sw.check_resumable(out_dir, meta, spec_obj)
+            from wamhand_warp.sweep.runner import check_resumable
+
+            check_resumable(out_dir, meta, spec_obj)  # sweep.json, sweep.toml, every chunk on disk
+            limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
                      "--replicates": replicates, "--set": set_ or None, "--duration": duration, "--out": out}  # fmt: skip
             for name, value in given.items():

@@ -95,12 +95,69 @@ CASES = [
     (["bench", "--out", "/proc/x"], "out"),
     (["view", "{tmp}/missing"], "folder"),
     (["config", "show", "no_such_key_anywhere"], "config show"),
+    # files that are not UTF-8 TOML / not a rerun recording: the message names the file
+    (["run", "--config", "{tmp}/latin1.toml"], "latin1.toml"),
+    (["run", "--config", "{tmp}/binary.toml"], "binary.toml"),
+    (["sweep", "{tmp}/latin1.toml"], "latin1.toml"),
+    (["view", "{tmp}/garbage.rrd"], "garbage.rrd"),
+    (["view", "{tmp}/config.toml"], "config.toml"),
+    # a path the file system cannot hold
+    (["run", "--out", "{tmp}/" + "a" * 300], "out"),
+    (["sweep", "--param", "friction=[0.5]", "--out", "{tmp}/" + "b" * 300], "out"),
+    # options that do not apply to the command
+    (["sweep", "--param", "friction=[0.5]", "--alone"], "--alone"),
+    (["sweep", "--param", "friction=[0.5]", "--no-rerun"], "--no-rerun"),
+    (["sweep", "--param", "friction=[0.5,0.6]", "--samples", "5"], "samples"),
+    (["sweep", "replay", "{sweep}", "0", "--param", "friction=[0.5]"], "--param"),
+    (["sweep", "replay", "{sweep}", "0", "--jobs", "2"], "--jobs"),
+    (["sweep", "replay", "{sweep}", "0", "--duration", "2"], "--duration"),
+    (["sweep", "--bogus-flag"], "--bogus-flag"),
+    # sweep folders: the message names the file / field and the command that fixes it
+    (["sweep", "replay", "{sweep}", "-1"], "variant"),
+    (["sweep", "replay", "{sweep}", "9"], "variant"),
+    (["sweep", "--resume", "{sweep_corrupt}"], "rm {sweep_corrupt}/chunks/chunk_00001.parquet && wamhand sweep --resume"),
+    (["sweep", "--resume", "{sweep_foreign}"], "chunk_00001.parquet belongs to another sweep"),
+    (["sweep", "--resume", "{sweep_shifted}"], "chunk_00001.parquet holds variants"),
+    (["sweep", "--resume", "{sweep_edited}"], "sweep.toml was edited"),
+    (["sweep", "--resume", "{sweep_bad_chunk_size}"], "chunk_size: expected an integer >= 1, got 0"),
+    (["sweep", "--resume", "{sweep_bad_json}"], "sweep.json is unreadable"),
+    (["sweep", "replay", "{sweep_bad_chunk_size}", "0"], "chunk_size"),
 ]
+
+
+def _make_sweep(folder, kind="ok"):
+    """A sweep folder of friction=[0.4,0.5,0.6] in chunks of 1 (no physics: fake rows); chunk 0 is
+    on disk, and ``kind`` damages it the way a person or a crash could."""
+    from wamhand_warp import sweep as sw
+
+    spec = sw.SweepSpec.from_cli(["friction=[0.4,0.5,0.6]"])
+    _, chunk_dir, chunks, _ = sw.prepare_sweep(spec, folder, 1)
+    meta = sw.runner.table_metadata(spec)
+    sw.write_rows([sw.result_row(v, {"held": True}) for v in chunks[0]], chunk_dir / sw.chunk_name(0), meta)
+    if kind == "corrupt":
+        (chunk_dir / sw.chunk_name(1)).write_bytes(b"PAR1 this is not a parquet file")
+    elif kind == "foreign":
+        other = sw.SweepSpec.from_cli(["friction=[0.1,0.2,0.3]"])
+        sw.write_rows([sw.result_row(v, {"held": True}) for v in sw.variants(other)[1:2]], chunk_dir / sw.chunk_name(1),
+                      sw.runner.table_metadata(other))  # fmt: skip
+    elif kind == "shifted":
+        sw.write_rows([sw.result_row(v, {"held": True}) for v in chunks[2]], chunk_dir / sw.chunk_name(1), meta)
+    elif kind == "edited":
+        toml = folder / "sweep.toml"
+        toml.write_text(toml.read_text().replace("0.6", "0.7"))
+    elif kind == "bad_chunk_size":
+        import json
+
+        m = json.loads((folder / "sweep.json").read_text())
+        (folder / "sweep.json").write_text(json.dumps(dict(m, chunk_size=0)))
+    elif kind == "bad_json":
+        (folder / "sweep.json").write_text("{ not json")
+    return folder
 
 
 def test_the_table_has_at_least_40_cases():
     """Keep at least 40 bad inputs in the table."""
-    assert len(CASES) >= 40
+    assert len(CASES) >= 80
 
 
 @pytest.mark.parametrize("args, field", CASES, ids=[" ".join(a) or "empty" for a, _ in CASES])
@@ -111,8 +168,16 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     (tmp_path / "full" / "keep").write_text("x")
     (tmp_path / "empty").mkdir()
     (tmp_path / "bad.toml").write_text("this is = = not toml")
+    (tmp_path / "latin1.toml").write_bytes('[scene]\n# masse de l\'objet (kg) \xe9t\xe9\nobject_mass = 0.5\n'.encode("latin-1"))
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))
+    (tmp_path / "garbage.rrd").write_bytes(b"\x00garbage, not a recording")
+    (tmp_path / "config.toml").write_text("[scene]\nobject_mass = 0.5\n")
     subs = {"{tmp}": str(tmp_path), "{file}": str(tmp_path / "afile"), "{full}": str(tmp_path / "full"),
             "{empty}": str(tmp_path / "empty"), "{bad_toml}": str(tmp_path / "bad.toml")}  # fmt: skip
+    for kind in ("ok", "corrupt", "foreign", "shifted", "edited", "bad_chunk_size", "bad_json"):
+        key = "{sweep}" if kind == "ok" else "{sweep_" + kind + "}"
+        if any(key in a for a in args):
+            subs[key] = str(_make_sweep(tmp_path / f"sweep_{kind}", kind))
     argv = []
     for a in args:
         for k, v in subs.items():
@@ -124,6 +189,8 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert result.exit_code == 2, result.output
     assert len(lines) == 1, result.output
+    for k, v in subs.items():
+        field = field.replace(k, v)
     assert lines[0].startswith("error: ") and field in lines[0], lines[0]
     assert "Traceback" not in result.output
     assert _snapshot(tmp_path) == before

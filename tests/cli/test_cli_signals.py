@@ -108,6 +108,7 @@ def _sim_time(line):
     return float(line.split()[1]) if line.startswith("sim ") else -1.0
 
 
+@pytest.mark.slow
 def test_kill_9_leaves_config_manifest_running_and_a_readable_timeseries(tmp_path):
     """SIGKILL a run once it has simulated some time: config.toml, manifest.json saying "running"
     and a timeseries.h5 that reads, with the samples flushed so far."""

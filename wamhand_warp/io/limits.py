@@ -4,15 +4,21 @@ Everything here runs before anything is allocated or simulated, and raises :clas
 ``ValueError``, so the CLI turns it into one line and exit code 2) naming the field, its value, the
 memory it would need and the memory there is.
 
-The estimates are upper-bound style sums of the arrays a run holds, from its shapes:
+The estimate of a run is a sum of the arrays it holds, from the shapes the recorder records
+(:data:`RECORD_FIELDS`: the case study's derived time series per world and sample; :data:`RAW_FIELDS`:
+what the recorder copies per step before deriving) and what it keeps (``keep``, as
+:meth:`wamhand_warp.tasks.case_study.study.CaseStudy.run` decides it):
 
-- the time series: ``record samples x worlds x bytes per world-sample`` (the recorder keeps one copy
-  while the run goes on and stacks a second at the end; the summary works on a few more of that size);
-- the engine, sensors and controller: ``worlds x`` :data:`ENGINE_BYTES_PER_WORLD`;
-- the step times of a run (``steps x 8`` bytes), a sweep's variant table and result rows.
+- the process (Python, Warp, MuJoCo, the kernels): :data:`PROCESS_BYTES`;
+- the engine, sensors and controller: ``worlds x`` :data:`ENGINE_BYTES_PER_WORLD` (by solver);
+- one recorder block in flight: ``block_rows x worlds x (raw + derived) x`` :data:`BLOCK_COPIES`;
+- the kept record: ``samples x kept worlds x derived x 2`` (the blocks and their concatenation);
+  ``keep="all"`` keeps every world, ``"first"`` world 0 (a multi-world ``run`` streams the rest to
+  timeseries.h5 and accumulates the summary), ``"none"`` nothing (sweep chunks);
+- the step times: ``steps x 8`` bytes.
 
-The constants are measured or counted from the record layout (see each one); they are there to refuse a
-run that cannot fit (``--world-count 1000000000``, ``--duration 1e9``), not to predict the last megabyte.
+The constants are measured (benchmarks/RESULTS.md, "Memory estimate vs peak RSS": each size within a
+factor 1.5 of the measured peak). They refuse a run that cannot fit and never one that fits.
 """
 
 from __future__ import annotations
@@ -22,27 +28,41 @@ import os
 import tempfile
 from pathlib import Path
 
-#: Bytes per world per recorded sample of the case study's time series: 14 arrays (forces, wrenches,
-#: poses, pose errors, joints), about 430 B counted from the record layout (the issue's measurement:
-#: 2.3 GB for 256 worlds x 40 s at 500 Hz, 449 B).
-RECORD_BYTES_PER_WORLD_SAMPLE = 450
-#: Extra bytes per world-sample when the scene is recorded (body poses, 32 contact slots, 4 x 24 tactile
-#: cells; only for world counts <= 4).
-SCENE_BYTES_PER_WORLD_SAMPLE = 3000
-#: Copies of the time series alive at the peak (the recorded blocks, their concatenation, the summary's
-#: intermediates). Measured on mujoco_c, 32 worlds, 2 s -> 8 s: +109 MB = 1.1 kB per world-sample (2.5 x).
-RECORD_COPIES = 3
-#: Engine + sensors + controller state per world [B]. Measured (peak RSS, `wamhand run --duration 2`,
-#: CPU): mujoco_warp 575 MB at 2 worlds, 693 MB at 32 (2.6 MB per world less the time series);
-#: mujoco_c 507 / 560 MB (0.6 MB per world). The larger, rounded up.
+#: The case study's derived record: name -> (values per world and sample, bytes per value). Kept in
+#: step with :meth:`CaseStudy.recorder` by tests/io (a real record's shapes and dtypes).
+RECORD_FIELDS = {
+    "true_force": (4, 8), "tactile_force": (4, 4), "desired_force": (3, 4), "interaction_wrench": (6, 8),
+    "ft_wrench": (6, 4), "clik_error": (9, 4), "object_pose_error": (6, 8), "object_pose": (7, 8),
+    "palm_pose": (7, 8), "push_wrench": (6, 8), "env_force": (1, 4), "arm_q": (7, 4), "hand_q": (8, 4),
+}  # fmt: skip
+#: Extra derived fields when the scene is recorded (world counts <= :data:`SCENE_MAX_WORLDS`).
+SCENE_FIELDS = {"body_q": (19 * 7, 4), "contact_point": (32 * 3, 4), "contact_force": (32 * 3, 4),
+                "contact_count": (1, 4), "tactile_pressure": (4 * 24, 4)}  # fmt: skip
+#: What the recorder copies per world and step into its block buffers before deriving [B]
+#: (contact pads and forces, raw wrenches, poses, the desired pose; measured from its buffers).
+RAW_BYTES_PER_WORLD = 580
+#: ... and the scene's raw fields (body poses, 32 contact slots x point, normal and tangential force).
+RAW_SCENE_BYTES_PER_WORLD = 2072
+SCENE_MAX_WORLDS = 4
+#: Rows per recorder block (:meth:`CaseStudy.recorder`).
+BLOCK_ROWS = 256
+#: Copies of a block alive while it is derived (the raw buffer, its copy, the derived arrays and
+#: the float64 intermediates of the derivation).
+BLOCK_COPIES = 3
+#: Engine + sensors + controller state per world [B], by solver; measured (peak RSS difference,
+#: benchmarks/RESULTS.md) and rounded up.
 ENGINE_BYTES_PER_WORLD = 3 * 1024**2
+ENGINE_BYTES_BY_SOLVER = {"mujoco_c": 1536 * 1024, "mujoco_warp": 3 * 1024**2, "mujoco_cpu": 3 * 1024**2}
 #: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B]
-#: (measured ~0.55 GB; rounded up).
-PROCESS_BYTES = 768 * 1024**2
+#: (measured: benchmarks/RESULTS.md).
+PROCESS_BYTES = 640 * 1024**2
 #: Bytes per sweep variant held by the driver (variant dict, result row with ~30 columns, the table).
 SWEEP_BYTES_PER_VARIANT = 4096
 #: Fraction of the available memory a run may plan to use (the rest is left to the other processes).
 USABLE_FRACTION = 0.8
+#: Kept for callers of the old per-sample constant: derived bytes per world-sample.
+RECORD_BYTES_PER_WORLD_SAMPLE = sum(n * b for n, b in RECORD_FIELDS.values())
+SCENE_BYTES_PER_WORLD_SAMPLE = sum(n * b for n, b in SCENE_FIELDS.values())
 
 
 class LimitError(ValueError):
@@ -100,11 +120,27 @@ def steps_of(duration: float, dt: float) -> int:
     return int(round(duration / dt))
 
 
-def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: float, record_scene: bool) -> int:
-    """Estimated peak bytes of one batched run (see the module docstring)."""
-    per = RECORD_BYTES_PER_WORLD_SAMPLE + (SCENE_BYTES_PER_WORLD_SAMPLE if record_scene and world_count <= 4 else 0)
+def default_keep(world_count: int, streamed: bool = True) -> str:
+    """What a case-study run keeps in memory (as :meth:`CaseStudy.run` defaults): with a streaming sink
+    and several worlds only world 0 ("first"), else everything ("all")."""
+    return "first" if (streamed and world_count > 1) else "all"
+
+
+def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: float, record_scene: bool,
+              keep: str | None = None, solver: str = "mujoco_warp") -> int:  # fmt: skip
+    """Estimated peak bytes of one batched run (see the module docstring). ``keep``: "all", "first" or
+    "none" (default: :func:`default_keep`, a ``wamhand run``)."""
+    keep = default_keep(world_count) if keep is None else keep
+    if keep not in ("all", "first", "none"):
+        raise ValueError(f"keep: expected 'all', 'first' or 'none', got {keep!r}")
+    scene = record_scene and world_count <= SCENE_MAX_WORLDS
+    derived = RECORD_BYTES_PER_WORLD_SAMPLE + (SCENE_BYTES_PER_WORLD_SAMPLE if scene else 0)
+    raw = RAW_BYTES_PER_WORLD + (RAW_SCENE_BYTES_PER_WORLD if scene else 0)
     samples = record_samples(duration, dt, record_rate_hz)
-    return int(PROCESS_BYTES + world_count * ENGINE_BYTES_PER_WORLD + RECORD_COPIES * samples * world_count * per
+    kept_worlds = {"all": world_count, "first": 1, "none": 0}[keep]
+    engine = ENGINE_BYTES_BY_SOLVER.get(solver, ENGINE_BYTES_PER_WORLD)
+    block = min(BLOCK_ROWS, samples) * world_count * (raw + derived) * BLOCK_COPIES
+    return int(PROCESS_BYTES + world_count * engine + block + 2 * samples * kept_worlds * derived
                + 8 * steps_of(duration, dt))  # fmt: skip
 
 
@@ -117,14 +153,20 @@ def check_memory(field: str, value, needed: int, available: int | None = None) -
                          f"{_gib(avail)} available ({_gib(usable)} usable); reduce it")  # fmt: skip
 
 
-def check_run(cfg, *, field_hint: str | None = None, available: int | None = None) -> int:
-    """Check an ExperimentCfg's shapes against the memory; returns the estimate [B]."""
+def check_run(cfg, *, field_hint: str | None = None, available: int | None = None, keep: str | None = None) -> int:
+    """Check an ExperimentCfg's shapes against the memory (``keep`` as :func:`run_bytes`); returns the
+    estimate [B]."""
     duration = cfg.run_duration
     w = cfg.sim.world_count
-    need = run_bytes(w, duration, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    try:
+        solver = cfg.sim.resolved_solver()
+    except Exception:  # noqa: BLE001 - an unknown device is reported by its own check
+        solver = "mujoco_warp"
+    args = (cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    need = run_bytes(w, duration, *args, keep=keep, solver=solver)
     # name the field that makes it big: the world count, or the duration x record rate
-    alone_worlds = run_bytes(w, 1.0, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
-    alone_time = run_bytes(1, duration, cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
+    alone_worlds = run_bytes(w, 1.0, *args, keep=keep, solver=solver)
+    alone_time = run_bytes(1, duration, *args, keep="all", solver=solver)
     if field_hint is not None:
         field, value = field_hint, ""
     elif alone_worlds >= alone_time:
@@ -307,6 +349,7 @@ __all__ = [
     "ensure_caches",
     "check_out_dir",
     "check_run",
+    "default_keep",
     "run_bytes",
     "sweep_bytes",
 ]

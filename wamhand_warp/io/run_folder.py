@@ -54,15 +54,30 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     return p
 
 
-def os_error_line(exc: OSError, what: str = "") -> str:
-    """One line for an ``OSError``: what failed, the file, and the reason in words."""
+def os_error_line(exc: BaseException, what: str = "", folder: str | os.PathLike | None = None) -> str:
+    """One line for a fault while writing: what failed, the file, the reason in words (an ``OSError``'s
+    errno; for another error, its type and message, and "the disk is full" when ``folder``'s file
+    system has less than 1 MiB free)."""
     reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
                errno.ENAMETOOLONG: "the file name is too long", errno.EROFS: "the file system is read-only",
-               errno.EACCES: "permission denied", errno.EPERM: "operation not permitted"}  # fmt: skip
-    reason = reasons.get(exc.errno, exc.strerror or str(exc))
-    name = exc.filename if exc.filename is not None else ""
-    where = f" {str(name)!r}" if name else ""
-    return f"{what + ': ' if what else ''}cannot write{where}: {reason}"
+               errno.EACCES: "permission denied", errno.EPERM: "operation not permitted",
+               errno.ENOENT: "no such file or folder"}  # fmt: skip
+    head = f"{what}: " if what else ""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        reason = reasons.get(exc.errno, exc.strerror or str(exc))
+        name = f" {str(exc.filename)!r}" if exc.filename is not None else ""
+        verb = "cannot write" if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES) else "failed on"
+        return f"{head}{verb}{name}: {reason}"
+    text = " ".join(str(exc).split())[:160]
+    if folder is not None:
+        import shutil
+
+        try:
+            if shutil.disk_usage(folder).free < 1024**2:
+                return f"{head}cannot write into {str(folder)!r}: the disk is full ({type(exc).__name__}: {text})"
+        except OSError:
+            pass
+    return f"{head}{type(exc).__name__}: {text}"
 
 
 class RunFolder:

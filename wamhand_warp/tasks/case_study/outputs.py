@@ -65,6 +65,22 @@ def _write_figures_atomic(record: dict, out: Path, phases: dict) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _recording_via_temp(dest: Path, write) -> None:
+    """Rerun streams its file from a writer thread that reports a full disk only as log lines and a
+    RuntimeError: write it in the system's temp folder, then copy it to ``dest`` (a plain copy, whose
+    ``OSError`` names the fault)."""
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="wamhand-rrd-") as tmp:
+        path = Path(tmp) / dest.name
+        write(path)
+        try:
+            shutil.copyfile(path, dest)
+        except OSError as exc:  # name the run folder's file, not the temp one
+            raise OSError(exc.errno, exc.strerror, str(dest.with_name(dest.name.replace(".tmp", "")[1:]))) from None
+
+
 def _replace_into(path: Path, write) -> Path:
     """``write(tmp)`` a hidden temp file beside ``path`` (same suffix), then ``os.replace`` it there."""
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
@@ -127,8 +143,8 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
         if rerun and "body_q" in record and not (stop is not None and stop()):
             from wamhand_warp.io.recording import write_recording
 
-            paths.append(_replace_into(out / "recording.rrd", lambda tmp: write_recording(
-                record, tmp, mjcf_text, world=0, phases=result["phases"])))  # fmt: skip
+            paths.append(_replace_into(out / "recording.rrd", lambda tmp: _recording_via_temp(
+                tmp, lambda path: write_recording(record, path, mjcf_text, world=0, phases=result["phases"]))))  # fmt: skip
     finally:
         if child is not None:
             child.join()
