@@ -63,6 +63,14 @@ def run(
     from wamhand_warp.tasks.case_study.outputs import write_outputs
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
+    try:  # the native engine is compiled (or found in its cache) before anything is written
+        if cfg.sim.resolved_solver() == "mujoco_c":
+            from wamhand_warp.engines.mujoco_c import native_library
+
+            native_library()
+    except NativeBuildError as exc:
+        limits.remove_if_empty(out)
+        _fail(str(exc))
     folder = RunFolder(out)
     extra = {"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
     try:  # config.toml and a manifest saying "running" before anything is built or simulated

@@ -182,6 +182,10 @@ def sweep(
 
     try:
         run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names)
+        if run_chunk.solver == "mujoco_c":  # compiled (or found in its cache) before the first chunk
+            from wamhand_warp.engines.mujoco_c import native_library
+
+            native_library()
     except (ValueError, NativeBuildError) as exc:
         if resume is None:
             limits.remove_if_empty(out_dir)

@@ -275,7 +275,7 @@ def check_text_file(path: str | os.PathLike | None, field: str) -> Path:
 
 def ensure_caches(warn=None) -> list[str]:
     """Make sure the Warp kernel cache and the native engine's cache are writable; when one is not
-    (an unwritable or missing HOME, a read-only cache), point it at a fresh temporary folder (through
+    (an unwritable or missing HOME, a read-only cache), point it at a folder in the temp dir (through
     ``WARP_CACHE_PATH`` / ``WAMHAND_CACHE``, so pool workers inherit it) and ``warn(line)``.
 
     Must run before Warp initializes. Returns the warning lines."""
@@ -287,13 +287,28 @@ def ensure_caches(warn=None) -> list[str]:
         path = os.environ.get(env) or default
         if path and _writable_dir(Path(path)):
             continue
-        tmp = tempfile.mkdtemp(prefix=f"wamhand-{env.lower()}-")
+        tmp = _fallback_cache(env.lower())
         os.environ[env] = tmp
         line = f"{what}: {path or '(no HOME)'!r} is not writable; using {tmp} for this run (set {env} to keep one)"
         lines.append(line)
         if warn is not None:
             warn(line)
     return lines
+
+
+def _fallback_cache(name: str) -> str:
+    """``<tmp>/wamhand-<uid>-<name>``, kept between runs (so kernels compile once), when it is this
+    user's own folder (mode 0700); else a fresh temporary folder."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    path = Path(tempfile.gettempdir()) / f"wamhand-{uid}-{name}"
+    try:
+        path.mkdir(mode=0o700, exist_ok=True)
+        st = path.stat()
+        if st.st_uid == uid and not (st.st_mode & 0o022) and _writable_dir(path):
+            return str(path)
+    except OSError:
+        pass
+    return tempfile.mkdtemp(prefix=f"wamhand-{name}-")
 
 
 def _writable_dir(p: Path) -> bool:
