@@ -102,7 +102,9 @@ def run(
                    f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT)
 
-    with _StopFlag() as stop:
+    stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
+    late = None
+    try:
         # the time series go to disk as they are made (block by block): a crash keeps what was flushed
         try:
             with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
@@ -111,22 +113,43 @@ def run(
                     ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
         except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either
             failed(exc, "timeseries")
-    interrupted = bool(result["summary"].get("interrupted"))
-    # writing the outputs: a signal now is recorded, the files being written are finished, then exit 130
-    with DeferSignals(stop.signal if interrupted else None) as late:
-        typer.echo("writing outputs ...", err=True)
-        try:
-            write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
-                          manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
-        except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
-            failed(exc, "outputs")
-        s = result["summary"]
-        cut_late = late.count > 0 and not interrupted
-        status = "interrupted" if (interrupted or cut_late) else "completed"
-        folder.finish(status, wall_time_s=float(s["wall_time_s"]),
-                      extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
-                             **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
+        interrupted = bool(result["summary"].get("interrupted"))
+        # writing the outputs: a signal now is recorded, the files being written are finished, then exit
+        # 130 (also one that came after the loop's last stop check: the run is complete, the signal kept);
+        # these handlers replace the stop flag's with no gap between them
+        late = DeferSignals(stop.signal).__enter__()
+        if stop.signal is not None and not interrupted:
+            late.count += 1
+        _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed)
+    finally:
+        if late is not None:
+            late.__exit__(None, None, None)
+        stop.__exit__(None, None, None)
+
+
+def _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed) -> None:
+    """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
+    from wamhand_warp.model.scene import scene_mjcf
+    from wamhand_warp.tasks.case_study.outputs import write_outputs
+
+    typer.echo("writing outputs ...", err=True)
+    try:
+        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
+                      manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
+        failed(exc, "outputs")
+    s = result["summary"]
+    cut_late = late.count > 0 and not interrupted
+    status = "interrupted" if (interrupted or cut_late) else "completed"
+    folder.finish(status, wall_time_s=float(s["wall_time_s"]),
+                  extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                         **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
     _print_summary(result["summary"])
+    _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict)
+
+
+def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> None:
+    s = result["summary"]
     if interrupted or cut_late:
         sig = late.signal if late.signal else stop.signal
         name = signal.Signals(sig).name if sig else "signal"

@@ -131,6 +131,14 @@ def check_resumable(out_dir: str | os.PathLike, meta: Mapping[str, Any], spec: S
     out = Path(out_dir)
     check_meta(out, meta)
     if spec.hash() != meta["spec_hash"]:
+        on_disk = None
+        try:
+            on_disk = SweepSpec.from_toml(out / "sweep.toml").hash()
+        except (OSError, ValueError):
+            pass
+        if on_disk == meta["spec_hash"]:  # the folder is intact: the caller gave another sweep
+            raise ValueError(f"output folder holds a different sweep (hash {str(meta['spec_hash'])[:12]} != "
+                             f"{spec.hash()[:12]}): {out}; choose another folder")  # fmt: skip
         raise ValueError(f"resume: {out / 'sweep.toml'} was edited after the sweep started (its hash "
                          f"{spec.hash()[:12]} != {str(meta['spec_hash'])[:12]} in sweep.json): put it back to resume, "
                          f"or run the edited spec as a new sweep: wamhand sweep {out / 'sweep.toml'} --out NEW_FOLDER")  # fmt: skip
