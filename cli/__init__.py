@@ -4,9 +4,10 @@ Warp and Newton are imported inside the commands, so ``wamhand --help`` is insta
 ``ValueError`` from a config, a size the machine cannot hold, an unwritable folder, a usage error)
 becomes one line on stderr and exit code 2, before anything is simulated or written.
 
-Exit codes: 0 done; 1 done but the object was not held (``run --strict``), a check failed (``validate``) or a
-chunk failed (``sweep``); 2 bad input, nothing written; 130 interrupted (Ctrl-C / SIGTERM; what was
-done is kept and the command says where).
+Exit codes: 0 done; 1 done but the object was not held or a world diverged (``run --strict``), a check
+failed (``validate``) or a chunk failed (``sweep``); 2 bad input, nothing written, or a fault of the
+machine (full disk, name too long, no C compiler), one line, only whole files left; 130 interrupted
+(Ctrl-C / SIGTERM; what was done is kept, never a cut chunk, and the command says where).
 """
 
 

@@ -52,10 +52,10 @@ BLOCK_COPIES = 3
 #: Engine + sensors + controller state per world [B], by solver; measured (peak RSS difference,
 #: benchmarks/RESULTS.md) and rounded up.
 ENGINE_BYTES_PER_WORLD = 3 * 1024**2
-ENGINE_BYTES_BY_SOLVER = {"mujoco_c": 1536 * 1024, "mujoco_warp": 3 * 1024**2, "mujoco_cpu": 3 * 1024**2}
+ENGINE_BYTES_BY_SOLVER = {"mujoco_c": 1024**2, "mujoco_warp": 3 * 1024**2, "mujoco_cpu": 3 * 1024**2}
 #: Fixed cost of a process that has imported Warp, Newton and MuJoCo and loaded the kernels [B]
 #: (measured: benchmarks/RESULTS.md).
-PROCESS_BYTES = 640 * 1024**2
+PROCESS_BYTES = 512 * 1024**2
 #: Bytes per sweep variant held by the driver (variant dict, result row with ~30 columns, the table).
 SWEEP_BYTES_PER_VARIANT = 4096
 #: Fraction of the available memory a run may plan to use (the rest is left to the other processes).
