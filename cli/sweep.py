@@ -225,11 +225,13 @@ def sweep(
         return done
 
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    swept = False
     try:
         if executor.name == "serial":
             _quiet_warp()
         rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress,
                             executor=executor, extra_meta=extra, started=lambda: manifest("running"))  # fmt: skip
+        swept = True
     except KeyboardInterrupt:
         done = stopped("interrupted")
         typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir} (a chunk cut short is not kept); "
@@ -253,10 +255,16 @@ def sweep(
             limits.remove_if_empty(out_dir)
         _fail(str(exc))
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        late = None
+        if swept:  # from here on a signal is recorded, not raised: the executor shuts down, the figures and
+            # the manifest are finished, then the command exits 130 (no gap between the two handlers)
+            late = _DeferSignals().__enter__()
+            late._old[signal.SIGTERM] = old_term
+        else:
+            signal.signal(signal.SIGTERM, old_term)
         if hasattr(executor, "shutdown"):
             executor.shutdown()
-    with _DeferSignals() as late:
+    try:
         try:
             typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
             from wamhand_warp.io.figures import plot_sweep
@@ -267,6 +275,8 @@ def sweep(
             manifest("failed")
             _fail(os_error_line(exc, "figures"))
         manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
+    finally:
+        late.__exit__(None, None, None)
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)

@@ -52,11 +52,11 @@ def reference(tmp_path_factory):
     return pq.read_table(out / "results.parquet")
 
 
-def _interrupt_then_resume(tmp_path, reference, sig, extra):
+def _interrupt_then_resume(tmp_path, reference, sig, extra, delay=1.0):
     out = tmp_path / "sw"
     proc = _start([*SWEEP, "--out", str(out), *extra], tmp_path)
     _wait_for(proc, lambda ln: "chunk 1/4" in ln)
-    time.sleep(1.0)  # in the middle of the next chunk(s)
+    time.sleep(delay)  # in the middle of the next chunk(s)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
@@ -101,7 +101,8 @@ def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(tmp_path, re
 def test_ray_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(tmp_path, reference, sig):
     """The same with --ray local (its tasks are cancelled; Ray's own SIGTERM handler does not win)."""
     pytest.importorskip("ray")
-    _interrupt_then_resume(tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"])
+    # at once: a driver starved of CPU may collect several finished chunks together
+    _interrupt_then_resume(tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"], delay=0.0)
 
 
 def _sim_time(line):

@@ -22,7 +22,7 @@ def _cfg(worlds, duration):
 def test_256_worlds_for_40_s_pass_the_check_with_4_gib():
     """The issue's run (854 MB measured) passes with 4 GiB available; the estimate stays under 1.5 GB."""
     need = limits.check_run(_cfg(256, 40.0), available=4 * GIB)
-    assert 0.8e9 < need < 1.5e9
+    assert 0.85e9 < need < 1.5 * 854e6  # within 1.5 x of the measured peak
 
 
 def test_a_run_that_cannot_fit_is_refused_naming_the_field():
