@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import signal
 import sys
-from datetime import datetime
-from pathlib import Path
 
 import typer
 from wamhand_warp.cli.app import (
+    EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     Solver,
@@ -17,6 +16,7 @@ from wamhand_warp.cli.app import (
     _h,
     _quiet_warp,
     _StopFlag,
+    _warn,
     app,
 )
 
@@ -32,14 +32,16 @@ def run(
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time [s]. Default: 40 (the case study).")),
     solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine. Default: auto (mujoco_c on the CPU, or its C-free fallback mujoco_py where the native library is missing; mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),
-    strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held in every world (for scripts). Default: off (exit 0, verdict on stderr).")),
+    strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held, or a world diverged, in any world (for scripts). Default: off (exit 0, verdict on stderr).")),
     verbose: bool = typer.Option(False, "--verbose", "-v", show_default=False, help=_h("Show Warp's start-up messages (e.g. its CUDA driver warning on a CPU-only machine). Default: off.")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
-    Ctrl-C or SIGTERM stops the run and writes what was simulated (summary marked interrupted), exit 130.
+    Ctrl-C or SIGTERM stops the run and writes what was simulated (summary marked interrupted), exit 130;
+    one during the writing of the outputs finishes the files being written, then exits 130.
     """
     from wamhand_warp.io import limits
+    from wamhand_warp.io.run_folder import RunFolder, new_run_dir, os_error_line
 
     try:
         cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
@@ -48,51 +50,131 @@ def run(
         from wamhand_warp.tasks.case_study.preflight import check_before_build
 
         check_before_build(cfg)  # device, set-up IK: before any build and before the folder
-        out = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
+        if out is not None:
+            out = limits.check_out_dir(out)
+        else:  # runs/<timestamp>, made exclusively: two runs started in the same second get two folders
+            try:
+                out = limits.check_out_dir(new_run_dir("runs"), must_be_empty=False)
+            except OSError as exc:
+                raise limits.LimitError(os_error_line(exc, "out")) from None
     except ValueError as exc:
         _fail(str(exc))
+    limits.ensure_caches(warn=_warn)
     _quiet_warp(verbose)
-    from wamhand_warp.model.scene import scene_mjcf
-    from wamhand_warp.tasks.case_study.outputs import write_outputs
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
+    try:  # the native engine is compiled (or found in its cache) before anything is written
+        if cfg.sim.resolved_solver() == "mujoco_c":
+            from wamhand_warp.engines.mujoco_c import native_library
+
+            native_library()
+    except NativeBuildError as exc:
+        limits.remove_if_empty(out)
+        _fail(str(exc))
+    folder = RunFolder(out)
+    extra = {"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
+    try:  # config.toml and a manifest saying "running" before anything is built or simulated
+        folder.start(cfg, extra=extra)
+    except OSError as exc:
+        folder.discard()
+        _fail(os_error_line(exc, "out"))
     typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
     try:
         case = CaseStudy(cfg)
-    except ValueError as exc:
-        limits.remove_if_empty(out)
+    except (ValueError, NativeBuildError) as exc:
+        folder.discard()
         _fail(str(exc))
+    except OSError as exc:
+        folder.discard()
+        _fail(os_error_line(exc, "build"))
     except KeyboardInterrupt:
-        limits.remove_if_empty(out)
+        folder.discard()
         typer.echo("interrupted before the simulation started; nothing written", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     from wamhand_warp.config import config_hash
+    from wamhand_warp.io.run_folder import DeferSignals
     from wamhand_warp.io.timeseries import TimeseriesWriter
 
-    with _StopFlag() as stop:
-        # the time series go to disk as they are made (chunk by chunk): a crash keeps what was flushed
-        with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
-            result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
-            if "body_names" in result["record"]:
-                ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+    def failed(exc: BaseException, what: str) -> None:
+        line = os_error_line(exc, what, out)
+        kept = folder.finish("failed", extra={"error": line}) is not None
+        typer.echo(f"error: {line}; the run in {out} is incomplete (every file in it is whole; manifest.json says "
+                   f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT)
+
+    stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
+    late = None
+    try:
+        # the time series go to disk as they are made (block by block): a crash keeps what was flushed
+        try:
+            with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
+                result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
+                if "body_names" in result["record"]:
+                    ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+        except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either
+            failed(exc, "timeseries")
         interrupted = bool(result["summary"].get("interrupted"))
-        typer.echo("writing outputs ...", err=True)
-        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True)
+        # writing the outputs: a signal now is recorded, the files being written are finished, then exit
+        # 130 (also one that came after the loop's last stop check: the run is complete, the signal kept);
+        # these handlers replace the stop flag's with no gap between them
+        late = DeferSignals(stop.signal).__enter__()
+        if stop.signal is not None and not interrupted:
+            late.count += 1
+        _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed)
+    finally:
+        if late is not None:
+            late.__exit__(None, None, None)
+        stop.__exit__(None, None, None)
+
+
+def _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed) -> None:
+    """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
+    from wamhand_warp.model.scene import scene_mjcf
+    from wamhand_warp.tasks.case_study.outputs import write_outputs
+
+    typer.echo("writing outputs ...", err=True)
+    try:
+        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
+                      manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
+        failed(exc, "outputs")
+    s = result["summary"]
+    cut_late = late.count > 0 and not interrupted
+    status = "interrupted" if (interrupted or cut_late) else "completed"
+    folder.finish(status, wall_time_s=float(s["wall_time_s"]),
+                  extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                         **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
     _print_summary(result["summary"])
-    if interrupted:
-        name = signal.Signals(stop.signal).name if stop.signal else "signal"
-        typer.echo(f"interrupted ({name}) at {result['summary']['duration_s']:.2f} s of {cfg.run_duration:g} s simulated: "
-                   f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
+    _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict)
+
+
+def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> None:
+    s = result["summary"]
+    if interrupted or cut_late:
+        sig = late.signal if late.signal else stop.signal
+        name = signal.Signals(sig).name if sig else "signal"
+        if interrupted:
+            typer.echo(f"interrupted ({name}) at {result['summary']['duration_s']:.2f} s of {cfg.run_duration:g} s simulated: "
+                       f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
+        else:
+            typer.echo(f"interrupted ({name}) while writing the outputs: the simulation finished, the files begun were "
+                       f"finished (manifest.json says \"interrupted\") in {out}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED)
     typer.echo(f"outputs in {out}")
-    held = result["summary"]["aggregate"]["held_fraction"]
+    agg = result["summary"]["aggregate"]
+    held = agg["held_fraction"]
+    diverged = int(agg.get("diverged_count") or 0)
+    if diverged:
+        typer.echo(f"DIVERGED in {diverged} of {s['world_count']} world(s): the simulation blew up (non-finite or exploded "
+                   f"object state); their metrics are masked (summary.json \"diverged\")", err=True)  # fmt: skip
     if held != 1.0:
         from wamhand_warp.cli.show import verdict_line
 
         typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds ({verdict_line(result['summary'])}; "
-                   f"held = slip < 1 cm and rotation < 5 deg; summary.json has the metrics)", err=True)  # fmt: skip
-        if strict:
-            raise typer.Exit(code=EXIT_FAILED)
+                   f"summary.json has the metrics)", err=True)  # fmt: skip
+    if strict and (held != 1.0 or diverged):
+        raise typer.Exit(code=EXIT_FAILED)
 
 
 def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=None):

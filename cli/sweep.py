@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import signal
 import time
-from datetime import datetime
-from pathlib import Path
 
 import typer
 from typer.core import TyperGroup
 from wamhand_warp.cli.app import (
+    EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     Mode,
@@ -23,6 +22,12 @@ from wamhand_warp.cli.app import (
 )
 
 
+def _DeferSignals():  # noqa: N802 - a class, imported late (keeps `wamhand --help` instant)
+    from wamhand_warp.io.run_folder import DeferSignals
+
+    return DeferSignals()
+
+
 def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     from wamhand_warp.io import limits
     from wamhand_warp.tasks.case_study.sweep_chunks import SWEEP_RECORD_RATE_HZ
@@ -30,13 +35,15 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
     n = spec.variant_count
     worlds = max(1, min(chunk_size, n))
     rate = min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)
-    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False)
+    solver = base.sim.resolved_solver()
+    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False, keep="none", solver=solver)
     need = limits.sweep_bytes(n, chunk_size, jobs, chunk)
     table = n * limits.SWEEP_BYTES_PER_VARIANT
     if table >= max(1, jobs) * chunk:
         field = "replicates" if spec.replicates > spec.point_count else ("samples" if spec.mode == "random" else "params")
         value = f"{n} variants" + (f" ({spec.point_count} points x {spec.replicates} replicates)" if spec.replicates > 1 else "")
-    elif limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False) >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False):
+    elif (limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False, keep="none", solver=solver)
+          >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False, keep="all", solver=solver)):  # fmt: skip
         field, value = "chunk-size", f"{worlds} worlds x {max(1, jobs)} job(s)"
     else:
         field, value = "duration", f"{base.run_duration:g} s x {rate:g} Hz x {worlds} worlds x {max(1, jobs)} job(s)"
@@ -117,7 +124,8 @@ def sweep(
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table.
 
     `wamhand sweep replay DIR VARIANT` reruns one row as a run folder (see `wamhand sweep replay --help`).
-    Ctrl-C stops after the finished chunks (they are on disk) and prints the resume command, exit 130.
+    Ctrl-C or SIGTERM stops the sweep: only whole chunks are on disk (a chunk cut short is never
+    written), manifest.json says "interrupted", the resume command is printed, exit 130.
     """
     from wamhand_warp import sweep as sw
     from wamhand_warp.io import limits
@@ -133,9 +141,12 @@ def sweep(
         if resume is not None:
             out_dir = limits.check_dir(resume, "resume")
             meta = sw.read_meta(out_dir)
-            spec_path = limits.check_file(out_dir / "sweep.toml", "resume")
-            limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
+            spec_path = limits.check_text_file(out_dir / "sweep.toml", "resume")
             spec_obj = sw.SweepSpec.from_toml(spec_path)
+            from wamhand_warp.sweep.runner import check_resumable
+
+            check_resumable(out_dir, meta, spec_obj)  # sweep.json, sweep.toml, every chunk on disk
+            limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
                      "--replicates": replicates, "--set": set_ or None, "--duration": duration, "--out": out}  # fmt: skip
             for name, value in given.items():
@@ -147,7 +158,7 @@ def sweep(
             chunk_size = stored
         else:
             if spec is not None:
-                spec_obj = sw.SweepSpec.from_toml(limits.check_file(spec, "spec"))
+                spec_obj = sw.SweepSpec.from_toml(limits.check_text_file(spec, "spec"))
                 import dataclasses
 
                 for name, value in {"--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
@@ -159,6 +170,9 @@ def sweep(
             elif param:
                 spec_obj = sw.SweepSpec.from_cli(list(param), mode=mode, samples=samples or 0, seed=seed or 0,
                                                  overrides=overrides, replicates=1 if replicates is None else replicates)  # fmt: skip
+                if samples is not None and spec_obj.mode == "grid":
+                    raise ValueError(f"samples: --samples {samples} applies to random mode only; this sweep is a grid "
+                                     f"(--mode random, or give a distribution: name=uniform(a,b))")  # fmt: skip
             else:
                 raise ValueError("sweep: expected a spec file or at least one --param name=values")
             chunk_size = 64 if chunk_size is None else chunk_size
@@ -180,9 +194,20 @@ def sweep(
         if ray is not None:
             executor.connect()  # a bad or unreachable address: one line, before the folder is made
         if resume is None:
-            out_dir = limits.check_out_dir(out if out is not None else Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
+            if out is not None:
+                out_dir = limits.check_out_dir(out)
+            else:
+                from wamhand_warp.io.run_folder import new_run_dir, os_error_line
+
+                try:
+                    out_dir = limits.check_out_dir(new_run_dir("runs", "sweep-"), must_be_empty=False)
+                except OSError as exc:
+                    raise limits.LimitError(os_error_line(exc, "out")) from None
     except ValueError as exc:
         _fail(str(exc))
+    limits.ensure_caches(warn=_warn)
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
+    from wamhand_warp.io.run_folder import os_error_line
     from wamhand_warp.sweep.executors import ChunkFailed
     from wamhand_warp.tasks.case_study.sweep_chunks import (
         CaseStudyChunks,
@@ -193,8 +218,13 @@ def sweep(
 
     try:
         run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names)
-    except ValueError as exc:
-        limits.remove_if_empty(out_dir)
+        if run_chunk.solver == "mujoco_c":  # compiled (or found in its cache) before the first chunk
+            from wamhand_warp.engines.mujoco_c import native_library
+
+            native_library()
+    except (ValueError, NativeBuildError) as exc:
+        if resume is None:
+            limits.remove_if_empty(out_dir)
         _fail(str(exc))
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
@@ -203,41 +233,83 @@ def sweep(
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
     extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     t0 = time.perf_counter()
+
+    def manifest(status: str, **more) -> None:
+        try:
+            write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name,
+                                 status=status, **more)  # fmt: skip
+        except (OSError, ValueError):  # a full disk, or sweep.json not written yet: the one line says enough
+            pass
+
+    def stopped(status: str) -> int:
+        """Chunks on disk, after the manifest says ``status``; further signals wait until it is written."""
+        with _DeferSignals():
+            done = len(sw.chunk_files_done(out_dir, chunk_count))
+            manifest(status, interrupted=status == "interrupted")
+        return done
+
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    swept = False
     try:
         if executor.name == "serial":
             _quiet_warp()
         rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress,
-                            executor=executor, extra_meta=extra)  # fmt: skip
+                            executor=executor, extra_meta=extra, started=lambda: manifest("running"))  # fmt: skip
+        swept = True
     except KeyboardInterrupt:
-        done = len(sw.chunk_files_done(out_dir, chunk_count))
-        write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name,
-                             interrupted=True)  # fmt: skip
-        typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir}; "
+        done = stopped("interrupted")
+        typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir} (a chunk cut short is not kept); "
                    f"resume with: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     except ChunkFailed as exc:
-        done = len(sw.chunk_files_done(out_dir, chunk_count))
+        done = stopped("failed")
         typer.echo(f"error: {exc}; {done}/{chunk_count} chunks are on disk; after a fix: wamhand sweep --resume {out_dir}", err=True)
         raise typer.Exit(code=EXIT_FAILED) from None
+    except NativeBuildError as exc:
+        stopped("failed")
+        _fail(str(exc))
+    except OSError as exc:
+        done = stopped("failed")
+        typer.echo(f"error: {os_error_line(exc, 'sweep')}; {done}/{chunk_count} chunks are on disk; "
+                   f"after a fix: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT) from None
     except ValueError as exc:
+        if resume is None and not (out_dir / "sweep.json").exists():
+            limits.remove_if_empty(out_dir / "chunks")
+            limits.remove_if_empty(out_dir)
         _fail(str(exc))
     finally:
         progress.close()
-        signal.signal(signal.SIGTERM, old_term)
+        late = None
+        if swept:  # from here on a signal is recorded, not raised: the executor shuts down, the figures and
+            # the manifest are finished, then the command exits 130 (no gap between the two handlers)
+            late = _DeferSignals().__enter__()
+            late._old[signal.SIGTERM] = old_term
+        else:
+            signal.signal(signal.SIGTERM, old_term)
         if hasattr(executor, "shutdown"):
             executor.shutdown()
-    write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name)
-    typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
-    from wamhand_warp.io.figures import plot_sweep
+    try:
+        try:
+            typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
+            from wamhand_warp.io.figures import plot_sweep
 
-    for name in spec_obj.names:
-        plot_sweep(rows, name, out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
+            for name in spec_obj.names:
+                plot_sweep(rows, name, out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
+        except OSError as exc:
+            manifest("failed")
+            _fail(os_error_line(exc, "figures"))
+        manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
+    finally:
+        late.__exit__(None, None, None)
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
+    if late.signal:
+        typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
+        raise typer.Exit(code=EXIT_INTERRUPTED)
 
 
-@sweep_app.command("replay")
+@sweep_app.command("replay", context_settings={"ignore_unknown_options": True})  # `replay DIR -1` reaches the id check
 def replay(
     folder: str | None = typer.Argument(None, metavar="DIR", show_default=False, help=_h("The sweep folder (it has sweep.json).")),
     variant: str | None = typer.Argument(None, metavar="VARIANT", show_default=False, help=_h("The row's id (the id column of results.parquet).")),
@@ -264,8 +336,11 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         except ValueError:
             raise ValueError(f"variant: expected an integer id, got {args[1]!r}") from None
         from wamhand_warp import sweep as sw
+        from wamhand_warp.sweep.runner import check_meta
 
         meta = sw.read_meta(folder)
+        check_meta(folder, meta)
+        limits.check_text_file(folder / "sweep.toml", "replay")
         if not 0 <= vid < int(meta["variant_count"]):
             raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
         dest = limits.check_out_dir(out if out is not None else folder / f"replay-{vid}")
@@ -275,11 +350,21 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
     from wamhand_warp.tasks.case_study.sweep_chunks import replay
 
     typer.echo(f"replaying variant {vid} of {folder} ({'alone' if alone else 'its chunk'}) -> {dest}", err=True)
+    from wamhand_warp.engines.mujoco_c import NativeBuildError
+    from wamhand_warp.io.run_folder import os_error_line
+
+    limits.ensure_caches(warn=_warn)
     try:
         row, metrics, diff = replay(folder, vid, dest, alone=alone, rerun=rerun)
-    except ValueError as exc:
+    except (ValueError, NativeBuildError) as exc:
         limits.remove_if_empty(dest)
         _fail(str(exc))
+    except OSError as exc:
+        _fail(os_error_line(exc, "replay"))
+    except KeyboardInterrupt:
+        limits.remove_if_empty(dest)
+        typer.echo(f"interrupted: the replay in {dest} is incomplete (its files are whole, it has no manifest)", err=True)
+        raise typer.Exit(code=EXIT_INTERRUPTED) from None
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")
     else:

@@ -1,0 +1,149 @@
+"""A run folder that is consistent at every instant: its name, its lifecycle, its signals and faults.
+
+- :func:`new_run_dir`: a default folder name (``runs/<timestamp>``) made with an exclusive ``mkdir``,
+  so two runs started in the same second get two folders (the second gets ``-2``, and so on).
+- :class:`RunFolder`: ``config.toml`` and ``manifest.json`` (``status: "running"``) are written before
+  the first step; :meth:`RunFolder.finish` rewrites the manifest with ``completed`` / ``interrupted`` /
+  ``failed``; :meth:`RunFolder.discard` removes what it wrote when the run never started (a bad input
+  found by the build). Every file is written atomically (temp file + ``os.replace``).
+- :class:`DeferSignals`: while the outputs are written, SIGINT / SIGTERM are recorded, not raised, so
+  the files being written are finished; the caller then exits 130.
+- :func:`os_error_line`: an ``OSError`` (disk full, name too long, read-only, permission) as one line.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+from datetime import datetime
+from pathlib import Path
+
+STATUSES = ("running", "completed", "interrupted", "failed")
+
+from wamhand_warp.config import write_text_atomic  # noqa: E402
+
+
+def new_run_dir(parent: str | os.PathLike = "runs", prefix: str = "", *, now: datetime | None = None) -> Path:
+    """Create and return ``parent/<prefix><YYYYmmdd-HHMMSS>`` (``-2``, ``-3``, ... when taken).
+
+    The folder is made with an exclusive ``mkdir``: two processes never get the same one."""
+    parent = Path(parent)
+    parent.mkdir(parents=True, exist_ok=True)
+    stem = prefix + (now or datetime.now()).strftime("%Y%m%d-%H%M%S")
+    for i in range(1, 10_000):
+        path = parent / (stem if i == 1 else f"{stem}-{i}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(errno.EEXIST, "no free run folder name", str(parent / stem))
+
+
+def os_error_line(exc: BaseException, what: str = "", folder: str | os.PathLike | None = None) -> str:
+    """One line for a fault while writing: what failed, the file, the reason in words (an ``OSError``'s
+    errno; for another error, its type and message, and "the disk is full" when ``folder``'s file
+    system has less than 1 MiB free)."""
+    reasons = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
+               errno.ENAMETOOLONG: "the file name is too long", errno.EROFS: "the file system is read-only",
+               errno.EACCES: "permission denied", errno.EPERM: "operation not permitted",
+               errno.ENOENT: "no such file or folder"}  # fmt: skip
+    head = f"{what}: " if what else ""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        reason = reasons.get(exc.errno, exc.strerror or str(exc))
+        name = f" {str(exc.filename)!r}" if exc.filename is not None else ""
+        verb = "cannot write" if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES) else "failed on"
+        return f"{head}{verb}{name}: {reason}"
+    text = " ".join(str(exc).split())[:160]
+    if folder is not None:
+        import shutil
+
+        try:
+            if shutil.disk_usage(folder).free < 1024**2:
+                return f"{head}cannot write into {str(folder)!r}: the disk is full ({type(exc).__name__}: {text})"
+        except OSError:
+            pass
+    return f"{head}{type(exc).__name__}: {text}"
+
+
+class RunFolder:
+    """The lifecycle of one run folder: :meth:`start` -> :meth:`finish` (or :meth:`discard`)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.written: list[Path] = []
+        self._manifest_args: dict = {}
+
+    def start(self, cfg, *, extra: dict | None = None) -> None:
+        """Write ``config.toml`` and a manifest saying ``running`` (both atomically)."""
+        from wamhand_warp.config import config_hash, dumps_toml
+
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.written.append(write_text_atomic(self.path / "config.toml", dumps_toml(cfg)))
+        self._manifest_args = {"cfg_hash": config_hash(cfg), "seed": cfg.sim.seed, "device": cfg.sim.device}
+        self._extra = dict(extra or {})
+        self.written.append(self._write_manifest("running", 0.0, {}))
+
+    def _write_manifest(self, status: str, wall_time_s: float, extra: dict) -> Path:
+        from wamhand_warp.io.manifest import write_manifest
+
+        return write_manifest(self.path, wall_time_s=wall_time_s, status=status, extra={**self._extra, **extra},
+                              **self._manifest_args)  # fmt: skip
+
+    def finish(self, status: str, *, wall_time_s: float = 0.0, extra: dict | None = None) -> Path | None:
+        """Rewrite the manifest with the final ``status``; None when even that cannot be written (a
+        full disk: the manifest then still says ``running``, the one line says why)."""
+        if status not in STATUSES:
+            raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {status!r}")
+        try:
+            return self._write_manifest(status, wall_time_s, dict(extra or {}))
+        except OSError:
+            return None
+
+    def discard(self) -> None:
+        """Remove what :meth:`start` wrote (and the folder when it is then empty): nothing written."""
+        for p in self.written:
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        for tmp in self.path.glob(".*.tmp"):
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+        try:
+            self.path.rmdir()
+        except OSError:
+            pass
+
+
+class DeferSignals:
+    """SIGINT / SIGTERM recorded (``self.signal``), not raised, inside the ``with`` block."""
+
+    def __init__(self, first: int | None = None):
+        self.signal = first
+        self.count = 0
+        self._old: dict = {}
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+    def _handler(self, signum, frame):
+        self.count += 1
+        if self.signal is None:
+            self.signal = signum
+
+    def __enter__(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+__all__ = ["DeferSignals", "RunFolder", "STATUSES", "new_run_dir", "os_error_line"]
