@@ -281,9 +281,9 @@ class GraspMargin:
         self.frame = wp.zeros(w, dtype=wp.mat33, device=d)
         self.load = wp.zeros((w, 6), dtype=wp.float32, device=d)
         self.capacity = wp.zeros((w, 6), dtype=wp.float32, device=d)
-        self.usage = wp.zeros(w, dtype=wp.float32, device=d)
-        self.margin = wp.zeros(w, dtype=wp.float32, device=d)
-        self.worst_axis = wp.zeros(w, dtype=wp.int32, device=d)
+        self.usage = wp.full(w, math.nan, dtype=wp.float32, device=d)  # NaN until the first step
+        self.margin = wp.full(w, math.nan, dtype=wp.float32, device=d)
+        self.worst_axis = wp.full(w, -1, dtype=wp.int32, device=d)
         self.breakaway = wp.zeros((w, 12), dtype=wp.float32, device=d)
 
     def set_friction(self, mu) -> None:

@@ -164,7 +164,7 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-        from wamhand_warp.engines.newton import NOSLIP_ITERATIONS, NewtonEngine
+        from wamhand_warp.engines.newton import NewtonEngine, apply_solver_options
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
@@ -181,7 +181,10 @@ class MujocoBatchEngine:
         solver = one.solver
         base = solver.mj_model
         base.opt.timestep = self.dt
-        base.opt.noslip_iterations = NOSLIP_ITERATIONS
+        apply_solver_options(base.opt, sim)
+        base.opt.iterations = int(sim.iterations)
+        base.opt.ls_iterations = int(sim.ls_iterations)
+        base.opt.impratio = float(sim.impratio)
         self._base_model = base
         layout = _layout(one, base)
         self._layout = layout

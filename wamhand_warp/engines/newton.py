@@ -27,7 +27,21 @@ from wamhand_warp.spatial import matrix_to_quat
 
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
 CONTACT_GAP = 0.002
-NOSLIP_ITERATIONS = 5
+#: Default no-slip iterations (SimCfg.noslip_iterations; kept for importers).
+NOSLIP_ITERATIONS = SimCfg.noslip_iterations
+
+
+def apply_solver_options(opt, sim: SimCfg) -> None:
+    """Write the no-slip settings of ``sim`` into a MuJoCo ``mjOption`` (or mujoco_warp's ``Option``)
+    (Newton's SolverMuJoCo takes iterations, ls_iterations and impratio as arguments, not these)."""
+    opt.noslip_iterations = int(sim.noslip_iterations)
+    if hasattr(opt, "noslip_tolerance"):
+        cur = opt.noslip_tolerance
+        if hasattr(cur, "fill_"):  # a device array (mujoco_warp)
+            cur.fill_(float(sim.noslip_tolerance))
+        else:
+            opt.noslip_tolerance = float(sim.noslip_tolerance)
+
 
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 
@@ -84,20 +98,20 @@ class NewtonEngine:
             integrator="implicitfast",
             cone="elliptic",
             solver="newton",
-            iterations=20,
-            ls_iterations=20,
-            impratio=10.0,
+            iterations=sim.iterations,
+            ls_iterations=sim.ls_iterations,
+            impratio=float(sim.impratio),
             nconmax=48,
             njmax=220,
             disable_contacts=False,
         )
-        # MuJoCo's soft friction lets a held object creep (~0.5 mm/s here); a few iterations of its
-        # no-slip post-solver remove that (measured creep 0.04 mm in 2 s). Newton exposes no argument
-        # for it, so it is set on the compiled MuJoCo / mujoco_warp model.
+        # MuJoCo's soft friction lets a held object creep (1-2 deg/s with noslip off); its no-slip
+        # post-solver removes that (SimCfg.noslip_iterations / noslip_tolerance, see SimCfg). Newton
+        # exposes no argument for it, so it is set on the compiled MuJoCo / mujoco_warp model.
         if use_cpu:
-            self.solver.mj_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+            apply_solver_options(self.solver.mj_model.opt, sim)
         else:
-            self.solver.mjw_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+            apply_solver_options(self.solver.mjw_model.opt, sim)
         if compile_only:
             return
         self.state_0 = self.model.state()

@@ -42,6 +42,7 @@ FIGURE_FILES = (
     "fig6_clik_error.png",
     "fig7_object_pose_error.png",
     "push_profile.png",
+    "grasp_margin.png",
 )
 
 _FINGER_NAMES = ("finger 1", "finger 2", "thumb")
@@ -288,7 +289,9 @@ def write_figures(record: Any, out_dir: str | Path, world: int = 0, phases: Mapp
     t = np.asarray(t, dtype=np.float64).reshape(-1)
     ph = _phases(record, phases)
     fig_dir = Path(out_dir) / "figures"
-    makers = (_fig3, _fig5, _fig6, _fig7, _push)
+    from wamhand_warp.io.margin_figure import grasp_margin_figure
+
+    makers = (_fig3, _fig5, _fig6, _fig7, _push, grasp_margin_figure)
     out: list[Path] = []
     for make, name in zip(makers, FIGURE_FILES, strict=True):
         p = make(record, t, world, ph, fig_dir / name)

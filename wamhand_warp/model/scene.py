@@ -128,6 +128,18 @@ class SimCfg:
     threads: int = 0
     """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
     results do not depend on it)."""
+    impratio: float = 10.0
+    """MuJoCo's ratio of frictional to normal constraint impedance, in [1, 1e4] (10: the measured
+    breakaway torques do not depend on it from 10 to 1000 once the line search converges)."""
+    iterations: int = 20
+    """Iterations of MuJoCo's Newton constraint solver, 1..1000."""
+    ls_iterations: int = 50
+    """Line-search iterations of MuJoCo's Newton solver, 1..1000 (MuJoCo's default 50: at 20 the
+    truncated line search let impratio 1000 drop the object at t = 0)."""
+    noslip_iterations: int = 50
+    """Iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s)."""
+    noslip_tolerance: float = 1e-12
+    """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12 with 50 iterations: converged)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
@@ -148,6 +160,15 @@ class SimCfg:
             raise ValueError(f"dt: expected 0 < dt <= 0.005 s, got {self.dt!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
+        if isinstance(self.impratio, bool) or not isinstance(self.impratio, (int, float)) or not 1.0 <= self.impratio <= 1e4:
+            raise ValueError(f"impratio: expected a number in [1, 10000], got {self.impratio!r}")
+        for name, lo in (("iterations", 1), ("ls_iterations", 1), ("noslip_iterations", 0)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int) or not lo <= val <= 1000:
+                raise ValueError(f"{name}: expected an integer {lo}..1000, got {val!r}")
+        tol = self.noslip_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and 0.0 < tol <= 1e-3):
+            raise ValueError(f"noslip_tolerance: expected a number in (0, 1e-3], got {tol!r}")
 
     def resolved_solver(self) -> str:
         """The concrete solver "auto" stands for, given world count and device."""

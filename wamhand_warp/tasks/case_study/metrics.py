@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wamhand_warp.runtime.simulation import object_in_palm
+from wamhand_warp.tasks.case_study.margin_metrics import MarginMetrics, aggregate_margin
 from wamhand_warp.tasks.case_study.cfg import (
     FINGERS,
     GRASP_WINDOW,
@@ -69,6 +70,8 @@ def summarize(record: dict | None, cfg: ExperimentCfg, diverged: np.ndarray, wal
     settled = t >= min(1.0, 0.5 * float(t[-1])) if t.size else t >= 0  # skip the first tactile samples
     err = record["true_force"][..., :3] - record["desired_force"]
     tact = record["tactile_force"][..., :3] - record["true_force"][..., :3]
+    margin = MarginMetrics(cfg, obj.shape[1])
+    margin(record)
     worlds = []
     for w in range(t.size and obj.shape[1]):
         ok = not bool(diverged[w]) and bool(np.isfinite(slip[:, w]).all())
@@ -90,6 +93,7 @@ def summarize(record: dict | None, cfg: ExperimentCfg, diverged: np.ndarray, wal
                 "table_contact_time_s": float(t[hit[0]]) if hit.size else None,
                 "table_press_force_n": float(np.mean(env[t >= t[-1] - 1.0])) if hit.size else 0.0,
                 **_issue9_metrics(record, t, w, carry, hit),
+                **margin.world_metrics(w),
             }
         )
     return _summary(worlds, float(t[-1]) if t.size else 0.0, bool(grasp.any()), bool(carry.any()), cfg, wall, phases)
@@ -127,6 +131,7 @@ def _summary(worlds: list, sim_time: float, grasp_reached: bool, carry_reached: 
         "diverged_count": int(sum(x["diverged"] for x in worlds)),
         "object_slip_m_max": _nanmax([x["object_slip_m"] for x in worlds]),
         "y_error_max_m": _nanmax([x["y_error_max_m"] for x in worlds]),
+        **aggregate_margin(worlds),
     }
     return out
 
@@ -167,6 +172,7 @@ class SummaryAccumulator:
         self.tail_env: list[np.ndarray] = []
         self.t_end = 0.0
         self.rows = 0
+        self.margin = MarginMetrics(cfg, world_count)  # grasp_margin_* (wt-margin)
 
     def __call__(self, b: dict) -> None:
         """Consume one derived block (the recorder's ``sink``)."""
@@ -175,6 +181,7 @@ class SummaryAccumulator:
         t = np.asarray(b["time"], dtype=np.float64)
         if t.size == 0:
             return
+        self.margin(b)
         rel_p, rel_r = object_in_palm(b["palm_pose"], b["object_pose"])
         if self.first is None:
             self.first = (rel_p[0].copy(), rel_r[0].copy())
@@ -244,5 +251,6 @@ class SummaryAccumulator:
                 "object_twist_deg_max": rot,
                 "min_normal_force_motion_n": {f: float(self.fn_min[w, i]) if carry else None for i, f in enumerate(FINGERS)},
                 "steady_orientation_error_deg": float(self.steady_sum[w] / self.steady_n[w]) if self.steady_n[w] else None,
+                **self.margin.world_metrics(w),
             })  # fmt: skip
         return out

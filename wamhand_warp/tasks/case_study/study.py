@@ -30,6 +30,10 @@ from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator, summarize
 from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonPush
 
 
+#: Rate of the grasp-margin block [Hz] (recorded at the record rate, held between its updates).
+MARGIN_RATE_HZ = 20.0
+
+
 class CaseStudy:
     """Builds the worlds of an :class:`ExperimentCfg` and runs the case study."""
 
@@ -77,6 +81,10 @@ class CaseStudy:
         if closing:  # the hand starts open; the controller closes it (scenario.closing)
             self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
         self._object_mass = np.full(w, scene.object_mass)
+        from wamhand_warp.control.margin import GraspMargin
+
+        #: The grasp's margin from the controller's sensed state (recorded as ``grasp_margin``, ...).
+        self.margin = GraspMargin(w, mu=scene.friction, device=cfg.sim.device)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
         self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, torqueswitch=scene.torqueswitch,
                                   device=cfg.sim.device)
@@ -109,6 +117,8 @@ class CaseStudy:
         values = np.asarray(values)
         if name in ("object_mass", "friction", "table_height"):
             self.engine.set_world_param(name, values)
+            if name == "friction":  # the margin's contact model follows the engine's
+                self.margin.set_friction(values)
             if name == "object_mass":
                 self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
@@ -176,6 +186,8 @@ class CaseStudy:
             "clik_error": ctl.clik.task_error, "object_pose": s.object_pose, "palm_pose": s.palm_pose,
             "push_wrench": self.push_wrench, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
             "object_p_d": self._trajectory().object_p, "object_q_d": self._trajectory().object_q,
+            "grasp_margin": self.margin.margin, "grasp_capacity": self.margin.capacity,
+            "grasp_load": self.margin.load, "grasp_worst_axis": self.margin.worst_axis,
         }  # fmt: skip
         before = None
         if scene:
@@ -210,6 +222,10 @@ class CaseStudy:
                 "env_force": b["env_force"],
                 "arm_q": b["arm_q"],
                 "hand_q": b["hand_q"],
+                "grasp_margin": b["grasp_margin"].astype(np.float64),
+                "grasp_capacity": b["grasp_capacity"].astype(np.float64),
+                "grasp_load": b["grasp_load"].astype(np.float64),
+                "grasp_worst_axis": b["grasp_worst_axis"],
             }
             if scene:
                 out["body_q"] = b["body_q"].reshape(b["body_q"].shape[0], b["body_q"].shape[1], -1, 7)
@@ -242,9 +258,16 @@ class CaseStudy:
     def after_control_hooks(self) -> list:
         """Closing phase (``scenario.closing``): after the controller, the closing references; at hand
         ticks, once every pad detects the object (or the person starts letting go), force regulation."""
+        ctl = self.controller
+        every = max(1, int(round(1.0 / (MARGIN_RATE_HZ * self.cfg.sim.dt))))
+
+        def margin(k: int, t: float, every=every) -> None:  # the grasp margin at MARGIN_RATE_HZ
+            if (k + 1) % every == 0:
+                self.margin.step(ctl)
+
         if not self.cfg.scenario.closing:
-            return []
-        ctl, sens, release = self.controller, self.sensors, self.cfg.scenario.handover_release[0]
+            return [margin]
+        sens, release = self.sensors, self.cfg.scenario.handover_release[0]
 
         def closing(k: int, t: float) -> None:
             if ctl.closing:
@@ -252,7 +275,7 @@ class CaseStudy:
                 if k % 10 == 9 and (ctl.closing_done() or t >= release):
                     ctl.begin_regulation(sens, t)
 
-        return [closing]
+        return [closing, margin]
 
     def make_rollout(self, recorders: list):
         """The case study's loop: its input stages, timed events and closing hooks, these recorders."""

@@ -1,0 +1,165 @@
+"""Cross-checks of the grasp margin against the simulator: breakaway torque vs the analytic capacity.
+
+Fixture (:func:`breakaway_fixture`), run through the production loop
+(:class:`~wamhand_warp.runtime.rollout.Rollout`: engine -> sensors -> controller -> servos): the bare
+scene's 3-pad grasp with the :class:`~wamhand_warp.control.controller.ArmHandController` regulating
+5 / 5 / 10 N, the wrist held (impedance input gated off), no pushes, gravity on. After ``settle_s``
+the :class:`~wamhand_warp.control.margin.GraspMargin` block predicts, from the controller's sensed
+state only, the breakaway torque about each grasp axis from the load it carries then (the object's
+weight); then a slow torque ramp about that axis (world ``k`` ramps about axis ``axes[k]``, all in one
+batch) is applied to the object until it slips. The measured breakaway is the applied torque when the
+object's rotation in the palm about the ramp axis (engine truth, for the measurement only) first turns
+faster than ``slip_rate_deg_s`` (over ``rate_window_s``). Measured on the default grasp: below it the
+object turns elastically at 0.15-0.25 deg/s, and about the normal axis, after one pad's torsion
+saturates (near 55 % of the breakaway), at 0.8 deg/s; at breakaway the rate passes 2-5 deg/s within 0.1 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from wamhand_warp.tools.checks import CheckResult, _result
+
+def _quat_matrix(q):
+    from wamhand_warp.spatial import quat_to_matrix
+
+    return quat_to_matrix(np.asarray(q, dtype=np.float64))
+
+
+__all__ = ["breakaway_fixture", "check_breakaway", "check_solver_independence"]
+
+AXIS_LABELS = ("grasp axis", "finger-separation axis", "their normal")
+
+
+class _TorqueRamp:
+    """Input stage: a pure torque ``rate_k (t - t0) axis_k`` on world ``k``'s object from ``t0`` on."""
+
+    def __init__(self, push, dt: float, t0: float):
+        self.push = push
+        self.view = push.numpy()  # host memory on the CPU
+        self.dt, self.t0 = float(dt), float(t0)
+        self.rate = np.zeros(push.shape[0])
+        self.axis = np.zeros((push.shape[0], 3))
+
+    def begin_block(self, k0, times) -> None:
+        pass
+
+    def before_step(self, k: int, row: int) -> None:
+        t = (k + 1) * self.dt
+        if t <= self.t0:
+            return
+        self.view[:, 3:6] = ((self.rate * (t - self.t0))[:, None] * self.axis).astype(np.float32)
+        if not self.push.device.is_cpu:
+            self.push.assign(self.view)
+
+
+def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, settle_s: float = 1.5,
+                      ramp_s: float = 3.0, overshoot: float = 1.5, slip_rate_deg_s: float = 2.5,
+                      rate_window_s: float = 0.02) -> dict:
+    """Run the fixture; world ``k`` ramps about grasp axis ``axes[k]`` (0 grasp, 1 finger separation,
+    2 their normal) in direction ``sign``.
+
+    Returns a dict of (world_count,) arrays: ``predicted`` breakaway [N m] (GraspMargin, sensed state at
+    ``settle_s``), ``measured`` [N m] (NaN if it did not slip), ``capacity`` (pure, no preload) [N m],
+    ``margin`` at ``settle_s``, and ``time``, ``angle_deg`` (T, W) of the rotation in the palm.
+    """
+    import warp as wp
+
+    from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
+    from wamhand_warp.control.margin import GraspMargin
+    from wamhand_warp.model.scene import SceneCfg, SimCfg
+    from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
+    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+
+    axes = tuple(int(a) for a in axes)
+    w = len(axes)
+    sim_cfg = dataclasses.replace(sim or SimCfg(), world_count=w)
+    scene = scene or SceneCfg()
+    run = Simulation(RunCfg(scene=scene, sim=sim_cfg, duration=settle_s + ramp_s))
+    eng, ini = run.engine, run.engine.init
+    dev = sim_cfg.device
+    ctl = ArmHandController(ControllerCfg(), w, dev, ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
+    desired = DesiredWrist.hold(w, ini.palm_pose, dev)
+    run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+    push = wp.zeros((w, 6), dtype=wp.float32, device=eng.device)
+    eng.bind_inputs(run.servos.tau, push)
+    margin = GraspMargin(w, mu=scene.friction, device=dev)
+    ramp = _TorqueRamp(push, eng.dt, settle_s)
+    out: dict = {}
+
+    def start_ramp() -> None:
+        margin.step(ctl)
+        br = margin.step_breakaway(ctl).numpy()
+        col = [2 * a + (0 if sign > 0 else 1) for a in axes]
+        out["predicted"] = br[np.arange(w), col].astype(np.float64)
+        out["capacity"] = margin.capacity.numpy()[np.arange(w), list(axes)].astype(np.float64)
+        out["margin"] = margin.margin.numpy().astype(np.float64)
+        frame = margin.frame.numpy().astype(np.float64)
+        ramp.axis[:] = sign * frame[np.arange(w), :, list(axes)]
+        ramp.rate[:] = overshoot * np.abs(out["predicted"]) / ramp_s
+        eng.set_object_wrench()
+
+    s = eng.signals
+    rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, 2)
+    loop = Rollout(eng, run.sensors, run.servos, ctl, desired=desired, inputs=[ramp],
+                   events=[Event(settle_s, start_ramp, "ramp")], recorders=[rec])  # fmt: skip
+    loop.run(int(round((settle_s + ramp_s) / eng.dt)))
+    r = rec.result()
+    t = r["time"]
+    _, rot = object_in_palm(r["palm_pose"], r["object_pose"])
+    k0 = int(np.searchsorted(t, settle_s))
+    palm_r0 = _quat_matrix(r["palm_pose"][k0, :, 3:])
+    rel = np.einsum("twij,wkj->twik", rot, rot[k0])  # rotation since t0, palm-frame components
+    # rotation angle about the ramp axis (palm frame), from the skew part of the relative rotation
+    vec = 0.5 * np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)
+    axis_palm = np.einsum("wji,wj->wi", palm_r0, ramp.axis)
+    angle = np.degrees(np.arcsin(np.clip(np.einsum("twi,wi->tw", vec, axis_palm), -1, 1)))
+    torque = np.clip(t - settle_s, 0, None)[:, None] * ramp.rate[None]
+    measured = np.full(w, np.nan)
+    lag = max(1, int(round(rate_window_s / max(t[1] - t[0], 1e-9)))) if t.size > 1 else 1
+    after = np.nonzero(t > settle_s)[0]
+    for k in range(w):
+        idx = after[lag:]
+        speed = (angle[idx, k] - angle[idx - lag, k]) / (t[idx] - t[idx - lag])
+        hit = np.nonzero(speed > slip_rate_deg_s)[0]
+        if hit.size:
+            measured[k] = torque[idx[hit[0]] - lag // 2, k]  # the torque at the window's centre
+    out.update(measured=measured, time=t, angle_deg=angle, axes=np.array(axes))
+    return out
+
+
+def check_breakaway(sim=None) -> list[CheckResult]:
+    """Simulated breakaway torque about the three grasp axes vs GraspMargin's analytic capacity (10 %)."""
+    r = breakaway_fixture(sim=sim)
+    rows = []
+    for k, a in enumerate(r["axes"]):
+        err = abs(r["measured"][k] / r["predicted"][k] - 1.0) if np.isfinite(r["measured"][k]) else math.inf
+        rows.append(_result(
+            f"breakaway_{('grasp', 'separation', 'normal')[a]}_axis",
+            f"torque ramp about the {AXIS_LABELS[a]}: slipped at {r['measured'][k]:.3f} N m vs analytic "
+            f"{r['predicted'][k]:.3f} N m (soft-finger cones at the sensed contacts, weight included)",
+            err, 0.10, "rel"))  # fmt: skip
+    return rows
+
+
+def check_solver_independence(axes=(0, 1, 2)) -> list[CheckResult]:
+    """The measured breakaway does not depend on impratio (10 vs 1000) or dt (1 vs 0.5 ms) beyond 5 %."""
+    from wamhand_warp.model.scene import SimCfg
+
+    base = breakaway_fixture(axes, sim=SimCfg())
+    rows = []
+    for label, sim in (("impratio 1000", SimCfg(impratio=1000.0)), ("dt 0.5 ms", SimCfg(dt=0.0005))):
+        r = breakaway_fixture(axes, sim=sim)
+        err = float(np.nanmax(np.abs(r["measured"] / base["measured"] - 1.0)))
+        if not np.all(np.isfinite(r["measured"])):
+            err = math.inf
+        rows.append(_result(
+            f"breakaway_{label.split()[0]}_independent",
+            f"breakaway torques {np.round(r['measured'], 3).tolist()} N m at {label} vs "
+            f"{np.round(base['measured'], 3).tolist()} at impratio 10, dt 1 ms (largest relative change)",
+            err, 0.05, "rel"))  # fmt: skip
+    return rows
