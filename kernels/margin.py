@@ -243,10 +243,11 @@ def _grasp_margin_kernel(
     mu_t: wp.array[wp.float32],  # (world_count,) torsional coefficient [m]
     min_force: float,  # [N] total normal force below which there is no grasp (outputs NaN)
     iterations: int,  # golden-section steps per level
+    with_capacity: int,  # 1: recompute the six capacities; 0: keep the last ones (for the worst axis)
     # outputs
     frame: wp.array[wp.mat33],  # (world_count,) grasp axes (columns) in the world
     load: wp.array2d[wp.float32],  # (world_count, 6) friction wrench on the object, grasp frame [m; f]
-    capacity: wp.array2d[wp.float32],  # (world_count, 6) pure capacity about / along each axis
+    capacity: wp.array2d[wp.float32],  # (world_count, 6) pure capacity about / along each axis (in/out)
     usage: wp.array[wp.float32],  # (world_count,) u(load): share of the capacity in use
     margin: wp.array[wp.float32],  # (world_count,) 1 - u
     worst_axis: wp.array[wp.int32],  # (world_count,) argmax_a |load_a| / capacity_a (-1: no grasp)
@@ -294,8 +295,10 @@ def _grasp_margin_kernel(
         if i == FREE_AXIS:
             capacity[w, i] = wp.inf
             continue
-        cap = wp.float64(1.0) / wp.max(_gauge(k1, k2, k3, reg, _axis(i), iterations), wp.float64(1.0e-30))
-        capacity[w, i] = wp.float32(cap)
+        cap = wp.float64(capacity[w, i])
+        if with_capacity != 0 or not (cap > wp.float64(0.0)):
+            cap = wp.float64(1.0) / wp.max(_gauge(k1, k2, k3, reg, _axis(i), iterations), wp.float64(1.0e-30))
+            capacity[w, i] = wp.float32(cap)
         share = float(wp.abs(ld[i]) / cap)
         if share > worst_share:
             worst_share = share

@@ -30,8 +30,17 @@ def test_single_pad_transmits_the_soft_contact_bound(normal_force):
     # Hertz grows as f^(4/3), MuJoCo's cone as f: equal at the nominal force, (f / f_nom)^(1/3) apart elsewhere.
     ratio = (r["normal_force"] / robot.PAD_NOMINAL_FORCE) ** (1 / 3)
     assert r["soft_finger_bound"] / r["bound"] == pytest.approx(ratio, rel=0.01)
-    # At the engine's impratio (10) MuJoCo's regularized torsion row creeps (> 0.01 rad/s) under 10 % of it.
+    # On this fixture (hinge through the contact point: the tangential block is nearly singular and noslip
+    # does nothing) MuJoCo's regularized torsion row turns faster than 0.01 rad/s under 10 % of the bound.
+    # The free held object does not creep below its bound (tests/tools/test_checks_grasp.py).
     assert r["slip_torque"] < 0.1 * r["bound"]
+
+
+def test_engine_impratio_is_the_contact_models():
+    """SimCfg's default impratio is the one the contact model documents (and the fixture uses)."""
+    from wamhand_warp.model.scene import SimCfg
+
+    assert SimCfg().impratio == cm.IMPRATIO
 
 
 def test_high_impratio_makes_the_pad_stick():

@@ -296,20 +296,24 @@ class GraspMargin:
         self.mu.assign(a.astype(np.float32))
         self.mu_t.assign(np.array([torsional_coefficient(float(x)) for x in a], dtype=np.float32))
 
-    def step_arrays(self, contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose) -> None:
-        """One launch over all worlds from explicit arrays (shapes as in the kernel)."""
+    def step_arrays(self, contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose,
+                    with_capacity: bool = True) -> None:
+        """One launch over all worlds from explicit arrays (shapes as in the kernel). ``with_capacity=False``
+        updates the load, the share in use and the margin only (1 of the 6 searches), and rates the worst
+        axis against the last capacities (recomputed anyway where there are none yet)."""
         wp.launch(
             k._grasp_margin_kernel, dim=self.world_count,
             inputs=[contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose, self.mu,
-                    self.mu_t, float(MIN_GRASP_FORCE), int(self.iterations)],
+                    self.mu_t, float(MIN_GRASP_FORCE), int(self.iterations), int(bool(with_capacity))],
             outputs=[self.frame, self.load, self.capacity, self.usage, self.margin, self.worst_axis],
             device=self.device,
         )  # fmt: skip
 
-    def step(self, controller) -> None:
+    def step(self, controller, with_capacity: bool = True) -> None:
         """From an :class:`~wamhand_warp.control.controller.ArmHandController`'s sensed state."""
         self.step_arrays(controller.contact_point, controller.contact_normal, controller._force_n, controller.h_h,
-                         controller.wrench_offset, controller.h_comp, controller.hand_model.palm_pose)  # fmt: skip
+                         controller.wrench_offset, controller.h_comp, controller.hand_model.palm_pose,
+                         with_capacity)  # fmt: skip
 
     def step_breakaway(self, controller, preload=None) -> wp.array:
         """Breakaway along +-each axis from ``preload`` (default the current ``load``): (world_count, 12),

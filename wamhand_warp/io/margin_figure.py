@@ -31,7 +31,7 @@ def grasp_margin_figure(record, t, world, phases, path: Path) -> Path | None:
     axes[0].axhline(0.0, color="tab:red", linewidth=0.8, linestyle="--", label="capacity reached")
     axes[0].set_ylabel("grasp margin [-]")
     lo = np.nanmin(m[:, 0]) if np.isfinite(m).any() else 0.0
-    axes[0].set_ylim(min(-0.1, lo - 0.05), 1.05)
+    axes[0].set_ylim(max(-2.0, min(-0.1, lo - 0.05)), 1.05)  # first-contact transients clipped
     axes[0].legend(loc="lower left", fontsize=7, ncol=2)
     if rows == 2:
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -39,7 +39,9 @@ def grasp_margin_figure(record, t, world, phases, path: Path) -> Path | None:
         for a, label in _DRAWN:
             axes[1].plot(t, share[:, a], linewidth=0.9, label=label)
         axes[1].set_ylabel("|load| / capacity per axis")
-        axes[1].set_ylim(0.0, max(1.1, float(np.nanmax(np.where(np.isfinite(share), share, 0.0))) * 1.05))
+        top = float(np.nanmax(np.where(np.isfinite(share), share, 0.0))) if share.size else 1.0
+        axes[1].set_ylim(0.0, min(3.0, max(1.1, 1.05 * top)))
+        axes[1].axhline(1.0, color="tab:red", linewidth=0.8, linestyle="--")
         axes[1].legend(loc="upper left", fontsize=6, ncol=2)
     _draw_phases(axes, phases, axes[0])
     return _save(fig, path)

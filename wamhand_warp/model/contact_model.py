@@ -51,13 +51,21 @@ __all__ = [
 PAD_CONDIM = 4
 #: solmix of the pads: the pair's solref / solimp are the pad's (weight 1e3 / (1e3 + 1)).
 PAD_SOLMIX = 1000.0
-#: MuJoCo's impratio of the scene (the engine passes 10 to ``SolverMuJoCo(impratio=...)``). MuJoCo
+#: MuJoCo's impratio of the scene (``SimCfg.impratio``, passed to ``SolverMuJoCo(impratio=...)``). MuJoCo
 #: regularizes a friction row of an elliptic cone by ``R_n (mu / mu_j)^2 / impratio``: the torsional row,
-#: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one. So at impratio 10 the soft-finger
-#: bound ``mu_t f_n`` is what a pad transmits while it twists, but below it the pad creeps (turns faster
-#: than 0.01 rad/s under 6 % of the bound; tests/test_contact_model.py). At impratio 1000 the single pad
-#: sticks up to 45-100 % of the bound, but the case study drops the object at t = 0 (measured: grasp
-#: force RMS = 5 / 5 / 10 N, i.e. no contact), so the engine keeps 10.
+#: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one. What that does to the grasp was
+#: measured on the free held object (``wamhand_warp.tools.checks_grasp``: the 3-pad grasp in the
+#: production loop, wrist held, gravity on, a slow torque ramp; noslip 50 iterations, tolerance 1e-12,
+#: ls_iterations 50): the breakaway torques about the grasp axis, the finger-separation axis and their
+#: normal are 0.187 / 0.659 / 0.842 N m against the analytic soft-finger capacity 0.182 / 0.652 / 0.816
+#: (+3 / +1 / +3 %); dt 0.5 ms changes them by < 0.1 %, impratio 1000 by <= 7 % (see the solver
+#: independence rows of ``wamhand validate``). Held at 50 % of the breakaway the object turns
+#: < 0.01 deg/s (1.0-1.7 deg/s with noslip off). So below the bound the grasp does not creep.
+#: The single-pad fixture below (a box on a hinge through the contact point) transmits the bound
+#: ``mu_t f_n`` but turns faster than 0.01 rad/s under 10 % of it at impratio 10: its tangential block is
+#: nearly singular and the no-slip post-solver does nothing there, so that fixture measures the bound,
+#: not the free object's creep. At ls_iterations 20 (the engine's earlier setting) the truncated line
+#: search made impratio 1000 drop the object at t = 0; at 50 (MuJoCo's default) it holds.
 IMPRATIO = 10.0
 #: impratio at which the single-pad fixture sticks to most of its bound (for the comparison test).
 STICKY_IMPRATIO = 1000.0
@@ -182,15 +190,20 @@ def torsion_fixture_mjcf(mu: float = robot.PAD_NOMINAL_FRICTION, impratio: float
 
     The box's hinge passes through the contact point, so a torque on it is a pure twist about the
     normal; gravity is off and the normal force is applied on the slide joint. Solver options are the
-    engine's (elliptic cone, implicit-fast, ``impratio`` default :data:`IMPRATIO`, 5 no-slip iterations).
+    engine's defaults (elliptic cone, implicit-fast, ``impratio`` default :data:`IMPRATIO`, the no-slip
+    and line-search settings of ``SimCfg``).
     """
+    from wamhand_warp.model.scene import SimCfg
+
     impratio = IMPRATIO if impratio is None else impratio
+    sim = SimCfg()
     xc = _HALF * math.cos(_TILT)
     zc = robot.PAD_RADIUS + _HALF * math.sin(_TILT)
     qw, qy = math.cos(_TILT / 2), math.sin(_TILT / 2)
     return f"""<mujoco model="pad_torsion">
   <option timestep="0.001" gravity="0 0 0" cone="elliptic" impratio="{impratio:g}" integrator="implicitfast"
-          noslip_iterations="5" iterations="50"/>
+          noslip_iterations="{sim.noslip_iterations}" noslip_tolerance="{sim.noslip_tolerance:g}" iterations="50"
+          ls_iterations="{sim.ls_iterations}"/>
   <worldbody>
     <body name="object" pos="0 0 -0.05">
       <joint name="twist" type="hinge" axis="0 0 1" pos="{xc:.6g} 0 0.05"/>

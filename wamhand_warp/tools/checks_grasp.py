@@ -42,6 +42,7 @@ class _TorqueRamp:
         self.view = push.numpy()  # host memory on the CPU
         self.dt, self.t0 = float(dt), float(t0)
         self.rate = np.zeros(push.shape[0])
+        self.hold = np.full(push.shape[0], np.inf)  # the torque stops growing here
         self.axis = np.zeros((push.shape[0], 3))
 
     def begin_block(self, k0, times) -> None:
@@ -51,16 +52,19 @@ class _TorqueRamp:
         t = (k + 1) * self.dt
         if t <= self.t0:
             return
-        self.view[:, 3:6] = ((self.rate * (t - self.t0))[:, None] * self.axis).astype(np.float32)
+        tau = np.minimum(self.rate * (t - self.t0), self.hold)
+        self.view[:, 3:6] = (tau[:, None] * self.axis).astype(np.float32)
         if not self.push.device.is_cpu:
             self.push.assign(self.view)
 
 
 def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, settle_s: float = 1.5,
                       ramp_s: float = 3.0, overshoot: float = 1.5, slip_rate_deg_s: float = 2.5,
-                      rate_window_s: float = 0.02) -> dict:
+                      rate_window_s: float = 0.02, hold_fraction: float | None = None) -> dict:
     """Run the fixture; world ``k`` ramps about grasp axis ``axes[k]`` (0 grasp, 1 finger separation,
-    2 their normal) in direction ``sign``.
+    2 their normal) in direction ``sign``. ``hold_fraction``: stop the ramp at this fraction of the
+    predicted breakaway and hold the torque (a creep test: ``creep_deg_s``, the rotation rate over the
+    last second, is returned too).
 
     Returns a dict of (world_count,) arrays: ``predicted`` breakaway [N m] (GraspMargin, sensed state at
     ``settle_s``), ``measured`` [N m] (NaN if it did not slip), ``capacity`` (pure, no preload) [N m],
@@ -101,6 +105,8 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
         frame = margin.frame.numpy().astype(np.float64)
         ramp.axis[:] = sign * frame[np.arange(w), :, list(axes)]
         ramp.rate[:] = overshoot * np.abs(out["predicted"]) / ramp_s
+        if hold_fraction is not None:
+            ramp.hold[:] = hold_fraction * np.abs(out["predicted"])
         eng.set_object_wrench()
 
     s = eng.signals
@@ -118,7 +124,9 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
     vec = 0.5 * np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)
     axis_palm = np.einsum("wji,wj->wi", palm_r0, ramp.axis)
     angle = np.degrees(np.arcsin(np.clip(np.einsum("twi,wi->tw", vec, axis_palm), -1, 1)))
-    torque = np.clip(t - settle_s, 0, None)[:, None] * ramp.rate[None]
+    torque = np.minimum(np.clip(t - settle_s, 0, None)[:, None] * ramp.rate[None], ramp.hold[None])
+    last = t >= t[-1] - 1.0
+    out["creep_deg_s"] = np.polyfit(t[last], angle[last], 1)[0] if last.sum() > 2 else np.full(w, np.nan)
     measured = np.full(w, np.nan)
     lag = max(1, int(round(rate_window_s / max(t[1] - t[0], 1e-9)))) if t.size > 1 else 1
     after = np.nonzero(t > settle_s)[0]
@@ -163,3 +171,30 @@ def check_solver_independence(axes=(0, 1, 2)) -> list[CheckResult]:
             f"{np.round(base['measured'], 3).tolist()} at impratio 10, dt 1 ms (largest relative change)",
             err, 0.05, "rel"))  # fmt: skip
     return rows
+
+
+def table_phase_creep(sim=None, duration: float | None = None, push_enabled: bool = False) -> dict:
+    """The case study (pushes off by default) run to its end; the in-hand rotation [deg] that builds up
+    during the table phase, from the first table contact (engine table force > 0.5 N) to the end:
+    ``creep_deg`` (final rotation relative to the grasp at contact), ``creep_max_deg`` (largest in the
+    phase), ``contact_time_s`` and the run's ``summary`` (engine truth: a measurement, not a control input)."""
+    from wamhand_warp.model.scene import SimCfg
+    from wamhand_warp.runtime.simulation import object_in_palm
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+    cfg = ExperimentCfg(sim=sim or SimCfg(), scenario=ScenarioCfg(push_enabled=push_enabled), duration=duration,
+                        record_rate_hz=50.0, record_scene=False)  # fmt: skip
+    out = CaseStudy(cfg).run(keep="all")
+    r = out["record"]
+    t = r["time"]
+    hit = np.nonzero(r["env_force"][:, 0] > 0.5)[0]
+    if not hit.size:
+        return {"creep_deg": math.nan, "creep_max_deg": math.nan, "contact_time_s": None, "summary": out["summary"]}
+    _, rot = object_in_palm(r["palm_pose"][:, :1], r["object_pose"][:, :1])
+    k0 = int(hit[0])
+    rel = np.einsum("ji,tjk->tik", rot[k0, 0], rot[k0:, 0])
+    ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    return {"creep_deg": float(ang[-1]), "creep_max_deg": float(ang.max()), "contact_time_s": float(t[k0]),
+            "summary": out["summary"]}  # fmt: skip

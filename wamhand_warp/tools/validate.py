@@ -9,7 +9,8 @@ joint wrench, a closed-form linear response). Each would fail if the equation be
     print(format_table(results))
 
 ``quick=True`` shortens the simulator checks (h_comp cross-check on a shorter trajectory, one F/T
-orientation) and skips the 5 s closed loop, for the test suite.
+orientation) and skips the 5 s closed loop and the grasp breakaway fixtures (4.5 s each, 3 of them
+for solver independence), for the test suite.
 
 Comparison kinds (``CheckResult.bound``): ``"<="`` the measured error must not exceed the tolerance;
 ``">="`` the measured value must reach it (a ratio, a smallest eigenvalue); ``"=="`` equality (a rank).
@@ -31,6 +32,7 @@ from wamhand_warp.tools.checks_control import (
     check_soft_contact,
     check_torqueswitch,
 )
+from wamhand_warp.tools.checks_grasp import check_breakaway, check_solver_independence
 from wamhand_warp.tools.checks_model import (
     check_arm_kinematics,
     check_ft_sensor,
@@ -72,6 +74,8 @@ def run_validation(quick: bool = False, echo=print) -> list[CheckResult]:
     ]  # fmt: skip
     if not quick:
         groups.append(("closed loop", check_closed_loop))
+        groups.append(("grasp breakaway vs analytic capacity", check_breakaway))
+        groups.append(("breakaway solver independence", check_solver_independence))
     results: list[CheckResult] = []
     for label, fn in groups:
         t0 = time.perf_counter()

@@ -31,7 +31,9 @@ from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, Pe
 
 
 #: Rate of the grasp-margin block [Hz] (recorded at the record rate, held between its updates).
-MARGIN_RATE_HZ = 20.0
+MARGIN_RATE_HZ = 10.0
+#: The six pure capacities (5 more searches) are refreshed at every this-many margin updates (2 Hz).
+CAPACITY_EVERY = 5
 
 
 class CaseStudy:
@@ -262,8 +264,9 @@ class CaseStudy:
         every = max(1, int(round(1.0 / (MARGIN_RATE_HZ * self.cfg.sim.dt))))
 
         def margin(k: int, t: float, every=every) -> None:  # the grasp margin at MARGIN_RATE_HZ
-            if (k + 1) % every == 0:
-                self.margin.step(ctl)
+            n = k + 1
+            if n % every == 0:
+                self.margin.step(ctl, with_capacity=n % (every * CAPACITY_EVERY) == 0)
 
         if not self.cfg.scenario.closing:
             return [margin]

@@ -1,0 +1,45 @@
+"""The grasp margin against the simulator: breakaway torques, solver independence, table-phase creep.
+
+All run the production loop (slow: several seconds of simulated time each)."""
+
+import numpy as np
+import pytest
+
+from wamhand_warp.model.scene import SimCfg
+from wamhand_warp.tools import checks_grasp as cg
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def base():
+    return cg.breakaway_fixture()
+
+
+def test_breakaway_matches_analytic_capacity_about_three_axes(base):
+    """A slow torque ramp on the held object slips it within 10 % of GraspMargin's breakaway (weight included)."""
+    assert np.all(np.isfinite(base["measured"]))
+    np.testing.assert_allclose(base["measured"], base["predicted"], rtol=0.10)
+    # the three axes are different problems: the grasp axis (torsion + finger couple) is the weakest
+    assert base["predicted"][0] < 0.5 * base["predicted"][1]
+
+
+@pytest.mark.parametrize("sim", [SimCfg(impratio=1000.0), SimCfg(impratio=100.0), SimCfg(dt=0.0005)],
+                         ids=["impratio1000", "impratio100", "dt0.5ms"])
+def test_breakaway_does_not_depend_on_impratio_or_dt(base, sim):
+    """impratio 10..1000 and dt 0.5..1 ms change the measured breakaway by under 5 %."""
+    r = cg.breakaway_fixture(sim=sim)
+    np.testing.assert_allclose(r["measured"], base["measured"], rtol=0.05)
+
+
+def test_no_creep_below_the_bound():
+    """Held at 50 % of the breakaway torque the object does not creep (< 0.01 deg/s over the last second)."""
+    r = cg.breakaway_fixture(hold_fraction=0.5, ramp_s=2.5)
+    assert np.all(np.abs(r["creep_deg_s"]) < 0.01), r["creep_deg_s"]
+
+
+def test_table_phase_creeps_less_than_one_degree():
+    """Pushes off: the object's in-hand rotation built up while pressed on the table stays under 1 deg."""
+    r = cg.table_phase_creep()
+    assert r["contact_time_s"] is not None
+    assert r["creep_max_deg"] < 1.0, r
