@@ -74,8 +74,9 @@ def run_validation(quick: bool = False, echo=print) -> list[CheckResult]:
     ]  # fmt: skip
     if not quick:
         groups.append(("closed loop", check_closed_loop))
-        groups.append(("grasp breakaway vs analytic capacity", check_breakaway))
-        groups.append(("breakaway solver independence", check_solver_independence))
+        shared: dict = {}
+        groups.append(("grasp breakaway vs analytic capacity", lambda: check_breakaway(out=shared)))
+        groups.append(("breakaway solver independence", lambda: check_solver_independence(base=shared.get("base"))))
     results: list[CheckResult] = []
     for label, fn in groups:
         t0 = time.perf_counter()

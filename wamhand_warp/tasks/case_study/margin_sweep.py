@@ -238,3 +238,34 @@ def plot_boundary(rows: list[dict], masses, frictions, limits: np.ndarray, path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = None) -> dict:
+    """Predicted vs simulated outcomes of a finished margin sweep in ``out_dir`` (rows with
+    ``param.friction``, ``param.person_excursion``, ``param.object_mass`` and ``success``).
+
+    Returns ``{"rows", "masses", "frictions", "limits" (the predicted e* on the sweep's grid),
+    "agreement"}`` and draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
+    from wamhand_warp.sweep.storage import load_results
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+    cfg = ExperimentCfg() if cfg is None else cfg
+    rows = []
+    for r in load_results(out_dir):
+        held = r.get("success", r.get("held"))
+        rows.append({"friction": float(r["param.friction"]), "person_excursion": float(r["param.person_excursion"]),
+                     "object_mass": float(r["param.object_mass"]), "held": bool(held),
+                     "variant": r.get("variant_id", r.get("variant"))})  # fmt: skip
+    masses = sorted({r["object_mass"] for r in rows})
+    fr = sorted({r["friction"] for r in rows})
+    fine = np.linspace(min(fr), max(fr), 19)
+    g = nominal_grasp(cfg)
+    lim_fine = boundary(cfg, masses, fine, g)
+    lim_grid = boundary(cfg, masses, fr, g)
+
+    def limit(m, mu):
+        return float(lim_grid[masses.index(m), fr.index(mu)])
+
+    agree = agreement(rows, limit)
+    plot_boundary(rows, masses, fine, lim_fine, figure or Path(out_dir) / "margin_boundary.png")
+    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "agreement": agree}
