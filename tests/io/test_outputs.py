@@ -53,6 +53,9 @@ def _synthetic_record(mjcf: str | None, *, full: bool = True) -> dict:
         "clik_error": 1e-3 * np.tile(s, (1, W, 9)) * (1 + w),
         "object_pose_error": 1e-2 * np.tile(c, (1, W, 6)),
         "push_wrench": np.concatenate([10 * np.clip(s, 0, None) * np.ones((1, W, 3)), np.zeros((T, W, 3))], axis=2),
+        "grasp_margin": (0.6 - 0.3 * np.abs(s[..., 0]) + 0 * w[..., 0]).astype(np.float32),
+        "grasp_load": np.tile(0.1 * s, (1, W, 6)).astype(np.float32),
+        "grasp_capacity": np.tile(np.array([0.2, 0.8, 0.8, np.inf, 12.0, 12.0], np.float32), (T, W, 1)),
         "phases": dict(PHASES),
     }
     if not full:
