@@ -25,27 +25,27 @@ MAX_NORMAL_ERROR_DEG = 5.0  # measured 2.6, 2.9, 3.0 deg
 
 def test_closed_loop_reaches_desired_forces_and_holds_object():
     """Close the loop on the real simulation: fingertip forces reach 5/5/10 N within 10 %, no slip."""
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.engines.signals import pad_force_sums
+    from wamhand_warp.runtime.rollout import BlockRecorder
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
 
     duration = 5.0
     sim = Simulation(RunCfg(duration=duration))
     eng, ini = sim.engine, sim.engine.init
-    ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, "cpu", ini.arm_q, ini.hand_q,
+    ctl = ArmHandController(ControllerCfg(planner=FAST_PLANNER), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
                             initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-    slip = 0.0
-    forces = []
+    rec = BlockRecorder({"palm_pose": s.palm_pose, "object_pose": s.object_pose, "contact_pad": s.contact_pad,
+                         "contact_force_n": s.contact_force_n}, 100)  # fmt: skip
     steps = int(round(duration / eng.dt))
-    for k in range(steps):
-        sim.step()
-        ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        if (k + 1) % 100 == 0:
-            p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-            slip = max(slip, float(np.linalg.norm(p - p0)))
-            forces.append(sim.true_pad_forces()[0, :3])
+    sim.rollout(ctl, desired=desired, recorders=[rec]).run(steps)  # the production loop, captured stages
+    r = rec.result()
+    p, _ = object_in_palm(r["palm_pose"][:, 0], r["object_pose"][:, 0])
+    slip = float(np.linalg.norm(p - p0[0], axis=-1).max())
+    forces = pad_force_sums(r["contact_pad"], r["contact_force_n"])[:, 0, :3]
     assert ctl.arm_ticks == steps // 2 + 1 and ctl.hand_ticks == steps // 10 + 1  # first tick at t = dt
     final = np.mean(forces[-5:], axis=0)  # last 0.5 s
     np.testing.assert_allclose(final, [5.0, 5.0, 10.0], rtol=0.10)
@@ -104,7 +104,7 @@ def test_contacts_come_from_encoder_kinematics_and_pressure():
 
     ini = initial_configuration(SceneCfg())
     sensors = _synthetic_sensors(1, ini)
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     ctl.step(sensors, 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
     palm = ctl.hand_model.palm_pose.numpy()[0]
     t_w = np.eye(4)
@@ -129,7 +129,7 @@ def test_controller_reads_no_engine_pose():
     sensors = _synthetic_sensors(1, ini)
     with pytest.raises(AssertionError, match="not a sensor reading"):
         sensors.tactile_centroid  # noqa: B018 - the guard itself
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     for k in range(12):
         ctl.step(sensors, (k + 1) * 1e-3, DesiredWrist.hold(1, ini.palm_pose, "cpu"))
     assert ctl.hand_ticks == 2 and np.isfinite(ctl.arm_q_ref.numpy()).all()
@@ -140,7 +140,7 @@ def test_world_independence():
     ini = initial_configuration(SceneCfg())
     desired = DesiredWrist.hold(2, ini.palm_pose, "cpu")
     sensors = _synthetic_sensors(2, ini)
-    ctls = [ArmHandController(ControllerCfg(), 2, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctls = [ArmHandController(ControllerCfg(), 2, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
             for _ in range(2)]  # fmt: skip
     ctls[1].set_world_param("grasp.desired_normal_forces", [[5.0, 5.0, 10.0], [3.0, 3.0, 6.0]])
     ctls[1].set_world_param("planner.damping", [[40.0] * 3, [60.0] * 3])
@@ -196,14 +196,14 @@ def test_runtime_validation():
     """Reject bad constructor arguments and unknown parameter names."""
     ini = initial_configuration(SceneCfg())
     with pytest.raises(ValueError, match="initial_arm_q"):
-        ArmHandController(ControllerCfg(), 2, "cpu", np.zeros(6), ini.hand_q)
+        ArmHandController(ControllerCfg(), 2, device="cpu", initial_arm_q=np.zeros(6), initial_hand_q=ini.hand_q)
     with pytest.raises(ValueError, match="initial_hand_q"):
-        ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, None)
+        ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=None)
     with pytest.raises(ValueError, match="world_count"):
-        ArmHandController(ControllerCfg(), 0, "cpu", ini.arm_q, ini.hand_q)
+        ArmHandController(ControllerCfg(), 0, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
     with pytest.raises(TypeError, match="cfg"):
-        ArmHandController(object(), 1, "cpu", ini.arm_q, ini.hand_q)
-    ctl = ArmHandController(ControllerCfg(h_comp_mode="full"), 1, "cpu", ini.arm_q, ini.hand_q)
+        ArmHandController(object(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
+    ctl = ArmHandController(ControllerCfg(h_comp_mode="full"), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q)
     with pytest.raises(ValueError, match="name: expected one of"):
         ctl.set_world_param("planner.bogus", [1.0])
     with pytest.raises(ValueError, match="desired_normal_forces"):

@@ -10,8 +10,11 @@
   part ``n_i . f_cI,i``) -> :class:`FingerPlanner` (22) -> fingertip references along the normals
   ``s_r = n_j . r_s,j + x_d`` (W components) -> the finger part of :class:`Clik`.
 
-Clocks: call :meth:`ArmHandController.step` every physics step with the shared simulation time; each
-loop fires when its period has elapsed (host-side decision on the Python float ``time_s``). The CLIK
+Clocks: :meth:`ArmHandController.step` runs every physics step with the simulation time; each loop
+fires when its period has elapsed (the decision is made on the host from that time). Bound to the
+engine's clock array (:meth:`ArmHandController.bind`, as the run loop does), every launch of a tick
+reads the time from that array and is recorded once and replayed (no argument packing, no host
+write per tick; :meth:`is_graphable`). The CLIK
 is a single kernel over the stacked 10-joint arm + finger task, so it is integrated at the arm rate
 with the finger references held between hand ticks (zero-order hold of ``x_d, nu, nu_dot``); the
 published ``hand_q_ref`` is refreshed only at hand ticks (the hand pucks' 100 Hz), ``arm_q_ref`` /
@@ -49,7 +52,7 @@ from wamhand_warp.control.grasp import GraspCfg, GraspModel
 from wamhand_warp.control.hand_model import HandModel, HandModelCfg
 from wamhand_warp.control.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.control.planner import FingerPlanner, FingerPlannerCfg
-from wamhand_warp.tasks.case_study.scenario import matrix_to_quat
+from wamhand_warp.control.desired import DesiredWrist  # noqa: F401  (part of this module's API)
 from wamhand_warp.runtime.capture import capturing
 from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
@@ -147,50 +150,6 @@ class ControllerCfg:
 
 
 # --------------------------------------------------------------------------------------------------
-# desired trajectory
-# --------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class DesiredWrist:
-    """Desired (offline) wrist trajectory of W per world, world frame; overwrite in place to move it.
-
-    Attributes:
-        p_d: (world_count,) vec3 [m]; q_d: (world_count,) quat (x, y, z, w);
-        v_d: (world_count, 6) [m/s; rad/s]; a_d: (world_count, 6) [m/s^2; rad/s^2].
-    """
-
-    p_d: wp.array
-    q_d: wp.array
-    v_d: wp.array
-    a_d: wp.array
-
-    @classmethod
-    def hold(cls, world_count: int, pose, device=None) -> "DesiredWrist":
-        """A constant pose hold: ``pose`` a (4, 4) homogeneous matrix or (7,) [p, quat xyzw] (all worlds),
-        or (world_count, 4, 4) / (world_count, 7) per world; zero twist and acceleration."""
-        a = np.asarray(pose, dtype=np.float64)
-        if a.shape in ((4, 4), (7,)):
-            a = np.broadcast_to(a, (world_count, *a.shape))
-        if a.shape == (world_count, 4, 4):
-            p = a[:, :3, 3]
-            q = matrix_to_quat(a[:, :3, :3])
-        elif a.shape == (world_count, 7):
-            p, q = a[:, :3], a[:, 3:] / np.linalg.norm(a[:, 3:], axis=1, keepdims=True)
-        else:
-            raise ValueError(f"pose: expected (4, 4), (7,), ({world_count}, 4, 4) or ({world_count}, 7), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("pose: expected finite values")
-        d = wp.get_device(device)
-        return cls(
-            p_d=wp.array(p.astype(np.float32), dtype=wp.vec3, device=d),
-            q_d=wp.array(q.astype(np.float32), dtype=wp.quat, device=d),
-            v_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
-            a_d=wp.zeros((world_count, 6), dtype=wp.float32, device=d),
-        )
-
-
-# --------------------------------------------------------------------------------------------------
 # runtime
 # --------------------------------------------------------------------------------------------------
 
@@ -224,10 +183,10 @@ class ArmHandController:
         self,
         cfg: ControllerCfg,
         world_count: int,
+        *,
         device=None,
         initial_arm_q=None,
         initial_hand_q=None,
-        *,
         initial_hand_q_ref=None,
         base_pose=None,
     ) -> None:
@@ -309,7 +268,7 @@ class ArmHandController:
         self.arm_q_ref = self.clik.arm_q_ref
         self.arm_qd_ref = self.clik.arm_qd_ref
         self.hand_q_ref = z((w, robot.HAND_DOF_COUNT))
-        #: Shared clock (world_count,) [s] (the engine's time), bound with :meth:`bind_clock`.
+        #: Shared clock (world_count,) [s] (the engine's time), bound with :meth:`bind`.
         self._clock: wp.array | None = None
         self._replays: dict[str, object] = {}
         self._bound_to = None
@@ -525,7 +484,7 @@ class ArmHandController:
             self._next_hand = _advance(self._next_hand, self._hand_period, t)
             self.hand_ticks += 1
 
-    def bind_clock(self, time: wp.array) -> None:
+    def bind(self, time: wp.array) -> None:
         """Read the current time from ``time`` (world_count,) [s] (e.g. the engine's signals) instead of
         the host float: the loops' launches are then recorded once and replayed (no argument packing,
         no host write per tick)."""

@@ -267,7 +267,7 @@ class GraspMargin:
     (world_count,) (NaN without a grasp); ``worst_axis`` (world_count,) int32 (-1 without a grasp).
     """
 
-    def __init__(self, world_count: int, mu=0.8, device=None, iterations: int = DEFAULT_ITERATIONS) -> None:
+    def __init__(self, world_count: int, *, mu=0.8, device=None, iterations: int = DEFAULT_ITERATIONS) -> None:
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
             raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
         if isinstance(iterations, bool) or not isinstance(iterations, int) or not 4 <= iterations <= 60:

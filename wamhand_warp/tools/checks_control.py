@@ -21,11 +21,10 @@ from wamhand_warp.tools.checks import (
 def check_grasp(settle_s=0.5) -> list[CheckResult]:
     """rank G at the simulated grasp's contact points; G f = 0 for the 5/5/10 N nominal internal set."""
     from wamhand_warp.control.grasp import GraspCfg, grasp_matrix, grasp_rank
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
 
     sim = Simulation(RunCfg(duration=settle_s))
-    for _ in range(int(round(settle_s / sim.engine.dt))):
-        sim.step()
+    sim.advance(int(round(settle_s / sim.engine.dt)))
     s = sim.engine.signals
     count = int(s.contact_count.numpy()[0])
     pad = s.contact_pad.numpy()[0][:count]
@@ -82,7 +81,7 @@ def check_impedance() -> list[CheckResult]:
     cfg = WristImpedanceCfg(mass=(m, m, m, 0.2, 0.2, 0.2), damping=(d, d, d, 1.2, 1.2, 1.2),
                             stiffness_p=(k, k, k), stiffness_o=(20.0, 20.0, 20.0),
                             selection=CASE_STUDY_SELECTION)  # fmt: skip
-    imp = WristImpedance(cfg, 2, "cpu")
+    imp = WristImpedance(cfg, 2, device="cpu")
     z6 = wp.zeros((2, 6), dtype=wp.float32, device="cpu")
     p_d = wp.zeros(2, dtype=wp.vec3, device="cpu")
     q_d = wp.zeros(2, dtype=wp.quat, device="cpu")
@@ -248,7 +247,7 @@ def check_planner() -> list[CheckResult]:
     m, kd, kp, cf, ci, ke, fd, dt, steps = 1.0, 20.0, 100.0, 2e-4, 2e-3, 1000.0, 5.0, 0.01, 1000
     cfg = FingerPlannerCfg(mass=(m,) * 3, damping=(kd,) * 3, stiffness=(kp,) * 3, force_gain=(cf,) * 3,
                            integral_gain=(ci,) * 3)  # fmt: skip
-    planner = FingerPlanner(cfg, 1, "cpu")
+    planner = FingerPlanner(cfg, 1, device="cpu")
     f_des = wp.array(np.full((1, 3), fd, np.float32), dtype=wp.float32, device="cpu")
     f_in = wp.zeros((1, 3), dtype=wp.float32, device="cpu")
     ts_arr = wp.zeros(1, dtype=wp.float32, device="cpu")
@@ -294,27 +293,25 @@ def check_planner() -> list[CheckResult]:
 def check_closed_loop(duration=5.0) -> list[CheckResult]:
     """Simulation + ArmHandController holding the initial palm pose, desired 5/5/10 N."""
     from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.engines.signals import pad_force_sums
+    from wamhand_warp.runtime.rollout import BlockRecorder
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
 
     sim = Simulation(RunCfg(duration=duration))
     eng, ini = sim.engine, sim.engine.init
-    ctl = ArmHandController(ControllerCfg(), 1, "cpu", ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), 1, device="cpu", initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
     desired = DesiredWrist.hold(1, ini.palm_pose, "cpu")
     sim.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
     s = eng.signals
     p0, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-    slip, true_f, est_f, times = 0.0, [], [], []
-    steps = int(round(duration / eng.dt))
-    for k in range(steps):
-        sim.step()
-        ctl.step(sim.sensors, (k + 1) * eng.dt, desired)
-        if (k + 1) % 20 == 0:
-            p, _ = object_in_palm(s.palm_pose.numpy(), s.object_pose.numpy())
-            slip = max(slip, float(np.linalg.norm(p - p0)))
-            true_f.append(sim.true_pad_forces()[0, :3])
-            est_f.append(sim.sensors.tactile_force.numpy()[0, :3].astype(np.float64))
-            times.append((k + 1) * eng.dt)
-    true_f, est_f, times = np.array(true_f), np.array(est_f), np.array(times)
+    rec = BlockRecorder({"palm_pose": s.palm_pose, "object_pose": s.object_pose, "contact_pad": s.contact_pad,
+                         "contact_force_n": s.contact_force_n, "tactile_force": sim.sensors.tactile_force}, 20)  # fmt: skip
+    sim.rollout(ctl, desired=desired, recorders=[rec]).run(int(round(duration / eng.dt)))
+    r = rec.result()
+    p, _ = object_in_palm(r["palm_pose"][:, 0], r["object_pose"][:, 0])
+    slip = float(np.linalg.norm(p - p0[0], axis=-1).max())
+    true_f = pad_force_sums(r["contact_pad"], r["contact_force_n"])[:, 0, :3]
+    est_f, times = r["tactile_force"][:, 0, :3].astype(np.float64), r["time"]
     target = np.array([5.0, 5.0, 10.0])
     final = true_f[times > duration - 0.5].mean(axis=0)
     rel = float((np.abs(final - target) / target).max())

@@ -78,7 +78,7 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
     from wamhand_warp.control.margin import GraspMargin
     from wamhand_warp.model.scene import SceneCfg, SimCfg
     from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
-    from wamhand_warp.runtime.simulation import RunCfg, Simulation, object_in_palm
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
 
     axes = tuple(int(a) for a in axes)
     w = len(axes)
@@ -87,7 +87,8 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
     run = Simulation(RunCfg(scene=scene, sim=sim_cfg, duration=settle_s + ramp_s))
     eng, ini = run.engine, run.engine.init
     dev = sim_cfg.device
-    ctl = ArmHandController(ControllerCfg(), w, dev, ini.arm_q, ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)
+    ctl = ArmHandController(ControllerCfg(), w, device=dev, initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
+                            initial_hand_q_ref=ini.hand_q_ref)
     ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
     desired = DesiredWrist.hold(w, ini.palm_pose, dev)
     run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
@@ -201,7 +202,7 @@ def table_phase_creep(sim=None, duration: float | None = None, push_enabled: boo
     ``creep_deg`` (final rotation relative to the grasp at contact), ``creep_max_deg`` (largest in the
     phase), ``contact_time_s`` and the run's ``summary`` (engine truth: a measurement, not a control input)."""
     from wamhand_warp.model.scene import SimCfg
-    from wamhand_warp.runtime.simulation import object_in_palm
+    from wamhand_warp.tasks.bare_scene import object_in_palm
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
     from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
     from wamhand_warp.tasks.case_study.study import CaseStudy

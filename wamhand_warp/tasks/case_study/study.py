@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.engines.signals import pad_force_sums
 from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
@@ -45,7 +46,7 @@ class CaseStudy:
         from wamhand_warp.control.controller import ArmHandController, DesiredWrist
         from wamhand_warp.devices.sensors import Sensors
         from wamhand_warp.devices.servos import JointServos
-        from wamhand_warp.engines.newton import make_engine
+        from wamhand_warp.engines.factory import make_engine
         from wamhand_warp.tasks.case_study import scenario as sc
 
         self.cfg = cfg
@@ -77,7 +78,7 @@ class CaseStudy:
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
         closing = cfg.scenario.closing
         self.controller = ArmHandController(
-            ctl_cfg, w, cfg.sim.device, arm_q0, contact_hand_q(ini) if closing else ini.hand_q,
+            ctl_cfg, w, device=cfg.sim.device, initial_arm_q=arm_q0, initial_hand_q=contact_hand_q(ini) if closing else ini.hand_q,
             initial_hand_q_ref=None if closing else ini.hand_q_ref, base_pose=base,
         )  # fmt: skip
         if closing:  # the hand starts open; the controller closes it (scenario.closing)
@@ -93,7 +94,7 @@ class CaseStudy:
         self.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
                          self.controller.hand_q_ref)  # fmt: skip
         self.push_wrench = wp.zeros((w, 6), dtype=wp.float32, device=self.engine.device)
-        self.engine.bind_inputs(self.servos.tau, self.push_wrench)
+        self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.push_wrench))
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
         # object-in-palm transform of the grasp (fixed): desired wrist = desired object * inv(this)
