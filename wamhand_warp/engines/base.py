@@ -22,10 +22,23 @@ import numpy as np
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
 #: Contacts are generated within this distance [m] (Newton's 0.1 m default floods the solver with rows).
 CONTACT_GAP = 0.002
-#: MuJoCo's no-slip post-solver iterations (its soft friction lets a held object creep otherwise).
-NOSLIP_ITERATIONS = 5
+#: MuJoCo's no-slip post-solver iterations by default (``SimCfg.noslip_iterations``; its soft friction
+#: lets a held object creep 1-2 deg/s otherwise).
+NOSLIP_ITERATIONS = 50
 #: Roles of the collision shapes in the seam: 0..3 the pads (finger 1, finger 2, thumb, palm), then these.
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
+
+
+def apply_solver_options(opt, sim) -> None:
+    """Write the no-slip settings of ``sim`` (a ``SimCfg``) into a MuJoCo ``mjOption`` (or mujoco_warp's
+    ``Option``); Newton's SolverMuJoCo takes iterations, ls_iterations and impratio as arguments."""
+    opt.noslip_iterations = int(sim.noslip_iterations)
+    if hasattr(opt, "noslip_tolerance"):
+        cur = opt.noslip_tolerance
+        if hasattr(cur, "fill_"):  # a device array (mujoco_warp)
+            cur.fill_(float(sim.noslip_tolerance))
+        else:
+            opt.noslip_tolerance = float(sim.noslip_tolerance)
 
 
 def check_world_param(name: str, values, world_count: int) -> np.ndarray:

@@ -42,7 +42,7 @@ import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
-from wamhand_warp.engines.base import NOSLIP_ITERATIONS, WORLD_PARAMS, CompiledScene, EngineInputs, check_world_param
+from wamhand_warp.engines.base import WORLD_PARAMS, CompiledScene, EngineInputs, check_world_param
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _ABI = 3
@@ -166,11 +166,8 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-<<<<<<< HEAD
-        from wamhand_warp.engines.newton import NewtonEngine, apply_solver_options
-=======
+        from wamhand_warp.engines.base import apply_solver_options
         from wamhand_warp.engines.newton import NewtonEngine
->>>>>>> main
 
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")

@@ -24,51 +24,12 @@ import warp as wp
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
 from wamhand_warp.engines.base import (
-    CONTACT_GAP, NOSLIP_ITERATIONS, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
-    EngineInputs, check_world_param,
+    CONTACT_GAP, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
+    EngineInputs, apply_solver_options, check_world_param,
 )
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 from wamhand_warp.spatial import matrix_to_quat
 
-<<<<<<< HEAD
-WORLD_PARAMS = ("object_mass", "friction", "table_height")
-CONTACT_GAP = 0.002
-#: Default no-slip iterations (SimCfg.noslip_iterations; kept for importers).
-NOSLIP_ITERATIONS = SimCfg.noslip_iterations
-
-
-def apply_solver_options(opt, sim: SimCfg) -> None:
-    """Write the no-slip settings of ``sim`` into a MuJoCo ``mjOption`` (or mujoco_warp's ``Option``)
-    (Newton's SolverMuJoCo takes iterations, ls_iterations and impratio as arguments, not these)."""
-    opt.noslip_iterations = int(sim.noslip_iterations)
-    if hasattr(opt, "noslip_tolerance"):
-        cur = opt.noslip_tolerance
-        if hasattr(cur, "fill_"):  # a device array (mujoco_warp)
-            cur.fill_(float(sim.noslip_tolerance))
-        else:
-            opt.noslip_tolerance = float(sim.noslip_tolerance)
-
-
-ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
-
-
-def check_world_param(name: str, values, world_count: int) -> np.ndarray:
-    """Validate a per-world physical parameter: a known name, one finite value > 0 per world.
-
-    Raises:
-        ValueError: unknown name, wrong length, or a value out of range.
-    """
-    values = np.asarray(values, dtype=np.float64).reshape(-1)
-    if name not in WORLD_PARAMS:
-        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
-    if values.shape[0] != world_count:
-        raise ValueError(f"{name}: expected {world_count} values (one per world), got {values.shape[0]}")
-    if not np.all(np.isfinite(values)) or np.any(values <= 0):
-        raise ValueError(f"{name}: expected finite values > 0, got {values.tolist()}")
-    return values
-
-=======
->>>>>>> main
 
 class NewtonEngine:
     """N worlds of WAM + BH8-280 + object + table in one Newton model, stepped together."""
