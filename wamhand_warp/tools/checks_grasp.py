@@ -72,7 +72,6 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
     ``settle_s``), ``measured`` [N m] (NaN if it did not slip), ``capacity`` (pure, no preload) [N m],
     ``margin`` at ``settle_s``, and ``time``, ``angle_deg`` (T, W) of the rotation in the palm.
     """
-    import warp as wp
 
     from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
     from wamhand_warp.control.margin import GraspMargin
@@ -92,8 +91,8 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
     ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
     desired = DesiredWrist.hold(w, ini.palm_pose, dev)
     run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
-    push = wp.zeros((w, 6), dtype=wp.float32, device=eng.device)
-    eng.bind_inputs(run.servos.tau, push)
+    push = eng.inputs.handle_wrench  # the engine reads the wrench on the object from here every step
+    push.zero_()
     margin = GraspMargin(w, mu=scene.friction, device=dev)
     ramp = _TorqueRamp(push, eng.dt, settle_s)
     out: dict = {}
@@ -110,7 +109,6 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
         ramp.rate[:] = overshoot * np.abs(out["predicted"]) / ramp_s
         if hold_fraction is not None:
             ramp.hold[:] = hold_fraction * np.abs(out["predicted"])
-        eng.set_object_wrench()
 
     s = eng.signals
     rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, 2)
