@@ -194,11 +194,13 @@ def check_solver_independence(axes=(0, 1, 2), base: dict | None = None) -> list[
     ]  # fmt: skip
 
 
-def table_phase_creep(sim=None, duration: float | None = None, push_enabled: bool = False) -> dict:
+def table_phase_creep(sim=None, duration: float | None = None, push_enabled: bool = False,
+                      settle_s: float = 1.0) -> dict:
     """The case study (pushes off by default) run to its end; the in-hand rotation [deg] that builds up
     during the table phase, from the first table contact (engine table force > 0.5 N) to the end:
     ``creep_deg`` (final rotation relative to the grasp at contact), ``creep_max_deg`` (largest in the
-    phase), ``contact_time_s`` and the run's ``summary`` (engine truth: a measurement, not a control input)."""
+    phase), ``press_creep_deg`` (largest rotation from ``settle_s`` after the contact on: the press
+    without the contact transient), ``contact_time_s`` and the run's ``summary`` (engine truth: a measurement, not a control input)."""
     from wamhand_warp.model.scene import SimCfg
     from wamhand_warp.tasks.bare_scene import object_in_palm
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
@@ -215,7 +217,13 @@ def table_phase_creep(sim=None, duration: float | None = None, push_enabled: boo
         return {"creep_deg": math.nan, "creep_max_deg": math.nan, "contact_time_s": None, "summary": out["summary"]}
     _, rot = object_in_palm(r["palm_pose"][:, :1], r["object_pose"][:, :1])
     k0 = int(hit[0])
-    rel = np.einsum("ji,tjk->tik", rot[k0, 0], rot[k0:, 0])
-    ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+
+    def since(k):
+        rel = np.einsum("ji,tjk->tik", rot[k, 0], rot[k:, 0])
+        return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+
+    ang = since(k0)
+    k1 = int(np.searchsorted(t, t[k0] + settle_s))  # the press itself, after the contact transient
+    press = since(min(k1, t.size - 1))
     return {"creep_deg": float(ang[-1]), "creep_max_deg": float(ang.max()), "contact_time_s": float(t[k0]),
-            "summary": out["summary"]}  # fmt: skip
+            "press_creep_deg": float(press.max()), "summary": out["summary"]}  # fmt: skip
