@@ -73,3 +73,11 @@ def test_margin_metrics_least_margin_time_and_axis():
     agg = aggregate_margin([{"world": 0, **w0}, {"world": 1, **w1}])
     assert agg["grasp_margin_min"] == 0.2 and agg["grasp_margin_min_world"] == 0
     assert not math.isnan(agg["grasp_margin_min_time_s"])
+
+
+def test_boundary_figure_is_drawn(tmp_path):
+    rows = [dict(friction=mu, person_excursion=e, object_mass=m, held=e < 0.02 * mu)
+            for mu in (0.6, 1.0) for e in (0.01, 0.03) for m in (0.2, 0.4)]
+    lim = np.array([[0.012, 0.02], [0.01, 0.018]])
+    p = ms.plot_boundary(rows, [0.2, 0.4], [0.6, 1.0], lim, tmp_path / "b.png")
+    assert p.is_file() and p.stat().st_size > 10_000

@@ -32,9 +32,13 @@ from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, Pe
 
 
 #: Rate of the grasp-margin block [Hz] (recorded at the record rate, held between its updates).
-MARGIN_RATE_HZ = 10.0
-#: The six pure capacities (5 more searches) are refreshed at every this-many margin updates (2 Hz).
+MARGIN_RATE_HZ = 5.0
+#: The six pure capacities (5 more searches) are refreshed at every this-many margin updates (1 Hz).
 CAPACITY_EVERY = 5
+#: Golden-section steps of the case study's margin block (12: the share in use within ~1e-5, the
+#: capacities within ~5e-4 of the 24-step search; a third of its cost). Measured cost, 64 worlds, on the
+#: loaded 2-core machine: 24 ms (share only) / 172 ms (with the capacities) per update.
+MARGIN_ITERATIONS = 12
 
 
 class CaseStudy:
@@ -87,7 +91,7 @@ class CaseStudy:
         from wamhand_warp.control.margin import GraspMargin
 
         #: The grasp's margin from the controller's sensed state (recorded as ``grasp_margin``, ...).
-        self.margin = GraspMargin(w, mu=scene.friction, device=cfg.sim.device)
+        self.margin = GraspMargin(w, mu=scene.friction, device=cfg.sim.device, iterations=MARGIN_ITERATIONS)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
         self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, torqueswitch=scene.torqueswitch,
                                   device=cfg.sim.device)
