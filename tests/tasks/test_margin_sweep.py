@@ -67,7 +67,7 @@ def test_margin_metrics_least_margin_time_and_axis():
     acc({"time": t[:2], "grasp_margin": m[:2], "grasp_worst_axis": axis[:2]})
     acc({"time": t[2:], "grasp_margin": m[2:], "grasp_worst_axis": axis[2:]})
     w0, w1 = acc.world_metrics(0), acc.world_metrics(1)
-    assert acc.t_from == cfg.scenario.handover_release[1]  # -3 at 5 s is the person's hand-over
+    assert 5.0 < acc.t_from <= 12.0  # -3 at 5 s is during the person's hand-over: not the grasp's
     assert w0 == {"grasp_margin_min": 0.2, "grasp_margin_min_time_s": 13.0, "grasp_margin_worst_axis": cm.AXIS_NAMES[2]}
     assert w1["grasp_margin_min"] is None
     agg = aggregate_margin([{"world": 0, **w0}, {"world": 1, **w1}])

@@ -137,9 +137,11 @@ class SimCfg:
     """Line-search iterations of MuJoCo's Newton solver, 1..1000 (MuJoCo's default 50: at 20 the
     truncated line search let impratio 1000 drop the object at t = 0)."""
     noslip_iterations: int = 50
-    """Iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s)."""
-    noslip_tolerance: float = 1e-12
-    """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12 with 50 iterations: converged)."""
+    """Most iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s;
+    5, the earlier setting, stops before it converges: 2.5 deg of table-phase rotation against 1.5)."""
+    noslip_tolerance: float = 1e-6
+    """Tolerance of the no-slip post-solver, in (0, 1e-3] (MuJoCo's default; measured: 1e-12 gives the
+    same table-phase rotation, 1.58 vs 1.54 deg, and runs all 50 iterations, 0.58 x the engine's speed)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:

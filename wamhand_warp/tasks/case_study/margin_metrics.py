@@ -2,8 +2,8 @@
 
 Fed block by block with the recorder's derived blocks (fields ``grasp_margin`` (T, W),
 ``grasp_worst_axis`` (T, W), see :class:`wamhand_warp.control.margin.GraspMargin`), over the window in
-which the grasp alone carries the object: from the end of the person's hand-over (``scenario.closing``)
-or from t = 0, to the end of the run. Samples without a grasp (margin NaN) are skipped.
+which the grasp alone carries the object (the outcomes' window: from
+:func:`~wamhand_warp.tasks.case_study.cfg.grasp_established_time` to the end of the run). Samples without a grasp (margin NaN) are skipped.
 
 Per world: ``grasp_margin_min`` (1 - the largest share of the friction capacity in use; <= 0: the load
 exceeded what friction carries at the sensed normal forces), ``grasp_margin_min_time_s`` and
@@ -22,8 +22,9 @@ class MarginMetrics:
     """Running minimum of the grasp margin per world (see the module docstring)."""
 
     def __init__(self, cfg, world_count: int) -> None:
-        sc = cfg.scenario
-        self.t_from = float(sc.handover_release[1]) if getattr(sc, "closing", False) else 0.0
+        from wamhand_warp.tasks.case_study.cfg import grasp_established_time
+
+        self.t_from = float(grasp_established_time(cfg.scenario))
         self.w = int(world_count)
         self.min = np.full(self.w, np.inf)
         self.time = np.full(self.w, np.nan)
