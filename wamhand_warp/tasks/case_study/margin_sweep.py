@@ -245,7 +245,8 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
     ``param.friction``, ``param.person_excursion``, ``param.object_mass`` and ``success``).
 
     Returns ``{"rows", "masses", "frictions", "limits" (the predicted e* on the sweep's grid),
-    "agreement"}`` and draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
+    "agreement"`` (vs the simulated held), ``"agreement_live_margin"}`` (vs the sign of the least live
+    grasp margin, the overload the boundary predicts) and draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
     from wamhand_warp.sweep.storage import load_results
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
@@ -255,6 +256,7 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
         held = r.get("success", r.get("held"))
         rows.append({"friction": float(r["param.friction"]), "person_excursion": float(r["param.person_excursion"]),
                      "object_mass": float(r["param.object_mass"]), "held": bool(held),
+                     "grasp_margin_min": r.get("grasp_margin_min"), "twist_deg": r.get("object_twist_deg_max"),
                      "variant": r.get("variant_id", r.get("variant"))})  # fmt: skip
     masses = sorted({r["object_mass"] for r in rows})
     fr = sorted({r["friction"] for r in rows})
@@ -267,5 +269,8 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
         return float(lim_grid[masses.index(m), fr.index(mu)])
 
     agree = agreement(rows, limit)
+    # the boundary predicts the onset of overload: compare it also with the sign of the live margin
+    live = [{**r, "held": r["grasp_margin_min"] > 0.0} for r in rows if r.get("grasp_margin_min") is not None]
     plot_boundary(rows, masses, fine, lim_fine, figure or Path(out_dir) / "margin_boundary.png")
-    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "agreement": agree}
+    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "agreement": agree,
+            "agreement_live_margin": agreement(live, limit)}  # fmt: skip
