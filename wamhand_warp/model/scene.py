@@ -139,9 +139,12 @@ class SimCfg:
     noslip_iterations: int = 50
     """Most iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s;
     5, the earlier setting, stops before it converges: 2.5 deg of table-phase rotation against 1.5)."""
-    noslip_tolerance: float = 1e-6
-    """Tolerance of the no-slip post-solver, in (0, 1e-3] (MuJoCo's default; measured: 1e-12 gives the
-    same table-phase rotation, 1.58 vs 1.54 deg, and runs all 50 iterations, 0.58 x the engine's speed)."""
+    noslip_tolerance: float = 1e-12
+    """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12: converged, all iterations run, 0.58 x
+    the engine's speed at N = 1 against the earlier 5 / 1e-6. MuJoCo's 1e-6 gives the same table-phase
+    rotation, 1.57 vs 1.58 deg, and the same measured breakaway, at 0.96 x, but its settled grasp at
+    1.5 s carries a load that lowers the predicted grasp-axis breakaway from 0.182 to 0.173 N m, and
+    the solver row of ``wamhand validate`` then fails at 7.6 %: see benchmarks/RESULTS.md, issue 12)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
