@@ -56,7 +56,7 @@ PAD_SOLMIX = 1000.0
 #: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one. What that does to the grasp was
 #: measured on the free held object (``wamhand_warp.tools.checks_grasp``: the 3-pad grasp in the
 #: production loop, wrist held, gravity on, a slow torque ramp; noslip 50 iterations, tolerance 1e-12,
-#: ls_iterations 50; the default tolerance is now 1e-6, which gives the same creep, see ``SimCfg``): the breakaway torques about the grasp axis, the finger-separation axis and their
+#: ls_iterations 50, the ``SimCfg`` defaults): the breakaway torques about the grasp axis, the finger-separation axis and their
 #: normal are 0.187 / 0.659 / 0.842 N m against the analytic soft-finger capacity 0.182 / 0.652 / 0.816
 #: (+3 / +1 / +3 %); dt 0.5 ms changes them by < 0.1 %, impratio 1000 by <= 7 % (see the solver
 #: independence rows of ``wamhand validate``). Held at 50 % of the breakaway the object turns
