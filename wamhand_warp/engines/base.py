@@ -86,6 +86,7 @@ class CompiledScene:
         bodies: MuJoCo body id of each of ``body_names`` (-1 where MuJoCo merged it).
         geom_role: role of each MuJoCo geom (pad id 0..3 or a ``ROLE_*``).
         table_geom: the table's geom id (-1 if none).
+        from_cache: loaded from the start-up disk cache, not built by Newton.
     """
 
     mj_model: Any
@@ -103,6 +104,8 @@ class CompiledScene:
     bodies: np.ndarray
     geom_role: np.ndarray
     table_geom: int
+    #: True when loaded from the start-up cache (:mod:`wamhand_warp.engines.scene_cache`).
+    from_cache: bool = False
 
     @property
     def object_geoms(self) -> np.ndarray:

@@ -11,22 +11,32 @@ from __future__ import annotations
 import copy
 import functools
 import math
-from typing import Literal
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 
 from wamhand_warp.model import grasp_geometry
 
+from wamhand_warp.config import Bounds, Pattern, check_fields
 from wamhand_warp.model import robot
 
 SOLVERS = ("auto", "mujoco_c", "mujoco_warp", "mujoco_cpu")
 Solver = Literal["auto", "mujoco_c", "mujoco_warp", "mujoco_cpu"]
 
 
-def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+#: The palm faces down at the set-up: the wrist centre (J5-J7 axes) is this far above the hand base
+#: frame W [m] (DH d7 + the F/T sensor between the tool plate and W).
+WRIST_TO_PALM = float(robot.WAM_DH[6, 2] + robot.HAND_MOUNT_POS[2])
+#: Farthest the wrist centre gets from the shoulder (J1/J2 intersection): upper arm and forearm in line,
+#: |(a3, d3)| + |(a4, d5)| [m]. (The set-up IK also checks the joint stops, before any build.)
+ARM_REACH = float(math.hypot(robot.WAM_DH[2, 0], robot.WAM_DH[2, 2]) + math.hypot(robot.WAM_DH[3, 0], robot.WAM_DH[4, 2]))
+
+
+def wrist_centre_distance(cfg: SceneCfg) -> float:
+    """Distance [m] from the shoulder to the wrist centre of the set-up pose (palm facing down)."""
+    wc = np.asarray(cfg.palm_position, dtype=np.float64) + np.array([0.0, 0.0, WRIST_TO_PALM])
+    return float(np.linalg.norm(wc - np.asarray(cfg.base_position, dtype=np.float64)))
 
 
 def _check_vec(name: str, value, length: int) -> None:
@@ -38,108 +48,102 @@ def _check_vec(name: str, value, length: int) -> None:
 class SceneCfg:
     """Geometry and physical parameters of one world (every world starts from these values)."""
 
-    base_position: tuple[float, float, float] = (0.0, 0.0, 0.8)
+    base_position: Annotated[tuple[float, float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.0, 0.0, 0.8)
     """World position of the WAM's DH frame 0 (J1/J2 intersection) [m]; the base stands upright."""
-    palm_position: tuple[float, float, float] = (0.45, 0.0, 1.0)
-    """Initial world position of the hand base frame W [m]."""
-    palm_yaw: float = 0.0
+    palm_position: Annotated[tuple[float, float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.45, 0.0, 1.0)
+    """Initial world position of the hand base frame W [m]; within the arm's reach of ``base_position``
+    (the wrist centre, ``WRIST_TO_PALM`` above the palm facing down, at most ``ARM_REACH`` from it)."""
+    palm_yaw: Annotated[float, Bounds(ge=-math.pi, le=math.pi, unit="rad")] = 0.0
     """Initial yaw of the hand about the world z axis [rad]; the palm faces down (W z = world -z)."""
-    arm_q_guess: tuple[float, ...] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
+    arm_q_guess: Annotated[tuple[float, ...], Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
     """Seed of the set-up IK (chooses the elbow-up branch) [rad], length 7."""
-    object_size: tuple[float, float, float] = (0.10, 0.10, 0.10)
-    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m]."""
-    object_mass: float = 0.3
-    """Mass of the object's box [kg] (solid, uniform); the handle adds ``handle_mass``."""
-    handle_mass: float = 0.0
+    object_size: Annotated[tuple[float, float, float], Bounds(ge=0.01, le=0.5, unit="m")] = (0.10, 0.10, 0.10)
+    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m],
+    each in [0.01, 0.5] m (ESTIMATE: under 1 cm the fingertip pads, about 2.5 cm wide, touch each other;
+    the open hand spans about 0.25 m along y, which the set-up checks exactly)."""
+    object_mass: Annotated[float, Bounds(gt=0.0, le=10.0, unit="kg")] = 0.3
+    """Mass of the object's box [kg] (solid, uniform), in (0, 10] kg (ESTIMATE: over twice the WAM's
+    payload, about 4 kg by Barrett's brochure, so any object the arm can carry); the handle adds
+    ``handle_mass``."""
+    handle_mass: Annotated[float, Bounds(ge=0.0, le=10.0, unit="kg")] = 0.0
     """Mass of the handle (posts + bar, uniform) [kg], >= 0; 0: massless, the paper's object. The object's
     inertial (centre of mass, full inertia) is computed from its trimesh meshes (``object_mesh.py``)."""
-    handle_length: float = 0.08
+    handle_length: Annotated[float, Bounds(gt=0.0, le=0.5, unit="m")] = 0.08
     """Length of the handle bar on the object's +x face [m]."""
-    handle_offset: float = 0.035
+    handle_offset: Annotated[float, Bounds(gt=0.0, le=0.3, unit="m")] = 0.035
     """Distance of the handle bar from the +x face [m]."""
-    friction: float = 0.8
+    friction: Annotated[float, Bounds(gt=0.0, le=5.0, unit="-")] = 0.8
     """Sliding friction coefficient between the pads and the object (MuJoCo takes the max of the pair)."""
-    table_height: float = 0.55
+    table_height: Annotated[float, Bounds(gt=0.0, le=3.0, unit="m")] = 0.55
     """World height of the table top [m]."""
-    table_center_xy: tuple[float, float] = (0.75, 0.0)
+    table_center_xy: Annotated[tuple[float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.75, 0.0)
     """World x, y of the table centre [m]."""
-    table_size: tuple[float, float, float] = (0.6, 0.8, 0.04)
+    table_size: Annotated[tuple[float, float, float], Bounds(gt=0.0, le=10.0, unit="m")] = (0.6, 0.8, 0.04)
     """Table top edge lengths [m]."""
     torqueswitch: Literal["servo", "equality"] = "servo"
     """BarrettHand TorqueSwitch: "servo" (the clutch as a servo law with breakaway, outer joints driven
     by their own servo: wamhand_warp.devices.torqueswitch) or "equality" (a rigid outer = inner/3 coupling)."""
-    table_tilt: tuple[float, float] = (0.0, 0.0)
+    table_tilt: Annotated[tuple[float, float], Bounds(ge=-0.5, le=0.5, unit="rad")] = (0.0, 0.0)
     """Tilt of the table about world x, then world y [rad], length 2 (ScenarioCfg.table_tilt); the top
     face keeps passing through (table_center_xy, table_height)."""
-    grasp_squeeze: float = 0.03
+    grasp_squeeze: Annotated[float, Bounds(ge=0.0, le=0.5, unit="rad")] = 0.03
     """Initial inner-joint servo reference beyond the contact angle [rad] (the planner takes over later)."""
     grasp: bool = True
     """Start with the object in the hand; False: fingers open (inner joints at ``open_inner``) and the
     object resting on the table (used to check the F/T sensor against the hand's weight)."""
-    closing_gap: float = 0.0
+    closing_gap: Annotated[float, Bounds(ge=0.0, le=0.6, unit="rad")] = 0.0
     """With ``grasp``: start this much [rad] short of the contact angle on every inner joint (outer =
     inner / 3), servos holding there, the object in place (the case study's closing phase, where the
     person holds the object until the hand has it); 0: fingertips on the object, squeezed."""
-    open_inner: float = 0.3
+    open_inner: Annotated[float, Bounds(ge=robot.INNER_RANGE[0], le=robot.INNER_RANGE[1], unit="rad")] = 0.3
     """Inner-joint angle of the open hand [rad] (outer = inner / 3)."""
 
     def __post_init__(self) -> None:
-        _check_vec("base_position", self.base_position, 3)
-        _check_vec("palm_position", self.palm_position, 3)
+        check_fields(self)
         _check_vec("arm_q_guess", self.arm_q_guess, robot.ARM_DOF_COUNT)
-        _check_vec("object_size", self.object_size, 3)
-        for i, s in enumerate(self.object_size):
-            _check_positive(f"object_size[{i}]", s)
-        _check_positive("object_mass", self.object_mass)
-        _check_positive("handle_length", self.handle_length)
-        if not (isinstance(self.handle_mass, (int, float)) and math.isfinite(self.handle_mass) and self.handle_mass >= 0):
-            raise ValueError(f"handle_mass: expected a finite number >= 0 kg, got {self.handle_mass!r}")
-        _check_positive("handle_offset", self.handle_offset)
-        _check_positive("friction", self.friction)
-        _check_vec("table_size", self.table_size, 3)
-        for i, s in enumerate(self.table_size):
-            _check_positive(f"table_size[{i}]", s)
-        if not (isinstance(self.table_height, (int, float)) and 0.0 < self.table_height < self.base_position[2] + 1.0):
+        if not (self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
-        _check_vec("table_tilt", self.table_tilt, 2)
-        if not (isinstance(self.closing_gap, (int, float)) and 0.0 <= self.closing_gap <= 0.6):
-            raise ValueError(f"closing_gap: expected 0 <= value <= 0.6 rad, got {self.closing_gap!r}")
-        if not (0.0 <= self.grasp_squeeze <= 0.5):
-            raise ValueError(f"grasp_squeeze: expected 0 <= value <= 0.5 rad, got {self.grasp_squeeze!r}")
+        reach = wrist_centre_distance(self)
+        if reach > ARM_REACH:
+            raise ValueError(
+                f"palm_position: expected within the arm's reach (wrist centre <= {ARM_REACH:.3f} m from "
+                f"base_position {tuple(self.base_position)}), got {tuple(self.palm_position)} ({reach:.3f} m)"
+            )
 
 
 @dataclass(kw_only=True, frozen=True)
 class SimCfg:
     """How the worlds are simulated."""
 
-    world_count: int = 1
+    world_count: Annotated[int, Bounds(ge=1, lt=2**31)] = 1
     """Number of worlds (variants) stepped together, >= 1."""
-    device: str = "cpu"
+    device: Annotated[str, Pattern(r"cpu|cuda(:[0-9]+)?", "cpu | cuda | cuda:N")] = "cpu"
     """Warp device: "cpu" or "cuda[:N]"."""
     solver: Solver = "auto"
     """Engine: "auto" ("mujoco_c" on the CPU, "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo
     model, one copy per world, stepped by MuJoCo C over all cores (any world count); "mujoco_warp":
     Newton's SolverMuJoCo on mujoco_warp (the CUDA path, and a cross-check on the CPU); "mujoco_cpu":
     Newton's own single-world MuJoCo C path through ``SolverMuJoCo.step`` (a cross-check)."""
-    dt: float = 0.001
+    dt: Annotated[float, Bounds(gt=0.0, le=0.005, unit="s")] = 0.001
     """Physics time step [s]."""
-    seed: int = 0
-    """Seed of every random draw (sensor noise, randomized variants)."""
-    threads: int = 0
+    seed: Annotated[int, Bounds(ge=0, lt=2**31)] = 0
+    """Seed of every random draw (sensor noise, randomized variants), in [0, 2**31): the noise kernels
+    hash it as an int32."""
+    threads: Annotated[int, Bounds(ge=0, le=1024)] = 0
     """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
     results do not depend on it)."""
-    impratio: float = 10.0
+    impratio: Annotated[float, Bounds(ge=1.0, le=1e4)] = 10.0
     """MuJoCo's ratio of frictional to normal constraint impedance, in [1, 1e4] (10: the measured
     breakaway torques do not depend on it from 10 to 1000 once the line search converges)."""
-    iterations: int = 20
+    iterations: Annotated[int, Bounds(ge=1, le=1000)] = 20
     """Iterations of MuJoCo's Newton constraint solver, 1..1000."""
-    ls_iterations: int = 50
+    ls_iterations: Annotated[int, Bounds(ge=1, le=1000)] = 50
     """Line-search iterations of MuJoCo's Newton solver, 1..1000 (MuJoCo's default 50: at 20 the
     truncated line search let impratio 1000 drop the object at t = 0)."""
-    noslip_iterations: int = 50
+    noslip_iterations: Annotated[int, Bounds(ge=0, le=1000)] = 50
     """Most iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s;
     5, the earlier setting, stops before it converges: 2.5 deg of table-phase rotation against 1.5)."""
-    noslip_tolerance: float = 1e-12
+    noslip_tolerance: Annotated[float, Bounds(gt=0.0, le=1e-3)] = 1e-12
     """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12: converged, all iterations run, 0.58 x
     the engine's speed at N = 1 against the earlier 5 / 1e-6. MuJoCo's 1e-6 gives the same table-phase
     rotation, 1.57 vs 1.58 deg, and the same measured breakaway, at 0.96 x, but its settled grasp at
@@ -147,33 +151,13 @@ class SimCfg:
     the solver row of ``wamhand validate`` then fails at 7.6 %: see benchmarks/RESULTS.md, issue 12)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.world_count, int) or isinstance(self.world_count, bool) or self.world_count < 1:
-            raise ValueError(f"world_count: expected an integer >= 1, got {self.world_count!r}")
-        if not (self.device == "cpu" or self.device == "cuda" or self.device.startswith("cuda:")):
-            raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {self.device!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        check_fields(self)
         if self.solver == "mujoco_cpu" and (self.world_count != 1 or self.device != "cpu"):
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
         if self.solver == "mujoco_c" and self.device != "cpu":
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={self.device!r} (use mujoco_warp)")
-        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not 0 <= self.threads <= 1024:
-            raise ValueError(f"threads: expected an integer 0..1024 (0: all cores), got {self.threads!r}")
-        if not (isinstance(self.dt, (int, float)) and 0.0 < self.dt <= 0.005):
-            raise ValueError(f"dt: expected 0 < dt <= 0.005 s, got {self.dt!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
-        if isinstance(self.impratio, bool) or not isinstance(self.impratio, (int, float)) or not 1.0 <= self.impratio <= 1e4:
-            raise ValueError(f"impratio: expected a number in [1, 10000], got {self.impratio!r}")
-        for name, lo in (("iterations", 1), ("ls_iterations", 1), ("noslip_iterations", 0)):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int) or not lo <= val <= 1000:
-                raise ValueError(f"{name}: expected an integer {lo}..1000, got {val!r}")
-        tol = self.noslip_tolerance
-        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and 0.0 < tol <= 1e-3):
-            raise ValueError(f"noslip_tolerance: expected a number in (0, 1e-3], got {tol!r}")
 
     def resolved_solver(self) -> str:
         """The concrete solver "auto" stands for, given world count and device."""
@@ -206,8 +190,18 @@ def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     return copy.deepcopy(_initial_configuration(cfg))
 
 
+#: The modules whose source shapes the set-up IK (its disk-cache key, wamhand_warp.model.disk_cache).
+_IK_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.grasp_geometry", "wamhand_warp.model.robot")
+
+
 @functools.lru_cache(maxsize=64)
 def _initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
+    from wamhand_warp.model.disk_cache import cached_value
+
+    return cached_value("ik", [repr(cfg)], _IK_MODULES, lambda: _solve_initial_configuration(cfg))
+
+
+def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     target = np.eye(4)
     # W z points down; W x along the world x rotated by palm_yaw.
     target[:3, :3] = robot.rot_z(cfg.palm_yaw) @ np.diag([1.0, -1.0, -1.0])
@@ -259,12 +253,28 @@ def object_inertia(mass: float, size) -> np.ndarray:
     return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
 
 
+#: The modules whose source shapes the scene MJCF (its disk-cache key, wamhand_warp.model.disk_cache).
+_MJCF_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.robot",
+                 "wamhand_warp.model.object_mesh", "wamhand_warp.model.contact_model")  # fmt: skip
+
+
 def scene_mjcf(cfg: SceneCfg) -> str:
     """One world's MJCF: the robot (base at ``cfg.base_position``), the object, the table and the floor.
 
     One document, so that Newton keeps its contype/conaffinity masks (it only preserves masks that
-    all come from a single ``add_mjcf`` call).
+    all come from a single ``add_mjcf`` call). Kept in the start-up cache (the object's mass properties
+    come from its meshes, trimesh), keyed by the config, the committed robot MJCF and the source.
     """
+    import hashlib
+
+    from wamhand_warp.model.disk_cache import cached_value
+    from wamhand_warp.model.mjcf import asset_path
+
+    asset = hashlib.sha256(asset_path().read_bytes()).hexdigest()
+    return cached_value("mjcf", [repr(cfg), asset], _MJCF_MODULES, lambda: _scene_mjcf(cfg))
+
+
+def _scene_mjcf(cfg: SceneCfg) -> str:
     from wamhand_warp.model.mjcf import _fmt, asset_path, robot_mjcf
 
     text = asset_path().read_text() if cfg.torqueswitch == "equality" else robot_mjcf("servo")

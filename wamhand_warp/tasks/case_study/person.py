@@ -23,16 +23,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
 
+from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.spatial import matrix_to_quat, quat_to_matrix
 
 if TYPE_CHECKING:
     from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
 PUSH_SHAPES = ("raised_cosine", "min_jerk")
+PushShape = Literal["raised_cosine", "min_jerk"]
 PERSON_MODELS = ("arm", "force")
 
 #: Human arm endpoint stiffness [N/m]: ESTIMATE, inside the 100-800 N/m measured in posture
@@ -50,31 +52,6 @@ _SIGNED_AXES = np.array(
     [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
 )
 
-def _num(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        bound = f"{'>' if lo_open else '>='} {lo:g}" if lo > -math.inf else "finite"
-        if hi < math.inf:
-            bound += f" and <= {hi:g}"
-        raise ValueError(f"{name}: expected a number {bound}, got {value!r}")
-
-
-def _vec(name: str, value, n: int, lo: float = -math.inf, *, lo_open: bool = False) -> None:
-    if not isinstance(value, (tuple, list)) or len(value) != n:
-        raise ValueError(f"{name}: expected {n} numbers, got {value!r}")
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, lo_open=lo_open)
-
-
-def _range(name: str, value, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> None:
-    _vec(name, value, 2)
-    for i, v in enumerate(value):
-        _num(f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
-    if value[0] > value[1]:
-        raise ValueError(f"{name}: expected (low, high) with low <= high, got {value!r}")
-
-
 def _as_pose7(pose) -> np.ndarray:
     """(..., 7) [p, q xyzw] from (..., 7) or (..., 4, 4)."""
     pose = np.asarray(pose, dtype=np.float64)
@@ -91,20 +68,17 @@ def _as_pose7(pose) -> np.ndarray:
 class PushPulse:
     """One push or pull of the person on the handle: a smooth bump of force."""
 
-    start: float
+    start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")]
     """Start time [s], >= 0."""
-    duration: float
+    duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")]
     """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
-    peak_force: float
+    peak_force: Annotated[float, Bounds(ge=0.0, le=500.0, unit="N")]
     """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
-    direction: tuple[float, float, float]
+    direction: Annotated[tuple[float, float, float], Bounds(unit="-")]
     """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
 
     def __post_init__(self) -> None:
-        _num("start", self.start, 0.0)
-        _num("duration", self.duration, 0.0, lo_open=True)
-        _num("peak_force", self.peak_force, 0.0)
-        _vec("direction", self.direction, 3)
+        check_fields(self)
         if math.hypot(*self.direction) < 1e-9:
             raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
 
@@ -274,17 +248,6 @@ def excursion_shape(profile: PushProfile, t) -> tuple[np.ndarray, np.ndarray, np
     engaged = np.where(inside.any(axis=-1), first + 1, 0).astype(np.int32)
     return (np.sum(amp[..., None] * profile.direction, axis=-2), np.sum(rate[..., None] * profile.direction, axis=-2),
             engaged)  # fmt: skip
-
-
-def planned_handle(cfg: ScenarioCfg, t, start_pose) -> tuple[np.ndarray, np.ndarray]:
-    """Planned handle point position and velocity [m, m/s], world, on the desired object motion
-    (:func:`~wamhand_warp.tasks.case_study.scenario.object_desired_pose`): p + R h, v + omega x R h.
-    Shapes as ``object_desired_pose`` (t (T, 1) with start_pose (W, 7) gives (T, W, 3))."""
-    from wamhand_warp.tasks.case_study.scenario import object_desired_pose
-
-    d = object_desired_pose(cfg, t, start_pose)
-    r = np.einsum("...ij,j->...i", quat_to_matrix(d.quaternion), np.asarray(cfg.handle_point, dtype=np.float64))
-    return d.position + r, d.linear_velocity + np.cross(d.angular_velocity, r)
 
 
 def arm_wrench(shape, rate, engaged, handle_d, handle_vd, object_pose, object_twist, palm_pose, object_in_palm,
