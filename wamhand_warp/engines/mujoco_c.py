@@ -36,7 +36,7 @@ import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
-from wamhand_warp.engines.base import NOSLIP_ITERATIONS, WORLD_PARAMS, CompiledScene, EngineInputs, check_world_param
+from wamhand_warp.engines.base import WORLD_PARAMS, CompiledScene, EngineInputs, apply_solver_options, check_world_param
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _FLAG_PUSH = 1  # the handle wrench is applied (always: a stage that does not push leaves it at zero)
@@ -76,7 +76,6 @@ class MujocoBatchEngine:
     def __init__(self, scene: SceneCfg, sim: SimCfg):
         import mujoco
 
-
         if wp.get_device(sim.device).is_cuda:
             raise ValueError(f"solver: 'mujoco_c' runs on the CPU, got device={sim.device!r} (use mujoco_warp)")
         self.scene_cfg = scene
@@ -94,7 +93,10 @@ class MujocoBatchEngine:
         self.body_names = self.compiled.body_names
         base = self.compiled.mj_model
         base.opt.timestep = self.dt
-        base.opt.noslip_iterations = NOSLIP_ITERATIONS
+        apply_solver_options(base.opt, sim)
+        base.opt.iterations = int(sim.iterations)
+        base.opt.ls_iterations = int(sim.ls_iterations)
+        base.opt.impratio = float(sim.impratio)
         self._base_model = base
         layout = _layout(self.compiled)
         self._layout = layout

@@ -24,8 +24,8 @@ import warp as wp
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
 from wamhand_warp.engines.base import (
-    CONTACT_GAP, NOSLIP_ITERATIONS, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
-    EngineInputs, check_world_param,
+    CONTACT_GAP, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
+    EngineInputs, apply_solver_options, check_world_param,
 )
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 from wamhand_warp.spatial import matrix_to_quat
@@ -67,20 +67,20 @@ class NewtonEngine:
             integrator="implicitfast",
             cone="elliptic",
             solver="newton",
-            iterations=20,
-            ls_iterations=20,
-            impratio=10.0,
+            iterations=sim.iterations,
+            ls_iterations=sim.ls_iterations,
+            impratio=float(sim.impratio),
             nconmax=48,
             njmax=220,
             disable_contacts=False,
         )
-        # MuJoCo's soft friction lets a held object creep (~0.5 mm/s here); a few iterations of its
-        # no-slip post-solver remove that (measured creep 0.04 mm in 2 s). Newton exposes no argument
-        # for it, so it is set on the compiled MuJoCo / mujoco_warp model.
+        # MuJoCo's soft friction lets a held object creep (1-2 deg/s with noslip off); its no-slip
+        # post-solver removes that (SimCfg.noslip_iterations / noslip_tolerance, see SimCfg). Newton
+        # exposes no argument for it, so it is set on the compiled MuJoCo / mujoco_warp model.
         if use_cpu:
-            self.solver.mj_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+            apply_solver_options(self.solver.mj_model.opt, sim)
         else:
-            self.solver.mjw_model.opt.noslip_iterations = NOSLIP_ITERATIONS
+            apply_solver_options(self.solver.mjw_model.opt, sim)
         if compile_only:
             return
         self.state_0 = self.model.state()

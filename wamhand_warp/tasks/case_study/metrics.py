@@ -22,6 +22,7 @@ from wamhand_warp.runtime.outcomes import (
 )
 from wamhand_warp.tasks.bare_scene import object_in_palm
 from wamhand_warp.tasks.case_study.cfg import GRASP_WINDOW, ExperimentCfg, grasp_established_time
+from wamhand_warp.tasks.case_study.margin_metrics import MarginMetrics, aggregate_margin
 
 #: After the table contact, the orientation error is "steady" from this long after it [s].
 STEADY_AFTER_CONTACT_S = 2.0
@@ -88,6 +89,7 @@ class SummaryAccumulator:
         self.tail_env: list[np.ndarray] = []
         self.t_end = 0.0
         self.rows = 0
+        self.margin = MarginMetrics(cfg, world_count)  # grasp_margin_* (wt-margin)
 
     # ------------------------------------------------------------------------------------------
     def __call__(self, b: dict) -> None:
@@ -97,6 +99,7 @@ class SummaryAccumulator:
         t = np.asarray(b["time"], dtype=np.float64)
         if t.size == 0:
             return
+        self.margin(b)
         self._outcome(t, b)
         err = b["true_force"][..., :3] - b["desired_force"]
         tact = b["tactile_force"][..., :3] - b["true_force"][..., :3]
@@ -197,6 +200,7 @@ class SummaryAccumulator:
                 "table_press_force_n": float(np.mean(tail_env[press, w])) if hit else 0.0,
                 "min_normal_force_motion_n": {f: float(self.fn_min[w, i]) if carry else None for i, f in enumerate(FINGERS)},
                 "steady_orientation_error_deg": float(self.steady_sum[w] / self.steady_n[w]) if self.steady_n[w] else None,
+                **self.margin.world_metrics(w),
             })  # fmt: skip
         return out
 
@@ -232,11 +236,13 @@ class SummaryAccumulator:
         if reasons:
             out["null_reasons"] = reasons
         agg = _aggregate_outcome(worlds)
+        margin = aggregate_margin(worlds)
         if len(worlds) == 1:  # the world's own metrics and verdict at the top level
             out.update({k: v for k, v in worlds[0].items() if k != "world"})
             out.update({k: agg[k] for k in ("dropped_count", "twisted_count")})
         else:
             out.update(agg)
+            out.update(margin)
         out["worlds"] = worlds
         judged = [x["held"] for x in worlds if x["held"] is not None]
         out["aggregate"] = {
@@ -245,6 +251,7 @@ class SummaryAccumulator:
             "diverged_count": int(sum(x["diverged"] for x in worlds)),
             "object_slip_m_max": _nanmax([x["object_slip_m"] for x in worlds]),
             "y_error_max_m": _nanmax([x["y_error_max_m"] for x in worlds]),
+            **margin,
         }
         return out
 

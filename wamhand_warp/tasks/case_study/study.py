@@ -34,6 +34,16 @@ from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, Pe
 PERSON_PARAMS = {"stiffness": "person_stiffness", "damping": "person_damping", "excursion": "person_excursion"}
 
 
+#: Rate of the grasp-margin block [Hz] (recorded at the record rate, held between its updates).
+MARGIN_RATE_HZ = 5.0
+#: The six pure capacities (5 more searches) are refreshed at every this-many margin updates (1 Hz).
+CAPACITY_EVERY = 5
+#: Golden-section steps of the case study's margin block (12: the share in use within ~1e-5, the
+#: capacities within ~5e-4 of the 24-step search; a third of its cost). Measured cost, 64 worlds, on the
+#: loaded 2-core machine: 24 ms (share only) / 172 ms (with the capacities) per update.
+MARGIN_ITERATIONS = 12
+
+
 class CaseStudy:
     """Builds the worlds of an :class:`ExperimentCfg` and runs the case study."""
 
@@ -77,6 +87,10 @@ class CaseStudy:
         if closing:  # the hand starts open; the controller closes it (scenario.closing)
             self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
         self._object_mass = np.full(w, scene.object_mass)
+        from wamhand_warp.control.margin import GraspMargin
+
+        #: The grasp's margin from the controller's sensed state (recorded as ``grasp_margin``, ...).
+        self.margin = GraspMargin(w, mu=scene.friction, device=cfg.sim.device, iterations=MARGIN_ITERATIONS)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
         self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, torqueswitch=scene.torqueswitch,
                                   device=cfg.sim.device)
@@ -117,6 +131,8 @@ class CaseStudy:
         values = np.asarray(values)
         if name in ("object_mass", "friction", "table_height"):
             self.engine.set_world_param(name, values)
+            if name == "friction":  # the margin's contact model follows the engine's
+                self.margin.set_friction(values)
             if name == "object_mass":
                 self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
@@ -195,6 +211,8 @@ class CaseStudy:
             "clik_error": ctl.clik.task_error, "object_pose": s.object_pose, "palm_pose": s.palm_pose,
             "push_wrench": self.push_wrench, "hand_target_offset": self.hand_target_offset, "env_force": s.env_force, "arm_q": s.arm_q, "hand_q": s.hand_q,
             "object_p_d": self._trajectory().object_p, "object_q_d": self._trajectory().object_q,
+            "grasp_margin": self.margin.margin, "grasp_capacity": self.margin.capacity,
+            "grasp_load": self.margin.load, "grasp_worst_axis": self.margin.worst_axis,
         }  # fmt: skip
         before = None
         if scene:
@@ -230,6 +248,10 @@ class CaseStudy:
                 "env_force": b["env_force"],
                 "arm_q": b["arm_q"],
                 "hand_q": b["hand_q"],
+                "grasp_margin": b["grasp_margin"].astype(np.float64),
+                "grasp_capacity": b["grasp_capacity"].astype(np.float64),
+                "grasp_load": b["grasp_load"].astype(np.float64),
+                "grasp_worst_axis": b["grasp_worst_axis"],
             }
             if scene:
                 out["body_q"] = b["body_q"].reshape(b["body_q"].shape[0], b["body_q"].shape[1], -1, 7)
@@ -264,9 +286,17 @@ class CaseStudy:
     def after_control_hooks(self) -> list:
         """Closing phase (``scenario.closing``): after the controller, the closing references; at hand
         ticks, once every pad detects the object (or the person starts letting go), force regulation."""
+        ctl = self.controller
+        every = max(1, int(round(1.0 / (MARGIN_RATE_HZ * self.cfg.sim.dt))))
+
+        def margin(k: int, t: float, every=every) -> None:  # the grasp margin at MARGIN_RATE_HZ
+            n = k + 1
+            if n % every == 0:
+                self.margin.step(ctl, with_capacity=n % (every * CAPACITY_EVERY) == 0)
+
         if not self.cfg.scenario.closing:
-            return []
-        ctl, sens, release = self.controller, self.sensors, self.cfg.scenario.handover_release[0]
+            return [margin]
+        sens, release = self.sensors, self.cfg.scenario.handover_release[0]
 
         def closing(k: int, t: float) -> None:
             if ctl.closing:
@@ -274,7 +304,7 @@ class CaseStudy:
                 if k % 10 == 9 and (ctl.closing_done() or t >= release):
                     ctl.begin_regulation(sens, t)
 
-        return [closing]
+        return [closing, margin]
 
     def make_rollout(self, recorders: list):
         """The case study's loop: its input stages, timed events and closing hooks, these recorders."""

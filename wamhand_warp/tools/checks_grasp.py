@@ -1,0 +1,229 @@
+"""Cross-checks of the grasp margin against the simulator: breakaway torque vs the analytic capacity.
+
+Fixture (:func:`breakaway_fixture`), run through the production loop
+(:class:`~wamhand_warp.runtime.rollout.Rollout`: engine -> sensors -> controller -> servos): the bare
+scene's 3-pad grasp with the :class:`~wamhand_warp.control.controller.ArmHandController` regulating
+5 / 5 / 10 N, the wrist held (impedance input gated off), no pushes, gravity on. After ``settle_s``
+the :class:`~wamhand_warp.control.margin.GraspMargin` block predicts, from the controller's sensed
+state only, the breakaway torque about each grasp axis from the load it carries then (the object's
+weight); then a slow torque ramp about that axis (world ``k`` ramps about axis ``axes[k]``, all in one
+batch) is applied to the object until it slips. The measured breakaway is the applied torque when the
+object's rotation in the palm about the ramp axis (engine truth, for the measurement only) first turns
+faster than ``slip_rate_deg_s`` (over ``rate_window_s``), taken back to the last sample before it at
+which it turned slower than ``onset_rate_deg_s`` (the start of the acceleration, not the detection). Measured on the default grasp: below it the
+object turns elastically at 0.15-0.25 deg/s, and about the normal axis, after one pad's torsion
+saturates (near 55 % of the breakaway), at 0.8 deg/s; at breakaway the rate passes 2-5 deg/s within 0.1 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from wamhand_warp.tools.checks import CheckResult, _result
+
+def _quat_matrix(q):
+    from wamhand_warp.spatial import quat_to_matrix
+
+    return quat_to_matrix(np.asarray(q, dtype=np.float64))
+
+
+__all__ = ["breakaway_fixture", "check_breakaway", "check_solver_independence"]
+
+AXIS_LABELS = ("grasp axis", "finger-separation axis", "their normal")
+
+
+class _TorqueRamp:
+    """Input stage: a pure torque ``rate_k (t - t0) axis_k`` on world ``k``'s object from ``t0`` on."""
+
+    def __init__(self, push, dt: float, t0: float):
+        self.push = push
+        self.view = push.numpy()  # host memory on the CPU
+        self.dt, self.t0 = float(dt), float(t0)
+        self.rate = np.zeros(push.shape[0])
+        self.hold = np.full(push.shape[0], np.inf)  # the torque stops growing here
+        self.axis = np.zeros((push.shape[0], 3))
+
+    def begin_block(self, k0, times) -> None:
+        pass
+
+    def before_step(self, k: int, row: int) -> None:
+        t = (k + 1) * self.dt
+        if t <= self.t0:
+            return
+        tau = np.minimum(self.rate * (t - self.t0), self.hold)
+        self.view[:, 3:6] = (tau[:, None] * self.axis).astype(np.float32)
+        if not self.push.device.is_cpu:
+            self.push.assign(self.view)
+
+
+def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, settle_s: float = 1.5,
+                      ramp_s: float = 3.0, overshoot: float = 1.5, slip_rate_deg_s: float = 2.5,
+                      rate_window_s: float = 0.02, hold_fraction: float | None = None,
+                      onset_rate_deg_s: float = 1.2) -> dict:
+    """Run the fixture; world ``k`` ramps about grasp axis ``axes[k]`` (0 grasp, 1 finger separation,
+    2 their normal) in direction ``sign``. ``hold_fraction``: stop the ramp at this fraction of the
+    predicted breakaway and hold the torque (a creep test: ``creep_deg_s``, the rotation rate over the
+    last second, is returned too).
+
+    Returns a dict of (world_count,) arrays: ``predicted`` breakaway [N m] (GraspMargin, sensed state at
+    ``settle_s``), ``measured`` [N m] (NaN if it did not slip), ``capacity`` (pure, no preload) [N m],
+    ``margin`` at ``settle_s``, and ``time``, ``angle_deg`` (T, W) of the rotation in the palm.
+    """
+
+    from wamhand_warp.control.controller import ArmHandController, ControllerCfg, DesiredWrist
+    from wamhand_warp.control.margin import GraspMargin
+    from wamhand_warp.model.scene import SceneCfg, SimCfg
+    from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation, object_in_palm
+
+    axes = tuple(int(a) for a in axes)
+    w = len(axes)
+    sim_cfg = dataclasses.replace(sim or SimCfg(), world_count=w)
+    scene = scene or SceneCfg()
+    run = Simulation(RunCfg(scene=scene, sim=sim_cfg, duration=settle_s + ramp_s))
+    eng, ini = run.engine, run.engine.init
+    dev = sim_cfg.device
+    ctl = ArmHandController(ControllerCfg(), w, device=dev, initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
+                            initial_hand_q_ref=ini.hand_q_ref)
+    ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
+    desired = DesiredWrist.hold(w, ini.palm_pose, dev)
+    run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+    push = eng.inputs.handle_wrench  # the engine reads the wrench on the object from here every step
+    push.zero_()
+    margin = GraspMargin(w, mu=scene.friction, device=dev)
+    ramp = _TorqueRamp(push, eng.dt, settle_s)
+    out: dict = {}
+
+    def start_ramp() -> None:
+        margin.step(ctl)
+        br = margin.step_breakaway(ctl).numpy()
+        col = [2 * a + (0 if sign > 0 else 1) for a in axes]
+        out["predicted"] = br[np.arange(w), col].astype(np.float64)
+        out["capacity"] = margin.capacity.numpy()[np.arange(w), list(axes)].astype(np.float64)
+        out["margin"] = margin.margin.numpy().astype(np.float64)
+        frame = margin.frame.numpy().astype(np.float64)
+        ramp.axis[:] = sign * frame[np.arange(w), :, list(axes)]
+        ramp.rate[:] = overshoot * np.abs(out["predicted"]) / ramp_s
+        if hold_fraction is not None:
+            ramp.hold[:] = hold_fraction * np.abs(out["predicted"])
+
+    s = eng.signals
+    rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, 2)
+    loop = Rollout(eng, run.sensors, run.servos, ctl, desired=desired, inputs=[ramp],
+                   events=[Event(settle_s, start_ramp, "ramp")], recorders=[rec])  # fmt: skip
+    loop.run(int(round((settle_s + ramp_s) / eng.dt)))
+    r = rec.result()
+    t = r["time"]
+    _, rot = object_in_palm(r["palm_pose"], r["object_pose"])
+    k0 = int(np.searchsorted(t, settle_s))
+    palm_r0 = _quat_matrix(r["palm_pose"][k0, :, 3:])
+    rel = np.einsum("twij,wkj->twik", rot, rot[k0])  # rotation since t0, palm-frame components
+    # rotation angle about the ramp axis (palm frame), from the skew part of the relative rotation
+    vec = 0.5 * np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)
+    axis_palm = np.einsum("wji,wj->wi", palm_r0, ramp.axis)
+    angle = np.degrees(np.arcsin(np.clip(np.einsum("twi,wi->tw", vec, axis_palm), -1, 1)))
+    torque = np.minimum(np.clip(t - settle_s, 0, None)[:, None] * ramp.rate[None], ramp.hold[None])
+    last = t >= t[-1] - 1.0
+    out["creep_deg_s"] = np.polyfit(t[last], angle[last], 1)[0] if last.sum() > 2 else np.full(w, np.nan)
+    measured = np.full(w, np.nan)
+    lag = max(1, int(round(rate_window_s / max(t[1] - t[0], 1e-9)))) if t.size > 1 else 1
+    after = np.nonzero(t > settle_s)[0]
+    for k in range(w):
+        idx = after[lag:]
+        speed = (angle[idx, k] - angle[idx - lag, k]) / (t[idx] - t[idx - lag])
+        hit = np.nonzero(speed > slip_rate_deg_s)[0]
+        if hit.size:  # back to where the rotation started to accelerate (below onset_rate_deg_s)
+            calm = np.nonzero(speed[: hit[0]] < onset_rate_deg_s)[0]
+            j = calm[-1] if calm.size else hit[0]
+            measured[k] = torque[idx[j] - lag // 2, k]  # the torque at the window's centre
+    out.update(measured=measured, time=t, angle_deg=angle, axes=np.array(axes))
+    return out
+
+
+def check_breakaway(sim=None, out: dict | None = None) -> list[CheckResult]:
+    """Simulated breakaway torque about the three grasp axes vs GraspMargin's analytic capacity (10 %).
+    ``out`` (optional) receives the fixture's result as ``out["base"]`` (reused by the solver rows)."""
+    r = breakaway_fixture(sim=sim)
+    if out is not None:
+        out["base"] = r
+    rows = []
+    for k, a in enumerate(r["axes"]):
+        err = abs(r["measured"][k] / r["predicted"][k] - 1.0) if np.isfinite(r["measured"][k]) else math.inf
+        rows.append(_result(
+            f"breakaway_{('grasp', 'separation', 'normal')[a]}_axis",
+            f"torque ramp about the {AXIS_LABELS[a]}: slipped at {r['measured'][k]:.3f} N m vs analytic "
+            f"{r['predicted'][k]:.3f} N m (soft-finger cones at the sensed contacts, weight included)",
+            err, 0.10, "rel"))  # fmt: skip
+    return rows
+
+
+def check_solver_independence(axes=(0, 1, 2), base: dict | None = None) -> list[CheckResult]:
+    """The breakaway under other solver settings: impratio 100 and 1000, dt 0.5 ms.
+
+    Rows: (1) the worst relative distance, over those settings and the three axes, of the measured
+    breakaway from the analytic capacity (the solver-free answer), within 5 %; (2) the change from dt
+    1 ms to 0.5 ms, within 5 %. The change from impratio 10 to 1000 is printed in row 1 (measured
+    6.6 % on the grasp axis: 0.185 vs 0.173 N m, the analytic 0.182 in between)."""
+    from wamhand_warp.model.scene import SimCfg
+
+    base = breakaway_fixture(axes, sim=SimCfg()) if base is None else base
+    runs = {label: breakaway_fixture(axes, sim=sim) for label, sim in (
+        ("impratio 100", SimCfg(impratio=100.0)), ("impratio 1000", SimCfg(impratio=1000.0)),
+        ("dt 0.5 ms", SimCfg(dt=0.0005)))}  # fmt: skip
+    worst, where = 0.0, ""
+    for label, r in runs.items():
+        rel = np.abs(r["measured"] / r["predicted"] - 1.0)
+        rel = np.where(np.isfinite(rel), rel, np.inf)
+        if rel.max() >= worst:
+            worst, where = float(rel.max()), label
+    imp = runs["impratio 1000"]["measured"] / base["measured"] - 1.0
+    dt = runs["dt 0.5 ms"]["measured"] / base["measured"] - 1.0
+    dt_err = float(np.max(np.abs(dt))) if np.all(np.isfinite(dt)) else math.inf
+    return [
+        _result("breakaway_solver_vs_capacity",
+                f"breakaway at impratio 100 / 1000 and dt 0.5 ms vs the analytic capacity, worst axis ({where}); "
+                f"impratio 10 -> 1000 changes it by {np.round(100 * imp, 1).tolist()} %",
+                worst, 0.05, "rel"),
+        _result("breakaway_dt_independent",
+                f"breakaway torques {np.round(runs['dt 0.5 ms']['measured'], 3).tolist()} N m at dt 0.5 ms vs "
+                f"{np.round(base['measured'], 3).tolist()} at 1 ms (largest relative change)",
+                dt_err, 0.05, "rel"),
+    ]  # fmt: skip
+
+
+def table_phase_creep(sim=None, duration: float | None = None, push_enabled: bool = False,
+                      settle_s: float = 1.0) -> dict:
+    """The case study (pushes off by default) run to its end; the in-hand rotation [deg] that builds up
+    during the table phase, from the first table contact (engine table force > 0.5 N) to the end:
+    ``creep_deg`` (final rotation relative to the grasp at contact), ``creep_max_deg`` (largest in the
+    phase), ``press_creep_deg`` (largest rotation from ``settle_s`` after the contact on: the press
+    without the contact transient), ``contact_time_s`` and the run's ``summary`` (engine truth: a measurement, not a control input)."""
+    from wamhand_warp.model.scene import SimCfg
+    from wamhand_warp.tasks.bare_scene import object_in_palm
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+    cfg = ExperimentCfg(sim=sim or SimCfg(), scenario=ScenarioCfg(push_enabled=push_enabled), duration=duration,
+                        record_rate_hz=50.0, record_scene=False)  # fmt: skip
+    out = CaseStudy(cfg).run(keep="all")
+    r = out["record"]
+    t = r["time"]
+    hit = np.nonzero(r["env_force"][:, 0] > 0.5)[0]
+    if not hit.size:
+        return {"creep_deg": math.nan, "creep_max_deg": math.nan, "contact_time_s": None, "summary": out["summary"]}
+    _, rot = object_in_palm(r["palm_pose"][:, :1], r["object_pose"][:, :1])
+    k0 = int(hit[0])
+
+    def since(k):
+        rel = np.einsum("ji,tjk->tik", rot[k, 0], rot[k:, 0])
+        return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+
+    ang = since(k0)
+    k1 = int(np.searchsorted(t, t[k0] + settle_s))  # the press itself, after the contact transient
+    press = since(min(k1, t.size - 1))
+    return {"creep_deg": float(ang[-1]), "creep_max_deg": float(ang.max()), "contact_time_s": float(t[k0]),
+            "press_creep_deg": float(press.max()), "summary": out["summary"]}  # fmt: skip
