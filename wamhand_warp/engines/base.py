@@ -22,9 +22,6 @@ import numpy as np
 WORLD_PARAMS = ("object_mass", "friction", "table_height")
 #: Contacts are generated within this distance [m] (Newton's 0.1 m default floods the solver with rows).
 CONTACT_GAP = 0.002
-#: MuJoCo's no-slip post-solver iterations by default (``SimCfg.noslip_iterations``; its soft friction
-#: lets a held object creep 1-2 deg/s otherwise).
-NOSLIP_ITERATIONS = 50
 #: Roles of the collision shapes in the seam: 0..3 the pads (finger 1, finger 2, thumb, palm), then these.
 ROLE_OTHER, ROLE_HAND, ROLE_OBJECT, ROLE_ENV = -1, 4, 5, 6
 

@@ -67,6 +67,11 @@ PAD_SOLMIX = 1000.0
 #: not the free object's creep. At ls_iterations 20 (the engine's earlier setting) the truncated line
 #: search made impratio 1000 drop the object at t = 0; at 50 (MuJoCo's default) it holds.
 IMPRATIO = 10.0
+#: MuJoCo solver settings the measured contact behaviour rests on (the defaults of ``SimCfg``; see its
+#: field docs for the measurements): line-search iterations and the converged no-slip post-solver.
+LS_ITERATIONS = 50
+NOSLIP_ITERATIONS = 50
+NOSLIP_TOLERANCE = 1e-12
 #: impratio at which the single-pad fixture sticks to most of its bound (for the comparison test).
 STICKY_IMPRATIO = 1000.0
 #: Geom names (MJCF leaves) per role.
@@ -193,17 +198,14 @@ def torsion_fixture_mjcf(mu: float = robot.PAD_NOMINAL_FRICTION, impratio: float
     engine's defaults (elliptic cone, implicit-fast, ``impratio`` default :data:`IMPRATIO`, the no-slip
     and line-search settings of ``SimCfg``).
     """
-    from wamhand_warp.model.scene import SimCfg
-
     impratio = IMPRATIO if impratio is None else impratio
-    sim = SimCfg()
     xc = _HALF * math.cos(_TILT)
     zc = robot.PAD_RADIUS + _HALF * math.sin(_TILT)
     qw, qy = math.cos(_TILT / 2), math.sin(_TILT / 2)
     return f"""<mujoco model="pad_torsion">
   <option timestep="0.001" gravity="0 0 0" cone="elliptic" impratio="{impratio:g}" integrator="implicitfast"
-          noslip_iterations="{sim.noslip_iterations}" noslip_tolerance="{sim.noslip_tolerance:g}" iterations="50"
-          ls_iterations="{sim.ls_iterations}"/>
+          noslip_iterations="{NOSLIP_ITERATIONS}" noslip_tolerance="{NOSLIP_TOLERANCE:g}" iterations="50"
+          ls_iterations="{LS_ITERATIONS}"/>
   <worldbody>
     <body name="object" pos="0 0 -0.05">
       <joint name="twist" type="hinge" axis="0 0 1" pos="{xc:.6g} 0 0.05"/>

@@ -19,7 +19,7 @@ import numpy as np
 from wamhand_warp.model import grasp_geometry
 
 from wamhand_warp.config import Bounds, Pattern, check_fields
-from wamhand_warp.model import robot
+from wamhand_warp.model import contact_model, robot
 
 SOLVERS = ("auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu")
 Solver = Literal["auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
@@ -134,18 +134,18 @@ class SimCfg:
     threads: Annotated[int, Bounds(ge=0, le=1024)] = 0
     """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
     results do not depend on it)."""
-    impratio: Annotated[float, Bounds(ge=1.0, le=1e4)] = 10.0
+    impratio: Annotated[float, Bounds(ge=1.0, le=1e4)] = contact_model.IMPRATIO
     """MuJoCo's ratio of frictional to normal constraint impedance, in [1, 1e4] (10: the measured
     breakaway torques do not depend on it from 10 to 1000 once the line search converges)."""
     iterations: Annotated[int, Bounds(ge=1, le=1000)] = 20
     """Iterations of MuJoCo's Newton constraint solver, 1..1000."""
-    ls_iterations: Annotated[int, Bounds(ge=1, le=1000)] = 50
+    ls_iterations: Annotated[int, Bounds(ge=1, le=1000)] = contact_model.LS_ITERATIONS
     """Line-search iterations of MuJoCo's Newton solver, 1..1000 (MuJoCo's default 50: at 20 the
     truncated line search let impratio 1000 drop the object at t = 0)."""
-    noslip_iterations: Annotated[int, Bounds(ge=0, le=1000)] = 50
+    noslip_iterations: Annotated[int, Bounds(ge=0, le=1000)] = contact_model.NOSLIP_ITERATIONS
     """Most iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s;
     5, the earlier setting, stops before it converges: 2.5 deg of table-phase rotation against 1.5)."""
-    noslip_tolerance: Annotated[float, Bounds(gt=0.0, le=1e-3)] = 1e-12
+    noslip_tolerance: Annotated[float, Bounds(gt=0.0, le=1e-3)] = contact_model.NOSLIP_TOLERANCE
     """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12: converged, all iterations run, 0.58 x
     the engine's speed at N = 1 against the earlier 5 / 1e-6. MuJoCo's 1e-6 gives the same table-phase
     rotation, 1.57 vs 1.58 deg, and the same measured breakaway, at 0.96 x, but its settled grasp at
