@@ -155,9 +155,39 @@ def _make_sweep(folder, kind="ok"):
     return folder
 
 
-def test_the_table_has_at_least_40_cases():
-    """Keep at least 40 bad inputs in the table."""
-    assert len(CASES) >= 80
+#: The classes of bad input and fault of issue 14 (and the earlier size / value / path classes), each
+#: recognised by what its rows pass on the command line: the tables must keep a row of every class.
+INPUT_CLASSES = {
+    "a size the machine cannot hold": lambda a: HUGE in a or "100000" in a,
+    "a missing or unwritable path": lambda a: any("missing" in x or x.startswith("/proc") for x in a),
+    "a file that is not UTF-8 TOML": lambda a: any("latin1" in x or "binary" in x for x in a),
+    "a file that is not a rerun recording": lambda a: a[0] == "view" and any(x.endswith((".rrd", ".toml")) for x in a),
+    "a name over the file-name limit": lambda a: any(len(x) > 255 for x in a),
+    "an option that does not apply": lambda a: any(x in ("--alone", "--no-rerun", "--samples") for x in a)
+    or (a[:2] == ["sweep", "replay"] and any(x.startswith("--") for x in a)),
+    "a corrupt or foreign chunk": lambda a: any(x in ("{sweep_corrupt}", "{sweep_foreign}", "{sweep_shifted}") for x in a),
+    "an edited or broken sweep.toml / sweep.json": lambda a: any(x in ("{sweep_edited}", "{sweep_bad_json}", "{sweep_bad_chunk_size}") for x in a),
+    "a replay id out of range": lambda a: a[:2] == ["sweep", "replay"] and a[-1] in ("-1", "9"),
+}
+#: ... and of the checks before the build (the config table).
+CONFIG_CLASSES = {
+    "an impossible mass": lambda a: any("object_mass=1e30" in x for x in a),
+    "a microscopic object": lambda a: any("object_size=[1e-6" in x for x in a),
+    "a palm out of reach": lambda a: any("palm_position" in x for x in a),
+    "a run shorter than a step": lambda a: "1e-9" in a,
+    "a seed over its type": lambda a: str(2**70) in a,
+    "cuda without a GPU": lambda a: any(x.startswith(("cuda", "sim.device=cuda")) for x in a),
+    "a value outside a closed set": lambda a: any("contact_normals=" in x or "push_shape=" in x for x in a),
+    "a derived key": lambda a: any("palm_yaw=" in x or "desired_normal_forces=" in x or "table_tilt=" in x for x in a),
+}
+
+
+@pytest.mark.parametrize("table, classes", [("CASES", INPUT_CLASSES), ("CONFIG_CASES", CONFIG_CLASSES)])
+def test_every_class_of_bad_input_has_a_row(table, classes):
+    """Find at least one row of every class in its table (a class whose rows are dropped fails here)."""
+    rows = [args for args, _ in globals()[table]]
+    missing = [name for name, is_of_class in classes.items() if not any(is_of_class(a) for a in rows)]
+    assert missing == []
 
 
 @pytest.mark.parametrize("args, field", CASES, ids=[" ".join(a) or "empty" for a, _ in CASES])

@@ -107,14 +107,13 @@ def test_fallback_matches_mujoco_c_on_a_short_run():
     1e-6 rad / 1e-6 m (joints, object pose), 1e-4 N (wrist wrench, contact normal forces) and 1e-6 m
     (contact points). (They are bit-identical on Linux x86_64: the same MuJoCo calls in the same
     order; the band leaves room for another NumPy's summation order in the contact decoding.)"""
-    import warp as wp
 
     engines = [_engine(world_count=2, solver=name) for name in ("mujoco_c", "mujoco_py")]
     push = np.array([[1.5, 0.0, 0.0, 0.0, 0.0, 0.05], [0.0, -1.0, 0.0, 0.0, 0.0, 0.0]], dtype=np.float32)
     out = []
     for eng in engines:
         _run(eng, 200)
-        eng.set_object_wrench(wp.array(push, dtype=wp.float32, device="cpu"))  # per-world pushes
+        eng.inputs.handle_wrench.assign(push)  # per-world pushes, read at every step
         out.append(_run(eng, 100))
     a, b = out
     arm_q, hand_q, pose, wrench, fn, pts = zip(a, b)

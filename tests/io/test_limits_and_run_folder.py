@@ -29,7 +29,7 @@ def test_a_run_that_cannot_fit_is_refused_naming_the_field():
     with pytest.raises(limits.LimitError, match="world_count"):
         limits.check_run(_cfg(100_000, 1.0), available=4 * GIB)
     with pytest.raises(limits.LimitError, match="duration"):
-        limits.check_run(_cfg(1, 1e7), available=4 * GIB)
+        limits.check_run(_cfg(1, 86400.0), available=4 * GIB)  # a day: the longest run the config allows
 
 
 def test_the_estimate_follows_the_keep_mode_and_the_field_shapes():
