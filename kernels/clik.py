@@ -188,7 +188,7 @@ def _dls_damping(w: float, threshold: float, damping_max: float) -> float:
 
 
 @wp.kernel
-def _step_clik_kernel(
+def step_clik_kernel(
     q_r: wp.array2d[wp.float32],  # (world_count, 10) [rad] state, updated in place
     qd_r: wp.array2d[wp.float32],  # (world_count, 10) [rad/s] state, updated in place
     wrist_pos_ref: wp.array[wp.vec3],  # (world_count,) [m] reference of W's origin, arm frame 0

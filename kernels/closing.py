@@ -7,7 +7,7 @@ import warp as wp
 
 
 @wp.kernel
-def _close_fingers_kernel(
+def close_fingers_kernel(
     tactile_force: wp.array2d[wp.float32],  # (world_count, pad_count) [N] pad force estimates
     threshold: wp.array2d[wp.float32],  # (world_count, 3) [N] contact detected at or above this
     start_inner: wp.array2d[wp.float32],  # (world_count, 3) [rad] inner-joint references at the start

@@ -4,7 +4,7 @@ import warp as wp
 
 
 @wp.kernel
-def _rotate_wrist_wrench_kernel(
+def rotate_wrist_wrench_kernel(
     palm_pose: wp.array[wp.transform],  # (world_count,) W (= F/T sensing frame) in the world
     ft_wrench: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] sensing-frame components
     wrench_offset: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] world: tare of the interaction wrench
@@ -21,7 +21,7 @@ def _rotate_wrist_wrench_kernel(
 
 
 @wp.kernel
-def _finger_reference_kernel(
+def finger_reference_kernel(
     normal_w: wp.array2d[wp.vec3],  # (world_count, 3) unit normals, W components
     rest_tip_w: wp.array2d[wp.vec3],  # (world_count, 3) [m] rest (x_s = 0) tip positions in W
     x_d: wp.array2d[wp.float32],  # (world_count, 3) [m] planner displacement along the normal
@@ -39,7 +39,7 @@ def _finger_reference_kernel(
 
 
 @wp.kernel
-def _world_to_base_kernel(
+def world_to_base_kernel(
     base_pose: wp.array[wp.transform],  # (world_count,) arm frame 0 in the world
     p_r: wp.array[wp.vec3],  # (world_count,) [m] world
     q_r: wp.array[wp.quat],  # (world_count,) world
@@ -65,7 +65,7 @@ def _world_to_base_kernel(
 
 
 @wp.kernel
-def _copy_rows_kernel(
+def copy_rows_kernel(
     src: wp.array2d[wp.float32],  # (world_count, n)
     # outputs
     dst: wp.array2d[wp.float32],  # (world_count, n)

@@ -11,7 +11,7 @@ MAX_CONTACTS = wp.constant(32)  # must equal wamhand_warp.engines.signals.MAX_CO
 
 
 @wp.kernel
-def _gather_joint_signals_kernel(
+def gather_joint_signals_kernel(
     arm_q_index: wp.array2d[wp.int32],  # (world_count, 7)
     arm_qd_index: wp.array2d[wp.int32],  # (world_count, 7)
     hand_q_index: wp.array2d[wp.int32],  # (world_count, 8)
@@ -80,7 +80,7 @@ def _gather_joint_signals_kernel(
 
 
 @wp.kernel
-def _clear_contact_slots_kernel(
+def clear_contact_slots_kernel(
     contact_count: wp.array[wp.int32],
     contact_pad: wp.array2d[wp.int32],
     contact_force_n: wp.array2d[wp.float32],
@@ -95,7 +95,7 @@ def _clear_contact_slots_kernel(
 
 
 @wp.kernel
-def _gather_hand_contacts_kernel(
+def gather_hand_contacts_kernel(
     shape_role: wp.array[wp.int32],  # (shape_count,) 0..3 pad id, 4 other hand shape, 5 object, 6 table/floor, -1 other
     shape_world: wp.array[wp.int32],  # (shape_count,) world of each shape
     shape_body: wp.array[wp.int32],  # (shape_count,)
@@ -163,7 +163,7 @@ def _gather_hand_contacts_kernel(
 
 
 @wp.kernel
-def _finish_contact_slots_kernel(
+def finish_contact_slots_kernel(
     contact_count: wp.array[wp.int32],
     contact_pad: wp.array2d[wp.int32],
     contact_point: wp.array2d[wp.vec3],
@@ -181,7 +181,7 @@ def _finish_contact_slots_kernel(
 
 
 @wp.kernel
-def _apply_object_wrench_kernel(
+def apply_object_wrench_kernel(
     object_body: wp.array[wp.int32],
     wrench: wp.array2d[wp.float32],
     body_f: wp.array[wp.spatial_vector],
@@ -194,7 +194,7 @@ def _apply_object_wrench_kernel(
 
 
 @wp.kernel
-def _person_push_kernel(
+def person_push_kernel(
     force_block: wp.array3d[wp.float32],  # (block_len, world_count, 3) the person's force per step [N], world
     row: wp.array[wp.int32],  # (1,) step within the block (written by the host before each launch)
     object_pose: wp.array[wp.transform],  # (world_count,) engine ground truth (the person's hand follows it)
@@ -222,7 +222,7 @@ def _person_push_kernel(
 
 
 @wp.kernel
-def _handover_wrench_kernel(
+def handover_wrench_kernel(
     share: wp.array[wp.float32],  # (1,) the person's share of the support this step, 0..1
     object_pose: wp.array[wp.transform],  # (world_count,) engine ground truth (the person's hand holds it)
     object_twist: wp.array2d[wp.float32],  # (world_count, 6) [v, omega] world

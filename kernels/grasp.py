@@ -14,7 +14,7 @@ CONTACT_COUNT = 3
 
 
 @wp.kernel
-def _project_contact_forces_kernel(
+def project_contact_forces_kernel(
     object_position: wp.array[wp.vec3],  # (world_count,) [m] object reference point, world
     contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] fingertip contact points, world
     contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) unit, from the finger into the object

@@ -74,7 +74,7 @@ def _finger_joint_index(finger: int, level: int) -> int:
 
 
 @wp.kernel
-def _compute_palm_state_kernel(
+def compute_palm_state_kernel(
     base_pose: wp.array[wp.transform],  # (world_count,) arm frame 0 in the world
     arm_q: wp.array2d[wp.float32],  # (world_count, 7) [rad]
     arm_qd: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
@@ -122,7 +122,7 @@ def _compute_palm_state_kernel(
 
 
 @wp.kernel
-def _compute_hand_dynamics_kernel(
+def compute_hand_dynamics_kernel(
     contact_count: wp.array[wp.int32],  # (world_count,) valid contact slots
     palm_pose: wp.array[wp.transform],  # (world_count,) W in the world, quaternion (x, y, z, w)
     palm_twist: wp.array2d[wp.float32],  # (world_count, 6) [pdot_h; omega_h] world [m/s, rad/s]

@@ -19,7 +19,7 @@ __all__: list[str] = []
 
 
 @wp.kernel
-def _integrate_wrist_impedance_kernel(
+def integrate_wrist_impedance_kernel(
     p_d: wp.array[wp.vec3],  # (world_count,) [m] desired wrist position, world
     q_d: wp.array[wp.quat],  # (world_count,) desired wrist orientation, Warp (x, y, z, w)
     v_d: wp.array2d[wp.float32],  # (world_count, 6) desired twist [m/s; rad/s], world

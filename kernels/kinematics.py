@@ -54,7 +54,7 @@ HAND_PHI3 = wp.constant(float(robot.HAND_PHI3))
 FINGER_COUPLING = wp.constant(float(robot.FINGER_COUPLING))
 HALF_PI = wp.constant(0.5 * math.pi)
 
-#: Rows of the arm-frame output of ``_evaluate_arm_kinematics_kernel``: DH frames 1..7 (7 = tool
+#: Rows of the arm-frame output of ``evaluate_arm_kinematics_kernel``: DH frames 1..7 (7 = tool
 #: plate), then the hand base W, then the F/T sensing frame.
 ARM_FRAME_COUNT = 9
 ARM_FRAME_W = 7
@@ -258,7 +258,7 @@ def finger_tip_coupled(finger: int, spread: float, inner: float):
 
 
 @wp.kernel
-def _evaluate_arm_kinematics_kernel(
+def evaluate_arm_kinematics_kernel(
     arm_q: wp.array2d[wp.float32],  # (world_count, 7) [rad]
     arm_qd: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
     # outputs
@@ -291,7 +291,7 @@ def _evaluate_arm_kinematics_kernel(
 
 
 @wp.kernel
-def _evaluate_finger_kinematics_kernel(
+def evaluate_finger_kinematics_kernel(
     hand_q: wp.array2d[wp.float32],  # (world_count, 8) [rad], robot.HAND_JOINT_NAMES order
     # outputs
     frames: wp.array3d[wp.transform],  # (world_count, 3, 4): frames 1..4 of each finger, in W

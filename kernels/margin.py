@@ -231,7 +231,7 @@ def _vec3d(v: wp.vec3) -> wp.vec3d:
 
 
 @wp.kernel
-def _grasp_margin_kernel(
+def grasp_margin_kernel(
     contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world, from the encoders' FK + tactile
     contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) unit, finger into the object, world
     force_n: wp.array2d[wp.float32],  # (world_count, 3) [N] tactile normal forces
@@ -310,7 +310,7 @@ def _grasp_margin_kernel(
 
 
 @wp.kernel
-def _grasp_breakaway_kernel(
+def grasp_breakaway_kernel(
     contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world
     contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) unit, world
     force_n: wp.array2d[wp.float32],  # (world_count, 3) [N]
@@ -351,7 +351,7 @@ def _grasp_breakaway_kernel(
 
 
 @wp.kernel
-def _grasp_capacity_kernel(
+def grasp_capacity_kernel(
     point_g: wp.array2d[wp.vec3],  # (world_count, 3) [m] contact points, grasp frame, from the centre
     normal_g: wp.array2d[wp.vec3],  # (world_count, 3) unit normals, grasp frame
     force_n: wp.array2d[wp.float32],  # (world_count, 3) [N]

@@ -10,7 +10,7 @@ __all__: list[str] = []
 
 
 @wp.kernel
-def _integrate_finger_reference_kernel(
+def integrate_finger_reference_kernel(
     f_desired: wp.array2d[wp.float32],  # (world_count, 3) [N] desired internal normal force f_Id
     f_internal: wp.array2d[wp.float32],  # (world_count, 3) [N] internal normal force f_I (held sample)
     f_measured: wp.array2d[wp.float32],  # (world_count, 3) [N] measured normal force (held sample)

@@ -6,7 +6,7 @@ recompile. Units: tactile pressures in N/cm^2 (the pad's unit, 1 N/cm^2 = 1e4 Pa
 cm^2, lengths in m, forces in N, moments in N m, angles in rad.
 
 Clocks: column ``clock`` of the ``(world_count, CLOCK_COUNT)`` clock arrays belongs to one sensor
-(arm encoders, hand encoders, F/T, tactile). :func:`_tick_sensor_clocks_kernel` runs first each
+(arm encoders, hand encoders, F/T, tactile). :func:`tick_sensor_clocks_kernel` runs first each
 step and raises ``due``; a sensor kernel samples where ``due`` is set and otherwise leaves its
 held outputs untouched (sample-and-hold: the held outputs are the sensor's state).
 
@@ -51,7 +51,7 @@ def _box_distance(x: wp.vec3, lo: wp.vec3, hi: wp.vec3) -> float:
 
 
 @wp.kernel
-def _tick_sensor_clocks_kernel(
+def tick_sensor_clocks_kernel(
     time: wp.array[wp.float32],  # (world_count,) [s], seam time
     next_time: wp.array2d[wp.float64],  # (world_count, clock_count) [s], state: next tick
     last_time: wp.array2d[wp.float64],  # (world_count, clock_count) [s], state: time of the last sample
@@ -94,7 +94,7 @@ def _tick_sensor_clocks_kernel(
 
 
 @wp.kernel
-def _synthesize_pad_pressure_kernel(
+def synthesize_pad_pressure_kernel(
     cell_pos: wp.array2d[wp.vec3],  # (pad_count, cell_count) [m], pad frame
     cell_area_cm2: wp.array2d[wp.float32],  # (pad_count, cell_count) [cm^2]
     pad_lo: wp.array[wp.vec3],  # (pad_count,) [m], pad frame: active-area box
@@ -148,7 +148,7 @@ def _synthesize_pad_pressure_kernel(
 
 
 @wp.kernel
-def _sample_pad_pressure_kernel(
+def sample_pad_pressure_kernel(
     due: wp.array2d[wp.int32],  # (world_count, clock_count)
     sample_count: wp.array2d[wp.int32],  # (world_count, clock_count)
     true_pressure: wp.array3d[wp.float32],  # (world_count, pad_count, cell_count) [N/cm^2]
@@ -167,7 +167,7 @@ def _sample_pad_pressure_kernel(
     """Sample the pads where the tactile clock is due: reading = clip(q(true + offset + noise), 0, full).
 
     ``q`` rounds to ``resolution`` (the puck's 12-bit value / 256). The reading still contains the
-    cell's offset; the tare is removed by :func:`_integrate_pad_pressure_kernel`, as Barrett's drivers
+    cell's offset; the tare is removed by :func:`integrate_pad_pressure_kernel`, as Barrett's drivers
     do. Elsewhere the held reading is left as it is.
     """
     w, p = wp.tid()
@@ -188,7 +188,7 @@ def _sample_pad_pressure_kernel(
 
 
 @wp.kernel
-def _integrate_pad_pressure_kernel(
+def integrate_pad_pressure_kernel(
     cell_pos: wp.array2d[wp.vec3],  # (pad_count, cell_count) [m], pad frame
     cell_area_cm2: wp.array2d[wp.float32],  # (pad_count, cell_count) [cm^2]
     pressure: wp.array3d[wp.float32],  # (world_count, pad_count, cell_count) [N/cm^2], sampled
@@ -239,7 +239,7 @@ def _integrate_pad_pressure_kernel(
 
 
 @wp.kernel
-def _sample_wrist_wrench_kernel(
+def sample_wrist_wrench_kernel(
     due: wp.array2d[wp.int32],  # (world_count, clock_count)
     sample_count: wp.array2d[wp.int32],  # (world_count, clock_count)
     wrist_wrench: wp.array2d[wp.float32],  # (world_count, 6) [N, N m], world axes, moment about sensor origin
@@ -278,7 +278,7 @@ def _sample_wrist_wrench_kernel(
 
 
 @wp.kernel
-def _sample_joint_encoders_kernel(
+def sample_joint_encoders_kernel(
     due: wp.array2d[wp.int32],  # (world_count, clock_count)
     sample_count: wp.array2d[wp.int32],  # (world_count, clock_count)
     sample_dt: wp.array2d[wp.float32],  # (world_count, clock_count) [s]

@@ -31,7 +31,7 @@ def _dh(a: float, alpha: float, d: float, theta: float) -> wp.mat44:
 
 
 @wp.kernel
-def _joint_servo_kernel(
+def joint_servo_kernel(
     arm_q: wp.array2d[wp.float32],  # (world_count, 7) measured arm joints [rad]
     arm_qd: wp.array2d[wp.float32],  # (world_count, 7) [rad/s]
     hand_q: wp.array2d[wp.float32],  # (world_count, 8) [rad], order robot.HAND_JOINT_NAMES
@@ -122,7 +122,7 @@ def _joint_servo_kernel(
 
 
 @wp.kernel
-def _scatter_joint_torque_kernel(
+def scatter_joint_torque_kernel(
     arm_qd_index: wp.array2d[wp.int32],  # (world_count, 7) index into joint_f
     hand_qd_index: wp.array2d[wp.int32],  # (world_count, 8)
     tau: wp.array2d[wp.float32],  # (world_count, 15) arm 7, hand 8

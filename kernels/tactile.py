@@ -21,7 +21,7 @@ def _finger_spread(hand_q: wp.array2d[wp.float32], w: int, j: int) -> float:
 
 
 @wp.kernel
-def _estimate_pad_contacts_kernel(
+def estimate_pad_contacts_kernel(
     cell_pos: wp.array2d[wp.vec3],  # (pad_count, cell_count) [m], pad frame
     cell_normal: wp.array2d[wp.vec3],  # (pad_count, cell_count), pad frame, outward
     cell_area_cm2: wp.array2d[wp.float32],  # (pad_count, cell_count) [cm^2]

@@ -40,7 +40,7 @@ def torqueswitch_references(
 
 
 @wp.kernel
-def _step_torqueswitch_kernel(
+def step_torqueswitch_kernel(
     motor: wp.array2d[wp.float32],  # (world_count, 3) motor positions, inner-joint units [rad]
     inner_torque: wp.array2d[wp.float32],  # (world_count, 3) [N m]
     breakaway_torque: wp.array2d[wp.float32],  # (world_count, 3) [N m]

@@ -112,3 +112,14 @@ def test_every_module_is_short_and_says_what_it_owns(path):
     text = path.read_text()
     assert len(text.splitlines()) <= MAX_LINES
     assert ast.get_docstring(ast.parse(text)), "module docstring missing"
+
+
+def test_kernels_launched_outside_their_module_have_public_names():
+    """Find no private kernel (``_name_kernel``) referenced outside kernels/: a kernel another module
+    launches is part of kernels/' interface."""
+    import re
+
+    private = re.compile(r"(?:\.|import )_[a-z0-9_]+_kernel\b")
+    bad = [f"{p.relative_to(ROOT)}: {m.group(0)}" for top in ("wamhand_warp", "cli") for p in (ROOT / top).rglob("*.py")
+           for m in private.finditer(p.read_text())]  # fmt: skip
+    assert bad == []

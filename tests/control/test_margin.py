@@ -20,7 +20,7 @@ def _arr(x, dtype=wp.float32):
 def _capacity_kernel(points_g, normals_g, force_n, wrench, mu, mu_t, iterations=cm.DEFAULT_ITERATIONS):
     w = len(points_g)
     cap, usage = wp.zeros((w, 6)), wp.zeros(w)
-    wp.launch(km._grasp_capacity_kernel, dim=w,
+    wp.launch(km.grasp_capacity_kernel, dim=w,
               inputs=[_arr(points_g, wp.vec3), _arr(normals_g, wp.vec3), _arr(force_n), _arr(wrench), _arr(mu),
                       _arr(mu_t), iterations], outputs=[cap, usage])  # fmt: skip
     return cap.numpy(), usage.numpy()

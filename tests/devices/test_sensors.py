@@ -354,7 +354,7 @@ def launch_integrate(pressure, tare, poses, threshold, sample_time):
         estimate_time=wp.zeros((n, PAD_COUNT), dtype=wp.float32, device=DEVICE),
     )
     wp.launch(
-        k._integrate_pad_pressure_kernel,
+        k.integrate_pad_pressure_kernel,
         dim=(n, PAD_COUNT),
         inputs=[lay.cell_pos, lay.cell_area_cm2,
                 arr(pressure.astype(np.float32)), arr(tare.astype(np.float32)),

@@ -229,7 +229,7 @@ def test_handover_kernel_matches_the_numpy_reference():
     for add in (0, 1):
         out = wp.array(push, dtype=wp.float32, device="cpu")
         kp, kr = cfg.handover_stiffness
-        wp.launch(engine_io._handover_wrench_kernel, w,
+        wp.launch(engine_io.handover_wrench_kernel, w,
                   inputs=[f32(np.array([share])), f32(pose, wp.transform), f32(twist), f32(start, wp.transform),
                           f32(mass), float(kp), float(kr), 9.81, add],
                   outputs=[out], device="cpu")  # fmt: skip

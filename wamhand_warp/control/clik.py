@@ -227,7 +227,7 @@ class Clik:
         if not (math.isfinite(step) and step > 0.0):
             raise ValueError(f"dt: expected a finite value > 0 [s], got {dt}")
         wp.launch(
-            k._step_clik_kernel,
+            k.step_clik_kernel,
             dim=w,
             inputs=[
                 self.q_r,
@@ -282,7 +282,7 @@ def arm_kinematics(arm_q, arm_qd=None, *, device="cpu") -> dict[str, np.ndarray]
     jac = wp.zeros((w, 6, 7), dtype=wp.float32, device=device)
     jdq = wp.zeros((w, 6), dtype=wp.float32, device=device)
     wp.launch(
-        kin._evaluate_arm_kinematics_kernel,
+        kin.evaluate_arm_kinematics_kernel,
         dim=w,
         inputs=[wp.array(q, device=device), wp.array(qd, device=device)],
         outputs=[frames, jac, jdq],
@@ -312,7 +312,7 @@ def finger_kinematics(hand_q, *, device="cpu") -> dict[str, np.ndarray]:
     tjc = wp.zeros((w, 3, 3), dtype=wp.float32, device=device)
     tjd = wp.zeros((w, 3, 3), dtype=wp.float32, device=device)
     wp.launch(
-        kin._evaluate_finger_kinematics_kernel,
+        kin.evaluate_finger_kinematics_kernel,
         dim=(w, 3),
         inputs=[wp.array(hq, device=device)],
         outputs=[frames, tj, tjc, tjd],

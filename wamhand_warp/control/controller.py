@@ -55,12 +55,12 @@ from wamhand_warp.control.impedance import WristImpedance, WristImpedanceCfg
 from wamhand_warp.control.planner import FingerPlanner, FingerPlannerCfg
 from wamhand_warp.control.desired import DesiredWrist  # noqa: F401  (part of this module's API)
 from wamhand_warp.runtime.capture import capturing
-from wamhand_warp.kernels.tactile import _estimate_pad_contacts_kernel
+from wamhand_warp.kernels.tactile import estimate_pad_contacts_kernel
 from wamhand_warp.kernels.controller import (
-    _copy_rows_kernel,
-    _finger_reference_kernel,
-    _rotate_wrist_wrench_kernel,
-    _world_to_base_kernel,
+    copy_rows_kernel,
+    finger_reference_kernel,
+    rotate_wrist_wrench_kernel,
+    world_to_base_kernel,
 )
 
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
@@ -345,7 +345,7 @@ class ArmHandController:
 
     def closing_step(self, sensors, time_s: float) -> None:
         """Overwrite ``hand_q_ref`` with the closing references at ``time_s`` (call after :meth:`step`)."""
-        from wamhand_warp.kernels.closing import _close_fingers_kernel
+        from wamhand_warp.kernels.closing import close_fingers_kernel
 
         c = self._closing
         replay = c.get("replay")
@@ -358,7 +358,7 @@ class ArmHandController:
             time = self._time
 
         def launch():
-            wp.launch(_close_fingers_kernel, dim=self.world_count,
+            wp.launch(close_fingers_kernel, dim=self.world_count,
                       inputs=[sensors.tactile_force, c["threshold"], c["start"], c["limit"], c["rate"],
                               time, c["t0"], float(self.cfg.clik.spread)],
                       outputs=[c["latched"], c["latched_inner"], self.hand_q_ref, c["all"]], device=self.device)  # fmt: skip
@@ -502,7 +502,7 @@ class ArmHandController:
             self.hand_model.palm_state_from_arm(sensors.arm_q, sensors.arm_qd, self.clik.arm_qdd_ref, self._base_pose)
             lay = self._layout
             wp.launch(
-                _estimate_pad_contacts_kernel,
+                estimate_pad_contacts_kernel,
                 dim=w,
                 inputs=[lay.cell_pos, lay.cell_normal, lay.cell_area_cm2, self.hand_model.palm_pose, sensors.hand_q,
                         sensors.tactile_pressure, sensors.tactile_tare, sensors.tactile_force,
@@ -520,14 +520,14 @@ class ArmHandController:
             self.planner.step(self.grasp.desired_internal_normal, self.grasp.f_internal_n, self._force_n,
                               sensors.tactile_time, time, self._hand_period)  # fmt: skip
             wp.launch(
-                _finger_reference_kernel,
+                finger_reference_kernel,
                 dim=(w, _FINGERS),
                 inputs=[self._nominal_normal_w, self._rest_tip_w, self.planner.x_d, self.planner.nu, self.planner.nu_dot],
                 outputs=[self._s_r, self._s_r_dot, self._s_r_ddot],
                 device=d,
             )
         elif part == "arm":
-            wp.launch(_rotate_wrist_wrench_kernel, dim=w,
+            wp.launch(rotate_wrist_wrench_kernel, dim=w,
                     inputs=[self.hand_model.palm_pose, sensors.ft_wrench, self.wrench_offset],
                     outputs=[self.h_h], device=d)  # fmt: skip
             self.hand_model.step(
@@ -538,7 +538,7 @@ class ArmHandController:
             self.impedance.step(desired.p_d, desired.q_d, desired.v_d, desired.a_d, self.h_h, self.h_comp,
                                 self._arm_period)  # fmt: skip
             imp = self.impedance
-            wp.launch(_world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
+            wp.launch(world_to_base_kernel, dim=w, inputs=[self._base_pose, imp.p_r, imp.q_r, imp.v_r, imp.a_r],
                     outputs=[self._p0, self._q0, self._v0, self._a0], device=d)  # fmt: skip
             self.clik.step(
                 wrist_pos_ref=self._p0, wrist_quat_ref=self._q0, wrist_twist_ref=self._v0, wrist_accel_ref=self._a0,
@@ -546,7 +546,7 @@ class ArmHandController:
                 finger_normal=self._nominal_normal_w, dt=self._arm_period,
             )  # fmt: skip
         else:  # publish the hand references (the pucks' rate)
-            wp.launch(_copy_rows_kernel, dim=(w, robot.HAND_DOF_COUNT), inputs=[self.clik.hand_q_ref],
+            wp.launch(copy_rows_kernel, dim=(w, robot.HAND_DOF_COUNT), inputs=[self.clik.hand_q_ref],
                     outputs=[self.hand_q_ref], device=d)  # fmt: skip
 
 

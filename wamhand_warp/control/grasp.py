@@ -418,7 +418,7 @@ class GraspModel:
         _check_input("contact_normal", contact_normal, w, (CONTACT_COUNT,), wp.vec3, dev)
         _check_input("force_n", force_n, w, (CONTACT_COUNT,), wp.float32, dev)
         wp.launch(
-            k._project_contact_forces_kernel,
+            k.project_contact_forces_kernel,
             dim=w,
             inputs=[
                 object_position,

@@ -202,7 +202,7 @@ class HandModel:
         base = self._identity_base if base_pose is None else base_pose
         _check_array("base_pose", base, (w,), wp.transform)
         wp.launch(
-            k._compute_palm_state_kernel,
+            k.compute_palm_state_kernel,
             dim=w,
             inputs=[base, arm_q, arm_qd, arm_qdd],
             outputs=[self.palm_pose, self.palm_twist, self.palm_accel],
@@ -257,7 +257,7 @@ class HandModel:
             _check_array("contact_point", contact_point, (w, n), wp.vec3)
             _check_array("contact_force", contact_force, (w, n), wp.vec3)
         wp.launch(
-            k._compute_hand_dynamics_kernel,
+            k.compute_hand_dynamics_kernel,
             dim=w,
             inputs=[
                 contact_count,

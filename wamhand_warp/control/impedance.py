@@ -194,7 +194,7 @@ class WristImpedance:
         for name, arr in (("v_d", v_d), ("a_d", a_d), ("h_h", h_h), ("h_comp", h_comp)):
             _check_input(name, arr, (w, 6), wp.float32, dev)
         wp.launch(
-            k._integrate_wrist_impedance_kernel,
+            k.integrate_wrist_impedance_kernel,
             dim=w,
             inputs=[p_d, q_d, v_d, a_d, h_h, h_comp, self.mass, self.damping, self.stiffness_p,
                     self.stiffness_o, self.selection, float(step_dt)],  # fmt: skip

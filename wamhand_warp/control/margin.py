@@ -302,7 +302,7 @@ class GraspMargin:
         updates the load, the share in use and the margin only (1 of the 6 searches), and rates the worst
         axis against the last capacities (recomputed anyway where there are none yet)."""
         wp.launch(
-            k._grasp_margin_kernel, dim=self.world_count,
+            k.grasp_margin_kernel, dim=self.world_count,
             inputs=[contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose, self.mu,
                     self.mu_t, float(MIN_GRASP_FORCE), int(self.iterations), int(bool(with_capacity))],
             outputs=[self.frame, self.load, self.capacity, self.usage, self.margin, self.worst_axis],
@@ -319,7 +319,7 @@ class GraspMargin:
         """Breakaway along +-each axis from ``preload`` (default the current ``load``): (world_count, 12),
         column ``2a`` along ``+e_a``, ``2a + 1`` along ``-e_a``."""
         wp.launch(
-            k._grasp_breakaway_kernel, dim=self.world_count,
+            k.grasp_breakaway_kernel, dim=self.world_count,
             inputs=[controller.contact_point, controller.contact_normal, controller._force_n,
                     self.load if preload is None else preload, self.mu, self.mu_t, int(self.iterations)],
             outputs=[self.breakaway], device=self.device,

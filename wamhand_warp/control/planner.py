@@ -184,7 +184,7 @@ class FingerPlanner:
         _check_input("sample_time", sample_time, (w,), wp.float32, dev)
         _check_input("time", time, (w,), wp.float32, dev)
         wp.launch(
-            k._integrate_finger_reference_kernel,
+            k.integrate_finger_reference_kernel,
             dim=shape,
             inputs=[f_desired, f_internal, f_measured, sample_time, time]
             + [getattr(self, name) for name in self.PARAMS]

@@ -438,7 +438,7 @@ class Sensors:
         w, dev, lay = self.world_count, self.device, self.layout
         if group == "tick":
             wp.launch(
-                k._tick_sensor_clocks_kernel,
+                k.tick_sensor_clocks_kernel,
                 dim=(w, CLOCK_COUNT),
                 inputs=[signals.time, self._next_time, self._last_time, self.sample_count, self._clock_rate],
                 outputs=[self.due, self.sample_time, self._sample_dt],
@@ -446,7 +446,7 @@ class Sensors:
             )
         elif group == "tactile":
             wp.launch(
-                k._synthesize_pad_pressure_kernel,
+                k.synthesize_pad_pressure_kernel,
                 dim=(w, PAD_COUNT),
                 inputs=[
                     lay.cell_pos, lay.cell_area_cm2, lay.pad_lo, lay.pad_hi,
@@ -459,7 +459,7 @@ class Sensors:
             self._sample_tactile(signals)
         elif group == "ft":
             wp.launch(
-                k._sample_wrist_wrench_kernel,
+                k.sample_wrist_wrench_kernel,
                 dim=w,
                 inputs=[
                     self.due, self.sample_count, signals.wrist_wrench, signals.sensor_pose,
@@ -479,7 +479,7 @@ class Sensors:
                     CLOCK_HAND, signals.hand_q, self._hand_resolution, self._hand_noise, self._hand_cutoff,
                     self.hand_q, self._hand_qd_raw, self.hand_qd)  # fmt: skip
             wp.launch(
-                k._sample_joint_encoders_kernel,
+                k.sample_joint_encoders_kernel,
                 dim=q.shape,
                 inputs=[
                     self.due, self.sample_count, self._sample_dt, q_true,
@@ -523,7 +523,7 @@ class Sensors:
 
         w, dev, lay = self.world_count, self.device, self.layout
         wp.launch(
-            k._sample_pad_pressure_kernel,
+            k.sample_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[
                 self.due, self.sample_count, self.tactile_true_pressure, signals.pad_pose,
@@ -534,7 +534,7 @@ class Sensors:
             device=dev,
         )
         wp.launch(
-            k._integrate_pad_pressure_kernel,
+            k.integrate_pad_pressure_kernel,
             dim=(w, PAD_COUNT),
             inputs=[
                 lay.cell_pos, lay.cell_area_cm2, self.tactile_pressure, self.tactile_tare,

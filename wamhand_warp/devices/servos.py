@@ -103,7 +103,7 @@ class JointServos:
         from wamhand_warp.kernels import servo
 
         self._cmd = Recorded(
-            servo._joint_servo_kernel,
+            servo.joint_servo_kernel,
             self.world_count,
             [signals.arm_q, signals.arm_qd, signals.hand_q, signals.hand_qd, *refs,
              self.dh, self.link_mass_com, self.base_rot, self.arm_kp, self.arm_kd, self.arm_limit, self.arm_ceiling,

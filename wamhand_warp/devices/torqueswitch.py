@@ -74,7 +74,7 @@ class TorqueSwitch:
 
         from wamhand_warp.kernels import torqueswitch as k
 
-        wp.launch(k._step_torqueswitch_kernel, dim=self.engaged.shape,
+        wp.launch(k.step_torqueswitch_kernel, dim=self.engaged.shape,
                   inputs=[motor, inner_torque, self.breakaway_torque],
                   outputs=[self.engaged, self.break_motor, self.inner_ref, self.outer_ref], device=self.device)  # fmt: skip
 

@@ -333,13 +333,13 @@ class NewtonEngine:
         diverged world shows as a non-finite object pose in the signals)."""
         from wamhand_warp.kernels import servo
 
-        wp.launch(servo._scatter_joint_torque_kernel, dim=(self.world_count, 15),
+        wp.launch(servo.scatter_joint_torque_kernel, dim=(self.world_count, 15),
                   inputs=[self.arm_qd_index, self.hand_qd_index, self.inputs.servo_torque], outputs=[self.control.joint_f],
                   device=self.device)  # fmt: skip
         self.state_0.clear_forces()
         from wamhand_warp.kernels import engine_io
 
-        wp.launch(engine_io._apply_object_wrench_kernel, dim=self.world_count,
+        wp.launch(engine_io.apply_object_wrench_kernel, dim=self.world_count,
                   inputs=[self.object_body, self.inputs.handle_wrench], outputs=[self.state_0.body_f], device=self.device)  # fmt: skip
         self.solver.step(self.state_0, self.state_1, self.control, self.contacts, self.dt, observables=self.observables)
         self.state_0, self.state_1 = self.state_1, self.state_0
@@ -355,7 +355,7 @@ class NewtonEngine:
 
         s = self.signals
         wp.launch(
-            k._gather_joint_signals_kernel,
+            k.gather_joint_signals_kernel,
             dim=self.world_count,
             inputs=[
                 self.arm_q_index, self.arm_qd_index, self.hand_q_index, self.hand_qd_index,
@@ -368,11 +368,11 @@ class NewtonEngine:
                      s.sensor_pose, s.palm_pose, s.object_pose, s.object_twist],
             device=self.device,
         )  # fmt: skip
-        wp.launch(k._clear_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
+        wp.launch(k.clear_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
                   inputs=[s.contact_count, s.contact_pad, s.contact_force_n, s.env_force], device=self.device)  # fmt: skip
         c = self.contacts
         wp.launch(
-            k._gather_hand_contacts_kernel,
+            k.gather_hand_contacts_kernel,
             dim=c.rigid_contact_max,
             inputs=[self.shape_role, self.shape_world, self.shape_body, c.rigid_contact_count,
                     c.rigid_contact_shape0, c.rigid_contact_shape1, c.rigid_contact_point0, c.rigid_contact_point1,
@@ -381,6 +381,6 @@ class NewtonEngine:
                      s.contact_force_t, s.env_force],
             device=self.device,
         )  # fmt: skip
-        wp.launch(k._finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
+        wp.launch(k.finish_contact_slots_kernel, dim=(self.world_count, MAX_CONTACTS),
                   inputs=[s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_t],
                   device=self.device)  # fmt: skip

@@ -58,6 +58,8 @@ REGISTRY: dict[str, SweepParam] = {
                    "peak excursion of the person's hand target (arm model)"),
         SweepParam("person_stiffness", ("scenario.person_stiffness",), 10.0, 5000.0, "N/m",
                    "the person's arm endpoint stiffness (arm model)"),
+        SweepParam("person_damping", ("scenario.person_damping",), 0.0, 200.0, "N s/m",
+                   "the person's arm endpoint damping (arm model)"),
         SweepParam("tactile_rate", ("sensors.tactile_rate_hz",), 5.0, 1000.0, "Hz", "tactile sample rate"),
         SweepParam("tactile_noise", ("sensors.tactile_noise_sigma_n_cm2",), 0.0, 2.0, "N/cm^2",
                    "tactile cell noise sigma"),

@@ -93,7 +93,7 @@ def handle_capacity(g: dict, mass: np.ndarray, mu: np.ndarray, directions: np.nd
     n = wr.shape[0]
     cap, usage = wp.zeros((n, 6), dtype=wp.float32, device="cpu"), wp.zeros(n, dtype=wp.float32, device="cpu")
     tile = lambda x: wp.array(np.broadcast_to(x.astype(np.float32), (n, *x.shape)).copy(), dtype=wp.vec3, device="cpu")  # noqa: E731
-    wp.launch(km._grasp_capacity_kernel, dim=n,
+    wp.launch(km.grasp_capacity_kernel, dim=n,
               inputs=[tile(pts), tile(nrm), wp.array(np.tile(g["force_n"], (n, 1)).astype(np.float32), device="cpu"),
                       wp.array(wr.astype(np.float32), device="cpu"), wp.full(n, 1.0, dtype=wp.float32, device="cpu"),
                       wp.full(n, _mu_t_per_mu(), dtype=wp.float32, device="cpu"), DEFAULT_ITERATIONS],

@@ -87,7 +87,7 @@ class PersonPush:
         handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
         offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
         self._cmd = Recorded(
-            engine_io._person_push_kernel, w,
+            engine_io.person_push_kernel, w,
             [self._forces, self._row, s.object_pose, s.palm_pose, offset, handle, float(PUSH_RELEASE_DISTANCE)],
             [case.push_wrench], device=eng.device,
         )  # fmt: skip
@@ -210,7 +210,7 @@ class Handover:
         self._mass = wp.array(np.asarray(case._object_mass, dtype=np.float32), dtype=wp.float32, device=d)
         kp, kr = (float(x) for x in sc_cfg.handover_stiffness)
         self._cmds = [
-            Recorded(engine_io._handover_wrench_kernel, case.world_count,
+            Recorded(engine_io.handover_wrench_kernel, case.world_count,
                      [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81, add],
                      [case.push_wrench], device=d)  # fmt: skip
             for add in (0, 1)

@@ -6,30 +6,39 @@ import dataclasses
 
 import numpy as np
 
+from wamhand_warp.engines.base import WORLD_PARAMS
+from wamhand_warp.sweep.spec import REGISTRY
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 from wamhand_warp.tasks.case_study.study import CaseStudy
 
 #: Config paths that may differ between the variants of one batch, and how each becomes a per-world
 #: parameter of :meth:`CaseStudy.set_world_param` (everything else must be equal across the batch).
-PER_WORLD_PATHS = {
-    "scene.object_mass": "object_mass",
-    "scene.friction": "friction",
-    "sensors.tactile_rate_hz": "sensors.tactile_rate_hz",
-    "sensors.tactile_noise_sigma_n_cm2": "sensors.tactile_noise_sigma_n_cm2",
-    "sensors.ft_bias": "sensors.ft_bias",
-    "sensors.ft_noise_sigma": "sensors.ft_noise_sigma",
-    "controller.impedance.stiffness_p": "controller.impedance.stiffness_p",
-    "controller.impedance.stiffness_o": "controller.impedance.stiffness_o",
-    "controller.impedance.damping": "controller.impedance.damping",
-    "controller.planner.force_gain": "controller.planner.force_gain",
-    "controller.planner.integral_gain": "controller.planner.integral_gain",
-    "scenario.desired_normal_forces": "controller.grasp.desired_normal_forces",
-    "scenario.person_stiffness": "person.stiffness",
-    "scenario.person_damping": "person.damping",
-    "scenario.person_excursion": "person.excursion",
-}
-#: Scenario paths that change the per-world push profiles.
-PUSH_PATHS = ("scenario.push_amplitude_scale", "scenario.push_yaw", "scenario.push_seed")
+def world_param(path: str) -> str | None:
+    """The :meth:`CaseStudy.set_world_param` name a config path sets per world, or None where the path
+    is one of the person's push profile (:data:`PUSH_PATHS`): the one rule that maps what a sweep may
+    vary onto the runtime's per-world arrays."""
+    head, _, rest = path.partition(".")
+    if path.startswith("scenario.push_"):
+        return None
+    if head == "scene" and rest in WORLD_PARAMS:
+        return rest
+    if head in ("sensors", "controller"):
+        return path
+    if path == "scenario.desired_normal_forces":  # the case study derives the controller's value from it
+        return "controller.grasp.desired_normal_forces"
+    if path.startswith("scenario.person_"):
+        return "person." + path.removeprefix("scenario.person_")
+    raise ValueError(f"{path}: cannot vary per world (not a physical, sensor, controller or person parameter)")
+
+
+#: Config paths that may differ between the variants of one batch, and the per-world parameter each
+#: becomes (everything else must be equal across the batch): derived from the one registry of what may
+#: vary, the sweep's :data:`~wamhand_warp.sweep.spec.REGISTRY`.
+PER_WORLD_PATHS = {path: world_param(path) for p in REGISTRY.values() for path in p.paths if world_param(path)}
+#: Scenario paths that change the per-world push profiles (the registry's, and the seed a randomized
+#: variant draws its pushes from).
+PUSH_PATHS = tuple(sorted({path for p in REGISTRY.values() for path in p.paths if world_param(path) is None}
+                          | {"scenario.push_seed"}))  # fmt: skip
 
 
 def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
