@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 from typing import Literal
 
 import typer
 from typer.core import HAS_RICH, TyperGroup
+
+from wamhand_warp.io.run_folder import SignalCatcher
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -213,30 +214,13 @@ def _build_cfg(config: str | Path | None, sets: list[str], **fields):
     return cfg
 
 
-class _StopFlag:
+class _StopFlag(SignalCatcher):
     """SIGINT / SIGTERM set a flag that the run loop polls (a second signal stops at once)."""
-
-    def __init__(self):
-        self.signal: int | None = None
-        self._old = {}
-
-    def __call__(self) -> bool:
-        return self.signal is not None
 
     def _handler(self, signum, frame):
         if self.signal is not None:
             raise KeyboardInterrupt
         self.signal = signum
-
-    def __enter__(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        return False
 
 
 def _raise_interrupt(signum, frame):

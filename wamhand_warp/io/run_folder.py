@@ -119,21 +119,20 @@ class RunFolder:
             pass
 
 
-class DeferSignals:
-    """SIGINT / SIGTERM recorded (``self.signal``), not raised, inside the ``with`` block."""
+class SignalCatcher:
+    """Installs :meth:`_handler` for SIGINT and SIGTERM inside a ``with`` block and puts the previous
+    handlers back after it; ``self.signal`` is the first signal caught (calling the object says
+    whether one came). Subclasses say what a signal does."""
 
     def __init__(self, first: int | None = None):
         self.signal = first
-        self.count = 0
         self._old: dict = {}
 
     def __call__(self) -> bool:
         return self.signal is not None
 
-    def _handler(self, signum, frame):
-        self.count += 1
-        if self.signal is None:
-            self.signal = signum
+    def _handler(self, signum, frame):  # pragma: no cover - overridden
+        raise NotImplementedError
 
     def __enter__(self):
         for s in (signal.SIGINT, signal.SIGTERM):
@@ -146,4 +145,17 @@ class DeferSignals:
         return False
 
 
-__all__ = ["DeferSignals", "RunFolder", "STATUSES", "new_run_dir", "os_error_line"]
+class DeferSignals(SignalCatcher):
+    """SIGINT / SIGTERM recorded (``self.signal``, ``self.count``), not raised, inside the ``with`` block."""
+
+    def __init__(self, first: int | None = None):
+        super().__init__(first)
+        self.count = 0
+
+    def _handler(self, signum, frame):
+        self.count += 1
+        if self.signal is None:
+            self.signal = signum
+
+
+__all__ = ["DeferSignals", "RunFolder", "SignalCatcher", "STATUSES", "new_run_dir", "os_error_line"]
