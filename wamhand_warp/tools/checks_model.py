@@ -166,33 +166,45 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     s, dt, data = eng.signals, eng.dt, eng.datas[0]
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
+    from wamhand_warp.devices.sensors import Sensors, SensorCfg
     from wamhand_warp.devices.servos import JointServos
+    from wamhand_warp.runtime.rollout import BlockRecorder, Rollout
 
     servos = JointServos(1, h0, q0, eng.init.hand_q_ref, torqueswitch=eng.scene_cfg.torqueswitch, device=eng.device)
     servos.bind(eng.signals)
     eng.bind(EngineInputs(servo_torque=servos.tau, handle_wrench=eng.inputs.handle_wrench))
     arm_ref, hand_ref = servos.arm_q_hold.numpy(), servos.hand_q_hold.numpy()  # CPU: zero-copy views
-    states, wrenches = [], []
-    for k in range(steps):
-        t = k * dt
-        aq = q0.copy()
-        aq[0] += 0.3 * math.sin(2 * math.pi * 0.8 * t)
-        aq[3] += 0.3 * math.sin(2 * math.pi * 1.0 * t)
-        aq[5] += 0.4 * math.sin(2 * math.pi * 1.3 * t)
-        hr = h0.copy()
-        for f, i in enumerate(robot.FINGER_INNER_INDEX):
-            hr[i] = 0.6 + 0.4 * math.sin(2 * math.pi * 1.5 * t + f)
-        arm_ref[0] = aq
-        hand_ref[0] = hr
-        servos.step()
-        sample = k >= start and k % every == 0
-        if sample:
-            pre = [a.numpy()[0].astype(np.float64).copy() for a in (s.arm_q, s.arm_qd, s.hand_q, s.hand_qd)]
-        eng.step()
-        if sample:
-            qacc = np.asarray(data.qacc, dtype=np.float64).copy()
-            states.append((*pre, qacc[:7], qacc[7:15]))
-            wrenches.append(s.wrist_wrench.numpy()[0].astype(np.float64).copy())
+
+    class JointReferences:
+        """Input stage: the servos' references at step k (t = k dt), arm and fingers moving."""
+
+        def begin_block(self, k0: int, times: np.ndarray) -> None:
+            pass
+
+        def before_step(self, k: int, row: int) -> None:
+            t = k * dt
+            aq = q0.copy()  # float64, then stored as the servos' float32
+            aq[0] += 0.3 * math.sin(2 * math.pi * 0.8 * t)
+            aq[3] += 0.3 * math.sin(2 * math.pi * 1.0 * t)
+            aq[5] += 0.4 * math.sin(2 * math.pi * 1.3 * t)
+            hr = h0.copy()
+            for f, i in enumerate(robot.FINGER_INNER_INDEX):
+                hr[i] = 0.6 + 0.4 * math.sin(2 * math.pi * 1.5 * t + f)
+            arm_ref[0] = aq
+            hand_ref[0] = hr
+
+    # every step on the production loop: row k is the state after step k, so the state before step k
+    # is row k - 1; qacc is MuJoCo's of step k
+    rec = BlockRecorder({"arm_q": s.arm_q, "arm_qd": s.arm_qd, "hand_q": s.hand_q, "hand_qd": s.hand_qd,
+                         "wrench": s.wrist_wrench, "qacc": lambda: np.asarray(data.qacc, dtype=np.float64)[None, :15].copy()},
+                        1)  # fmt: skip
+    Rollout(eng, Sensors(SensorCfg(), 1, device=eng.device), servos, inputs=[JointReferences()], recorders=[rec]).run(steps)
+    r = rec.result()
+    ks = [k for k in range(start, steps) if k % every == 0]
+    pre = [np.asarray(r[name][[k - 1 for k in ks], 0], dtype=np.float64) for name in ("arm_q", "arm_qd", "hand_q", "hand_qd")]
+    qacc = np.asarray(r["qacc"][ks, 0], dtype=np.float64)
+    states = list(zip(*pre, qacc[:, :7], qacc[:, 7:15]))
+    wrenches = list(np.asarray(r["wrench"][ks, 0], dtype=np.float64))
     qa, qad, qh, qhd, qaa, qha = (np.array(x) for x in zip(*states))
     kin = arm_kinematics(qa, qad)
     frames = kin["frames"][:, 7].astype(np.float64)
