@@ -63,15 +63,19 @@ def test_a_full_disk_is_one_line_exit_2_and_leaves_only_whole_files(tmp_path, sm
 
 
 def test_no_c_compiler_is_one_line_and_nothing_written(tmp_path):
-    """No compiler on PATH and an empty native-engine cache: one line naming the problem and exit 2
-    with no run folder (or, once a fallback engine exists, a working run with a warning)."""
+    """No compiler on PATH and an empty native-engine cache: a working run, on the extension built at
+    install time or on the C-free fallback with its warning line (else one line naming the problem,
+    exit 2, no run folder)."""
     env = dict(ENV, PATH=str(tmp_path / "no-bin"), WAMHAND_CACHE=str(tmp_path / "cache"))
     env.pop("CC", None)
     out = tmp_path / "run"
     res = _run(["run", "--duration", "0.05", "--out", str(out), "--no-rerun"], tmp_path, env=env)
     assert "Traceback" not in res.stderr
-    if res.returncode == 0:  # a fallback engine ran it
-        assert "warning:" in res.stderr
+    if res.returncode == 0:  # the extension built at install time, or the C-free fallback with a warning
+        from wamhand_warp.engines.mjbatch import extension_path
+
+        assert extension_path() is not None or "running the C-free fallback" in res.stderr, res.stderr
+        assert (out / "manifest.json").is_file()
         return
     assert res.returncode == 2, res.stderr
     errors = _errors(res.stderr)
