@@ -63,7 +63,23 @@ class DesiredTrajectory:
         self._written = True
 
 
-class PersonPush:
+class _BlockRowStage:
+    """The per-step part shared by the person's stages: while a pulse is active (and at the step after
+    it, which writes the zero wrench), point the captured kernel at this step's row of the block
+    arrays and replay it; between pulses nothing runs and the handle wrench stays zero."""
+
+    def before_step(self, k: int, row: int) -> None:
+        active = bool(self._active[row])
+        if active or self._was_active:
+            if self._row_view is not None:
+                self._row_view[0] = row
+            else:
+                self._row.fill_(row)
+            self._cmd()
+        self._was_active = active
+
+
+class PersonPush(_BlockRowStage):
     """Input stage: the person's pushes on the handle (forces precomputed per block; the torque about
     the object origin and the release of a dropped object computed per step in one kernel)."""
 
@@ -101,18 +117,9 @@ class PersonPush:
         self._active[:] = np.any(f != 0.0, axis=(1, 2))
         self._forces.assign(f)
 
-    def before_step(self, k: int, row: int) -> None:
-        active = bool(self._active[row])
-        if active or self._was_active:
-            if self._row_view is not None:
-                self._row_view[0] = row
-            else:
-                self._row.fill_(row)
-            self._cmd()
-        self._was_active = active
 
 
-class PersonArm:
+class PersonArm(_BlockRowStage):
     """Input stage (``scenario.person = "arm"``): the person's hand pulls the handle toward a moving
     hand target through a human endpoint stiffness and damping. Per block the host writes the
     excursion shape, its rate, the engaged pulse and the planned handle motion (from the scenario's
@@ -174,15 +181,6 @@ class PersonArm:
         self._hd.assign(pad(hd.astype(np.float32)))
         self._hvd.assign(pad(hvd.astype(np.float32)))
 
-    def before_step(self, k: int, row: int) -> None:
-        active = bool(self._active[row])
-        if active or self._was_active:
-            if self._row_view is not None:
-                self._row_view[0] = row
-            else:
-                self._row.fill_(row)
-            self._cmd()
-        self._was_active = active
 
 
 class Handover:
