@@ -3,36 +3,10 @@ sweep keep what was done; kill -9 then --resume (non-default chunk size) redoes 
 gives the uninterrupted table; replay reproduces a row bit for bit."""
 
 import json
-import os
 import signal
-import subprocess
-import sys
-import time
 
 import pyarrow.parquet as pq
 import pytest
-
-ENV = dict(os.environ, COLUMNS="200")
-
-
-def _start(args, cwd):
-    return subprocess.Popen([sys.executable, "-m", "wamhand_warp", *args], cwd=cwd, env=ENV, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
-
-
-def _wait_for(proc, predicate, timeout=240.0):
-    """Read stderr lines until ``predicate(line)``; returns the lines read."""
-    lines, t0 = [], time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        lines.append(line)
-        if predicate(line):
-            return lines
-    proc.kill()
-    raise AssertionError("never saw the expected progress line:\n" + "".join(lines))
-
 
 def _strict_json(path):
     def no_constants(name):
@@ -41,17 +15,13 @@ def _strict_json(path):
     return json.loads(path.read_text(), parse_constant=no_constants)
 
 
-def _sim_time(line):
-    return float(line.split()[1]) if line.startswith("sim ") else -1.0
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupting_run_writes_what_was_simulated(tmp_path, sig):
+def test_interrupting_run_writes_what_was_simulated(cli, tmp_path, sig):
     """Interrupt a 3 s run after 0.5 s: exit 130, say so, keep config, manifest, a summary marked
     interrupted (strict JSON), the time series and figures so far."""
     out = tmp_path / "run"
-    proc = _start(["run", "--duration", "3", "--out", str(out), "--no-rerun"], tmp_path)
-    _wait_for(proc, lambda ln: _sim_time(ln) >= 0.5)
+    proc = cli.start(["run", "--duration", "3", "--out", str(out), "--no-rerun"], tmp_path)
+    cli.wait_for(proc, lambda ln: cli.sim_time(ln) >= 0.5)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -70,15 +40,15 @@ def test_interrupting_run_writes_what_was_simulated(tmp_path, sig):
 
 def _sweep_args(out, chunk_size):
     return ["sweep", "--param", "friction=grid(0.4,1.0,6)", "--duration", "0.2", "--chunk-size", str(chunk_size),
-            "--out", str(out)]  # fmt: skip
+            "--out", str(out)]
 
 
-def test_sigint_sweep_keeps_finished_chunks_and_resumes(tmp_path):
+def test_sigint_sweep_keeps_finished_chunks_and_resumes(cli, tmp_path):
     """Interrupt a sweep after its 2nd chunk: exit 130 with the resume command; --resume (chunk size
     from sweep.json, with a warning for the options it ignores) finishes only the missing chunks."""
     out = tmp_path / "sw"
-    proc = _start(_sweep_args(out, 1), tmp_path)
-    _wait_for(proc, lambda ln: "chunk 2/6" in ln)
+    proc = cli.start(_sweep_args(out, 1), tmp_path)
+    cli.wait_for(proc, lambda ln: "chunk 2/6" in ln)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -87,8 +57,8 @@ def test_sigint_sweep_keeps_finished_chunks_and_resumes(tmp_path):
     assert 2 <= len(done) < 6 and not (out / "results.parquet").exists()
     assert _strict_json(out / "manifest.json")["extra"]["interrupted"] is True
     stamps = {p: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()}
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "--resume", str(out), "--chunk-size", "4",
-                          "--seed", "3"], cwd=tmp_path, env=ENV, text=True, capture_output=True, timeout=300)  # fmt: skip
+    res = cli.run(["sweep", "--resume", str(out), "--chunk-size", "4",
+                  "--seed", "3"], cwd=tmp_path, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "warning: --chunk-size 4 ignored: the sweep in" in res.stderr and "chunks of 1" in res.stderr
     assert "warning: --seed ignored" in res.stderr
@@ -98,23 +68,21 @@ def test_sigint_sweep_keeps_finished_chunks_and_resumes(tmp_path):
 
 
 @pytest.mark.slow
-def test_kill_9_then_resume_equals_an_uninterrupted_sweep(tmp_path):
+def test_kill_9_then_resume_equals_an_uninterrupted_sweep(cli, tmp_path):
     """kill -9 a sweep in chunks of 2 after its first chunk; --resume without --chunk-size redoes no
     finished chunk, and the table equals an uninterrupted run's."""
     ref = tmp_path / "ref"
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", *_sweep_args(ref, 2)], cwd=tmp_path, env=ENV,
-                         text=True, capture_output=True, timeout=600)  # fmt: skip
+    res = cli.run(_sweep_args(ref, 2), cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     out = tmp_path / "sw"
-    proc = _start(_sweep_args(out, 2), tmp_path)
-    _wait_for(proc, lambda ln: "chunk 1/3" in ln, timeout=600)
+    proc = cli.start(_sweep_args(out, 2), tmp_path)
+    cli.wait_for(proc, lambda ln: "chunk 1/3" in ln, timeout=600)
     proc.kill()  # SIGKILL: no handler runs
     proc.wait(timeout=60)
     done = sorted((out / "chunks").iterdir())
     assert 1 <= len(done) < 3
     stamps = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in done}
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "--resume", str(out)], cwd=tmp_path,
-                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+    res = cli.run(["sweep", "--resume", str(out)], cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     assert res.stderr.count("(chunk already on disk)") == len(done)
     assert {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in done} == stamps
@@ -122,14 +90,12 @@ def test_kill_9_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     assert a.equals(b)
 
 
-def _replay_check(tmp_path, chunk_size):
+def _replay_check(cli, tmp_path, chunk_size):
     out = tmp_path / "sw"
     args = ["sweep", "--param", "friction=[0.5,0.9]", "--duration", "0.2", "--chunk-size", str(chunk_size), "--out", str(out)]
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, text=True,
-                         capture_output=True, timeout=600)  # fmt: skip
+    res = cli.run(args, cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1"], cwd=tmp_path,
-                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+    res = cli.run(["sweep", "replay", str(out), "1"], cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "metrics equal the row bit for bit" in res.stdout, res.stdout
     rep = out / "replay-1"
@@ -142,33 +108,30 @@ def _replay_check(tmp_path, chunk_size):
     return out
 
 
-def test_replay_reproduces_a_row_bit_for_bit(tmp_path):
+def test_replay_reproduces_a_row_bit_for_bit(cli, tmp_path):
     """Replay row 1 of a sweep in chunks of 2 (mujoco_c), by its chunk and alone as one world: both
     give metrics equal to the row's, bit for bit (a variant does not depend on its batch)."""
-    out = _replay_check(tmp_path, 2)
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1", "--alone",
-                          "--out", str(tmp_path / "alone")], cwd=tmp_path, env=ENV, text=True, capture_output=True,
-                         timeout=600)  # fmt: skip
+    out = _replay_check(cli, tmp_path, 2)
+    res = cli.run(["sweep", "replay", str(out), "1", "--alone",
+                  "--out", str(tmp_path / "alone")], cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "metrics equal the row bit for bit" in res.stdout, res.stdout
     assert _strict_json(tmp_path / "alone" / "summary.json")["replay"]["batch_worlds"] == 1
 
 
 @pytest.mark.slow
-def test_replay_of_a_mujoco_warp_row_is_bit_for_bit(tmp_path):
+def test_replay_of_a_mujoco_warp_row_is_bit_for_bit(cli, tmp_path):
     """Replay row 1 of a 2-world mujoco_warp chunk (its chunk rerun): metrics equal the row's."""
     out = tmp_path / "sw"
     args = ["sweep", "--param", "friction=[0.5,0.9]", "--duration", "0.2", "--chunk-size", "2", "--set",
-            "sim.solver=mujoco_warp", "--out", str(out)]  # fmt: skip
-    assert subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, capture_output=True,
-                          timeout=600).returncode == 0  # fmt: skip
-    res = subprocess.run([sys.executable, "-m", "wamhand_warp", "sweep", "replay", str(out), "1"], cwd=tmp_path,
-                         env=ENV, text=True, capture_output=True, timeout=600)  # fmt: skip
+            "sim.solver=mujoco_warp", "--out", str(out)]
+    assert cli.run(args, cwd=tmp_path, timeout=600).returncode == 0
+    res = cli.run(["sweep", "replay", str(out), "1"], cwd=tmp_path, timeout=600)
     assert res.returncode == 0 and "metrics equal the row bit for bit" in res.stdout, res.stdout + res.stderr
 
 
 @pytest.mark.slow
-def test_pool_and_ray_give_the_single_process_table_with_real_physics(tmp_path):
+def test_pool_and_ray_give_the_single_process_table_with_real_physics(cli, tmp_path):
     """Run the same 4-variant case-study sweep in this process, on a 2-process pool and on a local Ray:
     the three results tables are equal."""
     pytest.importorskip("ray")
@@ -176,8 +139,7 @@ def test_pool_and_ray_give_the_single_process_table_with_real_physics(tmp_path):
     for name, extra in (("serial", []), ("pool", ["--jobs", "2"]), ("ray", ["--ray", "local", "--jobs", "2"])):
         out = tmp_path / name
         args = ["sweep", "--param", "friction=grid(0.4,1.0,4)", "--chunk-size", "1", "--duration", "0.2", "--out", str(out), *extra]
-        res = subprocess.run([sys.executable, "-m", "wamhand_warp", *args], cwd=tmp_path, env=ENV, text=True,
-                             capture_output=True, timeout=600)  # fmt: skip
+        res = cli.run(args, cwd=tmp_path, timeout=600)
         assert res.returncode == 0, res.stderr
         tables.append(pq.read_table(out / "results.parquet"))
     assert tables[1].equals(tables[0]) and tables[2].equals(tables[0])

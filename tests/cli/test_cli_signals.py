@@ -9,53 +9,28 @@
 """
 
 import json
-import os
 import signal
-import subprocess
-import sys
 import time
 
 import pyarrow.parquet as pq
 import pytest
 
-ENV = dict(os.environ, COLUMNS="200")
 SWEEP = ["sweep", "--param", "friction=grid(0.4,1.0,8)", "--chunk-size", "2", "--duration", "1"]
 
 
-def _cmd(args):
-    return [sys.executable, "-m", "wamhand_warp", *args]
-
-
-def _start(args, cwd):
-    return subprocess.Popen(_cmd(args), cwd=cwd, env=ENV, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-
-
-def _wait_for(proc, predicate, timeout=600.0):
-    lines, t0 = [], time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        lines.append(line)
-        if predicate(line):
-            return lines
-    proc.kill()
-    raise AssertionError("never saw the expected progress line:\n" + "".join(lines))
-
-
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(cli, tmp_path_factory):
     """The results table of the uninterrupted sweep."""
     out = tmp_path_factory.mktemp("ref") / "sw"
-    res = subprocess.run(_cmd([*SWEEP, "--out", str(out)]), env=ENV, text=True, capture_output=True, timeout=900)
+    res = cli.run([*SWEEP, "--out", str(out)], timeout=900)
     assert res.returncode == 0, res.stderr
     return pq.read_table(out / "results.parquet")
 
 
-def _interrupt_then_resume(tmp_path, reference, sig, extra, delay=1.0):
+def _interrupt_then_resume(cli, tmp_path, reference, sig, extra, delay=1.0):
     out = tmp_path / "sw"
-    proc = _start([*SWEEP, "--out", str(out), *extra], tmp_path)
-    _wait_for(proc, lambda ln: "chunk 1/4" in ln)
+    proc = cli.start([*SWEEP, "--out", str(out), *extra], tmp_path)
+    cli.wait_for(proc, lambda ln: "chunk 1/4" in ln)
     time.sleep(delay)  # in the middle of the next chunk(s)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)
@@ -73,8 +48,7 @@ def _interrupt_then_resume(tmp_path, reference, sig, extra, delay=1.0):
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "interrupted" and man["extra"]["interrupted"] is True
     assert man["extra"]["chunks_done"] == len(done)
-    res = subprocess.run(_cmd(["sweep", "--resume", str(out), *extra]), cwd=tmp_path, env=ENV, text=True,
-                         capture_output=True, timeout=900)  # fmt: skip
+    res = cli.run(["sweep", "--resume", str(out), *extra], cwd=tmp_path, timeout=900)
     assert res.returncode == 0, res.stderr
     assert res.stderr.count("(chunk already on disk)") == len(done)
     assert pq.read_table(out / "results.parquet").equals(reference)
@@ -83,39 +57,35 @@ def _interrupt_then_resume(tmp_path, reference, sig, extra, delay=1.0):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_serial_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(tmp_path, reference, sig):
+def test_serial_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
     """Serial sweep, signal 1 s after "chunk 1/4": exit 130, the cut chunk is not written, --resume
     gives the uninterrupted table."""
-    _interrupt_then_resume(tmp_path, reference, sig, [])
+    _interrupt_then_resume(cli, tmp_path, reference, sig, [])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(tmp_path, reference, sig):
+def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
     """The same with --jobs 2 (the workers ignore the signal, the driver kills them)."""
-    _interrupt_then_resume(tmp_path, reference, sig, ["--jobs", "2"])
+    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--jobs", "2"])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_ray_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(tmp_path, reference, sig):
+def test_ray_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
     """The same with --ray local (its tasks are cancelled; Ray's own SIGTERM handler does not win)."""
     pytest.importorskip("ray")
     # at once: a driver starved of CPU may collect several finished chunks together
-    _interrupt_then_resume(tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"], delay=0.0)
-
-
-def _sim_time(line):
-    return float(line.split()[1]) if line.startswith("sim ") else -1.0
+    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"], delay=0.0)
 
 
 @pytest.mark.slow
-def test_kill_9_leaves_config_manifest_running_and_a_readable_timeseries(tmp_path):
+def test_kill_9_leaves_config_manifest_running_and_a_readable_timeseries(cli, tmp_path):
     """SIGKILL a run once it has simulated some time: config.toml, manifest.json saying "running"
     and a timeseries.h5 that reads, with the samples flushed so far."""
     out = tmp_path / "run"
-    proc = _start(["run", "--duration", "8", "--out", str(out), "--no-rerun"], tmp_path)
-    _wait_for(proc, lambda ln: _sim_time(ln) >= 3.0)
+    proc = cli.start(["run", "--duration", "8", "--out", str(out), "--no-rerun"], tmp_path)
+    cli.wait_for(proc, lambda ln: cli.sim_time(ln) >= 3.0)
     proc.kill()
     proc.wait(timeout=60)
     assert (out / "config.toml").is_file()
@@ -130,9 +100,9 @@ def test_kill_9_leaves_config_manifest_running_and_a_readable_timeseries(tmp_pat
     assert not list(out.glob(".*tmp*"))
 
 
-def test_two_default_folder_runs_started_together_both_succeed(tmp_path):
+def test_two_default_folder_runs_started_together_both_succeed(cli, tmp_path):
     """Two runs with the default --out started in the same second get two folders."""
-    procs = [_start(["run", "--duration", "0.05", "--no-rerun"], tmp_path) for _ in range(2)]
+    procs = [cli.start(["run", "--duration", "0.05", "--no-rerun"], tmp_path) for _ in range(2)]
     outs = [p.communicate(timeout=600) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], [o[1] for o in outs]
     folders = sorted((tmp_path / "runs").iterdir())
@@ -141,12 +111,12 @@ def test_two_default_folder_runs_started_together_both_succeed(tmp_path):
         assert json.loads((f / "manifest.json").read_text())["status"] == "completed"
 
 
-def test_a_signal_while_writing_outputs_finishes_the_files_then_exits_130(tmp_path):
+def test_a_signal_while_writing_outputs_finishes_the_files_then_exits_130(cli, tmp_path):
     """SIGINT once "writing outputs" is printed: no traceback, exit 130, every file whole (the
     figures too), the manifest says interrupted."""
     out = tmp_path / "run"
-    proc = _start(["run", "--duration", "0.3", "--out", str(out)], tmp_path)
-    _wait_for(proc, lambda ln: ln.startswith("writing outputs"))
+    proc = cli.start(["run", "--duration", "0.3", "--out", str(out)], tmp_path)
+    cli.wait_for(proc, lambda ln: ln.startswith("writing outputs"))
     proc.send_signal(signal.SIGINT)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)  # a second one
