@@ -105,6 +105,7 @@
     </body>
   </worldbody>
   <equality>
+    <joint name="spread_coupling" joint1="f2_spread" joint2="f1_spread" polycoef="0 1 0 0 0" solref="0.004 1"/>
     <joint name="f1_coupling" joint1="f1_outer" joint2="f1_inner" polycoef="0 0.333333333 0 0 0" solref="0.004 1"/>
     <joint name="f2_coupling" joint1="f2_outer" joint2="f2_inner" polycoef="0 0.333333333 0 0 0" solref="0.004 1"/>
     <joint name="f3_coupling" joint1="f3_outer" joint2="f3_inner" polycoef="0 0.333333333 0 0 0" solref="0.004 1"/>

@@ -64,12 +64,14 @@ def test_finger_breaks_away_and_wraps_against_a_block(use_warp):
 
 
 def test_servo_variant_of_the_mjcf_has_no_coupling_equality():
-    """robot_mjcf('servo') drops the three f*_coupling equalities (the servo law couples instead)."""
+    """robot_mjcf('servo') drops the three f*_coupling equalities (the servo law couples instead); both keep
+    the spread coupling (one spread motor)."""
     import mujoco
 
     from wamhand_warp.model import mjcf
 
-    assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf()).neq == 3
-    assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf("servo")).neq == 0
+    assert mujoco.MjModel.from_xml_string(mjcf.robot_mjcf()).neq == 4
+    servo = mujoco.MjModel.from_xml_string(mjcf.robot_mjcf("servo"))
+    assert servo.neq == 1 and mujoco.mj_id2name(servo, mujoco.mjtObj.mjOBJ_EQUALITY, 0) == "spread_coupling"
     with pytest.raises(ValueError, match="torqueswitch"):
         mjcf.robot_mjcf("clutch")

@@ -97,7 +97,30 @@ def test_link_inertia_is_published_inertia_rotated():
 
 def test_finger_coupling_is_one_third():
     """Couple each outer joint to its inner joint at the published 125:375 ratio."""
+    import mujoco
+
     m = _model()
-    assert m.neq == 3
-    for e in range(3):
+    assert m.neq == 4  # the spread coupling and the three TorqueSwitch couplings
+    for k in (1, 2, 3):
+        e = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"f{k}_coupling")
         np.testing.assert_allclose(m.eq_data[e][:5], [0, 1 / 3, 0, 0, 0], atol=1e-9)
+
+
+def test_spread_joints_are_one_motor():
+    """F1 and F2 spread are geared to one motor: f2_spread = f1_spread (mirrored hinge axes, so the fingers
+    move symmetrically); a torque on F1's spread alone moves both knuckles by the same angle."""
+    import mujoco
+
+    m = _model()
+    e = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "spread_coupling")
+    j1, j2 = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"f{k}_spread") for k in (1, 2))
+    assert (m.eq_obj1id[e], m.eq_obj2id[e]) == (j2, j1)
+    np.testing.assert_allclose(m.eq_data[e][:5], [0, 1, 0, 0, 0], atol=0)
+    np.testing.assert_allclose(m.jnt_axis[j1], -m.jnt_axis[j2], atol=1e-12)  # mirrored: same angle = symmetric
+    m.opt.gravity[:] = 0.0
+    d = mujoco.MjData(m)
+    d.qfrc_applied[m.jnt_dofadr[j1]] = 0.01  # opens F1's spread
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    q1, q2 = d.qpos[m.jnt_qposadr[j1]], d.qpos[m.jnt_qposadr[j2]]
+    assert q1 > 0.01 and abs(q2 - q1) < 1e-3 * q1

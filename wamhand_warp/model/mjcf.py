@@ -230,15 +230,21 @@ def robot_mjcf(torqueswitch: str = "equality") -> str:
         indent = indent[:-2]
         out.append(f"{indent}</body>")
     out.append("  </worldbody>")
+    out.append("  <equality>")
+    # One spread motor drives F1 and F2 through the palm's spur gears, synchronously and symmetrically
+    # (facts 2.1): f2_spread = f1_spread (their hinge axes are mirrored, see _finger_xml).
+    out.append(
+        f'    <joint name="spread_coupling" joint1="f2_spread" joint2="f1_spread" polycoef="0 1 0 0 0" '
+        f'solref="{_fmt(robot.SPREAD_COUPLING_SOLREF)}"/>'
+    )
     # TorqueSwitch before breakaway: outer = inner / 3 (see robot.FINGER_COUPLING).
     if torqueswitch == "equality":
-        out.append("  <equality>")
         for k in (1, 2, 3):
             out.append(
                 f'    <joint name="f{k}_coupling" joint1="f{k}_outer" joint2="f{k}_inner" '
                 f'polycoef="0 {robot.FINGER_COUPLING:.9f} 0 0 0" solref="0.004 1"/>'
             )
-        out.append("  </equality>")
+    out.append("  </equality>")
     out.append("</mujoco>")
     return "\n".join(out) + "\n"
 

@@ -169,6 +169,14 @@ HAND_SERVO_KD = 0.5
 HAND_TORQUE_LIMIT = 4.6  # 0.0367 N m motor continuous x 125 (facts 2.8)
 SPREAD_SERVO_KP = 5.0
 SPREAD_SERVO_KD = 0.05
+#: F1 and F2 spread are one motor geared to both knuckles ("rotate synchronously and symmetrically",
+#: facts 2.1, [PUB S20, S10]): the MJCF couples f2_spread = f1_spread by a joint equality, as stiff as the
+#: TorqueSwitch one (solref timeconst 0.004 s, critically damped). The gear train is backdrivable (BH8
+#: manual D3000, 9.3.2) only through the one motor, so a load pushing both fingertips the same way is held by
+#: the gears (each finger alone would yield to SPREAD_SERVO_KP). Without the coupling F1 sat off its stop on its
+#: own 5 N m/rad servo while F2 rested on its stop at 0: in the table press F1 yielded 1.2 deg and F2 slid
+#: (benchmarks/RESULTS.md "Solver settings").
+SPREAD_COUPLING_SOLREF = (0.004, 1.0)
 HAND_ARMATURE = 1.41e-7 * 125.0**2  # BHand rotor inertia reflected through 125:1 [kg m^2]
 
 #: Mass properties per Barrett 280 frames (HERB transcription; total 1.202 kg).
