@@ -17,9 +17,12 @@ def base():
 
 
 def test_breakaway_matches_analytic_capacity_about_three_axes(base):
-    """A slow torque ramp on the held object slips it within 10 % of GraspMargin's breakaway (weight included)."""
+    """A slow torque ramp on the held object starts it sliding within 10 % of GraspMargin's breakaway
+    (weight included; measured -7.3 / -0.1 / -5.7 %: the compliant grasp slides finger 1 first, before the
+    best distribution that the analytic bound assumes), never above it by more than 2 %."""
     assert np.all(np.isfinite(base["measured"]))
     np.testing.assert_allclose(base["measured"], base["predicted"], rtol=0.10)
+    assert np.all(base["measured"] < 1.02 * base["predicted"])
     # the three axes are different problems: the grasp axis (torsion + finger couple) is the weakest
     assert base["predicted"][0] < 0.5 * base["predicted"][1]
 
@@ -27,12 +30,12 @@ def test_breakaway_matches_analytic_capacity_about_three_axes(base):
 @pytest.mark.parametrize("sim", [SimCfg(impratio=1000.0), SimCfg(impratio=100.0), SimCfg(dt=0.0005)],
                          ids=["impratio1000", "impratio100", "dt0.5ms"])
 def test_breakaway_does_not_depend_on_impratio_or_dt(base, sim):
-    """Under impratio 100 / 1000 and dt 0.5 ms the breakaway stays within 5 % of the analytic capacity.
-    Pairwise: dt 0.5 vs 1 ms and impratio 100 vs 10 change it by < 5 %; impratio 1000 vs 10 by up to
-    7 % (measured 6.6 % on the grasp axis, 0.173 vs 0.185 N m, the capacity 0.182 between them)."""
+    """The onset of sliding under impratio 100 / 1000 and dt 0.5 ms is within 5 % of impratio 10, dt 1 ms
+    (measured 1.5 %, the normal axis at impratio 100; the grasp axis <= 0.8 %), and within 10 % of the
+    analytic capacity."""
     r = cg.breakaway_fixture(sim=sim)
-    np.testing.assert_allclose(r["measured"], r["predicted"], rtol=0.05)
-    np.testing.assert_allclose(r["measured"], base["measured"], rtol=0.07 if sim.impratio >= 1000 else 0.05)
+    np.testing.assert_allclose(r["measured"], base["measured"], rtol=0.05)
+    np.testing.assert_allclose(r["measured"], r["predicted"], rtol=0.10)
 
 
 def test_no_creep_below_the_bound():
@@ -48,18 +51,23 @@ def creep():
 
 
 def test_converged_noslip_reduces_the_table_phase_creep(creep):
-    """Pushes off: the converged no-slip (50 iterations, 1e-12) reduces the in-hand rotation built up
-    while the object is pressed on the table by a third or more against the earlier 5 / 1e-6
-    (measured 1.57 vs 2.51 deg); the grasp then stays inside its capacity (margin > 0)."""
+    """Pushes off: the no-slip post-solver run to convergence (up to 50 iterations, tolerance 1e-6) reduces
+    the in-hand rotation built up while the object is pressed on the table by a third or more against the
+    earlier 5 iterations (measured before the spread coupling 1.57 vs 2.51 deg); the grasp then stays inside
+    its capacity (margin > 0). Almost all of it follows the load: < 0.1 deg is added at constant load."""
     new, old = creep
     assert new["contact_time_s"] is not None and old["contact_time_s"] is not None
     assert new["creep_max_deg"] < 0.7 * old["creep_max_deg"]
     assert new["summary"]["grasp_margin_min"] > 0.0
+    assert new["constant_load_creep_deg"] < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="measured 1.57 deg: the table press loads the grasp axis to ~92 % of its "
-                                       "torsional capacity (margin 0.08 at 33.8 s); the pads' compliance there "
-                                       "twists the object ~1 deg without slip")
+@pytest.mark.xfail(strict=True, reason="measured 1.37 deg (1.33 following the press load, 0.04 at constant load): "
+                                       "the table's drag (the plan goes on 0.14 m in x: 40 N/m x 0.14 m = 5.4 N) and "
+                                       "press (10 N) pitch the palm 1.5 deg about base y through the WAM's wrist-pitch "
+                                       "servo (libbarrett kp 50 N m/rad); the table holds the box flat, so finger 2 "
+                                       "slides 1 mm and the box turns about the grasp axis. < 1 deg needs K_p <= 30 N/m "
+                                       "(0.90 deg; 20 N/m: 0.34) or a table tilted +0.02 rad about y (0.97)")
 def test_table_phase_creeps_less_than_one_degree(creep):
     """Target of issue 12: under 1 deg of in-hand rotation during the table phase (pushes off)."""
     assert creep[0]["creep_max_deg"] < 1.0
