@@ -55,12 +55,15 @@ PAD_SOLMIX = 1000.0
 #: regularizes a friction row of an elliptic cone by ``R_n (mu / mu_j)^2 / impratio``: the torsional row,
 #: with ``mu / mu_t ~ 700``, is ~5e5 times softer than the normal one. What that does to the grasp was
 #: measured on the free held object (``wamhand_warp.tools.checks_grasp``: the 3-pad grasp in the
-#: production loop, wrist held, gravity on, a slow torque ramp; noslip 50 iterations, tolerance 1e-12,
-#: ls_iterations 50, the ``SimCfg`` defaults): the breakaway torques about the grasp axis, the finger-separation axis and their
-#: normal are 0.187 / 0.659 / 0.842 N m against the analytic soft-finger capacity 0.182 / 0.652 / 0.816
-#: (+3 / +1 / +3 %); dt 0.5 ms changes them by < 0.1 %, impratio 1000 by <= 7 % (see the solver
-#: independence rows of ``wamhand validate``). Held at 50 % of the breakaway the object turns
-#: < 0.01 deg/s (1.0-1.7 deg/s with noslip off). So below the bound the grasp does not creep.
+#: production loop, wrist held, gravity on, a slow torque ramp; the ``SimCfg`` defaults: noslip 50
+#: iterations, tolerance 1e-6, ls_iterations 50; the spread joints coupled): sliding starts about the grasp
+#: axis, the finger-separation axis and their normal at 0.168 / 0.651 / 0.770 N m against the analytic
+#: soft-finger capacity 0.182 / 0.651 / 0.816 (-8 / -0 / -6 %: finger 1, carrying the couple and its
+#: share of the weight, slides before the best distribution the bound assumes); impratio 100 / 1000 and
+#: dt 0.5 ms change the onset by <= 1.5 % (the solver independence rows of ``wamhand validate``). Held at
+#: 50 % of the breakaway the object turns < 0.01 deg/s (1.0-1.7 deg/s with noslip off). So below the bound
+#: the grasp does not creep. At impratio 10 MuJoCo's soft friction lets finger 1 slide slowly (0.5-0.9
+#: deg/s) for another ~10 % of torque before the gross slip; at 1000 the gross slip follows the onset.
 #: The single-pad fixture below (a box on a hinge through the contact point) transmits the bound
 #: ``mu_t f_n`` but turns faster than 0.01 rad/s under 10 % of it at impratio 10: its tangential block is
 #: nearly singular and the no-slip post-solver does nothing there, so that fixture measures the bound,
@@ -68,10 +71,11 @@ PAD_SOLMIX = 1000.0
 #: search made impratio 1000 drop the object at t = 0; at 50 (MuJoCo's default) it holds.
 IMPRATIO = 10.0
 #: MuJoCo solver settings the measured contact behaviour rests on (the defaults of ``SimCfg``; see its
-#: field docs for the measurements): line-search iterations and the converged no-slip post-solver.
+#: field docs for the measurements): line-search iterations and the no-slip post-solver (up to 50
+#: iterations, MuJoCo's tolerance 1e-6: the same breakaway and table-phase rotation as 1e-12).
 LS_ITERATIONS = 50
 NOSLIP_ITERATIONS = 50
-NOSLIP_TOLERANCE = 1e-12
+NOSLIP_TOLERANCE = 1e-6
 #: impratio at which the single-pad fixture sticks to most of its bound (for the comparison test).
 STICKY_IMPRATIO = 1000.0
 #: Geom names (MJCF leaves) per role.

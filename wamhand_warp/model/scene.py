@@ -135,8 +135,9 @@ class SimCfg:
     """Physics threads of the "mujoco_c" engine, >= 0 (0: every core this process may use; the
     results do not depend on it)."""
     impratio: Annotated[float, Bounds(ge=1.0, le=1e4)] = contact_model.IMPRATIO
-    """MuJoCo's ratio of frictional to normal constraint impedance, in [1, 1e4] (10: the measured
-    breakaway torques do not depend on it from 10 to 1000 once the line search converges)."""
+    """MuJoCo's ratio of frictional to normal constraint impedance, in [1, 1e4] (10: the onset of sliding of
+    the held object changes by < 1.5 % from 10 to 1000 once the line search converges; what follows the
+    onset does depend on it, see ``wamhand_warp.tools.checks_grasp``)."""
     iterations: Annotated[int, Bounds(ge=1, le=1000)] = 20
     """Iterations of MuJoCo's Newton constraint solver, 1..1000."""
     ls_iterations: Annotated[int, Bounds(ge=1, le=1000)] = contact_model.LS_ITERATIONS
@@ -146,11 +147,10 @@ class SimCfg:
     """Most iterations of MuJoCo's no-slip post-solver, 0..1000 (0: off, the grasp creeps 1-2 deg/s;
     5, the earlier setting, stops before it converges: 2.5 deg of table-phase rotation against 1.5)."""
     noslip_tolerance: Annotated[float, Bounds(gt=0.0, le=1e-3)] = contact_model.NOSLIP_TOLERANCE
-    """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-12: converged, all iterations run, 0.58 x
-    the engine's speed at N = 1 against the earlier 5 / 1e-6. MuJoCo's 1e-6 gives the same table-phase
-    rotation, 1.57 vs 1.58 deg, and the same measured breakaway, at 0.96 x, but its settled grasp at
-    1.5 s carries a load that lowers the predicted grasp-axis breakaway from 0.182 to 0.173 N m, and
-    the solver row of ``wamhand validate`` then fails at 7.6 %: see benchmarks/RESULTS.md, issue 12)."""
+    """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-6, MuJoCo's: with the spread joints coupled
+    it gives the same table-phase rotation as the converged 1e-12, 1.37 vs 1.38 deg, and the same onset of
+    sliding within 1 %, at 1.12 x (N = 1) and 1.25 x (N = 16) the speed of the engine step at 1e-12:
+    benchmarks/RESULTS.md, issue 12 "Solver settings")."""
 
     def __post_init__(self) -> None:
         check_fields(self)
