@@ -341,13 +341,13 @@ def test_config_show_defaults_are_the_default_runs_values():
             assert json.loads(row["default"]) == flat[key], key
         else:  # keys whose default None is not written
             assert row["default"] == "none", key
-    assert json.loads(rows["controller.impedance.stiffness_p"]["default"]) == [40.0, 400.0, 40.0]
+    assert json.loads(rows["controller.impedance.stiffness_p"]["default"]) == [30.0, 400.0, 30.0]
 
 
 def test_a_partial_nested_table_keeps_the_parents_defaults():
     cfg = config.loads_toml(ExperimentCfg, "[controller.impedance]\nmass = [2.0, 2.0, 2.0, 0.1, 0.1, 0.1]\n")
     assert cfg.controller.impedance.mass == (2.0, 2.0, 2.0, 0.1, 0.1, 0.1)
-    assert cfg.controller.impedance.stiffness_p == ExperimentCfg().controller.impedance.stiffness_p == (40.0, 400.0, 40.0)
+    assert cfg.controller.impedance.stiffness_p == ExperimentCfg().controller.impedance.stiffness_p == (30.0, 400.0, 30.0)
     assert cfg.controller.hand_model == ExperimentCfg().controller.hand_model
 
 
@@ -465,7 +465,7 @@ def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
     for key, value in shown.items():
         if key != "duration":
             assert written.get(key) == value, (key, written.get(key), value)
-    assert shown["controller.impedance.stiffness_p"] == [40.0, 400.0, 40.0]
+    assert shown["controller.impedance.stiffness_p"] == [30.0, 400.0, 30.0]
 
     (case,) = built
     used = {"scene": case.scene_cfg, "controller": case.controller.cfg, "sim": case.cfg.sim,

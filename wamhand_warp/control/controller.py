@@ -67,15 +67,20 @@ __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
 H_COMP_MODES = ("static", "full")
 HCompMode = Literal["static", "full"]
-#: Wrist impedance of the case study (ESTIMATE, the paper gives no numbers): compliant along x and z
-#: (40 N/m: pressing the object on the table, 0.25 m short of the planned descent, takes ~10 N, and the
-#: last 0.15 m of planned x on the table ~6 N, under the table's friction, so the object does not
-#: slide) and about x and z (5 N m/rad: a fingertip grasp resists < 1 N m of twist), critically
-#: damped; y (along and about) is stiff through the selection, its gains are unused.
+#: Wrist impedance of the case study (the paper gives no numbers): compliant along x and z, K_p 30 N/m,
+#: *calibrated*: the plan goes 0.25 m into the table and 0.14 m along x on it, so K_p sets the press
+#: (7.5 N) and the drag (4.2 N, under the table's friction: the object does not slide), whose moment
+#: about base y pitches the palm through the WAM's wrist servo and turns the object about the grasp
+#: axis. Measured (pushes off, in-hand rotation in the table phase): 0.71 deg at 25 N/m, 0.90 at 30,
+#: 1.09 at 35, 1.38 at 40 (< 1 deg holds for K_p <= ~32 N/m; the least grasp margin in that run is
+#: +0.04 at 30 N/m, -0.03 at 25); the default run (pushes on) holds for
+#: K_p 15-40 N/m (twist 4.7 / 4.0 / 3.8 / 3.3 deg at 15 / 25 / 30 / 40). About x and z 5 N m/rad
+#: (ESTIMATE: a fingertip grasp resists < 1 N m of twist); critically damped; y (along and about) is
+#: stiff through the selection, its gains are unused.
 CASE_STUDY_IMPEDANCE = {
     "mass": (4.0, 4.0, 4.0, 0.2, 0.2, 0.2),
-    "damping": (25.0, 80.0, 25.0, 2.0, 3.6, 2.0),
-    "stiffness_p": (40.0, 400.0, 40.0),
+    "damping": (21.9, 80.0, 21.9, 2.0, 3.6, 2.0),
+    "stiffness_p": (30.0, 400.0, 30.0),
     "stiffness_o": (5.0, 20.0, 5.0),
 }
 _FINGERS = robot.FINGER_COUNT

@@ -218,7 +218,7 @@ def check_solver_independence(axes=(0, 1, 2), base: dict | None = None) -> list[
 
 
 def table_phase_creep(sim=None, duration: float | None = None, push_enabled: bool = False,
-                      settle_s: float = 1.0) -> dict:
+                      settle_s: float = 1.0, controller=None) -> dict:
     """The case study (pushes off by default) run to its end; the in-hand rotation [deg] that builds up
     during the table phase, from the first table contact (engine table force > 0.5 N) to the end:
     ``creep_deg`` (final rotation relative to the grasp at contact), ``creep_max_deg`` (largest in the
@@ -226,15 +226,17 @@ def table_phase_creep(sim=None, duration: float | None = None, push_enabled: boo
     without the contact transient), ``contact_time_s``, the decomposition ``load_following_deg`` (the
     rotation when the table force reaches 97 % of its final value, at ``loaded_time_s``) and
     ``constant_load_creep_deg`` (what it adds at constant load), ``table_force_n`` (last second) and the
-    run's ``summary`` (engine truth: a measurement, not a control input)."""
+    run's ``summary`` (engine truth: a measurement, not a control input). ``controller``: a
+    ``ControllerCfg`` in place of the case study's."""
     from wamhand_warp.model.scene import SimCfg
     from wamhand_warp.tasks.bare_scene import object_in_palm
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
     from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
+    extra = {} if controller is None else {"controller": controller}
     cfg = ExperimentCfg(sim=sim or SimCfg(), scenario=ScenarioCfg(push_enabled=push_enabled), duration=duration,
-                        record_rate_hz=50.0, record_scene=False)  # fmt: skip
+                        record_rate_hz=50.0, record_scene=False, **extra)  # fmt: skip
     out = CaseStudy(cfg).run(keep="all")
     r = out["record"]
     t = r["time"]
