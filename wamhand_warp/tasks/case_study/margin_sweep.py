@@ -1,7 +1,9 @@
 """The margin sweep's analytic boundary: which variants the grasp's capacity model predicts to hold.
 
-Owns the prediction (:func:`handle_capacity`, :func:`peak_handle_force`, :func:`predict`), the
-agreement count against a sweep's outcomes (:func:`agreement`) and the figure (:func:`plot_boundary`).
+Owns the capacity prediction (:func:`handle_capacity`, :func:`peak_handle_force`, :func:`predict`,
+:func:`boundary`), the agreement count against a sweep's outcomes (:func:`agreement`), the analysis of
+a finished sweep (:func:`analyze_sweep`) and the figure (:func:`plot_boundary`); the slip / twist
+model behind the prediction of ``held`` is :mod:`wamhand_warp.tasks.case_study.margin_twist`.
 
 Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.ExperimentCfg`), with no simulation:
 
@@ -18,9 +20,15 @@ Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.Experimen
    (compliant) the translational impedance ``M x'' + D x' + K x = f``, y (stiff in translation) through
    the compliant wrist rotation about z, ``I/L^2, D_o/L^2, K_o/L^2`` at the handle's lever ``L`` from
    the wrist. The force is linear in the excursion: ``F_p(e) = e F_p(1 m)``.
-3. Held iff every pulse stays under its capacity: ``e < e* = min_p F*_p / F_p(1 m)``.
+   With ``payload=True`` (:func:`boundary`, what the analysis draws) the hand and object below the
+   wrist's F/T sensor add to the apparent mass on x and z (the impedance acts on the F/T reading,
+   whose compensation ``h_comp`` has no inertial term; :func:`~wamhand_warp.tasks.case_study.margin_twist.payload_mass`).
+3. No overload iff every pulse stays under its capacity: ``e < e* = min_p F*_p / F_p(1 m)``.
+4. Held (:mod:`wamhand_warp.tasks.case_study.margin_twist`): overload is not failure; the grasp
+   slips while overloaded and the outcome is the twist that slip accumulates (predicted held: twist
+   < 5 deg and slide < 10 mm). :func:`analyze_sweep` compares both predictions with a sweep.
 
-The boundary is computed from the model alone (no value is fitted to the sweep's outcomes).
+The boundaries are computed from the model alone (no value is fitted to the sweep's outcomes).
 """
 
 from __future__ import annotations
@@ -186,11 +194,20 @@ def predict(cfg, excursion: float, mass: float, mu: float, g: dict | None = None
             "ratio": float(np.max(excursion * per_m / np.maximum(cap, 1e-12))) if per_m.size else 0.0}  # fmt: skip
 
 
-def boundary(cfg, masses, frictions, g: dict | None = None) -> np.ndarray:
-    """``e*`` [m] (len(masses), len(frictions)): the predicted largest excursion held."""
+def boundary(cfg, masses, frictions, g: dict | None = None, payload: bool = False) -> np.ndarray:
+    """``e*`` [m] (len(masses), len(frictions)): the predicted largest excursion without overload.
+    ``payload``: the peak force with the hand and object below the F/T sensor in the wrist's apparent
+    mass (:func:`~wamhand_warp.tasks.case_study.margin_twist.payload_mass`), per mass; False: the bare
+    impedance (:func:`peak_handle_force`)."""
+    from wamhand_warp.tasks.case_study import margin_twist as mt
+
     g = nominal_grasp(cfg) if g is None else g
     per_m, dirs = peak_handle_force(cfg, g)
     cap = handle_capacity(g, masses, frictions, dirs)  # (M, F, P)
+    if payload:
+        drive = mt.pulse_drive(cfg, g)
+        per_m = mt.handle_response(drive, 1.0, np.inf, payload=np.array([mt.payload_mass(cfg, m) for m in masses]))["peak"]
+        return np.min(cap / np.maximum(per_m, 1e-12)[:, None], axis=2)
     return np.min(cap / np.maximum(per_m, 1e-12)[None, None], axis=2)
 
 
@@ -322,10 +339,12 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
     ``param.friction``, ``param.person_excursion``, ``param.object_mass`` and ``success``).
 
     Returns ``{"rows"`` (each with the simulated and ``predicted_twist_deg`` / ``predicted_held``),
-    ``"masses", "frictions", "limits"`` (the capacity boundary e* on the sweep's grid), ``"held_limits"``
-    (the predicted limit of held), ``"agreement"`` (the twist prediction vs the simulated held),
-    ``"agreement_capacity"`` (the capacity boundary vs the simulated held), ``"agreement_live_margin"}``
-    (the capacity boundary vs the sign of the least live grasp margin, the overload it predicts) and
+    ``"masses", "frictions", "limits"`` (the capacity boundary e* on the sweep's grid, the payload below
+    the F/T sensor included; ``"limits_bare"`` without it), ``"held_limits"`` (the predicted limit of
+    held), ``"agreement"`` (the twist prediction vs the simulated held), ``"agreement_capacity"`` (the
+    capacity boundary vs the simulated held), ``"agreement_live_margin"}`` (the capacity boundary vs
+    the sign of the least live grasp margin, the overload it predicts; ``_bare``: the same without the
+    payload) and
     draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
     from wamhand_warp.sweep.storage import load_results
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
@@ -345,23 +364,30 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
     ex = sorted({r["person_excursion"] for r in rows})
     fine = np.linspace(min(fr), max(fr), 19)
     g = nominal_grasp(cfg)
-    lim_fine = boundary(cfg, masses, fine, g)
-    lim_grid = boundary(cfg, masses, fr, g)
+    lim_fine = boundary(cfg, masses, fine, g, payload=True)
+    lim_grid = boundary(cfg, masses, fr, g, payload=True)
+    lim_bare = boundary(cfg, masses, fr, g)
     tw = predict_twist(cfg, masses, fr, ex, g)
     ex_fine = np.linspace(0.0025, max(0.07, max(ex)), 28)
     held_fine = held_limit(predict_twist(cfg, masses, fine, ex_fine, g))
     for r in rows:
         i, j, k = masses.index(r["object_mass"]), fr.index(r["friction"]), ex.index(r["person_excursion"])
         r.update(predicted_twist_deg=float(tw["twist_deg"][i, j, k]), predicted_slide_m=float(tw["slide_m"][i, j, k]),
-                 predicted_held=bool(tw["held"][i, j, k]), excursion_limit=float(lim_grid[i, j]))  # fmt: skip
+                 predicted_held=bool(tw["held"][i, j, k]), predicted_overloaded=bool(tw["overloaded"][i, j, k]),
+                 excursion_limit=float(lim_grid[i, j]))  # fmt: skip
 
     def limit(m, mu):
         return float(lim_grid[masses.index(m), fr.index(mu)])
 
+    def limit_bare(m, mu):
+        return float(lim_bare[masses.index(m), fr.index(mu)])
+
     # the boundary predicts the onset of overload: compare it also with the sign of the live margin
     live = [{**r, "held": r["grasp_margin_min"] > 0.0} for r in rows if r.get("grasp_margin_min") is not None]
     plot_boundary(rows, masses, fine, lim_fine, figure or Path(out_dir) / "margin_boundary.png", held_limits=held_fine)
-    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "twist": tw,
+    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "limits_bare": lim_bare, "twist": tw,
             "held_limits": held_limit(predict_twist(cfg, masses, fr, ex_fine, g)),
             "agreement": agreement(rows, predicted=lambda r: r["predicted_held"]),
-            "agreement_capacity": agreement(rows, limit), "agreement_live_margin": agreement(live, limit)}  # fmt: skip
+            "agreement_capacity": agreement(rows, limit), "agreement_live_margin": agreement(live, limit),
+            "agreement_capacity_bare": agreement(rows, limit_bare),
+            "agreement_live_margin_bare": agreement(live, limit_bare)}  # fmt: skip

@@ -97,9 +97,9 @@ def handle_response(drive: dict, excursion, capacity, capacity_back=np.inf, payl
     e = np.asarray(excursion, dtype=np.float64)[..., None]
     cap, cap_b = np.asarray(capacity, dtype=np.float64), np.asarray(capacity_back, dtype=np.float64)
     pay = np.asarray(payload, dtype=np.float64)[..., None]
-    shape = np.broadcast_shapes(e.shape, cap.shape, cap_b.shape, pay.shape)
-    e, cap, cap_b = (np.broadcast_to(a, shape) for a in (e, cap, cap_b))
     d = drive["direction"]  # (P, 3)
+    shape = np.broadcast_shapes(e.shape, cap.shape, cap_b.shape, pay.shape, d.shape[:1])
+    e, cap, cap_b = (np.broadcast_to(a, shape) for a in (e, cap, cap_b))
     m, c, k = (drive["models"][:, i] for i in range(3))  # (3,) per base axis
     m = m + pay[..., None] * np.array([1.0, 0.0, 1.0])  # the payload below the F/T sensor on x, z
     k_h, d_h, dt = drive["k_h"], drive["d_h"], drive["dt"]
@@ -205,10 +205,12 @@ def _elastic(pad_compliance: float, force, m1, axis) -> np.ndarray:
 
 
 def predict_twist(cfg, masses, frictions, excursions, g: dict | None = None,
-                  pad_compliance: float = PAD_COMPLIANCE_DEG_PER_NM, payload: bool = True) -> dict:  # fmt: skip
+                  pad_compliance: float = PAD_COMPLIANCE_DEG_PER_NM, payload: bool = True,
+                  two_sided: bool = True) -> dict:  # fmt: skip
     """Predicted slip and twist of every (mass, friction, excursion) variant (module docstring).
     ``payload``: the hand and object below the F/T sensor add to the wrist's apparent mass
     (:func:`payload_mass`; False: the bare impedance, as the capacity boundary's peak force).
+    ``two_sided``: the grasp also slips back under the rebound (False: it only slips along the pull).
 
     Returns arrays (M, F, E): ``twist_deg`` (largest in-hand rotation, slip + elastic), ``slip_twist_deg``
     (slip only), ``slide_m`` (largest displacement of the object's origin), ``held`` (bool),
@@ -222,9 +224,9 @@ def predict_twist(cfg, masses, frictions, excursions, g: dict | None = None,
     dirs = drive["direction"]
     masses, frictions, ex = list(masses), list(frictions), np.asarray(list(excursions), dtype=np.float64)
     cap = ms.handle_capacity(g, masses, frictions, dirs)  # (M, F, P)
-    cap_b = ms.handle_capacity(g, masses, frictions, -dirs)
+    cap_b = ms.handle_capacity(g, masses, frictions, -dirs) if two_sided else np.full_like(cap, np.inf)
     kin_f = slip_kinematics(g, masses, frictions, dirs, cap)
-    kin_b = slip_kinematics(g, masses, frictions, -dirs, cap_b)
+    kin_b = slip_kinematics(g, masses, frictions, -dirs, cap_b if two_sided else cap)
     pay = np.array([payload_mass(cfg, m) if payload else 0.0 for m in masses])[:, None, None]
     r = handle_response(drive, ex[None, None, :], cap[:, :, None, :], cap_b[:, :, None, :], pay)  # (M, F, E, P)
     order = np.argsort(drive["start"])
