@@ -236,3 +236,26 @@ def test_held_limit_interpolates_the_twist_crossing():
     tw = {"excursions": [0.01, 0.02, 0.03], "twist_deg": np.array([[[1.0, 3.0, 7.0]]]),
           "held": np.array([[[True, True, False]]])}  # fmt: skip
     assert ms.held_limit(tw)[0, 0] == pytest.approx(0.025)
+
+
+@pytest.mark.slow
+def test_predicted_twist_matches_a_short_simulation():
+    """Cross-check on the simulator (32 s: the pushes, before the table): one variant that the sweep
+    holds after brief overloads (m 0.4, mu 1.0, 2 cm) and one that twists (m 0.4, mu 1.5, 4 cm, a push
+    down slips the grasp). The predicted push-phase twist is within 40 % of the simulated one and on
+    the same side of the 5 deg threshold (measured: 2.4 vs 2.0 and 7.2 vs 6.9 deg on the 40 s sweep)."""
+    import dataclasses
+
+    from wamhand_warp.runtime.outcomes import TWIST_DEG
+    from wamhand_warp.tasks.case_study.variants import run_variants
+
+    base = ExperimentCfg()
+    base = dataclasses.replace(base, duration=32.0)
+    params = [{"friction": 1.0, "person_excursion": 0.02, "object_mass": 0.4},
+              {"friction": 1.5, "person_excursion": 0.04, "object_mass": 0.4}]  # fmt: skip
+    rows = run_variants(base, [{"id": i, "seed": i, "params": p} for i, p in enumerate(params)])
+    for p, row in zip(params, rows):
+        pred = mt.predict_twist(base, [p["object_mass"]], [p["friction"]], [p["person_excursion"]])["twist_deg"][0, 0, 0]
+        sim = row["object_twist_deg_max"]
+        assert pred == pytest.approx(sim, rel=0.4), (p, pred, sim)
+        assert (pred < TWIST_DEG) == (sim < TWIST_DEG)
