@@ -7,6 +7,7 @@ import pytest
 
 from wamhand_warp.control import margin as cm
 from wamhand_warp.model.contact_model import torsional_coefficient
+from wamhand_warp.tasks.case_study import margin_analysis as ma
 from wamhand_warp.tasks.case_study import margin_sweep as ms
 from wamhand_warp.tasks.case_study import margin_twist as mt
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
@@ -50,11 +51,21 @@ def test_heavier_object_lowers_the_predicted_limit():
     assert np.all(e[0] > e[1]) and np.all(e[:, 1] > e[:, 0]) and np.all(e > 0)
 
 
+def test_payload_below_the_sensor_lowers_the_capacity_boundary():
+    """The heavier apparent wrist (hand + object on the F/T sensor) pulls harder at the same excursion:
+    e* drops, more for the heavier object, by 5-20 % here (measured 10-13 %)."""
+    cfg = ExperimentCfg()
+    bare = ms.boundary(cfg, [0.2, 0.6], [0.8, 1.2])
+    pay = mt.payload_boundary(cfg, [0.2, 0.6], [0.8, 1.2])
+    ratio = pay / bare
+    assert np.all((ratio > 0.8) & (ratio < 0.95)) and np.all(ratio[1] < ratio[0])
+
+
 def test_agreement_counts():
     rows = [dict(friction=1.0, person_excursion=0.01, object_mass=0.3, held=True),
             dict(friction=1.0, person_excursion=0.05, object_mass=0.3, held=False),
             dict(friction=1.0, person_excursion=0.03, object_mass=0.3, held=True)]
-    out = ms.agreement(rows, lambda m, mu: 0.02)
+    out = ma.agreement(rows, lambda m, mu: 0.02)
     assert out["agree"] == 2 and out["total"] == 3 and len(out["disagree"]) == 1
 
 
@@ -80,7 +91,7 @@ def test_boundary_figure_is_drawn(tmp_path):
     rows = [dict(friction=mu, person_excursion=e, object_mass=m, held=e < 0.02 * mu)
             for mu in (0.6, 1.0) for e in (0.01, 0.03) for m in (0.2, 0.4)]
     lim = np.array([[0.012, 0.02], [0.01, 0.018]])
-    p = ms.plot_boundary(rows, [0.2, 0.4], [0.6, 1.0], lim, tmp_path / "b.png")
+    p = ma.plot_boundary(rows, [0.2, 0.4], [0.6, 1.0], lim, tmp_path / "b.png")
     assert p.is_file() and p.stat().st_size > 10_000
 
 
@@ -235,7 +246,7 @@ def test_predicted_twist_elastic_only_below_capacity_and_growing_with_the_excurs
 def test_held_limit_interpolates_the_twist_crossing():
     tw = {"excursions": [0.01, 0.02, 0.03], "twist_deg": np.array([[[1.0, 3.0, 7.0]]]),
           "held": np.array([[[True, True, False]]])}  # fmt: skip
-    assert ms.held_limit(tw)[0, 0] == pytest.approx(0.025)
+    assert ma.held_limit(tw)[0, 0] == pytest.approx(0.025)
 
 
 @pytest.mark.slow

@@ -46,8 +46,8 @@ import numpy as np
 
 from wamhand_warp.runtime.outcomes import SLID_OUT_M, TWIST_DEG
 
-__all__ = ["PAD_COMPLIANCE_DEG_PER_NM", "handle_response", "payload_mass", "predict_twist", "pulse_drive",
-           "series_stiffness", "slip_kinematics"]  # fmt: skip
+__all__ = ["PAD_COMPLIANCE_DEG_PER_NM", "handle_response", "payload_boundary", "payload_mass", "predict_twist",
+           "pulse_drive", "series_stiffness", "slip_kinematics"]  # fmt: skip
 
 #: Elastic twist of the grasp about its axis per N m of torque [deg / (N m)]: ESTIMATE, the breakaway
 #: fixture's elastic slope (benchmarks/RESULTS.md, "the pads' compliance alone twists the object").
@@ -129,6 +129,18 @@ def handle_response(drive: dict, excursion, capacity, capacity_back=np.inf, payl
             history.append((fd, s_f - s_b, np.sum(x * d, axis=-1)))
     return {"peak": peak, "rebound": rebound, "slip_forward": s_f, "slip_back": s_b,
             "slip_at_rebound": np.where(np.isnan(s_at), s_f, s_at), "slip": s_f - s_b}  # fmt: skip
+
+
+def payload_boundary(cfg, masses, frictions, g: dict | None = None) -> np.ndarray:
+    """``e*`` [m] (len(masses), len(frictions)) of :func:`~wamhand_warp.tasks.case_study.margin_sweep.boundary`
+    with the payload below the F/T sensor (:func:`payload_mass`, per mass) in the wrist's apparent mass."""
+    from wamhand_warp.tasks.case_study import margin_sweep as ms
+
+    g = ms.nominal_grasp(cfg) if g is None else g
+    drive = pulse_drive(cfg, g)
+    cap = ms.handle_capacity(g, masses, frictions, drive["direction"])  # (M, F, P)
+    per_m = handle_response(drive, 1.0, np.inf, payload=np.array([payload_mass(cfg, m) for m in masses]))["peak"]
+    return np.min(cap / np.maximum(per_m, 1e-12)[:, None], axis=2)
 
 
 def payload_mass(cfg, mass=None) -> float:
