@@ -3,18 +3,22 @@
 Owns the slip model (:func:`handle_response`, :func:`slip_kinematics`, :func:`predict_twist`); the
 capacity and the nominal grasp are :mod:`wamhand_warp.tasks.case_study.margin_sweep`'s. No simulation,
 no value fitted to a sweep's outcomes: every parameter is the configuration's (the person's stiffness
-``K_h`` and damping ``D_h``, the seeded pulses, the wrist impedance) or the analytic capacity.
+``K_h`` and damping ``D_h``, the seeded pulses, the wrist impedance, the hand's and object's masses),
+the analytic capacity, or the one ESTIMATE :data:`PAD_COMPLIANCE_DEG_PER_NM`.
 
 Model, per pulse ``p`` of the person (direction ``d_p``, the seeded timing, excursion ``e``):
 
 1. **The handle chain** (as :func:`~wamhand_warp.tasks.case_study.margin_sweep.peak_handle_force`):
    the hand target ``x_t(t) = e b_p(t) d_p`` pulls the handle ``x_h`` through ``K_h``, ``D_h``,
    ``f = K_h (x_t - x_h) + D_h (v_t - v_h)``; the wrist carries ``f`` through its impedance per base
-   axis, ``M x_w'' + D x_w' + K x_w = f``.
+   axis, ``(M + m_p) x_w'' + D x_w' + K x_w = f``, with ``m_p`` (:func:`payload_mass`, x and z) the hand
+   and object below the F/T sensor: the impedance acts on the F/T reading, whose compensation
+   ``h_comp`` has no inertial term, so their inertial force reads as load.
 2. **The grasp as a friction (rigid-plastic) element** between the handle and the wrist:
    ``x_h = x_w + s d_p``. It sticks (``s' = 0``) while ``f . d_p <= F*_p`` (the capacity along
    ``d_p`` with the weight's preload) and slides (``s' >= 0``) so that ``f . d_p = F*_p`` once the pull
-   exceeds it. Slip relieves the pull through the person's spring in series with the wrist: in the
+   exceeds it; likewise back (``s' <= 0``) once the wrist's rebound pushes against ``d_p`` beyond the
+   capacity in that direction ``F*_-p``. Slip relieves the pull through the person's spring in series with the wrist: in the
    quasi-static limit (a slow pulse) ``s = (F_p - F*_p) / k_s``, ``k_s = K_h K_w / (K_h + K_w)``,
    ``F_p`` the peak pull without slip and ``K_w`` the wrist's stiffness along ``d_p``; zero below the
    capacity and linear in the excess. The pulse's fast dynamics (the wrist's mass and damping) are
@@ -27,15 +31,15 @@ Model, per pulse ``p`` of the person (direction ``d_p``, the seeded timing, excu
    vector; about the grasp axis and ``|omega| / delta_p ~ 1 / 0.085 m`` for the vertical pulses) and
    moves its origin by ``s (v + omega x (o - c)) / delta_p``.
 4. **Accumulation**: slips add as vectors over the pulses in time order (a pull up and a push down
-   slip in opposite senses about the grasp axis); the twist is the largest norm of the running sum,
-   plus the pads' elastic twist under the pulse's grasp-axis torque (``pad_compliance``, ESTIMATE:
+   slip in opposite senses about the grasp axis); the twist is the largest norm of the running sum at
+   each pulse's peak (before any back slip), rebound and end, plus the pads' elastic twist under the pulse's grasp-axis torque (``pad_compliance``, ESTIMATE:
    the breakaway fixture's elastic slope, ~5.5 deg per N m, benchmarks/RESULTS.md; 0 turns it off).
    Predicted held: twist < :data:`~wamhand_warp.runtime.outcomes.TWIST_DEG` and slide <
    :data:`~wamhand_warp.runtime.outcomes.SLID_OUT_M` (``dropped`` by lost contact is not modelled).
 
-Not modelled: reverse slip within a pulse (the pull's rebound as the wrist springs back), the
-object's own inertia in the chain, the change of the normal forces while sliding, the coupling of
-the pulse's off-axis force components to the slip.
+Not modelled: the object's own inertia in the chain (only as payload of the wrist), the change of the normal forces while sliding, the coupling of
+the pulse's off-axis force components to the slip, the table phase's press, geometric stops (the
+box edge on a finger link, ~14 deg), lost contact.
 """
 
 from __future__ import annotations
