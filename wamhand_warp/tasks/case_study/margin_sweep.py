@@ -1,7 +1,9 @@
 """The margin sweep's analytic boundary: which variants the grasp's capacity model predicts to hold.
 
-Owns the prediction (:func:`handle_capacity`, :func:`peak_handle_force`, :func:`predict`), the
-agreement count against a sweep's outcomes (:func:`agreement`) and the figure (:func:`plot_boundary`).
+Owns the capacity prediction (:func:`handle_capacity`, :func:`peak_handle_force`, :func:`predict`,
+:func:`boundary`). The slip / twist model behind the prediction of ``held`` is
+:mod:`wamhand_warp.tasks.case_study.margin_twist`; the analysis of a finished sweep (agreement counts,
+figure) is :mod:`wamhand_warp.tasks.case_study.margin_analysis`.
 
 Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.ExperimentCfg`), with no simulation:
 
@@ -18,19 +20,23 @@ Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.Experimen
    (compliant) the translational impedance ``M x'' + D x' + K x = f``, y (stiff in translation) through
    the compliant wrist rotation about z, ``I/L^2, D_o/L^2, K_o/L^2`` at the handle's lever ``L`` from
    the wrist. The force is linear in the excursion: ``F_p(e) = e F_p(1 m)``.
-3. Held iff every pulse stays under its capacity: ``e < e* = min_p F*_p / F_p(1 m)``.
+   With the payload (:func:`~wamhand_warp.tasks.case_study.margin_twist.payload_boundary`, what the
+   analysis draws) the hand and object below the wrist's F/T sensor add to the apparent mass on x and
+   z (the impedance acts on the F/T reading, whose compensation ``h_comp`` has no inertial term).
+3. No overload iff every pulse stays under its capacity: ``e < e* = min_p F*_p / F_p(1 m)``.
+4. Held (:mod:`wamhand_warp.tasks.case_study.margin_twist`): overload is not failure; the grasp
+   slips while overloaded and the outcome is the twist that slip accumulates (predicted held: twist
+   < 5 deg and slide < 10 mm). :mod:`~wamhand_warp.tasks.case_study.margin_analysis` compares both with a sweep.
 
-The boundary is computed from the model alone (no value is fitted to the sweep's outcomes).
+The boundaries are computed from the model alone (no value is fitted to the sweep's outcomes).
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
 import numpy as np
 
-__all__ = ["agreement", "handle_capacity", "nominal_grasp", "peak_handle_force", "plot_boundary", "predict"]
+__all__ = ["boundary", "handle_capacity", "nominal_grasp", "peak_handle_force", "predict"]
 
 GRAVITY = 9.81
 
@@ -186,91 +192,10 @@ def predict(cfg, excursion: float, mass: float, mu: float, g: dict | None = None
 
 
 def boundary(cfg, masses, frictions, g: dict | None = None) -> np.ndarray:
-    """``e*`` [m] (len(masses), len(frictions)): the predicted largest excursion held."""
+    """``e*`` [m] (len(masses), len(frictions)): the predicted largest excursion without overload, on
+    the bare impedance (:func:`peak_handle_force`; with the payload below the F/T sensor:
+    :func:`wamhand_warp.tasks.case_study.margin_twist.payload_boundary`)."""
     g = nominal_grasp(cfg) if g is None else g
     per_m, dirs = peak_handle_force(cfg, g)
     cap = handle_capacity(g, masses, frictions, dirs)  # (M, F, P)
     return np.min(cap / np.maximum(per_m, 1e-12)[None, None], axis=2)
-
-
-def agreement(rows: list[dict], limits: dict) -> dict:
-    """Count the variants the prediction classifies as the simulation does. ``rows``: dicts with
-    ``friction``, ``person_excursion``, ``object_mass`` and ``held`` (bool); ``limits``: a function
-    ``(mass, friction) -> e*``. Returns ``{"agree", "total", "fraction", "disagree": [rows]}``."""
-    agree, bad = 0, []
-    for r in rows:
-        pred = r["person_excursion"] < limits(r["object_mass"], r["friction"])
-        if bool(r["held"]) == pred:
-            agree += 1
-        else:
-            bad.append({**r, "predicted_held": pred})
-    n = len(rows)
-    return {"agree": agree, "total": n, "fraction": agree / n if n else None, "disagree": bad}
-
-
-def plot_boundary(rows: list[dict], masses, frictions, limits: np.ndarray, path: str | Path) -> Path:
-    """Outcomes (held / not held) over the predicted boundary ``e*(mu)``, one panel per mass."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    masses = list(masses)
-    fig, axes = plt.subplots(1, len(masses), figsize=(4.0 * len(masses), 3.6), sharey=True, squeeze=False)
-    for i, (ax, m) in enumerate(zip(axes[0], masses)):
-        ax.plot(frictions, 100 * limits[i], color="k", linewidth=1.2, label="predicted limit e*")
-        ax.fill_between(frictions, 0, 100 * limits[i], color="tab:green", alpha=0.12, label="predicted held")
-        sel = [r for r in rows if abs(r["object_mass"] - m) < 1e-9]
-        for held, mk, col, lab in ((True, "o", "tab:green", "held (sim)"), (False, "x", "tab:red", "not held (sim)")):
-            pts = [(r["friction"], 100 * r["person_excursion"]) for r in sel if bool(r["held"]) == held]
-            if pts:
-                ax.scatter(*zip(*pts), marker=mk, color=col, label=lab, zorder=3)
-        ax.set_title(f"object mass {m:g} kg", fontsize=10)
-        ax.set_xlabel("friction mu")
-        ax.grid(True, linewidth=0.4, alpha=0.6)
-    axes[0][0].set_ylabel("person excursion [cm]")
-    axes[0][0].set_ylim(0, max(7.0, float(np.nanmax(100 * np.minimum(limits, 0.07)))))
-    axes[0][-1].legend(fontsize=7, loc="upper left")
-    fig.suptitle("Margin sweep: simulated outcomes over the capacity model's boundary", fontsize=11)
-    fig.tight_layout(rect=(0, 0, 1, 0.94))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = None) -> dict:
-    """Predicted vs simulated outcomes of a finished margin sweep in ``out_dir`` (rows with
-    ``param.friction``, ``param.person_excursion``, ``param.object_mass`` and ``success``).
-
-    Returns ``{"rows", "masses", "frictions", "limits" (the predicted e* on the sweep's grid),
-    "agreement"`` (vs the simulated held), ``"agreement_live_margin"}`` (vs the sign of the least live
-    grasp margin, the overload the boundary predicts) and draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
-    from wamhand_warp.sweep.storage import load_results
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-
-    cfg = ExperimentCfg() if cfg is None else cfg
-    rows = []
-    for r in load_results(out_dir):
-        held = r.get("success", r.get("held"))
-        rows.append({"friction": float(r["param.friction"]), "person_excursion": float(r["param.person_excursion"]),
-                     "object_mass": float(r["param.object_mass"]), "held": bool(held),
-                     "grasp_margin_min": r.get("grasp_margin_min"), "twist_deg": r.get("object_twist_deg_max"),
-                     "variant": r.get("variant_id", r.get("variant"))})  # fmt: skip
-    masses = sorted({r["object_mass"] for r in rows})
-    fr = sorted({r["friction"] for r in rows})
-    fine = np.linspace(min(fr), max(fr), 19)
-    g = nominal_grasp(cfg)
-    lim_fine = boundary(cfg, masses, fine, g)
-    lim_grid = boundary(cfg, masses, fr, g)
-
-    def limit(m, mu):
-        return float(lim_grid[masses.index(m), fr.index(mu)])
-
-    agree = agreement(rows, limit)
-    # the boundary predicts the onset of overload: compare it also with the sign of the live margin
-    live = [{**r, "held": r["grasp_margin_min"] > 0.0} for r in rows if r.get("grasp_margin_min") is not None]
-    plot_boundary(rows, masses, fine, lim_fine, figure or Path(out_dir) / "margin_boundary.png")
-    return {"rows": rows, "masses": masses, "frictions": fr, "limits": lim_grid, "agreement": agree,
-            "agreement_live_margin": agreement(live, limit)}  # fmt: skip
