@@ -84,6 +84,9 @@ class CompiledScene:
         geom_role: role of each MuJoCo geom (pad id 0..3 or a ``ROLE_*``).
         table_geom: the table's geom id (-1 if none).
         from_cache: loaded from the start-up disk cache, not built by Newton.
+        seam_model: ``mj_model`` with the seam's MuJoCo sensors added (contacts, wrist force / torque,
+            frames; :mod:`wamhand_warp.engines.rollout_model`), every other field equal to ``mj_model``'s:
+            what the ``mujoco_rollout`` engine steps. None where it could not be built.
     """
 
     mj_model: Any
@@ -103,6 +106,7 @@ class CompiledScene:
     table_geom: int
     #: True when loaded from the start-up cache (:mod:`wamhand_warp.engines.scene_cache`).
     from_cache: bool = False
+    seam_model: Any = None
 
     @property
     def object_geoms(self) -> np.ndarray:

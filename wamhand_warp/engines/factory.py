@@ -8,8 +8,9 @@ from wamhand_warp.model.scene import SceneCfg, SimCfg
 def make_engine(scene: SceneCfg, sim: SimCfg) -> Engine:
     """The engine ``sim`` asks for: :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` ("mujoco_c",
     the CPU default for any world count), its C-free fallback
-    :class:`~wamhand_warp.engines.mujoco_py.MujocoPythonEngine` ("mujoco_py"; what "auto" selects, with one
-    warning line, when the native library is missing) or :class:`~wamhand_warp.engines.newton.NewtonEngine` ("mujoco_warp";
+    :class:`~wamhand_warp.engines.mujoco_rollout.MujocoRolloutEngine` ("mujoco_rollout"; what "auto" selects,
+    with one warning line, when the native library is missing), the per-world Python loop
+    :class:`~wamhand_warp.engines.mujoco_py.MujocoPythonEngine` ("mujoco_py") or :class:`~wamhand_warp.engines.newton.NewtonEngine` ("mujoco_warp";
     "mujoco_cpu": Newton's own single-world MuJoCo C path, kept as a cross-check).
 
     Raises:
@@ -23,15 +24,19 @@ def make_engine(scene: SceneCfg, sim: SimCfg) -> Engine:
             native_library()
         except NativeBuildError as exc:
             raise ValueError(f"solver: 'mujoco_c' needs its native library ({exc}); "
-                             f"use 'auto' or 'mujoco_py' (the C-free fallback)") from None  # fmt: skip
+                             f"use 'auto' or 'mujoco_rollout' (the C-free fallback)") from None  # fmt: skip
         from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
 
         return MujocoBatchEngine(scene, sim)
-    if name == "mujoco_py":
-        from wamhand_warp.engines.mujoco_py import MujocoPythonEngine
+    if name == "mujoco_rollout":
+        from wamhand_warp.engines.mujoco_rollout import MujocoRolloutEngine
 
         if sim.solver == "auto":
             _warn_fallback_once()
+        return MujocoRolloutEngine(scene, sim)
+    if name == "mujoco_py":
+        from wamhand_warp.engines.mujoco_py import MujocoPythonEngine
+
         return MujocoPythonEngine(scene, sim)
     from wamhand_warp.engines.newton import NewtonEngine
 
@@ -52,4 +57,4 @@ def _warn_fallback_once() -> None:
     from wamhand_warp.engines.mjbatch import native_unavailable_reason
 
     sys.stderr.write(f"warning: native engine mujoco_c unavailable ({native_unavailable_reason()}); "
-                     f"running the C-free fallback mujoco_py (one core, slower)\n")  # fmt: skip
+                     f"running the C-free fallback mujoco_rollout (mujoco.rollout, slower)\n")  # fmt: skip

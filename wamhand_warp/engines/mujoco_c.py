@@ -91,7 +91,7 @@ class MujocoBatchEngine:
         self.compiled: CompiledScene = compiled_scene(scene, sim)
         self.init: InitialConfiguration = self.compiled.init
         self.body_names = self.compiled.body_names
-        base = self.compiled.mj_model
+        base = self._world_model()
         base.opt.timestep = self.dt
         apply_solver_options(base.opt, sim)
         base.opt.iterations = int(sim.iterations)
@@ -119,6 +119,10 @@ class MujocoBatchEngine:
         self._start_backend()
         self.bind(self.inputs)
         self.reset()
+
+    def _world_model(self):
+        """The one-world MuJoCo model each world steps a copy of (the rollout engine's has sensors)."""
+        return self.compiled.mj_model
 
     # ------------------------------------------------------------------------------------------
     # backend: the native pool (the fallback engine overrides these five)

@@ -2,9 +2,11 @@
 
 Owns :func:`compiled_scene`: what :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` takes from
 Newton (the compiled ``mj_model`` of one world, the seam's MuJoCo index layout, the body names) and
-the set-up IK. Building it imports Newton and mujoco_warp and compiles the scene (seconds); the
+the set-up IK, and the same model with the seam's sensors (:mod:`wamhand_warp.engines.rollout_model`,
+for the ``mujoco_rollout`` engine). Building it imports Newton and mujoco_warp and compiles the scene (seconds); the
 result is stored in the start-up cache (:mod:`wamhand_warp.model.disk_cache`) as an MJB binary
-(``mujoco.mj_saveModel`` / ``MjModel.from_binary_path``: every model field, bit for bit) plus the
+(``mujoco.mj_saveModel`` / ``MjModel.from_binary_path``: every model field, bit for bit; a second one
+for the sensed model) plus the
 pickled layout, keyed by the MJCF text, the scene config, the mujoco / newton / warp versions and the
 source of the modules that build it. A later run with the same scene loads it without importing
 Newton. ``WAMHAND_STARTUP_CACHE=0`` builds every time.
@@ -21,6 +23,7 @@ from wamhand_warp.engines.base import CompiledScene
 #: The modules whose source shapes the compiled scene and its layout (part of the cache key).
 SCENE_MODULES = (
     "wamhand_warp.engines.base", "wamhand_warp.engines.newton", "wamhand_warp.engines.mujoco_c", "wamhand_warp.engines.scene_cache",
+    "wamhand_warp.engines.rollout_model",
     "wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.contact_model",
     "wamhand_warp.model.object_mesh", "wamhand_warp.model.robot", "wamhand_warp.model.grasp_geometry",
 )  # fmt: skip
@@ -28,9 +31,14 @@ SCENE_MODULES = (
 
 def _build(scene, sim) -> CompiledScene:
     from wamhand_warp.engines.newton import NewtonEngine
+    from wamhand_warp.engines.rollout_model import build_seam_model, capture_compiled_specs
 
-    one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
-    return one.compiled_scene()
+    with capture_compiled_specs() as specs:
+        one = NewtonEngine(scene, dataclasses.replace(sim, world_count=1, solver="mujoco_cpu", device="cpu"), compile_only=True)
+    built = one.compiled_scene()
+    spec = next((s for s, m in specs if m is built.mj_model), None)
+    seam = build_seam_model(spec, built) if spec is not None else None
+    return dataclasses.replace(built, seam_model=seam)
 
 
 def scene_key(scene) -> str:
@@ -54,14 +62,18 @@ def compiled_scene(scene, sim) -> CompiledScene:
         try:
             fields = pickle.loads((folder / "meta.pkl").read_bytes())
             model = mujoco.MjModel.from_binary_path(str(folder / "model.mjb"))
-            return dataclasses.replace(fields, mj_model=model, from_cache=True)
+            seam_path = folder / "seam_model.mjb"
+            seam = mujoco.MjModel.from_binary_path(str(seam_path)) if seam_path.is_file() else None
+            return dataclasses.replace(fields, mj_model=model, seam_model=seam, from_cache=True)
         except Exception:  # noqa: BLE001 - an unreadable entry: build again
             pass
     built = _build(scene, sim)
 
     def write(d: Path) -> None:
         mujoco.mj_saveModel(built.mj_model, str(d / "model.mjb"), None)
-        fields = dataclasses.replace(built, mj_model=None)  # every field but the model (that is the MJB)
+        if built.seam_model is not None:
+            mujoco.mj_saveModel(built.seam_model, str(d / "seam_model.mjb"), None)
+        fields = dataclasses.replace(built, mj_model=None, seam_model=None)  # the models are the MJBs
         (d / "meta.pkl").write_bytes(pickle.dumps(fields, protocol=pickle.HIGHEST_PROTOCOL))
 
     disk_cache.store(name, write)

@@ -22,7 +22,7 @@ from wamhand_warp.config import Bounds, Pattern, check_fields
 from wamhand_warp.model import contact_model, robot
 
 SOLVERS = ("auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu")
-Solver = Literal["auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
+Solver = Literal["auto", "mujoco_c", "mujoco_rollout", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
 
 
 #: The palm faces down at the set-up: the wrist centre (J5-J7 axes) is this far above the hand base
@@ -158,7 +158,7 @@ class SimCfg:
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
-        if self.solver in ("mujoco_c", "mujoco_py") and self.device != "cpu":
+        if self.solver in ("mujoco_c", "mujoco_rollout", "mujoco_py") and self.device != "cpu":
             raise ValueError(f"solver: {self.solver!r} runs on the CPU, got device={self.device!r} (use mujoco_warp)")
 
     def resolved_solver(self) -> str:
@@ -169,7 +169,7 @@ class SimCfg:
             return "mujoco_warp"
         from wamhand_warp.engines.mjbatch import native_available
 
-        return "mujoco_c" if native_available() else "mujoco_py"
+        return "mujoco_c" if native_available() else "mujoco_rollout"
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,193 @@
+"""The C-free engine ``mujoco_rollout``: the ``mujoco_c`` worlds stepped by ``mujoco.rollout``.
+
+Chosen automatically (one warning line) by :func:`wamhand_warp.engines.factory.make_engine` when the
+native library is missing: no built extension and no C compiler, a library that does not match the
+installed mujoco, or ``WAMHAND_NATIVE=off``; or asked for with ``--solver mujoco_rollout``. It needs
+nothing but the mujoco wheel and Warp (Warp's CPU kernels are compiled by Warp's own bundled
+compiler).
+
+It is :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` (one model copy and one ``MjData`` per
+world, per-world parameters, resets) with the native pool replaced by MuJoCo's own: one
+``mujoco.rollout.Rollout`` call per physics step steps every world once (``nstep=1``; the servo
+torques and the handle wrench are new at every step) on a persistent pool of threads, the GIL
+released. Each step is three calls, none a loop over worlds in Python:
+
+1. a Warp kernel writes the inputs into the control rows (``qfrc_applied``, ``xfrc_applied``);
+2. ``rollout`` runs ``mj_step`` (``mj_forward``, then the implicit-fast integration: the calls of
+   ``native/mjbatch.c``) from each world's state and warm start;
+3. a Warp kernel turns the returned state (post-step) and sensor data (pre-step) into the seam
+   (:mod:`wamhand_warp.kernels.rollout_seam`): contacts, wrist wrench and table force from the seam's
+   MuJoCo sensors (:mod:`wamhand_warp.engines.rollout_model`) at the pre-step state, as ``mujoco_c``
+   exports them; joints from the state and body poses from a float64 forward-kinematics pass over
+   the returned ``qpos`` (the post-step poses ``mujoco_c`` takes from ``mj_kinematics``); and the
+   next step's warm start, the step's ``qacc`` rebuilt from the frame-acceleration sensors.
+
+So a step is the same ``mj_step`` of the same model as ``mujoco_c``'s, and only the warm start
+(rebuilt to ~1e-13 relative) differs from the native engine's: ``tests/engines/test_rollout.py``
+states the band. The sensors also make MuJoCo compute the sensor stage in every ``mj_forward``
+(``mj_rnePostConstraint`` included, which ``mujoco_c`` calls too). Contact slots come sensor by
+sensor (hand geom by hand geom), not in MuJoCo's contact order. :attr:`contact_overflow` flags a
+world that had more contacts than the sensors' slots or the seam's since the reset.
+
+``reset`` and ``set_world_param`` refresh the seam at the current state with one ``mj_forward`` per
+world (not a physics step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
+
+
+class MujocoRolloutEngine(MujocoBatchEngine):
+    """N worlds of the ``mujoco_c`` scene stepped by ``mujoco.rollout`` (no C compiler)."""
+
+    solver_name = "mujoco_rollout"
+
+    def _world_model(self):
+        seam = self.compiled.seam_model
+        if seam is None:
+            raise ValueError("solver: 'mujoco_rollout' needs the scene's sensed model, which could not be built")
+        return seam
+
+    # ------------------------------------------------------------------------------------------
+    def _start_backend(self) -> None:
+        import mujoco
+        from mujoco import rollout
+
+        from wamhand_warp.kernels import rollout_seam as ks
+
+        self._ks = ks
+        m = self._base_model
+        w, lay = self.world_count, self._layout
+        dev = self.device
+        st = mujoco.mjtState
+        self._state_spec = int(st.mjSTATE_FULLPHYSICS)
+        self._control_spec = int(st.mjSTATE_QFRC_APPLIED) | int(st.mjSTATE_XFRC_APPLIED)
+        nstate = mujoco.mj_stateSize(m, self._state_spec)
+        ncontrol = mujoco.mj_stateSize(m, self._control_spec)
+        self._nq, self._nv = int(m.nq), int(m.nv)
+        # rollout's buffers (float64, C order); the Warp arrays alias them (CPU: the same memory)
+        self._state = np.zeros((w, nstate))
+        self._warm = np.zeros((w, m.nv))
+        self._control = np.zeros((w, 1, ncontrol))
+        self._new_state = np.zeros((w, 1, nstate))
+        self._sensordata = np.zeros((w, 1, m.nsensordata))
+        f64 = lambda a: wp.array(a.reshape(w, -1), dtype=wp.float64, device=dev, copy=False)  # noqa: E731
+        self._wp_state, self._wp_warm = f64(self._state), f64(self._warm)
+        self._wp_control, self._wp_new_state, self._wp_sensordata = f64(self._control), f64(self._new_state), f64(self._sensordata)
+        self._xpos = wp.zeros((w, m.nbody), dtype=wp.vec3d, device=dev)
+        self._xquat = wp.zeros((w, m.nbody), dtype=wp.quatd, device=dev)
+        #: (world_count,) 1 where a step since the last reset had more contacts than the sensors' slots
+        #: or the seam's (some were left out of the seam).
+        self.contact_overflow = wp.zeros(w, dtype=wp.int32, device=dev)
+        i32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=wp.int32, device=dev)  # noqa: E731
+        self._dof = i32(np.r_[lay["arm_dof"], lay["hand_dof"]])
+        self._xfrc_col = int(m.nv + 6 * lay["obj"])
+        self._tables = self._model_tables(m, i32)
+        threads = self.thread_count
+        self._pool = rollout.Rollout(nthread=0 if threads <= 1 else threads)
+        self._thread_datas = [mujoco.MjData(m) for _ in range(max(1, threads))]
+        self._chunk = max(1, w // (max(1, threads) * 4))
+
+    def _model_tables(self, m, i32) -> list:
+        """The kernel's model, seam and sensor tables (argument order of the export kernel)."""
+        import mujoco
+
+        from wamhand_warp.engines.rollout_model import HAND_SLOTS, ENV_SLOTS, ft_site
+
+        lay, dev = self._layout, self.device
+        sens = mujoco.mjtSensor
+        ob = mujoco.mjtObj
+        typ, objtype, objid, refid, adr = m.sensor_type, m.sensor_objtype, m.sensor_objid, m.sensor_refid, m.sensor_adr
+        nb = m.nbody
+        hand_adr, hand_pad, env_adr = [], [], []
+        quat_adr, angacc_adr, linacc_adr = np.full(nb, -1), np.full(nb, -1), np.full(nb, -1)
+        site = ft_site(m, lay["palm"])
+        ft = {}
+        for s in range(m.nsensor):
+            t, o, i = int(typ[s]), int(objtype[s]), int(objid[s])
+            if t == sens.mjSENS_CONTACT and o == ob.mjOBJ_GEOM:
+                role = int(self._roles[i])
+                hand_adr.append(adr[s])
+                hand_pad.append(-1 if role == 4 else role)
+            elif t == sens.mjSENS_CONTACT:
+                env_adr.append(adr[s])
+            elif o == ob.mjOBJ_SITE and i == site:
+                ft[t] = int(adr[s])
+            elif o == ob.mjOBJ_XBODY and t == sens.mjSENS_FRAMEQUAT:
+                quat_adr[i] = adr[s]
+            elif o == ob.mjOBJ_XBODY and t == sens.mjSENS_FRAMEANGACC:
+                angacc_adr[i] = adr[s]
+            elif o == ob.mjOBJ_XBODY and t == sens.mjSENS_FRAMELINACC:
+                linacc_adr[i] = adr[s]
+        del refid
+        body_jnt = np.where(m.body_jntnum > 0, m.body_jntadr, -1)
+        quat = lambda a: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 4)[:, [1, 2, 3, 0]])  # noqa: E731
+        v3 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3), dtype=wp.vec3d, device=dev)  # noqa: E731
+        mocap_body = np.nonzero(m.body_mocapid >= 0)[0][np.argsort(m.body_mocapid[m.body_mocapid >= 0])]
+        return [
+            i32(m.body_parentid), i32(m.body_mocapid), v3(m.body_pos), wp.array(quat(m.body_quat), dtype=wp.quatd, device=dev),
+            v3(m.body_pos[mocap_body]), wp.array(quat(m.body_quat[mocap_body]), dtype=wp.quatd, device=dev),
+            i32(body_jnt), i32(m.jnt_type), i32(m.jnt_qposadr), i32(m.jnt_dofadr), v3(m.jnt_pos), v3(m.jnt_axis),
+            wp.array(np.asarray(m.qpos0, dtype=np.float64), dtype=wp.float64, device=dev),
+            wp.vec3d(*[float(g) for g in m.opt.gravity]),
+            i32(lay["arm_qpos"]), i32(lay["arm_dof"]), i32(lay["hand_qpos"]), i32(lay["hand_dof"]), i32(lay["pads"]),
+            int(lay["palm"]), int(lay["obj"]), int(lay["obj_dof"]), i32(self._bodies),
+            i32(hand_adr), i32(hand_pad), HAND_SLOTS, i32(env_adr), ENV_SLOTS,
+            ft[int(sens.mjSENS_FORCE)], ft[int(sens.mjSENS_TORQUE)], ft[int(sens.mjSENS_FRAMEQUAT)],
+            i32(quat_adr), i32(angacc_adr), i32(linacc_adr),
+        ]  # fmt: skip
+
+    def _bind_backend(self) -> None:
+        pass  # the kernels read self.inputs at every step
+
+    def _export(self, stepped: int) -> None:
+        s = self.signals
+        wp.launch(self._ks._export_rollout_seam_kernel, dim=self.world_count, device=self.device, inputs=[
+            *self._tables, self._nq, self._nv, stepped,
+            self._wp_new_state if stepped else self._wp_state, self._wp_sensordata,
+            self._wp_state, self._wp_warm, self._xpos, self._xquat, self.status, self.contact_overflow,
+            s.time, s.arm_q, s.arm_qd, s.hand_q, s.hand_qd, s.contact_count, s.contact_pad, s.contact_point,
+            s.contact_normal, s.contact_force_n, s.contact_force_t, s.pad_pose, s.wrist_wrench, s.sensor_pose,
+            s.palm_pose, s.object_pose, s.object_twist, s.env_force, self.body_pose,
+        ])  # fmt: skip
+
+    def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
+        self._warm[...] = 0.0  # mj_resetData's warm start: the first step starts cold, as mujoco_c's
+        self.contact_overflow.zero_()
+        super().reset(arm_q, object_pose)
+
+    def _refresh(self) -> None:
+        """The seam at the current state: one ``mj_forward`` per world (reset / parameter change only)."""
+        mj = self._mj
+        for k, (m, d) in enumerate(zip(self.models, self.datas)):
+            mj.mj_forward(m, d)
+            mj.mj_getState(m, d, self._state[k], self._state_spec)
+            self._sensordata[k, 0] = d.sensordata
+        self._export(0)
+
+    def _export_bodies(self) -> None:
+        pass  # every export writes body_pose
+
+    def _step_backend(self, flags: int) -> int:
+        del flags  # the handle wrench is always applied
+        inp = self.inputs
+        wp.launch(self._ks._write_rollout_control_kernel, dim=self.world_count, device=self.device,
+                  inputs=[self._dof, self._xfrc_col, inp.servo_torque, inp.handle_wrench, self._wp_control])  # fmt: skip
+        self._pool.rollout(self.models, self._thread_datas, self._state, self._control, control_spec=self._control_spec,
+                           skip_checks=True, nstep=1, initial_warmstart=self._warm, state=self._new_state,
+                           sensordata=self._sensordata, chunk_size=self._chunk)  # fmt: skip
+        self._export(1)
+        return int(np.count_nonzero(self.status.numpy()))
+
+    def _stop_backend(self) -> None:
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.close()
+            self._pool = None
+
+
+__all__ = ["MujocoRolloutEngine"]
