@@ -67,77 +67,87 @@ def _vec32(v: wp.vec3d):
     return wp.vec3(wp.float32(v[0]), wp.float32(v[1]), wp.float32(v[2]))
 
 
+@wp.struct
+class RolloutTables:
+    """The export kernel's model, seam and sensor tables (one world: every world's model has the same
+    structure). Packed in one struct: a CPU launch costs ~1.6 us per argument."""
+
+    body_parent: wp.array(dtype=wp.int32)  # (nbody,)
+    body_mocap: wp.array(dtype=wp.int32)  # (nbody,) mocap id or -1
+    body_pos: wp.array(dtype=wp.vec3d)  # (nbody,) in the parent frame
+    body_quat: wp.array(dtype=wp.quatd)  # (nbody,) in the parent frame, Warp order
+    mocap_pos: wp.array(dtype=wp.vec3d)  # (nmocap,)
+    mocap_quat: wp.array(dtype=wp.quatd)  # (nmocap,)
+    body_jnt: wp.array(dtype=wp.int32)  # (nbody,) the body's joint or -1
+    jnt_type: wp.array(dtype=wp.int32)  # (njnt,)
+    jnt_qpos: wp.array(dtype=wp.int32)  # (njnt,)
+    jnt_dof: wp.array(dtype=wp.int32)  # (njnt,)
+    jnt_pos: wp.array(dtype=wp.vec3d)  # (njnt,) anchor in the body frame
+    jnt_axis: wp.array(dtype=wp.vec3d)  # (njnt,) in the body frame
+    qpos0: wp.array(dtype=wp.float64)  # (nq,)
+    gravity: wp.vec3d
+    arm_qpos: wp.array(dtype=wp.int32)  # (7,)
+    arm_dof: wp.array(dtype=wp.int32)
+    hand_qpos: wp.array(dtype=wp.int32)  # (8,)
+    hand_dof: wp.array(dtype=wp.int32)
+    pad_body: wp.array(dtype=wp.int32)  # (4,)
+    palm_body: int
+    obj_body: int
+    obj_dof: int
+    rec_body: wp.array(dtype=wp.int32)  # (B,) recorded bodies, -1: none
+    hand_adr: wp.array(dtype=wp.int32)  # (H,) first column of each hand geom's contact sensor
+    hand_pad: wp.array(dtype=wp.int32)  # (H,) its pad id, -1 for a hand link without a pad
+    hand_slots: int
+    env_adr: wp.array(dtype=wp.int32)  # (E,) first column of each environment geom's contact sensor
+    env_slots: int
+    ft_force: int  # column of the F/T site's force (site frame)
+    ft_torque: int  # column of its torque (about the site, site frame)
+    ft_quat: int  # column of its orientation (wxyz)
+    quat_adr: wp.array(dtype=wp.int32)  # (nbody,) column of each body's frame orientation, -1 for the world
+    angacc_adr: wp.array(dtype=wp.int32)  # (nbody,) column of each body's angular acceleration, -1 for the world
+    linacc_adr: wp.array(dtype=wp.int32)  # (nbody,) column of the linear acceleration (free bodies), else -1
+
+
+@wp.struct
+class RolloutSeam:
+    """The engine seam's arrays (:class:`~wamhand_warp.engines.signals.EngineSignals`) and the recorded bodies' poses."""
+
+    time: wp.array(dtype=wp.float32)
+    arm_q: wp.array2d(dtype=wp.float32)
+    arm_qd: wp.array2d(dtype=wp.float32)
+    hand_q: wp.array2d(dtype=wp.float32)
+    hand_qd: wp.array2d(dtype=wp.float32)
+    contact_count: wp.array(dtype=wp.int32)
+    contact_pad: wp.array2d(dtype=wp.int32)
+    contact_point: wp.array2d(dtype=wp.vec3)
+    contact_normal: wp.array2d(dtype=wp.vec3)
+    contact_force_n: wp.array2d(dtype=wp.float32)
+    contact_force_t: wp.array2d(dtype=wp.vec3)
+    pad_pose: wp.array2d(dtype=wp.transform)
+    wrist_wrench: wp.array2d(dtype=wp.float32)
+    sensor_pose: wp.array(dtype=wp.transform)
+    palm_pose: wp.array(dtype=wp.transform)
+    object_pose: wp.array(dtype=wp.transform)
+    object_twist: wp.array2d(dtype=wp.float32)
+    env_force: wp.array(dtype=wp.float32)
+    body_pose: wp.array2d(dtype=wp.transform)  # (world_count, B)
+
+
 @wp.kernel
 def _export_rollout_seam_kernel(
-    # model tables (one world; every world's model has the same structure)
-    body_parent: wp.array[wp.int32],  # (nbody,)
-    body_mocap: wp.array[wp.int32],  # (nbody,) mocap id or -1
-    body_pos: wp.array[wp.vec3d],  # (nbody,) in the parent frame
-    body_quat: wp.array[wp.quatd],  # (nbody,) in the parent frame, Warp order
-    mocap_pos: wp.array[wp.vec3d],  # (nmocap,)
-    mocap_quat: wp.array[wp.quatd],  # (nmocap,)
-    body_jnt: wp.array[wp.int32],  # (nbody,) the body's joint or -1
-    jnt_type: wp.array[wp.int32],  # (njnt,)
-    jnt_qpos: wp.array[wp.int32],  # (njnt,)
-    jnt_dof: wp.array[wp.int32],  # (njnt,)
-    jnt_pos: wp.array[wp.vec3d],  # (njnt,) anchor in the body frame
-    jnt_axis: wp.array[wp.vec3d],  # (njnt,) in the body frame
-    qpos0: wp.array[wp.float64],  # (nq,)
-    gravity: wp.vec3d,
-    # seam layout
-    arm_qpos: wp.array[wp.int32],  # (7,)
-    arm_dof: wp.array[wp.int32],
-    hand_qpos: wp.array[wp.int32],  # (8,)
-    hand_dof: wp.array[wp.int32],
-    pad_body: wp.array[wp.int32],  # (4,)
-    palm_body: int,
-    obj_body: int,
-    obj_dof: int,
-    rec_body: wp.array[wp.int32],  # (B,) recorded bodies, -1: none
-    # sensor layout (columns of a sensor-data row)
-    hand_adr: wp.array[wp.int32],  # (H,) first column of each hand geom's contact sensor
-    hand_pad: wp.array[wp.int32],  # (H,) its pad id, -1 for a hand link without a pad
-    hand_slots: int,
-    env_adr: wp.array[wp.int32],  # (E,) first column of each environment geom's contact sensor
-    env_slots: int,
-    ft_force: int,  # column of the F/T site's force (site frame)
-    ft_torque: int,  # column of its torque (about the site, site frame)
-    ft_quat: int,  # column of its orientation (wxyz)
-    quat_adr: wp.array[wp.int32],  # (nbody,) column of each body's frame orientation, -1 for the world
-    angacc_adr: wp.array[wp.int32],  # (nbody,) column of each body's angular acceleration, -1 for the world
-    linacc_adr: wp.array[wp.int32],  # (nbody,) column of the linear acceleration (free bodies), else -1
-    # per world
+    t: RolloutTables,
     nq: int,
     nv: int,
     stepped: int,  # 1: after a step (state, warm start, divergence); 0: a refresh at the current state
     new_state: wp.array2d[wp.float64],  # (world_count, nstate) time, qpos, qvel after the step
     sensordata: wp.array2d[wp.float64],  # (world_count, nsensordata) at the pre-step state
-    # outputs
     state: wp.array2d[wp.float64],  # (world_count, nstate) next step's initial state (live worlds)
     warmstart: wp.array2d[wp.float64],  # (world_count, nv) next step's warm start (qacc of this step)
     xpos: wp.array2d[wp.vec3d],  # (world_count, nbody) scratch: body frames after the step
     xquat: wp.array2d[wp.quatd],  # (world_count, nbody)
     status: wp.array[wp.int32],  # (world_count,) 0 ok, 1 diverged (frozen)
     overflow: wp.array[wp.int32],  # (world_count,) set to 1 by contacts beyond the sensor slots or the seam's
-    time: wp.array[wp.float32],
-    arm_q: wp.array2d[wp.float32],
-    arm_qd: wp.array2d[wp.float32],
-    hand_q: wp.array2d[wp.float32],
-    hand_qd: wp.array2d[wp.float32],
-    contact_count: wp.array[wp.int32],
-    contact_pad: wp.array2d[wp.int32],
-    contact_point: wp.array2d[wp.vec3],
-    contact_normal: wp.array2d[wp.vec3],
-    contact_force_n: wp.array2d[wp.float32],
-    contact_force_t: wp.array2d[wp.vec3],
-    pad_pose: wp.array2d[wp.transform],
-    wrist_wrench: wp.array2d[wp.float32],
-    sensor_pose: wp.array[wp.transform],
-    palm_pose: wp.array[wp.transform],
-    object_pose: wp.array[wp.transform],
-    object_twist: wp.array2d[wp.float32],
-    env_force: wp.array[wp.float32],
-    body_pose: wp.array2d[wp.transform],  # (world_count, B)
+    o: RolloutSeam,
 ):
     """The seam of world w from ``rollout``'s outputs (the pipeline of ``native/mjbatch.c``'s step)."""
     w = wp.tid()
@@ -145,20 +155,20 @@ def _export_rollout_seam_kernel(
         return  # a diverged world is frozen; the others go on
     sd = sensordata
     # --- pre-step: wrist wrench (hand on the arm, world components, about the sensor origin)
-    rs = _quat_wxyz(sd, w, ft_quat)
-    f = wp.quat_rotate(rs, _vec3(sd, w, ft_force))
-    m = wp.quat_rotate(rs, _vec3(sd, w, ft_torque))
+    rs = _quat_wxyz(sd, w, t.ft_quat)
+    f = wp.quat_rotate(rs, _vec3(sd, w, t.ft_force))
+    m = wp.quat_rotate(rs, _vec3(sd, w, t.ft_torque))
     for k in range(3):
-        wrist_wrench[w, k] = wp.float32(-f[k])
-        wrist_wrench[w, 3 + k] = wp.float32(-m[k])
+        o.wrist_wrench[w, k] = wp.float32(-f[k])
+        o.wrist_wrench[w, 3 + k] = wp.float32(-m[k])
     # --- pre-step: hand-object contacts into slots (force > 0), table / floor force summed
     slot = int(0)
     over = int(0)
-    for s in range(hand_adr.shape[0]):
-        a = hand_adr[s]
-        if wp.int32(sd[w, a]) > hand_slots:
+    for s in range(t.hand_adr.shape[0]):
+        a = t.hand_adr[s]
+        if wp.int32(sd[w, a]) > t.hand_slots:
             over = 1
-        for i in range(hand_slots):
+        for i in range(t.hand_slots):
             b = a + i * HAND_FIELDS
             fn = sd[w, b + 1]
             if fn > wp.float64(0.0):
@@ -167,29 +177,29 @@ def _export_rollout_seam_kernel(
                     t1 = _vec3(sd, w, b + 11)
                     ft = sd[w, b + 2] * t1 + sd[w, b + 3] * wp.cross(n, t1)
                     pt = _vec3(sd, w, b + 5) - wp.float64(0.5) * sd[w, b + 4] * n
-                    contact_pad[w, slot] = hand_pad[s]
-                    contact_point[w, slot] = _vec32(pt)
-                    contact_normal[w, slot] = _vec32(n)
-                    contact_force_n[w, slot] = wp.float32(fn)
-                    contact_force_t[w, slot] = _vec32(ft)
+                    o.contact_pad[w, slot] = t.hand_pad[s]
+                    o.contact_point[w, slot] = _vec32(pt)
+                    o.contact_normal[w, slot] = _vec32(n)
+                    o.contact_force_n[w, slot] = wp.float32(fn)
+                    o.contact_force_t[w, slot] = _vec32(ft)
                     slot += 1
                 else:
                     over = 1
-    contact_count[w] = slot
+    o.contact_count[w] = slot
     for i in range(slot, MAX_CONTACTS):
-        contact_pad[w, i] = -1
-        contact_point[w, i] = wp.vec3(0.0)
-        contact_normal[w, i] = wp.vec3(0.0)
-        contact_force_n[w, i] = 0.0
-        contact_force_t[w, i] = wp.vec3(0.0)
+        o.contact_pad[w, i] = -1
+        o.contact_point[w, i] = wp.vec3(0.0)
+        o.contact_normal[w, i] = wp.vec3(0.0)
+        o.contact_force_n[w, i] = 0.0
+        o.contact_force_t[w, i] = wp.vec3(0.0)
     env = wp.float64(0.0)
-    for s in range(env_adr.shape[0]):
-        a = env_adr[s]
-        if wp.int32(sd[w, a]) > env_slots:
+    for s in range(t.env_adr.shape[0]):
+        a = t.env_adr[s]
+        if wp.int32(sd[w, a]) > t.env_slots:
             over = 1
-        for i in range(env_slots):
+        for i in range(t.env_slots):
             env += wp.abs(sd[w, a + i * ENV_FIELDS + 1])
-    env_force[w] = wp.float32(env)
+    o.env_force[w] = wp.float32(env)
     if over != 0:
         overflow[w] = 1
     # --- post-step state: finite and bounded, else the world is frozen (object pose NaN)
@@ -206,24 +216,24 @@ def _export_rollout_seam_kernel(
         if ok == 0:
             status[w] = 1
             nan = wp.float32(wp.nan)
-            object_pose[w] = wp.transform(wp.vec3(nan), wp.quat(nan, nan, nan, nan))
+            o.object_pose[w] = wp.transform(wp.vec3(nan), wp.quat(nan, nan, nan, nan))
             return
         # warm start: this step's qacc from the pre-step frame accelerations
-        for b in range(1, body_parent.shape[0]):
-            j = body_jnt[b]
+        for b in range(1, t.body_parent.shape[0]):
+            j = t.body_jnt[b]
             if j < 0:
                 continue
-            d = jnt_dof[j]
-            qb = _quat_wxyz(sd, w, quat_adr[b])
-            ab = _vec3(sd, w, angacc_adr[b])
-            if jnt_type[j] == JNT_HINGE:
-                pb = body_parent[b]
+            d = t.jnt_dof[j]
+            qb = _quat_wxyz(sd, w, t.quat_adr[b])
+            ab = _vec3(sd, w, t.angacc_adr[b])
+            if t.jnt_type[j] == JNT_HINGE:
+                pb = t.body_parent[b]
                 ap = wp.vec3d(wp.float64(0.0))
-                if angacc_adr[pb] >= 0:
-                    ap = _vec3(sd, w, angacc_adr[pb])
-                warmstart[w, d] = wp.dot(wp.quat_rotate(qb, jnt_axis[j]), ab - ap)
+                if t.angacc_adr[pb] >= 0:
+                    ap = _vec3(sd, w, t.angacc_adr[pb])
+                warmstart[w, d] = wp.dot(wp.quat_rotate(qb, t.jnt_axis[j]), ab - ap)
             else:
-                la = _vec3(sd, w, linacc_adr[b]) + gravity
+                la = _vec3(sd, w, t.linacc_adr[b]) + t.gravity
                 aa = wp.quat_rotate_inv(qb, ab)
                 for k in range(3):
                     warmstart[w, d + k] = la[k]
@@ -233,49 +243,49 @@ def _export_rollout_seam_kernel(
     # --- post-step kinematics (mj_kinematics of the hinge / free / mocap bodies), float64
     xpos[w, 0] = wp.vec3d(wp.float64(0.0))
     xquat[w, 0] = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
-    for b in range(1, body_parent.shape[0]):
-        par = body_parent[b]
-        mc = body_mocap[b]
+    for b in range(1, t.body_parent.shape[0]):
+        par = t.body_parent[b]
+        mc = t.body_mocap[b]
         pos = wp.vec3d(wp.float64(0.0))
         q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
         if mc >= 0:
-            pos = mocap_pos[mc]
-            q = wp.normalize(mocap_quat[mc])
+            pos = t.mocap_pos[mc]
+            q = wp.normalize(t.mocap_quat[mc])
         else:
-            pos = xpos[w, par] + wp.quat_rotate(xquat[w, par], body_pos[b])
-            q = xquat[w, par] * body_quat[b]
-        j = body_jnt[b]
+            pos = xpos[w, par] + wp.quat_rotate(xquat[w, par], t.body_pos[b])
+            q = xquat[w, par] * t.body_quat[b]
+        j = t.body_jnt[b]
         if j >= 0:
-            a = jnt_qpos[j]
-            if jnt_type[j] == JNT_FREE:
+            a = t.jnt_qpos[j]
+            if t.jnt_type[j] == JNT_FREE:
                 pos = wp.vec3d(x[w, 1 + a], x[w, 2 + a], x[w, 3 + a])
                 q = wp.normalize(wp.quatd(x[w, 5 + a], x[w, 6 + a], x[w, 7 + a], x[w, 4 + a]))
             else:
-                anchor = pos + wp.quat_rotate(q, jnt_pos[j])
-                q = q * wp.quat_from_axis_angle(jnt_axis[j], x[w, 1 + a] - qpos0[a])
-                pos = anchor - wp.quat_rotate(q, jnt_pos[j])
+                anchor = pos + wp.quat_rotate(q, t.jnt_pos[j])
+                q = q * wp.quat_from_axis_angle(t.jnt_axis[j], x[w, 1 + a] - t.qpos0[a])
+                pos = anchor - wp.quat_rotate(q, t.jnt_pos[j])
         xpos[w, b] = pos
         xquat[w, b] = wp.normalize(q)
     # --- post-step seam: joints, frames, object twist, recorded bodies
-    time[w] = wp.float32(x[w, 0])
+    o.time[w] = wp.float32(x[w, 0])
     for k in range(7):
-        arm_q[w, k] = wp.float32(x[w, 1 + arm_qpos[k]])
-        arm_qd[w, k] = wp.float32(x[w, 1 + nq + arm_dof[k]])
+        o.arm_q[w, k] = wp.float32(x[w, 1 + t.arm_qpos[k]])
+        o.arm_qd[w, k] = wp.float32(x[w, 1 + nq + t.arm_dof[k]])
     for k in range(8):
-        hand_q[w, k] = wp.float32(x[w, 1 + hand_qpos[k]])
-        hand_qd[w, k] = wp.float32(x[w, 1 + nq + hand_dof[k]])
+        o.hand_q[w, k] = wp.float32(x[w, 1 + t.hand_qpos[k]])
+        o.hand_qd[w, k] = wp.float32(x[w, 1 + nq + t.hand_dof[k]])
     for k in range(4):
-        pad_pose[w, k] = _pose32(xpos[w, pad_body[k]], xquat[w, pad_body[k]])
-    palm_pose[w] = _pose32(xpos[w, palm_body], xquat[w, palm_body])
-    sensor_pose[w] = palm_pose[w]
-    object_pose[w] = _pose32(xpos[w, obj_body], xquat[w, obj_body])
-    ang = wp.quat_rotate(xquat[w, obj_body], wp.vec3d(x[w, 1 + nq + obj_dof + 3], x[w, 1 + nq + obj_dof + 4], x[w, 1 + nq + obj_dof + 5]))
+        o.pad_pose[w, k] = _pose32(xpos[w, t.pad_body[k]], xquat[w, t.pad_body[k]])
+    o.palm_pose[w] = _pose32(xpos[w, t.palm_body], xquat[w, t.palm_body])
+    o.sensor_pose[w] = o.palm_pose[w]
+    o.object_pose[w] = _pose32(xpos[w, t.obj_body], xquat[w, t.obj_body])
+    ang = wp.quat_rotate(xquat[w, t.obj_body], wp.vec3d(x[w, 1 + nq + t.obj_dof + 3], x[w, 1 + nq + t.obj_dof + 4], x[w, 1 + nq + t.obj_dof + 5]))
     for k in range(3):
-        object_twist[w, k] = wp.float32(x[w, 1 + nq + obj_dof + k])
-        object_twist[w, 3 + k] = wp.float32(ang[k])
-    for k in range(rec_body.shape[0]):
-        rb = rec_body[k]
+        o.object_twist[w, k] = wp.float32(x[w, 1 + nq + t.obj_dof + k])
+        o.object_twist[w, 3 + k] = wp.float32(ang[k])
+    for k in range(t.rec_body.shape[0]):
+        rb = t.rec_body[k]
         if rb < 0:
-            body_pose[w, k] = wp.transform_identity()
+            o.body_pose[w, k] = wp.transform_identity()
         else:
-            body_pose[w, k] = _pose32(xpos[w, rb], xquat[w, rb])
+            o.body_pose[w, k] = _pose32(xpos[w, rb], xquat[w, rb])

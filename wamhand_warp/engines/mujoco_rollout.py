@@ -91,9 +91,12 @@ class MujocoRolloutEngine(MujocoBatchEngine):
         self._pool = rollout.Rollout(nthread=0 if threads <= 1 else threads)
         self._thread_datas = [mujoco.MjData(m) for _ in range(max(1, threads))]
         self._chunk = max(1, w // (max(1, threads) * 4))
+        self._status_np = self.status.numpy()  # a view (CPU)
+        self._export_cmd = [None, None]
+        self._record_exports()
 
-    def _model_tables(self, m, i32) -> list:
-        """The kernel's model, seam and sensor tables (argument order of the export kernel)."""
+    def _model_tables(self, m, i32):
+        """The export kernel's model, seam and sensor tables (a ``RolloutTables``)."""
         import mujoco
 
         from wamhand_warp.engines.rollout_model import HAND_SLOTS, ENV_SLOTS, ft_site
@@ -128,7 +131,7 @@ class MujocoRolloutEngine(MujocoBatchEngine):
         quat = lambda a: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 4)[:, [1, 2, 3, 0]])  # noqa: E731
         v3 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3), dtype=wp.vec3d, device=dev)  # noqa: E731
         mocap_body = np.nonzero(m.body_mocapid >= 0)[0][np.argsort(m.body_mocapid[m.body_mocapid >= 0])]
-        return [
+        values = [
             i32(m.body_parentid), i32(m.body_mocapid), v3(m.body_pos), wp.array(quat(m.body_quat), dtype=wp.quatd, device=dev),
             v3(m.body_pos[mocap_body]), wp.array(quat(m.body_quat[mocap_body]), dtype=wp.quatd, device=dev),
             i32(body_jnt), i32(m.jnt_type), i32(m.jnt_qposadr), i32(m.jnt_dofadr), v3(m.jnt_pos), v3(m.jnt_axis),
@@ -140,20 +143,32 @@ class MujocoRolloutEngine(MujocoBatchEngine):
             ft[int(sens.mjSENS_FORCE)], ft[int(sens.mjSENS_TORQUE)], ft[int(sens.mjSENS_FRAMEQUAT)],
             i32(quat_adr), i32(angacc_adr), i32(linacc_adr),
         ]  # fmt: skip
+        tables = self._ks.RolloutTables()
+        for field, value in zip(self._ks.RolloutTables.vars, values, strict=True):
+            setattr(tables, field, value)
+        return tables
 
     def _bind_backend(self) -> None:
-        pass  # the kernels read self.inputs at every step
+        inp = self.inputs
+        self._control_cmd = wp.launch(self._ks._write_rollout_control_kernel, dim=self.world_count, device=self.device,
+                                      inputs=[self._dof, self._xfrc_col, inp.servo_torque, inp.handle_wrench, self._wp_control],
+                                      record_cmd=True)  # fmt: skip
+
+    def _record_exports(self) -> None:
+        """The export kernel's two launches (after a step; a refresh), recorded once: every array is bound."""
+        seam = self._ks.RolloutSeam()
+        for field in self._ks.RolloutSeam.vars:
+            setattr(seam, field, self.body_pose if field == "body_pose" else getattr(self.signals, field))
+        for stepped in (0, 1):
+            cmd = wp.launch(self._ks._export_rollout_seam_kernel, dim=self.world_count, device=self.device, inputs=[
+                self._tables, self._nq, self._nv, stepped, self._wp_new_state if stepped else self._wp_state,
+                self._wp_sensordata, self._wp_state, self._wp_warm, self._xpos, self._xquat, self.status,
+                self.contact_overflow, seam,
+            ], record_cmd=True)  # fmt: skip
+            self._export_cmd[stepped] = cmd
 
     def _export(self, stepped: int) -> None:
-        s = self.signals
-        wp.launch(self._ks._export_rollout_seam_kernel, dim=self.world_count, device=self.device, inputs=[
-            *self._tables, self._nq, self._nv, stepped,
-            self._wp_new_state if stepped else self._wp_state, self._wp_sensordata,
-            self._wp_state, self._wp_warm, self._xpos, self._xquat, self.status, self.contact_overflow,
-            s.time, s.arm_q, s.arm_qd, s.hand_q, s.hand_qd, s.contact_count, s.contact_pad, s.contact_point,
-            s.contact_normal, s.contact_force_n, s.contact_force_t, s.pad_pose, s.wrist_wrench, s.sensor_pose,
-            s.palm_pose, s.object_pose, s.object_twist, s.env_force, self.body_pose,
-        ])  # fmt: skip
+        self._export_cmd[stepped].launch()
 
     def reset(self, arm_q: np.ndarray | None = None, object_pose: np.ndarray | None = None) -> None:
         self._warm[...] = 0.0  # mj_resetData's warm start: the first step starts cold, as mujoco_c's
@@ -169,19 +184,24 @@ class MujocoRolloutEngine(MujocoBatchEngine):
             self._sensordata[k, 0] = d.sensordata
         self._export(0)
 
+    def sync_from_datas(self) -> None:
+        """Take the state and warm start a caller wrote into :attr:`datas` (one per world) as the next
+        step's start (``mujoco_c`` steps its datas in place; this engine steps its own state rows)."""
+        for k, d in enumerate(self.datas):
+            self._warm[k] = d.qacc_warmstart
+        self._refresh()
+
     def _export_bodies(self) -> None:
         pass  # every export writes body_pose
 
     def _step_backend(self, flags: int) -> int:
         del flags  # the handle wrench is always applied
-        inp = self.inputs
-        wp.launch(self._ks._write_rollout_control_kernel, dim=self.world_count, device=self.device,
-                  inputs=[self._dof, self._xfrc_col, inp.servo_torque, inp.handle_wrench, self._wp_control])  # fmt: skip
+        self._control_cmd.launch()
         self._pool.rollout(self.models, self._thread_datas, self._state, self._control, control_spec=self._control_spec,
                            skip_checks=True, nstep=1, initial_warmstart=self._warm, state=self._new_state,
                            sensordata=self._sensordata, chunk_size=self._chunk)  # fmt: skip
         self._export(1)
-        return int(np.count_nonzero(self.status.numpy()))
+        return int(np.count_nonzero(self._status_np))
 
     def _stop_backend(self) -> None:
         pool = getattr(self, "_pool", None)

@@ -63,7 +63,11 @@ def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
 
     eng = engine_cls(SceneCfg(), SimCfg(world_count=n, threads=nthread))
     for k in range(n):
-        mujoco.mj_copyData(eng.datas[k], m, d0)
+        d = eng.datas[k]
+        d.time = d0.time
+        d.qpos[:], d.qvel[:], d.qacc_warmstart[:] = d0.qpos, d0.qvel, d0.qacc_warmstart
+    if hasattr(eng, "sync_from_datas"):  # mujoco_rollout steps its own state rows
+        eng.sync_from_datas()
     eng.inputs.servo_torque.assign(np.tile(tau, (n, 1)).astype(np.float32))
 
     def sim(k, eng=eng):
