@@ -9,7 +9,7 @@ in-place (editable) build finds it too.
 
 The extension is optional: without a C compiler (or on a platform the C code does not support, such as
 MSVC without pthreads) the install goes on without it and the package runs the C-free fallback engine
-``mujoco_py``, saying so in one warning line when a run starts.
+``mujoco_rollout`` (``mujoco.rollout``), saying so in one warning line when a run starts.
 """
 
 import sys

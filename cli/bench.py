@@ -20,7 +20,7 @@ def bench(
     steps: int = typer.Option(500, "--steps", help=_h("Timed physics steps per repeat.")),
     repeats: int = typer.Option(3, "--repeats", help=_h("Repeats (the median is reported).")),
     threads: int = typer.Option(0, "--threads", help=_h("Physics threads of the mujoco_c engine (0: all cores).")),
-    mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop), both, fallback (the C-free mujoco_py engine, sim and closed loop, beside the mujoco_c sim) or all. Default: both.")),
+    mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop), both, fallback (the C-free mujoco_rollout engine, sim and closed loop, beside the mujoco_c sim) or all. Default: both.")),
     out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Folder for bench.md (table), bench.png (plot), bench.json. Default: none (the table is printed only).")),
 ) -> None:
     """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed

@@ -1,11 +1,11 @@
-"""The native library as a checked build product, and its C-free fallback engine ``mujoco_py``.
+"""The native library as a checked build product, and the choice of its C-free fallback ``mujoco_rollout``.
 
 * the io struct: ``sizeof`` and every field offset of the C struct equal the ctypes mirror, and a
   mirror that differs is refused naming the field;
 * failures are error codes, not hangs: a pool thread that cannot start shrinks the pool (same
   results), a pool that does not finish a step makes that step raise within the timeout, bad
   arguments give NULL + errno;
-* the fallback fills the same seam as ``mujoco_c`` (same pipeline of MuJoCo calls): the band below;
+* (the fallback's band against ``mujoco_c``: ``tests/engines/test_rollout.py``);
 * a missing native library makes "auto" select the fallback with one warning line, and an explicit
   "mujoco_c" fail with one line naming the fallback.
 """
@@ -100,36 +100,9 @@ def test_thread_start_failure_shrinks_the_pool_and_a_stalled_pool_times_out(monk
     eng.engine.close()  # the stalled thread resumed: joined, not leaked
 
 
-@native
-def test_fallback_matches_mujoco_c_on_a_short_run():
-    """300 steps (0.3 s) of two held worlds, the last 100 with a different push on each object, on
-    mujoco_c and on the fallback: the same signals within
-    1e-6 rad / 1e-6 m (joints, object pose), 1e-4 N (wrist wrench, contact normal forces) and 1e-6 m
-    (contact points). (They are bit-identical on Linux x86_64: the same MuJoCo calls in the same
-    order; the band leaves room for another NumPy's summation order in the contact decoding.)"""
-
-    engines = [_engine(world_count=2, solver=name) for name in ("mujoco_c", "mujoco_py")]
-    push = np.array([[1.5, 0.0, 0.0, 0.0, 0.0, 0.05], [0.0, -1.0, 0.0, 0.0, 0.0, 0.0]], dtype=np.float32)
-    out = []
-    for eng in engines:
-        _run(eng, 200)
-        eng.inputs.handle_wrench.assign(push)  # per-world pushes, read at every step
-        out.append(_run(eng, 100))
-    a, b = out
-    arm_q, hand_q, pose, wrench, fn, pts = zip(a, b)
-    assert a[4].sum() > 1.0  # the grasp's contacts carry force: the comparison covers them
-    assert not np.allclose(a[3][0], a[3][1], atol=1e-2)  # the two pushes show in the wrist wrench
-    np.testing.assert_allclose(arm_q[0], arm_q[1], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(hand_q[0], hand_q[1], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(pose[0], pose[1], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(wrench[0], wrench[1], rtol=0, atol=1e-4)
-    np.testing.assert_allclose(fn[0], fn[1], rtol=0, atol=1e-4)
-    np.testing.assert_allclose(pts[0], pts[1], rtol=0, atol=1e-6)
-
-
 def test_missing_native_library_selects_the_fallback_with_one_warning(monkeypatch, capfd):
     """With the library unavailable (WAMHAND_NATIVE=off, as without extension and compiler), "auto"
-    resolves to mujoco_py and make_engine warns once, in one line, naming the reason; an explicit
+    resolves to mujoco_rollout and make_engine warns once, in one line, naming the reason; an explicit
     "mujoco_c" is refused in one line naming the fallback."""
     from wamhand_warp.engines import factory
 
@@ -137,14 +110,14 @@ def test_missing_native_library_selects_the_fallback_with_one_warning(monkeypatc
     monkeypatch.setattr(mjbatch, "_LIB", None)
     monkeypatch.setattr(mjbatch, "_LIB_ERROR", None)
     monkeypatch.setattr(factory, "_FALLBACK_WARNED", False)
-    assert SimCfg().resolved_solver() == "mujoco_py"
+    assert SimCfg().resolved_solver() == "mujoco_rollout"
     capfd.readouterr()
     eng = factory.make_engine(SceneCfg(), SimCfg())
     eng2 = factory.make_engine(SceneCfg(), SimCfg(world_count=2))
     err = capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if "mujoco_c unavailable" in ln]
     assert lines == ["warning: native engine mujoco_c unavailable (disabled by WAMHAND_NATIVE=off); "
-                     "running the C-free fallback mujoco_py (one core, slower)"]  # fmt: skip
-    assert type(eng).__name__ == type(eng2).__name__ == "MujocoPythonEngine" and eng.solver_name == "mujoco_py"
-    with pytest.raises(ValueError, match=r"solver: 'mujoco_c' needs its native library \(disabled by WAMHAND_NATIVE=off\); use 'auto' or 'mujoco_py'"):
+                     "running the C-free fallback mujoco_rollout (mujoco.rollout, slower)"]  # fmt: skip
+    assert type(eng).__name__ == type(eng2).__name__ == "MujocoRolloutEngine" and eng.solver_name == "mujoco_rollout"
+    with pytest.raises(ValueError, match=r"solver: 'mujoco_c' needs its native library \(disabled by WAMHAND_NATIVE=off\); use 'auto' or 'mujoco_rollout'"):
         factory.make_engine(SceneCfg(), SimCfg(solver="mujoco_c"))

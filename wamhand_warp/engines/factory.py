@@ -9,8 +9,7 @@ def make_engine(scene: SceneCfg, sim: SimCfg) -> Engine:
     """The engine ``sim`` asks for: :class:`~wamhand_warp.engines.mujoco_c.MujocoBatchEngine` ("mujoco_c",
     the CPU default for any world count), its C-free fallback
     :class:`~wamhand_warp.engines.mujoco_rollout.MujocoRolloutEngine` ("mujoco_rollout"; what "auto" selects,
-    with one warning line, when the native library is missing), the per-world Python loop
-    :class:`~wamhand_warp.engines.mujoco_py.MujocoPythonEngine` ("mujoco_py") or :class:`~wamhand_warp.engines.newton.NewtonEngine` ("mujoco_warp";
+    with one warning line, when the native library is missing) or :class:`~wamhand_warp.engines.newton.NewtonEngine` ("mujoco_warp";
     "mujoco_cpu": Newton's own single-world MuJoCo C path, kept as a cross-check).
 
     Raises:
@@ -34,10 +33,6 @@ def make_engine(scene: SceneCfg, sim: SimCfg) -> Engine:
         if sim.solver == "auto":
             _warn_fallback_once()
         return MujocoRolloutEngine(scene, sim)
-    if name == "mujoco_py":
-        from wamhand_warp.engines.mujoco_py import MujocoPythonEngine
-
-        return MujocoPythonEngine(scene, sim)
     from wamhand_warp.engines.newton import NewtonEngine
 
     return NewtonEngine(scene, sim)

@@ -22,7 +22,7 @@ reads their torque array ``(world_count, 15)`` (arm 7, hand 8) and the handle wr
 The library is loaded and checked by :mod:`wamhand_warp.engines.mjbatch` (the extension built at
 install time, else a first-use compile in a source tree). Without it,
 :func:`wamhand_warp.engines.factory.make_engine` selects the C-free fallback
-:mod:`wamhand_warp.engines.mujoco_py` with one warning line.
+:mod:`wamhand_warp.engines.mujoco_rollout` with one warning line.
 """
 
 from __future__ import annotations
@@ -241,6 +241,10 @@ class MujocoBatchEngine:
         self.inputs.handle_wrench.zero_()
         self.steps = 0
         self._refresh()
+
+    def step_qacc(self) -> np.ndarray:
+        """(world_count, nv) MuJoCo's joint accelerations of the last step (float64 copy)."""
+        return np.array([d.qacc for d in self.datas])
 
     def export_body_poses(self) -> None:
         """Write the current body poses of every world into :attr:`body_pose` (world_count, B) transforms."""

@@ -184,6 +184,10 @@ class MujocoRolloutEngine(MujocoBatchEngine):
             self._sensordata[k, 0] = d.sensordata
         self._export(0)
 
+    def step_qacc(self) -> np.ndarray:
+        """(world_count, nv) joint accelerations of the last step: the rebuilt ``qacc`` (the warm start)."""
+        return self._warm.copy()
+
     def sync_from_datas(self) -> None:
         """Take the state and warm start a caller wrote into :attr:`datas` (one per world) as the next
         step's start (``mujoco_c`` steps its datas in place; this engine steps its own state rows)."""

@@ -21,8 +21,8 @@ from wamhand_warp.model import grasp_geometry
 from wamhand_warp.config import Bounds, Pattern, check_fields
 from wamhand_warp.model import contact_model, robot
 
-SOLVERS = ("auto", "mujoco_c", "mujoco_py", "mujoco_warp", "mujoco_cpu")
-Solver = Literal["auto", "mujoco_c", "mujoco_rollout", "mujoco_py", "mujoco_warp", "mujoco_cpu"]
+SOLVERS = ("auto", "mujoco_c", "mujoco_rollout", "mujoco_warp", "mujoco_cpu")
+Solver = Literal["auto", "mujoco_c", "mujoco_rollout", "mujoco_warp", "mujoco_cpu"]
 
 
 #: The palm faces down at the set-up: the wrist centre (J5-J7 axes) is this far above the hand base
@@ -120,10 +120,10 @@ class SimCfg:
     device: Annotated[str, Pattern(r"cpu|cuda(:[0-9]+)?", "cpu | cuda | cuda:N")] = "cpu"
     """Warp device: "cpu" or "cuda[:N]"."""
     solver: Solver = "auto"
-    """Engine: "auto" ("mujoco_c" on the CPU, or "mujoco_py" where its native library is missing;
+    """Engine: "auto" ("mujoco_c" on the CPU, or "mujoco_rollout" where its native library is missing;
     "mujoco_warp" on CUDA); "mujoco_c": Newton's compiled MuJoCo model, one copy per world, stepped by
-    MuJoCo C over all cores (any world count); "mujoco_py": the same worlds through the mujoco Python
-    bindings on one core (the C-free fallback, no compiler needed); "mujoco_warp":
+    MuJoCo C over all cores (any world count); "mujoco_rollout": the same worlds stepped by
+    ``mujoco.rollout`` over all cores (the C-free fallback, no compiler needed); "mujoco_warp":
     Newton's SolverMuJoCo on mujoco_warp (the CUDA path, and a cross-check on the CPU); "mujoco_cpu":
     Newton's own single-world MuJoCo C path through ``SolverMuJoCo.step`` (a cross-check)."""
     dt: Annotated[float, Bounds(gt=0.0, le=0.005, unit="s")] = 0.001
@@ -158,7 +158,7 @@ class SimCfg:
             raise ValueError(
                 f"solver: 'mujoco_cpu' runs one world on the CPU, got world_count={self.world_count}, device={self.device!r}"
             )
-        if self.solver in ("mujoco_c", "mujoco_rollout", "mujoco_py") and self.device != "cpu":
+        if self.solver in ("mujoco_c", "mujoco_rollout") and self.device != "cpu":
             raise ValueError(f"solver: {self.solver!r} runs on the CPU, got device={self.device!r} (use mujoco_warp)")
 
     def resolved_solver(self) -> str:

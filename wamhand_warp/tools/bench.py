@@ -11,9 +11,10 @@ numbers of one run only):
 * **closed**: the closed loop of the case study (grasp phase: fingertips on the object, the squeezed
   start ``scenario.closing=False``; records at 100 Hz): input stages,
   joint servos, engine, sensors, controller, recorder, with the time share of each stage;
-* **fallback** (mode ``fallback``): the C-free fallback engine ``mujoco_py`` (no native library: the
-  mujoco Python bindings, one core), sim only (``fallback_sim``) and closed loop (``fallback_closed``),
-  beside the ``mujoco_c`` sim of the same run when the native library loads.
+* **fallback** (mode ``fallback``): the C-free fallback engine ``mujoco_rollout`` (no native library:
+  ``mujoco.rollout`` over the same threads, the seam from MuJoCo sensors and Warp kernels), sim only
+  (``fallback_sim``) and closed loop (``fallback_closed``), beside the ``mujoco_c`` sim and the bare
+  ``rollout`` row of the same run.
 
 Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
 """
@@ -57,7 +58,6 @@ def _grasp_state(warm_steps: int = 300):
 
 def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
     """Median env-steps/s of an engine's step alone: N worlds from the grasp state, the same torques."""
-    import mujoco
 
     from wamhand_warp.model.scene import SceneCfg, SimCfg
 
@@ -156,17 +156,17 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
         if "closed" in modes:
             row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
         if "fallback" in modes:
-            from wamhand_warp.engines.mujoco_py import MujocoPythonEngine
+            from wamhand_warp.engines.mujoco_rollout import MujocoRolloutEngine
 
-            row["fallback_sim"] = _sim_rate(MujocoPythonEngine, n, nthread, m, d0, tau, steps, repeats)
-            fb = _closed_rates(n, nthread, steps, repeats, "mujoco_py")
+            row["fallback_sim"] = _sim_rate(MujocoRolloutEngine, n, nthread, m, d0, tau, steps, repeats)
+            fb = _closed_rates(n, nthread, steps, repeats, "mujoco_rollout")
             row["fallback_closed"] = fb["closed"]
             row["fallback_closed_range"] = fb["closed_range"]
         row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
         rows.append(row)
         share = row.get("stage_share", {})
         if "fallback" in modes:
-            echo(f"N={n:4d}  fallback mujoco_py: sim {row['fallback_sim']:9,.0f}  closed {row['fallback_closed']:9,.0f} "
+            echo(f"N={n:4d}  fallback mujoco_rollout: sim {row['fallback_sim']:9,.0f}  closed {row['fallback_closed']:9,.0f} "
                  f"env-steps/s  sim/baseline {row['fallback_sim'] / base:.2f}  sim/mujoco_c sim "
                  f"{row['fallback_sim'] / row.get('sim', float('nan')):.2f}")  # fmt: skip
         echo(
@@ -205,7 +205,7 @@ def write_report(result: dict, out_dir) -> list:
             f"| {r['closed_over_rollout']:.2f} | {r.get('closed', float('nan')) / base:.2f} | {share} |"
         )
     if any("fallback_sim" in r for r in rows):
-        lines += ["", "C-free fallback engine `mujoco_py` (mujoco Python bindings, one core):", "",
+        lines += ["", "C-free fallback engine `mujoco_rollout` (mujoco.rollout + seam sensors, the same threads):", "",
                   "| N | fallback sim only | fallback closed loop | sim / baseline | sim / mujoco_c sim |",
                   "|---|---|---|---|---|"]  # fmt: skip
         for r in rows:
@@ -216,7 +216,7 @@ def write_report(result: dict, out_dir) -> list:
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["world_count"] for r in rows]
     for key, label in (("rollout", "mujoco.rollout, sim only"), ("sim", "mujoco_c engine, sim only"), ("closed", "closed loop"),
-                       ("fallback_sim", "mujoco_py fallback, sim only"), ("fallback_closed", "mujoco_py fallback, closed loop")):  # fmt: skip
+                       ("fallback_sim", "mujoco_rollout fallback, sim only"), ("fallback_closed", "mujoco_rollout fallback, closed loop")):  # fmt: skip
         if not any(key in r for r in rows):
             continue
         ax.plot(n, [r.get(key, np.nan) for r in rows], "o-", label=label)

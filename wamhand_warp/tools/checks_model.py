@@ -161,9 +161,9 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     from wamhand_warp.engines.factory import make_engine
     from wamhand_warp.model.scene import SceneCfg, SimCfg
 
-    # the CPU engine "auto" selects: mujoco_c, or its C-free fallback mujoco_py (both keep eng.datas)
+    # the CPU engine "auto" selects: mujoco_c, or its C-free fallback mujoco_rollout (both give step_qacc)
     eng = make_engine(SceneCfg(grasp=False), SimCfg(world_count=1, device="cpu"))
-    s, dt, data = eng.signals, eng.dt, eng.datas[0]
+    s, dt = eng.signals, eng.dt
     q0, h0 = eng.init.arm_q.copy(), eng.init.hand_q.copy()
     base = np.asarray(eng.scene_cfg.base_position, dtype=np.float64)
     from wamhand_warp.devices.sensors import Sensors, SensorCfg
@@ -196,7 +196,7 @@ def check_hcomp(steps=1500, start=600, every=10) -> list[CheckResult]:
     # every step on the production loop: row k is the state after step k, so the state before step k
     # is row k - 1; qacc is MuJoCo's of step k
     rec = BlockRecorder({"arm_q": s.arm_q, "arm_qd": s.arm_qd, "hand_q": s.hand_q, "hand_qd": s.hand_qd,
-                         "wrench": s.wrist_wrench, "qacc": lambda: np.asarray(data.qacc, dtype=np.float64)[None, :15].copy()},
+                         "wrench": s.wrist_wrench, "qacc": lambda: eng.step_qacc()[:1, :15].copy()},
                         1)  # fmt: skip
     Rollout(eng, Sensors(SensorCfg(), 1, device=eng.device), servos, inputs=[JointReferences()], recorders=[rec]).run(steps)
     r = rec.result()
