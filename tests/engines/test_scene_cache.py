@@ -66,12 +66,13 @@ def test_cached_scene_equals_the_built_one_bit_for_bit(cache, monkeypatch):
     assert not miss.from_cache and len([p for p in cache.iterdir() if p.name.startswith("scene-")]) == 1
     hit = scene_cache.compiled_scene(scene, sim)
     assert hit.from_cache
-    a, b = _mj_fields(ref.mj_model), _mj_fields(hit.mj_model)
-    assert a.keys() == b.keys() and len(a) > 100
-    for name in a:
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    for model in ("mj_model", "seam_model"):  # Newton's model and the one with the seam's sensors
+        a, b = _mj_fields(getattr(ref, model)), _mj_fields(getattr(hit, model))
+        assert a.keys() == b.keys() and len(a) > 100
+        for name in a:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=f"{model}.{name}")
     for f in dataclasses.fields(ref):  # the seam's MuJoCo indices
-        if f.name not in ("mj_model", "init", "from_cache"):
+        if f.name not in ("mj_model", "seam_model", "init", "from_cache"):
             np.testing.assert_array_equal(np.asarray(getattr(ref, f.name)), np.asarray(getattr(hit, f.name)), err_msg=f.name)
     assert hit.body_names == ref.body_names
     for f in dataclasses.fields(ref.init):

@@ -14,7 +14,8 @@ numbers of one run only):
 * **fallback** (mode ``fallback``): the C-free fallback engine ``mujoco_rollout`` (no native library:
   ``mujoco.rollout`` over the same threads, the seam from MuJoCo sensors and Warp kernels), sim only
   (``fallback_sim``) and closed loop (``fallback_closed``), beside the ``mujoco_c`` sim and the bare
-  ``rollout`` row of the same run.
+  ``rollout`` row of the same run; the two engines' sim repeats alternate (A B A B ...) and their ratio
+  is the median of the pairs (``fallback_sim_ratio``), so a shared machine's load falls on both alike.
 
 Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
 """
@@ -56,9 +57,8 @@ def _grasp_state(warm_steps: int = 300):
     return eng, eng.models[0], eng.datas[0], case.servos.tau.numpy()[0].copy()
 
 
-def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
-    """Median env-steps/s of an engine's step alone: N worlds from the grasp state, the same torques."""
-
+def _sim_engine(engine_cls, n, nthread, d0, tau):
+    """An engine of N worlds at the grasp state, the grasp's servo torques bound."""
     from wamhand_warp.model.scene import SceneCfg, SimCfg
 
     eng = engine_cls(SceneCfg(), SimCfg(world_count=n, threads=nthread))
@@ -69,15 +69,33 @@ def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
     if hasattr(eng, "sync_from_datas"):  # mujoco_rollout steps its own state rows
         eng.sync_from_datas()
     eng.inputs.servo_torque.assign(np.tile(tau, (n, 1)).astype(np.float32))
+    return eng
 
-    def sim(k, eng=eng):
-        for _ in range(k):
+
+def _sim_rates(engine_classes, n, nthread, d0, tau, steps, repeats) -> list[list[float]]:
+    """Env-steps/s of each engine's step alone (N worlds from the grasp state, the same torques): one
+    list of ``repeats`` rates per engine, the engines' repeats interleaved (A B A B ...) so that the
+    load of a shared machine falls on all of them alike."""
+    engines = [_sim_engine(cls, n, nthread, d0, tau) for cls in engine_classes]
+    for eng in engines:
+        for _ in range(10):
             eng.step()
+    rates = [[] for _ in engines]
+    for _ in range(repeats):
+        for eng, out in zip(engines, rates):
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                eng.step()
+            out.append(n * steps / (time.perf_counter() - t0))
+    for eng in engines:
+        eng.close()
+    return rates
 
-    sim(10)
-    rate, _ = _median_rate(sim, n, steps, repeats)
-    eng.close()
-    return rate
+
+def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
+    """Median env-steps/s of an engine's step alone: N worlds from the grasp state, the same torques."""
+    del m
+    return statistics.median(_sim_rates([engine_cls], n, nthread, d0, tau, steps, repeats)[0])
 
 
 def _closed_rates(n, nthread, steps, repeats, solver) -> dict:
@@ -151,24 +169,30 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
             roll(10)
             row["rollout"], _ = _median_rate(roll, n, steps, repeats)
         native = native_available()
-        if "sim" in modes and native:
-            row["sim"] = _sim_rate(MujocoBatchEngine, n, nthread, m, d0, tau, steps, repeats)
-        if "closed" in modes:
-            row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
         if "fallback" in modes:
+            # the fallback's sim beside mujoco_c's, repeats interleaved; ratios: medians of the pairs
             from wamhand_warp.engines.mujoco_rollout import MujocoRolloutEngine
 
-            row["fallback_sim"] = _sim_rate(MujocoRolloutEngine, n, nthread, m, d0, tau, steps, repeats)
+            classes = [MujocoBatchEngine, MujocoRolloutEngine] if native and "sim" in modes else [MujocoRolloutEngine]
+            rates = _sim_rates(classes, n, nthread, d0, tau, steps, repeats)
+            row["fallback_sim"] = statistics.median(rates[-1])
+            if len(rates) == 2:
+                row["sim"] = statistics.median(rates[0])
+                row["fallback_sim_ratio"] = statistics.median(f / c for f, c in zip(rates[1], rates[0]))
             fb = _closed_rates(n, nthread, steps, repeats, "mujoco_rollout")
             row["fallback_closed"] = fb["closed"]
             row["fallback_closed_range"] = fb["closed_range"]
+        elif "sim" in modes and native:
+            row["sim"] = _sim_rate(MujocoBatchEngine, n, nthread, m, d0, tau, steps, repeats)
+        if "closed" in modes:
+            row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
         row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
         rows.append(row)
         share = row.get("stage_share", {})
         if "fallback" in modes:
             echo(f"N={n:4d}  fallback mujoco_rollout: sim {row['fallback_sim']:9,.0f}  closed {row['fallback_closed']:9,.0f} "
                  f"env-steps/s  sim/baseline {row['fallback_sim'] / base:.2f}  sim/mujoco_c sim "
-                 f"{row['fallback_sim'] / row.get('sim', float('nan')):.2f}")  # fmt: skip
+                 f"{row.get('fallback_sim_ratio', float('nan')):.2f} (median of the interleaved pairs)")  # fmt: skip
         echo(
             f"N={n:4d}  rollout {row['rollout']:9,.0f}  sim {row.get('sim', float('nan')):9,.0f}  "
             f"closed {row.get('closed', float('nan')):9,.0f} env-steps/s  closed/rollout {row['closed_over_rollout']:.2f}  "
@@ -206,12 +230,13 @@ def write_report(result: dict, out_dir) -> list:
         )
     if any("fallback_sim" in r for r in rows):
         lines += ["", "C-free fallback engine `mujoco_rollout` (mujoco.rollout + seam sensors, the same threads):", "",
-                  "| N | fallback sim only | fallback closed loop | sim / baseline | sim / mujoco_c sim |",
+                  "| N | fallback sim only | fallback closed loop (min-max) | sim / baseline | sim / mujoco_c sim (paired) |",
                   "|---|---|---|---|---|"]  # fmt: skip
         for r in rows:
             if "fallback_sim" in r:
-                lines.append(f"| {r['world_count']} | {r['fallback_sim']:,.0f} | {r['fallback_closed']:,.0f} "
-                             f"| {r['fallback_sim'] / base:.2f} | {r['fallback_sim'] / r.get('sim', float('nan')):.2f} |")  # fmt: skip
+                lo, hi = r.get("fallback_closed_range", (float("nan"),) * 2)
+                lines.append(f"| {r['world_count']} | {r['fallback_sim']:,.0f} | {r['fallback_closed']:,.0f} ({lo:,.0f}-{hi:,.0f}) "
+                             f"| {r['fallback_sim'] / base:.2f} | {r.get('fallback_sim_ratio', float('nan')):.2f} |")  # fmt: skip
     (out / "bench.md").write_text("\n".join(lines) + "\n")
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["world_count"] for r in rows]
