@@ -23,8 +23,13 @@ released. Each step is three calls, none a loop over worlds in Python:
    next step's warm start, the step's ``qacc`` rebuilt from the frame-acceleration sensors.
 
 So a step is the same ``mj_step`` of the same model as ``mujoco_c``'s, and only the warm start
-(rebuilt to ~1e-13 relative) differs from the native engine's: ``tests/engines/test_rollout.py``
-states the band. The sensors also make MuJoCo compute the sensor stage in every ``mj_forward``
+(rebuilt to ~1e-13 relative) differs from the native engine's: fed ``mujoco_c``'s own warm start,
+300 steps of two held worlds are bit-identical in float64; with the rebuilt one the float64 states
+differ by ~2e-15 rad after 300 steps and the float32 seam is bit-identical
+(``tests/engines/test_rollout.py`` states the band: 1e-6 rad / m, 1e-4 N). The closed loop amplifies
+that rounding as any perturbation: the 40 s case study gives the same verdict (held), object slip
+1.6485 / 1.6486 mm, rotation 3.2893 / 3.2893 deg, table press 9.9651 / 9.9652 N, and its touchiest
+metric, the thumb's least normal force in the motion window, 8.904 / 8.800 N (mujoco_c / rollout). The sensors also make MuJoCo compute the sensor stage in every ``mj_forward``
 (``mj_rnePostConstraint`` included, which ``mujoco_c`` calls too). Contact slots come sensor by
 sensor (hand geom by hand geom), not in MuJoCo's contact order. :attr:`contact_overflow` flags a
 world that had more contacts than the sensors' slots or the seam's since the reset.
