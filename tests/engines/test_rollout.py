@@ -168,3 +168,25 @@ def test_same_config_same_signals_with_one_or_two_threads():
     b = _run(_engine(world_count=3, solver="mujoco_rollout", threads=2), 200)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.slow
+@native
+def test_the_case_study_on_rollout_matches_mujoco_c():
+    """The whole 40 s case study on both engines: the same verdict, slip and rotation within 0.1 %, the
+    table press within 0.01 N (measured: 1.6485 / 1.6486 mm, 3.2893 / 3.2893 deg, 9.9651 / 9.9652 N;
+    the closed loop amplifies the warm start's ~1e-13 rounding as any perturbation)."""
+    from wamhand_warp.model.scene import SimCfg
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+    out = []
+    for solver in ("mujoco_c", "mujoco_rollout"):
+        case = CaseStudy(ExperimentCfg(record_scene=False, sim=SimCfg(solver=solver)))
+        out.append(case.run(keep="none")["summary"])
+        case.engine.close()
+    a, b = out
+    assert a["held"] == b["held"]
+    for key, rel in (("object_slip_m", 1e-3), ("object_rotation_deg", 1e-3)):
+        assert b[key] == pytest.approx(a[key], rel=rel), key
+    assert b["table_press_force_n"] == pytest.approx(a["table_press_force_n"], abs=0.01)
