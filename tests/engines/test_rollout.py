@@ -190,3 +190,26 @@ def test_the_case_study_on_rollout_matches_mujoco_c():
     for key, rel in (("object_slip_m", 1e-3), ("object_rotation_deg", 1e-3)):
         assert b[key] == pytest.approx(a[key], rel=rel), key
     assert b["table_press_force_n"] == pytest.approx(a["table_press_force_n"], abs=0.01)
+
+
+def test_a_diverged_world_is_frozen_and_the_others_go_on():
+    """A wrench of 1e12 N on world 1's object of 3: world 1 is flagged diverged (object pose NaN) and
+    frozen (its joints stop changing, it is not stepped again); worlds 0 and 2 are bit-identical to
+    an unperturbed batch."""
+    ref = _engine(world_count=3, solver="mujoco_rollout")
+    ref_out = _run(ref, 60)
+    eng = _engine(world_count=3, solver="mujoco_rollout")
+    _run(eng, 50)
+    push = np.zeros((3, 6), dtype=np.float32)
+    push[1, :3] = 1e12
+    eng.inputs.handle_wrench.assign(push)
+    eng.servos.step()
+    bad = eng.engine.step()
+    eng.inputs.handle_wrench.zero_()
+    assert bad == 1 and eng.status.numpy().tolist() == [0, 1, 0]
+    frozen = eng.signals.arm_q.numpy()[1].copy()
+    out = _run(eng, 9)
+    assert np.isnan(eng.signals.object_pose.numpy()[1]).all()
+    np.testing.assert_array_equal(eng.signals.arm_q.numpy()[1], frozen)
+    for x, y in zip(ref_out, out):
+        np.testing.assert_array_equal(x[[0, 2]], y[[0, 2]])

@@ -34,6 +34,10 @@ metric, the thumb's least normal force in the motion window, 8.904 / 8.800 N (mu
 sensor (hand geom by hand geom), not in MuJoCo's contact order. :attr:`contact_overflow` flags a
 world that had more contacts than the sensors' slots or the seam's since the reset.
 
+A world whose state blows up (non-finite, or a joint speed over 1e4) is flagged and frozen, as in
+``mujoco_c``: MuJoCo's auto-reset is disabled on these models (``mj_step`` would otherwise put such a
+world back at ``qpos0`` silently), and from then on ``rollout`` steps the live worlds only.
+
 ``reset`` and ``set_world_param`` refresh the seam at the current state with one ``mj_forward`` per
 world (not a physics step).
 """
@@ -52,9 +56,14 @@ class MujocoRolloutEngine(MujocoBatchEngine):
     solver_name = "mujoco_rollout"
 
     def _world_model(self):
+        import mujoco
+
         seam = self.compiled.seam_model
         if seam is None:
             raise ValueError("solver: 'mujoco_rollout' needs the scene's sensed model, which could not be built")
+        # mj_step resets a world whose qacc / qvel / qpos blows up; mujoco_c's calls do not check. Without
+        # the reset the blow-up reaches the state, the export flags the world diverged and freezes it.
+        seam.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         return seam
 
     # ------------------------------------------------------------------------------------------
@@ -206,11 +215,29 @@ class MujocoRolloutEngine(MujocoBatchEngine):
     def _step_backend(self, flags: int) -> int:
         del flags  # the handle wrench is always applied
         self._control_cmd.launch()
-        self._pool.rollout(self.models, self._thread_datas, self._state, self._control, control_spec=self._control_spec,
-                           skip_checks=True, nstep=1, initial_warmstart=self._warm, state=self._new_state,
-                           sensordata=self._sensordata, chunk_size=self._chunk)  # fmt: skip
+        if not self._status_np.any():
+            self._pool.rollout(self.models, self._thread_datas, self._state, self._control, control_spec=self._control_spec,
+                               skip_checks=True, nstep=1, initial_warmstart=self._warm, state=self._new_state,
+                               sensordata=self._sensordata, chunk_size=self._chunk)  # fmt: skip
+        else:
+            self._step_live_worlds()
         self._export(1)
         return int(np.count_nonzero(self._status_np))
+
+    def _step_live_worlds(self) -> None:
+        """The step once a world has diverged: ``rollout`` over the live worlds only (a frozen world is
+        not stepped again, as in ``mujoco_c``); their rows gathered and scattered back (the rare path)."""
+        live = np.flatnonzero(self._status_np == 0)
+        if live.size == 0:
+            return
+        new_state = np.empty((live.size,) + self._new_state.shape[1:])
+        sensordata = np.empty((live.size,) + self._sensordata.shape[1:])
+        self._pool.rollout([self.models[k] for k in live], self._thread_datas, np.ascontiguousarray(self._state[live]),
+                           np.ascontiguousarray(self._control[live]), control_spec=self._control_spec, skip_checks=True,
+                           nstep=1, initial_warmstart=np.ascontiguousarray(self._warm[live]), state=new_state,
+                           sensordata=sensordata, chunk_size=self._chunk)  # fmt: skip
+        self._new_state[live] = new_state
+        self._sensordata[live] = sensordata
 
     def _stop_backend(self) -> None:
         pool = getattr(self, "_pool", None)
