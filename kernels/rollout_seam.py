@@ -7,7 +7,7 @@ float64) and the sensor data of the step's ``mj_forward`` (the state before it).
 sensors), joints and body poses at the post-step state. The poses are MuJoCo's ``mj_kinematics`` of
 the returned ``qpos`` (hinge and free joints, mocap bodies), computed here in float64 for every body.
 The sensor data also gives the frame orientations and angular accelerations of every body (and the
-linear one of the free body), from which :func:`_export_rollout_seam_kernel` rebuilds the step's
+linear one of the free body), from which :func:`export_rollout_seam_kernel` rebuilds the step's
 ``qacc``: the solver's warm start for the next step, which ``rollout`` takes but does not return.
 
 * hinge j (body b, parent p): ``qacc_j = a_j . (alpha_b - alpha_p)`` with ``a_j`` the joint axis in
@@ -29,7 +29,7 @@ JNT_HINGE = wp.constant(3)
 
 
 @wp.kernel
-def _write_rollout_control_kernel(
+def write_rollout_control_kernel(
     dof: wp.array[wp.int32],  # (15,) MuJoCo dof of each servo torque: arm 7, hand 8
     xfrc_col: int,  # column of the object's xfrc_applied in a control row (nv + 6 * body)
     tau: wp.array2d[wp.float32],  # (world_count, 15) [N m]
@@ -134,7 +134,7 @@ class RolloutSeam:
 
 
 @wp.kernel
-def _export_rollout_seam_kernel(
+def export_rollout_seam_kernel(
     t: RolloutTables,
     nq: int,
     nv: int,

@@ -164,7 +164,7 @@ class MujocoRolloutEngine(MujocoBatchEngine):
 
     def _bind_backend(self) -> None:
         inp = self.inputs
-        self._control_cmd = wp.launch(self._ks._write_rollout_control_kernel, dim=self.world_count, device=self.device,
+        self._control_cmd = wp.launch(self._ks.write_rollout_control_kernel, dim=self.world_count, device=self.device,
                                       inputs=[self._dof, self._xfrc_col, inp.servo_torque, inp.handle_wrench, self._wp_control],
                                       record_cmd=True)  # fmt: skip
 
@@ -174,7 +174,7 @@ class MujocoRolloutEngine(MujocoBatchEngine):
         for field in self._ks.RolloutSeam.vars:
             setattr(seam, field, self.body_pose if field == "body_pose" else getattr(self.signals, field))
         for stepped in (0, 1):
-            cmd = wp.launch(self._ks._export_rollout_seam_kernel, dim=self.world_count, device=self.device, inputs=[
+            cmd = wp.launch(self._ks.export_rollout_seam_kernel, dim=self.world_count, device=self.device, inputs=[
                 self._tables, self._nq, self._nv, stepped, self._wp_new_state if stepped else self._wp_state,
                 self._wp_sensordata, self._wp_state, self._wp_warm, self._xpos, self._xquat, self.status,
                 self.contact_overflow, seam,
