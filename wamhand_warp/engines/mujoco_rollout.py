@@ -118,7 +118,7 @@ class MujocoRolloutEngine(MujocoBatchEngine):
         lay, dev = self._layout, self.device
         sens = mujoco.mjtSensor
         ob = mujoco.mjtObj
-        typ, objtype, objid, refid, adr = m.sensor_type, m.sensor_objtype, m.sensor_objid, m.sensor_refid, m.sensor_adr
+        typ, objtype, objid, adr = m.sensor_type, m.sensor_objtype, m.sensor_objid, m.sensor_adr
         nb = m.nbody
         hand_adr, hand_pad, env_adr = [], [], []
         quat_adr, angacc_adr, linacc_adr = np.full(nb, -1), np.full(nb, -1), np.full(nb, -1)
@@ -140,7 +140,6 @@ class MujocoRolloutEngine(MujocoBatchEngine):
                 angacc_adr[i] = adr[s]
             elif o == ob.mjOBJ_XBODY and t == sens.mjSENS_FRAMELINACC:
                 linacc_adr[i] = adr[s]
-        del refid
         body_jnt = np.where(m.body_jntnum > 0, m.body_jntadr, -1)
         quat = lambda a: np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 4)[:, [1, 2, 3, 0]])  # noqa: E731
         v3 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3), dtype=wp.vec3d, device=dev)  # noqa: E731
