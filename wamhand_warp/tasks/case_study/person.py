@@ -43,8 +43,8 @@ PERSON_STIFFNESS = 300.0
 #: Human arm endpoint damping [N s/m]: ESTIMATE, inside the ~10-20 N s/m of Tsuji et al. 1995.
 PERSON_DAMPING = 15.0
 #: Peak excursion of the hand target per pulse [m]: calibrated (the paper gives no number). Measured
-#: with the other defaults: held at 1, 1.5 and 2 cm (peak handle force 1.8-3.5 N); 2.5 cm twists the
-#: object 6.5 deg, 3 cm 8.1 deg (README "What wamhand run does").
+#: with the other defaults: held at 1, 1.5 and 2 cm (twist 0.9 / 1.0 / 3.6 deg); 2.5 cm twists the
+#: object 6.6 deg, 3 cm 8.7 deg (README "What wamhand run does").
 PERSON_EXCURSION = 0.02
 
 #: The six signed base axes the generated pulses cycle through (x, z compliant; y stiff).
