@@ -28,3 +28,28 @@ def main() -> None:
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)
+    except SystemExit as exc:
+        if sys.modules["wamhand_warp.cli.app"].FAST_EXIT:  # the module (the package's `app` is the Typer app)
+            _exit_now(exc.code)
+        raise
+
+
+def _exit_now(code) -> None:
+    """Exit once a command has closed every file it wrote (``app.FAST_EXIT``): the exit handlers run,
+    the standard streams are flushed, then ``os._exit`` skips the interpreter's teardown of Warp,
+    MuJoCo and the engine (about a second after a run, and nothing left to write)."""
+    import atexit
+    import os
+
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        sys.stderr.write(f"{code}\n")
+        code = 1
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            code = code or 1
+    os._exit(code)

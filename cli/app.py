@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Literal
 
@@ -117,6 +119,20 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
 ) -> None:
     """wamhand: batched WAM 7-DOF + BarrettHand BH8-280 simulator (Warp + Newton)."""
+
+
+_T0 = time.perf_counter()
+#: Set by a command once every file it wrote is closed: ``wamhand_warp.cli.main`` then exits without the
+#: interpreter's teardown (see ``_exit_now`` there).
+FAST_EXIT = False
+
+
+def _stamp(what: str) -> None:
+    """With ``WAMHAND_TIMING=1``: one stderr line ``timing: <s since the CLI was imported> <what>``
+    (the phases of a command, for benchmarks/startup_cost.py); nothing otherwise."""
+    if os.environ.get("WAMHAND_TIMING") == "1":
+        sys.stderr.write(f"timing: {time.perf_counter() - _T0:8.3f} s {what} (perf_counter {time.perf_counter():.3f})\n")
+        sys.stderr.flush()
 
 
 def _fail(message: str) -> None:

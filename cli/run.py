@@ -15,6 +15,7 @@ from wamhand_warp.cli.app import (
     _fail,
     _h,
     _quiet_warp,
+    _stamp,
     _StopFlag,
     _warn,
     app,
@@ -43,9 +44,11 @@ def run(
     from wamhand_warp.io import limits
     from wamhand_warp.io.run_folder import RunFolder, new_run_dir, os_error_line
 
+    _stamp("run: start")
     try:
         cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
                                          "sim.solver": solver, "duration": duration})  # fmt: skip
+        _stamp("config built")
         limits.check_run(cfg)
         from wamhand_warp.tasks.case_study.preflight import check_before_build
 
@@ -59,8 +62,10 @@ def run(
                 raise limits.LimitError(os_error_line(exc, "out")) from None
     except ValueError as exc:
         _fail(str(exc))
+    _stamp("preflight done")
     limits.ensure_caches(warn=_warn)
     _quiet_warp(verbose)
+    _stamp("warp initialized")
     from wamhand_warp.engines.mujoco_c import NativeBuildError
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
@@ -72,6 +77,7 @@ def run(
     except NativeBuildError as exc:
         limits.remove_if_empty(out)
         _fail(str(exc))
+    _stamp("native engine loaded")
     folder = RunFolder(out)
     extra = {"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
     try:  # config.toml and a manifest saying "running" before anything is built or simulated
@@ -80,6 +86,7 @@ def run(
         folder.discard()
         _fail(os_error_line(exc, "out"))
     typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
+    _stamp("folder started")
     try:
         case = CaseStudy(cfg)
     except (ValueError, NativeBuildError) as exc:
@@ -92,6 +99,7 @@ def run(
         folder.discard()
         typer.echo("interrupted before the simulation started; nothing written", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
+    _stamp("case study built")
     from wamhand_warp.config import config_hash
     from wamhand_warp.io.run_folder import DeferSignals
     from wamhand_warp.io.timeseries import TimeseriesWriter
@@ -103,6 +111,16 @@ def run(
                    f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT)
 
+    from wamhand_warp.model.scene import scene_mjcf
+    from wamhand_warp.tasks.case_study.outputs import use_output_workers
+
+    mjcf_text = scene_mjcf(case.scene_cfg)
+    pool = None
+    if use_output_workers():  # the figures' and the recording's workers warm up while the run simulates
+        from wamhand_warp.io.output_pool import OutputPool
+
+        pool = OutputPool(rerun=rerun and cfg.record_scene and cfg.sim.world_count <= 4, mjcf_text=mjcf_text).start()
+        _stamp("output workers started")
     stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
     late = None
     try:
@@ -114,6 +132,7 @@ def run(
                     ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
         except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either
             failed(exc, "timeseries")
+        _stamp(f"loop done (wall_time_s {result['summary']['wall_time_s']:.3f})")
         interrupted = bool(result["summary"].get("interrupted"))
         # writing the outputs: a signal now is recorded, the files being written are finished, then exit
         # 130 (also one that came after the loop's last stop check: the run is complete, the signal kept);
@@ -121,31 +140,35 @@ def run(
         late = DeferSignals(stop.signal).__enter__()
         if stop.signal is not None and not interrupted:
             late.count += 1
-        _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed)
+        _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool)
     finally:
+        if pool is not None:
+            pool.close()
         if late is not None:
             late.__exit__(None, None, None)
         stop.__exit__(None, None, None)
 
 
-def _finish_run(out, cfg, case, result, folder, late, stop, interrupted, rerun, strict, failed) -> None:
+def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool) -> None:
     """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
-    from wamhand_warp.model.scene import scene_mjcf
     from wamhand_warp.tasks.case_study.outputs import write_outputs
 
     typer.echo("writing outputs ...", err=True)
     try:
-        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(case.scene_cfg), timeseries_written=True,
-                      manifest=False, stop=(lambda: late.count > 0))  # fmt: skip
+        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=mjcf_text, timeseries_written=True, manifest=False,
+                      stop=(lambda: late.count > 0), pool=pool)  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
         failed(exc, "outputs")
+    _stamp("outputs written")
     s = result["summary"]
     cut_late = late.count > 0 and not interrupted
     status = "interrupted" if (interrupted or cut_late) else "completed"
     folder.finish(status, wall_time_s=float(s["wall_time_s"]),
                   extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
                          **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
+    sys.modules["wamhand_warp.cli.app"].FAST_EXIT = True  # every file of the run is closed: no teardown at exit
     _print_summary(result["summary"])
+    _stamp("summary printed")
     _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict)
 
 

@@ -1,10 +1,19 @@
-"""The process that draws a run's figures while the main process writes its other outputs.
+"""The processes that draw a run's figures and write its recording while the main process does the rest.
 
-Owns the entry point of that process (:func:`draw`): a module that imports nothing heavy at import
-time, so that a ``spawn``-ed child (a fresh interpreter: safe while the native thread pool of the
-MuJoCo C engine lives, unlike ``fork``) starts with NumPy and Matplotlib only, not Warp. The child
-ignores SIGINT / SIGTERM (the parent decides what an interruption finishes), writes the figures
-atomically (:func:`write_figures_atomic`) and reports a failed write by its exit code, never a traceback.
+Owns the code that runs in those children and the atomic writes they share with the main process:
+
+- :func:`serve`: the entry point of an output worker (:class:`wamhand_warp.io.output_pool.OutputPool`
+  starts them, ``spawn``-ed: a fresh interpreter, safe while the native thread pool of the MuJoCo C
+  engine lives, unlike ``fork``). It imports nothing heavy at import time (no Warp); once started it
+  imports Matplotlib (and Rerun, for the worker that writes the recording) and draws a throw-away
+  figure, while the parent is still simulating, then does the tasks the parent sends it, one at a time,
+  and answers each with one message. It ignores SIGINT / SIGTERM (the parent decides what an
+  interruption finishes) and reports a failed write as a message (an ``OSError``'s errno, strerror and
+  file name), never a traceback. It exits when the parent says so or is gone (its pipe closes).
+- :func:`write_figure_atomic` / :func:`write_figures_atomic`: a figure drawn into a hidden temp file
+  beside its destination, then moved there (``os.replace``): a figure is there whole or not at all.
+- :func:`replace_into`, :func:`recording_via_temp`: the same for any file, and for the Rerun recording
+  (written in the system's temp folder first: Rerun reports a full disk only as log lines).
 """
 
 from __future__ import annotations
@@ -12,40 +21,161 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-#: Exit code of the figures child for an ``OSError`` is this + its errno (the parent rebuilds it).
+#: Exit code of a figures child for an ``OSError`` is this + its errno (kept for callers that check it).
 CHILD_OSERROR = 100
 
 
-def write_figures_atomic(record: dict, out: Path, phases: dict) -> None:
-    """The figures drawn into a hidden temp folder of ``out``, then each moved into ``out/figures``."""
+def replace_into(path: Path, write) -> Path:
+    """``write(tmp)`` a hidden temp file beside ``path`` (same suffix), then ``os.replace`` it there."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def recording_via_temp(dest: Path, write) -> None:
+    """Rerun streams its file from a writer thread that reports a full disk only as log lines and a
+    RuntimeError: write it in the system's temp folder, then copy it to ``dest`` (a plain copy, whose
+    ``OSError`` names the fault)."""
     import shutil
     import tempfile
 
-    from wamhand_warp.io.figures import write_figures
+    with tempfile.TemporaryDirectory(prefix="wamhand-rrd-") as tmp:
+        path = Path(tmp) / dest.name
+        write(path)
+        try:
+            shutil.copyfile(path, dest)
+        except OSError as exc:  # name the run folder's file, not the temp one
+            raise OSError(exc.errno, exc.strerror, str(dest.with_name(dest.name.replace(".tmp", "")[1:]))) from None
 
-    tmp = Path(tempfile.mkdtemp(prefix=".figures-", suffix=".tmp", dir=out))
+
+def write_recording_atomic(record: dict, out: Path, mjcf_text: str | None, phases: dict) -> Path:
+    """``out/recording.rrd`` of world 0 of ``record``, written atomically."""
+    from wamhand_warp.io.recording import write_recording
+
+    return replace_into(Path(out) / "recording.rrd", lambda tmp: recording_via_temp(
+        tmp, lambda path: write_recording(record, path, mjcf_text, world=0, phases=phases)))  # fmt: skip
+
+
+def write_figure_atomic(record: dict, out: Path, phases: dict, name: str) -> Path | None:
+    """The figure ``name`` of world 0 drawn into a hidden temp file of ``out/figures``, then moved
+    there; None (nothing written) when its data are missing."""
+    from wamhand_warp.io.figures import draw_figure
+
+    dest = Path(out) / "figures" / name
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    drawn = []
+
+    def write(tmp: Path) -> None:
+        drawn.append(draw_figure(record, name, tmp, world=0, phases=phases))
+        if drawn[0] is None:  # no data: nothing to move (os.replace of a missing file would fail)
+            raise _NoFigure
+
     try:
-        write_figures(record, tmp, world=0, phases=phases)
-        dest = out / "figures"
-        dest.mkdir(exist_ok=True)
-        for png in sorted((tmp / "figures").glob("*.png")):
-            os.replace(png, dest / png.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        return replace_into(dest, write)
+    except _NoFigure:
+        return None
 
 
-def draw(record: dict, out: str, phases: dict) -> None:
-    """Entry point of the figures process: world 0 of ``record`` under ``out/figures``."""
+class _NoFigure(Exception):
+    pass
+
+
+def write_figures_atomic(record: dict, out: Path, phases: dict) -> list[Path]:
+    """Every figure of world 0 of ``record``, each written atomically into ``out/figures``."""
+    from wamhand_warp.io.figures import FIGURE_FILES
+
+    return [p for p in (write_figure_atomic(record, out, phases, name) for name in FIGURE_FILES) if p is not None]
+
+
+# --------------------------------------------------------------------------------------------- the child
+
+
+def _warm(mjcf_text: str | None, rerun: bool) -> None:
+    """Imports and first-use costs paid before the first task (while the parent simulates): Matplotlib
+    with a throw-away figure (fonts, text layout), and for the recording Rerun, the modules it loads on
+    first use, and the scene's MuJoCo model (compiled once, kept for the recording)."""
+    import io
+
+    import numpy as np
+
+    from wamhand_warp.io import figures
+
+    fig, axes = figures._new_figure(2, "warm-up")
+    figures._plot(axes[0], np.arange(3.0), np.arange(3.0), label="x")
+    axes[0].legend(loc="upper right", fontsize=7)
+    figures._draw_phases(axes, {"a": 1.0}, axes[0])
+    fig.savefig(io.BytesIO(), dpi=figures.DPI, format="png")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    if rerun:
+        import rerun as rr
+        import rerun.blueprint as rrb
+
+        from wamhand_warp.io import recording
+
+        rrb.Blueprint(rrb.Horizontal(rrb.TimeSeriesView(origin="a", name="a"), rrb.TextDocumentView(origin="b", name="b")))
+        rr.Scalars.columns(scalars=np.zeros(2))
+        recording._heat_colors(np.zeros((2, 2)), 1.0)
+        if mjcf_text:
+            recording.model_from_mjcf_cached(mjcf_text)
+
+
+def _do(task: tuple, data: dict) -> object:
+    kind = task[0]
+    if kind == "figure":
+        p = write_figure_atomic(data["figures"], Path(data["out"]), data["phases"], task[1])
+        return None if p is None else str(p)
+    if kind == "recording":
+        job = task[1]
+        return str(write_recording_atomic(job["record"], Path(data["out"]), job.get("mjcf_text"), data["phases"]))
+    raise ValueError(f"output worker: unknown task {kind!r}")
+
+
+def serve(conn, mjcf_text: str | None = None, rerun: bool = False) -> None:
+    """Entry point of an output worker: warm up, say ``("ready",)``, then answer every task.
+
+    Messages from the parent: ``("data", {...})`` (merged into the worker's data: ``out``, ``phases``,
+    ``figures`` = the record the figures read), ``("figure", name)``, ``("recording", {"record",
+    "mjcf_text"})``, ``None`` (exit). Answers: ``("ok", task, path or None)``, ``("oserror", task,
+    errno, strerror, filename)``, ``("error", task, "Type: message")``."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
-        write_figures_atomic(record, Path(out), phases)
-    except OSError as exc:  # no traceback from the child: the parent says it in one line
-        os._exit(CHILD_OSERROR + (exc.errno or 0) if (exc.errno or 0) < 100 else 1)
-    except BaseException:
-        os._exit(1)
+        _warm(mjcf_text, rerun)
+    except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
+        pass
+    data: dict = {}
+    try:
+        conn.send(("ready",))
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):  # the parent is gone
+                return
+            if msg is None:  # done: exit without the interpreter's teardown (Rerun's, Matplotlib's)
+                os._exit(0)
+            if msg[0] == "data":
+                data.update(msg[1])
+                continue
+            task = ("recording",) if msg[0] == "recording" else tuple(msg)
+            try:
+                conn.send(("ok", task, _do(msg, data)))
+            except OSError as exc:
+                conn.send(("oserror", task, exc.errno, exc.strerror, None if exc.filename is None else str(exc.filename)))
+            except Exception as exc:  # noqa: BLE001 - one line for the parent
+                conn.send(("error", task, f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"))
+    except (BrokenPipeError, EOFError, OSError):  # the parent is gone while answering
+        return
 
 
-__all__ = ["CHILD_OSERROR", "draw", "write_figures_atomic"]
+__all__ = ["CHILD_OSERROR", "recording_via_temp", "replace_into", "serve", "write_figure_atomic",
+           "write_figures_atomic", "write_recording_atomic"]  # fmt: skip

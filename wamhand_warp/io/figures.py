@@ -25,6 +25,11 @@ phases              dict          named times [s] drawn as vertical lines (optio
 
 Every key but ``time`` is optional: a figure whose data are missing is not written, a curve whose
 data are missing is left out. Matplotlib (Agg backend) is imported inside the functions.
+
+Every curve is drawn from the full-rate record, decimated to its min/max envelope (:func:`envelope`,
+:data:`PLOT_BUCKETS` runs of samples, more than an axes' pixel columns): each run's lowest and highest
+sample are kept, so a one-sample spike is drawn as it would be at full rate. The layout is fixed in
+inches (:func:`_save`; no ``tight_layout``, which costs a second full text layout per figure).
 """
 
 from __future__ import annotations
@@ -45,6 +50,10 @@ FIGURE_FILES = (
     "push_profile.png",
     "grasp_margin.png",
 )
+
+#: Runs of samples a curve is decimated to (two points each): more than the ~770 pixel columns of a
+#: figure's axes (8 in at 110 dpi, less the margins), so the decimated curve draws as the full one.
+PLOT_BUCKETS = 1000
 
 _FINGER_NAMES = ("finger 1", "finger 2", "thumb")
 _XYZ = ("x", "y", "z")
@@ -101,6 +110,45 @@ def _phases(record: Any, phases: Mapping[str, float] | None) -> dict[str, float]
     return out
 
 
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` decimated to its min/max envelope: the samples split into ``buckets`` runs of equal
+    length (the last one shorter) and, of each run, its lowest and its highest sample, in time order,
+    with the first and last samples (a run with a NaN also keeps its first NaN, so a gap stays a gap). Every point is a sample of the
+    input; each run's extremes (so every spike) are kept. Unchanged when ``len(t) <= 2 * buckets``."""
+    t = np.asarray(t)
+    y = np.asarray(y)
+    n = t.shape[0]
+    if n <= 2 * buckets:
+        return t, y
+    k = -(-n // buckets)  # samples per run
+    runs = -(-n // k)
+    pad = runs * k - n
+    yf = y.astype(np.float64, copy=False)
+    nan = np.isnan(yf)
+    lo_v = np.where(nan, np.inf, yf)
+    hi_v = np.where(nan, -np.inf, yf)
+    if pad:  # the last run padded with its own last value (never chosen over a real sample: ties take the first)
+        lo_v = np.concatenate([lo_v, np.full(pad, lo_v[-1])])
+        hi_v = np.concatenate([hi_v, np.full(pad, hi_v[-1])])
+    base = np.arange(runs) * k
+    lo = base + np.argmin(lo_v.reshape(runs, k), axis=1)
+    hi = base + np.argmax(hi_v.reshape(runs, k), axis=1)
+    idx = [lo, hi]
+    if nan.any():
+        nan_p = np.concatenate([nan, np.zeros(pad, dtype=bool)]).reshape(runs, k)
+        has = nan_p.any(axis=1)
+        idx.append((base + np.argmax(nan_p, axis=1))[has])
+    idx.append(np.array([0, n - 1]))  # the first and last samples: the same x extent as the full curve
+    keep = np.unique(np.minimum(np.concatenate(idx), n - 1))
+    return t[keep], y[keep]
+
+
+def _plot(ax, t, y, *args, **kwargs):
+    """``ax.plot`` of one curve, decimated to its envelope (:func:`envelope`)."""
+    te, ye = envelope(t, y)
+    return ax.plot(te, ye, *args, **kwargs)
+
+
 def _draw_phases(axes, phases: dict[str, float], label_axis=None) -> None:
     """Vertical dashed lines at the phase times; names written on ``label_axis`` (the top one)."""
     if not phases:
@@ -116,13 +164,26 @@ def _draw_phases(axes, phases: dict[str, float], label_axis=None) -> None:
             label_axis.text(t, 1.01, name, transform=trans, rotation=30, fontsize=7, ha="left", va="bottom", color="0.3")
 
 
+#: Resolution of the figure files [dots per inch].
+DPI = 110
+#: Layout of every figure [in]: left, right, bottom, top margins, and the gap between stacked axes.
+_MARGINS_IN = (0.95, 0.45, 0.5, 1.05, 0.22)
+
+
 def _new_figure(rows: int, title: str, height_per_row: float = 2.3):
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(8.0, 1.2 + height_per_row * rows), squeeze=False)
+    width, height = 8.0, 1.2 + height_per_row * rows
+    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(width, height), squeeze=False)
+    # a fixed layout in inches (what tight_layout gave these figures, at a fraction of its cost): room
+    # on the left for a two-line label and its ticks, on the top for the title and the phase names
+    left, right, bottom, top, gap = _MARGINS_IN
+    axes_h = (height - top - bottom - gap * (rows - 1)) / rows
+    fig.subplots_adjust(left=left / width, right=1.0 - right / width, bottom=bottom / height, top=1.0 - top / height,
+                        hspace=gap / axes_h)  # fmt: skip
     axes = list(axes[:, 0])
     fig.suptitle(title, fontsize=11)
     for ax in axes:
@@ -135,15 +196,14 @@ def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
 def _plot_xyz(ax, t, data, scale: float, fmt: str = "{}", linestyle="-") -> None:
     for k in range(3):
-        ax.plot(t, scale * data[:, k], color=_XYZ_COLORS[k], linestyle=linestyle, linewidth=1.0, label=fmt.format(_XYZ[k]))
+        _plot(ax, t, scale * data[:, k], color=_XYZ_COLORS[k], linestyle=linestyle, linewidth=1.0, label=fmt.format(_XYZ[k]))
     ax.legend(loc="upper right", fontsize=7, ncol=3)
 
 
@@ -156,11 +216,11 @@ def _fig3(record, t, world, phases, path: Path) -> Path | None:
     fig, axes = _new_figure(3, f"Normal contact forces, world {world} (cf. paper Fig. 3)")
     for i, ax in enumerate(axes):
         if true_f is not None:
-            ax.plot(t, true_f[:, i], color="tab:blue", linewidth=1.0, label="true (engine)")
+            _plot(ax, t, true_f[:, i], color="tab:blue", linewidth=1.0, label="true (engine)")
         if tact_f is not None:
-            ax.plot(t, tact_f[:, i], color="tab:orange", linewidth=0.9, alpha=0.9, label="tactile estimate")
+            _plot(ax, t, tact_f[:, i], color="tab:orange", linewidth=0.9, alpha=0.9, label="tactile estimate")
         if des_f is not None:
-            ax.plot(t, des_f[:, i], color="k", linestyle="--", linewidth=1.0, label="desired")
+            _plot(ax, t, des_f[:, i], color="k", linestyle="--", linewidth=1.0, label="desired")
         ax.set_ylabel(f"{_FINGER_NAMES[i]}\nnormal force [N]")
         ax.legend(loc="upper right", fontsize=7, ncol=3)
     _draw_phases(axes, phases, axes[0])
@@ -243,7 +303,7 @@ def _fig6(record, t, world, phases, path: Path) -> Path | None:
     axes[1].set_ylabel("object orientation IK error\n(rotation vector) [rad]")
     if rows == 3:
         for i in range(3):
-            axes[2].plot(t, 1e3 * e[:, 6 + i], linewidth=1.0, label=_FINGER_NAMES[i])
+            _plot(axes[2], t, 1e3 * e[:, 6 + i], linewidth=1.0, label=_FINGER_NAMES[i])
         axes[2].set_ylabel("finger error along\nthe normal [mm]")
         axes[2].legend(loc="upper right", fontsize=7, ncol=3)
     _draw_phases(axes, phases, axes[0])
@@ -304,7 +364,7 @@ def grasp_margin_figure(record, t, world, phases, path: Path) -> Path | None:
     cap = world_series(record, "grasp_capacity", world, 6)
     rows = 2 if load is not None and cap is not None else 1
     fig, axes = _new_figure(rows, f"Grasp margin from the sensed contacts and F/T, world {world}", 2.8)
-    axes[0].plot(t, m[:, 0], color="tab:blue", linewidth=1.0, label="margin 1 - u")
+    _plot(axes[0], t, m[:, 0], color="tab:blue", linewidth=1.0, label="margin 1 - u")
     axes[0].axhline(0.0, color="tab:red", linewidth=0.8, linestyle="--", label="capacity reached")
     axes[0].set_ylabel("grasp margin [-]")
     lo = np.nanmin(m[:, 0]) if np.isfinite(m).any() else 0.0
@@ -314,7 +374,7 @@ def grasp_margin_figure(record, t, world, phases, path: Path) -> Path | None:
         with np.errstate(divide="ignore", invalid="ignore"):
             share = np.abs(load) / cap
         for a, label in _DRAWN:
-            axes[1].plot(t, share[:, a], linewidth=0.9, label=label)
+            _plot(axes[1], t, share[:, a], linewidth=0.9, label=label)
         axes[1].set_ylabel("|load| / capacity per axis")
         top = float(np.nanmax(np.where(np.isfinite(share), share, 0.0))) if share.size else 1.0
         axes[1].set_ylim(0.0, min(3.0, max(1.1, 1.05 * top)))
@@ -324,25 +384,45 @@ def grasp_margin_figure(record, t, world, phases, path: Path) -> Path | None:
     return _save(fig, path)
 
 
+def _times(record: Any) -> np.ndarray:
+    t = record_get(record, "time")
+    if t is None:
+        raise ValueError("record: missing 'time'")
+    return np.asarray(t, dtype=np.float64).reshape(-1)
+
+
+def draw_figure(record: Any, name: str, path: str | Path, world: int = 0, phases: Mapping[str, float] | None = None) -> Path | None:
+    """Draw the figure ``name`` (one of :data:`FIGURE_FILES`) of ``world`` into ``path``; None (nothing
+    written) when its data are missing from the record."""
+    if name not in _MAKERS:
+        raise ValueError(f"figure: expected one of {', '.join(FIGURE_FILES)}, got {name!r}")
+    return _MAKERS[name](record, _times(record), world, _phases(record, phases), Path(path))
+
+
 def write_figures(record: Any, out_dir: str | Path, world: int = 0, phases: Mapping[str, float] | None = None) -> list[Path]:
     """Write the case-study figures of ``world`` under ``<out_dir>/figures``; return their paths.
 
     ``phases`` ({name: time [s]}, default ``record["phases"]``) are drawn as vertical lines. A
     figure whose data are missing from the record is skipped (and not returned).
     """
-    t = record_get(record, "time")
-    if t is None:
-        raise ValueError("record: missing 'time'")
-    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    t = _times(record)
     ph = _phases(record, phases)
     fig_dir = Path(out_dir) / "figures"
-    makers = (_fig3, _fig5, _fig6, _fig7, _push, grasp_margin_figure)
     out: list[Path] = []
-    for make, name in zip(makers, FIGURE_FILES, strict=True):
-        p = make(record, t, world, ph, fig_dir / name)
+    for name in FIGURE_FILES:
+        p = _MAKERS[name](record, t, world, ph, fig_dir / name)
         if p is not None:
             out.append(p)
     return out
+
+
+#: The keys of a record that the figures read.
+FIGURE_KEYS = ("time", "true_force", "tactile_force", "desired_force", "interaction_wrench", "clik_error",
+               "object_pose_error", "palm_pose", "object_pose", "push_wrench", "hand_target_offset",
+               "grasp_margin", "grasp_load", "grasp_capacity")  # fmt: skip
+
+
+_MAKERS = dict(zip(FIGURE_FILES, (_fig3, _fig5, _fig6, _fig7, _push, grasp_margin_figure), strict=True))
 
 
 def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_path: str | Path,

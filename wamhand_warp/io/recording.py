@@ -114,6 +114,18 @@ def _model_from_mjcf(mjcf_text: str):
     return model, data
 
 
+_MODEL_CACHE: dict[str, tuple] = {}
+
+
+def model_from_mjcf_cached(mjcf_text: str):
+    """:func:`_model_from_mjcf` of the last MJCF text seen, compiled once (an output worker compiles the
+    scene while the run simulates; the recording only reads the model and its forward kinematics)."""
+    if mjcf_text not in _MODEL_CACHE:
+        _MODEL_CACHE.clear()
+        _MODEL_CACHE[mjcf_text] = _model_from_mjcf(mjcf_text)
+    return _MODEL_CACHE[mjcf_text]
+
+
 def _body_geoms(model, body: int) -> list:
     """Rerun archetypes of the geoms of one body, in the body frame."""
     import rerun as rr
@@ -476,7 +488,7 @@ def write_recording(
     model = data = None
     if mjcf_text:
         try:
-            model, data = _model_from_mjcf(str(mjcf_text))
+            model, data = model_from_mjcf_cached(str(mjcf_text))
         except Exception as exc:  # noqa: BLE001 - a bad MJCF must not lose the rest of the recording
             notes.append(f"MJCF not loaded ({exc}); no geometry")
 

@@ -1,0 +1,256 @@
+"""Output workers started before the simulation, so that a run's figures and recording cost little after it.
+
+Owns :class:`OutputPool`, the parent side of the workers of :mod:`wamhand_warp.io.figure_worker`:
+
+- :meth:`OutputPool.start` spawns them (``multiprocessing`` ``spawn`` context: a fresh interpreter,
+  never ``fork`` while the native engine's thread pool lives). A worker imports Matplotlib (the first
+  one also Rerun and compiles the scene's MuJoCo model) and draws a throw-away figure, while the
+  parent simulates (the native engine at one world keeps one core busy; the workers use another).
+- :meth:`OutputPool.write` hands out the tasks (the recording first, to the worker that warmed Rerun;
+  then the figures, longest first, each to whichever worker is free) and waits for them. A task that
+  fails is reported once every task already begun has finished: an ``OSError`` is rebuilt from its
+  errno, strerror and file name; anything else is a ``RuntimeError`` naming the task.
+- :meth:`OutputPool.close` tells the workers to exit (and terminates one that does not); a worker
+  also exits when the parent dies (its pipe closes), so a killed run leaves no process behind.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import time
+
+#: The figures, most expensive first (rows of axes, curves): the order the free workers take them in.
+FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.png", "grasp_margin.png",
+                "fig5_interaction_wrench.png", "fig7_object_pose_error.png")  # fmt: skip
+
+
+def _stamp(what: str) -> None:
+    if os.environ.get("WAMHAND_TIMING") == "1":  # the phases of a run, for benchmarks/startup_cost.py
+        import sys
+
+        sys.stderr.write(f"timing: {time.perf_counter():8.3f} s (perf_counter) {what}\n")
+
+
+def default_worker_count() -> int:
+    """Two workers where there are two cores or more (the outputs are drawn on all of them once the
+    simulation is over), else one."""
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
+class _Worker:
+    def __init__(self, proc, conn, rerun: bool):
+        self.proc, self.conn, self.rerun = proc, conn, rerun
+        self.ready = False  # warmed up (said "ready")
+        self.alive = True
+        self.busy: tuple | None = None  # the task it is doing
+        self.sent: set[str] = set()  # the data it was sent
+
+    def send(self, msg) -> None:
+        self.conn.send(msg)
+
+    def feed(self, key: str, data: dict) -> None:
+        if key not in self.sent:
+            self.conn.send(("data", data))
+            self.sent.add(key)
+
+
+def _what(task: tuple | None) -> str:
+    return "recording" if task and task[0] == "recording" else "figures"
+
+
+class OutputPool:
+    """Spawned output workers: ``start()`` before the simulation, ``write(...)`` after it, ``close()``."""
+
+    def __init__(self, workers: int | None = None, *, rerun: bool = True, mjcf_text: str | None = None):
+        self.count = max(1, int(workers or default_worker_count()))
+        self.rerun = bool(rerun)
+        self.mjcf_text = mjcf_text
+        self._workers: list[_Worker] = []
+
+    def start(self) -> OutputPool:
+        """Spawn the workers (they warm up at once); the first one warms Rerun when ``rerun``."""
+        import multiprocessing
+
+        from wamhand_warp.io.figure_worker import serve
+
+        ctx = multiprocessing.get_context("spawn")
+        for i in range(self.count):
+            parent, child = ctx.Pipe(duplex=True)
+            warm_rerun = self.rerun and i == 0
+            proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun),
+                               daemon=True, name=f"wamhand-outputs-{i}")  # fmt: skip
+            proc.start()
+            child.close()
+            self._workers.append(_Worker(proc, parent, warm_rerun))
+        atexit.register(self.close)  # before multiprocessing's own exit hook, which would wait on them
+        return self
+
+    @property
+    def started(self) -> bool:
+        return bool(self._workers)
+
+    def write(self, out, phases: dict, figures_record: dict, figure_names=FIGURE_ORDER,
+              recording: dict | None = None, stop=None, meanwhile=None) -> list[str]:  # fmt: skip
+        """Draw ``figure_names`` from ``figures_record`` and (``recording``: ``{"record", "mjcf_text"}``)
+        write the recording, into ``out``; returns the paths written. ``stop()`` True when the recording
+        would be handed out skips it (a figure begun or not is always drawn). ``meanwhile()`` (optional)
+        is called once the workers that are ready have their first task (this process's own share)."""
+        from multiprocessing.connection import wait
+
+        if not self._workers:
+            raise RuntimeError("OutputPool.write: the pool was not started")
+        meta = {"out": str(out), "phases": dict(phases)}
+        full = {**meta, "figures": figures_record}
+        figs = list(figure_names)
+        rec_job = recording
+        if rec_job is not None and not any(w.rerun for w in self._workers if w.alive):
+            for w in self._workers:  # no live worker warmed Rerun: the first live one writes it all the same
+                if w.alive:
+                    w.rerun = True
+                    break
+        written: list[str] = []
+        error: BaseException | None = None
+
+        def hand_out(w: _Worker) -> None:
+            nonlocal rec_job
+            task = None
+            try:
+                if rec_job is not None and w.rerun:
+                    job, rec_job = rec_job, None
+                    if stop is None or not stop():
+                        task = ("recording",)
+                        w.feed("meta", meta)
+                        w.busy = task
+                        w.send(("recording", job))
+                        return
+                if figs:
+                    task = ("figure", figs.pop(0))
+                    w.feed("full", full)
+                    w.sent.add("meta")
+                    w.busy = task
+                    w.send(task)
+            except (OSError, ValueError):  # its pipe is closed: it died idle; the task was not begun
+                self._dead(w)
+                if task is not None and task[0] == "figure":
+                    figs.insert(0, task[1])
+                elif task is not None:
+                    rec_job = job
+
+        while True:
+            if error is None:
+                for w in self._workers:
+                    if w.alive and w.ready and w.busy is None:
+                        hand_out(w)
+            if meanwhile is not None:  # this process's share, while the workers draw
+                try:
+                    meanwhile()
+                except BaseException as exc:  # reported once the tasks begun are finished
+                    error = exc
+                meanwhile = None
+            live = [w for w in self._workers if w.alive]
+            if not any(w.busy for w in live) and (error is not None or not (figs or rec_job is not None)):
+                break
+            if not live:
+                error = RuntimeError(f"{'figures' if figs else 'recording'}: the output workers died")
+                break
+            if rec_job is not None and not any(w.rerun for w in live):
+                rec_job = None
+                error = error or RuntimeError("recording: its output worker died")
+                continue
+            handles = {w.conn: w for w in live}
+            handles.update({w.proc.sentinel: w for w in live})
+            for h in wait(list(handles)):
+                w = handles[h]
+                msg = self._receive(w)
+                if msg is None or msg[0] == "ready":
+                    continue
+                task, w.busy = w.busy, None
+                _stamp(f"worker {self._workers.index(w)} did {task}")
+                if msg[0] == "ok":
+                    if msg[2] is not None:
+                        written.append(msg[2])
+                elif msg[0] == "oserror":
+                    error = error or OSError(msg[2], msg[3] or os.strerror(msg[2] or 0), msg[4])
+                elif msg[0] == "died":
+                    error = error or RuntimeError(f"{_what(task)}: drawing failed (exit code {msg[1]})")
+                else:
+                    error = error or RuntimeError(f"{_what(msg[1])}: {msg[2]}")
+        if error is not None:
+            raise error
+        return written
+
+    def _dead(self, w: _Worker) -> None:
+        w.proc.join(1.0)
+        w.alive = False
+
+    def _receive(self, w: _Worker):
+        """The next message of ``w`` (marking ``ready``), ``("died", exit code)`` when it died while
+        busy, None when there is none (or it died idle)."""
+        if not w.alive:
+            return None
+        try:
+            msg = w.conn.recv() if w.conn.poll() else None
+        except (EOFError, OSError):
+            msg = None
+        if msg is None:
+            if w.proc.is_alive():  # a wake-up without a message
+                return None
+            self._dead(w)
+            return ("died", w.proc.exitcode) if w.busy is not None else None
+        if msg[0] == "ready":
+            w.ready = True
+            _stamp(f"worker {self._workers.index(w)} ready")
+        return msg
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Block until every live worker has warmed up (or ``timeout`` seconds); True when they all have."""
+        from multiprocessing.connection import wait
+
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            waiting = [w for w in self._workers if w.alive and not w.ready]
+            if not waiting:
+                return True
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                return False
+            handles = {w.conn: w for w in waiting}
+            handles.update({w.proc.sentinel: w for w in waiting})
+            for h in wait(list(handles), timeout=left):
+                msg = self._receive(handles[h])
+                if msg is not None and msg[0] != "ready":  # nothing was handed out yet
+                    raise RuntimeError(f"output worker: unexpected message {msg[0]!r}")
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Tell every worker to exit and wait ``timeout`` seconds for the ones that are idle; a worker
+        still warming up (it has written nothing) is killed at once, as is one still there after that
+        (they ignore SIGTERM, so SIGKILL)."""
+        for w in self._workers:
+            try:
+                w.send(None)
+            except (OSError, ValueError):
+                pass
+        deadline = time.monotonic() + timeout
+        for w in self._workers:
+            if w.ready:
+                w.proc.join(max(0.0, deadline - time.monotonic()))
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join(1.0)
+            try:
+                w.conn.close()
+            except OSError:
+                pass
+        self._workers = []
+        atexit.unregister(self.close)
+
+    def __enter__(self) -> OutputPool:
+        return self if self.started else self.start()
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+
+__all__ = ["FIGURE_ORDER", "OutputPool", "default_worker_count"]
