@@ -98,8 +98,9 @@ def write_figures_atomic(record: dict, out: Path, phases: dict) -> list[Path]:
 
 def _warm(mjcf_text: str | None, rerun: bool) -> None:
     """Imports and first-use costs paid before the first task (while the parent simulates): Matplotlib
-    with a throw-away figure (fonts, text layout), and for the recording Rerun, the modules it loads on
-    first use, and the scene's MuJoCo model (compiled once, kept for the recording)."""
+    with a throw-away figure (fonts, text layout), the run's empty figures built ahead
+    (:func:`wamhand_warp.io.figures.prebuild_figures`), and for the recording Rerun, the modules it
+    loads on first use, and the scene's MuJoCo model (compiled once, kept for the recording)."""
     import io
 
     import numpy as np
@@ -114,6 +115,7 @@ def _warm(mjcf_text: str | None, rerun: bool) -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+    figures.prebuild_figures()
     if rerun:
         import rerun as rr
         import rerun.blueprint as rrb
@@ -138,8 +140,13 @@ def _do(task: tuple, data: dict) -> object:
     raise ValueError(f"output worker: unknown task {kind!r}")
 
 
-def serve(conn, mjcf_text: str | None = None, rerun: bool = False) -> None:
+def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None) -> None:
     """Entry point of an output worker: warm up, say ``("ready",)``, then answer every task.
+
+    ``after`` (a connection, optional): the warm-up waits for a message on it (the previous worker's
+    "warmed up", or its death), or for the parent's first message, whichever comes first, so that on a
+    small machine one worker at a time warms up beside the simulation. ``then`` (optional): the
+    connection this worker says "warmed up" on.
 
     Messages from the parent: ``("data", {...})`` (merged into the worker's data: ``out``, ``phases``,
     ``figures`` = the record the figures read), ``("figure", name)``, ``("recording", {"record",
@@ -149,10 +156,19 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if after is not None:
+        from multiprocessing.connection import wait
+
+        wait([after, conn])
     try:
         _warm(mjcf_text, rerun)
     except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
         pass
+    if then is not None:
+        try:
+            then.send("warm")
+        except OSError:
+            pass
     data: dict = {}
     try:
         conn.send(("ready",))

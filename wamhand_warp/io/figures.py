@@ -170,7 +170,15 @@ DPI = 110
 _MARGINS_IN = (0.95, 0.45, 0.5, 1.05, 0.22)
 
 
-def _new_figure(rows: int, title: str, height_per_row: float = 2.3):
+#: (rows, inches per row) of each figure as a run draws it (:func:`prebuild_figures`).
+FIGURE_SHAPES = {"fig3_contact_forces.png": (3, 2.3), "fig5_interaction_wrench.png": (2, 2.8),
+                 "fig6_clik_error.png": (3, 2.3), "fig7_object_pose_error.png": (2, 2.8),
+                 "push_profile.png": (3, 2.8), "grasp_margin.png": (2, 2.8)}  # fmt: skip
+_TICKS_AHEAD = 12  # ticks made per axis ahead: more than the figures show (5 s steps over 40 s, ~8 on y)
+_BLANKS: dict[tuple[int, float], list] = {}
+
+
+def _blank_figure(rows: int, height_per_row: float):
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -185,10 +193,31 @@ def _new_figure(rows: int, title: str, height_per_row: float = 2.3):
     fig.subplots_adjust(left=left / width, right=1.0 - right / width, bottom=bottom / height, top=1.0 - top / height,
                         hspace=gap / axes_h)  # fmt: skip
     axes = list(axes[:, 0])
-    fig.suptitle(title, fontsize=11)
     for ax in axes:
         ax.grid(True, linewidth=0.4, alpha=0.6)
     axes[-1].set_xlabel("time [s]")
+    return fig, axes
+
+
+def prebuild_figures(names=FIGURE_FILES) -> None:
+    """Build the empty figures of ``names`` ahead (axes, grid, labels and their tick objects, the
+    costliest part of a figure after its text), for :func:`_new_figure` to take: an output worker does
+    this while the run simulates. The figures drawn are the same, byte for byte."""
+    for name in names:
+        rows, per_row = FIGURE_SHAPES[name]
+        fig, axes = _blank_figure(rows, per_row)
+        for ax in axes:  # made now, as the first draw would make them (Axis.get_major_ticks)
+            ax.xaxis.get_major_ticks(_TICKS_AHEAD)
+            ax.yaxis.get_major_ticks(_TICKS_AHEAD)
+        _BLANKS.setdefault((rows, per_row), []).append((fig, axes))
+
+
+def _new_figure(rows: int, title: str, height_per_row: float = 2.3):
+    """An empty figure of ``rows`` stacked axes sharing the time axis: one built ahead
+    (:func:`prebuild_figures`) when there is one of that shape, else a new one."""
+    ahead = _BLANKS.get((rows, height_per_row))
+    fig, axes = ahead.pop() if ahead else _blank_figure(rows, height_per_row)
+    fig.suptitle(title, fontsize=11)
     return fig, axes
 
 

@@ -4,8 +4,9 @@ Owns :class:`OutputPool`, the parent side of the workers of :mod:`wamhand_warp.i
 
 - :meth:`OutputPool.start` spawns them (``multiprocessing`` ``spawn`` context: a fresh interpreter,
   never ``fork`` while the native engine's thread pool lives). A worker imports Matplotlib (the first
-  one also Rerun and compiles the scene's MuJoCo model) and draws a throw-away figure, while the
-  parent simulates (the native engine at one world keeps one core busy; the workers use another).
+  one also Rerun and compiles the scene's MuJoCo model) and builds the figures ahead, while the
+  parent simulates (the native engine at one world keeps one core busy; the workers use another;
+  with no more cores than workers they warm up one after the other, so the simulation keeps its core).
 - :meth:`OutputPool.write` hands out the tasks (the recording first, to the worker that warmed Rerun;
   then the figures, longest first, each to whichever worker is free) and waits for them. A task that
   fails is reported once every task already begun has finished: an ``OSError`` is rebuilt from its
@@ -75,13 +76,22 @@ class OutputPool:
         from wamhand_warp.io.figure_worker import serve
 
         ctx = multiprocessing.get_context("spawn")
+        # with no more cores than workers (and the simulation on one), they warm up one after the other
+        chain = self.count > 1 and (os.cpu_count() or 1) <= self.count
+        after = None
         for i in range(self.count):
             parent, child = ctx.Pipe(duplex=True)
             warm_rerun = self.rerun and i == 0
-            proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun),
+            then = None
+            if chain and i + 1 < self.count:
+                nxt, then = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun, after, then),
                                daemon=True, name=f"wamhand-outputs-{i}")  # fmt: skip
             proc.start()
-            child.close()
+            for end in (child, after, then):
+                if end is not None:
+                    end.close()
+            after = nxt if then is not None else None
             self._workers.append(_Worker(proc, parent, warm_rerun))
         atexit.register(self.close)  # before multiprocessing's own exit hook, which would wait on them
         return self
@@ -111,6 +121,12 @@ class OutputPool:
                     break
         written: list[str] = []
         error: BaseException | None = None
+        for w in self._workers:  # the first message: a worker still waiting for its turn to warm up starts now
+            if w.alive:
+                try:
+                    w.feed("meta", meta)
+                except (OSError, ValueError):
+                    self._dead(w)
 
         def hand_out(w: _Worker) -> None:
             nonlocal rec_job
