@@ -42,9 +42,11 @@ def run(
     one during the writing of the outputs finishes the files being written, then exits 130.
     """
     from wamhand_warp.io import limits
+    from wamhand_warp.io.output_pool import IdleProbe
     from wamhand_warp.io.run_folder import RunFolder, new_run_dir, os_error_line
 
     _stamp("run: start")
+    idle = IdleProbe()  # is a core free beside this start-up (for the output workers)?
     try:
         cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
                                          "sim.solver": solver, "duration": duration})  # fmt: skip
@@ -115,12 +117,15 @@ def run(
     from wamhand_warp.tasks.case_study.outputs import use_output_workers
 
     mjcf_text = scene_mjcf(case.scene_cfg)
-    pool = None
-    if use_output_workers():  # the figures' and the recording's workers warm up while the run simulates
-        from wamhand_warp.io.output_pool import OutputPool
+    pool, spawn = None, use_output_workers()
+    if spawn:  # the figures' and the recording's workers warm up while the run simulates, on a free core
+        from wamhand_warp.io.output_pool import OutputPool, warm_up_ahead
 
-        pool = OutputPool(rerun=rerun and cfg.record_scene and cfg.sim.world_count <= 4, mjcf_text=mjcf_text).start()
-        _stamp("output workers started")
+        if warm_up_ahead(idle):
+            pool = OutputPool(rerun=rerun and cfg.record_scene and cfg.sim.world_count <= 4, mjcf_text=mjcf_text).start()
+            _stamp("output workers started")
+        else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
+            spawn = False
     stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
     late = None
     try:
@@ -140,7 +145,7 @@ def run(
         late = DeferSignals(stop.signal).__enter__()
         if stop.signal is not None and not interrupted:
             late.count += 1
-        _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool)
+        _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn)
     finally:
         if pool is not None:
             pool.close()
@@ -149,14 +154,14 @@ def run(
         stop.__exit__(None, None, None)
 
 
-def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool) -> None:
+def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn) -> None:
     """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
     from wamhand_warp.tasks.case_study.outputs import write_outputs
 
     typer.echo("writing outputs ...", err=True)
     try:
         write_outputs(out, cfg, result, rerun=rerun, mjcf_text=mjcf_text, timeseries_written=True, manifest=False,
-                      stop=(lambda: late.count > 0), pool=pool)  # fmt: skip
+                      stop=(lambda: late.count > 0), pool=pool, spawn=spawn)  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
         failed(exc, "outputs")
     _stamp("outputs written")

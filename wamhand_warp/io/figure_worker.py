@@ -96,17 +96,25 @@ def write_figures_atomic(record: dict, out: Path, phases: dict) -> list[Path]:
 # --------------------------------------------------------------------------------------------- the child
 
 
-def _warm(mjcf_text: str | None, rerun: bool) -> None:
+def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
     """Imports and first-use costs paid before the first task (while the parent simulates): Matplotlib
     with a throw-away figure (fonts, text layout), the run's empty figures built ahead
     (:func:`wamhand_warp.io.figures.prebuild_figures`), and for the recording Rerun, the modules it
-    loads on first use, and the scene's MuJoCo model (compiled once, kept for the recording)."""
+    loads on first use, and the scene's MuJoCo model (compiled once, kept for the recording).
+    ``prebuild``: the figures to build ahead; None (a pool started once the run is over: nothing to
+    overlap) only the imports."""
     import io
 
     import numpy as np
 
     from wamhand_warp.io import figures
 
+    if prebuild is None:
+        import matplotlib.pyplot  # noqa: F401
+
+        if rerun:
+            import rerun  # noqa: F401
+        return
     fig, axes = figures._new_figure(2, "warm-up")
     figures._plot(axes[0], np.arange(3.0), np.arange(3.0), label="x")
     axes[0].legend(loc="upper right", fontsize=7)
@@ -115,7 +123,7 @@ def _warm(mjcf_text: str | None, rerun: bool) -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
-    figures.prebuild_figures()
+    figures.prebuild_figures(prebuild)
     if rerun:
         import rerun as rr
         import rerun.blueprint as rrb
@@ -140,13 +148,14 @@ def _do(task: tuple, data: dict) -> object:
     raise ValueError(f"output worker: unknown task {kind!r}")
 
 
-def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None) -> None:
+def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None, prebuild=None) -> None:
     """Entry point of an output worker: warm up, say ``("ready",)``, then answer every task.
 
     ``after`` (a connection, optional): the warm-up waits for a message on it (the previous worker's
     "warmed up", or its death), or for the parent's first message, whichever comes first, so that on a
     small machine one worker at a time warms up beside the simulation. ``then`` (optional): the
-    connection this worker says "warmed up" on.
+    connection this worker says "warmed up" on. ``prebuild``: the figures it builds ahead
+    (:func:`_warm`; None: it only imports).
 
     Messages from the parent: ``("data", {...})`` (merged into the worker's data: ``out``, ``phases``,
     ``figures`` = the record the figures read), ``("figure", name)``, ``("recording", {"record",
@@ -161,7 +170,7 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
 
         wait([after, conn])
     try:
-        _warm(mjcf_text, rerun)
+        _warm(mjcf_text, rerun, prebuild)
     except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
         pass
     if then is not None:

@@ -24,6 +24,22 @@ import time
 #: The figures, most expensive first (rows of axes, curves): the order the free workers take them in.
 FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.png", "grasp_margin.png",
                 "fig5_interaction_wrench.png", "fig7_object_pose_error.png")  # fmt: skip
+#: Relative cost of each output (CPU seconds of a warm worker, measured on the default run: three
+#: rows of axes ~0.55 s, two rows ~0.35 s, the recording ~0.8 s): how the work is split ahead.
+COST = {"recording": 0.8, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
+        "grasp_margin.png": 0.35, "fig5_interaction_wrench.png": 0.35, "fig7_object_pose_error.png": 0.35}  # fmt: skip
+
+
+def shares(count: int, recording: bool, names=FIGURE_ORDER) -> list[list[str]]:
+    """The figures each of ``count`` workers draws (and builds ahead): longest first to the least
+    loaded worker, the recording counted on worker 0. A worker out of work takes one from another."""
+    load = [COST["recording"] if (recording and i == 0) else 0.0 for i in range(count)]
+    out: list[list[str]] = [[] for _ in range(count)]
+    for name in sorted(names, key=lambda n: -COST.get(n, 0.5)):
+        i = min(range(count), key=lambda k: (load[k], k))
+        out[i].append(name)
+        load[i] += COST.get(name, 0.5)
+    return out
 
 
 def _stamp(what: str) -> None:
@@ -31,6 +47,53 @@ def _stamp(what: str) -> None:
         import sys
 
         sys.stderr.write(f"timing: {time.perf_counter():8.3f} s (perf_counter) {what}\n")
+
+
+def _cpu_times() -> tuple[float, float, int] | None:
+    """(busy, idle) jiffies of all CPUs and their count, from /proc/stat (None where there is none).
+    Steal time (a VM's CPU taken by the host) counts as busy."""
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return None
+    v = [float(x) for x in lines[0].split()[1:9]]  # user nice system idle iowait irq softirq steal
+    cpus = sum(1 for ln in lines if ln.startswith("cpu") and ln[3:4].isdigit())
+    return v[0] + v[1] + v[2] + v[5] + v[6] + v[7], v[3] + v[4], cpus
+
+
+class IdleProbe:
+    """How many CPU cores were idle between its creation and :meth:`idle_cores` (Linux; None elsewhere):
+    ``wamhand run`` measures it over its start-up, to see whether a core is free for the output
+    workers to warm up on beside the simulation, or whether other work would lose that time (a
+    shared machine)."""
+
+    def __init__(self):
+        self._t0 = _cpu_times()
+
+    def idle_cores(self) -> float | None:
+        t1 = _cpu_times()
+        if self._t0 is None or t1 is None:
+            return None
+        busy, idle = t1[0] - self._t0[0], t1[1] - self._t0[1]
+        return None if busy + idle <= 0 else t1[2] * idle / (busy + idle)
+
+
+#: Idle cores (over the start-up) from which the output workers warm up beside the simulation.
+IDLE_FOR_AHEAD = 0.6
+
+
+def warm_up_ahead(probe: IdleProbe | None) -> bool:
+    """Whether to start the output workers before the simulation: ``WAMHAND_OUTPUTS_AHEAD=1`` / ``0``
+    say so; otherwise where a core was idle over the start-up (``probe``; yes where it cannot tell).
+    Where none was, the warm-up would take its time from the simulation (or from other jobs): the
+    outputs are then drawn after it, in the main process."""
+    env = os.environ.get("WAMHAND_OUTPUTS_AHEAD", "")
+    if env in ("0", "1"):
+        return env == "1"
+    idle = probe.idle_cores() if probe is not None else None
+    _stamp(f"idle cores over the start-up: {idle if idle is None else round(idle, 2)}")
+    return idle is None or idle >= IDLE_FOR_AHEAD
 
 
 def default_worker_count() -> int:
@@ -63,7 +126,12 @@ def _what(task: tuple | None) -> str:
 class OutputPool:
     """Spawned output workers: ``start()`` before the simulation, ``write(...)`` after it, ``close()``."""
 
-    def __init__(self, workers: int | None = None, *, rerun: bool = True, mjcf_text: str | None = None):
+    def __init__(self, workers: int | None = None, *, rerun: bool = True, mjcf_text: str | None = None,
+                 ahead: bool = True):  # fmt: skip
+        """``rerun``: the first worker warms Rerun (and compiles ``mjcf_text``) for the recording;
+        ``ahead``: the pool is started before the run (the workers build the figures ahead; without it,
+        for a pool started when the outputs are due, they only import)."""
+        self.ahead = bool(ahead)
         self.count = max(1, int(workers or default_worker_count()))
         self.rerun = bool(rerun)
         self.mjcf_text = mjcf_text
@@ -76,8 +144,9 @@ class OutputPool:
         from wamhand_warp.io.figure_worker import serve
 
         ctx = multiprocessing.get_context("spawn")
+        self.shares = shares(self.count, self.rerun)
         # with no more cores than workers (and the simulation on one), they warm up one after the other
-        chain = self.count > 1 and (os.cpu_count() or 1) <= self.count
+        chain = self.ahead and self.count > 1 and (os.cpu_count() or 1) <= self.count
         after = None
         for i in range(self.count):
             parent, child = ctx.Pipe(duplex=True)
@@ -85,7 +154,8 @@ class OutputPool:
             then = None
             if chain and i + 1 < self.count:
                 nxt, then = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun, after, then),
+            proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun, after, then,
+                                                        self.shares[i] if self.ahead else None),
                                daemon=True, name=f"wamhand-outputs-{i}")  # fmt: skip
             proc.start()
             for end in (child, after, then):
@@ -112,7 +182,9 @@ class OutputPool:
             raise RuntimeError("OutputPool.write: the pool was not started")
         meta = {"out": str(out), "phases": dict(phases)}
         full = {**meta, "figures": figures_record}
-        figs = list(figure_names)
+        wanted = set(figure_names)
+        queues = [[n for n in share if n in wanted] for share in self.shares]
+        queues[0] += [n for n in figure_names if not any(n in q for q in queues)]
         rec_job = recording
         if rec_job is not None and not any(w.rerun for w in self._workers if w.alive):
             for w in self._workers:  # no live worker warmed Rerun: the first live one writes it all the same
@@ -130,7 +202,7 @@ class OutputPool:
 
         def hand_out(w: _Worker) -> None:
             nonlocal rec_job
-            task = None
+            task = task_queue = None
             try:
                 if rec_job is not None and w.rerun:
                     job, rec_job = rec_job, None
@@ -140,8 +212,11 @@ class OutputPool:
                         w.busy = task
                         w.send(("recording", job))
                         return
-                if figs:
-                    task = ("figure", figs.pop(0))
+                i = self._workers.index(w)
+                own = queues[i] if queues[i] else max(queues, key=len)  # its share, else the longest other
+                if own:
+                    task = ("figure", own.pop(0))
+                    task_queue = own
                     w.feed("full", full)
                     w.sent.add("meta")
                     w.busy = task
@@ -149,7 +224,7 @@ class OutputPool:
             except (OSError, ValueError):  # its pipe is closed: it died idle; the task was not begun
                 self._dead(w)
                 if task is not None and task[0] == "figure":
-                    figs.insert(0, task[1])
+                    task_queue.insert(0, task[1])
                 elif task is not None:
                     rec_job = job
 
@@ -165,10 +240,10 @@ class OutputPool:
                     error = exc
                 meanwhile = None
             live = [w for w in self._workers if w.alive]
-            if not any(w.busy for w in live) and (error is not None or not (figs or rec_job is not None)):
+            if not any(w.busy for w in live) and (error is not None or not (any(queues) or rec_job is not None)):
                 break
             if not live:
-                error = RuntimeError(f"{'figures' if figs else 'recording'}: the output workers died")
+                error = RuntimeError(f"{'figures' if any(queues) else 'recording'}: the output workers died")
                 break
             if rec_job is not None and not any(w.rerun for w in live):
                 rec_job = None
@@ -269,4 +344,5 @@ class OutputPool:
         return False
 
 
-__all__ = ["FIGURE_ORDER", "OutputPool", "default_worker_count"]
+__all__ = ["COST", "FIGURE_ORDER", "IDLE_FOR_AHEAD", "IdleProbe", "OutputPool", "default_worker_count", "shares",
+           "warm_up_ahead"]  # fmt: skip

@@ -58,14 +58,16 @@ def use_output_workers() -> bool:
 
 
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
-                  timeseries_written: bool = False, manifest: bool = True, stop=None, pool=None) -> list[Path]:  # fmt: skip
+                  timeseries_written: bool = False, manifest: bool = True, stop=None, pool=None,
+                  spawn: bool | None = None) -> list[Path]:  # fmt: skip
     """config.toml, summary.json, timeseries.h5 (unless ``timeseries_written``: streamed during the
     run), figures/*.png, recording.rrd, and (``manifest``) manifest.json saying ``completed``.
 
     The figures and the recording are made by the spawned workers of ``pool`` (an
     :class:`~wamhand_warp.io.output_pool.OutputPool` started before the run, warmed up while it
     simulated; the caller closes it) or, without one, of a pool started and closed here, while this
-    process writes the time series; by this process itself where :func:`use_output_workers` says no.
+    process writes the time series; by this process itself where ``spawn`` is False (default:
+    :func:`use_output_workers`).
     ``stop()`` (optional): when it is True before the recording is started (a signal came while the
     other files were written), the recording is skipped; files already begun are always finished."""
     from wamhand_warp.config import config_hash, dumps_toml, write_text_atomic
@@ -91,10 +93,10 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
             replace_into(out / "timeseries.h5", lambda tmp: write_record(tmp, record, attrs=attrs))
 
     own = None
-    if pool is None and use_output_workers():
+    if pool is None and (use_output_workers() if spawn is None else spawn):
         from wamhand_warp.io.output_pool import OutputPool
 
-        own = pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text).start()
+        own = pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text, ahead=False).start()
     try:
         if pool is not None:
             job = {"record": _world0(record, RECORDING_KEYS), "mjcf_text": mjcf_text} if want_rrd else None
