@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import shutil
 import statistics
@@ -57,11 +58,20 @@ def run_once(tree: Path, out: Path, args: list[str]) -> dict:
            "cpu_s": round((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), 2),
            "load_average_1min": round(max(load0, os.getloadavg()[0]), 2)}  # fmt: skip
     # perf_counter is CLOCK_MONOTONIC, the same clock in the child: its stamps place the loop in the wall
+    workers = []
     for line in res.stderr.splitlines():
-        if line.startswith("timing:") and "loop done" in line and "(perf_counter " in line:
-            end = float(line.rsplit("(perf_counter ", 1)[1].rstrip(")"))
+        m = re.match(r"timing: .* loop done .*\(cpu ([0-9.]+) s, perf_counter ([0-9.]+)\)", line)
+        if m:
+            end = float(m.group(2))
             row["before_loop_s"] = round(end - loop - t0, 3)
             row["after_loop_s"] = round(t1 - end, 3)
+        m = re.match(r"timing: output worker cpu ([0-9.]+) s", line)
+        if m:
+            workers.append(float(m.group(1)))
+        if "idle cores over the start-up" in line:
+            row["idle_cores_at_start"] = line.split("start-up: ", 1)[1].split()[0]
+    if workers:
+        row["output_workers_cpu_s"] = [round(w, 2) for w in workers]
     return row
 
 

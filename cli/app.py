@@ -131,7 +131,8 @@ def _stamp(what: str) -> None:
     """With ``WAMHAND_TIMING=1``: one stderr line ``timing: <s since the CLI was imported> <what>``
     (the phases of a command, for benchmarks/startup_cost.py); nothing otherwise."""
     if os.environ.get("WAMHAND_TIMING") == "1":
-        sys.stderr.write(f"timing: {time.perf_counter() - _T0:8.3f} s {what} (perf_counter {time.perf_counter():.3f})\n")
+        sys.stderr.write(f"timing: {time.perf_counter() - _T0:8.3f} s {what} (cpu {time.process_time():.2f} s, "
+                         f"perf_counter {time.perf_counter():.3f})\n")  # fmt: skip
         sys.stderr.flush()
 
 

@@ -121,7 +121,7 @@ def run(
     if spawn:  # the figures' and the recording's workers warm up while the run simulates, on a free core
         from wamhand_warp.io.output_pool import OutputPool, warm_up_ahead
 
-        if warm_up_ahead(idle):
+        if warm_up_ahead(idle, cfg.run_duration):
             pool = OutputPool(rerun=rerun and cfg.record_scene and cfg.sim.world_count <= 4, mjcf_text=mjcf_text).start()
             _stamp("output workers started")
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)

@@ -162,6 +162,7 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
     "mjcf_text"})``, ``None`` (exit). Answers: ``("ok", task, path or None)``, ``("oserror", task,
     errno, strerror, filename)``, ``("error", task, "Type: message")``."""
     import signal
+    import time
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -173,6 +174,7 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
         _warm(mjcf_text, rerun, prebuild)
     except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
         pass
+    warm_cpu = time.process_time()  # CPU seconds of the start and the warm-up (WAMHAND_TIMING=1)
     if then is not None:
         try:
             then.send("warm")
@@ -187,6 +189,11 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
             except (EOFError, OSError):  # the parent is gone
                 return
             if msg is None:  # done: exit without the interpreter's teardown (Rerun's, Matplotlib's)
+                if os.environ.get("WAMHAND_TIMING") == "1":
+                    import sys
+
+                    sys.stderr.write(f"timing: output worker cpu {time.process_time():.2f} s (start + warm-up {warm_cpu:.2f} s)\n")
+                    sys.stderr.flush()
                 os._exit(0)
             if msg[0] == "data":
                 data.update(msg[1])

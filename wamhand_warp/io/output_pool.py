@@ -81,16 +81,22 @@ class IdleProbe:
 
 #: Idle cores (over the start-up) from which the output workers warm up beside the simulation.
 IDLE_FOR_AHEAD = 0.6
+#: Shortest simulated time [s] whose loop hides the workers' warm-up (~5 CPU seconds; the loop runs
+#: at 1.5-3 x real time on one core): a shorter run draws its outputs after the loop, in this process.
+AHEAD_MIN_DURATION_S = 8.0
 
 
-def warm_up_ahead(probe: IdleProbe | None) -> bool:
+def warm_up_ahead(probe: IdleProbe | None, duration_s: float = float("inf")) -> bool:
     """Whether to start the output workers before the simulation: ``WAMHAND_OUTPUTS_AHEAD=1`` / ``0``
-    say so; otherwise where a core was idle over the start-up (``probe``; yes where it cannot tell).
-    Where none was, the warm-up would take its time from the simulation (or from other jobs): the
-    outputs are then drawn after it, in the main process."""
+    say so; otherwise for a run of at least :data:`AHEAD_MIN_DURATION_S` simulated seconds where a
+    core was idle over the start-up (``probe``; yes where it cannot tell). Where none was, the warm-up
+    would take its time from the simulation (or from other jobs), and a short loop would not hide it:
+    the outputs are then drawn after the loop, in the main process."""
     env = os.environ.get("WAMHAND_OUTPUTS_AHEAD", "")
     if env in ("0", "1"):
         return env == "1"
+    if duration_s < AHEAD_MIN_DURATION_S:
+        return False
     idle = probe.idle_cores() if probe is not None else None
     _stamp(f"idle cores over the start-up: {idle if idle is None else round(idle, 2)}")
     return idle is None or idle >= IDLE_FOR_AHEAD
@@ -344,5 +350,5 @@ class OutputPool:
         return False
 
 
-__all__ = ["COST", "FIGURE_ORDER", "IDLE_FOR_AHEAD", "IdleProbe", "OutputPool", "default_worker_count", "shares",
+__all__ = ["AHEAD_MIN_DURATION_S", "COST", "FIGURE_ORDER", "IDLE_FOR_AHEAD", "IdleProbe", "OutputPool", "default_worker_count", "shares",
            "warm_up_ahead"]  # fmt: skip
