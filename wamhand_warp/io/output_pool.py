@@ -8,11 +8,14 @@ Owns :class:`OutputPool`, the parent side of the workers of :mod:`wamhand_warp.i
   parent simulates (the native engine at one world keeps one core busy; the workers use another;
   with no more cores than workers they warm up one after the other, so the simulation keeps its core).
 - :meth:`OutputPool.write` hands out the tasks (the recording first, to the worker that warmed Rerun;
-  then the figures, longest first, each to whichever worker is free) and waits for them. A task that
-  fails is reported once every task already begun has finished: an ``OSError`` is rebuilt from its
-  errno, strerror and file name; anything else is a ``RuntimeError`` naming the task.
-- :meth:`OutputPool.close` tells the workers to exit (and terminates one that does not); a worker
-  also exits when the parent dies (its pipe closes), so a killed run leaves no process behind.
+  then each worker its share of the figures, :func:`shares`, longest first, and once done one of
+  another's) and waits for them. A task that fails is reported once every task already begun has
+  finished: an ``OSError`` is rebuilt from its errno, strerror and file name; anything else is a
+  ``RuntimeError`` naming the task.
+- :meth:`OutputPool.close` tells the workers to exit (and kills one that does not); a worker also
+  exits when the parent dies (its pipe closes), so a killed run leaves no process behind.
+- :class:`IdleProbe` / :func:`warm_up_ahead`: whether a core is free for the warm-up at all (on a
+  busy machine it would take its time from the simulation: the outputs are then drawn after it).
 """
 
 from __future__ import annotations
