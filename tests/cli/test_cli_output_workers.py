@@ -78,12 +78,11 @@ def test_ahead_and_inline_write_the_same_run_folder(tmp_path):
         assert not [p for p in d.rglob("*") if ".tmp" in p.name]
 
 
-def test_a_signal_while_the_workers_write_finishes_the_files_then_exits_130(tmp_path):
-    """SIGINT (twice) once "writing outputs" is printed, the workers started ahead: exit 130, no
-    traceback, every figure whole, manifest "interrupted", and the workers gone with the command."""
-    out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "wamhand_warp", "run", "--duration", "0.4", "--out", str(out)],
-                            env=_env("1"), text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+def _start_watching_workers(args, until):
+    """Start ``wamhand run ARGS`` with the workers forced ahead; read its stderr until ``until(line)``.
+    Returns the process and the pids of its children once it said "output workers started"."""
+    proc = subprocess.Popen([sys.executable, "-m", "wamhand_warp", "run", *args], env=_env("1"), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     workers: list[int] = []
     t0 = time.monotonic()
     while time.monotonic() - t0 < 300:
@@ -92,8 +91,17 @@ def test_a_signal_while_the_workers_write_finishes_the_files_then_exits_130(tmp_
             break
         if "output workers started" in line:
             workers = _children_of(proc.pid)
-        if line.startswith("writing outputs"):
+        if until(line):
             break
+    return proc, workers
+
+
+def test_a_signal_while_the_workers_write_finishes_the_files_then_exits_130(tmp_path):
+    """SIGINT (twice) once "writing outputs" is printed, the workers started ahead: exit 130, no
+    traceback, every figure whole, manifest "interrupted", and the workers gone with the command."""
+    out = tmp_path / "run"
+    proc, workers = _start_watching_workers(["--duration", "0.4", "--out", str(out)],
+                                            lambda line: line.startswith("writing outputs"))
     proc.send_signal(signal.SIGINT)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
@@ -111,18 +119,8 @@ def test_a_signal_while_the_workers_write_finishes_the_files_then_exits_130(tmp_
 def test_kill_9_of_the_command_leaves_no_worker(tmp_path):
     """SIGKILL the command during its loop: its warmed-up workers see their pipe close and exit."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "wamhand_warp", "run", "--duration", "20", "--no-rerun", "--out", str(out)],
-                            env=_env("1"), text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
-    workers: list[int] = []
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 300:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        if "output workers started" in line:
-            workers = _children_of(proc.pid)
-        if line.startswith("sim ") and float(line.split()[1]) >= 1.0:
-            break
+    proc, workers = _start_watching_workers(["--duration", "20", "--no-rerun", "--out", str(out)],
+                                            lambda line: line.startswith("sim ") and float(line.split()[1]) >= 1.0)
     assert len(workers) >= 1
     proc.kill()
     proc.wait(timeout=60)
