@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 
@@ -245,6 +246,7 @@ def sweep(
     def stopped(status: str) -> int:
         """Chunks on disk, after the manifest says ``status``; further signals wait until it is written."""
         with _DeferSignals():
+            sw.remove_partial_writes(os.path.join(out_dir, "chunks"))  # a chunk whose write the signal cut
             done = len(sw.chunk_files_done(out_dir, chunk_count))
             manifest(status, interrupted=status == "interrupted")
         return done

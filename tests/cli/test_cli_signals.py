@@ -66,8 +66,9 @@ def test_serial_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_p
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
-    """The same with --jobs 2 (the workers ignore the signal, the driver kills them)."""
-    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--jobs", "2"])
+    """The same with --jobs 2 (the workers ignore the signal, the driver kills them). At once: two
+    workers step the 1 s chunks together, so a second's wait may find the sweep finished."""
+    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--jobs", "2"], delay=0.0)
 
 
 @pytest.mark.slow

@@ -217,3 +217,31 @@ def test_csv_fallback_without_pyarrow(tmp_path, monkeypatch):
     assert [r["id"] for r in disk] == list(range(24))
     assert disk[23]["diverged"] is True and disk[0]["held"] is False
     assert disk[5]["carry_force_rms_error_n.finger2"] == pytest.approx(rows[5]["carry_force_rms_error_n.finger2"])
+
+
+def test_a_write_cut_by_an_interrupt_leaves_no_temp_file_and_resume_redoes_it(tmp_path, monkeypatch):
+    """KeyboardInterrupt inside a chunk's write (after its temp file exists): no chunk file and no temp
+    file stay; a temp file left by a killed process is removed when the sweep resumes, and the resumed
+    sweep writes every chunk."""
+    spec = _grid_spec()
+    real = sweep.storage.pq.write_table if sweep.storage.HAVE_ARROW else None
+    calls = {"n": 0}
+
+    def cut(table, where, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(table, where, *a, **kw)
+
+    if real is None:
+        pytest.skip("needs pyarrow")
+    monkeypatch.setattr(sweep.storage.pq, "write_table", cut)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(spec, tmp_path, lambda chunk: [_metrics(v) for v in chunk], chunk_size=5)
+    assert sorted(os.listdir(tmp_path / "chunks")) == ["chunk_00000.parquet"]
+    monkeypatch.setattr(sweep.storage.pq, "write_table", real)
+    stray = tmp_path / "chunks" / ".chunk_00001.parquet.abc123.tmp"  # what a SIGKILL mid-write leaves
+    stray.write_bytes(b"PAR1 cut")
+    rows = sweep.run_sweep(spec, tmp_path, lambda chunk: [_metrics(v) for v in chunk], chunk_size=5, resume=True)
+    assert [r["id"] for r in rows] == list(range(24))
+    assert sorted(os.listdir(tmp_path / "chunks")) == [f"chunk_{k:05d}.parquet" for k in range(5)]

@@ -33,6 +33,7 @@ from wamhand_warp.sweep.storage import (
     result_row,
     results_path,
     table_schema,
+    remove_partial_writes,
     write_rows,
 )
 
@@ -41,5 +42,5 @@ __all__ = [
     "apply_variant", "rate_table", "wilson_interval", "chunk_files_done", "chunk_name", "column_unit", "failed_mask", "failure_table",
     "flatten_metrics", "load_results", "load_sweep", "parse_values", "prepare_sweep", "read_meta", "read_rows",
     "registry_param", "result_row", "results_path", "run_sweep", "success_rate_by_param", "table_metadata",
-    "table_schema", "variant_seed", "variants", "write_rows",
+    "table_schema", "variant_seed", "variants", "write_rows", "remove_partial_writes",
 ]

@@ -31,6 +31,7 @@ from wamhand_warp.sweep.storage import (
     read_rows,
     result_row,
     results_path,
+    remove_partial_writes,
     write_rows,
 )
 
@@ -218,6 +219,7 @@ def run_sweep(
     out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume,
                                                          extra_meta=extra_meta)  # fmt: skip
     meta = table_metadata(spec)
+    remove_partial_writes(chunk_dir)  # a cut write of an earlier, interrupted run of this sweep
     if started is not None:
         started()
     todo = []

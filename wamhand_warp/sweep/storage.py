@@ -131,8 +131,9 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     cols, rows = normalize_columns(rows)
-    tmp = _tmp_path(path)
+    tmp = None
     try:
+        tmp = _tmp_path(path)
         if path.suffix == ".parquet":
             schema = table_schema(rows, metadata)
             table = pa.Table.from_pylist(rows, schema=schema) if rows else pa.table({})
@@ -144,9 +145,21 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
                 w.writerows(rows)
         os.replace(tmp, path)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def remove_partial_writes(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that :func:`write_rows` left in ``folder`` when its process was cut
+    (a signal between the temp file's creation and its rename, a kill): never finished work. Returns
+    what was deleted."""
+    gone = []
+    for tmp in Path(folder).glob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+        gone.append(tmp)
+    return gone
 
 
 def _csv_value(text: str):
