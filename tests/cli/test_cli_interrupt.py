@@ -47,14 +47,16 @@ def test_sigint_sweep_keeps_finished_chunks_and_resumes(cli, tmp_path):
     """Interrupt a sweep after its 2nd chunk: exit 130 with the resume command; --resume (chunk size
     from sweep.json, with a warning for the options it ignores) finishes only the missing chunks."""
     out = tmp_path / "sw"
-    proc = cli.start(_sweep_args(out, 1), tmp_path)
-    cli.wait_for(proc, lambda ln: "chunk 2/6" in ln)
+    # 16 chunks of one 0.2 s variant: the 14 after "chunk 2" take seconds, so the signal lands mid-sweep
+    args = [a.replace("grid(0.4,1.0,6)", "grid(0.4,1.0,16)") for a in _sweep_args(out, 1)]
+    proc = cli.start(args, tmp_path)
+    cli.wait_for(proc, lambda ln: "chunk 2/16" in ln)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert f"resume with: wamhand sweep --resume {out}" in err
     done = sorted(p.name for p in (out / "chunks").iterdir())
-    assert 2 <= len(done) < 6 and not (out / "results.parquet").exists()
+    assert 2 <= len(done) < 16 and not (out / "results.parquet").exists()
     assert _strict_json(out / "manifest.json")["extra"]["interrupted"] is True
     stamps = {p: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()}
     res = cli.run(["sweep", "--resume", str(out), "--chunk-size", "4",
@@ -64,7 +66,7 @@ def test_sigint_sweep_keeps_finished_chunks_and_resumes(cli, tmp_path):
     assert "warning: --seed ignored" in res.stderr
     assert res.stderr.count("(chunk already on disk)") == len(done)
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no finished chunk rewritten
-    assert pq.read_table(out / "results.parquet").num_rows == 6
+    assert pq.read_table(out / "results.parquet").num_rows == 16
 
 
 @pytest.mark.slow
