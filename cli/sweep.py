@@ -251,6 +251,10 @@ def sweep(
             manifest(status, interrupted=status == "interrupted")
         return done
 
+    # SIGINT too is set here, not left to Python's default: a process started in the background of a
+    # non-interactive shell (nohup, `cmd &` in a script, some CI runners) inherits SIGINT ignored, and
+    # the sweep would run to its end past a Ctrl-C / kill -INT (as `wamhand run` never does)
+    old_int = signal.signal(signal.SIGINT, _raise_interrupt)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     swept = False
     try:
@@ -287,8 +291,9 @@ def sweep(
         if swept:  # from here on a signal is recorded, not raised: the executor shuts down, the figures and
             # the manifest are finished, then the command exits 130 (no gap between the two handlers)
             late = _DeferSignals().__enter__()
-            late._old[signal.SIGTERM] = old_term
+            late._old.update({signal.SIGINT: old_int, signal.SIGTERM: old_term})
         else:
+            signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
         if hasattr(executor, "shutdown"):
             executor.shutdown()

@@ -5,11 +5,16 @@
 """
 
 import os
+import signal
 import subprocess
 import sys
 import time
 
 import pytest
+
+
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Cli:
@@ -23,9 +28,12 @@ class Cli:
         return subprocess.run(self.cmd(args), cwd=cwd, env=self.env, text=True, capture_output=True,
                               timeout=timeout, **kw)  # fmt: skip
 
-    def start(self, args, cwd):
+    def start(self, args, cwd, sigint_ignored=False):
+        """``sigint_ignored``: the command starts with SIGINT ignored, as one started in the background
+        of a non-interactive shell (nohup, ``cmd &`` in a script, a CI runner) does."""
         return subprocess.Popen(self.cmd(args), cwd=cwd, env=self.env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=_ignore_sigint if sigint_ignored else None)  # fmt: skip
 
     @staticmethod
     def wait_for(proc, predicate, timeout=600.0):

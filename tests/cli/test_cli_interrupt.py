@@ -18,9 +18,10 @@ def _strict_json(path):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_run_writes_what_was_simulated(cli, tmp_path, sig):
     """Interrupt a 3 s run after 0.5 s: exit 130, say so, keep config, manifest, a summary marked
-    interrupted (strict JSON), the time series and figures so far."""
+    interrupted (strict JSON), the time series and figures so far. The run starts with SIGINT ignored
+    (a background job of a script): the command still honours it."""
     out = tmp_path / "run"
-    proc = cli.start(["run", "--duration", "3", "--out", str(out), "--no-rerun"], tmp_path)
+    proc = cli.start(["run", "--duration", "3", "--out", str(out), "--no-rerun"], tmp_path, sigint_ignored=True)
     cli.wait_for(proc, lambda ln: cli.sim_time(ln) >= 0.5)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
@@ -43,16 +44,14 @@ def _sweep_args(out, chunk_size):
             "--out", str(out)]
 
 
-@pytest.mark.xfail(strict=False, reason="open defect (2026-12-17): in 2 of 3 clean-clone CI runs a SIGINT sent "
-                                        "right after 'chunk 2/N' of a serial sweep was lost: the sweep ran all 16 chunks "
-                                        "and exited 0 (a signal landing in a deferred-signal or fd-silencing window?)")
 def test_sigint_sweep_keeps_finished_chunks_and_resumes(cli, tmp_path):
     """Interrupt a sweep after its 2nd chunk: exit 130 with the resume command; --resume (chunk size
-    from sweep.json, with a warning for the options it ignores) finishes only the missing chunks."""
+    from sweep.json, with a warning for the options it ignores) finishes only the missing chunks. The
+    sweep starts with SIGINT ignored (a background job of a script): the command still honours it."""
     out = tmp_path / "sw"
     # 16 chunks of one 0.2 s variant: the 14 after "chunk 2" take seconds, so the signal lands mid-sweep
     args = [a.replace("grid(0.4,1.0,6)", "grid(0.4,1.0,16)") for a in _sweep_args(out, 1)]
-    proc = cli.start(args, tmp_path)
+    proc = cli.start(args, tmp_path, sigint_ignored=True)
     cli.wait_for(proc, lambda ln: "chunk 2/16" in ln)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
