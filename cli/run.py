@@ -122,7 +122,15 @@ def run(
         from wamhand_warp.io.output_pool import OutputPool, warm_up_ahead
 
         if warm_up_ahead(idle, cfg.run_duration):
-            pool = OutputPool(rerun=rerun and cfg.record_scene and cfg.sim.world_count <= 4, mjcf_text=mjcf_text).start()
+            want_rrd = rerun and cfg.record_scene and cfg.sim.world_count <= 4
+            pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text).start()
+            from wamhand_warp.io.figures import FIGURE_KEYS
+            from wamhand_warp.tasks.case_study.outputs import RECORDING_KEYS
+
+            # world 0's rows go to the workers as they are recorded: the recording is written during the
+            # run, and the figures need nothing sent once it is over
+            pool.begin_stream(FIGURE_KEYS, RECORDING_KEYS if want_rrd else None, body_names=case.body_names(),
+                              events=bool(case.phases()))  # fmt: skip
             _stamp("output workers started")
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
             spawn = False
@@ -132,7 +140,13 @@ def run(
         # the time series go to disk as they are made (block by block): a crash keeps what was flushed
         try:
             with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
-                result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=ts.append_block)
+                sink = ts.append_block
+                if pool is not None:
+                    def sink(block, to_disk=ts.append_block, to_workers=pool.stream):
+                        to_disk(block)
+                        to_workers(block)
+
+                result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=sink)
                 if "body_names" in result["record"]:
                     ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
         except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either

@@ -63,6 +63,7 @@ def test_ahead_and_inline_write_the_same_run_folder(tmp_path):
     ra = _run(ahead, "1")
     assert ra.returncode == 0, ra.stderr
     assert "output workers started" in ra.stderr  # the workers did run before the loop
+    assert "did ('recording_end',)" in ra.stderr  # the recording was written from the rows streamed during it
     ri = _run(inline, "0")
     assert ri.returncode == 0, ri.stderr
     assert "output workers started" not in ri.stderr

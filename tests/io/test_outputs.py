@@ -193,6 +193,91 @@ def test_write_recording_full(tmp_path, mjcf_text):
     assert expected <= ents, sorted(expected - ents)
 
 
+def _rrd_content(path: Path) -> dict:
+    """What an .rrd holds, whatever its chunks and log order: per (entity, static, component), the
+    sorted (sim_time, value) rows (row ids and the recording's start time left out)."""
+    import collections
+
+    import rerun as rr
+
+    out = collections.defaultdict(list)
+    for chunk in rr.chunk.RrdReader(path).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        times = batch.column("sim_time").to_pylist() if "sim_time" in names else [None] * batch.num_rows
+        for name in names:
+            if name.startswith("rerun.controls") or name in ("sim_time", "log_time", "log_tick") or "start_time" in name:
+                continue
+            for t, v in zip(times, batch.column(name).to_pylist()):
+                if v is not None:
+                    out[(chunk.entity_path, chunk.is_static, name)].append((t, repr(v)))
+    return {k: sorted(v) for k, v in out.items()}
+
+
+def test_a_recording_streamed_in_blocks_holds_what_one_block_does(tmp_path, mjcf_text):
+    """RecordingWriter fed 7-row blocks, logged 16 rows at a time (batches that cut the 20 Hz buckets
+    and the blocks anywhere): the same entities, times and values as write_recording of the whole
+    record (the same 3D subsampling, the final sample, one tactile colour scale, the phases)."""
+    if getattr(getattr(__import__("rerun"), "chunk", None), "RrdReader", None) is None:
+        pytest.skip("this rerun-sdk has no .rrd reader")
+    rec = _synthetic_record(mjcf_text)
+    one = recording.write_recording(rec, tmp_path / "one.rrd", mjcf_text, world=1, max_rate_hz=20, phases=PHASES)
+    writer = recording.RecordingWriter(tmp_path / "blocks.rrd", mjcf_text, 1, 20, body_names=rec["body_names"],
+                                       batch_rows=16)  # fmt: skip
+    series = [k for k, v in rec.items() if isinstance(v, np.ndarray) and v.shape[0] == T]
+    for i in range(0, T, 7):
+        writer.append({k: (rec[k][i : i + 7] if k in series else rec[k]) for k in rec})
+    blocks = writer.finish(PHASES)
+    a, b = _rrd_content(one), _rrd_content(blocks)
+    assert a.keys() == b.keys()
+    assert [k for k in a if a[k] != b[k]] == []
+    assert len(a[("/world/bodies/object", False, "Transform3D:translation")]) == recording.subsample_indices(rec["time"], 20).size
+    assert a[("/plots/fig3_contact_forces/thumb/true", False, "Scalars:scalars")][-1][0] is not None
+
+
+def test_the_pool_streamed_during_the_run_writes_what_this_process_does(tmp_path, mjcf_text):
+    """Two workers streamed world 0 of the record block by block (as a run makes it) draw PNGs byte for
+    byte this process's, and the recording worker's file holds what write_recording writes; a pool
+    whose stream missed a block is sent the whole record instead (the same figures)."""
+    if getattr(getattr(__import__("rerun"), "chunk", None), "RrdReader", None) is None:
+        pytest.skip("this rerun-sdk has no .rrd reader")
+    from wamhand_warp.io.figure_worker import write_figures_atomic
+    from wamhand_warp.io.output_pool import OutputPool, world0
+    from wamhand_warp.tasks.case_study.outputs import RECORDING_KEYS
+
+    rec = _synthetic_record(mjcf_text)
+    rec.pop("phases")
+    series = [k for k, v in rec.items() if isinstance(v, np.ndarray) and v.shape[0] == T]
+    blocks = [{k: (rec[k][i : i + 32] if k in series else rec[k]) for k in series} for i in range(0, T, 32)]
+    fig_record = world0(rec, figures.FIGURE_KEYS)
+    job = {"record": world0(rec, RECORDING_KEYS), "mjcf_text": mjcf_text}
+    for name, streamed in (("streamed", blocks), ("cut", blocks[:-1])):
+        out = tmp_path / name
+        out.mkdir()
+        pool = OutputPool(2, rerun=True, mjcf_text=mjcf_text).start()
+        try:
+            pool.begin_stream(figures.FIGURE_KEYS, RECORDING_KEYS, body_names=np.asarray(rec["body_names"]))
+            for block in streamed:
+                pool.stream(block)
+            pool.end_stream()
+            assert [w.streamed_rows for w in pool._workers] == [sum(b["time"].shape[0] for b in streamed)] * 2
+            written = pool.write(out, PHASES, fig_record, recording=job)
+        finally:
+            pool.close()
+        assert sorted(Path(p).name for p in written) == sorted(figures.FIGURE_FILES) + ["recording.rrd"]
+    (tmp_path / "here").mkdir()
+    write_figures_atomic(fig_record, tmp_path / "here", PHASES)
+    for name in figures.FIGURE_FILES:
+        here = (tmp_path / "here" / "figures" / name).read_bytes()
+        assert (tmp_path / "streamed" / "figures" / name).read_bytes() == here, name
+        assert (tmp_path / "cut" / "figures" / name).read_bytes() == here, name
+    ref = _rrd_content(recording.write_recording(job["record"], tmp_path / "ref.rrd", mjcf_text, world=0, phases=PHASES))
+    for name in ("streamed", "cut"):
+        got = _rrd_content(tmp_path / name / "recording.rrd")
+        assert got.keys() == ref.keys() and [k for k in ref if ref[k] != got[k]] == [], name
+    assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
+
+
 def test_write_recording_missing_optional_keys(tmp_path, mjcf_text):
     full = _synthetic_record(mjcf_text)
     # Only the time and one series, no geometry.

@@ -21,6 +21,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 #: Exit code of a figures child for an ``OSError`` is this + its errno (kept for callers that check it).
 CHILD_OSERROR = 100
 
@@ -42,16 +44,23 @@ def recording_via_temp(dest: Path, write) -> None:
     """Rerun streams its file from a writer thread that reports a full disk only as log lines and a
     RuntimeError: write it in the system's temp folder, then copy it to ``dest`` (a plain copy, whose
     ``OSError`` names the fault)."""
-    import shutil
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="wamhand-rrd-") as tmp:
         path = Path(tmp) / dest.name
         write(path)
-        try:
-            shutil.copyfile(path, dest)
-        except OSError as exc:  # name the run folder's file, not the temp one
-            raise OSError(exc.errno, exc.strerror, str(dest.with_name(dest.name.replace(".tmp", "")[1:]))) from None
+        copy_recording(path, dest)
+
+
+def copy_recording(src: Path, dest: Path) -> None:
+    """Copy a recording written in the temp folder to ``dest`` (the run folder's hidden temp file); an
+    ``OSError`` names the run folder's recording, not a temp file."""
+    import shutil
+
+    try:
+        shutil.copyfile(src, dest)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(dest.with_name(dest.name.replace(".tmp", "")[1:]))) from None
 
 
 def write_recording_atomic(record: dict, out: Path, mjcf_text: str | None, phases: dict) -> Path:
@@ -119,7 +128,7 @@ def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
     figures._plot(axes[0], np.arange(3.0), np.arange(3.0), label="x")
     axes[0].legend(loc="upper right", fontsize=7)
     figures._draw_phases(axes, {"a": 1.0}, axes[0])
-    fig.savefig(io.BytesIO(), dpi=figures.DPI, format="png")
+    fig.savefig(io.BytesIO(), dpi=figures.DPI, format="png", pil_kwargs={"compress_level": figures.PNG_COMPRESS_LEVEL})
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -137,39 +146,137 @@ def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
             recording.model_from_mjcf_cached(mjcf_text)
 
 
-def _do(task: tuple, data: dict) -> object:
+class _Stream:
+    """What a worker is sent of the run while it simulates (``("stream", header)`` then ``("block",
+    rows)`` messages): the blocks of world 0, kept for the figures, and (the header's ``recording``)
+    logged into a :class:`~wamhand_warp.io.recording.RecordingWriter` in the system's temp folder as
+    they come, so that only the tactile heat maps and the file's copy are left once the run is over."""
+
+    def __init__(self, header: dict, mjcf_text: str | None):
+        self.blocks: list[dict] = []
+        self.rows = 0
+        self.writer = None
+        self.error: str | None = None
+        self._tmp = None
+        if header.get("recording"):
+            import tempfile
+
+            from wamhand_warp.io.recording import RecordingWriter
+
+            self._tmp = tempfile.TemporaryDirectory(prefix="wamhand-rrd-")
+            self.writer = RecordingWriter(Path(self._tmp.name) / "recording.rrd", mjcf_text, 0,
+                                          body_names=header.get("body_names"), events=bool(header.get("events", True)))  # fmt: skip
+
+    def add(self, block: dict) -> None:
+        self.blocks.append(block)
+        self.rows += int(np.shape(block["time"])[0])
+        if self.writer is not None and self.error is None:
+            try:
+                self.writer.append(block)
+            except Exception as exc:  # noqa: BLE001 - reported when the recording is asked for
+                self.error = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+                self.writer.close()
+
+    def figures(self) -> dict:
+        from wamhand_warp.io.recording import _concat_blocks
+
+        return _concat_blocks(self.blocks) if self.blocks else {"time": np.zeros(0)}
+
+    def finish_recording(self, out: Path, rows: int, phases: dict) -> Path:
+        if self.writer is None:
+            raise RuntimeError("recording: this worker was not streamed the recording")
+        if self.error is not None:
+            raise RuntimeError(f"recording: {self.error}")
+        if self.rows != rows:
+            raise RuntimeError(f"recording: {self.rows} rows streamed, the run recorded {rows}")
+        path = self.writer.finish(phases)
+        try:
+            return replace_into(Path(out) / "recording.rrd", lambda tmp: copy_recording(path, tmp))
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+
+def _do(task: tuple, data: dict, stream: _Stream | None = None) -> object:
     kind = task[0]
     if kind == "figure":
+        if "figures" not in data and stream is not None:  # the run's rows came while it simulated
+            data["figures"] = stream.figures()
         p = write_figure_atomic(data["figures"], Path(data["out"]), data["phases"], task[1])
         return None if p is None else str(p)
     if kind == "recording":
+        if stream is not None:  # the parent sends the whole record: what was streamed is not used
+            stream.discard()
         job = task[1]
         return str(write_recording_atomic(job["record"], Path(data["out"]), job.get("mjcf_text"), data["phases"]))
+    if kind == "recording_end":
+        if stream is None:
+            raise RuntimeError("recording: nothing was streamed to this worker")
+        return str(stream.finish_recording(Path(data["out"]), int(task[1]["rows"]), data["phases"]))
     raise ValueError(f"output worker: unknown task {kind!r}")
+
+
+_GONE = object()  # the parent's end of the pipe closed
+_STREAMED = ("stream", "block")  # messages of the run while it simulates (they do not end a wait for a turn)
+
+
+def _reader(conn, inbox, urgent) -> None:
+    """The worker's reading thread: every message into ``inbox`` as it comes (the parent's sends never
+    wait on a worker that is busy warming up); ``urgent`` is set by any message but the stream's."""
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            inbox.put(_GONE)
+            urgent.set()
+            return
+        inbox.put(msg)
+        if msg is None or msg[0] not in _STREAMED:
+            urgent.set()
+        if msg is None:
+            return
 
 
 def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None, prebuild=None) -> None:
     """Entry point of an output worker: warm up, say ``("ready",)``, then answer every task.
 
     ``after`` (a connection, optional): the warm-up waits for a message on it (the previous worker's
-    "warmed up", or its death), or for the parent's first message, whichever comes first, so that on a
-    small machine one worker at a time warms up beside the simulation. ``then`` (optional): the
-    connection this worker says "warmed up" on. ``prebuild``: the figures it builds ahead
-    (:func:`_warm`; None: it only imports).
+    "warmed up", or its death), or for the parent's first message other than the stream's, whichever
+    comes first, so that on a small machine one worker at a time warms up beside the simulation.
+    ``then`` (optional): the connection this worker says "warmed up" on. ``prebuild``: the figures it
+    builds ahead (:func:`_warm`; None: it only imports). A thread reads the pipe from the start.
 
-    Messages from the parent: ``("data", {...})`` (merged into the worker's data: ``out``, ``phases``,
-    ``figures`` = the record the figures read), ``("figure", name)``, ``("recording", {"record",
-    "mjcf_text"})``, ``None`` (exit). Answers: ``("ok", task, path or None)``, ``("oserror", task,
-    errno, strerror, filename)``, ``("error", task, "Type: message")``."""
+    Messages from the parent: ``("stream", {"recording", "body_names", "events"})`` and ``("block",
+    {...})`` while the run simulates (:class:`_Stream`); ``("data", {...})`` (merged into the worker's
+    data: ``out``, ``phases``, ``figures`` = the record the figures read; without ``figures`` the
+    streamed blocks are), ``("figure", name)``, ``("recording", {"record", "mjcf_text"})``,
+    ``("recording_end", {"rows"})`` (finish the streamed recording), ``None`` (exit). Answers: ``("ok",
+    task, path or None)``, ``("oserror", task, errno, strerror, filename)``, ``("error", task, "Type:
+    message")``."""
+    import queue
     import signal
+    import threading
     import time
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    urgent = threading.Event()
+    threading.Thread(target=_reader, args=(conn, inbox, urgent), daemon=True, name="wamhand-outputs-reader").start()
     if after is not None:
-        from multiprocessing.connection import wait
-
-        wait([after, conn])
+        while not urgent.is_set():
+            try:
+                if after.poll(0.05):
+                    break
+            except (EOFError, OSError):  # the previous worker died: its turn is over
+                break
     try:
         _warm(mjcf_text, rerun, prebuild)
     except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
@@ -181,26 +288,35 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
         except OSError:
             pass
     data: dict = {}
+    stream: _Stream | None = None
     try:
         conn.send(("ready",))
         while True:
-            try:
-                msg = conn.recv()
-            except (EOFError, OSError):  # the parent is gone
+            msg = inbox.get()
+            if msg is _GONE:  # the parent is gone
                 return
             if msg is None:  # done: exit without the interpreter's teardown (Rerun's, Matplotlib's)
+                if stream is not None:
+                    stream.discard()
                 if os.environ.get("WAMHAND_TIMING") == "1":
                     import sys
 
                     sys.stderr.write(f"timing: output worker cpu {time.process_time():.2f} s (start + warm-up {warm_cpu:.2f} s)\n")
                     sys.stderr.flush()
                 os._exit(0)
+            if msg[0] == "stream":
+                stream = _Stream(msg[1], mjcf_text if rerun else None)
+                continue
+            if msg[0] == "block":
+                if stream is not None:
+                    stream.add(msg[1])
+                continue
             if msg[0] == "data":
                 data.update(msg[1])
                 continue
-            task = ("recording",) if msg[0] == "recording" else tuple(msg)
+            task = (msg[0],) if msg[0] in ("recording", "recording_end") else tuple(msg)
             try:
-                conn.send(("ok", task, _do(msg, data)))
+                conn.send(("ok", task, _do(msg, data, stream)))
             except OSError as exc:
                 conn.send(("oserror", task, exc.errno, exc.strerror, None if exc.filename is None else str(exc.filename)))
             except Exception as exc:  # noqa: BLE001 - one line for the parent
@@ -209,5 +325,5 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
         return
 
 
-__all__ = ["CHILD_OSERROR", "recording_via_temp", "replace_into", "serve", "write_figure_atomic",
+__all__ = ["CHILD_OSERROR", "copy_recording", "recording_via_temp", "replace_into", "serve", "write_figure_atomic",
            "write_figures_atomic", "write_recording_atomic"]  # fmt: skip

@@ -166,6 +166,8 @@ def _draw_phases(axes, phases: dict[str, float], label_axis=None) -> None:
 
 #: Resolution of the figure files [dots per inch].
 DPI = 110
+#: zlib level of the PNG files: 1 writes them in half the time of Pillow's default (6), about 10 % larger.
+PNG_COMPRESS_LEVEL = 1
 #: Layout of every figure [in]: left, right, bottom, top margins, and the gap between stacked axes.
 _MARGINS_IN = (0.95, 0.45, 0.5, 1.05, 0.22)
 
@@ -225,7 +227,7 @@ def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt.close(fig)
     return path
 

@@ -19,7 +19,17 @@ PACKAGES = ("wamhand-warp", "warp-lang", "newton", "mujoco", "mujoco-warp", "num
 MANIFEST_NAME = "manifest.json"
 
 
+_PROVENANCE: dict = {}  # what a process finds once (versions, git state): a run's last manifest reuses its first's
+
+
 def package_versions(names=PACKAGES) -> dict[str, str | None]:
+    key = ("packages", tuple(names))
+    if key not in _PROVENANCE:
+        _PROVENANCE[key] = _package_versions(names)
+    return dict(_PROVENANCE[key])
+
+
+def _package_versions(names) -> dict[str, str | None]:
     out: dict[str, str | None] = {}
     for name in names:
         try:
@@ -39,12 +49,21 @@ def _git(args: list[str], cwd: Path) -> str | None:
 
 def git_info(path: str | Path | None = None) -> dict[str, Any] | None:
     """``{"revision": <40 hex>, "dirty": bool}`` of the git work tree holding ``path`` (default: this
-    package's source), or None when it is not in a repository (or git is missing)."""
+    package's source), or None when it is not in a repository (or git is missing). Asked once per
+    process and folder: a run's manifests name the state of the code it started with."""
     cwd = Path(path) if path is not None else Path(__file__).resolve().parent
     if cwd.is_file():
         cwd = cwd.parent
     if not cwd.exists():
         return None
+    key = ("git", str(cwd))
+    if key not in _PROVENANCE:  # the tree of this process's code: asked once (two git calls, ~70 ms)
+        _PROVENANCE[key] = _git_info(cwd)
+    found = _PROVENANCE[key]
+    return None if found is None else dict(found)
+
+
+def _git_info(cwd: Path) -> dict[str, Any] | None:
     rev = _git(["rev-parse", "HEAD"], cwd)
     if not rev:
         return None

@@ -7,6 +7,11 @@ Owns :class:`OutputPool`, the parent side of the workers of :mod:`wamhand_warp.i
   one also Rerun and compiles the scene's MuJoCo model) and builds the figures ahead, while the
   parent simulates (the native engine at one world keeps one core busy; the workers use another;
   with no more cores than workers they warm up one after the other, so the simulation keeps its core).
+- :meth:`OutputPool.begin_stream` / :meth:`OutputPool.stream`: world 0 of each block the run records
+  goes to the workers as it is made (a sending thread: the simulation never waits on a worker); the
+  worker that warmed Rerun writes the recording from them during the run, and no worker needs the
+  record sent once it is over. A worker whose stream is incomplete (it died, a block was lost) is
+  sent the whole record instead.
 - :meth:`OutputPool.write` hands out the tasks (the recording first, to the worker that warmed Rerun;
   then each worker its share of the figures, :func:`shares`, longest first, and once done one of
   another's) and waits for them. A task that fails is reported once every task already begun has
@@ -24,12 +29,15 @@ import atexit
 import os
 import time
 
+import numpy as np
+
 #: The figures, most expensive first (rows of axes, curves): the order the free workers take them in.
 FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.png", "grasp_margin.png",
                 "fig5_interaction_wrench.png", "fig7_object_pose_error.png")  # fmt: skip
-#: Relative cost of each output (CPU seconds of a warm worker, measured on the default run: three
-#: rows of axes ~0.55 s, two rows ~0.35 s, the recording ~0.8 s): how the work is split ahead.
-COST = {"recording": 0.8, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
+#: Relative cost of each output once the run is over (CPU seconds of a warm worker, measured on the
+#: default run: three rows of axes ~0.55 s, two rows ~0.35 s, the rest of a recording streamed during
+#: the run ~0.45 s: its tactile heat maps and the file's copy): how the work is split ahead.
+COST = {"recording": 0.45, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
         "grasp_margin.png": 0.35, "fig5_interaction_wrench.png": 0.35, "fig7_object_pose_error.png": 0.35}  # fmt: skip
 
 
@@ -111,6 +119,23 @@ def default_worker_count() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
+def world0(record: dict, keys) -> dict:
+    """The entries ``keys`` of ``record`` (those present), time series cut to world 0 (axis 1): what the
+    figures and the recording of world 0 read, and all a worker process is sent."""
+    import numpy as np
+
+    n = np.shape(record.get("time", ()))[0] if "time" in record else 0
+    out = {}
+    for k in keys:
+        if k not in record:
+            continue
+        v = record[k]
+        if isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == n and k != "body_names":
+            v = v[:, :1]
+        out[k] = v
+    return out
+
+
 class _Worker:
     def __init__(self, proc, conn, rerun: bool):
         self.proc, self.conn, self.rerun = proc, conn, rerun
@@ -118,6 +143,9 @@ class _Worker:
         self.alive = True
         self.busy: tuple | None = None  # the task it is doing
         self.sent: set[str] = set()  # the data it was sent
+        self.streamed_rows = 0  # rows of the run it was sent while the run simulated
+        self.stream_ok = False  # it has every block streamed so far (and a header)
+        self.stream_recording = False  # it writes the recording from the stream
 
     def send(self, msg) -> None:
         self.conn.send(msg)
@@ -129,7 +157,7 @@ class _Worker:
 
 
 def _what(task: tuple | None) -> str:
-    return "recording" if task and task[0] == "recording" else "figures"
+    return "recording" if task and task[0] in ("recording", "recording_end") else "figures"
 
 
 class OutputPool:
@@ -145,6 +173,8 @@ class OutputPool:
         self.rerun = bool(rerun)
         self.mjcf_text = mjcf_text
         self._workers: list[_Worker] = []
+        self._outbox = None  # blocks of the run for the sending thread (begin_stream)
+        self._sender = None
 
     def start(self) -> OutputPool:
         """Spawn the workers (they warm up at once); the first one warms Rerun when ``rerun``."""
@@ -179,6 +209,65 @@ class OutputPool:
     def started(self) -> bool:
         return bool(self._workers)
 
+    def begin_stream(self, figure_keys, recording_keys=None, body_names=None, events: bool = True) -> None:
+        """Send the run's rows to the workers as it makes them (:meth:`stream`): every worker gets
+        world 0 of ``figure_keys`` (so its figures need nothing more once the run is over), the one
+        that warmed Rerun also ``recording_keys`` (None: no recording) and writes the recording as they
+        come (``body_names`` name the bodies of ``body_q``; ``events``: the run will have phases). A
+        thread sends them: the simulation never waits on a worker."""
+        import queue
+        import threading
+
+        if not self._workers or self._sender is not None:
+            return
+        self._outbox = queue.SimpleQueue()
+        rec_worker = next((w for w in self._workers if w.rerun), None) if recording_keys is not None else None
+        plan = []
+        for w in self._workers:
+            keys = tuple(figure_keys) + tuple(k for k in (recording_keys or ()) if w is rec_worker and k not in figure_keys)
+            header = {"recording": w is rec_worker, "body_names": body_names, "events": bool(events)}
+            plan.append((w, keys, header))
+            w.stream_recording = w is rec_worker
+        self._sender = threading.Thread(target=self._send_stream, args=(plan,), daemon=True, name="wamhand-outputs-sender")
+        self._sender.start()
+
+    def stream(self, block: dict) -> None:
+        """Queue one block of the run (a recorder's sink; the block is not modified afterwards)."""
+        if self._outbox is not None:
+            self._outbox.put(block)
+
+    def _send_stream(self, plan) -> None:
+        for w, _keys, header in plan:
+            try:
+                w.send(("stream", header))
+                w.stream_ok = True
+            except (OSError, ValueError):
+                w.stream_ok = False
+        while True:
+            block = self._outbox.get()
+            if block is None:
+                return
+            n = int(np.shape(block["time"])[0]) if "time" in block else 0
+            for w, keys, _header in plan:
+                if not (w.alive and w.stream_ok):
+                    continue
+                try:
+                    w.send(("block", world0(block, keys)))
+                    w.streamed_rows += n
+                except (OSError, ValueError):  # it died: what it was sent is incomplete
+                    w.stream_ok = False
+
+    def end_stream(self, timeout: float | None = None) -> None:
+        """Wait until every queued block is sent (or ``timeout`` seconds); no block is sent after it."""
+        if self._sender is None:
+            return
+        self._outbox.put(None)
+        self._sender.join(timeout)
+        if self._sender.is_alive():  # a worker that takes nothing: its stream is not complete
+            for w in self._workers:
+                w.stream_ok = False
+        self._sender = None
+
     def write(self, out, phases: dict, figures_record: dict, figure_names=FIGURE_ORDER,
               recording: dict | None = None, stop=None, meanwhile=None) -> list[str]:  # fmt: skip
         """Draw ``figure_names`` from ``figures_record`` and (``recording``: ``{"record", "mjcf_text"}``)
@@ -189,6 +278,13 @@ class OutputPool:
 
         if not self._workers:
             raise RuntimeError("OutputPool.write: the pool was not started")
+        self.end_stream()
+        rows = int(np.shape(figures_record["time"])[0]) if "time" in figures_record else -1
+        for w in self._workers:  # a worker streamed every row draws from what it has
+            if w.stream_ok and w.streamed_rows == rows:
+                w.sent.add("full")
+            else:
+                w.stream_recording = False
         meta = {"out": str(out), "phases": dict(phases)}
         full = {**meta, "figures": figures_record}
         wanted = set(figure_names)
@@ -219,7 +315,11 @@ class OutputPool:
                         task = ("recording",)
                         w.feed("meta", meta)
                         w.busy = task
-                        w.send(("recording", job))
+                        if w.stream_recording:  # it has written every row: it only finishes the file
+                            task = w.busy = ("recording_end",)
+                            w.send(("recording_end", {"rows": rows}))
+                        else:
+                            w.send(("recording", job))
                         return
                 i = self._workers.index(w)
                 own = queues[i] if queues[i] else max(queues, key=len)  # its share, else the longest other
@@ -326,6 +426,7 @@ class OutputPool:
         """Tell every worker to exit and wait ``timeout`` seconds for the ones that are idle; a worker
         still warming up (it has written nothing) is killed at once, as is one still there after that
         (they ignore SIGTERM, so SIGKILL)."""
+        self.end_stream(timeout)
         for w in self._workers:
             try:
                 w.send(None)
@@ -354,4 +455,4 @@ class OutputPool:
 
 
 __all__ = ["AHEAD_MIN_DURATION_S", "COST", "FIGURE_ORDER", "IDLE_FOR_AHEAD", "IdleProbe", "OutputPool", "default_worker_count", "shares",
-           "warm_up_ahead"]  # fmt: skip
+           "warm_up_ahead", "world0"]  # fmt: skip

@@ -205,35 +205,34 @@ def _body_geoms(model, body: int) -> list:
     return out
 
 
-def _log_scene(rec, record, model, data, world: int, idx: np.ndarray, times: np.ndarray, notes: list[str]) -> set[str]:
-    """Static geometry + per-body transforms; returns the names of the bodies placed in the scene."""
+def _scene_plan(rec, block, model, data, world: int, body_names, notes: list[str]) -> list[tuple[str, int | None]]:
+    """Log the scene's static part (geometry, welded bodies' poses, frames) once; returns the bodies
+    animated from ``body_q``: ``(entity, column of body_q)``, and sets ``_scene_plan.placed``."""
     import rerun as rr
 
-    body_q = record_get(record, "body_q")
-    body_names = record_get(record, "body_names")
-    posed: dict[str, np.ndarray] = {}
+    body_q = record_get(block, "body_q")
+    cols: dict[str, int] = {}
     if body_q is not None and body_names is not None:
-        body_q = np.asarray(body_q)
-        if body_q.ndim == 4 and body_q.shape[-1] == 7 and 0 <= world < body_q.shape[1]:
-            for b, name in enumerate(list(body_names)[: body_q.shape[2]]):
-                posed[str(name)] = np.asarray(body_q[idx, world, b, :], dtype=np.float64)
+        shape = np.shape(body_q)
+        if len(shape) == 4 and shape[-1] == 7 and 0 <= world < shape[1]:
+            for b, name in enumerate(list(body_names)[: shape[2]]):
+                cols[str(name)] = b
         else:
-            notes.append(f"body_q: unexpected shape {body_q.shape}, bodies not animated")
+            notes.append(f"body_q: unexpected shape {shape}, bodies not animated")
     placed: set[str] = set()
+    animated: list[tuple[str, int]] = []
     nbody = model.nbody if model is not None else 0
     names = [model.body(b).name for b in range(nbody)]
     # Bodies named in the record but unknown to the MJCF still get a frame (no geometry).
-    for name in list(posed):
+    for name in list(cols):
         if name not in names:
             names.append(name)
             notes.append(f"body {name!r}: not in the MJCF, frame only")
-    tindex = [rr.TimeColumn(TIMELINE, duration=times)]
     for b, name in enumerate(names):
         ent = "world" if (b == 0 and model is not None) else f"world/bodies/{_entity(name)}"
         if ent != "world":
-            if name in posed:
-                q = posed[name]
-                rec.send_columns(ent, indexes=tindex, columns=rr.Transform3D.columns(translation=q[:, 0:3], quaternion=q[:, 3:7]))
+            if name in cols:
+                animated.append((ent, cols[name]))
             elif model is not None and b < nbody and int(model.body_weldid[b]) == 0:
                 rec.log(
                     ent,
@@ -250,10 +249,25 @@ def _log_scene(rec, record, model, data, world: int, idx: np.ndarray, times: np.
             prefix = "world/static_geoms" if ent == "world" else f"{ent}/geoms"
             for sub, arch in _body_geoms(model, b):
                 rec.log(f"{prefix}/{sub}", arch, static=True)
-    return placed
+    return animated, placed
 
 
-def _log_contacts(rec, record, world: int, idx: np.ndarray, times: np.ndarray, force_scale: float) -> bool:
+def _log_scene_rows(rec, block, animated, world: int, idx: np.ndarray, times: np.ndarray) -> None:
+    """The animated bodies' transforms at rows ``idx`` of ``block``."""
+    import rerun as rr
+
+    if not animated or idx.size == 0:
+        return
+    body_q = np.asarray(record_get(block, "body_q"))
+    tindex = [rr.TimeColumn(TIMELINE, duration=times)]
+    for ent, col in animated:
+        q = np.asarray(body_q[idx, world, col, :], dtype=np.float64)
+        rec.send_columns(ent, indexes=tindex, columns=rr.Transform3D.columns(translation=q[:, 0:3], quaternion=q[:, 3:7]))
+
+
+def _log_contacts(rec, record, world: int, idx: np.ndarray, times: np.ndarray, force_scale: float,
+                  static: set[str]) -> bool:  # fmt: skip
+    """Contact points and force arrows at rows ``idx`` (their static styles once: ``static``)."""
     import rerun as rr
 
     pts = record_get(record, "contact_point")
@@ -271,19 +285,25 @@ def _log_contacts(rec, record, world: int, idx: np.ndarray, times: np.ndarray, f
         cnt = np.full(n, c, dtype=np.int64)
     mask = np.arange(c)[None, :] < cnt[:, None]
     tindex = [rr.TimeColumn(TIMELINE, duration=times)]
-    rec.log("world/contacts/points", rr.Points3D(np.zeros((0, 3)), radii=0.004, colors=[255, 40, 200]), static=True)
-    rec.send_columns("world/contacts/points", indexes=tindex, columns=rr.Points3D.columns(positions=pts[mask]).partition(cnt))
+    if "world/contacts/points" not in static:
+        static.add("world/contacts/points")
+        rec.log("world/contacts/points", rr.Points3D(np.zeros((0, 3)), radii=0.004, colors=[255, 40, 200]), static=True)
+    if n:
+        rec.send_columns("world/contacts/points", indexes=tindex, columns=rr.Points3D.columns(positions=pts[mask]).partition(cnt))
     frc = record_get(record, "contact_force")
     if frc is not None:
         frc = np.asarray(frc, dtype=np.float64)
         if frc.ndim == 4 and frc.shape[:3] == np.shape(record_get(record, "contact_point"))[:3]:
             frc = frc[idx, world]
-            rec.log("world/contacts/forces", rr.Arrows3D(vectors=np.zeros((0, 3)), radii=0.002, colors=[255, 200, 0]), static=True)
-            rec.send_columns(
-                "world/contacts/forces",
-                indexes=tindex,
-                columns=rr.Arrows3D.columns(vectors=force_scale * frc[mask], origins=pts[mask]).partition(cnt),
-            )
+            if "world/contacts/forces" not in static:
+                static.add("world/contacts/forces")
+                rec.log("world/contacts/forces", rr.Arrows3D(vectors=np.zeros((0, 3)), radii=0.002, colors=[255, 200, 0]), static=True)
+            if n:
+                rec.send_columns(
+                    "world/contacts/forces",
+                    indexes=tindex,
+                    columns=rr.Arrows3D.columns(vectors=force_scale * frc[mask], origins=pts[mask]).partition(cnt),
+                )
     return True
 
 
@@ -305,17 +325,12 @@ def _pad_grid(pad: int) -> tuple[tuple[int, int], np.ndarray, np.ndarray]:
     return (len(ys), int(cols.max()) + 1), rows, cols
 
 
-def _log_tactile(rec, record, world: int, idx: np.ndarray, times: np.ndarray, placed: set[str]) -> list[str]:
-    """Heat-map images ``tactile/<pad>`` and coloured cells on the pad bodies; returns image entities."""
+def _log_tactile(rec, p: np.ndarray, times: np.ndarray, placed: set[str]) -> list[str]:
+    """Heat-map images ``tactile/<pad>`` and coloured cells on the pad bodies of the pressures ``p``
+    (N, pads, cells) at ``times``, on one colour scale (their 99.5th percentile); returns the image
+    entities."""
     import rerun as rr
 
-    p = record_get(record, "tactile_pressure")
-    if p is None:
-        return []
-    p = np.asarray(p, dtype=np.float64)
-    if p.ndim != 4 or not (0 <= world < p.shape[1]) or p.shape[2] < 1:
-        return []
-    p = p[idx, world]  # (N, 4, 24)
     n = p.shape[0]
     finite = p[np.isfinite(p)]
     vmax = float(np.percentile(finite, 99.5)) if finite.size else 1.0
@@ -388,8 +403,9 @@ _PLOTS = {
 _SERIES_COLORS = ([220, 50, 50], [50, 160, 50], [50, 90, 220])
 
 
-def _log_plots(rec, record, world: int, t_full: np.ndarray) -> dict[str, list[str]]:
-    """Scalars series; returns {group: [panel entity, ...]} of what was logged."""
+def _log_plots(rec, record, world: int, t_full: np.ndarray, static: set[str]) -> dict[str, list[str]]:
+    """Scalars series of the rows of ``record`` (their styles once: ``static``); returns {group:
+    [panel entity, ...]} of what was logged."""
     import rerun as rr
 
     tindex = [rr.TimeColumn(TIMELINE, duration=t_full)]
@@ -409,7 +425,9 @@ def _log_plots(rec, record, world: int, t_full: np.ndarray) -> dict[str, list[st
                     continue
                 ent = f"{panel_ent}/{label}"
                 color = [0, 0, 0] if label == "desired" else _SERIES_COLORS[i % 3]
-                rec.log(ent, rr.SeriesLines(names=f"{label} [{unit}]", colors=color, widths=1.5), static=True)
+                if ent not in static:
+                    static.add(ent)
+                    rec.log(ent, rr.SeriesLines(names=f"{label} [{unit}]", colors=color, widths=1.5), static=True)
                 rec.send_columns(ent, indexes=tindex, columns=rr.Scalars.columns(scalars=a[:, col]))
                 any_logged = True
             if any_logged:
@@ -455,6 +473,177 @@ def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], 
 # --------------------------------------------------------------------------------------------- public
 
 
+def _concat_blocks(blocks: list) -> dict:
+    """Consecutive blocks of a record as one: the time series (first axis = the block's rows)
+    concatenated, the rest (``body_names``, ``mjcf``) from the first block."""
+    first = blocks[0]
+    out = {}
+    for key in first:
+        v = first[key]
+        n = np.shape(first["time"])[0]
+        if key != "body_names" and isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
+            out[key] = np.concatenate([np.asarray(b[key]) for b in blocks], axis=0)
+        else:
+            out[key] = v
+    return out
+
+
+class RecordingWriter:
+    """A recording written block by block, as a run makes its time series (an output worker writes the
+    scene, the contacts and the plots while the run simulates); :func:`write_recording` is one block.
+
+    ``RecordingWriter(path, mjcf_text, world, ...)``, then :meth:`append` each block of the record
+    (dicts of the same keys as a record, consecutive in time), then :meth:`finish`. The recording holds
+    the same data whatever the blocks: 3D data are subsampled to ``max_rate_hz`` on the times of the
+    whole stream (the first sample of each ``1 / max_rate_hz`` bucket, and the last sample); the
+    tactile heat maps, whose colour scale is the 99.5th percentile of every pressure recorded, are
+    logged at :meth:`finish`. ``body_names`` (default: the first block's) name the bodies of
+    ``body_q``; ``events``: whether the blueprint has a phase log (phases are logged at finish).
+    Blocks are logged ``batch_rows`` rows at a time (fewer, larger chunks: a smaller file).
+    """
+
+    def __init__(self, path: str | Path, mjcf_text: str | None = None, world: int = 0, max_rate_hz: float = 50, *,
+                 force_scale: float = 0.01, application_id: str = "wamhand_warp", body_names=None,
+                 events: bool = True, batch_rows: int = 2048):  # fmt: skip
+        self.path = Path(path)
+        self.mjcf_text, self.world, self.max_rate_hz = mjcf_text, int(world), float(max_rate_hz or 0)
+        self.force_scale, self.application_id = float(force_scale), application_id
+        self.body_names = body_names
+        self.events = bool(events)
+        self.rows = 0
+        self.notes: list[str] = []
+        self._rec = None
+        self._t0 = None
+        self._bucket = None  # the subsampling bucket of the last row seen
+        self._last: dict | None = None  # the last row seen (kept for the final 3D sample)
+        self._last_kept = False
+        self._tactile: list[np.ndarray] = []
+        self._tactile_t: list[np.ndarray] = []
+        self._scene = None  # (animated bodies, placed bodies), from the first block
+        self.batch_rows = max(1, int(batch_rows))
+        self._pending: list = []
+        self._pending_rows = 0
+
+    def _begin(self, block) -> None:
+        import rerun as rr
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        mjcf_text = self.mjcf_text if self.mjcf_text is not None else record_get(block, "mjcf")
+        self.model = self.data = None
+        if mjcf_text:
+            try:
+                self.model, self.data = model_from_mjcf_cached(str(mjcf_text))
+            except Exception as exc:  # noqa: BLE001 - a bad MJCF must not lose the rest of the recording
+                self.notes.append(f"MJCF not loaded ({exc}); no geometry")
+        if self.body_names is None:
+            self.body_names = record_get(block, "body_names")
+        rec = rr.RecordingStream(self.application_id, make_default=False, make_thread_default=False)
+        # The blueprint depends on what is in the record: decide it before streaming to the file.
+        self.has_scene = self.model is not None or record_get(block, "body_q") is not None
+        world = self.world
+        bp_images = [f"tactile/{n}" for n in PAD_NAMES] if record_get(block, "tactile_pressure") is not None else []
+        bp_plots: dict[str, list[str]] = {}
+        for group, panels in _PLOTS.items():
+            for panel, series, _unit in panels:
+                if any(world_series(block, key, world) is not None for key, _c, _l in series):
+                    bp_plots.setdefault(group, []).append(f"plots/{group}/{panel}")
+        rec.save(str(self.path), default_blueprint=_blueprint(self.has_scene, bp_images, bp_plots, self.events))
+        self._rec = rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._static_logged: set[str] = set()
+
+    def _keep_rows(self, t: np.ndarray) -> np.ndarray:
+        """Indices of the rows of this block that the 3D data keep (see :func:`subsample_indices`)."""
+        if t.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if self.max_rate_hz <= 0:
+            return np.arange(t.size)
+        if self._t0 is None:
+            self._t0 = float(t[0])
+        bucket = np.floor((t - self._t0) * self.max_rate_hz + 1e-6).astype(np.int64)
+        prev = np.concatenate([[self._bucket if self._bucket is not None else bucket[0] - 1], bucket[:-1]])
+        self._bucket = int(bucket[-1])
+        return np.flatnonzero(bucket != prev)
+
+    def append(self, block) -> None:
+        """Add the next block of the record (rows after the previous block's); logged once
+        ``batch_rows`` rows are pending (and at :meth:`finish`)."""
+        t = record_get(block, "time")
+        if t is None:
+            raise ValueError("record: missing 'time'")
+        self._pending.append(block)
+        self._pending_rows += int(np.shape(t)[0]) if np.ndim(t) else 1
+        if self._pending_rows >= self.batch_rows:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        blocks, self._pending, self._pending_rows = self._pending, [], 0
+        self._log_block(blocks[0] if len(blocks) == 1 else _concat_blocks(blocks))
+
+    def _log_block(self, block) -> None:
+        t_block = np.asarray(record_get(block, "time"), dtype=np.float64).reshape(-1)
+        if self._rec is None:
+            self._begin(block)
+        idx = self._keep_rows(t_block)
+        self._log_rows(block, idx, t_block[idx])
+        _log_plots(self._rec, block, self.world, t_block, self._static_logged)
+        if t_block.size:
+            self._last = {"block": block, "row": t_block.size - 1, "time": t_block[-1:]}
+            self._last_kept = bool(idx.size) and int(idx[-1]) == t_block.size - 1
+        self.rows += t_block.size
+
+    def _log_rows(self, block, idx: np.ndarray, times: np.ndarray) -> None:
+        rec, world = self._rec, self.world
+        if self.has_scene:
+            if self._scene is None:
+                self._scene = _scene_plan(rec, block, self.model, self.data, world, self.body_names, self.notes)
+            _log_scene_rows(rec, block, self._scene[0], world, idx, times)
+        _log_contacts(rec, block, world, idx, times, self.force_scale, self._static_logged)
+        p = record_get(block, "tactile_pressure")
+        if p is not None:
+            p = np.asarray(p, dtype=np.float64)
+            if p.ndim == 4 and 0 <= world < p.shape[1] and p.shape[2] >= 1:
+                self._tactile.append(p[idx, world])
+                self._tactile_t.append(times)
+
+    def finish(self, phases: dict[str, float] | None = None) -> Path:
+        """Log the last 3D sample (if the subsampling left it out), the tactile heat maps, the
+        ``phases`` ({name: time [s]}) and the info text; close the file. Returns the path."""
+        import rerun as rr
+
+        self._flush()
+        if self._rec is None:
+            raise ValueError("record: missing 'time'")
+        rec = self._rec
+        try:
+            if self._last is not None and not self._last_kept:  # the end state is shown
+                self._log_rows(self._last["block"], np.array([self._last["row"]]), self._last["time"])
+            if self._tactile:
+                placed = self._scene[1] if self._scene is not None else set()
+                _log_tactile(rec, np.concatenate(self._tactile, axis=0), np.concatenate(self._tactile_t), placed)
+            if phases:
+                for name, tp in dict(phases).items():
+                    rec.set_time(TIMELINE, duration=float(tp))
+                    rec.log("events", rr.TextLog(f"{name} at {float(tp):.3f} s", level="INFO"))
+                rec.reset_time()
+            info = [f"world {self.world}, {self.rows} samples, 3D at <= {self.max_rate_hz:g} Hz, "
+                    f"contact arrows {self.force_scale * 100:g} cm/N"]  # fmt: skip
+            rec.log("info", rr.TextDocument("\n".join(info + self.notes)), static=True)
+        finally:
+            self.close()
+        return self.path
+
+    def close(self) -> None:
+        """Flush and close the file (also of an abandoned recording: rows still pending are dropped)."""
+        self._pending, self._pending_rows = [], 0
+        if self._rec is not None:
+            rec, self._rec = self._rec, None
+            rec.flush()
+            rec.disconnect()
+
+
 def write_recording(
     record: Any,
     path: str | Path,
@@ -470,59 +659,21 @@ def write_recording(
 
     ``mjcf_text`` (default ``record["mjcf"]``) gives the geometry; without it only the body frames
     are drawn. 3D data are subsampled to ``max_rate_hz``; plots keep every sample. ``phases``
-    ({name: time [s]}, default ``record["phases"]``) are logged as ``events``.
+    ({name: time [s]}, default ``record["phases"]``) are logged as ``events``. The record as one
+    block of a :class:`RecordingWriter`.
     """
-    import rerun as rr
-
-    t = record_get(record, "time")
-    if t is None:
+    if record_get(record, "time") is None:
         raise ValueError("record: missing 'time'")
-    t_full = np.asarray(t, dtype=np.float64).reshape(-1)
-    idx = subsample_indices(t_full, max_rate_hz)
-    times = t_full[idx]
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if mjcf_text is None:
-        mjcf_text = record_get(record, "mjcf")
-    notes: list[str] = []
-    model = data = None
-    if mjcf_text:
-        try:
-            model, data = model_from_mjcf_cached(str(mjcf_text))
-        except Exception as exc:  # noqa: BLE001 - a bad MJCF must not lose the rest of the recording
-            notes.append(f"MJCF not loaded ({exc}); no geometry")
-
-    rec = rr.RecordingStream(application_id, make_default=False, make_thread_default=False)
-    # The blueprint depends on what is in the record: decide it before streaming to the file.
-    has_scene = model is not None or record_get(record, "body_q") is not None
     if phases is None:
         phases = record_get(record, "phases")
-    has_events = bool(phases)
-    bp_images = [f"tactile/{n}" for n in PAD_NAMES] if record_get(record, "tactile_pressure") is not None else []
-    bp_plots: dict[str, list[str]] = {}
-    for group, panels in _PLOTS.items():
-        for panel, series, _unit in panels:
-            if any(world_series(record, key, world) is not None for key, _c, _l in series):
-                bp_plots.setdefault(group, []).append(f"plots/{group}/{panel}")
-    blueprint = _blueprint(has_scene, bp_images, bp_plots, has_events)
-    rec.save(str(path), default_blueprint=blueprint)
+    writer = RecordingWriter(path, mjcf_text, world, max_rate_hz, force_scale=force_scale, application_id=application_id,
+                             events=bool(phases))  # fmt: skip
     try:
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        placed = _log_scene(rec, record, model, data, world, idx, times, notes) if has_scene else set()
-        _log_contacts(rec, record, world, idx, times, force_scale)
-        _log_tactile(rec, record, world, idx, times, placed)
-        _log_plots(rec, record, world, t_full)
-        if phases:
-            for name, tp in dict(phases).items():
-                rec.set_time(TIMELINE, duration=float(tp))
-                rec.log("events", rr.TextLog(f"{name} at {float(tp):.3f} s", level="INFO"))
-            rec.reset_time()
-        info = [f"world {world}, {t_full.size} samples, 3D at <= {max_rate_hz:g} Hz, contact arrows {force_scale * 100:g} cm/N"]
-        rec.log("info", rr.TextDocument("\n".join(info + notes)), static=True)
-    finally:
-        rec.flush()
-        rec.disconnect()
-    return path
+        writer.append(record)
+    except BaseException:
+        writer.close()
+        raise
+    return writer.finish(phases)
 
 
 def view_command(path: str | Path) -> str:

@@ -13,29 +13,14 @@ import math
 import os
 from pathlib import Path
 
-import numpy as np
 
+from wamhand_warp.io.output_pool import world0
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
 #: The keys of a record that the recording reads (besides the figures' time series, for its plots).
 RECORDING_KEYS = ("time", "body_q", "body_names", "contact_point", "contact_force", "contact_count", "tactile_pressure",
                   "true_force", "tactile_force", "desired_force", "interaction_wrench", "clik_error",
                   "object_pose_error", "push_wrench")  # fmt: skip
-
-
-def _world0(record: dict, keys) -> dict:
-    """The entries ``keys`` of ``record`` (those present), time series cut to world 0 (axis 1): what the
-    figures and the recording of world 0 read, and all a worker process is sent."""
-    n = np.shape(record.get("time", ()))[0] if "time" in record else 0
-    out = {}
-    for k in keys:
-        if k not in record:
-            continue
-        v = record[k]
-        if isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == n and k != "body_names":
-            v = v[:, :1]
-        out[k] = v
-    return out
 
 
 def _json_safe(x):
@@ -83,7 +68,7 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     want_rrd = rerun and "body_q" in record
     # what the workers are sent: world 0 of the keys they read, at the full rate (the figures decimate
     # each curve to its min/max envelope, io.figures.envelope)
-    fig_record = _world0(record, FIGURE_KEYS)
+    fig_record = world0(record, FIGURE_KEYS)
 
     def timeseries() -> None:
         if not timeseries_written:
@@ -99,7 +84,7 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
         own = pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text, ahead=False).start()
     try:
         if pool is not None:
-            job = {"record": _world0(record, RECORDING_KEYS), "mjcf_text": mjcf_text} if want_rrd else None
+            job = {"record": world0(record, RECORDING_KEYS), "mjcf_text": mjcf_text} if want_rrd else None
             written = pool.write(out, phases, fig_record, recording=job, stop=stop, meanwhile=timeseries)
             rrd = [Path(p) for p in written if Path(p).name == "recording.rrd"]
         else:

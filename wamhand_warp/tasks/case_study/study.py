@@ -357,13 +357,17 @@ class CaseStudy:
         if not record:
             record = {"time": np.zeros(0)}
         if scene_rec:
-            record["body_names"] = np.asarray(self.engine.body_names)
+            record["body_names"] = self.body_names()
         phases = self.phases(float(acc.contact_t[0]) if acc.w and np.isfinite(acc.contact_t[0]) else None)
         summary = acc.summary(loop.diverged, out["wall_time_s"], phases)
         summary["interrupted"] = bool(out["interrupted"])
         summary["steps"] = int(out["steps"])
         summary["env_steps_per_s"] = w * out["steps"] / out["wall_time_s"] if out["wall_time_s"] > 0 else None
         return {"record": record, "summary": summary, "phases": phases}
+
+    def body_names(self):
+        """The names of the bodies of the record's ``body_q`` (None when the run records no scene)."""
+        return np.asarray(self.engine.body_names) if (self.cfg.record_scene and self.world_count <= 4) else None
 
     def phases(self, table_contact: float | None = None) -> dict[str, float]:
         """Times of the phases drawn in the figures; ``table_contact``: world 0's first recorded table
