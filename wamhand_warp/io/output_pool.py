@@ -36,8 +36,8 @@ FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.
                 "fig5_interaction_wrench.png", "fig7_object_pose_error.png")  # fmt: skip
 #: Relative cost of each output once the run is over (CPU seconds of a warm worker, measured on the
 #: default run: three rows of axes ~0.55 s, two rows ~0.35 s, the rest of a recording streamed during
-#: the run ~0.45 s: its tactile heat maps and the file's copy): how the work is split ahead.
-COST = {"recording": 0.45, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
+#: the run ~0.15 s: its tactile heat maps and the file's copy): how the work is split ahead.
+COST = {"recording": 0.15, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
         "grasp_margin.png": 0.35, "fig5_interaction_wrench.png": 0.35, "fig7_object_pose_error.png": 0.35}  # fmt: skip
 
 

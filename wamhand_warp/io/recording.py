@@ -13,8 +13,8 @@ time-series keys), a Rerun 0.41 recording with
   the object (``contact_point``, ``contact_force`` (T, W, C, 3), ``contact_count`` (T, W)), arrows
   scaled by ``force_scale`` [m/N] (1 cm per N).
 * ``world/bodies/<pad body>/tactile``: the 24 cells of each pad as coloured points, and
-  ``tactile/<pad>`` the same pressures as a heat-map image (``tactile_pressure`` (T, W, 4, 24)
-  [N/cm^2]; fingertip pads 8 rows x 3 columns, palm 4 x 7).
+  ``tactile/<pad>`` the same pressures as a heat-map image, one pixel per cell (``tactile_pressure``
+  (T, W, 4, 24) [N/cm^2]; fingertip pads 8 rows x 3 columns, palm 4 x 7).
 * ``plots/...``: ``Scalars`` series of the contact forces, wrist wrench, CLIK and object-pose
   errors and the push (at the record's full rate), ``events`` a ``TextLog`` of the phase times.
 * a default blueprint: the 3D scene and the tactile heat maps on the left, the plots (one tab per
@@ -43,7 +43,6 @@ PAD_BODIES = ("bh_f1_outer", "bh_f2_outer", "bh_f3_outer", "bh_palm")
 TIMELINE = "sim_time"
 _PLANE_HALF_EXTENT = 3.0  # [m], for an infinite MuJoCo plane (size 0)
 _PLANE_THICKNESS = 0.002  # [m]
-_HEAT_UPSAMPLE = 8  # pixels per tactile cell in the heat-map images
 
 # MuJoCo geom types (mjtGeom).
 _PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = 0, 1, 2, 3, 4, 5, 6, 7
@@ -360,7 +359,8 @@ def _log_tactile(rec, p: np.ndarray, times: np.ndarray, placed: set[str]) -> lis
             rows, cols = np.arange(h), np.zeros(h, dtype=np.int64)
         img = np.full((n, h, w, 3), 60, dtype=np.uint8)
         img[:, rows, cols, :] = colors[..., :3]
-        img = np.repeat(np.repeat(img, _HEAT_UPSAMPLE, axis=1), _HEAT_UPSAMPLE, axis=2)
+        # one pixel per cell: the viewer magnifies 2D images with nearest filtering (blocky cells), so an
+        # upsampled copy would only make the file larger (64x the pixels at 8x8)
         ent = f"tactile/{PAD_NAMES[pad]}"
         fmt = rr.components.ImageFormat(
             width=img.shape[2], height=img.shape[1], color_model="RGB", channel_datatype=rr.ChannelDatatype.U8
