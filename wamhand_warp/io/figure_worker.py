@@ -178,9 +178,13 @@ class _Stream:
                 self.writer.close()
 
     def figures(self) -> dict:
+        """The streamed rows the figures read, as one record."""
+        from wamhand_warp.io.figures import FIGURE_KEYS
         from wamhand_warp.io.recording import _concat_blocks
 
-        return _concat_blocks(self.blocks) if self.blocks else {"time": np.zeros(0)}
+        if not self.blocks:
+            return {"time": np.zeros(0)}
+        return _concat_blocks([{k: b[k] for k in FIGURE_KEYS if k in b} for b in self.blocks])
 
     def finish_recording(self, out: Path, rows: int, phases: dict) -> Path:
         if self.writer is None:
