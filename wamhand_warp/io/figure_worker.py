@@ -180,11 +180,11 @@ class _Stream:
     def figures(self) -> dict:
         """The streamed rows the figures read, as one record."""
         from wamhand_warp.io.figures import FIGURE_KEYS
-        from wamhand_warp.io.recording import _concat_blocks
+        from wamhand_warp.io.recording import concat_blocks
 
         if not self.blocks:
             return {"time": np.zeros(0)}
-        return _concat_blocks([{k: b[k] for k in FIGURE_KEYS if k in b} for b in self.blocks])
+        return concat_blocks([{k: b[k] for k in FIGURE_KEYS if k in b} for b in self.blocks])
 
     def finish_recording(self, out: Path, rows: int, phases: dict) -> Path:
         if self.writer is None:

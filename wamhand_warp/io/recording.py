@@ -473,7 +473,7 @@ def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], 
 # --------------------------------------------------------------------------------------------- public
 
 
-def _concat_blocks(blocks: list) -> dict:
+def concat_blocks(blocks: list) -> dict:
     """Consecutive blocks of a record as one: the time series (first axis = the block's rows)
     concatenated, the rest (``body_names``, ``mjcf``) from the first block."""
     first = blocks[0]
@@ -580,7 +580,7 @@ class RecordingWriter:
         if not self._pending:
             return
         blocks, self._pending, self._pending_rows = self._pending, [], 0
-        self._log_block(blocks[0] if len(blocks) == 1 else _concat_blocks(blocks))
+        self._log_block(blocks[0] if len(blocks) == 1 else concat_blocks(blocks))
 
     def _log_block(self, block) -> None:
         t_block = np.asarray(record_get(block, "time"), dtype=np.float64).reshape(-1)
