@@ -89,7 +89,10 @@ def test_unwritable_caches_fall_back_with_a_warning(monkeypatch, tmp_path):
 
     monkeypatch.setenv("HOME", "/proc/no-home")
     for var in ("XDG_CACHE_HOME", "WARP_CACHE_PATH", "WAMHAND_CACHE"):
-        monkeypatch.delenv(var, raising=False)
+        # set, then removed: monkeypatch then restores the variable, also one ensure_caches sets (a
+        # cache in tmp_path left in os.environ sent every later subprocess to a cold kernel cache)
+        monkeypatch.setenv(var, "")
+        monkeypatch.delenv(var)
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     lines = limits.ensure_caches()
     assert len(lines) == 2 and all("not writable" in ln for ln in lines), lines
