@@ -107,11 +107,13 @@ def run_timing(t: dict) -> str:
     totals = ", ".join(f"{r['total_s']:.1f}" for r in runs)
     loads = [r["load_average_1min"] for r in runs if r.get("load_average_1min") is not None]
     load = f", load average {min(loads):.1f}-{max(loads):.1f}" if loads else ""
+    over = [r["total_s"] - r["loop_s"] for r in runs]
+    overs = ", ".join(f"{x:.1f}" for x in over)
     return (f"\nWarm default `wamhand run` on this machine ({t['cpu_count']} cores{load}, {t['date']}, "
             f"{len(runs)} runs): whole command **{t['median_total_s']:.1f} s** median ({totals} s), of which the "
             f"loop (`wall_time_s`) {t['median_loop_s']:.1f} s: start-up and outputs "
-            f"{t['median_total_s'] - t['median_loop_s']:.1f} s{('; ' + t['note']) if t.get('note') else ''}. "
-            f"From `benchmarks/case_study/timing.json`.\n")
+            f"**{statistics.median(over):.1f} s** median per run ({overs} s; goal <= 5 s)"
+            f"{('; ' + t['note']) if t.get('note') else ''}. From `benchmarks/case_study/timing.json`.\n")
 
 
 def blocks() -> dict[str, str]:
