@@ -137,13 +137,13 @@ def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
         import rerun as rr
         import rerun.blueprint as rrb
 
-        from wamhand_warp.io import recording
+        from wamhand_warp.io import recording, rerun_scene
 
         rrb.Blueprint(rrb.Horizontal(rrb.TimeSeriesView(origin="a", name="a"), rrb.TextDocumentView(origin="b", name="b")))
         rr.Scalars.columns(scalars=np.zeros(2))
         recording._heat_colors(np.zeros((2, 2)), 1.0)
         if mjcf_text:
-            recording.model_from_mjcf_cached(mjcf_text)
+            rerun_scene.model_from_mjcf_cached(mjcf_text)
 
 
 class _Stream:
