@@ -27,11 +27,13 @@ def reference(cli, tmp_path_factory):
     return pq.read_table(out / "results.parquet")
 
 
-def _interrupt_then_resume(cli, tmp_path, reference, sig, extra, delay=1.0):
+def _interrupt_then_resume(cli, tmp_path, reference, sig, extra):
     out = tmp_path / "sw"
     proc = cli.start([*SWEEP, "--out", str(out), *extra], tmp_path)
     cli.wait_for(proc, lambda ln: "chunk 1/4" in ln)
-    time.sleep(delay)  # in the middle of the next chunk(s)
+    # at once, in the middle of the next chunk(s): a chunk of two 1 s worlds takes 0.3-0.6 s here, so
+    # a wait of a second found a serial sweep finished, drawing its figures (exit 130, the results
+    # complete, and no resume line, rightly)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
@@ -58,7 +60,7 @@ def _interrupt_then_resume(cli, tmp_path, reference, sig, extra, delay=1.0):
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_serial_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
-    """Serial sweep, signal 1 s after "chunk 1/4": exit 130, the cut chunk is not written, --resume
+    """Serial sweep, signal right after "chunk 1/4": exit 130, the cut chunk is not written, --resume
     gives the uninterrupted table."""
     _interrupt_then_resume(cli, tmp_path, reference, sig, [])
 
@@ -66,9 +68,8 @@ def test_serial_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_p
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
-    """The same with --jobs 2 (the workers ignore the signal, the driver kills them). At once: two
-    workers step the 1 s chunks together, so a second's wait may find the sweep finished."""
-    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--jobs", "2"], delay=0.0)
+    """The same with --jobs 2 (the workers ignore the signal, the driver kills them)."""
+    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--jobs", "2"])
 
 
 @pytest.mark.slow
@@ -76,8 +77,7 @@ def test_pool_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_pat
 def test_ray_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path, reference, sig):
     """The same with --ray local (its tasks are cancelled; Ray's own SIGTERM handler does not win)."""
     pytest.importorskip("ray")
-    # at once: a driver starved of CPU may collect several finished chunks together
-    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"], delay=0.0)
+    _interrupt_then_resume(cli, tmp_path, reference, sig, ["--ray", "local", "--jobs", "2"])
 
 
 @pytest.mark.slow
