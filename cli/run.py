@@ -134,6 +134,9 @@ def run(
             _stamp("output workers started")
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
             spawn = False
+    from wamhand_warp.engines import mujoco_log
+
+    mujoco_log.keep_in(out)  # MuJoCo's warnings (a world blowing up, ...) into the run folder, not the console
     stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
     late = None
     try:
@@ -166,6 +169,7 @@ def run(
         if late is not None:
             late.__exit__(None, None, None)
         stop.__exit__(None, None, None)
+        mujoco_log.restore()
 
 
 def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn) -> None:
@@ -182,8 +186,11 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
     s = result["summary"]
     cut_late = late.count > 0 and not interrupted
     status = "interrupted" if (interrupted or cut_late) else "completed"
+    from wamhand_warp.engines import mujoco_log
+
     folder.finish(status, wall_time_s=float(s["wall_time_s"]),
                   extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                         "mujoco_log_lines": len(mujoco_log.read(out)),
                          **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
     sys.modules["wamhand_warp.cli.app"].FAST_EXIT = True  # every file of the run is closed: no teardown at exit
     _print_summary(result["summary"])
@@ -192,7 +199,12 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
 
 
 def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> None:
+    from wamhand_warp.engines import mujoco_log
+
     s = result["summary"]
+    logged = mujoco_log.summary_line(out)
+    if logged:
+        typer.echo(logged, err=True)
     if interrupted or cut_late:
         sig = late.signal if late.signal else stop.signal
         name = signal.Signals(sig).name if sig else "signal"

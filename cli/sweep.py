@@ -218,7 +218,10 @@ def sweep(
     )
 
     try:
-        run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names)
+        from wamhand_warp.engines.mujoco_log import LOG_NAME
+
+        # MuJoCo's warnings (a world blowing up, ...) from every process that runs a chunk: in the sweep folder
+        run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names, mujoco_log=os.path.join(os.path.abspath(out_dir), LOG_NAME))
         if run_chunk.solver == "mujoco_c":  # compiled (or found in its cache) before the first chunk
             from wamhand_warp.engines.mujoco_c import native_library
 
@@ -287,6 +290,9 @@ def sweep(
         _fail(str(exc))
     finally:
         progress.close()
+        from wamhand_warp.engines import mujoco_log
+
+        mujoco_log.restore()  # a serial sweep's chunks routed this process's MuJoCo log
         late = None
         if swept:  # from here on a signal is recorded, not raised: the executor shuts down, the figures and
             # the manifest are finished, then the command exits 130 (no gap between the two handlers)
@@ -311,6 +317,9 @@ def sweep(
     finally:
         late.__exit__(None, None, None)
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
+    logged = mujoco_log.summary_line(out_dir)
+    if logged:
+        typer.echo(logged, err=True)
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED)

@@ -117,7 +117,10 @@ def test_a_run_with_home_unwritable_works_with_a_warning(tmp_path):
 
 def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypatch):
     """A run whose world diverged says DIVERGED on stderr and exits 1 under --strict (0 without);
-    the manifest records the count. (The physics is replaced by a result with one diverged world.)"""
+    the manifest records the count. MuJoCo's warning is in the run folder's mujoco_log.txt, named on
+    stderr. (The physics is replaced by a result with one diverged world, and one MuJoCo step of a NaN
+    state.)"""
+    import mujoco
     from wamhand_warp.cli import app
     from wamhand_warp.tasks.case_study import study
 
@@ -134,6 +137,10 @@ def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypat
             self.cfg = cfg
 
         def run(self, progress=None, should_stop=None, sink=None):
+            m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=".1"/></body></worldbody></mujoco>')
+            d = mujoco.MjData(m)
+            d.qvel[0] = float("nan")
+            mujoco.mj_step(m, d)
             return {"record": {"time": __import__("numpy").zeros(0)}, "summary": summary, "phases": {}}
 
     monkeypatch.setattr(study, "CaseStudy", FakeCase)
@@ -145,5 +152,10 @@ def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypat
         res = runner.invoke(app, ["run", "--duration", "0.1", "--out", str(out), "--no-rerun", *(["--strict"] if strict else [])])
         assert res.exit_code == code, res.output
         assert "DIVERGED in 1 of 1 world(s)" in res.output
+        assert "MuJoCo logged one line: 'Nan, Inf or huge value in QVEL at DOF 0." in res.output
+        assert f"(all in {out.resolve() / 'mujoco_log.txt'})" in res.output
+        assert "QVEL" in (out / "mujoco_log.txt").read_text()
         man = json.loads((out / "manifest.json").read_text())
         assert man["status"] == "completed" and man["extra"]["diverged_count"] == 1
+        assert man["extra"]["mujoco_log_lines"] == 1
+    assert mujoco.MjLogConfig.get().logto_console  # the command gave MuJoCo's default log back

@@ -57,3 +57,32 @@ def test_success_figure_title_says_what_the_runs_covered(duration, text):
     """Title a 2 s sweep's success figure as a grasp-only result, not grasp-and-transport."""
     base = dataclasses.replace(ExperimentCfg(), duration=duration)
     assert text in sweep_case.success_title(base, "friction")
+
+
+def test_a_chunk_logs_mujocos_warnings_into_the_sweep_folder(tmp_path, monkeypatch, capfd):
+    """``CaseStudyChunks(..., mujoco_log=F)``: the process that runs a chunk (here this one; a ``--jobs``
+    or Ray worker gets the same object) logs MuJoCo's warnings into F, not onto the console. (The
+    chunk's physics is one MuJoCo step of a NaN state.)"""
+    import mujoco
+    import numpy as np
+
+    from wamhand_warp.engines import mujoco_log
+
+    def nan_chunk(run_base, chunk, keep="none"):
+        m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=".1"/></body></worldbody></mujoco>')
+        d = mujoco.MjData(m)
+        d.qvel[0] = np.nan
+        mujoco.mj_step(m, d)
+        return None, None, {"summary": {"worlds": []}}
+
+    monkeypatch.setattr(sweep_case, "run_chunk_case", nan_chunk)
+    monkeypatch.chdir(tmp_path)
+    log = tmp_path / "sw" / mujoco_log.LOG_NAME
+    log.parent.mkdir()
+    run_chunk = sweep_case.CaseStudyChunks(ExperimentCfg(duration=0.1), 1, mujoco_log=str(log))
+    try:
+        assert run_chunk([]) == []
+    finally:
+        mujoco_log.restore()
+    assert "Nan, Inf or huge value in QVEL" in log.read_text()
+    assert "Nan, Inf" not in "".join(capfd.readouterr()) and not (tmp_path / "MUJOCO_LOG.TXT").exists()

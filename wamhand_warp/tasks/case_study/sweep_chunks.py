@@ -108,15 +108,23 @@ def world_metrics(world: dict[str, Any], solver: str) -> dict[str, Any]:
 
 
 class CaseStudyChunks:
-    """``run_chunk`` of a case-study sweep: ``CaseStudyChunks(base, chunk_size)(variants) -> metrics``."""
+    """``run_chunk`` of a case-study sweep: ``CaseStudyChunks(base, chunk_size)(variants) -> metrics``.
 
-    def __init__(self, base, chunk_size: int, names=()):
+    ``mujoco_log``: the file MuJoCo's log goes to in the process that runs a chunk (the sweep folder's
+    ``mujoco_log.txt``; see :mod:`wamhand_warp.engines.mujoco_log`), None: MuJoCo's defaults."""
+
+    def __init__(self, base, chunk_size: int, names=(), *, mujoco_log: str | None = None):
         check_base(base)
         self.base = chunk_base(base, chunk_size, names)
         self.solver = self.base.sim.solver
+        self.mujoco_log = mujoco_log
 
     def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
         _quiet_warp()
+        if self.mujoco_log is not None:
+            from wamhand_warp.engines import mujoco_log
+
+            mujoco_log.route(self.mujoco_log)
         _, _, result = run_chunk_case(self.base, chunk)
         if result["summary"].get("interrupted"):  # never hand a truncated chunk back as finished
             from wamhand_warp.runtime.rollout import RolloutInterrupted
