@@ -222,12 +222,14 @@ def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> Non
     if diverged:
         typer.echo(f"DIVERGED in {diverged} of {s['world_count']} world(s): the simulation blew up (non-finite or exploded "
                    f"object state); their metrics are masked (summary.json \"diverged\")", err=True)  # fmt: skip
-    if held != 1.0:
+    if held is not None and held != 1.0:  # None: no world judged (a short run); the verdict line said why
         from wamhand_warp.cli.show import verdict_line
 
-        typer.echo(f"the object was not held in {100 * (1 - (held or 0.0)):.0f} % of the worlds ({verdict_line(result['summary'])}; "
+        typer.echo(f"the object was not held in {100 * (1 - held):.0f} % of the judged worlds ({verdict_line(result['summary'])}; "
                    f"summary.json has the metrics)", err=True)  # fmt: skip
     if strict and (held != 1.0 or diverged):
+        if held is None and not diverged:
+            typer.echo("--strict: no world's outcome was judged (the verdict says why): exit 1", err=True)
         raise typer.Exit(code=EXIT_FAILED)
 
 

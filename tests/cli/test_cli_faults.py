@@ -159,3 +159,39 @@ def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypat
         assert man["status"] == "completed" and man["extra"]["diverged_count"] == 1
         assert man["extra"]["mujoco_log_lines"] == 1
     assert mujoco.MjLogConfig.get().logto_console  # the command gave MuJoCo's default log back
+
+
+def test_a_run_too_short_to_judge_says_so_not_that_the_object_was_dropped(tmp_path, monkeypatch):
+    """A 2 s run decides no outcome (held_fraction None): no "not held in 100 %" line; exit 0, and
+    under --strict exit 1 with a line saying that nothing was judged."""
+    from wamhand_warp.cli import app
+    from wamhand_warp.tasks.case_study import study
+
+    world = {"world": 0, "held": None, "diverged": False, "object_slip_m": None, "object_twist_deg_max": None,
+             "grasp_force_rms_error_n": {}, "carry_force_rms_error_n": {}, "tactile_estimate_rms_error_n": {},
+             "y_error_max_m": None, "table_contact_time_s": None}  # fmt: skip
+    summary = {"world_count": 1, "duration_s": 2.0, "wall_time_s": 0.5, "real_time_factor": 4.0, "solver": "mujoco_c",
+               "interrupted": False, "worlds": [world], "held": None,
+               "verdict": "not judged: run ended at 2 s, before the grasp is established at 11 s",
+               "aggregate": {"held_fraction": None, "diverged_count": 0}}  # fmt: skip
+
+    class FakeCase:
+        scene_cfg = None
+
+        def __init__(self, cfg):
+            self.cfg = cfg
+
+        def run(self, progress=None, should_stop=None, sink=None):
+            return {"record": {"time": __import__("numpy").zeros(0)}, "summary": summary, "phases": {}}
+
+    monkeypatch.setattr(study, "CaseStudy", FakeCase)
+    monkeypatch.setattr("wamhand_warp.model.scene.scene_mjcf", lambda cfg: "")
+    monkeypatch.setattr("wamhand_warp.tasks.case_study.outputs.write_outputs", lambda *a, **k: [])
+    runner = CliRunner()
+    for strict, code in ((False, 0), (True, 1)):
+        out = tmp_path / f"run-{strict}"
+        res = runner.invoke(app, ["run", "--duration", "2", "--out", str(out), "--no-rerun", *(["--strict"] if strict else [])])
+        assert res.exit_code == code, res.output
+        assert "verdict: not judged: run ended at 2 s" in res.output
+        assert "not held in" not in res.output
+        assert ("--strict: no world's outcome was judged" in res.output) is strict
