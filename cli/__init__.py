@@ -19,7 +19,10 @@ import typer
 # isort: off
 from wamhand_warp.cli import run, view, show, sweep, bench, validate, config_cmd  # noqa: F401
 # isort: on
-from wamhand_warp.cli.app import EXIT_INTERRUPTED, app  # noqa: E402
+from wamhand_warp.cli.app import EXIT_INTERRUPTED, app, config_app, reflow_help  # noqa: E402
+from wamhand_warp.cli.sweep import sweep_app  # noqa: E402
+
+reflow_help(app, config_app, sweep_app)
 
 
 def main() -> None:

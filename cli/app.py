@@ -96,6 +96,18 @@ class _OneLineErrors(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def reflow_help(*apps) -> None:
+    """Each command's help from its docstring with every paragraph on one line: typer's rich help keeps
+    a docstring's line breaks, so a paragraph broke mid-sentence at any terminal width."""
+    import inspect
+
+    for typer_app in apps:
+        for info in typer_app.registered_commands:
+            if info.help is None and info.callback is not None and info.callback.__doc__:
+                doc = inspect.cleandoc(info.callback.__doc__)
+                info.help = "\n\n".join(" ".join(p.split()) for p in doc.split("\n\n"))
+
+
 app = typer.Typer(
     cls=_OneLineErrors,
     no_args_is_help=True,

@@ -23,8 +23,10 @@ def bench(
     mode: BenchMode = typer.Option("both", "--mode", help=_h("sim (physics only), closed (closed loop), both, fallback (the C-free mujoco_rollout engine, sim and closed loop, beside the mujoco_c sim) or all. Default: both.")),
     out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Folder for bench.md (table), bench.png (plot), bench.json. Default: none (the table is printed only).")),
 ) -> None:
-    """env-steps/s against N: mujoco.rollout (sim only), the mujoco_c engine (sim only) and the closed
-    loop, with the same-run single-core mj_step baseline and each loop stage's share."""
+    """env-steps/s against N: mujoco.rollout, the mujoco_c engine and the closed loop, with baselines.
+
+    mujoco.rollout and the mujoco_c engine step the physics only; the closed loop runs every stage
+    (each one's share is printed). The same-run single-core mj_step baseline comes first."""
     from wamhand_warp.io import limits
 
     try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+from typing import get_args
 
 import typer
 from wamhand_warp.cli.app import (
@@ -25,13 +26,13 @@ from wamhand_warp.cli.app import (
 @app.command()
 def run(
     out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder, created and checked writable first. Default: runs/<timestamp>.")),
-    config: str | None = typer.Option(None, "--config", metavar="FILE", help=_h("TOML file of any scene/sim/sensors/controller/scenario value (keys: wamhand config show). Default: none (the built-in case study).")),
+    config: str | None = typer.Option(None, "--config", metavar="FILE", help=_h("TOML file of any scene, sim, sensors, controller or scenario value (keys: wamhand config show). Default: none (the built-in case study).")),
     set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override one config value, e.g. --set scene.object_mass=0.5 (repeatable; applied after --config). Default: none.")),
     seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Seed of the sensor noise and the randomized variants. Default: 0 (sim.seed).")),
     device: str | None = typer.Option(None, "--device", metavar="DEVICE", help=_h('Warp device, "cpu" or "cuda:0". Default: cpu (sim.device).')),
     world_count: int | None = typer.Option(None, "--world-count", metavar="N", help=_h("Number of worlds simulated in one batch (randomized copies if scenario.randomize). Default: 1.")),
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time [s]. Default: 40 (the case study).")),
-    solver: Solver | None = typer.Option(None, "--solver", help=_h("Engine. Default: auto (mujoco_c on the CPU, or its C-free fallback mujoco_rollout where the native library is missing; mujoco_warp on CUDA).")),
+    solver: Solver | None = typer.Option(None, "--solver", metavar="ENGINE", help=_h(f"Engine: {' | '.join(get_args(Solver))}. Default: auto (mujoco_c on the CPU, or its C-free fallback mujoco_rollout where the native library is missing; mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),
     strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held, or a world diverged, in any world (for scripts). Default: off (exit 0, verdict on stderr).")),
     verbose: bool = typer.Option(False, "--verbose", "-v", show_default=False, help=_h("Show Warp's start-up messages (e.g. its CUDA driver warning on a CPU-only machine). Default: off.")),

@@ -18,7 +18,7 @@ def test_help_shows_units_and_choices():
     """Show [s] in help texts (not eaten as rich markup) and the closed sets as choices."""
     out = runner.invoke(app, ["run", "--help"], env={"COLUMNS": "200"}).output
     assert "Simulated time [s]" in out
-    assert "auto|mujoco_c|mujoco_rollout|mujoco_warp|mujoco_cpu" in out
+    assert "ENGINE" in out and "Engine: auto | mujoco_c | mujoco_rollout | mujoco_warp | mujoco_cpu." in out
     out = runner.invoke(app, ["sweep", "--help"], env={"COLUMNS": "200"}).output
     assert "grid|random" in out and "per variant [s]" in out
     out = runner.invoke(app, ["bench", "--help"], env={"COLUMNS": "200"}).output
