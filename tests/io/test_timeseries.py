@@ -87,10 +87,11 @@ def _case_study_block(n=40, w=2, bodies=5, contacts=6):
               "ft_wrench": (w, 6), "clik_error": (w, 9), "object_pose_error": (w, 6), "object_pose": (w, 7),
               "palm_pose": (w, 7), "push_wrench": (w, 6), "hand_target_offset": (w, 3), "env_force": (w,), "arm_q": (w, 7), "hand_q": (w, 8),
               "body_q": (w, bodies, 7), "contact_point": (w, contacts, 3), "contact_force": (w, contacts, 3),
-              "tactile_pressure": (w, 4, 24)}  # fmt: skip
+              "tactile_pressure": (w, 4, 24), "grasp_margin": (w,), "grasp_load": (w, 6), "grasp_capacity": (w, 6)}  # fmt: skip
     block = {"time": 0.002 * np.arange(1, n + 1)}
     block.update({k: rng.standard_normal((n, *s)).astype(np.float32) for k, s in shapes.items()})
     block["contact_count"] = rng.integers(0, contacts, (n, w)).astype(np.int32)
+    block["grasp_worst_axis"] = rng.integers(-1, 6, (n, w)).astype(np.int32)
     return block
 
 
@@ -117,7 +118,7 @@ def test_xarray_reads_named_dimensions_coordinates_and_units(tmp_path, how):
         assert not [d for d in ds.sizes if "phony" in d]
         assert dict(ds.sizes) == {"time": 40, "world": 2, "pad": 4, "finger": 3, "component": 6, "clik_component": 9,
                                   "error_component": 6, "pose_component": 7, "arm_joint": 7, "hand_joint": 8,
-                                  "body": 5, "contact": 6, "axis": 3, "cell": 24}  # fmt: skip
+                                  "body": 5, "contact": 6, "axis": 3, "cell": 24, "grasp_axis": 6}  # fmt: skip
         np.testing.assert_array_equal(ds["time"].values, block["time"])
         assert ds["time"].attrs["units"] == "s"
         assert list(ds["pad"].values) == list(PAD_NAMES)
@@ -144,10 +145,10 @@ def test_a_run_without_the_scene_says_what_it_left_out(tmp_path):
     and a series the layout does not name is still (time, world, ...)."""
     block = {k: v for k, v in _case_study_block(w=6).items()
              if k not in ("body_q", "contact_point", "contact_force", "contact_count", "tactile_pressure")}  # fmt: skip
-    block["grasp_margin"] = np.zeros((40, 6), np.float32)
+    block["user_series"] = np.zeros((40, 6), np.float32)
     with timeseries.TimeseriesWriter(tmp_path / "m.h5") as w:
         w.append_block(block)
     with h5py.File(tmp_path / "m.h5") as f:
         assert f.attrs["datasets_not_recorded"].split() == ["body_q", "contact_point", "contact_force", "contact_count",
                                                            "tactile_pressure"]  # fmt: skip
-        assert list(f["grasp_margin"].attrs["dims"]) == ["time", "world"]
+        assert list(f["user_series"].attrs["dims"]) == ["time", "world"]

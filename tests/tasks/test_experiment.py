@@ -86,6 +86,17 @@ def test_run_command_writes_every_output(tmp_path):
     assert summary["held"] is None and "before the grasp is established" in summary["held_reason"]
     assert json.loads((out / "manifest.json").read_text())["seed"] == 3
     assert "seed = 3" in (out / "config.toml").read_text()
+    # every series the case study records has named dimensions and a unit (none falls back to <key>_dimN)
+    xr = pytest.importorskip("xarray")
+    from wamhand_warp.model.names import GRASP_AXIS_NAMES
+
+    with xr.open_dataset(out / "timeseries.h5", engine="h5netcdf") as ds:
+        assert [d for d in ds.sizes if "_dim" in d or "phony" in d] == []
+        assert {k: ds[k].attrs.get("units") for k in ds.data_vars if not ds[k].attrs.get("units")} == {}
+        assert ds["grasp_load"].dims == ("time", "world", "grasp_axis")
+        assert list(ds["grasp_axis"].values) == list(GRASP_AXIS_NAMES)
+        assert list(ds["grasp_axis_units"].values) == ["N m"] * 3 + ["N"] * 3
+        assert ds["grasp_margin"].dims == ("time", "world") and ds["grasp_margin"].attrs["units"] == "1"
 
 
 @pytest.mark.parametrize(

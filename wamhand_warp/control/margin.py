@@ -40,6 +40,7 @@ import numpy as np
 import warp as wp
 
 from wamhand_warp.kernels import margin as k
+from wamhand_warp.model.names import GRASP_AXIS_NAMES
 
 __all__ = [
     "AXIS_NAMES",
@@ -53,14 +54,7 @@ __all__ = [
 ]
 
 #: The six grasp-frame directions, in the order of ``load`` / ``capacity`` columns.
-AXIS_NAMES = (
-    "torque_grasp_axis",
-    "torque_separation_axis",
-    "torque_normal_axis",
-    "force_grasp_axis",
-    "force_separation_axis",
-    "force_normal_axis",
-)
+AXIS_NAMES = GRASP_AXIS_NAMES
 #: Golden-section steps per level of the kernel's dual search (0.618^n of the simplex: 24 -> 1e-5).
 DEFAULT_ITERATIONS = 24
 #: Total tactile normal force below which there is no grasp to measure [N].

@@ -8,7 +8,8 @@ chunked ``chunk_samples`` samples deep, gzip-compressed, with a ``units`` attrib
 
 Every dimension is an HDF5 dimension scale (``h5py`` ``make_scale`` / ``attach_scale``) backed by a
 coordinate dataset of the same name: ``time`` [s] (the sample times), ``world`` (ids), label
-coordinates for the pads, fingers, joints, wrench / pose / error components and the xyz axis, and
+coordinates for the pads, fingers, joints, wrench / pose / error components, the xyz axis and the
+grasp frame's six directions, and
 integer indices for the rest (``contact``, ``cell``, ``body``; ``body_names`` labels the bodies). So
 ``xarray.open_dataset(path, engine="h5netcdf")`` reads it with named dimensions and coordinates and no
 ``phony_dim``; mixed-unit components carry a ``<dim>_units`` coordinate (e.g. ``component_units`` =
@@ -29,6 +30,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from wamhand_warp.model.names import GRASP_AXIS_NAMES
 
 #: key -> (dimension names, unit) of the case study's time series.
 CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
@@ -52,6 +55,11 @@ CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "contact_force": (("time", "world", "contact", "axis"), "N"),
     "contact_count": (("time", "world"), "1"),
     "tactile_pressure": (("time", "world", "pad", "cell"), "N/cm^2"),
+    # the grasp margin (control/margin.py), from the controller's sensed contacts and wrenches
+    "grasp_margin": (("time", "world"), "1"),
+    "grasp_load": (("time", "world", "grasp_axis"), "N m | N"),
+    "grasp_capacity": (("time", "world", "grasp_axis"), "N m | N"),
+    "grasp_worst_axis": (("time", "world"), "1"),
 }
 
 #: dimension -> (labels, per-label units or None, description) of the label coordinates. A dimension
@@ -72,6 +80,8 @@ LABELS: dict[str, tuple[tuple[str, ...], tuple[str, ...] | None, str]] = {
     "hand_joint": (("f1_spread", "f1_inner", "f1_outer", "f2_spread", "f2_inner", "f2_outer", "f3_inner", "f3_outer"),
                    None, "BarrettHand joint"),
     "axis": (("x", "y", "z"), None, "world axis"),
+    "grasp_axis": (GRASP_AXIS_NAMES, ("N m", "N m", "N m", "N", "N", "N"),
+                   "grasp-frame direction: torque about, then force along, the grasp, separation and normal axes"),
 }  # fmt: skip
 #: Samples per HDF5 chunk (and per flush).
 CHUNK_SAMPLES = 256

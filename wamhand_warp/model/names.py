@@ -15,3 +15,13 @@ PAD_NONE = -1
 #: Cartesian axes, and the components of a wrench [force; moment].
 AXIS_NAMES = ("x", "y", "z")
 WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
+#: The grasp frame's six directions (control/margin.py): the torques about the grasp axis (thumb to the
+#: midpoint of fingers 1 and 2), the finger-separation axis and their normal, then the forces along them.
+GRASP_AXIS_NAMES = (
+    "torque_grasp_axis",
+    "torque_separation_axis",
+    "torque_normal_axis",
+    "force_grasp_axis",
+    "force_separation_axis",
+    "force_normal_axis",
+)
