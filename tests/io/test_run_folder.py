@@ -38,6 +38,8 @@ def test_a_run_opens_in_xarray_with_open_run(tmp_path):
     run = wamhand_warp.open_run(out)
     assert run.summary == json.loads((out / "summary.json").read_text())
     assert run.config.run_duration == pytest.approx(0.3) and run.manifest["seed"] == 0
+    assert repr(run) == (f"<Run {out}: not judged: run ended at 0.3 s, before the grasp is established at 11 s; "
+                         f"1 world(s), 0.3 s simulated, {run.summary['solver']}; completed>")  # fmt: skip
     arrays = run.arrays()
     with run.timeseries as ds:
         assert isinstance(ds, xr.Dataset)

@@ -22,8 +22,16 @@ class Run:
     without xarray."""
 
     path: Path
-    summary: dict[str, Any]
+    summary: dict[str, Any] = field(repr=False)
     manifest: dict[str, Any] = field(repr=False)
+
+    def __repr__(self) -> str:
+        """One line: the folder, the verdict, the run's size and the manifest's status (the summary
+        itself is ``.summary``)."""
+        s = self.summary
+        status = self.manifest.get("status", "no manifest")
+        return (f"<Run {self.path}: {s.get('verdict', '?')}; {s.get('world_count', '?')} world(s), "
+                f"{s.get('duration_s', float('nan')):g} s simulated, {s.get('solver', '?')}; {status}>")
 
     @property
     def config(self):
