@@ -233,6 +233,11 @@ def sweep(
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
+    from wamhand_warp.tasks.case_study.cfg import grasp_established_time
+
+    if base.run_duration <= grasp_established_time(base.scenario):
+        typer.echo(f"note: the runs end at {base.run_duration:g} s, before the grasp is established at "
+                   f"{grasp_established_time(base.scenario):g} s: no outcome (held, dropped, twisted) will be judged", err=True)  # fmt: skip
     progress = _SweepProgress(len(variants), lambda index: len(run_chunk_variants[index]))
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]

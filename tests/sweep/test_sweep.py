@@ -200,6 +200,44 @@ def test_failure_table_and_success_rate(tmp_path):
         sweep.success_rate_by_param(rows, "mass")
 
 
+def test_rows_with_no_outcome_judged_are_neither_failures_nor_successes(tmp_path):
+    """Rows of runs too short to judge (success and held null, not diverged) are left out of the rates
+    and the failure count; the first line says how many and why; a diverged row with no outcome is a
+    failure. The rows go through a chunk file (the flags stay bool with nulls)."""
+    why = "run ended at 0.5 s, before the grasp is established at 11 s"
+    rows = [{"id": 0, "param.friction": 0.4, "success": None, "held": None, "diverged": False, "held_reason": why},
+            {"id": 1, "param.friction": 0.4, "success": None, "held": None, "diverged": False, "held_reason": why},
+            {"id": 2, "param.friction": 0.8, "success": True, "held": True, "diverged": False, "held_reason": None},
+            {"id": 3, "param.friction": 0.8, "success": False, "held": None, "diverged": True, "held_reason": None},
+            {"id": 4, "param.friction": 0.8, "success": False, "held": False, "diverged": False, "held_reason": "twisted"}]  # fmt: skip
+    path = sweep.write_rows(rows, tmp_path / "chunk.parquet")
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(path)
+    assert str(schema.field("success").type) == "bool" and str(schema.field("held").type) == "bool"
+    back = sweep.read_rows(path)
+    assert sweep.judged_mask(back).tolist() == [False, False, True, True, True]
+    assert sweep.failed_mask(back).tolist() == [False, False, False, True, True]
+    assert sweep.rate_table(back, "friction") == [("0.8", 0.8, 1, 3)]  # 0.4: none judged, no point
+    table = sweep.failure_table(back)
+    assert table.startswith(f"5 variants, 2 not judged ({why}); 2 failed of 3 judged (66.7 %)")
+    lines = {tuple(ln.split()[:2]): ln.split()[2:] for ln in table.splitlines() if ln.startswith("friction")}
+    assert lines[("friction", "0.4")] == ["0", "0", "-"] and lines[("friction", "0.8")] == ["3", "2", "66.7%"]
+    # every row judged: the first line as before
+    assert sweep.failure_table(back[2:]).startswith("3 variants, 2 failed (66.7 %)")
+
+
+def test_a_world_with_no_outcome_is_a_row_with_success_null():
+    from wamhand_warp.tasks.case_study.variants import world_metrics
+
+    w = {"world": 0, "held": None, "diverged": False, "held_reason": "run ended at 2 s, ..."}
+    assert world_metrics(w)["success"] is None and "world" not in world_metrics(w)
+    assert world_metrics({**w, "diverged": True})["success"] is False
+    assert world_metrics({**w, "held": True}, "mujoco_c") == {"held": True, "diverged": False,
+                                                              "held_reason": "run ended at 2 s, ...",
+                                                              "success": True, "solver": "mujoco_c"}  # fmt: skip
+
+
 def test_binned_success_rate_for_continuous_parameters():
     rows = [{"id": i, "param.push_amplitude": a, "held": a < 1.0} for i, a in enumerate(np.linspace(0, 2, 40))]
     x, rate, n = sweep.success_rate_by_param(rows, "push_amplitude", bins=4)

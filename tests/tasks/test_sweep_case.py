@@ -50,12 +50,17 @@ def test_every_chunk_of_a_sweep_uses_one_solver():
     assert sweep_case.chunk_base(base, 8).record_rate_hz == sweep_case.SWEEP_RECORD_RATE_HZ
 
 
-@pytest.mark.parametrize("duration, text", [(2.0, "grasp only (0-2 s, no transport)"),
-                                            (30.0, "part of the transport (0-30 s of 40 s)"),
-                                            (None, "grasp-and-transport success")])  # fmt: skip
-def test_success_figure_title_says_what_the_runs_covered(duration, text):
-    """Title a 2 s sweep's success figure as a grasp-only result, not grasp-and-transport."""
+@pytest.mark.parametrize("duration, closing, text", [
+    (2.0, True, "no outcome judged: the runs end at 2 s, before the grasp is established at 11 s (friction)"),
+    (2.0, False, "grasp only (judged 0-2 s, no transport)"),
+    (15.0, True, "grasp only (judged 11-15 s, no transport)"),
+    (30.0, True, "part of the transport (0-30 s of 40 s)"),
+    (None, True, "grasp-and-transport success")])  # fmt: skip
+def test_success_figure_title_says_what_the_runs_covered(duration, closing, text):
+    """Title a short sweep's success figure as what it judged: nothing before the grasp is established
+    (11 s with the closing phase, 0 s without), the grasp only before the transport."""
     base = dataclasses.replace(ExperimentCfg(), duration=duration)
+    base = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, closing=closing))
     assert text in sweep_case.success_title(base, "friction")
 
 

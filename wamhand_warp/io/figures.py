@@ -469,10 +469,12 @@ def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_p
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
+    rows = list(results_rows)
     try:
-        rates = rate_table(list(results_rows), param_name)
+        rates = rate_table(rows, param_name)
+        empty = f"no outcome judged in any of the {len(rows)} rows"
     except ValueError:  # no such parameter column: an empty figure that says so
-        rates = []
+        rates, empty = [], "no rows with this parameter"
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
     if rates:
         xs = np.array([r[1] for r in rates])
@@ -486,7 +488,7 @@ def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_p
             ax.set_xticks(xs)
             ax.set_xticklabels([r[0] for r in rates], rotation=30, ha="right", fontsize=7)
     else:
-        ax.text(0.5, 0.5, "no rows with this parameter", transform=ax.transAxes, ha="center")
+        ax.text(0.5, 0.5, empty, transform=ax.transAxes, ha="center")
     ax.set_ylim(-5, 110)
     ax.set_xlabel(param_name)
     ax.set_ylabel("success rate [%]")

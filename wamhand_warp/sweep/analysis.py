@@ -25,9 +25,25 @@ def _rows(results) -> list[dict[str, Any]]:
     return list(results)
 
 
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
+
+
+def judged_mask(rows: list[dict[str, Any]]) -> np.ndarray:
+    """Per row: an outcome was decided. Not judged: no ``success`` / ``held`` value (None or NaN: the
+    case study decides nothing in a run that ends before the grasp is established) and not diverged
+    (a diverged row is judged: a failure). Rows without those columns are judged."""
+    out = np.ones(len(rows), dtype=bool)
+    for i, r in enumerate(rows):
+        keys = [k for k in ("success", "held") if k in r]
+        if keys and not bool(r.get("diverged")) and all(_missing(r[k]) for k in keys):
+            out[i] = False
+    return out
+
+
 def failed_mask(rows: list[dict[str, Any]], failed: str | None = None) -> np.ndarray:
     """Per row: failed = the column ``failed`` is true, or by default diverged, or ``success`` /
-    ``held`` false (when those columns exist)."""
+    ``held`` false (when those columns exist). A row not judged (:func:`judged_mask`) has not failed."""
     out = np.zeros(len(rows), dtype=bool)
     for i, r in enumerate(rows):
         if failed is not None:
@@ -35,7 +51,7 @@ def failed_mask(rows: list[dict[str, Any]], failed: str | None = None) -> np.nda
             continue
         bad = bool(r.get("diverged"))
         for key in ("success", "held"):
-            if key in r and r[key] is not None:
+            if key in r and not _missing(r[key]):
                 bad = bad or not bool(r[key])
         out[i] = bad
     return out
@@ -65,17 +81,19 @@ def _groups(x: np.ndarray, bins: int | None) -> tuple[list[str], np.ndarray, np.
 
 
 def rate_table(results, name: str, *, bins: int | None = None, failed: str | None = None) -> list[tuple[str, float, int, int]]:
-    """Per distinct value (or bin) of parameter ``name``: ``(label, value or bin centre, successes, runs)``,
-    success = not :func:`failed_mask`. The one grouping and failure definition of the printed table
+    """Per distinct value (or bin) of parameter ``name``: ``(label, value or bin centre, successes, runs)``
+    over the judged rows (:func:`judged_mask`; a value with none is left out), success = not
+    :func:`failed_mask`. The one grouping and failure definition of the printed table
     (:func:`failure_table`) and the figure (:func:`~wamhand_warp.io.figures.plot_sweep`)."""
     rows = _rows(results)
     col = f"param.{name}"
     if not rows or col not in rows[0]:
         raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
     x = np.array([float(r[col]) for r in rows])
-    bad = failed_mask(rows, failed)
+    judged = judged_mask(rows) if failed is None else np.ones(len(rows), dtype=bool)
+    bad = failed_mask(rows, failed) & judged
     labels, centres, idx = _groups(x, bins)
-    count = np.bincount(idx, minlength=len(centres))
+    count = np.bincount(idx, weights=judged, minlength=len(centres)).astype(int)
     fails = np.bincount(idx, weights=bad, minlength=len(centres)).astype(int)
     return [(labels[g], float(centres[g]), int(count[g] - fails[g]), int(count[g])) for g in range(len(centres)) if count[g] > 0]
 
@@ -101,29 +119,39 @@ def wilson_interval(successes: int, runs: int, z: float = 1.96) -> tuple[float, 
 
 def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed: str | None = None,
                   bins: int | None = None) -> str:  # fmt: skip
-    """Plain-text table: per parameter and value (or bin) the runs, failures and failure rate; then
-    the ``worst`` failed variants (by ``sort_by`` descending if given, else by id) with their values."""
+    """Plain-text table: per parameter and value (or bin) the judged runs, failures and failure rate
+    (the first line says how many rows were not judged, and why); then the ``worst`` failed variants
+    (by ``sort_by`` descending if given, else by id) with their values."""
     rows = _rows(results)
-    bad = failed_mask(rows, failed)
+    judged = judged_mask(rows) if failed is None else np.ones(len(rows), dtype=bool)
+    bad = failed_mask(rows, failed) & judged
     names = _param_names(rows)
     buf = io.StringIO()
-    pct = 100.0 * bad.mean() if rows else 0.0
+    n_judged = int(judged.sum())
+    pct = 100.0 * bad.sum() / n_judged if n_judged else 0.0
     outcomes = ""
     if any("dropped" in r or "twisted" in r for r in rows):  # the case study's outcomes (runtime/outcomes.py)
         outcomes = (f": {sum(bool(r.get('dropped')) for r in rows)} dropped, "
                     f"{sum(bool(r.get('twisted')) for r in rows)} twisted")  # fmt: skip
-    buf.write(f"{len(rows)} variants, {int(bad.sum())} failed ({pct:.1f} %){outcomes}\n\n")
+    if n_judged == len(rows):
+        buf.write(f"{len(rows)} variants, {int(bad.sum())} failed ({pct:.1f} %){outcomes}\n\n")
+    else:  # the rates are of the judged rows; why the others were not judged, as the rows say
+        reasons = sorted({str(r.get("held_reason")) for r, j in zip(rows, judged) if not j and r.get("held_reason")})
+        why = f" ({'; '.join(reasons[:2])}{'; ...' if len(reasons) > 2 else ''})" if reasons else ""
+        buf.write(f"{len(rows)} variants, {len(rows) - n_judged} not judged{why}; {int(bad.sum())} failed of "
+                  f"{n_judged} judged" + (f" ({pct:.1f} %)" if n_judged else "") + f"{outcomes}\n\n")  # fmt: skip
     buf.write(f"{'parameter':<20} {'value':<22} {'runs':>6} {'failed':>7} {'rate':>7}\n")
     for name in names:
         x = np.array([float(r[f"param.{name}"]) for r in rows])
         labels, _, idx = _groups(x, bins)
         for g, label in enumerate(labels):
             sel = idx == g
-            n = int(sel.sum())
-            if n == 0:
+            if not sel.any():
                 continue
+            n = int(judged[sel].sum())  # runs = the judged ones
             f = int(bad[sel].sum())
-            buf.write(f"{name:<20} {label:<22} {n:>6} {f:>7} {100.0 * f / n:>6.1f}%\n")
+            rate = f"{100.0 * f / n:>6.1f}%" if n else f"{'-':>7}"
+            buf.write(f"{name:<20} {label:<22} {n:>6} {f:>7} {rate}\n")
     failed_rows = [r for r, b in zip(rows, bad) if b]
     if sort_by is not None:
         failed_rows.sort(key=lambda r: -math.inf if r.get(sort_by) is None else -float(r[sort_by]))

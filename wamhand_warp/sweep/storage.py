@@ -66,6 +66,8 @@ def result_row(variant: Mapping[str, Any], metrics: Mapping[str, Any] | None) ->
 
 #: Columns of every sweep table, with their Arrow types (metrics are added from the rows).
 ID_COLUMNS = {"id": "int64", "point": "int64", "replicate": "int64", "seed": "int64"}
+#: The outcome flags of a row: bool columns, null where no outcome was judged.
+FLAG_COLUMNS = ("success", "held", "dropped", "twisted", "diverged")
 #: Units of metric columns by name ending (the summary's naming convention).
 _UNIT_SUFFIXES = (("_n", "N"), ("_m", "m"), ("_deg", "deg"), ("_s", "s"), ("_fraction", "-"), ("_count", "-"))
 
@@ -87,6 +89,8 @@ def _arrow_type(name: str, values: list):
         return pa.int64()
     if name.startswith("param."):
         return pa.float64()
+    if name in FLAG_COLUMNS:  # bool also in a chunk where no outcome was judged (all null)
+        return pa.bool_()
     kinds = {type(v) for v in values if v is not None}
     if kinds and kinds <= {bool}:
         return pa.bool_()

@@ -100,13 +100,6 @@ def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
     return case, cfgs, case.run(keep=keep)
 
 
-def world_metrics(world: dict[str, Any], solver: str) -> dict[str, Any]:
-    metrics = {k: v for k, v in world.items() if k != "world"}
-    metrics["success"] = bool(world["held"] and not world["diverged"])
-    metrics["solver"] = solver
-    return metrics
-
-
 class CaseStudyChunks:
     """``run_chunk`` of a case-study sweep: ``CaseStudyChunks(base, chunk_size)(variants) -> metrics``.
 
@@ -130,6 +123,8 @@ class CaseStudyChunks:
             from wamhand_warp.runtime.rollout import RolloutInterrupted
 
             raise RolloutInterrupted(int(result["summary"].get("steps", 0)), -1)
+        from wamhand_warp.tasks.case_study.variants import world_metrics
+
         return [world_metrics(w, self.solver) for w in result["summary"]["worlds"]]
 
 
@@ -149,10 +144,15 @@ def sweep_extra_meta(base, chunk_size: int, duration: float, names=()) -> dict[s
 
 def success_title(base, param: str) -> str:
     """An honest title for a success-rate figure: what the runs covered (grasp only, part of the motion)."""
+    from wamhand_warp.tasks.case_study.cfg import grasp_established_time
+
     d = base.run_duration
     sc = base.scenario
+    est = grasp_established_time(sc)
+    if d <= est:
+        return f"no outcome judged: the runs end at {d:g} s, before the grasp is established at {est:g} s ({param})"
     if d < sc.trajectory_start:
-        what = f"object held during the grasp only (0-{d:g} s, no transport)"
+        what = f"object held during the grasp only (judged {est:g}-{d:g} s, no transport)"
     elif d < sc.trajectory_end:
         what = f"object held through grasp and part of the transport (0-{d:g} s of {sc.trajectory_end:g} s)"
     else:
@@ -223,6 +223,8 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
     case, cfgs, result = run_chunk_case(run_base, chunk, keep="all")
+    from wamhand_warp.tasks.case_study.variants import world_metrics
+
     metrics = world_metrics(result["summary"]["worlds"][place], run_base.sim.solver)
     diff = compare_row(row, metrics)
     # the run folder of this variant alone: its world's time series, summary and figures

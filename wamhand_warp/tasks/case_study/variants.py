@@ -98,7 +98,7 @@ def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
 
     Each variant is one world; its sensor noise stream is keyed by its seed (the row's ``seed``
     column), so the noise of a variant does not depend on the chunk it falls in, and replicates with
-    other seeds draw other noise. ``success`` = held and not diverged.
+    other seeds draw other noise. ``success`` = held and not diverged (:func:`world_metrics`).
     """
     from wamhand_warp import sweep as sw
 
@@ -106,9 +106,16 @@ def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
     cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
     case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
     result = case.run(keep="none")
-    out = []
-    for world in result["summary"]["worlds"]:
-        metrics = {k: v for k, v in world.items() if k != "world"}
-        metrics["success"] = bool(world["held"] and not world["diverged"])
-        out.append(metrics)
-    return out
+    return [world_metrics(world) for world in result["summary"]["worlds"]]
+
+
+def world_metrics(world: dict, solver: str | None = None) -> dict:
+    """A sweep row's metrics from one world of a summary: every key but ``world``; ``success`` = held
+    and not diverged, None where no outcome was judged (a run that ends before the grasp is
+    established, :func:`wamhand_warp.sweep.analysis.judged_mask`); ``solver`` where given."""
+    metrics = {k: v for k, v in world.items() if k != "world"}
+    judged = world["held"] is not None or bool(world["diverged"])
+    metrics["success"] = bool(world["held"] and not world["diverged"]) if judged else None
+    if solver is not None:
+        metrics["solver"] = solver
+    return metrics
