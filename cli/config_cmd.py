@@ -47,7 +47,12 @@ def config_show(
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=f"{len(rows)} configuration keys (wamhand run --set KEY=VALUE, or a --config TOML)")
+    title = f"{len(rows)} configuration keys (wamhand run --set KEY=VALUE, or a --config TOML)"
+    console = Console()
+    if console.width < TABLE_MIN_WIDTH:  # six columns do not fit: one block per key, read at any width
+        _print_blocks(title, rows, derived, console.width)
+        return
+    table = Table(title=title)
     for col in ("key", "type", "default", "unit", "allowed", "description"):
         table.add_column(col, overflow="fold")
     for r in rows:
@@ -56,3 +61,28 @@ def config_show(
         table.caption = escape(f"not keys ({len(derived)}), set from another key: " + "; ".join(
             f"{k} <- {v.split(' from ', 1)[1].split(';')[0] if ' from ' in v else 'fixed'}" for k, v in derived.items()))
     Console().print(table)
+
+
+#: Below this terminal width ``config show`` prints a block per key instead of the six-column table.
+TABLE_MIN_WIDTH = 140
+
+
+def _print_blocks(title: str, rows: list[dict], derived: dict, width: int) -> None:
+    """``key = default [unit]  type; allowed`` then the description, indented and wrapped to ``width``."""
+    import textwrap
+
+    width = max(width, 40)
+    typer.echo(title)
+    for r in rows:
+        unit = f"  [{r['unit']}]" if r["unit"] else ""
+        typer.echo("")
+        typer.echo(textwrap.fill(f"{r['key']} = {r['default']}{unit}  ({r['type']}; {r['allowed']})", width,
+                                 subsequent_indent="    ", break_on_hyphens=False))  # fmt: skip
+        typer.echo(textwrap.fill(" ".join(r["doc"].split()), width, initial_indent="  ", subsequent_indent="  ",
+                                 break_on_hyphens=False))  # fmt: skip
+    if derived:
+        typer.echo("")
+        typer.echo(f"not keys ({len(derived)}), each set from another key:")
+        for k, v in derived.items():
+            source = v.split(" from ", 1)[1].split(";")[0] if " from " in v else "fixed"
+            typer.echo(textwrap.fill(f"{k} <- {source}", width, initial_indent="  ", subsequent_indent="      "))

@@ -60,6 +60,12 @@ def test_config_show_lists_every_key_with_default_and_unit():
     assert all(r["doc"] for r in rows), [r["key"] for r in rows if not r["doc"]]
     table = runner.invoke(app, ["config", "show", "scene.object"], env={"COLUMNS": "250"}).output
     assert "scene.object_mass" in table and "scene.friction" not in table
+    # below 140 columns: a block per key (key = default [unit] (type; allowed), then the description)
+    narrow = runner.invoke(app, ["config", "show"], env={"COLUMNS": "80"}).output
+    assert max(len(line) for line in narrow.splitlines()) <= 80
+    assert "\nscene.object_mass = 0.3  [kg]  (float; " in narrow
+    assert sum(line.startswith(tuple(f"{r['key']} = " for r in rows)) for line in narrow.splitlines()) == len(rows)
+    assert "not keys (9), each set from another key:\n  scene.palm_yaw <- scenario.initial_object_yaw" in narrow
 
 
 def test_overridden_options_are_warned_about():
