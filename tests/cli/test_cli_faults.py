@@ -115,20 +115,20 @@ def test_a_run_with_home_unwritable_works_with_a_warning(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["status"] == "completed"
 
 
-def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypatch):
-    """A run whose world diverged says DIVERGED on stderr and exits 1 under --strict (0 without);
-    the manifest records the count. MuJoCo's warning is in the run folder's mujoco_log.txt, named on
-    stderr. (The physics is replaced by a result with one diverged world, and one MuJoCo step of a NaN
-    state.)"""
-    import mujoco
+def _fake_run(monkeypatch, *, held, diverged, duration, on_run=None):
+    """Replace the physics of `wamhand run` by a one-world result (``held``, ``diverged``); ``on_run()``
+    is called where the loop would run. Returns the CLI app."""
     from wamhand_warp.cli import app
     from wamhand_warp.tasks.case_study import study
 
-    world = {"world": 0, "held": False, "diverged": True, "object_slip_m": None, "object_twist_deg_max": None,
+    world = {"world": 0, "held": held, "diverged": diverged, "object_slip_m": None, "object_twist_deg_max": None,
              "grasp_force_rms_error_n": {}, "carry_force_rms_error_n": {}, "tactile_estimate_rms_error_n": {},
              "y_error_max_m": None, "table_contact_time_s": None}  # fmt: skip
-    summary = {"world_count": 1, "duration_s": 0.1, "wall_time_s": 0.5, "real_time_factor": 0.2, "solver": "mujoco_c",
-               "interrupted": False, "worlds": [world], "aggregate": {"held_fraction": 0.0, "diverged_count": 1}}  # fmt: skip
+    summary = {"world_count": 1, "duration_s": duration, "wall_time_s": 0.5, "real_time_factor": duration / 0.5,
+               "solver": "mujoco_c", "interrupted": False, "worlds": [world],
+               "aggregate": {"held_fraction": None if held is None else float(held), "diverged_count": int(diverged)}}  # fmt: skip
+    if held is None:
+        summary.update(held=None, verdict=f"not judged: run ended at {duration:g} s, before the grasp is established at 11 s")
 
     class FakeCase:
         scene_cfg = None
@@ -137,15 +137,30 @@ def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypat
             self.cfg = cfg
 
         def run(self, progress=None, should_stop=None, sink=None):
-            m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=".1"/></body></worldbody></mujoco>')
-            d = mujoco.MjData(m)
-            d.qvel[0] = float("nan")
-            mujoco.mj_step(m, d)
+            if on_run is not None:
+                on_run()
             return {"record": {"time": __import__("numpy").zeros(0)}, "summary": summary, "phases": {}}
 
     monkeypatch.setattr(study, "CaseStudy", FakeCase)
     monkeypatch.setattr("wamhand_warp.model.scene.scene_mjcf", lambda cfg: "")
     monkeypatch.setattr("wamhand_warp.tasks.case_study.outputs.write_outputs", lambda *a, **k: [])
+    return app
+
+
+def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypatch):
+    """A run whose world diverged says DIVERGED on stderr and exits 1 under --strict (0 without);
+    the manifest records the count. MuJoCo's warning is in the run folder's mujoco_log.txt, named on
+    stderr. (The physics is replaced by a result with one diverged world, and one MuJoCo step of a NaN
+    state.)"""
+    import mujoco
+
+    def nan_step():
+        m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=".1"/></body></worldbody></mujoco>')
+        d = mujoco.MjData(m)
+        d.qvel[0] = float("nan")
+        mujoco.mj_step(m, d)
+
+    app = _fake_run(monkeypatch, held=False, diverged=True, duration=0.1, on_run=nan_step)
     runner = CliRunner()
     for strict, code in ((True, 1), (False, 0)):
         out = tmp_path / f"run-{strict}"
@@ -164,29 +179,7 @@ def test_a_diverged_world_is_in_the_verdict_and_fails_strict(tmp_path, monkeypat
 def test_a_run_too_short_to_judge_says_so_not_that_the_object_was_dropped(tmp_path, monkeypatch):
     """A 2 s run decides no outcome (held_fraction None): no "not held in 100 %" line; exit 0, and
     under --strict exit 1 with a line saying that nothing was judged."""
-    from wamhand_warp.cli import app
-    from wamhand_warp.tasks.case_study import study
-
-    world = {"world": 0, "held": None, "diverged": False, "object_slip_m": None, "object_twist_deg_max": None,
-             "grasp_force_rms_error_n": {}, "carry_force_rms_error_n": {}, "tactile_estimate_rms_error_n": {},
-             "y_error_max_m": None, "table_contact_time_s": None}  # fmt: skip
-    summary = {"world_count": 1, "duration_s": 2.0, "wall_time_s": 0.5, "real_time_factor": 4.0, "solver": "mujoco_c",
-               "interrupted": False, "worlds": [world], "held": None,
-               "verdict": "not judged: run ended at 2 s, before the grasp is established at 11 s",
-               "aggregate": {"held_fraction": None, "diverged_count": 0}}  # fmt: skip
-
-    class FakeCase:
-        scene_cfg = None
-
-        def __init__(self, cfg):
-            self.cfg = cfg
-
-        def run(self, progress=None, should_stop=None, sink=None):
-            return {"record": {"time": __import__("numpy").zeros(0)}, "summary": summary, "phases": {}}
-
-    monkeypatch.setattr(study, "CaseStudy", FakeCase)
-    monkeypatch.setattr("wamhand_warp.model.scene.scene_mjcf", lambda cfg: "")
-    monkeypatch.setattr("wamhand_warp.tasks.case_study.outputs.write_outputs", lambda *a, **k: [])
+    app = _fake_run(monkeypatch, held=None, diverged=False, duration=2.0)
     runner = CliRunner()
     for strict, code in ((False, 0), (True, 1)):
         out = tmp_path / f"run-{strict}"

@@ -41,6 +41,18 @@ def _engine(scene=None, **sim):
     return _Held(make_engine(scene or SceneCfg(), SimCfg(**sim)))
 
 
+def _blast(eng, world: int) -> int:
+    """One step with a 1e12 N wrench on ``world``'s object (the others untouched); the step's count
+    of worlds flagged diverged."""
+    push = np.zeros((eng.world_count, 6), dtype=np.float32)
+    push[world, :3] = 1e12
+    eng.inputs.handle_wrench.assign(push)
+    eng.servos.step()
+    bad = eng.engine.step()
+    eng.inputs.handle_wrench.zero_()
+    return bad
+
+
 def hand_mass_and_com(palm_pose: np.ndarray, hand_q: np.ndarray) -> tuple[float, np.ndarray]:
     """Mass and world COM of the hand (palm + fingers) from the published mass properties."""
     mass, com = robot.hand_mass_properties(hand_q)

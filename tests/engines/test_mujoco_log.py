@@ -12,7 +12,7 @@ import pytest
 from wamhand_warp.engines import mujoco_log
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_engine import _engine, _run  # noqa: E402
+from test_engine import _blast, _engine, _run  # noqa: E402
 
 _ONE_JOINT = '<mujoco><worldbody><body><joint/><geom size=".1"/></body></worldbody></mujoco>'
 
@@ -43,12 +43,7 @@ def test_a_diverged_worlds_warning_goes_to_the_run_folder(tmp_path, workdir, cap
     assert mujoco_log.keep_in(run) == run.resolve() / "mujoco_log.txt"
     eng = _engine(world_count=3, solver="mujoco_rollout")
     _run(eng, 50)
-    push = np.zeros((3, 6), dtype=np.float32)
-    push[1, :3] = 1e12
-    eng.inputs.handle_wrench.assign(push)
-    eng.servos.step()
-    assert eng.engine.step() == 1
-    eng.inputs.handle_wrench.zero_()
+    assert _blast(eng, 1) == 1
     _run(eng, 5)
     lines = mujoco_log.read(run)
     assert len(lines) == 1 and lines[0].startswith("WARNING ")

@@ -20,7 +20,7 @@ from wamhand_warp.engines.signals import pad_force_sums
 from wamhand_warp.model.scene import SceneCfg
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_engine import _engine, _run  # noqa: E402
+from test_engine import _blast, _engine, _run  # noqa: E402
 
 native = pytest.mark.skipif("not __import__('wamhand_warp.engines.mjbatch', fromlist=['x']).native_available()",
                             reason="mujoco_c's native library is not available")  # fmt: skip
@@ -200,13 +200,7 @@ def test_a_diverged_world_is_frozen_and_the_others_go_on():
     ref_out = _run(ref, 60)
     eng = _engine(world_count=3, solver="mujoco_rollout")
     _run(eng, 50)
-    push = np.zeros((3, 6), dtype=np.float32)
-    push[1, :3] = 1e12
-    eng.inputs.handle_wrench.assign(push)
-    eng.servos.step()
-    bad = eng.engine.step()
-    eng.inputs.handle_wrench.zero_()
-    assert bad == 1 and eng.status.numpy().tolist() == [0, 1, 0]
+    assert _blast(eng, 1) == 1 and eng.status.numpy().tolist() == [0, 1, 0]
     frozen = eng.signals.arm_q.numpy()[1].copy()
     out = _run(eng, 9)
     assert np.isnan(eng.signals.object_pose.numpy()[1]).all()
