@@ -20,6 +20,21 @@ def _no_bare_top_level_modules():
         assert name not in sys.modules, f"'{name}' was imported as a top-level module; import wamhand_warp.{name}"
 
 
+@pytest.fixture(scope="session")
+def _mujoco_log_file(tmp_path_factory):
+    return tmp_path_factory.mktemp("mujoco_log") / "mujoco_log.txt"
+
+
+@pytest.fixture(autouse=True)
+def _mujoco_log_out_of_the_repo(_mujoco_log_file):
+    """MuJoCo's warnings about the worlds tests blow up on purpose go to a session temp file, as a run
+    keeps them in its folder (engines/mujoco_log.py), not to MUJOCO_LOG.TXT in the repo root."""
+    from wamhand_warp.engines import mujoco_log
+
+    mujoco_log.route(_mujoco_log_file)
+    yield
+
+
 def _devices():
     import warp as wp
 
