@@ -88,6 +88,9 @@ def run(
     except OSError as exc:
         folder.discard()
         _fail(os_error_line(exc, "out"))
+    from wamhand_warp.engines import mujoco_log
+
+    mujoco_log.keep_in(out)  # MuJoCo's warnings (the build's, a world blowing up) into the run folder
     typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
     _stamp("folder started")
     try:
@@ -135,9 +138,6 @@ def run(
             _stamp("output workers started")
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
             spawn = False
-    from wamhand_warp.engines import mujoco_log
-
-    mujoco_log.keep_in(out)  # MuJoCo's warnings (a world blowing up, ...) into the run folder, not the console
     stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
     late = None
     try:

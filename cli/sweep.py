@@ -375,7 +375,10 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
     from wamhand_warp.io.run_folder import os_error_line
 
     limits.ensure_caches(warn=_warn)
+    from wamhand_warp.engines import mujoco_log
+
     try:
+        mujoco_log.keep_in(dest)  # MuJoCo's warnings into the replay's folder, as a run's
         row, metrics, diff = replay(folder, vid, dest, alone=alone, rerun=rerun)
     except (ValueError, NativeBuildError) as exc:
         limits.remove_if_empty(dest)
@@ -386,6 +389,11 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         limits.remove_if_empty(dest)
         typer.echo(f"interrupted: the replay in {dest} is incomplete (its files are whole, it has no manifest)", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
+    finally:
+        mujoco_log.restore()
+    logged = mujoco_log.summary_line(dest)
+    if logged:
+        typer.echo(logged, err=True)
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")
     else:

@@ -102,8 +102,11 @@ class RunFolder:
             return None
 
     def discard(self) -> None:
-        """Remove what :meth:`start` wrote (and the folder when it is then empty): nothing written."""
-        for p in self.written:
+        """Remove what :meth:`start` wrote (and the folder when it is then empty): nothing written; also
+        MuJoCo's log of a build that failed (the error line says what went wrong)."""
+        from wamhand_warp.engines.mujoco_log import LOG_NAME
+
+        for p in [*self.written, self.path / LOG_NAME]:
             try:
                 p.unlink()
             except OSError:
