@@ -157,6 +157,15 @@ def _warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
 
 
+def _say_mujoco_log(folder) -> None:
+    """At the end of a command: the one line naming what MuJoCo logged into ``folder``, if anything."""
+    from wamhand_warp.engines import mujoco_log
+
+    line = mujoco_log.summary_line(folder)
+    if line:
+        typer.echo(line, err=True)
+
+
 #: Lines Warp's native library writes at start-up that say nothing on a machine without a GPU.
 _NOISE = ("Warp CUDA warning: Could not find or load the NVIDIA CUDA driver",)
 

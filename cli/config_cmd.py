@@ -59,7 +59,7 @@ def config_show(
         table.add_row(*(escape(r[c]) for c in ("key", "type", "default", "unit", "allowed", "doc")))
     if derived:
         table.caption = escape(f"not keys ({len(derived)}), set from another key: " + "; ".join(
-            f"{k} <- {v.split(' from ', 1)[1].split(';')[0] if ' from ' in v else 'fixed'}" for k, v in derived.items()))
+            f"{k} <- {_source(v)}" for k, v in derived.items()))
     Console().print(table)
 
 
@@ -84,5 +84,9 @@ def _print_blocks(title: str, rows: list[dict], derived: dict, width: int) -> No
         typer.echo("")
         typer.echo(f"not keys ({len(derived)}), each set from another key:")
         for k, v in derived.items():
-            source = v.split(" from ", 1)[1].split(";")[0] if " from " in v else "fixed"
-            typer.echo(textwrap.fill(f"{k} <- {source}", width, initial_indent="  ", subsequent_indent="      "))
+            typer.echo(textwrap.fill(f"{k} <- {_source(v)}", width, initial_indent="  ", subsequent_indent="      "))
+
+
+def _source(refusal: str) -> str:
+    """The key a derived key is set from, read off its refusal line (``... from KEY; ...``), or "fixed"."""
+    return refusal.split(" from ", 1)[1].split(";")[0] if " from " in refusal else "fixed"

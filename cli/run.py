@@ -16,6 +16,7 @@ from wamhand_warp.cli.app import (
     _fail,
     _h,
     _quiet_warp,
+    _say_mujoco_log,
     _stamp,
     _StopFlag,
     _warn,
@@ -200,12 +201,8 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
 
 
 def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> None:
-    from wamhand_warp.engines import mujoco_log
-
     s = result["summary"]
-    logged = mujoco_log.summary_line(out)
-    if logged:
-        typer.echo(logged, err=True)
+    _say_mujoco_log(out)
     if interrupted or cut_late:
         sig = late.signal if late.signal else stop.signal
         name = signal.Signals(sig).name if sig else "signal"

@@ -18,6 +18,7 @@ from wamhand_warp.cli.app import (
     _h,
     _quiet_warp,
     _raise_interrupt,
+    _say_mujoco_log,
     _warn,
     app,
 )
@@ -235,9 +236,10 @@ def sweep(
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
     from wamhand_warp.tasks.case_study.cfg import grasp_established_time
 
-    if base.run_duration <= grasp_established_time(base.scenario):
+    established = grasp_established_time(base.scenario)
+    if base.run_duration <= established:
         typer.echo(f"note: the runs end at {base.run_duration:g} s, before the grasp is established at "
-                   f"{grasp_established_time(base.scenario):g} s: no outcome (held, dropped, twisted) will be judged", err=True)  # fmt: skip
+                   f"{established:g} s: no outcome (held, dropped, twisted) will be judged", err=True)  # fmt: skip
     progress = _SweepProgress(len(variants), lambda index: len(run_chunk_variants[index]))
 
     run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
@@ -322,9 +324,7 @@ def sweep(
     finally:
         late.__exit__(None, None, None)
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
-    logged = mujoco_log.summary_line(out_dir)
-    if logged:
-        typer.echo(logged, err=True)
+    _say_mujoco_log(out_dir)
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED)
@@ -391,9 +391,7 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     finally:
         mujoco_log.restore()
-    logged = mujoco_log.summary_line(dest)
-    if logged:
-        typer.echo(logged, err=True)
+    _say_mujoco_log(dest)
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")
     else:

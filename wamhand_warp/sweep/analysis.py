@@ -41,6 +41,13 @@ def judged_mask(rows: list[dict[str, Any]]) -> np.ndarray:
     return out
 
 
+def _judged_and_failed(rows: list[dict[str, Any]], failed: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """The rows the rates count (every row when the caller names its own ``failed`` column) and the
+    failed ones among them (a row not judged never fails)."""
+    judged = judged_mask(rows) if failed is None else np.ones(len(rows), dtype=bool)
+    return judged, failed_mask(rows, failed)
+
+
 def failed_mask(rows: list[dict[str, Any]], failed: str | None = None) -> np.ndarray:
     """Per row: failed = the column ``failed`` is true, or by default diverged, or ``success`` /
     ``held`` false (when those columns exist). A row not judged (:func:`judged_mask`) has not failed."""
@@ -90,8 +97,7 @@ def rate_table(results, name: str, *, bins: int | None = None, failed: str | Non
     if not rows or col not in rows[0]:
         raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
     x = np.array([float(r[col]) for r in rows])
-    judged = judged_mask(rows) if failed is None else np.ones(len(rows), dtype=bool)
-    bad = failed_mask(rows, failed) & judged
+    judged, bad = _judged_and_failed(rows, failed)
     labels, centres, idx = _groups(x, bins)
     count = np.bincount(idx, weights=judged, minlength=len(centres)).astype(int)
     fails = np.bincount(idx, weights=bad, minlength=len(centres)).astype(int)
@@ -123,8 +129,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     (the first line says how many rows were not judged, and why); then the ``worst`` failed variants
     (by ``sort_by`` descending if given, else by id) with their values."""
     rows = _rows(results)
-    judged = judged_mask(rows) if failed is None else np.ones(len(rows), dtype=bool)
-    bad = failed_mask(rows, failed) & judged
+    judged, bad = _judged_and_failed(rows, failed)
     names = _param_names(rows)
     buf = io.StringIO()
     n_judged = int(judged.sum())
