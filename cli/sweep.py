@@ -311,15 +311,7 @@ def sweep(
         if hasattr(executor, "shutdown"):
             executor.shutdown()
     try:
-        try:
-            typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
-            from wamhand_warp.io.figures import plot_sweep
-
-            for name in spec_obj.names:
-                plot_sweep(rows, name, out_dir / "figures" / f"success_vs_{name}.png", title=success_title(base, name))
-        except OSError as exc:
-            manifest("failed")
-            _fail(os_error_line(exc, "figures"))
+        _report_of_sweep(rows, spec_obj, base, out_dir, success_title)
         manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
     finally:
         late.__exit__(None, None, None)
@@ -328,6 +320,27 @@ def sweep(
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED)
+
+
+def _report_of_sweep(rows, spec_obj, base, out_dir, success_title) -> None:
+    """The failure table and one success figure per parameter. The results are on disk already: a
+    table or figure that fails is a warning naming it (the sweep still ends as completed)."""
+    from wamhand_warp import sweep as sw
+
+    try:
+        typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
+    except Exception as exc:  # noqa: BLE001 - any failure of the summary: the results stay whole
+        _warn(f"failure table not printed ({type(exc).__name__}: {' '.join(str(exc).split())[:160]}); "
+              f"the results are in {sw.results_path(out_dir)}")  # fmt: skip
+    for name in spec_obj.names:
+        path = out_dir / "figures" / f"success_vs_{name}.png"
+        try:
+            from wamhand_warp.io.figures import plot_sweep
+
+            plot_sweep(rows, name, path, title=success_title(base, name))
+        except Exception as exc:  # noqa: BLE001 - a figure is a view of the results, never their end
+            _warn(f"figure {path} not drawn ({type(exc).__name__}: {' '.join(str(exc).split())[:160]}); "
+                  f"the results are complete")  # fmt: skip
 
 
 @sweep_app.command("replay", context_settings={"ignore_unknown_options": True})  # `replay DIR -1` reaches the id check

@@ -480,7 +480,7 @@ def plot_sweep(results_rows: Sequence[Mapping[str, Any]], param_name: str, out_p
         xs = np.array([r[1] for r in rates])
         p = np.array([r[2] / r[3] for r in rates])
         lo_hi = np.array([wilson_interval(r[2], r[3]) for r in rates])
-        yerr = np.vstack([p - lo_hi[:, 0], lo_hi[:, 1] - p])
+        yerr = np.clip(np.vstack([p - lo_hi[:, 0], lo_hi[:, 1] - p]), 0.0, None)  # never negative
         ax.errorbar(xs, 100 * p, yerr=100 * yerr, marker="o", capsize=3, linewidth=1.2)
         for x, pp, r in zip(xs, p, rates, strict=True):
             ax.annotate(f"{r[2]}/{r[3]}", (x, 100 * pp), textcoords="offset points", xytext=(0, 7), ha="center", fontsize=7)

@@ -113,14 +113,20 @@ def success_rate_by_param(results, name: str, *, bins: int | None = None, failed
 
 
 def wilson_interval(successes: int, runs: int, z: float = 1.96) -> tuple[float, float]:
-    """The 95 % (``z`` = 1.96) Wilson score interval of a success rate ``successes / runs``."""
+    """The 95 % (``z`` = 1.96) Wilson score interval of a success rate ``successes / runs``.
+
+    Clamped so that ``0 <= lo <= p <= hi <= 1`` holds exactly: in floats the closed form gives
+    ``hi = 1 - 1.1e-16`` at 6/6 and ``lo = 2.8e-17`` at 0/11, which made error bars negative; at
+    0/n the lower end is 0 and at n/n the upper end is 1, as the exact interval's are."""
     if runs == 0:
         return (0.0, 0.0)
     p = successes / runs
     den = 1.0 + z * z / runs
     c = (p + z * z / (2 * runs)) / den
     h = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / den
-    return (max(0.0, c - h), min(1.0, c + h))
+    lo = 0.0 if successes <= 0 else min(p, max(0.0, c - h))
+    hi = 1.0 if successes >= runs else max(p, min(1.0, c + h))
+    return (lo, hi)
 
 
 def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed: str | None = None,
