@@ -231,7 +231,7 @@ def _build_cfg(config: str | Path | None, sets: list[str], **fields):
     given: dict[str, str] = {}  # dotted key -> where it was set
     if config is not None:
         path = check_text_file(config, "config")
-        cfg = cfgmod.load_toml(ExperimentCfg, path)
+        cfg = cfgmod.load_toml(ExperimentCfg, path, warn=_warn)
         try:
             given.update({k: f"--config {path}" for k in _flat_keys(tomllib.loads(path.read_text(encoding="utf-8")))})
         except (tomllib.TOMLDecodeError, OSError):  # pragma: no cover - load_toml raised already

@@ -10,7 +10,7 @@ import typing
 
 import pytest
 
-from wamhand_warp import config
+from wamhand_warp import config, config_migration
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.control.grasp import GraspCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
@@ -460,6 +460,7 @@ def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     written = _flat(tomllib.loads((out / "config.toml").read_text(encoding="utf-8")))
     assert written.pop("duration") == 0.004  # the resolved config: the option given is in it
+    assert written.pop("schema_version") == config_migration.SCHEMA_VERSION  # the file's version, not a key
     shown = _shown()
     assert set(written) <= set(shown), set(written) - set(shown)
     for key, value in shown.items():

@@ -389,23 +389,45 @@ def from_dict(cls: type[T], data: dict[str, Any], path: str = "", base=None) -> 
         raise ValueError(f"{path}.{exc}" if path else str(exc)) from exc
 
 
-def loads_toml(cls: type[T], text: str) -> T:
-    """Parse TOML text into ``cls``."""
+def from_file_dict(cls: type[T], data: dict[str, Any], source: str = "config", warn=None) -> T:
+    """``cls`` from a parsed config file: moved to the current schema version first
+    (:func:`wamhand_warp.config_migration.migrate`, one warning through ``warn`` listing the migrated
+    keys), then refused naming every unknown key at once when there are several."""
+    from wamhand_warp import config_migration
+
+    config_migration.migrate(data, source, warn)
+    unknown = config_migration.unknown_keys(cls, data)
+    if len(unknown) > 1:
+        raise ValueError(f"{source}: {len(unknown)} unknown config keys: {', '.join(unknown)} "
+                         "(`wamhand config show` lists the keys)")  # fmt: skip
+    return from_dict(cls, data)
+
+
+def loads_toml(cls: type[T], text: str, source: str = "config", warn=None) -> T:
+    """Parse TOML text into ``cls`` (an older schema version migrated, see :func:`from_file_dict`)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"invalid TOML: {exc}") from exc
-    return from_dict(cls, data)
+    return from_file_dict(cls, data, source, warn)
 
 
-def load_toml(cls: type[T], path: str | os.PathLike) -> T:
-    """Read a TOML file into ``cls`` (keys not given keep their defaults)."""
+def load_toml(cls: type[T], path: str | os.PathLike, warn=None) -> T:
+    """Read a TOML file into ``cls`` (keys not given keep their defaults; an older schema version
+    migrated, see :func:`from_file_dict`)."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: invalid TOML: {exc}") from exc
-    return from_dict(cls, data)
+    return from_file_dict(cls, data, str(path), warn)
+
+
+def dumps_config_file(cfg) -> str:
+    """The text of a ``config.toml``: the schema version line, then :func:`dumps_toml`."""
+    from wamhand_warp.config_migration import header
+
+    return header() + dumps_toml(cfg)
 
 
 # ---------------------------------------------------------------------------------------- overrides

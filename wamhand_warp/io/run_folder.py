@@ -77,10 +77,10 @@ class RunFolder:
 
     def start(self, cfg, *, extra: dict | None = None) -> None:
         """Write ``config.toml`` and a manifest saying ``running`` (both atomically)."""
-        from wamhand_warp.config import config_hash, dumps_toml
+        from wamhand_warp.config import config_hash, dumps_config_file
 
         self.path.mkdir(parents=True, exist_ok=True)
-        self.written.append(write_text_atomic(self.path / "config.toml", dumps_toml(cfg)))
+        self.written.append(write_text_atomic(self.path / "config.toml", dumps_config_file(cfg)))
         self._manifest_args = {"cfg_hash": config_hash(cfg), "seed": cfg.sim.seed, "device": cfg.sim.device}
         self._extra = dict(extra or {})
         self.written.append(self._write_manifest("running", 0.0, {}))

@@ -55,13 +55,13 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     :func:`use_output_workers`).
     ``stop()`` (optional): when it is True before the recording is started (a signal came while the
     other files were written), the recording is skipped; files already begun are always finished."""
-    from wamhand_warp.config import config_hash, dumps_toml, write_text_atomic
+    from wamhand_warp.config import config_hash, dumps_config_file, write_text_atomic
     from wamhand_warp.io.figure_worker import replace_into, write_figures_atomic, write_recording_atomic
     from wamhand_warp.io.figures import FIGURE_KEYS
     from wamhand_warp.io.manifest import write_manifest
 
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "config.toml", dumps_toml(cfg))
+    write_text_atomic(out / "config.toml", dumps_config_file(cfg))
     summary = _json_safe(result["summary"])
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     record, phases = result["record"], result["phases"]
