@@ -3,9 +3,10 @@ stepped in parallel over the cores by a small native library (``native/mjbatch.c
 
 Newton builds the scene (``ModelBuilder`` from the generated MJCF) and compiles it into one MuJoCo
 model (``SolverMuJoCo``: same MJCF conversion, solver options, solref, no-slip as the Newton path).
-This engine takes that single-world ``mj_model``, makes one copy per world (the per-world physical
-parameters — object mass, friction, table height — are fields of each copy, recomputed with
-``mj_setConst``), keeps one ``mj_data`` per world for the whole run (solver warm start included), and
+This engine takes that single-world ``mj_model``; the per-world physical parameters (object mass,
+friction, table height) are a small record per world, and worlds with equal records step one shared
+model (a copy made, and its derived constants recomputed with ``mj_setConst``, once per distinct
+record; at 256 equal worlds one model instead of 256 keeps its hot data in cache). It keeps one ``mj_data`` per world for the whole run (solver warm start included), and
 steps all worlds with one native call per physics step over a persistent thread pool. The native
 step writes the engine seam (:class:`~wamhand_warp.engines.signals.EngineSignals`) straight into the
 float32 Warp arrays; nothing loops over worlds or contacts in Python.
@@ -64,7 +65,8 @@ def default_thread_count() -> int:
 
 
 class MujocoBatchEngine:
-    """N worlds of WAM + BH8-280 + object + table, each a MuJoCo C copy of Newton's compiled model.
+    """N worlds of WAM + BH8-280 + object + table on Newton's compiled MuJoCo model (one model per
+distinct per-world parameter record, shared by the worlds that have it).
 
     Args:
         scene: the scene.
@@ -100,9 +102,14 @@ class MujocoBatchEngine:
         self._base_model = base
         layout = _layout(self.compiled)
         self._layout = layout
+        self._geom_ids = None
         self._mj = mujoco
-        self.models = [copy.copy(base) for _ in range(w)]  # one MjModel per world (a deep copy)
-        self.datas = [mujoco.MjData(m) for m in self.models]
+        # per-world parameters: one record per world; worlds with equal records share one model
+        self._base_record = self._record_of(base)
+        self._records = np.tile(np.array(self._base_record, dtype=np.float64), (w, 1))
+        self._variants = {self._base_record: base}
+        self.models = [base] * w  # the model each world steps (shared between equal records)
+        self.datas = [mujoco.MjData(base) for _ in range(w)]
         threads = int(getattr(sim, "threads", 0) or 0) or default_thread_count()
         self.thread_count = max(1, min(threads, w))
 
@@ -111,7 +118,6 @@ class MujocoBatchEngine:
                                    wp.zeros((w, 6), dtype=wp.float32, device=self.device))
         self.status = wp.zeros(w, dtype=wp.int32, device=self.device)
         self.body_pose = wp.zeros((w, len(self.body_names)), dtype=wp.transform, device=self.device)
-        self._geom_ids = None
         self.steps = 0
         self._qpos0 = np.tile(self.datas[0].qpos.copy(), (w, 1))
         self._bodies = np.ascontiguousarray(layout["bodies"], dtype=np.int32)
@@ -125,7 +131,7 @@ class MujocoBatchEngine:
         return self.compiled.mj_model
 
     # ------------------------------------------------------------------------------------------
-    # backend: the native pool (the fallback engine overrides these five)
+    # backend: the native pool (the fallback engine overrides these six)
     def _start_backend(self) -> None:
         w = self.world_count
         self._lib = native_library()
@@ -144,6 +150,10 @@ class MujocoBatchEngine:
             self.thread_count = started
         timeout = float(os.environ.get("WAMHAND_STEP_TIMEOUT", STEP_TIMEOUT_S))
         self._lib.wh_set_timeout(self._handle, timeout)
+
+    def _set_backend_models(self) -> None:
+        self._model_ptrs = (ctypes.c_void_p * self.world_count)(*[m._address for m in self.models])
+        self._lib.wh_set_models(self._handle, self._model_ptrs)
 
     def _bind_backend(self) -> None:
         self._io = self._make_io()
@@ -257,55 +267,88 @@ class MujocoBatchEngine:
 
     # ------------------------------------------------------------------------------------------
     def set_world_param(self, name: str, values) -> None:
-        """Set a per-world physical parameter (one value per world) in that world's model copy.
+        """Set a per-world physical parameter (one value per world).
+
+        A world's parameters are a record (:data:`WORLD_PARAMS`); worlds with equal records step one
+        shared model (a model is made, and its derived constants computed, once per distinct record;
+        a model is never edited once a world steps it, so changing world k changes only world k).
 
         Raises:
             ValueError: unknown name, wrong length, or a value out of range.
         """
-        values = check_world_param(name, values, self.world_count)
-        # Newton compiles its float32 model: per-world values are rounded the same way, so a value equal
-        # to the compiled one leaves that world's model untouched (bit for bit)
-        values = values.astype(np.float32).astype(np.float64)
-        lay = self._layout
-        mj = self._mj
-        inertia = lambda m_: np.asarray(object_inertia(m_, self.scene_cfg.object_size), dtype=np.float64)  # noqa: E731
-        for k, m in enumerate(self.models):
-            if name == "object_mass":
-                if m.body_mass[lay["obj"]] == values[k]:
-                    continue
-                m.body_mass[lay["obj"]] = values[k]
-                i = inertia(values[k])
-                m.body_inertia[lay["obj"]] = np.diag(i) if i.ndim == 2 else i
-            elif name == "friction":
-                if np.all(m.geom_friction[lay["object_geoms"], 0] == values[k]):
-                    continue
-                # sliding mu of the object geoms, and the pads' soft-finger torsion that goes with it
-                from wamhand_warp.model.contact_model import apply_contact_model, geom_leaf_ids
-
-                if self._geom_ids is None:
-                    self._geom_ids = geom_leaf_ids(m)
-                apply_contact_model(m, mu=float(values[k]), geom_ids=self._geom_ids)
-                m.geom_friction[lay["object_geoms"], 0] = values[k]
-            else:
-                z = float(np.float32(values[k] - 0.5 * self.scene_cfg.table_size[2]))
-                if m.geom_pos[lay["table_geom"], 2] == z:
-                    continue
-                m.geom_pos[lay["table_geom"], 2] = z
-            # derived constants (subtree masses, inverse weights) of the changed model; mj_setConst
-            # overwrites the state of the data it is given, so it works on a scratch copy
-            mj.mj_setConst(m, mj.MjData(m))
+        values = self.stored_values(name, check_world_param(name, values, self.world_count))
+        self._records[:, WORLD_PARAMS.index(name)] = values
+        self._assign_models()
         self._refresh()
+
+    def stored_values(self, name: str, values: np.ndarray) -> np.ndarray:
+        """The values of a parameter as the model stores them. Newton compiles its float32 model: the
+        values are rounded the same way, so a value equal to the compiled one leaves that world on the
+        compiled model (bit for bit); the table height is stored as its geom's centre height."""
+        if name == "table_height":
+            values = values - 0.5 * self.scene_cfg.table_size[2]
+        return np.asarray(values, dtype=np.float64).astype(np.float32).astype(np.float64)
+
+    def _assign_models(self) -> None:
+        """Point every world at the model of its record (made on first use); drop unused ones."""
+        keys = [tuple(r) for r in self._records.tolist()]
+        cache = {k: self._variants[k] for k in set(keys) if k in self._variants}
+        for k in set(keys) - set(cache):
+            cache[k] = self._variant_model(k)
+        self._variants = cache
+        self.models = [cache[k] for k in keys]
+        self._set_backend_models()
+
+    def _variant_model(self, record: tuple) -> object:
+        """A copy of the base model with the parameters of ``record`` written, derived constants
+        recomputed (the base model itself for the base record)."""
+        base = self._base_record
+        if record == base:
+            return self._base_model
+        m = copy.copy(self._base_model)
+        for name, value, value0 in zip(WORLD_PARAMS, record, base):
+            if value != value0:
+                self._write_param(m, name, value)
+        # derived constants (subtree masses, inverse weights, statistics) of the new model; mj_setConst
+        # overwrites the state of the data it is given, so it works on a scratch copy
+        self._mj.mj_setConst(m, self._mj.MjData(m))
+        return m
+
+    def _write_param(self, m, name: str, value: float) -> None:
+        """Write one parameter's value (as stored in the record) into model ``m``."""
+        lay = self._layout
+        if name == "object_mass":
+            m.body_mass[lay["obj"]] = value
+            i = np.asarray(object_inertia(value, self.scene_cfg.object_size), dtype=np.float64)
+            m.body_inertia[lay["obj"]] = np.diag(i) if i.ndim == 2 else i
+        elif name == "friction":
+            # sliding mu of the object geoms, and the pads' soft-finger torsion that goes with it
+            from wamhand_warp.model.contact_model import apply_contact_model, geom_leaf_ids
+
+            if self._geom_ids is None:
+                self._geom_ids = geom_leaf_ids(m)
+            apply_contact_model(m, mu=float(value), geom_ids=self._geom_ids)
+            m.geom_friction[lay["object_geoms"], 0] = value
+        else:  # table_height, stored as the table geom's centre height
+            m.geom_pos[lay["table_geom"], 2] = value
+
+    def _record_of(self, m) -> tuple:
+        """The parameter record (object mass, friction, table geom centre z) a model carries."""
+        lay = self._layout
+        return (float(m.body_mass[lay["obj"]]), float(m.geom_friction[lay["object_geoms"][0], 0]),
+                float(m.geom_pos[lay["table_geom"], 2]))  # fmt: skip
 
     def get_world_param(self, name: str) -> np.ndarray:
         """(world_count,) current values of a per-world physical parameter."""
-        lay = self._layout
-        if name == "object_mass":
-            return np.array([m.body_mass[lay["obj"]] for m in self.models])
-        if name == "friction":
-            return np.array([m.geom_friction[lay["object_geoms"][0], 0] for m in self.models])
-        if name == "table_height":
-            return np.array([m.geom_pos[lay["table_geom"], 2] + 0.5 * self.scene_cfg.table_size[2] for m in self.models])
-        raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+        if name not in WORLD_PARAMS:
+            raise ValueError(f"world parameter: expected one of {', '.join(WORLD_PARAMS)}, got {name!r}")
+        values = self._records[:, WORLD_PARAMS.index(name)].copy()
+        return values + 0.5 * self.scene_cfg.table_size[2] if name == "table_height" else values
+
+    @property
+    def model_count(self) -> int:
+        """Distinct models the worlds step (one per distinct parameter record)."""
+        return len(self._variants)
 
     # ------------------------------------------------------------------------------------------
     def step(self) -> int:

@@ -211,6 +211,9 @@ class MujocoRolloutEngine(MujocoBatchEngine):
     def _export_bodies(self) -> None:
         pass  # every export writes body_pose
 
+    def _set_backend_models(self) -> None:
+        pass  # every step passes self.models to rollout
+
     def _step_backend(self, flags: int) -> int:
         del flags  # the handle wrench is always applied
         self._control_cmd.launch()

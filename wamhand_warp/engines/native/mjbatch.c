@@ -1,6 +1,7 @@
 /* Batched MuJoCo C stepping of the wamhand scene: every world on its own mjModel / mjData, in
  * parallel over a persistent pool of threads, one call per physics step for all worlds.
  *
+ * Worlds with equal per-world parameters share one mjModel (read-only while stepping).
  * Each world keeps its own mjData between calls (solver warm start included), so a world's
  * trajectory depends only on its own model and inputs: the same alone, at any place in any batch
  * and with any thread count, bit for bit.
@@ -50,7 +51,7 @@
 
 #define WH_MAX_THREADS 64
 #define WH_PADS 4
-#define WH_ABI 4
+#define WH_ABI 5
 
 enum { WH_ERR_NOIO = -1, WH_ERR_TIMEOUT = -2, WH_ERR_BROKEN = -3 };
 
@@ -415,6 +416,12 @@ void wh_set_timeout(wh_batch* b, double seconds) {
 }
 
 void wh_set_io(wh_batch* b, const wh_io* io) { b->io = io; }
+
+/* The model each world steps from now on (n pointers; worlds may share one: a model is read-only
+ * while stepping). Call between steps only. */
+void wh_set_models(wh_batch* b, mjModel** models) {
+  if (b && models) memcpy(b->m, models, sizeof(mjModel*) * (size_t)b->n);
+}
 
 static struct timespec deadline_after(double seconds) {
   struct timespec ts;
