@@ -15,7 +15,7 @@ LAYERS = [
     {"devices"},
     {"control"},
     {"tasks"},
-    {"tools"},
+    {"tools", "margin_study"},
     {"cli", "", "__main__"},  # "": the package's public API (wamhand_warp/__init__.py)
 ]
 MAX_LINES = 600

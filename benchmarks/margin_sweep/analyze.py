@@ -5,12 +5,12 @@ Prints the three agreement counts (capacity boundary vs the live margin's sign a
 held; the slip/twist prediction vs held), a markdown table per (mass, friction) and the disagreements,
 and draws the figure (default <sweep dir>/margin_boundary.png). --ablations also counts the agreement
 with each part of the twist model switched off or its ESTIMATE compliance halved / doubled. Models:
-wamhand_warp.tasks.case_study.margin_sweep (capacity boundary e*), .margin_twist (slip and twist),
-.margin_analysis (this analysis)."""
+wamhand_warp.margin_study.capacity (capacity boundary e*), .twist (slip and twist),
+.analysis (this analysis)."""
 
 import sys
 
-from wamhand_warp.tasks.case_study.margin_analysis import analyze_sweep
+from wamhand_warp.margin_study.analysis import analyze_sweep
 
 
 def pct(a):
@@ -59,9 +59,9 @@ if "--ablations" in sys.argv:
     import numpy as np
 
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.margin_analysis import agreement
-    from wamhand_warp.tasks.case_study.margin_sweep import nominal_grasp
-    from wamhand_warp.tasks.case_study.margin_twist import PAD_COMPLIANCE_DEG_PER_NM as C, predict_twist
+    from wamhand_warp.margin_study.analysis import agreement
+    from wamhand_warp.margin_study.capacity import nominal_grasp
+    from wamhand_warp.margin_study.twist import PAD_COMPLIANCE_DEG_PER_NM as C, predict_twist
 
     cfg = ExperimentCfg()
     g = nominal_grasp(cfg)

@@ -2,8 +2,8 @@
 
 Owns the capacity prediction (:func:`handle_capacity`, :func:`peak_handle_force`, :func:`predict`,
 :func:`boundary`). The slip / twist model behind the prediction of ``held`` is
-:mod:`wamhand_warp.tasks.case_study.margin_twist`; the analysis of a finished sweep (agreement counts,
-figure) is :mod:`wamhand_warp.tasks.case_study.margin_analysis`.
+:mod:`wamhand_warp.margin_study.twist`; the analysis of a finished sweep (agreement counts,
+figure) is :mod:`wamhand_warp.margin_study.analysis`.
 
 Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.ExperimentCfg`), with no simulation:
 
@@ -20,13 +20,13 @@ Prediction, per variant (an :class:`~wamhand_warp.tasks.case_study.cfg.Experimen
    (compliant) the translational impedance ``M x'' + D x' + K x = f``, y (stiff in translation) through
    the compliant wrist rotation about z, ``I/L^2, D_o/L^2, K_o/L^2`` at the handle's lever ``L`` from
    the wrist. The force is linear in the excursion: ``F_p(e) = e F_p(1 m)``.
-   With the payload (:func:`~wamhand_warp.tasks.case_study.margin_twist.payload_boundary`, what the
+   With the payload (:func:`~wamhand_warp.margin_study.twist.payload_boundary`, what the
    analysis draws) the hand and object below the wrist's F/T sensor add to the apparent mass on x and
    z (the impedance acts on the F/T reading, whose compensation ``h_comp`` has no inertial term).
 3. No overload iff every pulse stays under its capacity: ``e < e* = min_p F*_p / F_p(1 m)``.
-4. Held (:mod:`wamhand_warp.tasks.case_study.margin_twist`): overload is not failure; the grasp
+4. Held (:mod:`wamhand_warp.margin_study.twist`): overload is not failure; the grasp
    slips while overloaded and the outcome is the twist that slip accumulates (predicted held: twist
-   < 5 deg and slide < 10 mm). :mod:`~wamhand_warp.tasks.case_study.margin_analysis` compares both with a sweep.
+   < 5 deg and slide < 10 mm). :mod:`~wamhand_warp.margin_study.analysis` compares both with a sweep.
 
 The boundaries are computed from the model alone (no value is fitted to the sweep's outcomes).
 """
@@ -194,7 +194,7 @@ def predict(cfg, excursion: float, mass: float, mu: float, g: dict | None = None
 def boundary(cfg, masses, frictions, g: dict | None = None) -> np.ndarray:
     """``e*`` [m] (len(masses), len(frictions)): the predicted largest excursion without overload, on
     the bare impedance (:func:`peak_handle_force`; with the payload below the F/T sensor:
-    :func:`wamhand_warp.tasks.case_study.margin_twist.payload_boundary`)."""
+    :func:`wamhand_warp.margin_study.twist.payload_boundary`)."""
     g = nominal_grasp(cfg) if g is None else g
     per_m, dirs = peak_handle_force(cfg, g)
     cap = handle_capacity(g, masses, frictions, dirs)  # (M, F, P)

@@ -3,8 +3,8 @@
 Owns the agreement count (:func:`agreement`), the predicted limit of ``held`` on an excursion grid
 (:func:`held_limit`), the figure of outcomes over the predicted boundaries (:func:`plot_boundary`) and
 the analysis of a sweep folder (:func:`analyze_sweep`, run by ``benchmarks/margin_sweep/analyze.py``).
-The predictions are :mod:`wamhand_warp.tasks.case_study.margin_sweep` (capacity boundary) and
-:mod:`wamhand_warp.tasks.case_study.margin_twist` (slip and twist).
+The predictions are :mod:`wamhand_warp.margin_study.capacity` (capacity boundary) and
+:mod:`wamhand_warp.margin_study.twist` (slip and twist).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def agreement(rows: list[dict], limits=None, predicted=None) -> dict:
 
 def held_limit(twist: dict) -> np.ndarray:
     """The largest excursion [m] (M, F) predicted held on ``twist``'s excursion grid (:func:`predict_twist`
-    of :mod:`~wamhand_warp.tasks.case_study.margin_twist`), interpolated linearly in the twist at the
+    of :mod:`~wamhand_warp.margin_study.twist`), interpolated linearly in the twist at the
     first crossing of 5 deg (0 when the smallest is not held, the grid's end when all are)."""
     from wamhand_warp.runtime.outcomes import TWIST_DEG
 
@@ -153,8 +153,8 @@ def analyze_sweep(out_dir: str | Path, cfg=None, figure: str | Path | None = Non
     draws ``figure`` (default ``out_dir/margin_boundary.png``)."""
     from wamhand_warp.sweep.storage import load_results
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.margin_sweep import boundary, nominal_grasp
-    from wamhand_warp.tasks.case_study.margin_twist import payload_boundary, predict_twist
+    from wamhand_warp.margin_study.capacity import boundary, nominal_grasp
+    from wamhand_warp.margin_study.twist import payload_boundary, predict_twist
 
     cfg = ExperimentCfg() if cfg is None else cfg
     rows = []

@@ -7,9 +7,9 @@ import pytest
 
 from wamhand_warp.control import margin as cm
 from wamhand_warp.model.contact_model import torsional_coefficient
-from wamhand_warp.tasks.case_study import margin_analysis as ma
-from wamhand_warp.tasks.case_study import margin_sweep as ms
-from wamhand_warp.tasks.case_study import margin_twist as mt
+from wamhand_warp.margin_study import analysis as ma
+from wamhand_warp.margin_study import capacity as ms
+from wamhand_warp.margin_study import twist as mt
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 from wamhand_warp.tasks.case_study.margin_metrics import MarginMetrics, aggregate_margin
 
@@ -95,7 +95,7 @@ def test_boundary_figure_is_drawn(tmp_path):
     assert p.is_file() and p.stat().st_size > 10_000
 
 
-# ------------------------------------------------------------------ the slip / twist model (margin_twist)
+# ------------------------------------------------------------------ the slip / twist model (margin_study.twist)
 
 
 def _slow_drive(k_w: float, duration: float = 60.0, dt: float = 5e-3, k_h: float = 300.0, d_h: float = 15.0):

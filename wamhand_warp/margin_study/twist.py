@@ -1,14 +1,14 @@
 """The margin sweep's prediction of the outcome ``held``: how far the grasp slips and twists while overloaded.
 
 Owns the slip model (:func:`handle_response`, :func:`slip_kinematics`, :func:`predict_twist`); the
-capacity and the nominal grasp are :mod:`wamhand_warp.tasks.case_study.margin_sweep`'s. No simulation,
+capacity and the nominal grasp are :mod:`wamhand_warp.margin_study.capacity`'s. No simulation,
 no value fitted to a sweep's outcomes: every parameter is the configuration's (the person's stiffness
 ``K_h`` and damping ``D_h``, the seeded pulses, the wrist impedance, the hand's and object's masses),
 the analytic capacity, or the one ESTIMATE :data:`PAD_COMPLIANCE_DEG_PER_NM`.
 
 Model, per pulse ``p`` of the person (direction ``d_p``, the seeded timing, excursion ``e``):
 
-1. **The handle chain** (as :func:`~wamhand_warp.tasks.case_study.margin_sweep.peak_handle_force`):
+1. **The handle chain** (as :func:`~wamhand_warp.margin_study.capacity.peak_handle_force`):
    the hand target ``x_t(t) = e b_p(t) d_p`` pulls the handle ``x_h`` through ``K_h``, ``D_h``,
    ``f = K_h (x_t - x_h) + D_h (v_t - v_h)``; the wrist carries ``f`` through its impedance per base
    axis, ``(M + m_p) x_w'' + D x_w' + K x_w = f``, with ``m_p`` (:func:`payload_mass`, x and z) the hand
@@ -66,7 +66,7 @@ def series_stiffness(k_a: float, k_b: float) -> float:
 def pulse_drive(cfg, g: dict, dt: float = 1e-3) -> dict:
     """The pulses of ``cfg``'s person per metre of excursion on a common time grid (zero outside each
     pulse: the person lets go), with the wrist's per-axis (mass, damping, stiffness) at the handle."""
-    from wamhand_warp.tasks.case_study import margin_sweep as ms
+    from wamhand_warp.margin_study import capacity as ms
     from wamhand_warp.tasks.case_study import scenario as sc
 
     s = cfg.scenario
@@ -90,7 +90,7 @@ def handle_response(drive: dict, excursion, capacity, capacity_back=np.inf, payl
     vectorised integration (module docstring, items 1-2). Inputs broadcast to a variant shape ``V``
     (+ (P,) for the pulses): ``excursion`` [m] (V,), ``capacity`` ``F*`` [N] along each pulse's
     direction and ``capacity_back`` against it (V + (P,); ``inf``: no slip, the rigid grasp of
-    :func:`~wamhand_warp.tasks.case_study.margin_sweep.peak_handle_force`), ``payload`` [kg] (V,): the
+    :func:`~wamhand_warp.margin_study.capacity.peak_handle_force`), ``payload`` [kg] (V,): the
     mass below the wrist's F/T sensor, added to the wrist's apparent mass on x and z.
 
     Returns arrays V + (P,): ``peak`` (largest pull along ``d``), ``rebound`` (largest push against it,
@@ -136,9 +136,9 @@ def handle_response(drive: dict, excursion, capacity, capacity_back=np.inf, payl
 
 
 def payload_boundary(cfg, masses, frictions, g: dict | None = None) -> np.ndarray:
-    """``e*`` [m] (len(masses), len(frictions)) of :func:`~wamhand_warp.tasks.case_study.margin_sweep.boundary`
+    """``e*`` [m] (len(masses), len(frictions)) of :func:`~wamhand_warp.margin_study.capacity.boundary`
     with the payload below the F/T sensor (:func:`payload_mass`, per mass) in the wrist's apparent mass."""
-    from wamhand_warp.tasks.case_study import margin_sweep as ms
+    from wamhand_warp.margin_study import capacity as ms
 
     g = ms.nominal_grasp(cfg) if g is None else g
     drive = pulse_drive(cfg, g)
@@ -168,7 +168,7 @@ def _usage(g: dict, wrenches: np.ndarray, mu) -> np.ndarray:
 
     from wamhand_warp.control.margin import DEFAULT_ITERATIONS
     from wamhand_warp.kernels import margin as km
-    from wamhand_warp.tasks.case_study import margin_sweep as ms
+    from wamhand_warp.margin_study import capacity as ms
 
     _, _, pts, nrm = ms._grasp_problem(g)
     n = wrenches.shape[0]
@@ -188,8 +188,8 @@ def slip_kinematics(g: dict, masses, frictions, directions: np.ndarray, capacity
     """Per (mass, friction, pulse): the object's rotation vector per metre of handle slip ``rot``
     [rad/m] (M, F, P, 3, world frame), its origin's displacement per metre ``slide`` [m/m] and the
     grasp-axis torque per N of handle force ``torque`` [N m/N] (M, F, P) (module docstring, item 3).
-    ``capacity``: ``F*`` (M, F, P) of :func:`~wamhand_warp.tasks.case_study.margin_sweep.handle_capacity`."""
-    from wamhand_warp.tasks.case_study import margin_sweep as ms
+    ``capacity``: ``F*`` (M, F, P) of :func:`~wamhand_warp.margin_study.capacity.handle_capacity`."""
+    from wamhand_warp.margin_study import capacity as ms
 
     c, r, _, _ = ms._grasp_problem(g)
     masses, frictions = list(masses), list(frictions)
@@ -233,7 +233,7 @@ def predict_twist(cfg, masses, frictions, excursions, g: dict | None = None,
     ``overloaded`` (a pulse slipped); (M, F, E, P): ``slip_m`` (net, per pulse, at the handle),
     ``peak_n`` / ``rebound_n`` (largest pull along / against each pulse with the slip); and the
     capacities ``capacity`` / ``capacity_back`` (M, F, P)."""
-    from wamhand_warp.tasks.case_study import margin_sweep as ms
+    from wamhand_warp.margin_study import capacity as ms
 
     g = ms.nominal_grasp(cfg) if g is None else g
     drive = pulse_drive(cfg, g)
