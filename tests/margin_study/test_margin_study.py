@@ -257,7 +257,7 @@ def test_predicted_twist_matches_a_short_simulation():
     the same side of the 5 deg threshold (measured: 2.4 vs 2.0 and 7.2 vs 6.9 deg on the 40 s sweep)."""
     import dataclasses
 
-    from wamhand_warp.runtime.outcomes import TWIST_DEG
+    from wamhand_warp.tasks.case_study.outcomes import TWIST_DEG
     from wamhand_warp.tasks.case_study.variants import run_variants
 
     base = ExperimentCfg()

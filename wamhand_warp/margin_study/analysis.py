@@ -40,7 +40,7 @@ def held_limit(twist: dict) -> np.ndarray:
     """The largest excursion [m] (M, F) predicted held on ``twist``'s excursion grid (:func:`predict_twist`
     of :mod:`~wamhand_warp.margin_study.twist`), interpolated linearly in the twist at the
     first crossing of 5 deg (0 when the smallest is not held, the grid's end when all are)."""
-    from wamhand_warp.runtime.outcomes import TWIST_DEG
+    from wamhand_warp.tasks.case_study.outcomes import TWIST_DEG
 
     ex, tw, held = np.asarray(twist["excursions"]), twist["twist_deg"], twist["held"]
     out = np.full(held.shape[:2], ex[-1])
@@ -69,7 +69,7 @@ def plot_boundary(rows: list[dict], masses, frictions, limits: np.ndarray, path:
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    from wamhand_warp.runtime.outcomes import TWIST_DEG
+    from wamhand_warp.tasks.case_study.outcomes import TWIST_DEG
 
     masses = list(masses)
     with_twist = any(r.get("predicted_twist_deg") is not None and r.get("twist_deg") is not None for r in rows)

@@ -34,8 +34,8 @@ Model, per pulse ``p`` of the person (direction ``d_p``, the seeded timing, excu
    slip in opposite senses about the grasp axis); the twist is the largest norm of the running sum at
    each pulse's peak (before any back slip), rebound and end, plus the pads' elastic twist under the pulse's grasp-axis torque (``pad_compliance``, ESTIMATE:
    the breakaway fixture's elastic slope, ~5.5 deg per N m, benchmarks/RESULTS.md; 0 turns it off).
-   Predicted held: twist < :data:`~wamhand_warp.runtime.outcomes.TWIST_DEG` and slide <
-   :data:`~wamhand_warp.runtime.outcomes.SLID_OUT_M` (``dropped`` by lost contact is not modelled).
+   Predicted held: twist < :data:`~wamhand_warp.tasks.case_study.outcomes.TWIST_DEG` and slide <
+   :data:`~wamhand_warp.tasks.case_study.outcomes.SLID_OUT_M` (``dropped`` by lost contact is not modelled).
 
 Not modelled: the object's own inertia in the chain (only as payload of the wrist), the change of the normal forces while sliding, the coupling of
 the pulse's off-axis force components to the slip, the table phase's press, geometric stops (the
@@ -48,7 +48,7 @@ import math
 
 import numpy as np
 
-from wamhand_warp.runtime.outcomes import SLID_OUT_M, TWIST_DEG
+from wamhand_warp.tasks.case_study.outcomes import SLID_OUT_M, TWIST_DEG
 
 __all__ = ["PAD_COMPLIANCE_DEG_PER_NM", "handle_response", "payload_boundary", "payload_mass", "predict_twist",
            "pulse_drive", "series_stiffness", "slip_kinematics"]  # fmt: skip

@@ -141,7 +141,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     n_judged = int(judged.sum())
     pct = 100.0 * bad.sum() / n_judged if n_judged else 0.0
     outcomes = ""
-    if any("dropped" in r or "twisted" in r for r in rows):  # the case study's outcomes (runtime/outcomes.py)
+    if any("dropped" in r or "twisted" in r for r in rows):  # the case study's outcomes (tasks/case_study/outcomes.py)
         outcomes = (f": {sum(bool(r.get('dropped')) for r in rows)} dropped, "
                     f"{sum(bool(r.get('twisted')) for r in rows)} twisted")  # fmt: skip
     if n_judged == len(rows):

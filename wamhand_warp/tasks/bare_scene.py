@@ -20,8 +20,8 @@ from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.devices.sensors import SensorCfg
 
 #: Held: object displacement relative to the palm under 1 cm and rotation under 5 degrees (one owner:
-#: :mod:`wamhand_warp.runtime.outcomes`).
-from wamhand_warp.runtime.outcomes import HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: E402
+#: :mod:`wamhand_warp.tasks.case_study.outcomes`).
+from wamhand_warp.tasks.case_study.outcomes import HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: E402
 
 
 @dataclass(kw_only=True, frozen=True)

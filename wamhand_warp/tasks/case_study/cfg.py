@@ -10,7 +10,7 @@ from wamhand_warp.config import Bounds, Derived, check_fields
 from wamhand_warp.control.controller import ControllerCfg
 from wamhand_warp.devices.sensors import SensorCfg
 from wamhand_warp.model.scene import SceneCfg, SimCfg
-from wamhand_warp.runtime.outcomes import FINGERS, HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: F401 (one owner)
+from wamhand_warp.tasks.case_study.outcomes import FINGERS, HELD_DISPLACEMENT_M, HELD_ROTATION_DEG  # noqa: F401 (one owner)
 from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
 
 #: What of a run's record stays in memory (CaseStudy.run): every world, world 0 only, or nothing.

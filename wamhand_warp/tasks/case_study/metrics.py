@@ -5,14 +5,14 @@ squares in the metric windows, the table contact, the last second of table force
 first-crossing times), so a run's summary never needs its record in memory, and
 :meth:`SummaryAccumulator.summary` assembles the per-world metrics and their aggregate (the contract
 in notes/CONTRACTS.md). The outcome (held / dropped / twisted, verdict) follows
-:mod:`wamhand_warp.runtime.outcomes`. Every quantity here is engine ground truth, for metrics only.
+:mod:`wamhand_warp.tasks.case_study.outcomes`. Every quantity here is engine ground truth, for metrics only.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from wamhand_warp.runtime.outcomes import (
+from wamhand_warp.tasks.case_study.outcomes import (
     FINGERS,
     LOST_CONTACT_N,
     LOST_CONTACT_S,
