@@ -29,7 +29,15 @@ def open_run(path):
     :func:`wamhand_warp.tasks.case_study.run_reader.open_run`."""
     from wamhand_warp.tasks.case_study.run_reader import open_run as _open
 
-    return _open(path)
+    return _open(path, load_config=_load_case_study_config)
+
+
+def _load_case_study_config(path):
+    """The case study's config from a ``config.toml`` (its classes import Warp: loaded on use)."""
+    from wamhand_warp import config as cfgmod
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+    return cfgmod.load_toml(ExperimentCfg, path)
 
 
 __all__ = ["__version__", "load_sweep", "open_run"]

@@ -1,7 +1,8 @@
 """A run folder read back from Python: :func:`open_run` (summary, config, manifest, time series).
 
 Owns reading a ``wamhand run`` (or ``sweep replay``) folder; the sweep table is
-:func:`wamhand_warp.load_sweep`. Imports nothing heavy: the config classes, h5py and xarray load on use.
+:func:`wamhand_warp.load_sweep`. Imports nothing heavy: h5py and xarray load on use. It names no task:
+the caller passes the function that reads ``config.toml`` into the task's config class.
 """
 
 from __future__ import annotations
@@ -10,13 +11,13 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 
 @dataclass(frozen=True)
 class Run:
     """One run folder. ``summary`` and ``manifest`` are the parsed JSON files; ``config`` is the
-    resolved :class:`~wamhand_warp.tasks.case_study.cfg.ExperimentCfg` (from ``config.toml``);
+    resolved config of the run's task (``load_config(config.toml)``);
     ``timeseries`` opens ``timeseries.h5`` as an :class:`xarray.Dataset` (named dimensions, a
     ``time`` coordinate, label coordinates, ``units``); :meth:`arrays` gives it as plain NumPy arrays
     without xarray."""
@@ -24,6 +25,7 @@ class Run:
     path: Path
     summary: dict[str, Any] = field(repr=False)
     manifest: dict[str, Any] = field(repr=False)
+    load_config: Callable[[Path], Any] | None = field(default=None, repr=False)
 
     def __repr__(self) -> str:
         """One line: the folder, the verdict, the run's size and the manifest's status (the summary
@@ -35,10 +37,9 @@ class Run:
 
     @property
     def config(self):
-        from wamhand_warp import config as cfgmod
-        from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-
-        return cfgmod.load_toml(ExperimentCfg, self.path / "config.toml")
+        if self.load_config is None:
+            raise ValueError(f"open_run({str(self.path)!r}): no config reader given (wamhand_warp.open_run passes one)")
+        return self.load_config(self.path / "config.toml")
 
     @property
     def timeseries_path(self) -> Path:
@@ -61,8 +62,9 @@ class Run:
         return read(self.timeseries_path)
 
 
-def open_run(path: str | os.PathLike) -> Run:
-    """The summary, config and time series of a run folder (``runs/<timestamp>``, ``--out DIR``).
+def open_run(path: str | os.PathLike, load_config: Callable[[Path], Any] | None = None) -> Run:
+    """The summary, config and time series of a run folder (``runs/<timestamp>``, ``--out DIR``);
+    ``load_config(path of config.toml)`` gives :attr:`Run.config`.
 
     Raises ``ValueError`` naming the folder when it is not a run folder (a sweep folder: use
     :func:`wamhand_warp.load_sweep`)."""
@@ -77,7 +79,7 @@ def open_run(path: str | os.PathLike) -> Run:
     summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     mpath = folder / "manifest.json"
     manifest = json.loads(mpath.read_text(encoding="utf-8")) if mpath.is_file() else {}
-    return Run(path=folder, summary=summary, manifest=manifest)
+    return Run(path=folder, summary=summary, manifest=manifest, load_config=load_config)
 
 
 __all__ = ["Run", "open_run"]
