@@ -26,8 +26,8 @@ def load_sweep(out_dir, *, as_pandas: bool | None = None):
 
 def open_run(path):
     """The summary, config and time series (xarray) of a run folder; see
-    :func:`wamhand_warp.tasks.case_study.run_reader.open_run`."""
-    from wamhand_warp.tasks.case_study.run_reader import open_run as _open
+    :func:`wamhand_warp.io.run_reader.open_run`."""
+    from wamhand_warp.io.run_reader import open_run as _open
 
     return _open(path, load_config=_load_case_study_config)
 
