@@ -258,13 +258,13 @@ def test_predicted_twist_matches_a_short_simulation():
     import dataclasses
 
     from wamhand_warp.tasks.case_study.outcomes import TWIST_DEG
-    from wamhand_warp.tasks.case_study.variants import run_variants
+    from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
 
     base = ExperimentCfg()
     base = dataclasses.replace(base, duration=32.0)
     params = [{"friction": 1.0, "person_excursion": 0.02, "object_mass": 0.4},
               {"friction": 1.5, "person_excursion": 0.04, "object_mass": 0.4}]  # fmt: skip
-    rows = run_variants(base, [{"id": i, "seed": i, "params": p} for i, p in enumerate(params)])
+    rows = CaseStudyChunks(base, len(params))([{"id": i, "seed": i, "params": p} for i, p in enumerate(params)])
     for p, row in zip(params, rows):
         pred = mt.predict_twist(base, [p["object_mass"]], [p["friction"]], [p["person_excursion"]])["twist_deg"][0, 0, 0]
         sim = row["object_twist_deg_max"]

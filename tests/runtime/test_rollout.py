@@ -10,7 +10,8 @@ from wamhand_warp.tasks.case_study.study import CaseStudy
 
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
-from wamhand_warp.tasks.case_study.variants import batch_of_variants, run_variants
+from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
+from wamhand_warp.tasks.case_study.variants import batch_of_variants
 from wamhand_warp.model.scene import SimCfg
 
 KEYS = ("true_force", "tactile_force", "object_pose", "arm_q", "hand_q", "interaction_wrench", "clik_error")
@@ -149,7 +150,7 @@ def test_physics_thread_count_does_not_change_results():
     rows = []
     for threads in (1, 2):
         cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, threads=threads))
-        rows.append(run_variants(cfg, chunk))
+        rows.append(CaseStudyChunks(cfg, len(chunk))(chunk))
     for r1, r2 in zip(*rows):
         assert r1["object_slip_m"] == r2["object_slip_m"]
         assert r1["tactile_estimate_rms_error_n"] == r2["tactile_estimate_rms_error_n"]

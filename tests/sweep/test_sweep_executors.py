@@ -50,6 +50,7 @@ def test_variant_count_is_known_without_making_the_variants():
 def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
     """Pass each variant's seed (not its id) to the batch as its noise key."""
     from wamhand_warp.tasks.case_study import variants
+    from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
     seen = {}
@@ -64,7 +65,7 @@ def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
 
     monkeypatch.setattr(variants, "batch_of_variants", fake_batch)
     chunk = sweep.variants(_spec(replicates=2))[:4]
-    variants.run_variants(ExperimentCfg(), chunk)
+    CaseStudyChunks(ExperimentCfg(), len(chunk))(chunk)
     assert seen["keys"] == [v["seed"] for v in chunk]
 
 

@@ -9,7 +9,8 @@ from typer.testing import CliRunner
 from wamhand_warp.cli import app
 from wamhand_warp.tasks.case_study.study import CaseStudy
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-from wamhand_warp.tasks.case_study.variants import batch_of_variants, run_variants
+from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
+from wamhand_warp.tasks.case_study.variants import batch_of_variants
 
 runner = CliRunner()
 
@@ -65,9 +66,9 @@ def test_sweep_rows_match_single_runs_of_the_same_variants():
     base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_warp"),
                                scenario=dataclasses.replace(base.scenario, closing=False))  # squeezed: judged from t = 0
     chunk = [{"id": i, "seed": i, "params": {"object_mass": m}} for i, m in enumerate((0.2, 0.35, 0.5))]
-    batch = run_variants(base, chunk)
+    batch = CaseStudyChunks(base, len(chunk))(chunk)
     for v, row in zip(chunk[::2], batch[::2]):
-        alone = run_variants(base, [v])[0]
+        alone = CaseStudyChunks(base, 1)([v])[0]
         for key in ("object_slip_m", "object_rotation_deg"):
             assert alone[key] == pytest.approx(row[key], rel=1e-2, abs=1e-5), key  # batch size changes float order
         for f in ("finger1", "finger2", "thumb"):

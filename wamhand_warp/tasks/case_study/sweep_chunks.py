@@ -1,7 +1,7 @@
 """The case study as sweep chunks: the picklable chunk runner, the sweep's base config, and replay.
 
 :mod:`wamhand_warp.sweep` knows nothing of the physics (its tests use a fake ``run_chunk``); this module
-joins it to :func:`wamhand_warp.tasks.case_study.variants.run_variants`.
+joins it to the case study's batches (:func:`wamhand_warp.tasks.case_study.variants.batch_of_variants`).
 
 - :class:`CaseStudyChunks`: ``run_chunk`` for :func:`~wamhand_warp.sweep.runner.run_sweep`, picklable (it
   carries only the base config), so it runs in this process, a process pool or a Ray task alike.

@@ -1,4 +1,6 @@
-"""Batches of variants (sweeps): one world per variant, per-world parameters from config paths."""
+"""Batches of variants (sweeps): one world per variant, per-world parameters from config paths.
+
+The chunk runner that runs such a batch is :class:`wamhand_warp.tasks.case_study.sweep_chunks.CaseStudyChunks`."""
 
 from __future__ import annotations
 
@@ -91,22 +93,6 @@ def _diff_paths(a: dict, b: dict, prefix: str = "") -> set[str]:
         elif va != vb:
             out.add(path)
     return out
-
-
-def run_variants(base: ExperimentCfg, chunk: list[dict]) -> list[dict]:
-    """Run a chunk of sweep variants (``{"id", "seed", "params"}``) as one batch; metrics per variant.
-
-    Each variant is one world; its sensor noise stream is keyed by its seed (the row's ``seed``
-    column), so the noise of a variant does not depend on the chunk it falls in, and replicates with
-    other seeds draw other noise. ``success`` = held and not diverged (:func:`world_metrics`).
-    """
-    from wamhand_warp import sweep as sw
-
-    run_base = dataclasses.replace(base, record_scene=False, record_rate_hz=min(base.record_rate_hz, 100.0))
-    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
-    case = batch_of_variants(run_base, cfgs, keys=[int(v["seed"]) for v in chunk])
-    result = case.run(keep="none")
-    return [world_metrics(world) for world in result["summary"]["worlds"]]
 
 
 def world_metrics(world: dict, solver: str | None = None) -> dict:
