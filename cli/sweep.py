@@ -114,7 +114,8 @@ def sweep(
     mode: Mode | None = typer.Option(None, "--mode", metavar="grid|random", help=_h("grid (every combination) or random (--samples draws). Default: grid; random when a value is a distribution.")),
     samples: int | None = typer.Option(None, "--samples", metavar="N", help=_h("Number of random samples (random mode). Default: none (required in random mode).")),
     replicates: int | None = typer.Option(None, "--replicates", metavar="K", help=_h("Independent noise/randomization seeds per parameter point. Default: 1.")),
-    seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Sweep seed: the random sampling and every row's seed. Default: 0.")),
+    vary: str | None = typer.Option(None, "--vary", metavar="SOURCES", help=_h("The nuisance sources replicates draw, comma-separated from noise (sensor noise), person (the person's excursion order, directions, timing, jitter); none: neither. Replicate r uses the same seeds at every point; replicate 0 the base config's. Default: noise,person.")),
+    seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Sweep seed: the random sampling, every row's seed and the replicates' nuisance seeds. Default: 0.")),
     out: str | None = typer.Option(None, "--out", metavar="DIR", help=_h("Output folder. Default: runs/sweep-<timestamp>.")),
     resume: str | None = typer.Option(None, "--resume", metavar="DIR", help=_h("Finish the sweep in this folder (only its missing chunks; spec and chunk size from its sweep.toml / sweep.json). Default: none.")),
     chunk_size: int | None = typer.Option(None, "--chunk-size", metavar="N", help=_h("Variants per batched run (worlds per chunk). Default: 64.")),
@@ -150,7 +151,8 @@ def sweep(
             check_resumable(out_dir, meta, spec_obj)  # sweep.json, sweep.toml, every chunk on disk
             limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
-                     "--replicates": replicates, "--set": set_ or None, "--duration": duration, "--out": out}  # fmt: skip
+                     "--replicates": replicates, "--vary": vary, "--set": set_ or None, "--duration": duration,
+                     "--out": out}  # fmt: skip
             for name, value in given.items():
                 if value is not None:
                     _warn(f"{name} ignored: --resume continues the sweep as {out_dir}/sweep.toml defines it")
@@ -164,14 +166,15 @@ def sweep(
                 import dataclasses
 
                 for name, value in {"--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
-                                    "--replicates": replicates}.items():  # fmt: skip
+                                    "--replicates": replicates, "--vary": vary}.items():  # fmt: skip
                     if value is not None:
                         _warn(f"{name} ignored: the spec file {spec} defines it")
                 if overrides:
                     spec_obj = dataclasses.replace(spec_obj, overrides=tuple(spec_obj.overrides) + tuple(overrides))
             elif param:
                 spec_obj = sw.SweepSpec.from_cli(list(param), mode=mode, samples=samples or 0, seed=seed or 0,
-                                                 overrides=overrides, replicates=1 if replicates is None else replicates)  # fmt: skip
+                                                 overrides=overrides, replicates=1 if replicates is None else replicates,
+                                                 vary=vary)  # fmt: skip
                 if samples is not None and spec_obj.mode == "grid":
                     raise ValueError(f"samples: --samples {samples} applies to random mode only; this sweep is a grid "
                                      f"(--mode random, or give a distribution: name=uniform(a,b))")  # fmt: skip

@@ -59,3 +59,11 @@ def test_a_figure_that_fails_is_a_warning_and_the_sweep_completes(tmp_path, monk
     assert "figure" in res.output and "success_vs_tactile_rate.png" in res.output and "yerr" in res.output
     assert json.loads((out / "manifest.json").read_text())["status"] == "completed"
     assert (out / "results.parquet").is_file()
+
+
+def test_a_bad_vary_is_one_line_and_exit_2(tmp_path):
+    """Refuse --vary with a source the task lacks: one line naming the field and the allowed names."""
+    res = runner.invoke(app, ["sweep", "--param", "friction=[0.8]", "--vary", "noise,handover", "--out", str(tmp_path / "s")])
+    assert res.exit_code == 2
+    assert "vary: expected distinct names from noise, person, got ['noise', 'handover']" in res.output
+    assert not (tmp_path / "s").exists()

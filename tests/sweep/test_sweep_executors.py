@@ -36,9 +36,13 @@ def test_replicates_give_each_point_k_rows_with_their_own_seeds():
         assert v["params"] == one[v["point"]]["params"]
     assert [v["seed"] for v in three if v["replicate"] == 0] == [v["seed"] for v in one]
     assert len({v["seed"] for v in three}) == 36
+    # matched: replicate r carries the same nuisance seeds at every point, distinct between replicates
+    by_rep = {r: {str(v["nuisance"]) for v in three if v["replicate"] == r} for r in range(3)}
+    assert all(len(s) == 1 for s in by_rep.values()) and len(set.union(*by_rep.values())) == 3
     assert _spec().hash() != _spec(replicates=3).hash()
     assert SweepSpec.loads(_spec(replicates=3).dumps_toml()) == _spec(replicates=3)
-    assert "replicates" not in _spec().to_dict()  # old sweeps keep their hash
+    assert "replicates" not in _spec().to_dict()
+    assert _spec(replicates=3).to_dict()["vary"] == ["noise", "person"]  # written: sweeps of unmatched replicates hash apart
 
 
 def test_variant_count_is_known_without_making_the_variants():
@@ -47,8 +51,9 @@ def test_variant_count_is_known_without_making_the_variants():
     assert spec.point_count == 2_000_000_000 and spec.variant_count == 4_000_000_000
 
 
-def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
-    """Pass each variant's seed (not its id) to the batch as its noise key."""
+def test_the_noise_seed_keys_the_sensor_noise_and_the_person_seed_the_pushes(monkeypatch):
+    """Key each world's noise by its replicate's noise seed (0, a lone run's, at replicate 0), not by
+    its id or point; give it its replicate's person seed; write both as the row's seed.* columns."""
     from wamhand_warp.tasks.case_study import variants
     from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
@@ -60,13 +65,18 @@ def test_the_seed_column_keys_the_sensor_noise(monkeypatch):
             return {"summary": {"worlds": [{"world": i, "held": True, "diverged": False} for i in range(len(seen["keys"]))]}}
 
     def fake_batch(base, cfgs, keys=None):
-        seen["keys"] = keys
+        seen["keys"], seen["push"] = keys, [c.scenario.push_seed for c in cfgs]
         return FakeCase()
 
     monkeypatch.setattr(variants, "batch_of_variants", fake_batch)
-    chunk = sweep.variants(_spec(replicates=2))[:4]
-    CaseStudyChunks(ExperimentCfg(), len(chunk))(chunk)
-    assert seen["keys"] == [v["seed"] for v in chunk]
+    chunk = sweep.variants(_spec(replicates=2))[:4]  # points 0, 1 x replicates 0, 1
+    rows = CaseStudyChunks(ExperimentCfg(), len(chunk))(chunk)
+    drawn = chunk[1]["nuisance"]
+    assert seen["keys"] == [0, drawn["noise"], 0, drawn["noise"]] and drawn["noise"] > 0
+    assert seen["push"] == [ExperimentCfg().scenario.push_seed, drawn["person"]] * 2
+    assert [r["seed"] for r in rows] == [{"noise": k, "person": p} for k, p in zip(seen["keys"], seen["push"])]
+    only_noise = sweep.variants(_spec(replicates=2, vary="noise"))[1]["nuisance"]
+    assert only_noise == {"noise": drawn["noise"], "person": None}
 
 
 def test_schema_is_explicit_and_chunks_concatenate(tmp_path):

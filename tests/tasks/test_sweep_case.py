@@ -78,7 +78,7 @@ def test_a_chunk_logs_mujocos_warnings_into_the_sweep_folder(tmp_path, monkeypat
         d = mujoco.MjData(m)
         d.qvel[0] = np.nan
         mujoco.mj_step(m, d)
-        return None, None, {"summary": {"worlds": []}}
+        return None, [], {"summary": {"worlds": []}}
 
     monkeypatch.setattr(sweep_case, "run_chunk_case", nan_chunk)
     monkeypatch.chdir(tmp_path)
@@ -91,3 +91,43 @@ def test_a_chunk_logs_mujocos_warnings_into_the_sweep_folder(tmp_path, monkeypat
         mujoco_log.restore()
     assert "Nan, Inf or huge value in QVEL" in log.read_text()
     assert "Nan, Inf" not in "".join(capfd.readouterr()) and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_replicates_are_matched_across_points_and_vary_the_person():
+    """Give replicate r the same person seed and noise key at every point, another one per replicate,
+    and replicate 0 the base config's (a lone run's noise key 0); --vary noise keeps the person fixed."""
+    from wamhand_warp.tasks.case_study.variants import noise_key
+
+    spec = sweep.SweepSpec.from_cli(["friction=[0.6,0.8,1.0]", "object_mass=[0.2,0.3]"], replicates=4)
+    vs = sweep.variants(spec)
+    cfgs = sweep_case.variant_cfgs(ExperimentCfg(), vs)
+    person = {}
+    for v, c in zip(vs, cfgs):
+        person.setdefault(v["replicate"], set()).add((c.scenario.push_seed, noise_key(v)))
+        assert c.scene.friction == v["params"]["friction"] and c.scene.object_mass == v["params"]["object_mass"]
+    assert all(len(s) == 1 for s in person.values())  # one (person, noise) pair per replicate, in all 6 cells
+    pairs = [next(iter(person[r])) for r in range(4)]
+    assert pairs[0] == (ExperimentCfg().scenario.push_seed, 0) and len({p for p, _ in pairs}) == 4
+    assert len({k for _, k in pairs}) == 4
+    fixed = sweep_case.variant_cfgs(ExperimentCfg(), sweep.variants(sweep.SweepSpec.from_cli(["friction=[0.8]"], replicates=3, vary="noise")))
+    assert {c.scenario.push_seed for c in fixed} == {ExperimentCfg().scenario.push_seed}
+    with pytest.raises(ValueError, match=r"vary: expected distinct names from noise, person, got \['handover'\]"):
+        sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="handover")
+    assert sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="none").vary == ()
+
+
+@pytest.mark.slow
+def test_four_matched_replicates_of_the_case_study_spread_the_twist(tmp_path):
+    """Run 4 replicates of the default case study at two frictions: 4 person seeds, the same per
+    replicate in both cells, and a twist spread over 1 deg at the default friction."""
+    import pyarrow.parquet as pq
+
+    spec = sweep.SweepSpec.from_cli(["friction=[0.8,0.9]"], replicates=4)
+    run_chunk = sweep_case.CaseStudyChunks(sweep_case.base_config(spec), 8, spec.names)
+    sweep.run_sweep(spec, tmp_path, run_chunk, 8)
+    rows = pq.read_table(sweep.results_path(tmp_path)).to_pylist()
+    assert pq.read_table(sweep.results_path(tmp_path)).schema.field("seed.person").type == "int64"
+    seeds = {r["replicate"]: {(x["seed.person"], x["seed.noise"]) for x in rows if x["replicate"] == r["replicate"]} for r in rows}
+    assert all(len(s) == 1 for s in seeds.values()) and len({next(iter(s))[0] for s in seeds.values()}) == 4
+    twist = [r["object_twist_deg_max"] for r in rows if r["param.friction"] == 0.8]
+    assert max(twist) - min(twist) > 1.0  # measured 1.23 .. 5.20 deg (mujoco_c)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import tomllib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -137,6 +138,14 @@ def check_resumable(out_dir: str | os.PathLike, meta: Mapping[str, Any], spec: S
             on_disk = SweepSpec.from_toml(out / "sweep.toml").hash()
         except (OSError, ValueError):
             pass
+        try:
+            older = "vary" not in tomllib.loads((out / "sweep.toml").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            older = False
+        if older:  # made before replicates were matched: its rows were drawn another way
+            raise ValueError(f"resume: {out} was made by an older wamhand whose replicates varied the sensor noise "
+                             f"per row and never the person; its results stay readable, but new chunks would not "
+                             f"match them: run it again in a new folder: wamhand sweep {out / 'sweep.toml'} --out NEW_FOLDER")  # fmt: skip
         if on_disk == meta["spec_hash"]:  # the folder is intact: the caller gave another sweep
             raise ValueError(f"output folder holds a different sweep (hash {str(meta['spec_hash'])[:12]} != "
                              f"{spec.hash()[:12]}): {out}; choose another folder")  # fmt: skip

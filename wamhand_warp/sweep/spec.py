@@ -82,6 +82,16 @@ REGISTRY: dict[str, SweepParam] = {
 }  # fmt: skip
 
 
+#: The nuisance sources a replicate draws (what a real repeat of the experiment varies), and what each
+#: sets. Replicate 0 keeps the base config's (the run ``wamhand run`` makes); replicate r >= 1 draws
+#: its own seed per source (:func:`nuisance_seeds`). The case study's hand-over has no random element
+#: (its timing is ``scenario.handover_release``), so it is no source.
+NUISANCE_SOURCES = {
+    "noise": "sensor noise (encoders, F/T, tactile): the noise stream key of the variant's world",
+    "person": "the person's excursions: order, directions, timing and jitter (scenario.push_seed)",
+}
+
+
 def _registry_help() -> str:
     return ", ".join(f"{p.name} [{p.low:g}, {p.high:g}] {p.unit}" for p in REGISTRY.values())
 
@@ -222,8 +232,12 @@ class SweepSpec:
     overrides: tuple[str, ...] = ()
     """Config overrides (``scene.object_size=[0.1,0.12,0.1]``) applied to the base config of every variant."""
     replicates: int = 1
-    """Independent seeds per parameter point, >= 1: replicate r of point i is its own row with its own
-    sensor-noise (and, with ``scenario.randomize``, randomization) seed."""
+    """Replicates per parameter point, >= 1: replicate r of point i is its own row. Replicate r draws the
+    nuisance sources ``vary`` names from seeds of (``seed``, r) alone, the same at every point (matched,
+    common random numbers); replicate 0 keeps the base config's."""
+    vary: tuple[str, ...] = tuple(NUISANCE_SOURCES)
+    """The nuisance sources replicates draw (:data:`NUISANCE_SOURCES`; default all): a source not named
+    keeps the base config's value in every row."""
 
     def __post_init__(self) -> None:
         if not self.params:
@@ -245,6 +259,9 @@ class SweepSpec:
             raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
         if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
             raise ValueError(f"replicates: expected an integer >= 1, got {self.replicates!r}")
+        bad = [v for v in self.vary if v not in NUISANCE_SOURCES]
+        if bad or len(set(self.vary)) != len(self.vary):
+            raise ValueError(f"vary: expected distinct names from {', '.join(NUISANCE_SOURCES)}, got {list(self.vary)!r}")
         for o in self.overrides:
             if not isinstance(o, str) or "=" not in o:
                 raise ValueError(f"overrides: expected 'dotted.key=value' strings, got {o!r}")
@@ -253,7 +270,7 @@ class SweepSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SweepSpec:
-        allowed = ("mode", "samples", "seed", "overrides", "replicates", "params")
+        allowed = ("mode", "samples", "seed", "overrides", "replicates", "vary", "params")
         unknown = [k for k in data if k not in allowed]
         if unknown:
             raise ValueError(f"unknown sweep key '{unknown[0]}'; allowed: {', '.join(allowed)}")
@@ -270,6 +287,7 @@ class SweepSpec:
             seed=data.get("seed", 0),
             overrides=tuple(data.get("overrides", ())),
             replicates=data.get("replicates", 1),
+            vary=_vary(data.get("vary", tuple(NUISANCE_SOURCES))),
         )
 
     @classmethod
@@ -285,7 +303,7 @@ class SweepSpec:
 
     @classmethod
     def from_cli(cls, params: Iterable[str], *, mode: str | None = None, samples: int = 0, seed: int = 0,
-                 overrides: Iterable[str] = (), replicates: int = 1) -> SweepSpec:  # fmt: skip
+                 overrides: Iterable[str] = (), replicates: int = 1, vary=None) -> SweepSpec:  # fmt: skip
         """From ``--param name=values`` strings (``"friction=grid(0.3,1.0,8)"``)."""
         table: dict[str, Any] = {}
         for item in params:
@@ -298,6 +316,8 @@ class SweepSpec:
         data: dict[str, Any] = {"params": table, "samples": samples, "seed": seed}
         data["overrides"] = list(overrides)
         data["replicates"] = replicates
+        if vary is not None:
+            data["vary"] = vary
         if mode is not None:
             data["mode"] = mode
         return cls.from_dict(data)
@@ -313,6 +333,9 @@ class SweepSpec:
         }
         if self.replicates != 1:  # absent when 1: the hash of a sweep without replicates is unchanged
             out["replicates"] = self.replicates
+        # always written: a sweep made before replicates were matched (noise keyed by the row's seed, the
+        # person fixed) has another hash, so a resume never mixes the two kinds of rows
+        out["vary"] = list(self.vary)
         out["params"] = {p.name: p.expr() for p in self.params}
         return out
 
@@ -341,19 +364,46 @@ class SweepSpec:
         return self.point_count * self.replicates
 
 
+def _vary(value) -> tuple[str, ...]:
+    """``vary``: a list of source names, or one string ``"noise,person"`` (``""`` / ``"none"``: none)."""
+    if isinstance(value, str):
+        text = value.strip()
+        return () if text in ("", "none") else tuple(v.strip() for v in text.split(",") if v.strip())
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return tuple(value)
+    raise ValueError(f"vary: expected a list of names from {', '.join(NUISANCE_SOURCES)}, got {value!r}")
+
+
 # ------------------------------------------------------------------------------------------ variants
+
+
+def nuisance_seeds(spec: SweepSpec, replicate: int) -> dict[str, int | None]:
+    """The nuisance seeds of replicate ``replicate``, one per :data:`NUISANCE_SOURCES` entry: None where
+    the base config's value holds (replicate 0, or a source ``spec.vary`` does not name), else a 31-bit
+    draw of SeedSequence([spec.seed, 0x4E55, replicate, source index]). The point is not in the key:
+    replicate r carries the same seeds at every parameter point (common random numbers)."""
+    out: dict[str, int | None] = {}
+    for k, name in enumerate(NUISANCE_SOURCES):
+        if replicate == 0 or name not in spec.vary:
+            out[name] = None
+        else:
+            key = [int(spec.seed), 0x4E55, int(replicate), k]
+            out[name] = int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
+    return out
 
 
 def variant_seed(sweep_seed: int, index: int, replicate: int = 0) -> int:
     """Seed of replicate ``replicate`` of point ``index``: a 31-bit draw of SeedSequence([sweep_seed,
     index]) (replicate 0, so a sweep without replicates keeps its seeds) or of SeedSequence([sweep_seed,
-    index, replicate]). It is the row's ``seed`` column and keys the variant's sensor noise."""
+    index, replicate]). It is the row's ``seed`` column and keys the variant's own draws (those of
+    ``scenario.randomize``); the nuisance sources are keyed by :func:`nuisance_seeds`."""
     key = [int(sweep_seed), int(index)] + ([int(replicate)] if replicate else [])
     return int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
 
 
 def variants(spec: SweepSpec) -> list[dict[str, Any]]:
-    """Every variant: ``{"id", "point", "replicate", "seed", "params": {name: value}}``, in a fixed order
+    """Every variant: ``{"id", "point", "replicate", "seed", "nuisance", "params": {name: value}}``
+    (``nuisance``: :func:`nuisance_seeds` of its replicate), in a fixed order
     (grid: the last parameter varies fastest; random: ``samples`` draws from ``spec.seed``; each point
     ``replicates`` times in a row, ``id = point * replicates + replicate``)."""
     if spec.mode == "grid":
@@ -373,9 +423,10 @@ def variants(spec: SweepSpec) -> list[dict[str, Any]]:
                 cols.append(np.exp(rng.uniform(math.log(p.low), math.log(p.high), spec.samples)))
         table = np.stack(cols, -1)
     k = spec.replicates
+    nuisance = [nuisance_seeds(spec, r) for r in range(k)]
     return [
         {"id": i * k + r, "point": i, "replicate": r, "seed": variant_seed(spec.seed, i, r),
-         "params": dict(zip(spec.names, map(_tidy, row)))}
+         "nuisance": dict(nuisance[r]), "params": dict(zip(spec.names, map(_tidy, row)))}
         for i, row in enumerate(table)
         for r in range(k)
     ]  # fmt: skip

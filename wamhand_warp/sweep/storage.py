@@ -85,7 +85,7 @@ def column_unit(name: str) -> str:
 
 
 def _arrow_type(name: str, values: list):
-    if name in ID_COLUMNS:
+    if name in ID_COLUMNS or name.startswith("seed."):  # seed.<source>: the nuisance seeds a row ran with
         return pa.int64()
     if name.startswith("param."):
         return pa.float64()

@@ -63,8 +63,10 @@ def check_base(base) -> None:
 def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
     """Each variant's config: its parameters applied to ``run_base``, then, with ``scenario.randomize``,
     its own draws (object mass and friction scales, push amplitude, yaw and seed) from its ``seed``:
-    replicates of a point differ, and a variant's draws do not depend on its place in a chunk."""
+    replicates of a point differ, and a variant's draws do not depend on its place in a chunk. Last,
+    its ``person`` nuisance seed (where drawn) sets the person's push seed (matched across points)."""
     from wamhand_warp.tasks.case_study import scenario as scmod
+    from wamhand_warp.tasks.case_study.variants import with_nuisance
 
     out = []
     for v in chunk:
@@ -80,7 +82,7 @@ def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
                                              push_amplitude_scale=float(r["push_amplitude_scale"]),
                                              push_yaw=float(r["push_yaw"])),
             )  # fmt: skip
-        out.append(cfg)
+        out.append(with_nuisance(cfg, v))
     return out
 
 
@@ -92,11 +94,11 @@ def batch_base(run_base):
 
 
 def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
-    """``(case, result)`` of one chunk: one world per variant, noise keyed by each variant's seed."""
-    from wamhand_warp.tasks.case_study.variants import batch_of_variants
+    """``(case, cfgs, result)`` of one chunk: one world per variant, noise keyed by :func:`noise_key`."""
+    from wamhand_warp.tasks.case_study.variants import batch_of_variants, noise_key
 
     cfgs = variant_cfgs(run_base, chunk)
-    case = batch_of_variants(batch_base(run_base), cfgs, keys=[int(v["seed"]) for v in chunk])
+    case = batch_of_variants(batch_base(run_base), cfgs, keys=[noise_key(v) for v in chunk])
     return case, cfgs, case.run(keep=keep)
 
 
@@ -118,14 +120,15 @@ class CaseStudyChunks:
             from wamhand_warp.engines import mujoco_log
 
             mujoco_log.route(self.mujoco_log)
-        _, _, result = run_chunk_case(self.base, chunk)
+        _, cfgs, result = run_chunk_case(self.base, chunk)
         if result["summary"].get("interrupted"):  # never hand a truncated chunk back as finished
             from wamhand_warp.runtime.rollout import RolloutInterrupted
 
             raise RolloutInterrupted(int(result["summary"].get("steps", 0)), -1)
-        from wamhand_warp.tasks.case_study.variants import world_metrics
+        from wamhand_warp.tasks.case_study.variants import seed_columns, world_metrics
 
-        return [world_metrics(w, self.solver) for w in result["summary"]["worlds"]]
+        return [dict(world_metrics(w, self.solver), seed=seed_columns(v, c))
+                for w, v, c in zip(result["summary"]["worlds"], chunk, cfgs, strict=True)]  # fmt: skip
 
 
 def _quiet_warp() -> None:
@@ -223,9 +226,10 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
     case, cfgs, result = run_chunk_case(run_base, chunk, keep="all")
-    from wamhand_warp.tasks.case_study.variants import world_metrics
+    from wamhand_warp.tasks.case_study.variants import seed_columns, world_metrics
 
-    metrics = world_metrics(result["summary"]["worlds"][place], run_base.sim.solver)
+    metrics = dict(world_metrics(result["summary"]["worlds"][place], run_base.sim.solver),
+                   seed=seed_columns(chunk[place], cfgs[place]))  # fmt: skip
     diff = compare_row(row, metrics)
     # the run folder of this variant alone: its world's time series, summary and figures
     single = _select_world(result, place, cfgs[place])

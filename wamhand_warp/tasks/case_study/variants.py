@@ -39,8 +39,35 @@ def world_param(path: str) -> str | None:
 PER_WORLD_PATHS = {path: world_param(path) for p in REGISTRY.values() for path in p.paths if world_param(path)}
 #: Scenario paths that change the per-world push profiles (the registry's, and the seed a randomized
 #: variant draws its pushes from).
+#: The config path the ``person`` nuisance seed sets (:data:`~wamhand_warp.sweep.spec.NUISANCE_SOURCES`).
+PERSON_SEED_PATH = "scenario.push_seed"
 PUSH_PATHS = tuple(sorted({path for p in REGISTRY.values() for path in p.paths if world_param(path) is None}
-                          | {"scenario.push_seed"}))  # fmt: skip
+                          | {PERSON_SEED_PATH}))  # fmt: skip
+
+
+def noise_key(variant: dict) -> int:
+    """The sensor-noise stream key of a variant's world: its ``noise`` nuisance seed, 0 (the key of a lone
+    ``wamhand run``) where the base config's noise holds; a variant without nuisance seeds (made before
+    they existed) keeps its row seed."""
+    nuisance = variant.get("nuisance")
+    if nuisance is None:
+        return int(variant["seed"])
+    return 0 if nuisance.get("noise") is None else int(nuisance["noise"])
+
+
+def with_nuisance(cfg: ExperimentCfg, variant: dict) -> ExperimentCfg:
+    """``cfg`` with the variant's ``person`` nuisance seed (where drawn) as the person's push seed."""
+    from wamhand_warp import config as cfgmod
+
+    person = (variant.get("nuisance") or {}).get("person")
+    return cfg if person is None else cfgmod.replace_path(cfg, PERSON_SEED_PATH, int(person))
+
+
+def seed_columns(variant: dict, cfg: ExperimentCfg) -> dict[str, int]:
+    """The nuisance seeds a row ran with, as its ``seed.noise`` / ``seed.person`` columns."""
+    from wamhand_warp import config as cfgmod
+
+    return {"noise": noise_key(variant), "person": int(cfgmod.get_path(cfg, PERSON_SEED_PATH))}
 
 
 def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
