@@ -55,7 +55,7 @@
                             <body name="bh_f1_outer" pos="0.07 0 0" quat="0.9335804265 0 0 0.3583679495">
                               <inertial pos="0.02295 0.0010739 0.00041752" mass="0.04166" fullinertia="3.1199e-06 1.6948e-05 1.5809e-05 4.5115e-07 -2.9813e-07 -1.8635e-08"/>
                               <joint name="f1_outer" type="hinge" axis="0 0 1" range="0 0.837758041" armature="0.000244792" damping="0.01"/>
-                              <geom name="f1_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.1 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
+                              <geom name="f1_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.8 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
                               <geom name="f1_outer_col" type="capsule" fromto="0.004 -0.002 0 0.02 0 0" size="0.009" contype="1" conaffinity="2" rgba="0.75 0.75 0.78 1"/>
                               <site name="f1_pad" pos="0 0 0" size="0.002"/>
                               <site name="f1_tip" pos="0.05 0.0095 0" size="0.002"/>
@@ -73,7 +73,7 @@
                             <body name="bh_f2_outer" pos="0.07 0 0" quat="0.9335804265 0 0 0.3583679495">
                               <inertial pos="0.02295 0.0010739 0.00041752" mass="0.04166" fullinertia="3.1199e-06 1.6948e-05 1.5809e-05 4.5115e-07 -2.9813e-07 -1.8635e-08"/>
                               <joint name="f2_outer" type="hinge" axis="0 0 1" range="0 0.837758041" armature="0.000244792" damping="0.01"/>
-                              <geom name="f2_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.1 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
+                              <geom name="f2_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.8 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
                               <geom name="f2_outer_col" type="capsule" fromto="0.004 -0.002 0 0.02 0 0" size="0.009" contype="1" conaffinity="2" rgba="0.75 0.75 0.78 1"/>
                               <site name="f2_pad" pos="0 0 0" size="0.002"/>
                               <site name="f2_tip" pos="0.05 0.0095 0" size="0.002"/>
@@ -87,7 +87,7 @@
                           <body name="bh_f3_outer" pos="0.07 0 0" quat="0.9335804265 0 0 0.3583679495">
                             <inertial pos="0.02295 0.0010739 0.00041752" mass="0.04166" fullinertia="3.1199e-06 1.6948e-05 1.5809e-05 4.5115e-07 -2.9813e-07 -1.8635e-08"/>
                             <joint name="f3_outer" type="hinge" axis="0 0 1" range="0 0.837758041" armature="0.000244792" damping="0.01"/>
-                            <geom name="f3_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.1 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
+                            <geom name="f3_pad_col" type="capsule" fromto="0.02 0.0015 0 0.048 0.0015 0" size="0.008" contype="1" conaffinity="2" rgba="0.25 0.25 0.28 1" condim="4" friction="0.8 0.00116218 0" solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solmix="1000"/>
                             <geom name="f3_outer_col" type="capsule" fromto="0.004 -0.002 0 0.02 0 0" size="0.009" contype="1" conaffinity="2" rgba="0.75 0.75 0.78 1"/>
                             <site name="f3_pad" pos="0 0 0" size="0.002"/>
                             <site name="f3_tip" pos="0.05 0.0095 0" size="0.002"/>

@@ -57,14 +57,14 @@ def test_pad_indentation_is_of_hertz_order():
 
 
 def test_committed_mjcf_pads_are_condim4():
-    """Compile the committed robot MJCF: pads condim 4 with (0.1, mu_t, 0), the other robot geoms condim 3."""
+    """Compile the committed robot MJCF: pads condim 4 with (mu, mu_t, 0), the other robot geoms condim 3."""
     from wamhand_warp.model import mjcf
 
     m = mujoco.MjModel.from_xml_path(str(mjcf.asset_path()))
     for k in (1, 2, 3):
         g = m.geom(f"f{k}_pad_col")
         assert g.condim[0] == 4
-        np.testing.assert_allclose(g.friction, [0.1, cm.torsional_coefficient(), 0.0], rtol=1e-5)
+        np.testing.assert_allclose(g.friction, [0.8, cm.torsional_coefficient(), 0.0], rtol=1e-5)
         np.testing.assert_allclose(g.solimp, robot.PAD_SOLIMP, rtol=1e-6)
         assert g.solmix[0] == cm.PAD_SOLMIX
     assert m.geom("f1_inner_col").condim[0] == 3
@@ -72,7 +72,8 @@ def test_committed_mjcf_pads_are_condim4():
 
 
 def test_newton_keeps_contact_fields_and_apply_contact_model_writes_them():
-    """Build the engine: Newton's compiled mj_model carries condim, friction, solimp, solmix; apply_contact_model rewrites mu."""
+    """Build the engine: Newton's compiled mj_model carries condim, friction (the pads': sliding 0.6 and
+    its torsion; the object's none), solimp, solmix; apply_contact_model rewrites mu."""
     from wamhand_warp.engines.newton import NewtonEngine
     from wamhand_warp.model.scene import SceneCfg, SimCfg
 
@@ -83,16 +84,16 @@ def test_newton_keeps_contact_fields_and_apply_contact_model_writes_them():
     for name in cm.PAD_GEOMS:
         (i,) = ids[name]
         assert m.geom_condim[i] == 4
-        np.testing.assert_allclose(m.geom_friction[i], [0.1, cm.torsional_coefficient(), 0.0], rtol=1e-5)
+        np.testing.assert_allclose(m.geom_friction[i], [0.6, cm.torsional_coefficient(0.6), 0.0], rtol=1e-5)
         np.testing.assert_allclose(m.geom_solimp[i], robot.PAD_SOLIMP, rtol=1e-6)
         assert m.geom_solmix[i] == pytest.approx(cm.PAD_SOLMIX)
     (b,) = ids["object_box"]
     assert m.geom_condim[b] == 3
-    np.testing.assert_allclose(m.geom_friction[b], [0.6, 0.0, 0.0], rtol=1e-6)
+    np.testing.assert_allclose(m.geom_friction[b], cm.OBJECT_FRICTION, rtol=1e-6)
     cm.apply_contact_model(m, mu=1.1)
-    np.testing.assert_allclose(m.geom_friction[b], [1.1, 0.0, 0.0], rtol=1e-6)
-    np.testing.assert_allclose(m.geom_friction[ids["f2_pad_col"][0]], [0.1, cm.torsional_coefficient(1.1), 0.0], rtol=1e-6)
-    with pytest.raises(ValueError, match="mu"):
+    np.testing.assert_allclose(m.geom_friction[b], cm.OBJECT_FRICTION, rtol=1e-6)
+    np.testing.assert_allclose(m.geom_friction[ids["f2_pad_col"][0]], [1.1, cm.torsional_coefficient(1.1), 0.0], rtol=1e-6)
+    with pytest.raises(ValueError, match="friction: expected a finite value > 0"):
         cm.apply_contact_model(m, mu=-1.0)
     with pytest.raises(ValueError, match="not in the model"):
         cm.apply_contact_model(m, pad_geoms=("no_such_pad",))

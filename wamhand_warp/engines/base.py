@@ -19,7 +19,10 @@ from typing import Any, Protocol
 import numpy as np
 
 #: Per-world physical parameters every engine sets without a rebuild.
-WORLD_PARAMS = ("object_mass", "friction", "table_height")
+WORLD_PARAMS = ("object_mass", "friction", "link_friction", "table_friction", "table_height")
+#: The friction keys among them (``contact_model.FRICTION_KEYS``: pads sliding + torsion, hand links,
+#: table and floor), each written as ``contact_model.friction_values`` gives it.
+FRICTION_PARAMS = ("friction", "link_friction", "table_friction")
 #: Contacts are generated within this distance [m] (Newton's 0.1 m default floods the solver with rows).
 CONTACT_GAP = 0.002
 #: Roles of the collision shapes in the seam: 0..3 the pads (finger 1, finger 2, thumb, palm), then these.

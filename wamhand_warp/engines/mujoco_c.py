@@ -4,7 +4,7 @@ stepped in parallel over the cores by a small native library (``native/mjbatch.c
 Newton builds the scene (``ModelBuilder`` from the generated MJCF) and compiles it into one MuJoCo
 model (``SolverMuJoCo``: same MJCF conversion, solver options, solref, no-slip as the Newton path).
 This engine takes that single-world ``mj_model``; the per-world physical parameters (object mass,
-friction, table height) are a small record per world, and worlds with equal records step one shared
+the three friction keys, table height) are a small record per world, and worlds with equal records step one shared
 model (a copy made, and its derived constants recomputed with ``mj_setConst``, once per distinct
 record; at 256 equal worlds one model instead of 256 keeps its hot data in cache). It keeps one ``mj_data`` per world for the whole run (solver warm start included), and
 steps all worlds with one native call per physics step over a persistent thread pool. The native
@@ -37,7 +37,7 @@ import warp as wp
 
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
-from wamhand_warp.engines.base import WORLD_PARAMS, CompiledScene, EngineInputs, apply_solver_options, check_world_param
+from wamhand_warp.engines.base import FRICTION_PARAMS, WORLD_PARAMS, CompiledScene, EngineInputs, apply_solver_options, check_world_param
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _FLAG_PUSH = 1  # the handle wrench is applied (always: a stage that does not push leaves it at zero)
@@ -102,7 +102,6 @@ distinct per-world parameter record, shared by the worlds that have it).
         self._base_model = base
         layout = _layout(self.compiled)
         self._layout = layout
-        self._geom_ids = None
         self._mj = mujoco
         # per-world parameters: one record per world; worlds with equal records share one model
         self._base_record = self._record_of(base)
@@ -321,22 +320,34 @@ distinct per-world parameter record, shared by the worlds that have it).
             m.body_mass[lay["obj"]] = value
             i = np.asarray(object_inertia(value, self.scene_cfg.object_size), dtype=np.float64)
             m.body_inertia[lay["obj"]] = np.diag(i) if i.ndim == 2 else i
-        elif name == "friction":
-            # sliding mu of the object geoms, and the pads' soft-finger torsion that goes with it
-            from wamhand_warp.model.contact_model import apply_contact_model, geom_leaf_ids
+        elif name in FRICTION_PARAMS:
+            # the key's geoms (by seam role) get the triplet the MJCF build writes (pads: + torsion)
+            from wamhand_warp.model.contact_model import friction_values
 
-            if self._geom_ids is None:
-                self._geom_ids = geom_leaf_ids(m)
-            apply_contact_model(m, mu=float(value), geom_ids=self._geom_ids)
-            m.geom_friction[lay["object_geoms"], 0] = value
+            f = np.asarray(friction_values(name, value), dtype=np.float32).astype(np.float64)
+            m.geom_friction[self._friction_geoms(name)] = f
         else:  # table_height, stored as the table geom's centre height
             m.geom_pos[lay["table_geom"], 2] = value
 
+    def _friction_geoms(self, name: str) -> np.ndarray:
+        """The geoms friction key ``name`` sets (by their seam role)."""
+        from wamhand_warp.model.contact_model import FRICTION_KEYS
+
+        return np.nonzero(np.isin(self._layout["geom_role"], FRICTION_KEYS[name]))[0]
+
     def _record_of(self, m) -> tuple:
-        """The parameter record (object mass, friction, table geom centre z) a model carries."""
+        """The parameter record (:data:`WORLD_PARAMS`: object mass, the friction keys' sliding
+        coefficients, table geom centre z) a model carries."""
         lay = self._layout
-        return (float(m.body_mass[lay["obj"]]), float(m.geom_friction[lay["object_geoms"][0], 0]),
-                float(m.geom_pos[lay["table_geom"], 2]))  # fmt: skip
+        out = []
+        for name in WORLD_PARAMS:
+            if name == "object_mass":
+                out.append(float(m.body_mass[lay["obj"]]))
+            elif name in FRICTION_PARAMS:
+                out.append(float(m.geom_friction[self._friction_geoms(name)[0], 0]))
+            else:
+                out.append(float(m.geom_pos[lay["table_geom"], 2]))
+        return tuple(out)
 
     def get_world_param(self, name: str) -> np.ndarray:
         """(world_count,) current values of a per-world physical parameter."""

@@ -12,7 +12,7 @@ CUDA device, run mujoco_warp ("mujoco_warp"). :meth:`NewtonEngine.compiled_scene
 one-world model that :mod:`wamhand_warp.engines.mujoco_c` steps (the CPU default). Both integrate the same MuJoCo model (implicit-fast Euler, elliptic friction cones,
 Newton solver), so a variant gives the same physics alone and in a batch, up to float32 vs float64.
 
-Per-world parameters (object mass, friction, table height) are Newton model arrays changed in place
+Per-world parameters (object mass, the three friction keys, table height) are Newton model arrays changed in place
 with ``notify_model_changed``: a sweep over them needs no rebuild and no kernel recompile.
 """
 
@@ -24,7 +24,7 @@ import warp as wp
 from wamhand_warp.model import robot
 from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
 from wamhand_warp.engines.base import (
-    CONTACT_GAP, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
+    CONTACT_GAP, FRICTION_PARAMS, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
     EngineInputs, apply_solver_options, check_world_param,
 )
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
@@ -105,6 +105,8 @@ class NewtonEngine:
     # construction
     # ------------------------------------------------------------------------------------------
     def _build_index_tables(self, world) -> None:
+        import newton
+
         m = self.model
         labels = list(m.joint_label)
         q_start = m.joint_q_start.numpy()
@@ -180,6 +182,8 @@ class NewtonEngine:
             if leaf == "table":
                 self._table_shape[sworld[s]] = s
         self._shape_role = role
+        #: Collision shapes (a body's visual shapes have a role too, but no contact).
+        self._collides = (m.shape_flags.numpy() & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
         d = self.device
         self.arm_q_index = wp.array(self._arm_qi, dtype=wp.int32, device=d)
         self.arm_qd_index = wp.array(self._arm_di, dtype=wp.int32, device=d)
@@ -285,13 +289,17 @@ class NewtonEngine:
             inv = np.array([np.linalg.inv(i) if np.abs(np.linalg.det(i)) > 0 else np.zeros((3, 3)) for i in inertia])
             self.model.body_inv_inertia.assign(inv)
             self.solver.notify_model_changed(ModelFlags.BODY_INERTIAL_PROPERTIES)
-        elif name == "friction":
+        elif name in FRICTION_PARAMS:
+            # the key's shapes (by seam role) get the triplet the MJCF build writes (pads: + torsion)
+            from wamhand_warp.model.contact_model import FRICTION_KEYS, friction_values
+
             mu = self.model.shape_material_mu.numpy()
-            role = self._shape_role
+            mu_t = self.model.shape_material_mu_torsional.numpy()
             sworld = self.model.shape_world.numpy()
-            for s in np.nonzero(role == ROLE_OBJECT)[0]:
-                mu[s] = values[sworld[s]]
+            for s in np.nonzero(np.isin(self._shape_role, FRICTION_KEYS[name]) & self._collides)[0]:
+                mu[s], mu_t[s], _ = friction_values(name, values[sworld[s]])
             self.model.shape_material_mu.assign(mu)
+            self.model.shape_material_mu_torsional.assign(mu_t)
             self.solver.notify_model_changed(ModelFlags.SHAPE_PROPERTIES)
         elif name == "table_height":
             xf = self.model.shape_transform.numpy()
@@ -305,12 +313,14 @@ class NewtonEngine:
         """(world_count,) current values of a per-world physical parameter."""
         if name == "object_mass":
             return self.model.body_mass.numpy()[self._object_body].astype(np.float64)
-        if name == "friction":
+        if name in FRICTION_PARAMS:
+            from wamhand_warp.model.contact_model import FRICTION_KEYS
+
             mu = self.model.shape_material_mu.numpy()
             sworld = self.model.shape_world.numpy()
-            obj = np.nonzero(self._shape_role == ROLE_OBJECT)[0]
+            sel = np.nonzero(np.isin(self._shape_role, FRICTION_KEYS[name]) & self._collides)[0]
             out = np.zeros(self.world_count)
-            out[sworld[obj]] = mu[obj]
+            out[sworld[sel]] = mu[sel]
             return out
         if name == "table_height":
             xf = self.model.shape_transform.numpy()

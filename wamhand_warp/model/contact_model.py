@@ -8,13 +8,20 @@ rubber skin; pressed on the object with a normal force ``f_n`` it makes a Hertzi
 ``mu_t = (3 pi / 16) mu a(PAD_NOMINAL_FORCE)`` [m] makes the two bounds equal at the nominal force.
 
 Pair rules of MuJoCo (equal priorities): condim = max of the two geoms, friction = element-wise max,
-solref / solimp = the solmix-weighted mean. So:
+solref / solimp = the solmix-weighted mean. The object's geoms carry no friction of their own
+(1e-4, below every key's lower bound), so each pair's friction is the other geom's, and each of the three object pairs has
+one key (:data:`FRICTION_KEYS`, all per-world parameters of the engines as well as build values):
 
-* pads (``f*_pad_col``): condim 4, friction ``(0.1, mu_t, 0)``, solref / solimp of the rubber skin and
-  a solmix of 1e3 (their compliance rules the pair);
-* the rest of the robot: the MJCF default ``(0.1, 0, 0)``, condim 3: the object's (per-world) sliding
-  coefficient rules every hand/object pair, and only the pads resist twist;
-* the object: condim 3, friction ``(mu, 0, 0)``.
+* pads (``f*_pad_col``), key ``friction``: condim 4, friction ``(mu, mu_t(mu), 0)``
+  (:func:`pad_friction`), solref / solimp of the rubber skin and a solmix of 1e3 (their compliance
+  rules the pair);
+* the hand's other geoms (palm, knuckles, inner and outer links), key ``link_friction``: condim 3,
+  ``(mu_link, 0, 0)``; only the pads resist twist;
+* the table and the floor, key ``table_friction``: condim 3, ``(mu_table, 0, 0)`` (also what the arm
+  meets if it hits them; the arm's own geoms keep the MJCF default ``(0.1, 0, 0)``).
+
+Every value is written as the MJCF text has it (6 significant digits, :func:`friction_values`), so a
+scene built at a friction and a scene given it per world hold the same float32 numbers.
 
 Newton's ``add_mjcf`` keeps condim, the friction triplet, solref, solimp and solmix (checked in
 ``tests/test_contact_model.py`` on ``engine.solver.mj_model``); :func:`apply_contact_model` writes
@@ -32,6 +39,8 @@ import numpy as np
 from wamhand_warp.model import robot
 
 __all__ = [
+    "FRICTION_KEYS",
+    "HAND_LINK_GEOMS",
     "OBJECT_GEOMS",
     "IMPRATIO",
     "PAD_CONDIM",
@@ -39,10 +48,13 @@ __all__ = [
     "PAD_SOLMIX",
     "apply_contact_model",
     "contact_patch_radius",
+    "friction_values",
     "geom_leaf_ids",
     "measure_torsion_limit",
     "object_geom_attrs",
+    "pad_friction",
     "pad_geom_attrs",
+    "scene_friction_mjcf",
     "soft_finger_torque_bound",
     "torsional_coefficient",
 ]
@@ -81,8 +93,19 @@ STICKY_IMPRATIO = 1000.0
 #: Geom names (MJCF leaves) per role.
 PAD_GEOMS = ("f1_pad_col", "f2_pad_col", "f3_pad_col")
 OBJECT_GEOMS = ("object_box", "handle_post_a", "handle_post_b", "handle_bar")
-#: Sliding coefficient of the robot's own geoms (MuJoCo takes the max of a pair: the object's rules).
+#: Hand geoms other than the pads that touch the object (key ``link_friction``).
+HAND_LINK_GEOMS = ("palm_col",) + tuple(f"f{k}_{p}_col" for k in (1, 2, 3) for p in ("knuckle", "inner", "outer")
+                                        if not (k == 3 and p == "knuckle"))
+#: Geoms of the environment the object rests on or falls to (key ``table_friction``).
+ENV_GEOMS = ("table", "floor")
+#: Sliding coefficient of the arm's own geoms (MJCF default; the arm never touches the object).
 ROBOT_SLIDING = 0.1
+#: Friction of the object's own geoms: just above MuJoCo's floor ``mjMINMU`` = 1e-5 (mujoco_warp warns below it), below
+#: every other geom's, so the max rule gives each pair the other geom's value.
+OBJECT_FRICTION = (1e-4, 0.0, 0.0)
+#: The friction keys (SceneCfg fields and per-world engine parameters) and the geom roles of the
+#: engines' seam (:data:`wamhand_warp.engines.base.ROLE_HAND` etc.) whose friction each sets.
+FRICTION_KEYS = {"friction": (0, 1, 2), "link_friction": (3, 4), "table_friction": (6,)}
 
 
 def _effective_modulus() -> float:
@@ -112,18 +135,68 @@ def _fmt(values) -> str:
     return " ".join(f"{float(v):.6g}" for v in values)
 
 
+def friction_values(key: str, mu: float) -> tuple[float, float, float]:
+    """The MJCF friction triplet (sliding, torsion [m], rolling [m]) that friction key ``key``
+    (:data:`FRICTION_KEYS`) at coefficient ``mu`` gives its geoms, rounded as the MJCF text writes it
+    (the build and the per-world paths both use these numbers)."""
+    if key not in FRICTION_KEYS:
+        raise ValueError(f"friction key: expected one of {', '.join(FRICTION_KEYS)}, got {key!r}")
+    mu = float(mu)
+    if not (math.isfinite(mu) and mu > 0):
+        raise ValueError(f"{key}: expected a finite value > 0, got {mu!r}")
+    r = lambda v: float(f"{float(v):.6g}")  # noqa: E731
+    if key == "friction":
+        return (r(mu), r(torsional_coefficient(r(mu))), 0.0)
+    return (r(mu), 0.0, 0.0)
+
+
+def pad_friction(mu: float = robot.PAD_NOMINAL_FRICTION) -> tuple[float, float, float]:
+    """Friction triplet of a pad geom for pad/object sliding coefficient ``mu``: ``(mu, mu_t(mu), 0)``."""
+    return friction_values("friction", mu)
+
+
 def pad_geom_attrs(mu: float = robot.PAD_NOMINAL_FRICTION) -> str:
     """MJCF attributes of a pad geom (condim, friction, solref, solimp, solmix)."""
-    friction = (ROBOT_SLIDING, torsional_coefficient(mu), 0.0)
     return (
-        f'condim="{PAD_CONDIM}" friction="{_fmt(friction)}" solref="{_fmt(robot.PAD_SOLREF)}" '
+        f'condim="{PAD_CONDIM}" friction="{_fmt(pad_friction(mu))}" solref="{_fmt(robot.PAD_SOLREF)}" '
         f'solimp="{_fmt(robot.PAD_SOLIMP)}" solmix="{PAD_SOLMIX:g}"'
     )
 
 
-def object_geom_attrs(mu: float) -> str:
-    """MJCF attributes of an object geom: sliding ``mu``, no torsion or rolling of its own, condim 3."""
-    return f'condim="3" friction="{_fmt((mu, 0.0, 0.0))}"'
+def object_geom_attrs() -> str:
+    """MJCF attributes of an object geom: condim 3 and no friction of its own (:data:`OBJECT_FRICTION`:
+    each pair takes the max, so the pad's, link's or table's friction rules)."""
+    return f'condim="3" friction="{_fmt(OBJECT_FRICTION)}"'
+
+
+_GEOM_RE = re.compile(r'<geom\b[^>]*?\bname="([^"]+)"[^>]*?/>')
+
+
+def scene_friction_mjcf(text: str, *, friction: float, link_friction: float, table_friction: float) -> str:
+    """``text`` (an MJCF with the robot and the environment) with the friction of the pads, the hand's
+    links and the table / floor set from the three keys (:data:`FRICTION_KEYS`).
+
+    Raises:
+        ValueError: a pad, hand link or environment geom is missing from ``text``.
+    """
+    values = {n: friction_values("friction", friction) for n in PAD_GEOMS}
+    values.update({n: friction_values("link_friction", link_friction) for n in HAND_LINK_GEOMS})
+    values.update({n: friction_values("table_friction", table_friction) for n in ENV_GEOMS})
+    seen = set()
+
+    def sub(m: re.Match) -> str:
+        name = m.group(1)
+        if name not in values:
+            return m.group(0)
+        seen.add(name)
+        g = re.sub(r'\s+friction="[^"]*"', "", m.group(0))
+        return g[:-2].rstrip() + f' friction="{_fmt(values[name])}"/>'
+
+    out = _GEOM_RE.sub(sub, text)
+    missing = sorted(set(values) - seen)
+    if missing:
+        raise ValueError(f"scene_friction_mjcf: geoms {missing} not in the MJCF")
+    return out
 
 
 def geom_leaf_ids(mj_model) -> dict[str, list[int]]:
@@ -152,8 +225,8 @@ def apply_contact_model(
 
     Args:
         mj_model: a ``mujoco.MjModel`` (e.g. Newton's ``solver.mj_model`` or a per-world copy).
-        mu: sliding coefficient pad/object; ``None`` keeps the object geoms' current one. The pads'
-            torsional coefficient is :func:`torsional_coefficient` of it.
+        mu: sliding coefficient pad/object; ``None`` keeps the pads' current one. The pads' friction
+            is :func:`pad_friction` of it (sliding and torsion); the object's geoms get none.
         pad_geoms, object_geoms: MJCF leaf names of the pads and the object's geoms.
         geom_ids: leaf name -> geom ids (default :func:`geom_leaf_ids` of ``mj_model``).
 
@@ -169,20 +242,18 @@ def apply_contact_model(
             raise ValueError(f"apply_contact_model: geom {name!r} not in the model (have {sorted(ids)[:12]}...)")
     obj = [i for n in object_geoms for i in ids[n]]
     if mu is None:
-        mu = float(mj_model.geom_friction[obj[0], 0])
-    if not (math.isfinite(mu) and mu > 0):
-        raise ValueError(f"mu: expected a finite value > 0, got {mu!r}")
-    mu_t = torsional_coefficient(mu)
+        mu = float(mj_model.geom_friction[ids[pad_geoms[0]][0], 0])
+    pad = pad_friction(mu)
     for n in pad_geoms:
         for i in ids[n]:
             mj_model.geom_condim[i] = PAD_CONDIM
-            mj_model.geom_friction[i] = (ROBOT_SLIDING, mu_t, 0.0)
+            mj_model.geom_friction[i] = pad
             mj_model.geom_solref[i] = robot.PAD_SOLREF
             mj_model.geom_solimp[i] = robot.PAD_SOLIMP
             mj_model.geom_solmix[i] = PAD_SOLMIX
     for i in obj:
         mj_model.geom_condim[i] = 3
-        mj_model.geom_friction[i] = (mu, 0.0, 0.0)
+        mj_model.geom_friction[i] = OBJECT_FRICTION
     return ids
 
 
@@ -213,7 +284,7 @@ def torsion_fixture_mjcf(mu: float = robot.PAD_NOMINAL_FRICTION, impratio: float
   <worldbody>
     <body name="object" pos="0 0 -0.05">
       <joint name="twist" type="hinge" axis="0 0 1" pos="{xc:.6g} 0 0.05"/>
-      <geom name="object_box" type="box" size="0.05 0.05 0.05" mass="0.3" {object_geom_attrs(mu)}/>
+      <geom name="object_box" type="box" size="0.05 0.05 0.05" mass="0.3" {object_geom_attrs()}/>
     </body>
     <body name="pad" pos="0 0 {zc:.6g}" quat="{qw:.9g} 0 {qy:.9g} 0">
       <joint name="press" type="slide" axis="0 0 1"/>

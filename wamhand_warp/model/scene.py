@@ -72,8 +72,17 @@ class SceneCfg:
     """Length of the handle bar on the object's +x face [m]."""
     handle_offset: Annotated[float, Bounds(gt=0.0, le=0.3, unit="m")] = 0.035
     """Distance of the handle bar from the +x face [m]."""
-    friction: Annotated[float, Bounds(gt=0.0, le=5.0, unit="-")] = 0.8
-    """Sliding friction coefficient between the pads and the object (MuJoCo takes the max of the pair)."""
+    friction: Annotated[float, Bounds(ge=0.001, le=5.0, unit="-")] = 0.8
+    """Pad/object friction: the sliding coefficient of the three fingertip pads on the object, and with
+    it the pads' soft-finger torsional coefficient ``mu_t(mu)`` [m] (``contact_model.pad_friction``);
+    the same values whether built or set per world (a sweep)."""
+    link_friction: Annotated[float, Bounds(ge=0.001, le=5.0, unit="-")] = 0.8
+    """Sliding friction coefficient of the object on the hand's other geoms (palm, knuckles, inner and
+    outer links; no torsion). 0.8: the value the pads' key gave these pairs before it had its own
+    (ESTIMATE, as the pads')."""
+    table_friction: Annotated[float, Bounds(ge=0.001, le=5.0, unit="-")] = 0.8
+    """Sliding friction coefficient of the object on the table and the floor (no torsion). 0.8: the
+    value the pads' key gave this pair before it had its own (ESTIMATE)."""
     table_height: Annotated[float, Bounds(gt=0.0, le=3.0, unit="m")] = 0.55
     """World height of the table top [m]."""
     table_center_xy: Annotated[tuple[float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.75, 0.0)
@@ -287,7 +296,9 @@ def _scene_mjcf(cfg: SceneCfg) -> str:
     text = text.replace('<body name="wam_base" pos="0 0 0">', f'<body name="wam_base" pos="{_fmt(cfg.base_position)}">', 1)
     env = environment_mjcf(cfg)
     inner = env[env.index("<worldbody>") + len("<worldbody>") : env.index("</worldbody>")]
-    return text.replace("  </worldbody>", inner + "  </worldbody>", 1)
+    text = text.replace("  </worldbody>", inner + "  </worldbody>", 1)
+    return contact_model.scene_friction_mjcf(text, friction=cfg.friction, link_friction=cfg.link_friction,
+                                             table_friction=cfg.table_friction)
 
 
 def table_rotation(cfg: SceneCfg) -> np.ndarray:
@@ -324,10 +335,10 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       {mjcf_inertial(cfg, _fmt)}
-      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" {object_geom_attrs(cfg.friction)} {ob} rgba="0.2 0.45 0.8 1"/>
-      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {object_geom_attrs(cfg.friction)} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" {object_geom_attrs()} {ob} rgba="0.2 0.45 0.8 1"/>
+      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
+      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
       <site name="handle" pos="{_fmt([post_x, 0, 0])}" size="0.004"/>
     </body>
   </worldbody>

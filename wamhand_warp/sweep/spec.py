@@ -49,7 +49,12 @@ REGISTRY: dict[str, SweepParam] = {
     p.name: p
     for p in (
         SweepParam("object_mass", ("scene.object_mass",), 0.01, 5.0, "kg", "object mass"),
-        SweepParam("friction", ("scene.friction",), 0.05, 2.0, "-", "pad/object friction coefficient"),
+        SweepParam("friction", ("scene.friction",), 0.05, 2.0, "-",
+                   "pad/object friction coefficient (sliding, and the pads' torsion with it)"),
+        SweepParam("link_friction", ("scene.link_friction",), 0.05, 2.0, "-",
+                   "object/hand-link friction coefficient (palm, knuckles, links)"),
+        SweepParam("table_friction", ("scene.table_friction",), 0.05, 2.0, "-",
+                   "object/table and object/floor friction coefficient"),
         SweepParam("push_amplitude", ("scenario.push_amplitude_scale",), 0.0, 5.0, "x",
                    "factor on the person's push forces"),
         SweepParam("push_yaw", ("scenario.push_yaw",), -math.pi, math.pi, "rad",

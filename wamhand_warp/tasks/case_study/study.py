@@ -20,7 +20,7 @@ import dataclasses
 
 import numpy as np
 
-from wamhand_warp.engines.base import EngineInputs
+from wamhand_warp.engines.base import WORLD_PARAMS, EngineInputs
 from wamhand_warp.engines.signals import pad_force_sums
 from wamhand_warp.model.scene import contact_hand_q
 from wamhand_warp.spatial import pose7 as _pose7
@@ -125,11 +125,11 @@ class CaseStudy:
 
     # ------------------------------------------------------------------------------------------
     def set_world_param(self, name: str, values) -> None:
-        """Per-world parameter: an engine parameter (object_mass, friction, table_height), a sensor
+        """Per-world parameter: an engine parameter (:data:`~wamhand_warp.engines.base.WORLD_PARAMS`), a sensor
         field (``sensors.<field>``), a controller parameter (``controller.<block>.<param>``) or the
         person's arm (``person.stiffness`` [N/m], ``person.damping`` [N s/m], ``person.excursion`` [m])."""
         values = np.asarray(values)
-        if name in ("object_mass", "friction", "table_height"):
+        if name in WORLD_PARAMS:
             self.engine.set_world_param(name, values)
             if name == "friction":  # the margin's contact model follows the engine's
                 self.margin.set_friction(values)
@@ -150,7 +150,7 @@ class CaseStudy:
                 self.desired_forces = np.asarray(values, dtype=np.float32).reshape(self.world_count, 3)
         else:
             raise ValueError(
-                f"world parameter: expected object_mass, friction, table_height, sensors.<field>, "
+                f"world parameter: expected {', '.join(WORLD_PARAMS)}, sensors.<field>, "
                 f"controller.<block>.<param> or person.(stiffness|damping|excursion), got {name!r}"
             )
         self.world_params[name] = values
