@@ -152,3 +152,39 @@ def test_a_run_without_the_scene_says_what_it_left_out(tmp_path):
         assert f.attrs["datasets_not_recorded"].split() == ["body_q", "contact_point", "contact_force", "contact_count",
                                                            "tactile_pressure"]  # fmt: skip
         assert list(f["user_series"].attrs["dims"]) == ["time", "world"]
+
+
+def test_whole_chunk_blocks_written_as_raw_chunks_read_back_equal(tmp_path):
+    """Blocks of whole chunks go as raw chunks compressed on a thread (shuffle + deflate by hand): the
+    file reads back equal to the stacked blocks for float64 / float32 / int32 / bool series over
+    several dimensions, a last partial block included, with the datasets' declared filters; and it
+    holds the same arrays as the file of the per-dataset writes (chunks of another depth)."""
+    rng = np.random.default_rng(3)
+    blocks = []
+    t = 0.0
+    for n in (128, 128, 256, 40):  # 128 + 128 rows: two whole chunks of 128, then 256 rows, then 40 rows
+        times = t + 0.002 * (np.arange(n) + 1)
+        t = float(times[-1])
+        blocks.append({"time": times, "object_pose": rng.normal(size=(n, 2, 7)),
+                       "true_force": rng.normal(size=(n, 2, 4)).astype(np.float32),
+                       "contact_count": rng.integers(0, 9, size=(n, 2)).astype(np.int32),
+                       "tactile_pressure": rng.normal(size=(n, 2, 4, 24)).astype(np.float32),
+                       "held": rng.random(size=(n, 2)) > 0.5})  # fmt: skip
+    paths = {}
+    for name, chunk in (("raw", 128), ("per_dataset", 100)):
+        paths[name] = tmp_path / f"{name}.h5"
+        with timeseries.TimeseriesWriter(paths[name], chunk_samples=chunk) as w:
+            for b in blocks:
+                w.append_block(b)
+            if name == "raw":
+                assert w._direct is True
+    want = {k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]}
+    raw, ref = timeseries.read(paths["raw"]), timeseries.read(paths["per_dataset"])
+    for key, arr in want.items():
+        np.testing.assert_array_equal(raw[key], arr)
+        np.testing.assert_array_equal(raw[key], ref[key])
+        assert raw[key].dtype == ref[key].dtype
+    with h5py.File(paths["raw"]) as f:
+        ds = f["tactile_pressure"]
+        assert ds.chunks == (128, 2, 4, 24) and ds.compression == "gzip" and ds.shuffle
+        assert f.attrs["samples"] == 552

@@ -44,8 +44,13 @@ RAW_BYTES_PER_WORLD = 580
 #: ... and the scene's raw fields (body poses, 32 contact slots x point, normal and tangential force).
 RAW_SCENE_BYTES_PER_WORLD = 2072
 SCENE_MAX_WORLDS = 4
-#: Rows per recorder block (:meth:`CaseStudy.recorder`).
+#: Least rows per recorder block (:meth:`CaseStudy.recorder`; :func:`block_rows`).
 BLOCK_ROWS = 256
+#: Most rows per recorder block: a block of few worlds grows to this (fewer, larger writes: the
+#: per-dataset cost of an HDF5 write is paid per block; 2048 rows are 4 s at the default 500 Hz).
+BLOCK_ROWS_MAX = 2048
+#: Bytes of raw fields per recorder block a few-world run grows its blocks to.
+BLOCK_BYTES = 4 * 1024**2
 #: Copies of a block alive while it is derived (the raw buffer, its copy, the derived arrays and
 #: the float64 intermediates of the derivation).
 BLOCK_COPIES = 3
@@ -126,6 +131,14 @@ def default_keep(world_count: int, streamed: bool = True) -> str:
     return "first" if (streamed and world_count > 1) else "all"
 
 
+def block_rows(world_count: int, scene: bool) -> int:
+    """Rows per recorder block: :data:`BLOCK_BYTES` of raw fields, a multiple of :data:`BLOCK_ROWS`
+    (the time series' chunk depth) between it and :data:`BLOCK_ROWS_MAX`."""
+    raw = RAW_BYTES_PER_WORLD + (RAW_SCENE_BYTES_PER_WORLD if scene else 0)
+    rows = BLOCK_BYTES // max(1, world_count * raw) // BLOCK_ROWS * BLOCK_ROWS
+    return int(min(BLOCK_ROWS_MAX, max(BLOCK_ROWS, rows)))
+
+
 def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: float, record_scene: bool,
               keep: str | None = None, solver: str = "mujoco_warp") -> int:  # fmt: skip
     """Estimated peak bytes of one batched run (see the module docstring). ``keep``: "all", "first" or
@@ -139,7 +152,7 @@ def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: floa
     samples = record_samples(duration, dt, record_rate_hz)
     kept_worlds = {"all": world_count, "first": 1, "none": 0}[keep]
     engine = ENGINE_BYTES_BY_SOLVER.get(solver, ENGINE_BYTES_PER_WORLD)
-    block = min(BLOCK_ROWS, samples) * world_count * (raw + derived) * BLOCK_COPIES
+    block = min(block_rows(world_count, scene), samples) * world_count * (raw + derived) * BLOCK_COPIES
     return int(PROCESS_BYTES + world_count * engine + block + 2 * samples * kept_worlds * derived
                + 8 * steps_of(duration, dt))  # fmt: skip
 

@@ -218,7 +218,9 @@ class TimeseriesWriter:
         self._buf: dict[str, list[np.ndarray]] = {}
         self._shapes: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
         self.samples = 0
-        self._pending = 0
+        self._pending = 0  # samples of append() not yet written
+        self._inflight = None  # the block whose chunks are being compressed (a Future)
+        self._direct: bool | None = None  # the datasets take raw compressed chunks
 
     def append(self, sample: Mapping[str, Any]) -> None:
         """One recorded sample: every key a scalar or an array of fixed shape (same keys each time),
@@ -240,28 +242,64 @@ class TimeseriesWriter:
 
     def append_block(self, block: Mapping[str, Any]) -> None:
         """A block of samples (``{key: (n, ...) array}``, the same ``n`` for every key), written at once:
-        the run loop's block recorder calls this as each block is made."""
+        the run loop's block recorder calls this as each block is made.
+
+        Blocks of whole chunks (``n`` and the rows before it multiples of ``chunk_samples``) are
+        compressed on a thread (HDF5's shuffle + deflate, as the datasets declare; zlib releases the
+        GIL, so the simulation goes on meanwhile) and written as raw chunks at the next block, flush or
+        close: a file read while the run goes on has whole blocks up to the last but one."""
         if self._file is None:
             raise ValueError("timeseries: append after close")
         arrays = {k: np.asarray(v) for k, v in block.items()}
         sizes = {a.shape[0] if a.ndim else -1 for a in arrays.values()}
         if len(sizes) != 1 or -1 in sizes:
             raise ValueError(f"timeseries: a block needs arrays of one length along time, got {sorted(sizes)}")
-        self.flush()
+        self._flush_samples()
         n = sizes.pop()
         if self._shapes and set(arrays) != set(self._shapes):
             raise ValueError(f"timeseries: block keys changed: expected {sorted(self._shapes)}, got {sorted(arrays)}")
-        n0 = self.samples
         for key in _time_first(arrays):
             arr = arrays[key]
             if key not in self._shapes:
                 self._create(key, arr[0] if n else np.zeros(arr.shape[1:], arr.dtype))
             elif arr.shape[1:] != self._shapes[key][0]:
                 raise ValueError(f"timeseries: {key}: expected shape {self._shapes[key][0]}, got {arr.shape[1:]}")
+        n0, c = self.samples, self.chunk_samples
+        if n and n % c == 0 and n0 % c == 0 and self._direct_ok():
+            rows = {k: np.ascontiguousarray(arrays[k], dtype=self._shapes[k][1]) for k in _time_first(arrays)}
+            self._write_pending()  # the previous block's chunks (compressed while the loop went on)
+            self._inflight = _compressor().submit(_compress_chunks, rows, n0, c)
+            self.samples += n
+            return
+        self._write_pending()
+        for key in _time_first(arrays):
             ds = self._file[key]
             ds.resize(n0 + n, axis=0)
-            ds[n0:] = arr.astype(self._shapes[key][1], copy=False)
+            ds[n0:] = arrays[key].astype(self._shapes[key][1], copy=False)
         self.samples += n
+        self._file.flush()
+
+    def _direct_ok(self) -> bool:
+        """Every dataset chunked (chunk_samples, *its sample shape), shuffle + gzip 1: raw chunks fit."""
+        if self._direct is None:
+            self._direct = all(
+                ds.chunks == (self.chunk_samples, *ds.shape[1:]) and ds.compression == "gzip" and ds.compression_opts == 1
+                and ds.shuffle and not ds.fletcher32 and ds.scaleoffset is None and ds.dtype.isnative
+                for ds in (self._file[k] for k in self._shapes)
+            )  # fmt: skip
+        return self._direct
+
+    def _write_pending(self) -> None:
+        """Write the compressed chunks of the block in flight (if any) and flush the file."""
+        job, self._inflight = self._inflight, None
+        if job is None:
+            return
+        n_end, chunks = job.result()
+        for key, pieces in chunks.items():
+            ds = self._file[key]
+            ds.resize(n_end, axis=0)
+            for row, data in pieces:
+                ds.id.write_direct_chunk((row,) + (0,) * (ds.ndim - 1), data)
         self._file.flush()
 
     def _create(self, key: str, arr: np.ndarray) -> None:
@@ -270,9 +308,16 @@ class TimeseriesWriter:
         self._shapes[key] = (arr.shape, dtype)
 
     def flush(self) -> None:
-        """Write the buffered samples and flush the file."""
+        """Write the buffered samples and the block in flight, and flush the file."""
+        if self._file is None:
+            return
+        self._write_pending()
+        self._flush_samples()
+
+    def _flush_samples(self) -> None:
         if self._file is None or not self._pending:
             return
+        self._write_pending()
         n0 = self.samples
         for key, rows in self._buf.items():
             ds = self._file[key]
@@ -289,7 +334,12 @@ class TimeseriesWriter:
 
     def close(self) -> None:
         if self._file is not None:
-            self.flush()
+            try:
+                self.flush()
+            except BaseException:
+                self._file.close()
+                self._file = None
+                raise
             self._file.attrs["samples"] = self.samples
             if self.layout is CASE_STUDY_LAYOUT:  # say which of the layout's series this run did not keep
                 self._file.attrs["datasets_not_recorded"] = " ".join(k for k in CASE_STUDY_LAYOUT if k not in self._file)
@@ -302,6 +352,37 @@ class TimeseriesWriter:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+_COMPRESSOR = None
+
+
+def _compressor():
+    """One thread for the chunks' compression (zlib and NumPy's copies release the GIL)."""
+    global _COMPRESSOR
+    if _COMPRESSOR is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _COMPRESSOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="wamhand-timeseries")
+    return _COMPRESSOR
+
+
+def _compress_chunks(rows: dict[str, np.ndarray], n0: int, chunk: int):
+    """HDF5's shuffle then deflate (level 1) of each whole chunk of ``rows`` (samples ``n0`` on):
+    ``(n0 + n, {key: [(first row, bytes), ...]})``."""
+    import zlib
+
+    out = {}
+    n = 0
+    for key, arr in rows.items():
+        n = arr.shape[0]
+        size = arr.dtype.itemsize
+        pieces = []
+        for r in range(0, n, chunk):
+            raw = arr[r : r + chunk].reshape(-1).view(np.uint8).reshape(-1, size)
+            pieces.append((n0 + r, zlib.compress(np.ascontiguousarray(raw.T).tobytes(), 1)))
+        out[key] = pieces
+    return n0 + n, out
 
 
 def write_record(path: str | os.PathLike, record: Mapping[str, Any], *, attrs: Mapping[str, Any] | None = None,

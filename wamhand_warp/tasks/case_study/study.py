@@ -261,7 +261,10 @@ class CaseStudy:
                 out["tactile_pressure"] = b["tactile_pressure"]
             return out
 
-        return BlockRecorder(fields, every, block_rows=256, derive=derive, before_capture=before, sink=sink)
+        from wamhand_warp.io.limits import block_rows
+
+        rows = block_rows(self.world_count, scene)
+        return BlockRecorder(fields, every, block_rows=rows, derive=derive, before_capture=before, sink=sink)
 
     def _trajectory(self) -> "DesiredTrajectory":
         """The desired-trajectory stage (one per case: the recorder reads its current desired pose)."""
