@@ -7,30 +7,31 @@ becomes one line on stderr and exit code 2, before anything is simulated or writ
 Exit codes: 0 done; 1 done but the object was not held or a world diverged (``run --strict``), a check
 failed (``validate``) or a chunk failed (``sweep``); 2 bad input, nothing written, or a fault of the
 machine (full disk, name too long, no C compiler), one line, only whole files left; 130 interrupted
-(Ctrl-C / SIGTERM; what was done is kept, never a cut chunk, and the command says where).
+(Ctrl-C / SIGTERM in any phase, from the first line: what was done is kept, never a cut chunk, a
+folder's manifest says "interrupted", and one line names the phase and the folder).
 """
 
 
 import sys
 
-import typer
+from wamhand_warp import phases
 
 # the commands register on the app in this order (the order of `wamhand --help`)
 # isort: off
 from wamhand_warp.cli import run, view, show, sweep, bench, validate, config_cmd  # noqa: F401
 # isort: on
-from wamhand_warp.cli.app import EXIT_INTERRUPTED, app, config_app, reflow_help  # noqa: E402
+from wamhand_warp.cli.app import app, config_app, interrupted_exit, reflow_help  # noqa: E402
 from wamhand_warp.cli.sweep import sweep_app  # noqa: E402
 
 reflow_help(app, config_app, sweep_app)
 
 
 def main() -> None:
+    phases.install()
     try:
         app()
     except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        sys.exit(EXIT_INTERRUPTED)
+        interrupted_exit()
     except SystemExit as exc:
         if sys.modules["wamhand_warp.cli.app"].FAST_EXIT:  # the module (the package's `app` is the Typer app)
             _exit_now(exc.code)

@@ -70,6 +70,12 @@ class _OneLineErrors(TyperGroup):
     """Usage errors (a bad integer, an unknown option, a wrong choice) as one line + exit 2, like the
     config errors, instead of click's usage box."""
 
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:  # a phase the command does not finish itself (typer would exit 130 silently)
+            interrupted_exit()
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         from typer._click.exceptions import ClickException, NoArgsIsHelpError
         from typer.exceptions import Abort
@@ -91,9 +97,21 @@ class _OneLineErrors(TyperGroup):
             sys.stderr.write(f"error: {msg}\n")
             sys.exit(EXIT_BAD_INPUT if exc.exit_code == 2 else exc.exit_code)
         except Abort:
-            sys.stderr.write("interrupted\n")
-            sys.exit(EXIT_INTERRUPTED)
+            interrupted_exit()
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def interrupted_exit() -> None:
+    """An interrupt that reached the top of a command (any phase the command does not finish itself):
+    every folder it made is finished (its manifest says "interrupted", or an empty folder is removed),
+    one line names the signal, the phase and what was left, exit 130."""
+    from wamhand_warp import phases
+
+    notes = phases.finish_interrupted()
+    sys.stderr.write(f"interrupted ({phases.signal_name()}) during {phases.current()}: "
+                     f"{'; '.join(notes) if notes else 'nothing written'}\n")  # fmt: skip
+    sys.stderr.flush()
+    sys.exit(EXIT_INTERRUPTED)
 
 
 def reflow_help(*apps) -> None:
@@ -256,13 +274,18 @@ class _StopFlag(SignalCatcher):
     """SIGINT / SIGTERM set a flag that the run loop polls (a second signal stops at once)."""
 
     def _handler(self, signum, frame):
+        from wamhand_warp import phases
+
+        phases.note_signal(signum)
         if self.signal is not None:
             raise KeyboardInterrupt
         self.signal = signum
 
 
 def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    from wamhand_warp.phases import raise_interrupt
+
+    raise_interrupt(signum, frame)
 
 
 # ---------------------------------------------------------------------------------------------- run

@@ -43,10 +43,12 @@ def run(
     Ctrl-C or SIGTERM stops the run and writes what was simulated (summary marked interrupted), exit 130;
     one during the writing of the outputs finishes the files being written, then exits 130.
     """
+    from wamhand_warp import phases
     from wamhand_warp.io import limits
     from wamhand_warp.io.output_pool import IdleProbe
     from wamhand_warp.io.run_folder import RunFolder, new_run_dir, os_error_line
 
+    phases.enter("config")
     _stamp("run: start")
     idle = IdleProbe()  # is a core free beside this start-up (for the output workers)?
     try:
@@ -56,7 +58,9 @@ def run(
         limits.check_run(cfg)
         from wamhand_warp.tasks.case_study.preflight import check_before_build
 
+        phases.enter("device check")
         check_before_build(cfg)  # device, set-up IK: before any build and before the folder
+        phases.enter("folder")
         if out is not None:
             out = limits.check_out_dir(out)
         else:  # runs/<timestamp>, made exclusively: two runs started in the same second get two folders
@@ -64,6 +68,7 @@ def run(
                 out = limits.check_out_dir(new_run_dir("runs"), must_be_empty=False)
             except OSError as exc:
                 raise limits.LimitError(os_error_line(exc, "out")) from None
+        phases.on_interrupt(lambda phase, out=out: limits.remove_if_empty(out))  # until the folder is started
     except ValueError as exc:
         _fail(str(exc))
     _stamp("preflight done")
@@ -95,6 +100,7 @@ def run(
     typer.echo(f"building {cfg.sim.world_count} world(s) on {cfg.sim.device} ({cfg.sim.resolved_solver()}) ...", err=True)
     _stamp("folder started")
     try:
+        phases.enter("build")
         case = CaseStudy(cfg)
     except (ValueError, NativeBuildError) as exc:
         folder.discard()
@@ -104,7 +110,9 @@ def run(
         _fail(os_error_line(exc, "build"))
     except KeyboardInterrupt:
         folder.discard()
-        typer.echo("interrupted before the simulation started; nothing written", err=True)
+        limits.remove_if_empty(out)
+        typer.echo(f"interrupted ({phases.signal_name()}) during {phases.current()}, before the simulation started: "
+                   f"nothing written (no folder {out})", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     _stamp("case study built")
     from wamhand_warp.config import config_hash
@@ -140,6 +148,7 @@ def run(
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
             spawn = False
     stop = _StopFlag().__enter__()  # SIGINT / SIGTERM: stop at the next check (a second one: at once)
+    phases.enter("loop")
     late = None
     try:
         # the time series go to disk as they are made (block by block): a crash keeps what was flushed
@@ -176,8 +185,10 @@ def run(
 
 def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn) -> None:
     """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
+    from wamhand_warp import phases
     from wamhand_warp.tasks.case_study.outputs import write_outputs
 
+    phases.enter("outputs")
     typer.echo("writing outputs ...", err=True)
     try:
         write_outputs(out, cfg, result, rerun=rerun, mjcf_text=mjcf_text, timeseries_written=True, manifest=False,
@@ -193,7 +204,7 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
     folder.finish(status, wall_time_s=float(s["wall_time_s"]),
                   extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
                          "mujoco_log_lines": len(mujoco_log.read(out)),
-                         **({"interrupted_while": "writing outputs"} if cut_late else {})})  # fmt: skip
+                         **({"interrupted_while": phases.signal_phase()} if cut_late else {})})  # fmt: skip
     sys.modules["wamhand_warp.cli.app"].FAST_EXIT = True  # every file of the run is closed: no teardown at exit
     _print_summary(result["summary"])
     _stamp("summary printed")
@@ -210,7 +221,10 @@ def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> Non
             typer.echo(f"interrupted ({name}) at {result['summary']['duration_s']:.2f} s of {cfg.run_duration:g} s simulated: "
                        f"partial outputs (summary.json says \"interrupted\": true) in {out}", err=True)  # fmt: skip
         else:
-            typer.echo(f"interrupted ({name}) while writing the outputs: the simulation finished, the files begun were "
+            from wamhand_warp import phases
+
+            when = "while writing the outputs" if phases.signal_phase() == "outputs" else f"during {phases.signal_phase()}"
+            typer.echo(f"interrupted ({name}) {when}: the simulation finished, the files begun were "
                        f"finished (manifest.json says \"interrupted\") in {out}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED)
     typer.echo(f"outputs in {out}")

@@ -130,9 +130,11 @@ def sweep(
     Ctrl-C or SIGTERM stops the sweep: only whole chunks are on disk (a chunk cut short is never
     written), manifest.json says "interrupted", the resume command is printed, exit 130.
     """
+    from wamhand_warp import phases
     from wamhand_warp import sweep as sw
     from wamhand_warp.io import limits
 
+    phases.enter("config")
     try:
         if jobs < 1:
             raise ValueError(f"jobs: expected an integer >= 1, got {jobs}")
@@ -187,6 +189,7 @@ def sweep(
         check_base(base)
         from wamhand_warp.tasks.case_study.preflight import check_before_build
 
+        phases.enter("device check")
         check_before_build(base)  # device, set-up IK: before any build and before the folder
         _sweep_memory_check(spec_obj, base, chunk_size, jobs)
         variants = sw.variants(spec_obj)
@@ -198,6 +201,7 @@ def sweep(
         executor = make_executor(jobs, ray)
         if ray is not None:
             executor.connect()  # a bad or unreachable address: one line, before the folder is made
+        phases.enter("folder")
         if resume is None:
             if out is not None:
                 out_dir = limits.check_out_dir(out)
@@ -208,6 +212,7 @@ def sweep(
                     out_dir = limits.check_out_dir(new_run_dir("runs", "sweep-"), must_be_empty=False)
                 except OSError as exc:
                     raise limits.LimitError(os_error_line(exc, "out")) from None
+            phases.on_interrupt(lambda phase, d=out_dir: limits.remove_if_empty(d))  # until its chunks start
     except ValueError as exc:
         _fail(str(exc))
     limits.ensure_caches(warn=_warn)
@@ -278,8 +283,11 @@ def sweep(
         swept = True
     except KeyboardInterrupt:
         done = stopped("interrupted")
-        typer.echo(f"interrupted: {done}/{chunk_count} chunks are on disk in {out_dir} (a chunk cut short is not kept); "
-                   f"resume with: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
+        import shlex
+
+        typer.echo(f"interrupted ({phases.signal_name()}) during {phases.signal_phase()}: {done}/{chunk_count} chunks are "
+                   f"on disk in {out_dir} (a chunk cut short is not kept); resume with: wamhand sweep --resume "
+                   f"{shlex.quote(str(out_dir))}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     except ChunkFailed as exc:
         done = stopped("failed")
@@ -314,6 +322,7 @@ def sweep(
         if hasattr(executor, "shutdown"):
             executor.shutdown()
     try:
+        phases.enter("outputs")
         _report_of_sweep(rows, spec_obj, base, out_dir, success_title)
         manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
     finally:
@@ -360,9 +369,45 @@ def replay(
     _replay(args, out, alone, rerun)
 
 
-def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
+def _replay_manifest(dest, meta: dict, status: str, **extra) -> bool:
+    """The replay folder's manifest.json (``running`` first; ``interrupted`` / ``failed``; the replay's
+    own outputs write ``completed``); False when it cannot be written (a full disk)."""
+    from wamhand_warp.io.manifest import write_manifest
+
+    try:
+        write_manifest(dest, cfg_hash=str(meta.get("base_cfg_hash", "")), seed=0, device=str(meta.get("device", "")),
+                       wall_time_s=0.0, status=status, extra={"kind": "replay", **extra})  # fmt: skip
+        return True
+    except OSError:
+        return False
+
+
+def _replay_stopped(dest, meta: dict, phase: str) -> str:
+    """After an interrupt: nothing but the manifest (and MuJoCo's log) in ``dest`` -> removed; else the
+    manifest says "interrupted". Returns what was left, for the one line."""
+    from wamhand_warp.engines.mujoco_log import LOG_NAME
     from wamhand_warp.io import limits
 
+    kept = [p for p in dest.iterdir() if p.name not in ("manifest.json", LOG_NAME) and not p.name.endswith(".tmp")]
+    if not kept:
+        for name in ("manifest.json", LOG_NAME):
+            (dest / name).unlink(missing_ok=True)
+        for tmp in dest.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+        limits.remove_if_empty(dest)
+        return f"nothing written (no folder {dest})"
+    for tmp in dest.glob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+    if _replay_manifest(dest, meta, "interrupted", interrupted_while=phase):
+        return f"the replay in {dest} is incomplete (its files are whole; manifest.json says \"interrupted\")"
+    return f"the replay in {dest} is incomplete (its files are whole; manifest.json could not be rewritten)"
+
+
+def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
+    from wamhand_warp import phases
+    from wamhand_warp.io import limits
+
+    phases.enter("config")
     try:
         if len(args) != 2:
             raise ValueError(f"replay: expected DIR VARIANT, got {' '.join(args) or 'nothing'}")
@@ -380,9 +425,14 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         limits.check_text_file(folder / "sweep.toml", "replay")
         if not 0 <= vid < int(meta["variant_count"]):
             raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
+        phases.enter("folder")
         dest = limits.check_out_dir(out if out is not None else folder / f"replay-{vid}")
     except ValueError as exc:
         _fail(str(exc))
+    token = phases.on_interrupt(lambda phase: _replay_stopped(dest, meta, phase))
+    if not _replay_manifest(dest, meta, "running", variant=vid):
+        limits.remove_if_empty(dest)
+        _fail(f"replay: cannot write {dest / 'manifest.json'}: the disk is full or the folder is read-only")
     _quiet_warp()
     from wamhand_warp.tasks.case_study.sweep_chunks import replay
 
@@ -397,16 +447,28 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         mujoco_log.keep_in(dest)  # MuJoCo's warnings into the replay's folder, as a run's
         row, metrics, diff = replay(folder, vid, dest, alone=alone, rerun=rerun)
     except (ValueError, NativeBuildError) as exc:
+        phases.done(token)
+        (dest / "manifest.json").unlink(missing_ok=True)
         limits.remove_if_empty(dest)
         _fail(str(exc))
-    except OSError as exc:
-        _fail(os_error_line(exc, "replay"))
     except KeyboardInterrupt:
-        limits.remove_if_empty(dest)
-        typer.echo(f"interrupted: the replay in {dest} is incomplete (its files are whole, it has no manifest)", err=True)
+        phases.done(token)
+        with _DeferSignals():
+            left = _replay_stopped(dest, meta, phases.current())
+        typer.echo(f"interrupted ({phases.signal_name()}) during {phases.current()}: {left}", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
+    except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk: h5py says RuntimeError too)
+        phases.done(token)
+        line = os_error_line(exc, "replay", dest)
+        for tmp in dest.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+        kept = _replay_manifest(dest, meta, "failed", error=line)
+        typer.echo(f"error: {line}; the replay in {dest} is incomplete (every file in it is whole; manifest.json says "
+                   f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT) from None
     finally:
         mujoco_log.restore()
+    phases.done(token)
     _say_mujoco_log(dest)
     if diff:
         typer.echo(f"metrics differ from the row in {len(diff)} column(s), first: {diff[0][0]} row={diff[0][1]!r} replay={diff[0][2]!r}")

@@ -8,7 +8,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: Layers, lowest first: a module may import its own layer and the ones below, never one above.
 LAYERS = [
-    {"version", "spatial", "config", "config_fields", "config_migration", "_checks"},
+    {"version", "spatial", "config", "config_fields", "config_migration", "phases", "_checks"},
     {"model", "kernels"},
     {"engines", "sweep", "io"},
     {"runtime"},

@@ -213,7 +213,10 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path``, then ``os.replace`` it into place (a reader
     sees the old file or the new one, never half of one), with the mode a plain ``open`` would give
     (``mkstemp`` makes its file 0600)."""
+    from wamhand_warp.phases import before_write
+
     path = Path(path)
+    before_write(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

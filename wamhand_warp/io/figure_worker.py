@@ -29,9 +29,12 @@ CHILD_OSERROR = 100
 
 def replace_into(path: Path, write) -> Path:
     """``write(tmp)`` a hidden temp file beside ``path`` (same suffix), then ``os.replace`` it there."""
+    from wamhand_warp.phases import before_write
+
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     try:
+        before_write(path)
         write(tmp)
         os.replace(tmp, path)
     except BaseException:

@@ -243,6 +243,32 @@ def check_out_dir(path: str | os.PathLike | None, field: str = "out", *, must_be
     return p
 
 
+def check_out_file(path: str | os.PathLike | None, field: str) -> Path:
+    """An output file path checked before any work: not empty, not a folder, a name the file system
+    allows, and a folder to write it in (the nearest existing one writable, where the missing ones
+    would be made); nothing is created. One line naming ``field`` when it cannot be used."""
+    if path is None or str(path).strip() == "":
+        raise LimitError(f"{field}: expected a file path, got an empty string")
+    p = Path(path)
+    _check_name_lengths(p, field)
+    if p.is_dir() or str(path).endswith(os.sep):
+        raise LimitError(f"{field}: {_short(p)!r} is a folder; expected a file path (e.g. {_short(p / 'results.json')!r})")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise LimitError(f"{field}: {_short(p)!r} is not writable (permission denied); choose another file")
+    q = p.parent if str(p.parent) else Path(".")
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise LimitError(f"{field}: cannot write {_short(p)!r}: {_short(q)!r} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=q)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise LimitError(f"{field}: cannot write into {_short(q)!r} ({exc.strerror or exc}); choose another file") from None
+    return p
+
+
 def _short(p: Path, n: int = 80) -> str:
     s = str(p)
     return s if len(s) <= n else s[: n // 2] + "..." + s[-n // 2 :]

@@ -79,11 +79,24 @@ class RunFolder:
         """Write ``config.toml`` and a manifest saying ``running`` (both atomically)."""
         from wamhand_warp.config import config_hash, dumps_config_file
 
+        from wamhand_warp import phases
+
         self.path.mkdir(parents=True, exist_ok=True)
+        self._token = phases.on_interrupt(self._interrupted)  # an interrupt from here on: "interrupted"
         self.written.append(write_text_atomic(self.path / "config.toml", dumps_config_file(cfg)))
         self._manifest_args = {"cfg_hash": config_hash(cfg), "seed": cfg.sim.seed, "device": cfg.sim.device}
         self._extra = dict(extra or {})
         self.written.append(self._write_manifest("running", 0.0, {}))
+
+    def _interrupted(self, phase: str) -> str:
+        """What an interrupt that the command did not handle itself does: before the manifest exists,
+        remove what was written (nothing looks like a run); after, the manifest says "interrupted"."""
+        if not self._manifest_args or not (self.path / "manifest.json").is_file():
+            self.discard()
+            return f"nothing kept in {self.path}"
+        if self.finish("interrupted", extra={"interrupted_while": phase}) is None:
+            return f"{self.path}: manifest.json could not be rewritten (it says \"running\")"
+        return f"{self.path}/manifest.json says \"interrupted\""
 
     def _write_manifest(self, status: str, wall_time_s: float, extra: dict) -> Path:
         from wamhand_warp.io.manifest import write_manifest
@@ -96,16 +109,26 @@ class RunFolder:
         full disk: the manifest then still says ``running``, the one line says why)."""
         if status not in STATUSES:
             raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {status!r}")
+        self._forget()
         try:
             return self._write_manifest(status, wall_time_s, dict(extra or {}))
         except OSError:
             return None
+
+    def _forget(self) -> None:
+        token = getattr(self, "_token", None)
+        if token is not None:
+            from wamhand_warp import phases
+
+            phases.done(token)
+            self._token = None
 
     def discard(self) -> None:
         """Remove what :meth:`start` wrote (and the folder when it is then empty): nothing written; also
         MuJoCo's log of a build that failed (the error line says what went wrong)."""
         from wamhand_warp.engines.mujoco_log import LOG_NAME
 
+        self._forget()
         for p in [*self.written, self.path / LOG_NAME]:
             try:
                 p.unlink()
@@ -156,6 +179,9 @@ class DeferSignals(SignalCatcher):
         self.count = 0
 
     def _handler(self, signum, frame):
+        from wamhand_warp import phases
+
+        phases.note_signal(signum)
         self.count += 1
         if self.signal is None:
             self.signal = signum

@@ -212,6 +212,9 @@ class TimeseriesWriter:
         self.path = Path(path)
         self.layout = CASE_STUDY_LAYOUT if layout is None else layout
         self.chunk_samples = chunk_samples
+        from wamhand_warp.phases import before_write
+
+        before_write(self.path)
         self._file = h5py.File(self.path, "w")
         for k, v in (attrs or {}).items():
             self._file.attrs[k] = v

@@ -221,6 +221,7 @@ def run_sweep(
     disk, and a resume runs it again. ``started()`` is called once the folder is prepared (the CLI
     writes its manifest saying "running" then).
     """
+    from wamhand_warp import phases
     from wamhand_warp.sweep.executors import SerialExecutor
 
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
@@ -238,14 +239,18 @@ def run_sweep(
                 progress(k, len(chunks), False)
         else:
             todo.append((k, [dict(v, params=dict(v["params"])) for v in chunk]))
+    phases.enter("chunks")
     for k, metrics in (executor or SerialExecutor()).map(run_chunk, todo):
         metrics = list(metrics)
         chunk = chunks[k]
         if len(metrics) != len(chunk):
             raise ValueError(f"run_chunk returned {len(metrics)} metric dicts for a chunk of {len(chunk)} variants")
+        phases.enter("chunk write")
         write_rows([result_row(v, m) for v, m in zip(chunk, metrics)], chunk_dir / chunk_name(k), meta)
+        phases.enter("chunks")
         if progress is not None:
             progress(k, len(chunks), True)
+    phases.enter("results")
 
     rows: list[dict[str, Any]] = []
     for k in range(len(chunks)):

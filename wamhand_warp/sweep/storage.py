@@ -118,6 +118,13 @@ def _tmp_path(path: Path) -> Path:
     return Path(tmp)
 
 
+def _umask_mode() -> int:
+    """The mode a plain ``open`` gives a new file (``mkstemp`` makes its file 0600 whatever the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def normalize_columns(rows: list[dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
     cols: list[str] = []
     seen = set()
@@ -137,6 +144,9 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
     cols, rows = normalize_columns(rows)
     tmp = None
     try:
+        from wamhand_warp.phases import before_write
+
+        before_write(path)
         tmp = _tmp_path(path)
         if path.suffix == ".parquet":
             schema = table_schema(rows, metadata)
@@ -147,6 +157,7 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
                 w = csv.DictWriter(fh, fieldnames=cols)
                 w.writeheader()
                 w.writerows(rows)
+        os.chmod(tmp, _umask_mode())  # the umask's mode, as the run's files: another user can read the table
         os.replace(tmp, path)
     except BaseException:
         if tmp is not None:

@@ -26,12 +26,11 @@ def results_dict(results, *, quick: bool) -> dict:
 
 
 def write_results(results, path: str | os.PathLike, *, quick: bool) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(results_dict(results, quick=quick), indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    """Write the results atomically (a temp file beside ``path``, removed on any failure, then
+    ``os.replace``): a reader sees the old file or the new one, and no ``*.tmp`` is left."""
+    from wamhand_warp.config import write_text_atomic
+
+    return write_text_atomic(Path(path), json.dumps(results_dict(results, quick=quick), indent=2) + "\n")
 
 
 __all__ = ["results_dict", "write_results"]

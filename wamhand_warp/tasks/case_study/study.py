@@ -62,6 +62,9 @@ class CaseStudy:
         scene = sc.scene_for_scenario(cfg.scenario, cfg.scene)
         self.scene_cfg = scene
         self.engine = make_engine(scene, cfg.sim)
+        from wamhand_warp import phases
+
+        phases.enter("IK")  # the set-up configuration per world, the controller and the devices
         self.sensors = Sensors(cfg.sensors, w, device=cfg.sim.device, seed=cfg.sim.seed)
         if noise_keys is not None:  # before the first sample: a world's noise never depends on its index
             self.sensors.set_noise_keys(np.asarray(noise_keys, dtype=np.int64))
@@ -327,6 +330,9 @@ class CaseStudy:
         (:class:`SummaryAccumulator`), so memory does not grow with the run length times the world
         count. Default: "first" when a ``sink`` streams the record and there are several worlds, else
         "all"."""
+        from wamhand_warp import phases
+
+        phases.enter("loop")
         cfg = self.cfg
         dt = cfg.sim.dt
         w = self.world_count

@@ -202,6 +202,9 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     from wamhand_warp.model.scene import scene_mjcf
     from wamhand_warp.tasks.case_study.outputs import write_outputs
 
+    from wamhand_warp import phases
+
+    phases.enter("replay set-up")
     out_dir = Path(out_dir)
     meta = sw.read_meta(out_dir)
     spec = sw.SweepSpec.from_toml(out_dir / "sweep.toml")
@@ -225,6 +228,7 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     if meta.get("solver") and run_base.sim.solver != meta["solver"]:
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
+    phases.enter("build")
     case, cfgs, result = run_chunk_case(run_base, chunk, keep="all")
     from wamhand_warp.tasks.case_study.variants import seed_columns, world_metrics
 
@@ -239,6 +243,7 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
                          "metrics_equal_row": not diff,
                          "differences": [{"metric": d[0], "row": d[1], "replay": d[2]} for d in diff]}  # fmt: skip
     cfg_single = dataclasses.replace(cfgs[place], sim=dataclasses.replace(cfgs[place].sim, world_count=1))
+    phases.enter("outputs")
     write_outputs(Path(dest), cfg_single, single, rerun=rerun and "body_q" in single["record"],
                   mjcf_text=scene_mjcf(case.scene_cfg))  # fmt: skip
     return row, metrics, diff
