@@ -119,11 +119,58 @@ def _closed_rates(n, nthread, steps, repeats, solver) -> dict:
             "stage_share": {k: statistics.median(s[k] for s in shares) for k in shares[0]}}  # fmt: skip
 
 
-def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, modes=("sim", "closed"),
-              echo=print) -> dict:  # fmt: skip
-    """Run the benchmark; returns ``{"machine", "baseline", "rows"}`` (rows: one per N)."""
+def rollout_rate(m, d0, qfrc, n: int, nthread: int, steps: int, repeats: int) -> float:
+    """Median env-steps/s of ``mujoco.rollout`` stepping N copies of ``m`` from ``d0``, one physics step
+    per call, state fed back, joint forces ``qfrc`` (sim only), on ``min(nthread, n)`` threads."""
     import mujoco
     from mujoco import rollout as mj_rollout
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d0, state0, spec)
+    models = [m] * n
+    datas = [mujoco.MjData(m) for _ in range(min(nthread, n))]
+    control = np.tile(qfrc, (n, 1, 1))
+    with mj_rollout.Rollout(nthread=min(nthread, n)) as r:
+        st = np.tile(state0, (n, 1))
+
+        def roll(k, st=st, r=r):
+            s = st
+            for _ in range(k):
+                out, _ = r.rollout(models, datas, s, control, control_spec=mujoco.mjtState.mjSTATE_QFRC_APPLIED, nstep=1)
+                s = out[:, -1, :]
+
+        roll(10)
+        return _median_rate(roll, n, steps, repeats)[0]
+
+
+def run_loop_rate(repeats: int, duration: float | None = None) -> list[float]:
+    """Env-steps/s of the default run's loop at N = 1 (``wamhand run``'s case study, its 500 Hz record
+    with the scene, the summary accumulated and the time series streamed to ``timeseries.h5`` in a
+    temporary folder as the run does; no output workers), one figure per repeat, after one warm-up."""
+    import tempfile
+    from pathlib import Path
+
+    from wamhand_warp.io.timeseries import TimeseriesWriter
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.case_study.study import CaseStudy
+
+    rates = []
+    kw = {} if duration is None else {"duration": duration}
+    for k in range(repeats + 1):
+        case = CaseStudy(ExperimentCfg(**kw))
+        with tempfile.TemporaryDirectory() as tmp, TimeseriesWriter(Path(tmp) / "timeseries.h5") as ts:
+            out = case.run(sink=ts.append_block)
+        case.engine.close()
+        if k > 0:  # the first: the warm-up
+            rates.append(out["summary"]["env_steps_per_s"])
+    return rates
+
+
+def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, modes=("sim", "closed"),
+              echo=print, run_loop: bool = True) -> dict:  # fmt: skip
+    """Run the benchmark; returns ``{"machine", "baseline", "rows"}`` (rows: one per N)."""
+    import mujoco
 
     from wamhand_warp.engines.mjbatch import native_available
     from wamhand_warp.engines.mujoco_c import MujocoBatchEngine, default_thread_count
@@ -147,27 +194,10 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
 
     base, _ = _median_rate(baseline, 1, steps * 4, repeats)
     echo(f"baseline: mj_step, one world, one core: {base:,.0f} env-steps/s")
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d0, state0, spec)
     rows = []
     for n in counts:
         row = {"world_count": n, "threads": min(nthread, n)}
-        # mujoco.rollout, one step per call, state fed back
-        models = [m] * n
-        datas = [mujoco.MjData(m) for _ in range(min(nthread, n))]
-        control = np.tile(qfrc, (n, 1, 1))
-        with mj_rollout.Rollout(nthread=min(nthread, n)) as r:
-            st = np.tile(state0, (n, 1))
-
-            def roll(k, st=st, r=r):
-                s = st
-                for _ in range(k):
-                    out, _ = r.rollout(models, datas, s, control, control_spec=mujoco.mjtState.mjSTATE_QFRC_APPLIED, nstep=1)
-                    s = out[:, -1, :]
-
-            roll(10)
-            row["rollout"], _ = _median_rate(roll, n, steps, repeats)
+        row["rollout"] = rollout_rate(m, d0, qfrc, n, nthread, steps, repeats)
         native = native_available()
         if "fallback" in modes:
             # the fallback's sim beside mujoco_c's, repeats interleaved; ratios: medians of the pairs
@@ -187,6 +217,10 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
         if "closed" in modes:
             row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
         row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
+        if n == 1 and "closed" in modes and run_loop:
+            rl = run_loop_rate(repeats)
+            row["run_loop"] = statistics.median(rl)
+            row["run_loop_over_closed"] = row["run_loop"] / row["closed"]
         rows.append(row)
         share = row.get("stage_share", {})
         if "fallback" in modes:
@@ -199,6 +233,9 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
             f"closed/baseline {row.get('closed', float('nan')) / base:.2f}  "
             + " ".join(f"{k} {100 * v:.0f}%" for k, v in share.items())
         )
+        if "run_loop" in row:
+            echo(f"N=   1  default run's loop {row['run_loop']:9,.0f} env-steps/s  run loop / closed {row['run_loop_over_closed']:.2f} "
+                 f"(wamhand run's 40 s case study, 500 Hz record with the scene, timeseries.h5 streamed)")  # fmt: skip
     eng1.close()
     return {"machine": {"cores": cores, "threads": nthread}, "baseline": base, "rows": rows, "steps": steps, "repeats": repeats}
 
@@ -228,6 +265,10 @@ def write_report(result: dict, out_dir) -> list:
             f"| {r['world_count']} | {r['rollout']:,.0f} | {r.get('sim', float('nan')):,.0f} | {r.get('closed', float('nan')):,.0f} "
             f"| {r['closed_over_rollout']:.2f} | {r.get('closed', float('nan')) / base:.2f} | {share} |"
         )
+    for r in rows:
+        if "run_loop" in r:
+            lines += ["", f"Default run's loop at N = 1 (`wamhand run`'s 40 s case study, 500 Hz record with the scene, "
+                          f"timeseries.h5 streamed): {r['run_loop']:,.0f} env-steps/s = {r['run_loop_over_closed']:.2f} x the closed loop at N = 1."]  # fmt: skip
     if any("fallback_sim" in r for r in rows):
         lines += ["", "C-free fallback engine `mujoco_rollout` (mujoco.rollout + seam sensors, the same threads):", "",
                   "| N | fallback sim only | fallback closed loop (min-max) | sim / baseline | sim / mujoco_c sim (paired) |",
