@@ -489,14 +489,22 @@ def replace_path(cfg: T, dotted: str, value, _prefix: str = "") -> T:
 
 
 def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
-    """Apply ``key=value`` strings in order (``"scene.object_size=[0.1,0.12,0.1]"``); returns a new cfg."""
+    """Apply ``key=value`` strings (``"scene.object_size=[0.1,0.12,0.1]"``; a later one of a key wins) all at
+    once, validated together, so keys that must agree (object_shape, object_mesh) come in any order."""
+    tree: dict[str, Any] = {}
     for item in overrides:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
             raise ValueError(f"override {item!r}: expected dotted.key=value")
-        cfg = replace_path(cfg, key, parse_value(text))
-    return cfg
+        for i in range(1, len(parts := key.split("."))):  # every prefix a table (named as replace_path names it)
+            if not (parts[i - 1] and dataclasses.is_dataclass(get_path(cfg, ".".join(parts[:i])))):
+                raise ValueError(f"config key '{'.'.join(parts[:i])}' is not a table; cannot set '{key}'")
+        value, node = parse_value(text), tree
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return from_dict(type(cfg), tree, base=cfg) if tree else cfg
 
 
 # ------------------------------------------------------------------------------------------ describe

@@ -57,6 +57,33 @@ def check_world_param(name: str, values, world_count: int) -> np.ndarray:
     return values
 
 
+def object_inertial(scene, object_mass: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """The object body's inertial for a per-world ``object_mass`` (the mass of its body, as
+    ``SceneCfg.object_mass``; the handle keeps ``handle_mass``): ``(mass [kg], centre of mass (3,) [m],
+    inertia about it (3, 3) [kg m^2])``, object frame, from the object's own mass properties (the same
+    shape and density field, scaled; :func:`wamhand_warp.model.object_mesh.mass_properties`), rounded
+    to float32 as Newton's model stores them, so a world equals the object built alone with that mass."""
+    from wamhand_warp.model.object_mesh import mass_properties
+
+    mass, com, inertia = mass_properties(scene, object_mass=float(object_mass))
+    f32 = lambda x: np.asarray(x, dtype=np.float32).astype(np.float64)  # noqa: E731
+    return float(f32(mass)), f32(com), f32(inertia)
+
+
+def principal_inertia(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(diagonal (3,), quaternion wxyz (4,))`` of a body inertia as MuJoCo's compiler makes them from
+    what Newton gives it (``inertia`` when the off-diagonal terms are zero, else ``fullinertia``,
+    diagonalised by ``mju_eig3``)."""
+    import mujoco
+
+    i = np.asarray(inertia, dtype=np.float64)
+    if i[0, 1] == 0.0 and i[0, 2] == 0.0 and i[1, 2] == 0.0:
+        return np.diag(i).copy(), np.array([1.0, 0.0, 0.0, 0.0])
+    eigval, eigvec, quat = np.zeros(3), np.zeros(9), np.zeros(4)
+    mujoco.mju_eig3(eigval, eigvec, quat, i.reshape(-1).copy())
+    return eigval, quat
+
+
 @dataclass(frozen=True)
 class EngineInputs:
     """The arrays an engine reads at every step (float32, on the engine's device).

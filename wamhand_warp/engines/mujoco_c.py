@@ -36,8 +36,11 @@ import numpy as np
 import warp as wp
 
 from wamhand_warp.model import robot
-from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, object_inertia
-from wamhand_warp.engines.base import FRICTION_PARAMS, WORLD_PARAMS, CompiledScene, EngineInputs, apply_solver_options, check_world_param
+from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg
+from wamhand_warp.engines.base import (
+    FRICTION_PARAMS, WORLD_PARAMS, CompiledScene, EngineInputs, apply_solver_options, check_world_param, object_inertial,
+    principal_inertia,
+)
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 
 _FLAG_PUSH = 1  # the handle wrench is applied (always: a stage that does not push leaves it at zero)
@@ -317,9 +320,13 @@ distinct per-world parameter record, shared by the worlds that have it).
         """Write one parameter's value (as stored in the record) into model ``m``."""
         lay = self._layout
         if name == "object_mass":
-            m.body_mass[lay["obj"]] = value
-            i = np.asarray(object_inertia(value, self.scene_cfg.object_size), dtype=np.float64)
-            m.body_inertia[lay["obj"]] = np.diag(i) if i.ndim == 2 else i
+            # the object's own mass properties at that body mass (handle kept), as a fresh build gives them
+            b = lay["obj"]
+            mass, com, inertia = object_inertial(self.scene_cfg, value)
+            m.body_mass[b] = mass
+            m.body_ipos[b] = com
+            m.body_inertia[b], m.body_iquat[b] = principal_inertia(inertia)
+            _refit_bvh(self._mj, m, self._base_model, b)
         elif name in FRICTION_PARAMS:
             # the key's geoms (by seam role) get the triplet the MJCF build writes (pads: + torsion)
             from wamhand_warp.model.contact_model import friction_values
@@ -339,10 +346,12 @@ distinct per-world parameter record, shared by the worlds that have it).
         """The parameter record (:data:`WORLD_PARAMS`: object mass, the friction keys' sliding
         coefficients, table geom centre z) a model carries."""
         lay = self._layout
+        from wamhand_warp.model.object_shape import body_mass
+
         out = []
         for name in WORLD_PARAMS:
-            if name == "object_mass":
-                out.append(float(m.body_mass[lay["obj"]]))
+            if name == "object_mass":  # the body's mass (SceneCfg.object_mass), without the handle
+                out.append(float(np.float32(body_mass(self.scene_cfg))))
             elif name in FRICTION_PARAMS:
                 out.append(float(m.geom_friction[self._friction_geoms(name)[0], 0]))
             else:
@@ -367,6 +376,23 @@ distinct per-world parameter record, shared by the worlds that have it).
         returns the number of worlds flagged diverged (their state is frozen, object pose NaN)."""
         self.steps += 1
         return self._step_backend(_FLAG_PUSH)
+
+
+def _refit_bvh(mj, m, base, body: int) -> None:
+    """Re-express ``body``'s midphase boxes in its new inertial frame (MuJoCo's ``mj_collideTree`` takes
+    them in that frame; the compiler made them for ``base``'s), as Newton's SolverMuJoCo does."""
+    num = int(m.body_bvhnum[body])
+    if num == 0:
+        return
+    inv, dq, rot, off = np.empty(4), np.empty(4), np.empty(9), np.empty(3)
+    mj.mju_negQuat(inv, m.body_iquat[body])
+    mj.mju_mulQuat(dq, inv, base.body_iquat[body])
+    mj.mju_quat2Mat(rot, dq)
+    mj.mju_rotVecQuat(off, base.body_ipos[body] - m.body_ipos[body], inv)
+    r = rot.reshape(3, 3)
+    adr = int(m.body_bvhadr[body])
+    aabb = base.bvh_aabb[adr : adr + num]
+    m.bvh_aabb[adr : adr + num] = np.hstack((aabb[:, :3] @ r.T + off, aabb[:, 3:] @ np.abs(r).T))
 
 
 def _layout(c: CompiledScene) -> dict:

@@ -22,10 +22,10 @@ import numpy as np
 import warp as wp
 
 from wamhand_warp.model import robot
-from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, object_inertia, scene_mjcf
+from wamhand_warp.model.scene import InitialConfiguration, SceneCfg, SimCfg, initial_configuration, scene_mjcf
 from wamhand_warp.engines.base import (
     CONTACT_GAP, FRICTION_PARAMS, ROLE_ENV, ROLE_HAND, ROLE_OBJECT, ROLE_OTHER, WORLD_PARAMS, CompiledScene,
-    EngineInputs, apply_solver_options, check_world_param,
+    EngineInputs, apply_solver_options, check_world_param, object_inertial,
 )
 from wamhand_warp.engines.signals import MAX_CONTACTS, EngineSignals
 from wamhand_warp.spatial import matrix_to_quat
@@ -277,13 +277,16 @@ class NewtonEngine:
 
         values = check_world_param(name, values, self.world_count)
         if name == "object_mass":
+            # the object's own mass properties at that body mass (handle kept), as a fresh build gives them
             mass = self.model.body_mass.numpy()
+            com = self.model.body_com.numpy()
             inertia = self.model.body_inertia.numpy()
             for w in range(self.world_count):
                 b = self._object_body[w]
-                mass[b] = values[w]
-                inertia[b] = np.diag(object_inertia(values[w], self.scene_cfg.object_size))
+                mass[b], com[b], inertia[b] = object_inertial(self.scene_cfg, values[w])
+            self._object_mass = values.astype(np.float32).astype(np.float64)
             self.model.body_mass.assign(mass)
+            self.model.body_com.assign(com)
             self.model.body_inv_mass.assign(np.where(mass > 0, 1.0 / np.maximum(mass, 1e-12), 0.0))
             self.model.body_inertia.assign(inertia)
             inv = np.array([np.linalg.inv(i) if np.abs(np.linalg.det(i)) > 0 else np.zeros((3, 3)) for i in inertia])
@@ -311,8 +314,12 @@ class NewtonEngine:
 
     def get_world_param(self, name: str) -> np.ndarray:
         """(world_count,) current values of a per-world physical parameter."""
-        if name == "object_mass":
-            return self.model.body_mass.numpy()[self._object_body].astype(np.float64)
+        if name == "object_mass":  # the body's mass (SceneCfg.object_mass), without the handle
+            if not hasattr(self, "_object_mass"):
+                from wamhand_warp.model.object_shape import body_mass
+
+                return np.full(self.world_count, float(np.float32(body_mass(self.scene_cfg))))
+            return self._object_mass.copy()
         if name in FRICTION_PARAMS:
             from wamhand_warp.model.contact_model import FRICTION_KEYS
 

@@ -8,7 +8,7 @@ result is stored in the start-up cache (:mod:`wamhand_warp.model.disk_cache`) as
 (``mujoco.mj_saveModel`` / ``MjModel.from_binary_path``: every model field, bit for bit; a second one
 for the sensed model) plus the
 pickled layout, keyed by the MJCF text, the scene config, the mujoco / newton / warp versions and the
-source of the modules that build it. A later run with the same scene loads it without importing
+source of the modules that build it (and a mesh object's file content). A later run with the same scene loads it without importing
 Newton. ``WAMHAND_STARTUP_CACHE=0`` builds every time.
 """
 
@@ -25,7 +25,7 @@ SCENE_MODULES = (
     "wamhand_warp.engines.base", "wamhand_warp.engines.newton", "wamhand_warp.engines.mujoco_c", "wamhand_warp.engines.scene_cache",
     "wamhand_warp.engines.rollout_model",
     "wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.contact_model",
-    "wamhand_warp.model.object_mesh", "wamhand_warp.model.robot", "wamhand_warp.model.grasp_geometry",
+    "wamhand_warp.model.object_mesh", "wamhand_warp.model.object_shape", "wamhand_warp.model.robot", "wamhand_warp.model.grasp_geometry",
 )  # fmt: skip
 
 
@@ -43,9 +43,11 @@ def _build(scene, sim) -> CompiledScene:
 
 def scene_key(scene) -> str:
     from wamhand_warp.model import disk_cache
+    from wamhand_warp.model.object_shape import asset_digest
     from wamhand_warp.model.scene import scene_mjcf
 
-    return disk_cache.key("scene", [scene_mjcf(scene), repr(scene)], SCENE_MODULES)
+    # the MJCF holds a mesh body's convex parts; the file's own hash keys what they were cut from
+    return disk_cache.key("scene", [scene_mjcf(scene), repr(scene), asset_digest(scene)], SCENE_MODULES)
 
 
 def compiled_scene(scene, sim) -> CompiledScene:

@@ -98,6 +98,8 @@ HAND_LINK_GEOMS = ("palm_col",) + tuple(f"f{k}_{p}_col" for k in (1, 2, 3) for p
                                         if not (k == 3 and p == "knuckle"))
 #: Geoms of the environment the object rests on or falls to (key ``table_friction``).
 ENV_GEOMS = ("table", "floor")
+#: Leaf-name prefixes of the object's geoms, whatever its shape (wamhand_warp.model.object_mesh).
+OBJECT_GEOM_PREFIXES = ("object_", "handle_")
 #: Sliding coefficient of the arm's own geoms (MJCF default; the arm never touches the object).
 ROBOT_SLIDING = 0.1
 #: Friction of the object's own geoms: just above MuJoCo's floor ``mjMINMU`` = 1e-5 (mujoco_warp warns below it), below
@@ -218,7 +220,7 @@ def apply_contact_model(
     mu: float | None = None,
     *,
     pad_geoms=PAD_GEOMS,
-    object_geoms=OBJECT_GEOMS,
+    object_geoms=None,
     geom_ids: dict[str, list[int]] | None = None,
 ) -> dict[str, list[int]]:
     """Write the soft-finger contact fields into a compiled MuJoCo ``mj_model`` (in place).
@@ -227,7 +229,8 @@ def apply_contact_model(
         mj_model: a ``mujoco.MjModel`` (e.g. Newton's ``solver.mj_model`` or a per-world copy).
         mu: sliding coefficient pad/object; ``None`` keeps the pads' current one. The pads' friction
             is :func:`pad_friction` of it (sliding and torsion); the object's geoms get none.
-        pad_geoms, object_geoms: MJCF leaf names of the pads and the object's geoms.
+        pad_geoms, object_geoms: MJCF leaf names of the pads and the object's geoms (default: every
+            leaf named ``object_*`` or ``handle_*``, :data:`OBJECT_GEOM_PREFIXES`).
         geom_ids: leaf name -> geom ids (default :func:`geom_leaf_ids` of ``mj_model``).
 
     Returns:
@@ -237,6 +240,8 @@ def apply_contact_model(
         ValueError: a named geom is missing, or ``mu`` is not > 0.
     """
     ids = geom_leaf_ids(mj_model) if geom_ids is None else geom_ids
+    if object_geoms is None:  # whatever the object is made of: its body's geoms and the handle's
+        object_geoms = tuple(n for n in ids if n.startswith(OBJECT_GEOM_PREFIXES))
     for name in tuple(pad_geoms) + tuple(object_geoms):
         if name not in ids:
             raise ValueError(f"apply_contact_model: geom {name!r} not in the model (have {sorted(ids)[:12]}...)")

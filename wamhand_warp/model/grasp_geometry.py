@@ -115,6 +115,38 @@ def finger_contact_angle(finger: int, half_width: float, spread: float = 0.0) ->
     return 0.5 * (lo + hi)
 
 
+def finger_contact_angle_on(finger: int, distance, spread: float = 0.0, samples: int = 33) -> float:
+    """Inner-joint angle at which the finger's pad capsule first touches a surface given by its signed
+    distance ``distance(points (..., 3) in W) -> (...)`` [m] (< 0 inside), sampled at ``samples`` points
+    of the pad's axis (1 mm apart: the error on a curved side is under a micrometre).
+
+    Raises:
+        ValueError: the open hand already overlaps the object, or the closed finger does not reach it.
+    """
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+
+    def gap(inner: float) -> float:
+        a, b = pad_capsule_segment(finger, inner, spread)
+        return float(np.min(distance(a[None, :] + t * (b - a)[None, :]))) - PAD_CAPSULE_RADIUS
+
+    lo = robot.INNER_RANGE[0] + 1e-6
+    if gap(lo) <= 0.0:
+        raise ValueError("too big for the open hand: the open fingers already overlap it")
+    # the first touch along the closing sweep (a pad can pass a small or curved object and leave it again)
+    hi = None
+    for ang in np.linspace(lo, robot.INNER_RANGE[1], 121)[1:]:
+        if gap(float(ang)) <= 0.0:
+            hi = float(ang)
+            break
+        lo = float(ang)
+    if hi is None:
+        raise ValueError("too small for the pads: the closed finger does not reach it")
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gap(mid) > 0.0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def contact_height(finger: int, inner: float, spread: float = 0.0) -> float:
     """Height (z in W) of the touching end of the pad capsule at the contact angle."""
     a, b = pad_capsule_segment(finger, inner, spread)

@@ -16,7 +16,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 
-from wamhand_warp.model import grasp_geometry
+from wamhand_warp.model import grasp_geometry, object_shape
 
 from wamhand_warp.config import Bounds, Pattern, check_fields
 from wamhand_warp.model import contact_model, robot
@@ -44,6 +44,34 @@ def _check_vec(name: str, value, length: int) -> None:
         raise ValueError(f"{name}: expected {length} finite numbers, got {value!r}")
 
 
+_DEFAULT_SIZE = (0.10, 0.10, 0.10)
+_DEFAULT_MASS = 0.3
+
+
+def _check_object(cfg) -> None:
+    """The cross-field rules of the object's keys (the file itself is read by the set-up checks)."""
+    x, y, z = cfg.object_size
+    shape = cfg.object_shape
+    if shape == "mesh":
+        if not cfg.object_mesh:
+            raise ValueError("object_mesh: expected the path of an STL, OBJ or PLY file with object_shape = 'mesh', got ''")
+        if tuple(cfg.object_size) != _DEFAULT_SIZE:
+            raise ValueError(f"object_size: not used with object_shape = 'mesh' (the file gives the size; scale it with "
+                             f"object_mesh_scale), got {tuple(cfg.object_size)!r}")  # fmt: skip
+    elif cfg.object_mesh:
+        raise ValueError(f"object_mesh: a file needs object_shape = 'mesh', got {cfg.object_mesh!r} with {shape!r}")
+    if shape in ("cylinder", "capsule") and x != y:
+        raise ValueError(f"object_size: a {shape} has one diameter, object_size[0] = object_size[1], got {x:g} and {y:g}")
+    if shape == "capsule" and z < x:
+        raise ValueError(f"object_size: a capsule's length object_size[2] includes its caps, expected >= the diameter "
+                         f"{x:g} m, got {z:g}")  # fmt: skip
+    if shape == "sphere" and not (x == y == z):
+        raise ValueError(f"object_size: a sphere has one diameter, expected three equal values, got {tuple(cfg.object_size)!r}")
+    if cfg.object_density > 0.0 and cfg.object_mass != _DEFAULT_MASS:
+        raise ValueError(f"object_mass: not used with object_density = {cfg.object_density:g} kg/m^3 > 0 (give one of "
+                         f"the two), got {cfg.object_mass:g}")  # fmt: skip
+
+
 @dataclass(kw_only=True, frozen=True)
 class SceneCfg:
     """Geometry and physical parameters of one world (every world starts from these values)."""
@@ -57,21 +85,42 @@ class SceneCfg:
     """Initial yaw of the hand about the world z axis [rad]; the palm faces down (W z = world -z)."""
     arm_q_guess: Annotated[tuple[float, ...], Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = (0.0, 0.9, 0.0, 2.0, 0.7, 0.0, 0.8)
     """Seed of the set-up IK (chooses the elbow-up branch) [rad], length 7."""
+    object_shape: Literal["box", "cylinder", "sphere", "capsule", "mesh"] = "box"
+    """Shape of the object's body: "box" (the paper's), "cylinder" or "capsule" (axis z, the palm normal;
+    diameter object_size[0] = object_size[1], total length object_size[2]), "sphere" (diameter
+    object_size, all three equal), or "mesh" (the file ``object_mesh``; ``object_size`` unused, left at
+    its default). Mass properties of a uniform solid: closed forms, or trimesh's for a mesh
+    (``wamhand_warp.model.object_shape``)."""
+    object_mesh: Annotated[str, Pattern(r"|.+\.(?i:stl|obj|ply)", "'' | the path of an .stl, .obj or .ply file")] = ""
+    """Path of the mesh file of ``object_shape = "mesh"`` (STL, OBJ or PLY, read with trimesh; watertight);
+    '' for a primitive. Its bounding box is centred on the object frame (axes as in the file); convex: it
+    collides as itself, else as CoACD's convex parts (cached by the file's content hash)."""
+    object_mesh_units: Literal["m", "cm", "mm"] = "m"
+    """Unit of the mesh file's coordinates: "m", "cm" or "mm"."""
+    object_mesh_scale: Annotated[float, Bounds(gt=0.0, le=1000.0, unit="-")] = 1.0
+    """Scale applied to the mesh file's coordinates (after ``object_mesh_units``), in (0, 1000]."""
     object_size: Annotated[tuple[float, float, float], Bounds(ge=0.01, le=0.5, unit="m")] = (0.10, 0.10, 0.10)
-    """Box edge lengths along the object's x, y (the grasp axis, between the fingers and the thumb), z [m],
-    each in [0.01, 0.5] m (ESTIMATE: under 1 cm the fingertip pads, about 2.5 cm wide, touch each other;
-    the open hand spans about 0.25 m along y, which the set-up checks exactly)."""
+    """Bounding-box edge lengths of a primitive along the object's x, y (the grasp axis, between the
+    fingers and the thumb), z [m], each in [0.01, 0.5] m (ESTIMATE: under 1 cm the fingertip pads, about
+    2.5 cm wide, touch each other; the open hand spans about 0.25 m along y, which the set-up checks
+    exactly); ``object_shape`` says which of them must be equal."""
     object_mass: Annotated[float, Bounds(gt=0.0, le=10.0, unit="kg")] = 0.3
-    """Mass of the object's box [kg] (solid, uniform), in (0, 10] kg (ESTIMATE: over twice the WAM's
-    payload, about 4 kg by Barrett's brochure, so any object the arm can carry); the handle adds
-    ``handle_mass``."""
+    """Mass of the object's body (box, primitive or mesh; uniform density) [kg], in (0, 10] kg (ESTIMATE:
+    over twice the WAM's payload, about 4 kg by Barrett's brochure, so any object the arm can carry);
+    the handle adds ``handle_mass``. Not used where ``object_density`` > 0."""
+    object_density: Annotated[float, Bounds(ge=0.0, le=25000.0, unit="kg/m^3")] = 0.0
+    """Density of the object's body [kg/m^3], in [0, 25000] (osmium's 22600 and a margin); 0: the mass is
+    ``object_mass``; > 0: the mass is density x volume (``object_mass`` must then stay at its default)."""
+    handle: bool = True
+    """The handle (two posts and a bar on the body's +x side) is part of the object; false: no handle, the
+    person takes the object at ``scenario.handle_point``, which must lie on the body's surface."""
     handle_mass: Annotated[float, Bounds(ge=0.0, le=10.0, unit="kg")] = 0.0
     """Mass of the handle (posts + bar, uniform) [kg], >= 0; 0: massless, the paper's object. The object's
-    inertial (centre of mass, full inertia) is computed from its trimesh meshes (``object_mesh.py``)."""
+    inertial (centre of mass, full inertia) is computed from its geometry (``object_mesh.py``)."""
     handle_length: Annotated[float, Bounds(gt=0.0, le=0.5, unit="m")] = 0.08
-    """Length of the handle bar on the object's +x face [m]."""
+    """Length of the handle bar on the object's +x side [m]."""
     handle_offset: Annotated[float, Bounds(gt=0.0, le=0.3, unit="m")] = 0.035
-    """Distance of the handle bar from the +x face [m]."""
+    """Distance of the handle bar beyond the body's largest x (the box's +x face) [m]."""
     friction: Annotated[float, Bounds(ge=0.001, le=5.0, unit="-")] = 0.8
     """Pad/object friction: the sliding coefficient of the three fingertip pads on the object, and with
     it the pads' soft-finger torsional coefficient ``mu_t(mu)`` [m] (``contact_model.pad_friction``);
@@ -110,6 +159,7 @@ class SceneCfg:
     def __post_init__(self) -> None:
         check_fields(self)
         _check_vec("arm_q_guess", self.arm_q_guess, robot.ARM_DOF_COUNT)
+        _check_object(self)
         if not (self.table_height < self.base_position[2] + 1.0):
             raise ValueError(f"table_height: expected 0 < height < {self.base_position[2] + 1.0:g} m, got {self.table_height!r}")
         reach = wrist_centre_distance(self)
@@ -206,14 +256,15 @@ def initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
 
 
 #: The modules whose source shapes the set-up IK (its disk-cache key, wamhand_warp.model.disk_cache).
-_IK_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.grasp_geometry", "wamhand_warp.model.robot")
+_IK_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.grasp_geometry", "wamhand_warp.model.robot",
+               "wamhand_warp.model.object_shape")  # fmt: skip
 
 
 @functools.lru_cache(maxsize=64)
 def _initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     from wamhand_warp.model.disk_cache import cached_value
 
-    return cached_value("ik", [repr(cfg)], _IK_MODULES, lambda: _solve_initial_configuration(cfg))
+    return cached_value("ik", [repr(cfg), object_shape.asset_digest(cfg)], _IK_MODULES, lambda: _solve_initial_configuration(cfg))
 
 
 def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
@@ -222,9 +273,12 @@ def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     target[:3, :3] = robot.rot_z(cfg.palm_yaw) @ np.diag([1.0, -1.0, -1.0])
     target[:3, 3] = cfg.palm_position
     arm_q = grasp_geometry.solve_arm_ik(target, np.asarray(cfg.arm_q_guess), base_pose(cfg))
-    half_width = 0.5 * cfg.object_size[1]
-    inner = np.array([grasp_geometry.finger_contact_angle(f, half_width) for f in range(robot.FINGER_COUNT)])
-    z_contact = grasp_geometry.contact_height(0, float(inner[0]))
+    if cfg.object_shape == "box":
+        half_width = 0.5 * cfg.object_size[1]
+        inner = np.array([grasp_geometry.finger_contact_angle(f, half_width) for f in range(robot.FINGER_COUNT)])
+        z_contact = grasp_geometry.contact_height(0, float(inner[0]))
+    else:
+        inner, z_contact = _contact_on_surface(cfg)
     hand_q = np.zeros(robot.HAND_DOF_COUNT)
     hand_ref = np.zeros(robot.HAND_DOF_COUNT)
     for f in range(robot.FINGER_COUNT):
@@ -241,7 +295,7 @@ def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
             hand_q[robot.FINGER_OUTER_INDEX[f]] = cfg.open_inner * robot.FINGER_COUPLING
         hand_ref = hand_q.copy()
         rest = np.eye(4)
-        rest[:3, 3] = [cfg.table_center_xy[0] + 0.15, cfg.table_center_xy[1], cfg.table_height + 0.5 * cfg.object_size[2]]
+        rest[:3, 3] = [cfg.table_center_xy[0] + 0.15, cfg.table_center_xy[1], cfg.table_height - object_shape.bounds(cfg)[0][2]]
         return InitialConfiguration(arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=rest)
     if cfg.closing_gap > 0.0:
         for f in range(robot.FINGER_COUNT):
@@ -251,6 +305,49 @@ def _solve_initial_configuration(cfg: SceneCfg) -> InitialConfiguration:
     return InitialConfiguration(
         arm_q=arm_q, hand_q=hand_q, hand_q_ref=hand_ref, palm_pose=palm, object_pose=palm @ obj_in_palm, contact_inner=inner
     )
+
+
+def _contact_on_surface(cfg: SceneCfg) -> tuple[np.ndarray, float]:
+    """Contact angles (3,) and the object's height in W for a body that is not a box: the pads touch its
+    collision surface (``object_shape.signed_distance``); the object's origin sits at the height of
+    finger 1's touching pad end, as the box's does (two passes: that height moves with the angle)."""
+    lo, hi = object_shape.bounds(cfg)
+    half_width = float(min(-lo[1], hi[1]))
+    try:
+        z_contact = grasp_geometry.contact_height(0, grasp_geometry.finger_contact_angle(0, half_width))
+    except ValueError:
+        z_contact = 0.5 * (robot.HAND_D3 + 0.05)  # a start only: the surface decides below
+    inner = np.zeros(robot.FINGER_COUNT)
+    for _ in range(2):
+        def distance(points, z=z_contact):
+            return object_shape.signed_distance(cfg, points - np.array([0.0, 0.0, z]), exact_within=0.02)
+
+        inner = np.array([grasp_geometry.finger_contact_angle_on(f, distance) for f in range(robot.FINGER_COUNT)])
+        z_contact = grasp_geometry.contact_height(0, float(inner[0]))
+    return inner, float(z_contact)
+
+
+def check_object(cfg: SceneCfg) -> None:
+    """Refuse, in one line naming the key, the file and the reason, an object the set-up cannot grasp:
+    a bad mesh file (missing, not a mesh, not watertight, no volume), a body out of the size range
+    (each bounding-box edge in [0.01, 0.5] m), or one the open hand overlaps or the closed pads miss."""
+    key = f"scene.object_mesh: {cfg.object_mesh!r}" if cfg.object_shape == "mesh" else "scene.object_size"
+    size = object_shape.extent(cfg)  # reads (and checks) the mesh file first
+    if cfg.object_shape == "mesh":
+        if np.any(size > 0.5):
+            raise ValueError(f"{key}: too big for the open hand (bounding box {_fmt_size(size)} m, each edge <= 0.5 m)")
+        if np.any(size < 0.01):
+            raise ValueError(f"{key}: too small for the pads (bounding box {_fmt_size(size)} m, each edge >= 0.01 m)")
+    if cfg.object_shape == "box":
+        return  # a plane face: its width is checked where the fingers close on it (the case study's preflight)
+    try:
+        _contact_on_surface(cfg)
+    except ValueError as exc:
+        raise ValueError(f"{key}: {exc} (bounding box {_fmt_size(size)} m)") from None
+
+
+def _fmt_size(size) -> str:
+    return " x ".join(f"{float(s):.3g}" for s in size)
 
 
 def contact_hand_q(ini: InitialConfiguration) -> np.ndarray:
@@ -270,7 +367,7 @@ def object_inertia(mass: float, size) -> np.ndarray:
 
 #: The modules whose source shapes the scene MJCF (its disk-cache key, wamhand_warp.model.disk_cache).
 _MJCF_MODULES = ("wamhand_warp.model.scene", "wamhand_warp.model.mjcf", "wamhand_warp.model.robot",
-                 "wamhand_warp.model.object_mesh", "wamhand_warp.model.contact_model")  # fmt: skip
+                 "wamhand_warp.model.object_mesh", "wamhand_warp.model.object_shape", "wamhand_warp.model.contact_model")  # fmt: skip
 
 
 def scene_mjcf(cfg: SceneCfg) -> str:
@@ -286,7 +383,7 @@ def scene_mjcf(cfg: SceneCfg) -> str:
     from wamhand_warp.model.mjcf import asset_path
 
     asset = hashlib.sha256(asset_path().read_bytes()).hexdigest()
-    return cached_value("mjcf", [repr(cfg), asset], _MJCF_MODULES, lambda: _scene_mjcf(cfg))
+    return cached_value("mjcf", [repr(cfg), asset, object_shape.asset_digest(cfg)], _MJCF_MODULES, lambda: _scene_mjcf(cfg))
 
 
 def _scene_mjcf(cfg: SceneCfg) -> str:
@@ -296,6 +393,9 @@ def _scene_mjcf(cfg: SceneCfg) -> str:
     text = text.replace('<body name="wam_base" pos="0 0 0">', f'<body name="wam_base" pos="{_fmt(cfg.base_position)}">', 1)
     env = environment_mjcf(cfg)
     inner = env[env.index("<worldbody>") + len("<worldbody>") : env.index("</worldbody>")]
+    if "<asset>" in env:  # a mesh body's convex parts: their own <asset> block, before the world
+        block = env[env.index("  <asset>") : env.index("</asset>") + len("</asset>")]
+        text = text.replace("  <worldbody>", block + "\n  <worldbody>", 1)
     text = text.replace("  </worldbody>", inner + "  </worldbody>", 1)
     return contact_model.scene_friction_mjcf(text, friction=cfg.friction, link_friction=cfg.link_friction,
                                              table_friction=cfg.table_friction)
@@ -309,37 +409,30 @@ def table_rotation(cfg: SceneCfg) -> np.ndarray:
 
 
 def environment_mjcf(cfg: SceneCfg) -> str:
-    """MJCF of the object (free body with a handle), the table and the floor, in world coordinates."""
+    """MJCF of the object (free body: its shape and handle), the table and the floor, in world coordinates."""
     from wamhand_warp.model.contact_model import object_geom_attrs
-    from wamhand_warp.model.mjcf import ENV_BITS, OBJECT_BITS, _fmt
+    from wamhand_warp.model.mjcf import ENV_BITS, OBJECT_BITS, _fmt, _quat_wxyz
+    from wamhand_warp.model.object_mesh import handle_geometry, mjcf_assets, mjcf_geoms, mjcf_inertial
 
-    from wamhand_warp.model.object_mesh import mjcf_inertial
-
-    hx, hy, hz = (0.5 * s for s in cfg.object_size)
-    post_x = hx + cfg.handle_offset
-    hl = 0.5 * cfg.handle_length
     tb = cfg.table_size
     table_rot = table_rotation(cfg)
     table_top = np.array([cfg.table_center_xy[0], cfg.table_center_xy[1], cfg.table_height])
     table_pos = table_top - table_rot @ np.array([0.0, 0.0, 0.5 * tb[2]])
-    from wamhand_warp.model.mjcf import _quat_wxyz
-
     table_quat = _quat_wxyz(table_rot)
     ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'
     env = f'contype="{ENV_BITS[0]}" conaffinity="{ENV_BITS[1]}"'
+    assets = mjcf_assets(cfg)
+    asset = f"\n  <asset>\n    {assets}\n  </asset>" if assets else ""
+    site = f'\n      <site name="handle" pos="{_fmt([handle_geometry(cfg)[1], 0, 0])}" size="0.004"/>' if cfg.handle else ""
     return f"""<mujoco model="case_study_env">
-  <compiler angle="radian" autolimits="true"/>
+  <compiler angle="radian" autolimits="true"/>{asset}
   <worldbody>
     <geom name="floor" type="plane" size="3 3 0.1" {env} rgba="0.85 0.85 0.8 1"/>
     <geom name="table" type="box" pos="{_fmt(table_pos)}" quat="{_fmt(table_quat)}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       {mjcf_inertial(cfg, _fmt)}
-      <geom name="object_box" type="box" size="{_fmt([hx, hy, hz])}" {object_geom_attrs()} {ob} rgba="0.2 0.45 0.8 1"/>
-      <geom name="handle_post_a" type="capsule" fromto="{_fmt([hx, -hl, 0, post_x, -hl, 0])}" size="0.008" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_post_b" type="capsule" fromto="{_fmt([hx, hl, 0, post_x, hl, 0])}" size="0.008" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
-      <geom name="handle_bar" type="capsule" fromto="{_fmt([post_x, -hl, 0, post_x, hl, 0])}" size="0.01" mass="0" {object_geom_attrs()} {ob} rgba="0.9 0.6 0.1 1"/>
-      <site name="handle" pos="{_fmt([post_x, 0, 0])}" size="0.004"/>
+      {mjcf_geoms(cfg, f"{object_geom_attrs()} {ob}", _fmt)}{site}
     </body>
   </worldbody>
 </mujoco>

@@ -20,6 +20,7 @@ from wamhand_warp.tasks.case_study.outcomes import (
     TWIST_DEG,
     outcome,
 )
+from wamhand_warp.model.object_mesh import summary as object_summary
 from wamhand_warp.tasks.bare_scene import object_in_palm
 from wamhand_warp.tasks.case_study.cfg import GRASP_WINDOW, ExperimentCfg, grasp_established_time
 from wamhand_warp.tasks.case_study.margin_metrics import MarginMetrics, aggregate_margin
@@ -217,6 +218,7 @@ class SummaryAccumulator:
             "real_time_factor": t_end / wall if wall > 0 else None,
             "solver": cfg.sim.resolved_solver(),
             "phases": phases,
+            "object": object_summary(cfg.scene),
         }
         # why a metric is null: its window was not reached (summary.json stays strict JSON, never NaN)
         reasons = {}

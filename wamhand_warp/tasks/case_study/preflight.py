@@ -7,8 +7,8 @@ the value and what is allowed:
 
 - :func:`check_device`: a ``cuda`` device exists (Warp's device count; the CUDA driver's own warning
   is kept off the terminal);
-- :func:`check_setup`: the set-up of the case study (NumPy): the fingers can close on the object
-  (``scene.object_size``) and the arm's IK reaches the palm pose within the joint stops
+- :func:`check_setup`: the set-up of the case study (NumPy): the object's mesh file is a solid the
+  hand can take (``scene.object_mesh``), the fingers can close on the object (``scene.object_size``) and the arm's IK reaches the palm pose within the joint stops
   (``scene.palm_position``). The IK is cached per scene, so the build that follows reuses it.
 """
 
@@ -75,12 +75,14 @@ def check_setup(cfg: ExperimentCfg) -> None:
     """Solve the case study's set-up (finger contact angles, arm IK; NumPy, cached) and refuse a
     config whose object the hand cannot grasp or whose palm pose the arm cannot reach."""
     from wamhand_warp.model import grasp_geometry, robot
-    from wamhand_warp.model.scene import initial_configuration
+    from wamhand_warp.model.scene import check_object, initial_configuration
     from wamhand_warp.tasks.case_study.scenario import scene_for_scenario
 
+    if cfg.scene.object_shape != "box":  # the mesh file and the pads on the body's surface
+        check_object(cfg.scene)
     half = 0.5 * cfg.scene.object_size[1]
     try:
-        for f in range(robot.FINGER_COUNT):
+        for f in range(robot.FINGER_COUNT if cfg.scene.object_shape == "box" else 0):
             grasp_geometry.finger_contact_angle(f, half)
     except ValueError as exc:
         raise ValueError(f"scene.object_size: the fingers cannot close on a {cfg.scene.object_size[1]:g} m wide "
