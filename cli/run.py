@@ -31,7 +31,7 @@ def run(
     set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override one config value, e.g. --set scene.object_mass=0.5 (repeatable; applied after --config). Default: none.")),
     seed: int | None = typer.Option(None, "--seed", metavar="N", help=_h("Seed of the sensor noise and the randomized variants. Default: 0 (sim.seed).")),
     device: str | None = typer.Option(None, "--device", metavar="DEVICE", help=_h('Warp device, "cpu" or "cuda:0". Default: cpu (sim.device).')),
-    world_count: int | None = typer.Option(None, "--world-count", metavar="N", help=_h("Number of worlds simulated in one batch (randomized copies if scenario.randomize). Default: 1.")),
+    world_count: int | None = typer.Option(None, "--world-count", metavar="N", help=_h("Number of worlds simulated in one batch (randomized copies if scenario.randomize.enabled). Default: 1.")),
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time [s]. Default: 40 (the case study).")),
     solver: Solver | None = typer.Option(None, "--solver", metavar="ENGINE", help=_h(f"Engine: {' | '.join(get_args(Solver))}. Default: auto (mujoco_c on the CPU, or its C-free fallback mujoco_rollout where the native library is missing; mujoco_warp on CUDA).")),
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),

@@ -1,4 +1,4 @@
-"""Warp kernel of the person's arm on the handle (``scenario.person = "arm"``).
+"""Warp kernel of the person's arm on the handle (``scenario.person.model = "arm"``).
 
 One launch per step for all worlds; the per-step inputs live in per-block device arrays written by
 the stage (:class:`wamhand_warp.tasks.case_study.stages.PersonArm`), the row in a device scalar, so the

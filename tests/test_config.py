@@ -17,7 +17,15 @@ from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.tasks.bare_scene import RunCfg
 from wamhand_warp.tasks.case_study import preflight
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, case_study_controller
-from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg, scene_for_scenario
+from wamhand_warp.tasks.case_study.scenario import (
+    GraspPhaseCfg,
+    MotionCfg,
+    PushCfg,
+    PushPulse,
+    ScenarioCfg,
+    TableCfg,
+    scene_for_scenario,
+)
 
 
 def _custom_run():
@@ -39,8 +47,8 @@ def test_round_trip_gives_an_equal_dataclass(tmp_path):
 
 def test_to_dict_is_plain_and_omits_none():
     d = config.to_dict(ScenarioCfg())
-    assert d["displacement"] == [0.3, 0.0, -0.5]  # tuple -> list
-    assert "table_height" not in d and "pushes" not in d  # None with a None default: omitted
+    assert d["motion"]["displacement"] == [0.3, 0.0, -0.5]  # tuple -> list
+    assert "height" not in d["table"] and "pulses" not in d["push"]  # None with a None default: omitted
     # None where the default is not None is kept as "none" and read back as None
     g = GraspCfg(desired_normal_forces=None)
     assert config.to_dict(g)["desired_normal_forces"] == "none"
@@ -50,9 +58,9 @@ def test_to_dict_is_plain_and_omits_none():
 def test_nested_dataclass_lists_round_trip():
     pulses = (PushPulse(start=25.0, duration=1.0, peak_force=8.0, direction=(0.0, 1.0, 0.0)),
               PushPulse(start=27.0, duration=1.5, peak_force=12.0, direction=(-1.0, 0.0, 0.0)))  # fmt: skip
-    cfg = ScenarioCfg(pushes=pulses, table_height=0.2)
+    cfg = ScenarioCfg(push=PushCfg(pulses=pulses), table=TableCfg(height=0.2))
     text = config.dumps_toml(cfg)
-    assert "[[pushes]]" in text
+    assert "[[push.pulses]]" in text
     assert config.loads_toml(ScenarioCfg, text) == cfg
 
 
@@ -168,7 +176,7 @@ def test_every_numeric_field_declares_its_range_and_every_string_its_choices():
         hints, bounds = config._hints(cls), config.field_bounds(cls)
         for f in dataclasses.fields(cls):
             h = hints[f.name]
-            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name == "pushes":
+            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name == "pulses":
                 continue
             if h is str or (typing.get_origin(h) is not None and str in typing.get_args(h)):
                 if config.field_meta(cls, config.Pattern).get(f.name) is None:
@@ -233,19 +241,19 @@ def test_literal_fields_refuse_other_values_and_config_show_lists_the_choices():
     config show's "allowed" lists them."""
     with pytest.raises(ValueError, match=r"^contact_normals: expected one of 'tactile', 'nominal', got 'tactle'$"):
         ControllerCfg(contact_normals="tactle")
-    with pytest.raises(ValueError, match=r"^push_shape: expected one of 'raised_cosine', 'min_jerk', got 'square'$"):
-        ScenarioCfg(push_shape="square")
+    with pytest.raises(ValueError, match=r"^shape: expected one of 'raised_cosine', 'min_jerk', got 'square'$"):
+        PushCfg(shape="square")
     with pytest.raises(ValueError, match=r"^device: expected cpu \| cuda \| cuda:N, got 'gpu0'$"):
         SimCfg(device="gpu0")
     rows = {r["key"]: r for r in config.describe(ExperimentCfg)}
-    for key, choices in [("controller.contact_normals", "tactile | nominal"), ("scenario.push_shape", "raised_cosine | min_jerk"),
+    for key, choices in [("controller.contact_normals", "tactile | nominal"), ("scenario.push.shape", "raised_cosine | min_jerk"),
                          ("scene.torqueswitch", "servo | equality"), ("sim.solver", "auto | mujoco_c | mujoco_rollout | mujoco_warp | mujoco_cpu"),
                          ("controller.h_comp_mode", "static | full"), ("sim.device", "cpu | cuda | cuda:N"),
-                         ("scenario.closing", "true | false")]:  # fmt: skip
+                         ("scenario.grasp.closing", "true | false")]:  # fmt: skip
         assert rows[key]["allowed"] == choices, key
     assert rows["scene.object_mass"]["allowed"] == "> 0 and <= 10" and rows["scene.object_mass"]["unit"] == "kg"
     assert rows["sim.seed"]["allowed"] == ">= 0 and < 2**31"
-    assert [k for k, r in rows.items() if not r["allowed"]] == ["scenario.pushes"]  # a table array
+    assert [k for k, r in rows.items() if not r["allowed"]] == ["scenario.push.pulses"]  # a table array
 
 
 # ----------------------------------------------------------------------------- one owner per key
@@ -289,14 +297,14 @@ def test_setting_a_derived_key_is_refused_with_the_key_to_set_instead(key):
 
 def test_messages_name_the_source_key():
     assert DERIVED["controller.grasp.desired_normal_forces"] == (
-        "controller.grasp.desired_normal_forces is set by the case study from scenario.desired_normal_forces; "
+        "controller.grasp.desired_normal_forces is set by the case study from scenario.grasp.desired_normal_forces; "
         "set that instead")
     assert DERIVED["controller.hand_model.compensation"].endswith("from controller.h_comp_mode; set that instead")
     assert "not a configuration key" in DERIVED["controller.hand_model.with_matrices"]
 
 
 def test_a_derived_key_set_from_python_is_refused_too():
-    with pytest.raises(ValueError, match=r"^scene\.palm_yaw is set by the case study from scenario\.initial_object_yaw"):
+    with pytest.raises(ValueError, match=r"^scene\.palm_yaw is set by the case study from scenario\.motion\.initial_yaw"):
         ExperimentCfg(scene=SceneCfg(palm_yaw=0.1))
     with pytest.raises(ValueError, match=r"^hand_model\.compensation is set by the controller from h_comp_mode"):
         ControllerCfg(hand_model=ControllerCfg().hand_model.__class__(compensation="static", with_matrices=False))
@@ -307,12 +315,13 @@ def test_a_derived_key_set_from_python_is_refused_too():
 def test_the_derived_values_follow_their_sources():
     """What the case study runs: each derived key takes its source's value (the scene's from
     scene_for_scenario, the controller's from case_study_controller)."""
-    sc = ScenarioCfg(initial_object_yaw=0.2, table_height=0.41, table_tilt=(0.1, -0.05), closing_gap=0.3,
-                     desired_normal_forces=(4.0, 4.0, 8.0), wrist_selection=(1.0, 1.0, 0.0, 0.0, 0.0, 1.0), spread=0.1)  # fmt: skip
+    sc = ScenarioCfg(motion=MotionCfg(initial_yaw=0.2, wrist_selection=(1.0, 1.0, 0.0, 0.0, 0.0, 1.0)),
+                     table=TableCfg(height=0.41, tilt=(0.1, -0.05)),
+                     grasp=GraspPhaseCfg(closing_gap=0.3, desired_normal_forces=(4.0, 4.0, 8.0), spread=0.1))  # fmt: skip
     cfg = ExperimentCfg(scenario=sc)
     scene = scene_for_scenario(cfg.scenario, cfg.scene)
     assert (scene.palm_yaw, scene.table_height, scene.table_tilt, scene.closing_gap) == (0.2, 0.41, (0.1, -0.05), 0.3)
-    assert scene_for_scenario(dataclasses.replace(sc, closing=False), cfg.scene).closing_gap == 0.0
+    assert scene_for_scenario(dataclasses.replace(sc, grasp=GraspPhaseCfg(closing=False)), cfg.scene).closing_gap == 0.0
     ctl = case_study_controller(cfg)
     assert ctl.grasp.desired_normal_forces == (4.0, 4.0, 8.0)
     assert ctl.impedance.selection == (1.0, 1.0, 0.0, 0.0, 0.0, 1.0)
@@ -365,7 +374,7 @@ def test_a_partial_nested_table_keeps_the_parents_defaults():
         ("scene.palm_position=[1.5, 0.0, 1.0]", ("scene.palm_position: expected within the arm's reach (wrist centre <= "
                                                 "0.855 m from base_position (0.0, 0.0, 0.8)), got (1.5, 0.0, 1.0) (1.525 m)")),
         ("sim.device=\"cuda:x\"", "sim.device: expected cpu | cuda | cuda:N, got 'cuda:x'"),
-        ("scenario.push_seed=-1", "scenario.push_seed: expected an integer >= 0 and < 2**63, got -1"),
+        ("scenario.push.seed=-1", "scenario.push.seed: expected an integer >= 0 and < 2**63, got -1"),
     ],
 )
 def test_physical_ranges_are_refused_when_the_config_is_built(override, line):
@@ -410,7 +419,7 @@ def test_setup_check_refuses_a_pose_inside_the_sphere_the_joint_stops_forbid():
 
 
 def test_setup_check_names_the_scenario_key_of_a_derived_scene_value():
-    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.table_height=2.5"])  # over the base + 1 m
+    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.table.height=2.5"])  # over the base + 1 m
     with pytest.raises(ValueError, match=r"^scenario\.table_height: expected 0 < height < 1\.8 m, got 2\.5$"):
         preflight.check_setup(cfg)
 
@@ -481,18 +490,18 @@ def test_config_show_agrees_with_a_default_run(tmp_path, monkeypatch):
             assert (None if got is None else config._plain(got, config._hints(type(owner))[leaf])) == value, key
             checked += 1
     assert checked == len(shown) - 3  # all but duration, record_rate_hz, record_scene
-    assert case.scene_cfg.palm_yaw == case.cfg.scenario.initial_object_yaw
-    assert case.scene_cfg.table_tilt == case.cfg.scenario.table_tilt
-    assert case.scene_cfg.closing_gap == case.cfg.scenario.closing_gap
-    assert case.controller.cfg.grasp.desired_normal_forces == case.cfg.scenario.desired_normal_forces
-    assert case.controller.cfg.impedance.selection == case.cfg.scenario.wrist_selection
-    assert case.controller.cfg.clik.spread == case.cfg.scenario.spread
+    assert case.scene_cfg.palm_yaw == case.cfg.scenario.motion.initial_yaw
+    assert case.scene_cfg.table_tilt == case.cfg.scenario.table.tilt
+    assert case.scene_cfg.closing_gap == case.cfg.scenario.grasp.closing_gap
+    assert case.controller.cfg.grasp.desired_normal_forces == case.cfg.scenario.grasp.desired_normal_forces
+    assert case.controller.cfg.impedance.selection == case.cfg.scenario.motion.wrist_selection
+    assert case.controller.cfg.clik.spread == case.cfg.scenario.grasp.spread
 
 
 def test_a_written_case_study_config_reads_back_equal():
     """config.toml of a run (derived keys left out) reads back into the same ExperimentCfg, so
     `wamhand run --config RUN/config.toml` reruns it."""
-    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.initial_object_yaw=0.2", "scenario.table_height=0.45",
+    cfg = config.apply_overrides(ExperimentCfg(), ["scenario.motion.initial_yaw=0.2", "scenario.table.height=0.45",
                                                    "controller.h_comp_mode=full", "scene.object_mass=0.5"])  # fmt: skip
     text = config.dumps_toml(cfg)
     assert "palm_yaw" not in text and "with_matrices" not in text and "compensation" not in text

@@ -12,7 +12,7 @@ Generic over the dataclass tree (``RunCfg``, ``ExperimentCfg`` and whatever they
   :mod:`wamhand_warp.config_fields` (re-exported here).
 - **Derived keys.** A dataclass may declare ``DERIVED_KEYS: ClassVar[dict[str, Derived]]``: keys of its
   tree that another key sets (the case study sets ``scene.palm_yaw`` from
-  ``scenario.initial_object_yaw``). They are not user keys: setting one (TOML, ``--set``, Python) is
+  ``scenario.motion.initial_yaw``). They are not user keys: setting one (TOML, ``--set``, Python) is
   refused with one line naming the key to set instead, and they are neither written nor listed.
 
 - :func:`to_dict` / :func:`dumps_toml` / :func:`dump_toml`: plain TOML-able dict (tuples -> lists,
@@ -285,7 +285,11 @@ def _coerce(value, hint, key: str):
         if dataclasses.is_dataclass(value) and isinstance(value, hint):
             return value
         if not isinstance(value, dict):
-            raise ValueError(f"config key '{key}': expected a table ({hint.__name__}), got {value!r}")
+            from wamhand_warp.config_migration import renamed_to
+
+            new = renamed_to(key)
+            moved = f" (a value of the old '{key}' is now '{new}')" if new else ""
+            raise ValueError(f"config key '{key}': expected a table ({hint.__name__}), got {value!r}{moved}")
         return from_dict(hint, value, key)
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -341,8 +345,11 @@ def _allowed(cls) -> str:
 def _unknown_key(cls, key: str, path: str) -> ValueError:
     dotted = f"{path}.{key}" if path else key
     names = [f.name for f in _init_fields(cls)]
+    from wamhand_warp.config_migration import renamed_to
+
     close = difflib.get_close_matches(key, names, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    new = renamed_to(dotted)
+    hint = f" (renamed: '{new}')" if new else f" (did you mean '{close[0]}'?)" if close else ""
     return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {_allowed(cls)}")
 
 

@@ -16,10 +16,57 @@ from collections.abc import Callable
 from typing import Any
 
 #: The version this package writes.
-SCHEMA_VERSION = 0
+SCHEMA_VERSION = 1
 
-#: Per version step ``v -> v + 1``: old dotted key -> new dotted key.
-RENAMED_KEYS: dict[int, dict[str, str]] = {}
+#: Per version step ``v -> v + 1``: old dotted key -> new dotted key, applied in this order (a key that
+#: becomes a table, ``scenario.person`` -> ``scenario.person.model``, moves before the keys that go into it).
+RENAMED_KEYS: dict[int, dict[str, str]] = {
+    # 0 -> 1: the case study's scenario nested into grasp, handover, motion, table, person, push, randomize
+    0: {
+        "scenario.person": "scenario.person.model",
+        "scenario.randomize": "scenario.randomize.enabled",
+        "scenario.grasp_end": "scenario.grasp.end",
+        "scenario.desired_normal_forces": "scenario.grasp.desired_normal_forces",
+        "scenario.spread": "scenario.grasp.spread",
+        "scenario.closing": "scenario.grasp.closing",
+        "scenario.closing_gap": "scenario.grasp.closing_gap",
+        "scenario.closing_start": "scenario.grasp.closing_start",
+        "scenario.closing_rate": "scenario.grasp.closing_rate",
+        "scenario.handover_release": "scenario.handover.release",
+        "scenario.handover_stiffness": "scenario.handover.stiffness",
+        "scenario.trajectory_start": "scenario.motion.start",
+        "scenario.trajectory_end": "scenario.motion.end",
+        "scenario.displacement": "scenario.motion.displacement",
+        "scenario.initial_object_yaw": "scenario.motion.initial_yaw",
+        "scenario.rotation_end": "scenario.motion.rotation_end",
+        "scenario.wrist_selection": "scenario.motion.wrist_selection",
+        "scenario.table_contact_time": "scenario.table.contact_time",
+        "scenario.table_height": "scenario.table.height",
+        "scenario.table_tilt": "scenario.table.tilt",
+        "scenario.person_stiffness": "scenario.person.stiffness",
+        "scenario.person_damping": "scenario.person.damping",
+        "scenario.person_excursion": "scenario.person.excursion",
+        "scenario.handle_point": "scenario.person.handle_point",
+        "scenario.push_enabled": "scenario.push.enabled",
+        "scenario.pushes": "scenario.push.pulses",
+        "scenario.push_seed": "scenario.push.seed",
+        "scenario.push_count": "scenario.push.count",
+        "scenario.push_window": "scenario.push.window",
+        "scenario.push_duration_range": "scenario.push.duration_range",
+        "scenario.push_force_range": "scenario.push.force_range",
+        "scenario.push_axis_scale": "scenario.push.axis_scale",
+        "scenario.push_direction_jitter": "scenario.push.direction_jitter",
+        "scenario.push_shape": "scenario.push.shape",
+        "scenario.push_amplitude_scale": "scenario.push.amplitude_scale",
+        "scenario.push_yaw": "scenario.push.yaw",
+        "scenario.randomize_nominal_first": "scenario.randomize.nominal_first",
+        "scenario.object_mass_scale_range": "scenario.randomize.object_mass_scale_range",
+        "scenario.friction_scale_range": "scenario.randomize.friction_scale_range",
+        "scenario.push_amplitude_scale_range": "scenario.randomize.push_amplitude_scale_range",
+        "scenario.push_yaw_range": "scenario.randomize.push_yaw_range",
+        "scenario.object_yaw_offset_range": "scenario.randomize.object_yaw_offset_range",
+    },
+}
 
 #: Per version step: dotted key -> why it has no equivalent (refused, with this reason).
 REMOVED_KEYS: dict[int, dict[str, str]] = {}
@@ -28,6 +75,17 @@ REMOVED_KEYS: dict[int, dict[str, str]] = {}
 VERSION_KEY = "schema_version"
 
 _MISSING = object()
+
+
+def renamed_to(dotted: str) -> str | None:
+    """The current name of a key renamed in some version step (None when it was not renamed), for the
+    hint of an unknown key given in a ``--set`` or a current-version file."""
+    current = None
+    for step in sorted(RENAMED_KEYS):
+        new = RENAMED_KEYS[step].get(current or dotted)
+        if new is not None:
+            current = new
+    return current
 
 
 def header() -> str:
@@ -106,6 +164,9 @@ def migrate(data: dict, source: str = "config", warn: Callable[[str], None] | No
             value = _pop(data, old)
             if value is _MISSING:
                 continue
+            if isinstance(value, dict) and new.startswith(old + "."):  # already the table the key became
+                _put(data, old, value)
+                continue
             if _has(data, new) and not isinstance(value, dict):
                 refused.append(f"'{moved.get(old, old)}' and '{new}' both given (the first is the old name of the second)")
                 continue
@@ -152,4 +213,4 @@ class ConfigMigrationWarning(UserWarning):
     """An older config file was read with its renamed keys moved to their new names."""
 
 
-__all__ = ["REMOVED_KEYS", "RENAMED_KEYS", "SCHEMA_VERSION", "ConfigMigrationWarning", "header", "migrate", "unknown_keys"]
+__all__ = ["REMOVED_KEYS", "RENAMED_KEYS", "SCHEMA_VERSION", "ConfigMigrationWarning", "header", "migrate", "renamed_to", "unknown_keys"]

@@ -177,7 +177,7 @@ CONFIG_CLASSES = {
     "a run shorter than a step": lambda a: "1e-9" in a,
     "a seed over its type": lambda a: str(2**70) in a,
     "cuda without a GPU": lambda a: any(x.startswith(("cuda", "sim.device=cuda")) for x in a),
-    "a value outside a closed set": lambda a: any("contact_normals=" in x or "push_shape=" in x for x in a),
+    "a value outside a closed set": lambda a: any("contact_normals=" in x or "push.shape=" in x for x in a),
     "a derived key": lambda a: any("palm_yaw=" in x or "desired_normal_forces=" in x or "table_tilt=" in x for x in a),
 }
 
@@ -241,15 +241,15 @@ CONFIG_CASES = [
     (["run", "--device", "cuda:0"], "sim.device: 'cuda:0' needs a CUDA GPU and this machine has none"),
     (["run", "--device", "gpu"], "sim.device: expected cpu | cuda | cuda:N, got 'gpu'"),
     (["run", "--set", "controller.contact_normals=normal"], "controller.contact_normals: expected one of 'tactile', 'nominal'"),
-    (["run", "--set", "scenario.push_shape=square"], "scenario.push_shape: expected one of 'raised_cosine', 'min_jerk'"),
-    (["run", "--set", "scene.palm_yaw=0.1"], "scene.palm_yaw is set by the case study from scenario.initial_object_yaw; set that instead"),
+    (["run", "--set", "scenario.push.shape=square"], "scenario.push.shape: expected one of 'raised_cosine', 'min_jerk'"),
+    (["run", "--set", "scene.palm_yaw=0.1"], "scene.palm_yaw is set by the case study from scenario.motion.initial_yaw; set that instead"),
     (["run", "--set", "controller.grasp.desired_normal_forces=[4,4,8]"],
-     "controller.grasp.desired_normal_forces is set by the case study from scenario.desired_normal_forces; set that instead"),
+     "controller.grasp.desired_normal_forces is set by the case study from scenario.grasp.desired_normal_forces; set that instead"),
     (["run", "--set", "controller.hand_model.compensation=static"],
      "controller.hand_model.compensation is set by the controller from controller.h_comp_mode; set that instead"),
-    (["run", "--config", "{derived_toml}"], "scene.table_height is set by the case study from scenario.table_height"),
+    (["run", "--config", "{derived_toml}"], "scene.table_height is set by the case study from scenario.table.height"),
     (["sweep", "--param", "friction=[0.5]", "--set", "scene.object_mass=1e30"], "scene.object_mass: expected a finite number > 0"),
-    (["sweep", "--param", "friction=[0.5]", "--set", "scene.table_tilt=[0.1,0]"], "scene.table_tilt is set by the case study from scenario.table_tilt"),
+    (["sweep", "--param", "friction=[0.5]", "--set", "scene.table_tilt=[0.1,0]"], "scene.table_tilt is set by the case study from scenario.table.tilt"),
     (["sweep", "--param", "friction=[0.5]", "--set", "sim.device=cuda"], "sim.device: 'cuda' needs a CUDA GPU"),
 ]  # fmt: skip
 

@@ -57,7 +57,7 @@ def test_fingers_close_at_the_rate_and_latch_on_contact():
 
 def test_handover_wrench_is_weight_plus_spring_and_ramps_out():
     """At the start pose at rest the person carries m g; a 1 cm offset adds k x; the ramp ends at 0."""
-    cfg = sc.ScenarioCfg(closing=True, handover_release=(8.0, 10.0), handover_stiffness=(300.0, 3.0))
+    cfg = sc.ScenarioCfg(grasp=sc.GraspPhaseCfg(closing=True), handover=sc.HandoverCfg(release=(8.0, 10.0), stiffness=(300.0, 3.0)))
     start = np.array([[0.4, 0.0, 0.9, 0.0, 0.0, 0.0, 1.0]])
     zero = np.zeros((1, 6))
     np.testing.assert_allclose(sc.handover_wrench(cfg, 1.0, start, start, zero, [0.3]), [[0, 0, 0.3 * 9.81, 0, 0, 0]], atol=1e-12)
@@ -70,4 +70,4 @@ def test_handover_wrench_is_weight_plus_spring_and_ramps_out():
     np.testing.assert_allclose(tq, [0, 0, -3.0 * 2 * math.sin(0.05)], atol=1e-12)
     assert sc.handover_weight(cfg, 9.0) == pytest.approx(0.5)
     np.testing.assert_allclose(sc.handover_wrench(cfg, 10.0, start, start, zero, [0.3]), 0.0)
-    assert not sc.handover_wrench(sc.ScenarioCfg(closing=False), 1.0, start, start, zero, [0.3]).any()
+    assert not sc.handover_wrench(sc.ScenarioCfg(grasp=sc.GraspPhaseCfg(closing=False)), 1.0, start, start, zero, [0.3]).any()

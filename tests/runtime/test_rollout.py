@@ -28,10 +28,10 @@ def _world(record, key, w):
 def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
     """Run variant A alone, first of 3 and last of 3 (other variants around it), 1 and 2 threads:
     every recorded signal of A is bit-identical (closed loop: servos, sensors, controller)."""
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import GraspPhaseCfg, ScenarioCfg
 
     # the squeezed start: contacts from the first step, so the variants' physics differ at once
-    base = ExperimentCfg(duration=0.3, record_scene=False, record_rate_hz=100.0, scenario=ScenarioCfg(closing=False))
+    base = ExperimentCfg(duration=0.3, record_scene=False, record_rate_hz=100.0, scenario=ScenarioCfg(grasp=GraspPhaseCfg(closing=False)))
     a, b, c = _variant(base, 0.25, 0.7), _variant(base, 0.5, 0.9), _variant(base, 0.4, 0.6)
     runs = []
     for variants, place, threads in (([a], 0, 1), ([a, b, c], 0, 2), ([b, c, a], 2, 2), ([c, a], 1, 1)):
@@ -55,13 +55,13 @@ def test_a_variant_alone_equals_itself_at_any_place_in_any_batch_bit_for_bit():
 def test_mujoco_c_and_mujoco_warp_agree_on_a_short_case_study():
     """Run 0.6 s of the case study on both engines: held on both, per-finger normal forces within
     0.3 N (mean over the last 0.2 s), slip within 0.5 mm, tactile estimates within 0.3 N."""
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import GraspPhaseCfg, ScenarioCfg
 
     out = {}
     for solver in ("mujoco_c", "mujoco_warp"):
         # the squeezed start (no closing phase), so that 0.6 s of mujoco_warp on the CPU has a grasp
         cfg = ExperimentCfg(duration=0.6, record_scene=False, record_rate_hz=100.0, sim=SimCfg(solver=solver),
-                            scenario=ScenarioCfg(closing=False))  # fmt: skip
+                            scenario=ScenarioCfg(grasp=GraspPhaseCfg(closing=False)))  # fmt: skip
         case = CaseStudy(cfg)
         res = case.run()
         rec = res["record"]
@@ -213,7 +213,7 @@ def test_handover_kernel_matches_the_numpy_reference():
     rng = np.random.default_rng(5)
     w = 64
     cfg = sc.ScenarioCfg()
-    t = cfg.handover_release[0] + 0.37 * (cfg.handover_release[1] - cfg.handover_release[0])
+    t = cfg.handover.release[0] + 0.37 * (cfg.handover.release[1] - cfg.handover.release[0])
     share = float(sc.handover_weight(cfg, t))
 
     def poses():
@@ -229,7 +229,7 @@ def test_handover_kernel_matches_the_numpy_reference():
     push = rng.normal(size=(w, 6)).astype(np.float32)
     for add in (0, 1):
         out = wp.array(push, dtype=wp.float32, device="cpu")
-        kp, kr = cfg.handover_stiffness
+        kp, kr = cfg.handover.stiffness
         wp.launch(engine_io.handover_wrench_kernel, w,
                   inputs=[f32(np.array([share])), f32(pose, wp.transform), f32(twist), f32(start, wp.transform),
                           f32(mass), float(kp), float(kr), 9.81, add],
@@ -241,10 +241,10 @@ def test_handover_kernel_matches_the_numpy_reference():
 def test_summary_is_the_same_whatever_record_is_kept():
     """Run 2 worlds 0.5 s (squeezed start): keep='none' keeps no record and reports the same summary
     as keep='all' (the accumulator against a whole-record reference: tests/tasks/test_summary_metrics.py)."""
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import GraspPhaseCfg, ScenarioCfg
 
     cfg = ExperimentCfg(duration=0.5, record_scene=False, record_rate_hz=100.0, sim=SimCfg(world_count=2),
-                        scenario=ScenarioCfg(closing=False))  # fmt: skip
+                        scenario=ScenarioCfg(grasp=GraspPhaseCfg(closing=False)))  # fmt: skip
     case = CaseStudy(cfg)
     res = case.run()
     assert res["record"]["time"].size == 50 and res["summary"]["worlds"][0]["held"] is True

@@ -104,7 +104,7 @@ def test_apply_variant():
     np.testing.assert_allclose(cfg.sensors.ft_noise_sigma, 2.0 * np.array(RunCfg().sensors.ft_noise_sigma))
     assert cfg.sensors.ft_bias == (1.5, 1.5, 1.5, 0.0, 0.0, 0.0)
     assert cfg.sensors.tactile_rate_hz == 100.0
-    assert scen.desired_normal_forces == (10.0, 10.0, 20.0)
+    assert scen.grasp.desired_normal_forces == (10.0, 10.0, 20.0)
     with pytest.raises(ValueError, match=r"sweep parameter 'impedance_stiffness' -> controller\.impedance"):
         sweep.apply_variant(RunCfg(), {"impedance_stiffness": 2.0})
 

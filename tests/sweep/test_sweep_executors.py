@@ -65,7 +65,7 @@ def test_the_noise_seed_keys_the_sensor_noise_and_the_person_seed_the_pushes(mon
             return {"summary": {"worlds": [{"world": i, "held": True, "diverged": False} for i in range(len(seen["keys"]))]}}
 
     def fake_batch(base, cfgs, keys=None):
-        seen["keys"], seen["push"] = keys, [c.scenario.push_seed for c in cfgs]
+        seen["keys"], seen["push"] = keys, [c.scenario.push.seed for c in cfgs]
         return FakeCase()
 
     monkeypatch.setattr(variants, "batch_of_variants", fake_batch)
@@ -73,7 +73,7 @@ def test_the_noise_seed_keys_the_sensor_noise_and_the_person_seed_the_pushes(mon
     rows = CaseStudyChunks(ExperimentCfg(), len(chunk))(chunk)
     drawn = chunk[1]["nuisance"]
     assert seen["keys"] == [0, drawn["noise"], 0, drawn["noise"]] and drawn["noise"] > 0
-    assert seen["push"] == [ExperimentCfg().scenario.push_seed, drawn["person"]] * 2
+    assert seen["push"] == [ExperimentCfg().scenario.push.seed, drawn["person"]] * 2
     assert [r["seed"] for r in rows] == [{"noise": k, "person": p} for k, p in zip(seen["keys"], seen["push"])]
     only_noise = sweep.variants(_spec(replicates=2, vary="noise"))[1]["nuisance"]
     assert only_noise == {"noise": drawn["noise"], "person": None}

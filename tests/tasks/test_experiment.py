@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from wamhand_warp.cli import app
 from wamhand_warp.tasks.case_study.study import CaseStudy
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.scenario import GraspPhaseCfg, PushCfg, RandomizeCfg
 from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks
 from wamhand_warp.tasks.case_study.variants import batch_of_variants
 
@@ -45,7 +46,7 @@ def test_batch_of_variants_sets_per_world_parameters():
     base = ExperimentCfg(duration=0.05)
     variants = [
         dataclasses.replace(base, scene=dataclasses.replace(base.scene, object_mass=m, friction=f),
-                            scenario=dataclasses.replace(base.scenario, desired_normal_forces=(k * 5.0, k * 5.0, k * 10.0)))
+                            scenario=dataclasses.replace(base.scenario, grasp=GraspPhaseCfg(desired_normal_forces=(k * 5.0, k * 5.0, k * 10.0))))
         for m, f, k in ((0.2, 0.8, 1.0), (0.5, 0.6, 1.5))
     ]  # fmt: skip
     case = batch_of_variants(base, variants, keys=[7, 9])
@@ -64,7 +65,7 @@ def test_sweep_rows_match_single_runs_of_the_same_variants():
 
     base = ExperimentCfg(duration=0.4)
     base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_warp"),
-                               scenario=dataclasses.replace(base.scenario, closing=False))  # squeezed: judged from t = 0
+                               scenario=dataclasses.replace(base.scenario, grasp=GraspPhaseCfg(closing=False)))  # squeezed: judged from t = 0
     chunk = [{"id": i, "seed": i, "params": {"object_mass": m}} for i, m in enumerate((0.2, 0.35, 0.5))]
     batch = CaseStudyChunks(base, len(chunk))(chunk)
     for v, row in zip(chunk[::2], batch[::2]):
@@ -160,9 +161,9 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
 
     base = ExperimentCfg(duration=0.3)
     base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),
-                               scenario=dataclasses.replace(base.scenario, closing=False))  # squeezed start
+                               scenario=dataclasses.replace(base.scenario, grasp=GraspPhaseCfg(closing=False)))  # squeezed start
     case = CaseStudy(base)
-    pulses = sc.push_profile(dataclasses.replace(base.scenario, push_count=0))
+    pulses = sc.push_profile(dataclasses.replace(base.scenario, push=PushCfg(count=0)))
     blast = sc.PushProfile(start=np.array([[0.05], [0.05]]), duration=np.array([[0.2], [0.2]]),
                            peak_force=np.array([[0.0], [1e9]]), direction=np.array([[[0.0, 1.0, 0.0]]] * 2))  # fmt: skip
     assert pulses.count == 0
@@ -174,7 +175,7 @@ def test_a_diverging_world_is_flagged_and_does_not_poison_the_others():
 
 
 def test_randomized_copies_start_from_their_own_yaw():
-    """With scenario.randomize, world 1 starts at its drawn yaw (own IK), world 0 nominal; neither
+    """With scenario.randomize.enabled, world 1 starts at its drawn yaw (own IK), world 0 nominal; neither
     diverges (0.3 s: before the grasp is established, so not judged)."""
     import dataclasses
 
@@ -182,12 +183,12 @@ def test_randomized_copies_start_from_their_own_yaw():
 
     base = ExperimentCfg(duration=0.3)
     cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=2, solver="mujoco_warp"),
-                              scenario=dataclasses.replace(base.scenario, randomize=True))  # fmt: skip
+                              scenario=dataclasses.replace(base.scenario, randomize=RandomizeCfg(enabled=True)))  # fmt: skip
     case = CaseStudy(cfg)
     yaw = sc.world_randomization(cfg.scenario, 2, cfg.sim.seed)["initial_object_yaw"]
     x_axis = sc.quat_to_matrix(case.engine.signals.object_pose.numpy()[:, 3:].astype(np.float64))[:, :, 0]
     np.testing.assert_allclose(np.arctan2(x_axis[:, 1], x_axis[:, 0]), yaw, atol=2e-3)
-    assert yaw[0] == cfg.scenario.initial_object_yaw and yaw[1] != yaw[0]
+    assert yaw[0] == cfg.scenario.motion.initial_yaw and yaw[1] != yaw[0]
     s = case.run()["summary"]
     assert all(w["held"] is None and not w["diverged"] for w in s["worlds"]) and s["held"] is None
 
@@ -209,7 +210,7 @@ def test_sweep_shares_chunks_between_processes(tmp_path):
 def test_run_exits_0_when_the_object_drops_unless_strict(tmp_path):
     """Run 0.6 s with pad friction 0.05 (the object slides out): exit 0 with a line saying it was not
     held; with --strict, exit 1."""
-    args = ["run", "--duration", "0.6", "--no-rerun", "--set", "scenario.closing=false", "--set", "scene.friction=0.05"]
+    args = ["run", "--duration", "0.6", "--no-rerun", "--set", "scenario.grasp.closing=false", "--set", "scene.friction=0.05"]
     res = runner.invoke(app, args + ["--out", str(tmp_path / "a")])
     assert res.exit_code == 0, res.output
     assert "not held" in res.output

@@ -10,7 +10,7 @@ from wamhand_warp.kernels import person as person_k
 
 from wamhand_warp.spatial import matrix_to_quat
 from wamhand_warp.tasks.case_study import person as pm
-from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+from wamhand_warp.tasks.case_study.scenario import PersonCfg, ScenarioCfg
 
 
 def _random_rot(rng, n):
@@ -148,16 +148,16 @@ def test_unit_profile_has_the_force_pulses_timing_and_directions():
 
 
 def test_person_config_validation_and_world_params():
-    with pytest.raises(ValueError, match="person: expected one of 'arm', 'force'"):
-        ScenarioCfg(person="robot")
-    with pytest.raises(ValueError, match="person_stiffness"):
-        ScenarioCfg(person_stiffness=1.0)
+    with pytest.raises(ValueError, match="model: expected one of 'arm', 'force'"):
+        PersonCfg(model="robot")
+    with pytest.raises(ValueError, match="stiffness"):
+        PersonCfg(stiffness=1.0)
     from wamhand_warp.sweep.spec import REGISTRY
     from wamhand_warp.tasks.case_study.variants import PER_WORLD_PATHS
 
-    assert REGISTRY["person_excursion"].paths == ("scenario.person_excursion",)
-    assert REGISTRY["person_stiffness"].paths == ("scenario.person_stiffness",)
-    assert PER_WORLD_PATHS["scenario.person_excursion"] == "person.excursion"
+    assert REGISTRY["person_excursion"].paths == ("scenario.person.excursion",)
+    assert REGISTRY["person_stiffness"].paths == ("scenario.person.stiffness",)
+    assert PER_WORLD_PATHS["scenario.person.excursion"] == "person.excursion"
     assert dataclasses.replace(ScenarioCfg(), person="force").person == "force"
 
 
@@ -167,12 +167,12 @@ def test_sweep_variants_set_the_person_per_world_without_a_rebuild():
     from wamhand_warp.tasks.case_study.variants import batch_of_variants
 
     base = ExperimentCfg(duration=0.05, record_scene=False)
-    variants = [dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, person_excursion=e, person_stiffness=k))
+    variants = [dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, person=PersonCfg(excursion=e, stiffness=k)))
                 for e, k in ((0.01, 300.0), (0.03, 800.0))]  # fmt: skip
     case = batch_of_variants(base, variants)
     np.testing.assert_allclose(case.person_params["excursion"].numpy(), [0.01, 0.03], rtol=1e-6)
     np.testing.assert_allclose(case.person_params["stiffness"].numpy(), [300.0, 800.0], rtol=1e-6)
     np.testing.assert_allclose(case.person_params["damping"].numpy(), [15.0, 15.0], rtol=1e-6)
     assert case.pushes.peak_force.shape == (2, 6) and np.all(case.pushes.peak_force == 1.0)  # unit excursion profile
-    with pytest.raises(ValueError, match=r"person_excursion: expected numbers in \[0, 0.2\]"):
+    with pytest.raises(ValueError, match=r"scenario.person.excursion: expected numbers in \[0, 0.2\]"):
         case.set_world_param("person.excursion", [0.01, 0.5])

@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 
 from wamhand_warp.tasks.case_study import scenario as sc
-from wamhand_warp.tasks.case_study.scenario import PushPulse, ScenarioCfg
+from wamhand_warp.tasks.case_study.scenario import (
+    GraspPhaseCfg,
+    MotionCfg,
+    PersonCfg,
+    PushCfg,
+    PushPulse,
+    RandomizeCfg,
+    ScenarioCfg,
+    TableCfg,
+)
 
 P0 = np.array([0.55, 0.0, 0.47])
 
@@ -20,19 +29,19 @@ def _start_pose(yaw=0.35, p=P0):
 
 def test_defaults_are_the_papers_numbers():
     cfg = ScenarioCfg()
-    assert (cfg.grasp_end, cfg.trajectory_start, cfg.trajectory_end, cfg.duration) == (24.0, 24.0, 40.0, 40.0)
-    assert cfg.desired_normal_forces == (5.0, 5.0, 10.0) and cfg.spread == 0.0
-    assert cfg.displacement == (0.3, 0.0, -0.5)
-    assert cfg.wrist_selection == (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
-    assert cfg.table_contact_time == 32.0
+    assert (cfg.grasp.end, cfg.motion.start, cfg.motion.end, cfg.duration) == (24.0, 24.0, 40.0, 40.0)
+    assert cfg.grasp.desired_normal_forces == (5.0, 5.0, 10.0) and cfg.grasp.spread == 0.0
+    assert cfg.motion.displacement == (0.3, 0.0, -0.5)
+    assert cfg.motion.wrist_selection == (1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
+    assert cfg.table.contact_time == 32.0
 
 
 def test_quintic_against_the_closed_form():
     cfg = ScenarioCfg()
-    d = np.array(cfg.displacement)
-    length = cfg.trajectory_end - cfg.trajectory_start  # 16 s
+    d = np.array(cfg.motion.displacement)
+    length = cfg.motion.end - cfg.motion.start  # 16 s
     u = np.array([0.0, 0.5, 1.0])
-    out = sc.object_desired_pose(cfg, cfg.trajectory_start + u * length, _start_pose())
+    out = sc.object_desired_pose(cfg, cfg.motion.start + u * length, _start_pose())
     s = 10 * u**3 - 15 * u**4 + 6 * u**5
     ds = (30 * u**2 - 60 * u**3 + 30 * u**4) / length
     dds = (60 * u - 180 * u**2 + 120 * u**3) / length**2
@@ -67,7 +76,7 @@ def test_final_object_x_axis_is_parallel_to_world_x():
     np.testing.assert_allclose(r[2][:, 0], [1.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(r[2][:, 2], [0.0, 0.0, -1.0], atol=1e-12)  # still palm-down (turned about z)
     # as printed, the turn runs over the whole quintic (24-40 s): half done at 32 s
-    assert cfg.rotation_end_time == 40.0
+    assert cfg.motion.rotation_end_time == 40.0
     x_half = r[1][:, 0]
     assert math.atan2(x_half[1], x_half[0]) == pytest.approx(0.175, abs=1e-12)
     # 28 s: u = 0.25, s = 0.103515625, ds/du = 1.0546875
@@ -76,7 +85,7 @@ def test_final_object_x_axis_is_parallel_to_world_x():
     assert math.atan2(x_mid[1], x_mid[0]) == pytest.approx(0.35 * (1 - 0.103515625), abs=1e-12)
     np.testing.assert_allclose(mid.angular_velocity, [0.0, 0.0, -0.35 * 1.0546875 / 16.0], atol=1e-12)
     # the turn can end at the table contact instead (the earlier default)
-    early = ScenarioCfg(rotation_end=32.0)
+    early = ScenarioCfg(motion=MotionCfg(rotation_end=32.0))
     x_end = sc.quat_to_matrix(sc.object_desired_pose(early, 32.0, _start_pose(0.35)).quaternion)[:, 0]
     assert math.atan2(x_end[1], x_end[0]) == pytest.approx(0.0, abs=1e-12)
 
@@ -89,7 +98,7 @@ def test_tilted_table_top_passes_through_its_centre():
     from wamhand_warp.model.scene import SceneCfg, environment_mjcf, table_rotation
 
     for tilt in ((0.0, 0.0), (0.02, -0.03)):
-        scene = sc.scene_for_scenario(ScenarioCfg(table_tilt=tilt), SceneCfg())
+        scene = sc.scene_for_scenario(ScenarioCfg(table=TableCfg(tilt=tilt)), SceneCfg())
         assert scene.table_tilt == tilt
         m = mujoco.MjModel.from_xml_string(environment_mjcf(scene))
         d = mujoco.MjData(m)
@@ -101,8 +110,8 @@ def test_tilted_table_top_passes_through_its_centre():
         np.testing.assert_allclose(top, [*scene.table_center_xy, scene.table_height], atol=1e-9)
         n = rot[:, 2]
         assert math.degrees(math.acos(n[2])) == pytest.approx(math.degrees(math.hypot(*tilt)), abs=0.01)
-    with pytest.raises(ValueError, match="table_tilt"):
-        ScenarioCfg(table_tilt=(0.3, 0.0))
+    with pytest.raises(ValueError, match=r"tilt\[0\]"):
+        ScenarioCfg(table=TableCfg(tilt=(0.3, 0.0)))
 
 
 def test_angular_velocity_is_the_derivative_of_the_orientation():
@@ -137,8 +146,8 @@ def test_push_profile_is_deterministic_and_covers_the_axes():
     assert not np.allclose(a.start, c.start)
     assert a.count == 6
     assert np.all((a.duration >= 0.8) & (a.duration <= 2.0))
-    axis_scale = np.asarray(cfg.push_axis_scale)[np.argmax(np.abs(a.direction), axis=1)]
-    lo, hi = cfg.push_force_range
+    axis_scale = np.asarray(cfg.push.axis_scale)[np.argmax(np.abs(a.direction), axis=1)]
+    lo, hi = cfg.push.force_range
     assert np.all((a.peak_force >= lo * axis_scale - 1e-12) & (a.peak_force <= hi * axis_scale + 1e-12))
     assert np.all(a.start >= 24.5) and np.all(a.start + a.duration <= 31.5 + 1e-12)
     # every signed base axis once: pushes and pulls along x, z (compliant) and y (stiff)
@@ -150,7 +159,7 @@ def test_push_profile_is_deterministic_and_covers_the_axes():
 def test_pulses_are_smooth_with_zero_force_at_their_ends():
     cfg = ScenarioCfg()
     for shape in sc.PUSH_SHAPES:
-        prof = sc.push_profile(ScenarioCfg(push_shape=shape), 0)
+        prof = sc.push_profile(ScenarioCfg(push=PushCfg(shape=shape)), 0)
         ends = np.concatenate([prof.start, prof.start + prof.duration])
         np.testing.assert_allclose(sc.push_force(prof, ends), 0.0, atol=1e-12)
         # peak at the middle of each pulse = peak_force along its direction (pulses do not overlap)
@@ -165,37 +174,37 @@ def test_pulses_are_smooth_with_zero_force_at_their_ends():
 
 def test_explicit_pulses_scale_and_yaw():
     pulses = (PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(2.0, 0.0, 0.0)),)
-    cfg = ScenarioCfg(pushes=pulses, push_amplitude_scale=1.5, push_yaw=math.pi / 2)
+    cfg = ScenarioCfg(push=PushCfg(pulses=pulses, amplitude_scale=1.5, yaw=math.pi / 2))
     prof = sc.push_profile(cfg, 123)  # the seed is unused with explicit pulses
     np.testing.assert_allclose(sc.push_force(prof, 25.5), [0.0, 15.0, 0.0], atol=1e-12)
-    assert sc.push_profile(ScenarioCfg(pushes=pulses, push_enabled=False)).count == 0
+    assert sc.push_profile(ScenarioCfg(push=PushCfg(pulses=pulses, enabled=False))).count == 0
 
 
 def test_wrench_moment_is_r_cross_f_at_the_handle():
-    cfg = ScenarioCfg(handle_point=(0.085, 0.01, -0.02))
+    cfg = ScenarioCfg(person=PersonCfg(handle_point=(0.085, 0.01, -0.02)))
     prof = sc.push_profile(cfg, 5)
     pose = _start_pose(0.35)
     t = prof.start + 0.3 * prof.duration
     w = sc.push_wrench(cfg, prof, t, pose)
     f = sc.push_force(prof, t)
-    r = pose[:3, :3] @ np.array(cfg.handle_point)
+    r = pose[:3, :3] @ np.array(cfg.person.handle_point)
     np.testing.assert_allclose(w[:, :3], f)
     np.testing.assert_allclose(w[:, 3:], np.cross(r, f), atol=1e-12)
     # one explicit case by hand: handle at +x (object = world frame), force +y 10 N -> moment +z 0.85 N m
-    one = ScenarioCfg(pushes=(PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(0.0, 1.0, 0.0)),))
+    one = ScenarioCfg(push=PushCfg(pulses=(PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(0.0, 1.0, 0.0)),)))
     w1 = sc.push_wrench(one, sc.push_profile(one), 25.5, np.array([0, 0, 0, 0, 0, 0, 1.0]))
     np.testing.assert_allclose(w1, [0.0, 10.0, 0.0, 0.0, 0.0, 0.85], atol=1e-12)
 
 
 def test_per_world_wrench_shapes():
-    cfg = ScenarioCfg(randomize=True)
+    cfg = ScenarioCfg(randomize=RandomizeCfg(enabled=True))
     prof = sc.world_push_profiles(cfg, 4, seed=1)
     assert prof.start.shape == (4, 6)
     poses = np.tile(np.array([0, 0, 0, 0, 0, 0, 1.0]), (4, 1))
     w = sc.push_wrench(cfg, prof, np.linspace(24, 32, 7)[:, None], poses)
     assert w.shape == (7, 4, 6)
     # world 0 is the nominal profile
-    np.testing.assert_allclose(prof.start[0], sc.push_profile(cfg, cfg.push_seed).start)
+    np.testing.assert_allclose(prof.start[0], sc.push_profile(cfg, cfg.push.seed).start)
     assert not np.allclose(prof.start[1], prof.start[0])
 
 
@@ -208,7 +217,7 @@ def test_table_height_gives_contact_at_32_s():
     assert sc.contact_time(cfg, h, z0, half) == pytest.approx(32.0, abs=1e-9)
     bottom = sc.object_desired_pose(cfg, np.array([31.9, 32.0, 32.1]), _start_pose(p=[0.55, 0.0, z0])).position[:, 2] - half
     assert bottom[0] > h and bottom[1] == pytest.approx(h, abs=1e-12) and bottom[2] < h
-    later = ScenarioCfg(table_contact_time=36.0)
+    later = ScenarioCfg(table=TableCfg(contact_time=36.0))
     assert sc.contact_time(later, sc.table_height_for_contact(later, z0, half), z0, half) == pytest.approx(36.0)
 
 
@@ -222,25 +231,26 @@ def test_phases():
 def test_randomization_is_off_by_default():
     r = sc.world_randomization(ScenarioCfg(), 3, seed=9)
     assert np.all(r["object_mass_scale"] == 1.0) and np.all(r["push_seed"] == 0)
-    on = sc.world_randomization(ScenarioCfg(randomize=True), 8, seed=9)
+    on = sc.world_randomization(ScenarioCfg(randomize=RandomizeCfg(enabled=True)), 8, seed=9)
     assert on["object_mass_scale"][0] == 1.0 and np.all((on["object_mass_scale"] >= 0.7) & (on["object_mass_scale"] <= 1.3))
     assert len(set(on["push_seed"].tolist())) == 8
-    again = sc.world_randomization(ScenarioCfg(randomize=True), 8, seed=9)
+    again = sc.world_randomization(ScenarioCfg(randomize=RandomizeCfg(enabled=True)), 8, seed=9)
     np.testing.assert_array_equal(on["friction_scale"], again["friction_scale"])
 
 
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(trajectory_end=20.0), "trajectory_start"),
-        (dict(table_contact_time=41.0), "table_contact_time"),
-        (dict(desired_normal_forces=(5.0, 5.0)), "desired_normal_forces"),
-        (dict(desired_normal_forces=(5.0, -5.0, 10.0)), r"desired_normal_forces\[1\]"),
-        (dict(wrist_selection=(1, 0, 1, 1, 0.5, 1)), "wrist_selection"),
-        (dict(push_shape="square"), "push_shape"),
-        (dict(push_force_range=(15.0, 5.0)), "push_force_range"),
+        (dict(motion=MotionCfg(end=20.0)), "motion.start"),
+        (dict(table=TableCfg(contact_time=41.0)), "table.contact_time"),
+        (dict(grasp=dict(desired_normal_forces=(5.0, 5.0))), "desired_normal_forces"),
+        (dict(grasp=dict(desired_normal_forces=(5.0, -5.0, 10.0))), r"desired_normal_forces\[1\]"),
+        (dict(motion=dict(wrist_selection=(1, 0, 1, 1, 0.5, 1))), "wrist_selection"),
+        (dict(push=dict(shape="square")), "shape"),
+        (dict(push=dict(force_range=(15.0, 5.0))), "force_range"),
     ],
 )
 def test_validation(kwargs, match):
+    parts = {"grasp": GraspPhaseCfg, "motion": MotionCfg, "push": PushCfg}
     with pytest.raises(ValueError, match=match):
-        ScenarioCfg(**kwargs)
+        ScenarioCfg(**{k: parts[k](**v) if isinstance(v, dict) else v for k, v in kwargs.items()})

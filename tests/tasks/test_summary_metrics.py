@@ -21,7 +21,7 @@ def reference_summary_worlds(record: dict, cfg: ExperimentCfg) -> list[dict]:
     sc = cfg.scenario
     t0 = grasp_established_time(sc)
     grasp = (t >= GRASP_WINDOW[0]) & (t <= GRASP_WINDOW[1])
-    carry = (t >= sc.trajectory_start) & (t <= sc.trajectory_end)
+    carry = (t >= sc.motion.start) & (t <= sc.motion.end)
     settled = t >= min(1.0, 0.5 * cfg.run_duration)
     out = []
     for w in range(record["object_pose"].shape[1]):

@@ -13,7 +13,7 @@ from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
 
 def _randomized_base():
-    return config.apply_overrides(ExperimentCfg(), ["scenario.randomize=true", "scenario.object_yaw_offset_range=[0.0, 0.0]"])
+    return config.apply_overrides(ExperimentCfg(), ["scenario.randomize.enabled=true", "scenario.randomize.object_yaw_offset_range=[0.0, 0.0]"])
 
 
 def test_randomization_follows_the_seed_not_the_place_in_the_chunk():
@@ -25,18 +25,18 @@ def test_randomization_follows_the_seed_not_the_place_in_the_chunk():
     a = sweep_case.variant_cfgs(base, vs)
     b = sweep_case.variant_cfgs(base, vs[::-1])[::-1]
     assert a == b
-    assert len({c.scene.object_mass for c in a}) == 4 and len({c.scenario.push_seed for c in a}) == 4
-    assert all(not c.scenario.randomize for c in a)
-    lo, hi = base.scenario.object_mass_scale_range
+    assert len({c.scene.object_mass for c in a}) == 4 and len({c.scenario.push.seed for c in a}) == 4
+    assert all(not c.scenario.randomize.enabled for c in a)
+    lo, hi = base.scenario.randomize.object_mass_scale_range
     assert all(0.3 * lo <= c.scene.object_mass <= 0.3 * hi for c in a)
     plain = sweep_case.variant_cfgs(ExperimentCfg(), vs)
     assert {c.scene.object_mass for c in plain} == {0.3}  # without randomize: only the noise seed differs
 
 
 def test_a_randomized_start_yaw_is_refused_before_work():
-    """Refuse scenario.randomize with a start-yaw range: it cannot vary per world of a batch."""
-    base = config.apply_overrides(ExperimentCfg(), ["scenario.randomize=true"])
-    with pytest.raises(ValueError, match=r"scenario.object_yaw_offset_range: .* set it to \[0, 0\]"):
+    """Refuse scenario.randomize.enabled with a start-yaw range: it cannot vary per world of a batch."""
+    base = config.apply_overrides(ExperimentCfg(), ["scenario.randomize.enabled=true"])
+    with pytest.raises(ValueError, match=r"scenario.randomize.object_yaw_offset_range: .* set it to \[0, 0\]"):
         sweep_case.check_base(base)
     sweep_case.check_base(_randomized_base())
 
@@ -60,7 +60,7 @@ def test_success_figure_title_says_what_the_runs_covered(duration, closing, text
     """Title a short sweep's success figure as what it judged: nothing before the grasp is established
     (11 s with the closing phase, 0 s without), the grasp only before the transport."""
     base = dataclasses.replace(ExperimentCfg(), duration=duration)
-    base = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, closing=closing))
+    base = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, grasp=dataclasses.replace(base.scenario.grasp, closing=closing)))
     assert text in sweep_case.success_title(base, "friction")
 
 
@@ -103,14 +103,14 @@ def test_replicates_are_matched_across_points_and_vary_the_person():
     cfgs = sweep_case.variant_cfgs(ExperimentCfg(), vs)
     person = {}
     for v, c in zip(vs, cfgs):
-        person.setdefault(v["replicate"], set()).add((c.scenario.push_seed, noise_key(v)))
+        person.setdefault(v["replicate"], set()).add((c.scenario.push.seed, noise_key(v)))
         assert c.scene.friction == v["params"]["friction"] and c.scene.object_mass == v["params"]["object_mass"]
     assert all(len(s) == 1 for s in person.values())  # one (person, noise) pair per replicate, in all 6 cells
     pairs = [next(iter(person[r])) for r in range(4)]
-    assert pairs[0] == (ExperimentCfg().scenario.push_seed, 0) and len({p for p, _ in pairs}) == 4
+    assert pairs[0] == (ExperimentCfg().scenario.push.seed, 0) and len({p for p, _ in pairs}) == 4
     assert len({k for _, k in pairs}) == 4
     fixed = sweep_case.variant_cfgs(ExperimentCfg(), sweep.variants(sweep.SweepSpec.from_cli(["friction=[0.8]"], replicates=3, vary="noise")))
-    assert {c.scenario.push_seed for c in fixed} == {ExperimentCfg().scenario.push_seed}
+    assert {c.scenario.push.seed for c in fixed} == {ExperimentCfg().scenario.push.seed}
     with pytest.raises(ValueError, match=r"vary: expected distinct names from noise, person, got \['handover'\]"):
         sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="handover")
     assert sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="none").vary == ()

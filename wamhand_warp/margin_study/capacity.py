@@ -58,8 +58,8 @@ def nominal_grasp(cfg) -> dict:
     axis /= np.linalg.norm(axis)
     normals = np.stack([axis, axis, -axis])
     obj = ini.object_pose
-    handle = obj[:3, :3] @ np.asarray(cfg.scenario.handle_point, dtype=np.float64) + obj[:3, 3]
-    return {"points": pts, "normals": normals, "force_n": np.asarray(cfg.scenario.desired_normal_forces, float),
+    handle = obj[:3, :3] @ np.asarray(cfg.scenario.person.handle_point, dtype=np.float64) + obj[:3, 3]
+    return {"points": pts, "normals": normals, "force_n": np.asarray(cfg.scenario.grasp.desired_normal_forces, float),
             "handle": handle, "centre_of_mass": obj[:3, 3].copy(), "palm": palm}  # fmt: skip
 
 
@@ -159,9 +159,9 @@ def peak_handle_force(cfg, g: dict | None = None, dt: float = 1e-3) -> tuple[np.
     except TypeError:  # a scenario module without the arm model: same stream, factor from the axis scale
         prof = sc.push_profile(s)
         axis = np.argmax(np.abs(prof.direction), axis=-1)
-        peak = np.asarray(s.push_axis_scale, dtype=np.float64)[axis] * s.push_amplitude_scale
-    k_h = float(getattr(s, "person_stiffness", 300.0))
-    d_h = float(getattr(s, "person_damping", 15.0))
+        peak = np.asarray(s.push.axis_scale, dtype=np.float64)[axis] * s.push.amplitude_scale
+    k_h = float(s.person.stiffness)
+    d_h = float(s.person.damping)
     models = _axis_models(cfg, g)
     out = np.zeros(prof.count)
     for p in range(prof.count):

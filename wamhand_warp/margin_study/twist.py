@@ -81,7 +81,7 @@ def pulse_drive(cfg, g: dict, dt: float = 1e-3) -> dict:
     inside = (u >= 0.0) & (u <= 1.0)
     return {"t": t, "dt": dt, "x_t": x_t, "v_t": v_t, "inside": inside, "direction": np.asarray(prof.direction, float),
             "start": np.asarray(prof.start, float), "models": np.asarray(ms._axis_models(cfg, g), dtype=np.float64),
-            "k_h": float(s.person_stiffness), "d_h": float(s.person_damping)}  # fmt: skip
+            "k_h": float(s.person.stiffness), "d_h": float(s.person.damping)}  # fmt: skip
 
 
 def handle_response(drive: dict, excursion, capacity, capacity_back=np.inf, payload=0.0,

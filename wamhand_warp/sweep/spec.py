@@ -55,15 +55,15 @@ REGISTRY: dict[str, SweepParam] = {
                    "object/hand-link friction coefficient (palm, knuckles, links)"),
         SweepParam("table_friction", ("scene.table_friction",), 0.05, 2.0, "-",
                    "object/table and object/floor friction coefficient"),
-        SweepParam("push_amplitude", ("scenario.push_amplitude_scale",), 0.0, 5.0, "x",
+        SweepParam("push_amplitude", ("scenario.push.amplitude_scale",), 0.0, 5.0, "x",
                    "factor on the person's push forces"),
-        SweepParam("push_yaw", ("scenario.push_yaw",), -math.pi, math.pi, "rad",
+        SweepParam("push_yaw", ("scenario.push.yaw",), -math.pi, math.pi, "rad",
                    "rotation of the push directions about base z"),
-        SweepParam("person_excursion", ("scenario.person_excursion",), 0.0, 0.2, "m",
+        SweepParam("person_excursion", ("scenario.person.excursion",), 0.0, 0.2, "m",
                    "peak excursion of the person's hand target (arm model)"),
-        SweepParam("person_stiffness", ("scenario.person_stiffness",), 10.0, 5000.0, "N/m",
+        SweepParam("person_stiffness", ("scenario.person.stiffness",), 10.0, 5000.0, "N/m",
                    "the person's arm endpoint stiffness (arm model)"),
-        SweepParam("person_damping", ("scenario.person_damping",), 0.0, 200.0, "N s/m",
+        SweepParam("person_damping", ("scenario.person.damping",), 0.0, 200.0, "N s/m",
                    "the person's arm endpoint damping (arm model)"),
         SweepParam("tactile_rate", ("sensors.tactile_rate_hz",), 5.0, 1000.0, "Hz", "tactile sample rate"),
         SweepParam("tactile_noise", ("sensors.tactile_noise_sigma_n_cm2",), 0.0, 2.0, "N/cm^2",
@@ -81,7 +81,7 @@ REGISTRY: dict[str, SweepParam] = {
                    "factor on the wrist impedance K_d", "scale"),
         SweepParam("planner_gain", ("controller.planner.force_gain", "controller.planner.integral_gain"),
                    0.05, 20.0, "x", "factor on the finger planner's C_f and C_I", "scale"),
-        SweepParam("internal_force", ("scenario.desired_normal_forces",), 0.1, 5.0, "x",
+        SweepParam("internal_force", ("scenario.grasp.desired_normal_forces",), 0.1, 5.0, "x",
                    "factor on the desired normal (internal) forces", "scale"),
     )
 }  # fmt: skip
@@ -90,10 +90,10 @@ REGISTRY: dict[str, SweepParam] = {
 #: The nuisance sources a replicate draws (what a real repeat of the experiment varies), and what each
 #: sets. Replicate 0 keeps the base config's (the run ``wamhand run`` makes); replicate r >= 1 draws
 #: its own seed per source (:func:`nuisance_seeds`). The case study's hand-over has no random element
-#: (its timing is ``scenario.handover_release``), so it is no source.
+#: (its timing is ``scenario.handover.release``), so it is no source.
 NUISANCE_SOURCES = {
     "noise": "sensor noise (encoders, F/T, tactile): the noise stream key of the variant's world",
-    "person": "the person's excursions: order, directions, timing and jitter (scenario.push_seed)",
+    "person": "the person's excursions: order, directions, timing and jitter (scenario.push.seed)",
 }
 
 
@@ -401,7 +401,7 @@ def variant_seed(sweep_seed: int, index: int, replicate: int = 0) -> int:
     """Seed of replicate ``replicate`` of point ``index``: a 31-bit draw of SeedSequence([sweep_seed,
     index]) (replicate 0, so a sweep without replicates keeps its seeds) or of SeedSequence([sweep_seed,
     index, replicate]). It is the row's ``seed`` column and keys the variant's own draws (those of
-    ``scenario.randomize``); the nuisance sources are keyed by :func:`nuisance_seeds`."""
+    ``scenario.randomize.enabled``); the nuisance sources are keyed by :func:`nuisance_seeds`."""
     key = [int(sweep_seed), int(index)] + ([int(replicate)] if replicate else [])
     return int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
 

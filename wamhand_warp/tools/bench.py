@@ -9,7 +9,7 @@ numbers of one run only):
   step per call, state fed back (sim only, the same torques), T = the engine's thread count;
 * **sim**: the ``mujoco_c`` engine's step alone (N worlds, the same torques);
 * **closed**: the closed loop of the case study (grasp phase: fingertips on the object, the squeezed
-  start ``scenario.closing=False``; records at 100 Hz): input stages,
+  start ``scenario.grasp.closing=False``; records at 100 Hz): input stages,
   joint servos, engine, sensors, controller, recorder, with the time share of each stage;
 * **fallback** (mode ``fallback``): the C-free fallback engine ``mujoco_rollout`` (no native library:
   ``mujoco.rollout`` over the same threads, the seam from MuJoCo sensors and Warp kernels), sim only
@@ -30,9 +30,9 @@ import numpy as np
 
 
 def _grasp_phase_scenario():
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import GraspPhaseCfg, ScenarioCfg
 
-    return ScenarioCfg(closing=False)
+    return ScenarioCfg(grasp=GraspPhaseCfg(closing=False))
 
 
 def _median_rate(fn, n_worlds: int, steps: int, repeats: int) -> tuple[float, list[float]]:

@@ -231,11 +231,11 @@ def table_phase_creep(sim=None, duration: float | None = None, push_enabled: boo
     from wamhand_warp.model.scene import SimCfg
     from wamhand_warp.tasks.bare_scene import object_in_palm
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
+    from wamhand_warp.tasks.case_study.scenario import PushCfg, ScenarioCfg
     from wamhand_warp.tasks.case_study.study import CaseStudy
 
     extra = {} if controller is None else {"controller": controller}
-    cfg = ExperimentCfg(sim=sim or SimCfg(), scenario=ScenarioCfg(push_enabled=push_enabled), duration=duration,
+    cfg = ExperimentCfg(sim=sim or SimCfg(), scenario=ScenarioCfg(push=PushCfg(enabled=push_enabled)), duration=duration,
                         record_rate_hz=50.0, record_scene=False, **extra)  # fmt: skip
     out = CaseStudy(cfg).run(keep="all")
     r = out["record"]

@@ -28,9 +28,9 @@ TARE_TIME = 2.0
 def tare_time(sc: ScenarioCfg) -> float:
     """Time of the first tare [s]: with the closing phase 1 s after the person has let go of the
     object, without it :data:`TARE_TIME`; at the latest the motion start."""
-    t = min(TARE_TIME, sc.trajectory_start)
-    if sc.closing:
-        t = min(sc.handover_release[1] + 1.0, sc.trajectory_start)
+    t = min(TARE_TIME, sc.motion.start)
+    if sc.grasp.closing:
+        t = min(sc.handover.release[1] + 1.0, sc.motion.start)
     return float(t)
 
 
@@ -39,7 +39,7 @@ def grasp_established_time(sc: ScenarioCfg) -> float:
     twisted): with the closing phase the first tare (1 s after the person has let go; before it the
     hand is still closing on an object the person holds), without it 0 (the fingertips start on the
     object, squeezed)."""
-    return tare_time(sc) if sc.closing else 0.0
+    return tare_time(sc) if sc.grasp.closing else 0.0
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -47,15 +47,15 @@ class ExperimentCfg:
     """Everything one run of the case study needs (``config.toml`` of a run is this, resolved)."""
 
     DERIVED_KEYS: ClassVar[dict[str, Derived]] = {
-        "scene.palm_yaw": Derived("scenario.initial_object_yaw", "the case study"),
-        "scene.table_height": Derived("scenario.table_height", "the case study",
-                                      "none: the height that gives contact at scenario.table_contact_time"),
-        "scene.table_tilt": Derived("scenario.table_tilt", "the case study"),
-        "scene.closing_gap": Derived("scenario.closing_gap", "the case study", "0 unless scenario.closing"),
-        "controller.grasp.desired_normal_forces": Derived("scenario.desired_normal_forces", "the case study"),
-        "controller.impedance.selection": Derived("scenario.wrist_selection", "the case study",
-                                                  "all 0 until scenario.trajectory_start"),
-        "controller.clik.spread": Derived("scenario.spread", "the case study"),
+        "scene.palm_yaw": Derived("scenario.motion.initial_yaw", "the case study"),
+        "scene.table_height": Derived("scenario.table.height", "the case study",
+                                      "none: the height that gives contact at scenario.table.contact_time"),
+        "scene.table_tilt": Derived("scenario.table.tilt", "the case study"),
+        "scene.closing_gap": Derived("scenario.grasp.closing_gap", "the case study", "0 unless scenario.grasp.closing"),
+        "controller.grasp.desired_normal_forces": Derived("scenario.grasp.desired_normal_forces", "the case study"),
+        "controller.impedance.selection": Derived("scenario.motion.wrist_selection", "the case study",
+                                                  "all 0 until scenario.motion.start"),
+        "controller.clik.spread": Derived("scenario.grasp.spread", "the case study"),
     }
     """Keys of the tree that the case study sets from another key (``tasks/case_study/study.py`` and
     ``scenario.scene_for_scenario``); not user keys (see :mod:`wamhand_warp.config`)."""
@@ -93,7 +93,7 @@ def case_study_controller(cfg: ExperimentCfg) -> ControllerCfg:
     c, sc = cfg.controller, cfg.scenario
     return dataclasses.replace(
         c,
-        grasp=dataclasses.replace(c.grasp, desired_normal_forces=tuple(sc.desired_normal_forces)),
-        impedance=dataclasses.replace(c.impedance, selection=tuple(sc.wrist_selection)),
-        clik=dataclasses.replace(c.clik, spread=float(sc.spread)),
+        grasp=dataclasses.replace(c.grasp, desired_normal_forces=tuple(sc.grasp.desired_normal_forces)),
+        impedance=dataclasses.replace(c.impedance, selection=tuple(sc.motion.wrist_selection)),
+        clik=dataclasses.replace(c.clik, spread=float(sc.grasp.spread)),
     )

@@ -55,7 +55,7 @@ class SummaryAccumulator:
     """Accumulates, block by block of the recorder (its ``sink``), everything the summary needs.
 
     Windows: grasp ``GRASP_WINDOW`` (19-24 s) for the grasp-force error; motion
-    ``trajectory_start``-``trajectory_end`` (24-40 s) for the carry force error, the pose errors and
+    ``motion.start``-``motion.end`` (24-40 s) for the carry force error, the pose errors and
     the least normal force; the tactile-estimate error from ``min(1, duration / 2)`` s; the table
     contact (first table force > 0.5 N) and the steady orientation error from 2 s after it; the
     outcome (slip, in-hand rotation, lost contact) from the grasp's establishment
@@ -67,7 +67,7 @@ class SummaryAccumulator:
         self.cfg = cfg
         self.w = w = world_count
         sc = cfg.scenario
-        self.carry = (sc.trajectory_start, sc.trajectory_end)
+        self.carry = (sc.motion.start, sc.motion.end)
         self.settle_from = min(1.0, 0.5 * cfg.run_duration)
         self.outcome_from = grasp_established_time(sc)
         self.first = None  # (rel_p0 (W, 3), rel_r0 (W, 3, 3)) at the outcome's start
@@ -225,7 +225,7 @@ class SummaryAccumulator:
         if self.n["grasp"] == 0:
             reasons["grasp_force_rms_error_n"] = f"grasp window {GRASP_WINDOW[0]:g}-{GRASP_WINDOW[1]:g} s not reached (run ended at {t_end:g} s)"
         if self.n["carry"] == 0:
-            why = f"motion window {sc.trajectory_start:g}-{sc.trajectory_end:g} s not reached (run ended at {t_end:g} s)"
+            why = f"motion window {sc.motion.start:g}-{sc.motion.end:g} s not reached (run ended at {t_end:g} s)"
             reasons.update({k: why for k in ("carry_force_rms_error_n", "x_error_max_m", "y_error_max_m", "z_error_max_m",
                                              "min_normal_force_motion_n")})  # fmt: skip
         if self.first is None:

@@ -1,6 +1,6 @@
 """The person in the case study: who pushes and pulls the object's handle during the free motion.
 
-Owns the person's input models (``ScenarioCfg.person``) and their NumPy references:
+Owns the person's input models (``scenario.person.model``) and their NumPy references:
 
 - ``"arm"`` (default): the person's hand is a *target* that moves through smooth, seeded excursions
   along every axis (the same seeded timing and directions as the force pulses) and pulls the handle
@@ -21,31 +21,20 @@ NumPy only. Poses are (..., 7): position then quaternion (x, y, z, w).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
 
-from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.spatial import matrix_to_quat, quat_to_matrix
-
-if TYPE_CHECKING:
-    from wamhand_warp.tasks.case_study.scenario import ScenarioCfg
-
-PUSH_SHAPES = ("raised_cosine", "min_jerk")
-PushShape = Literal["raised_cosine", "min_jerk"]
-PERSON_MODELS = ("arm", "force")
-
-#: Human arm endpoint stiffness [N/m]: ESTIMATE, inside the 100-800 N/m measured in posture
-#: (Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et al. 1995).
-PERSON_STIFFNESS = 300.0
-#: Human arm endpoint damping [N s/m]: ESTIMATE, inside the ~10-20 N s/m of Tsuji et al. 1995.
-PERSON_DAMPING = 15.0
-#: Peak excursion of the hand target per pulse [m]: calibrated (the paper gives no number). Measured
-#: with the other defaults: held at 1, 1.5 and 2 cm (twist 0.9 / 1.0 / 3.6 deg); 2.5 cm twists the
-#: object 6.6 deg, 3 cm 8.7 deg (README "What wamhand run does").
-PERSON_EXCURSION = 0.02
+from wamhand_warp.tasks.case_study.scenario_cfg import (  # noqa: F401 (PERSON_*, PUSH_SHAPES: re-exported)
+    PERSON_DAMPING,
+    PERSON_EXCURSION,
+    PERSON_MODELS,
+    PERSON_STIFFNESS,
+    PUSH_SHAPES,
+    PushPulse,
+    ScenarioCfg,
+)
 
 #: The six signed base axes the generated pulses cycle through (x, z compliant; y stiff).
 _SIGNED_AXES = np.array(
@@ -62,25 +51,6 @@ def _as_pose7(pose) -> np.ndarray:
             f"pose: expected (..., 7) [position, quaternion xyzw] or (..., 4, 4), got {pose.shape}"
         )
     return pose
-
-
-@dataclass(kw_only=True, frozen=True)
-class PushPulse:
-    """One push or pull of the person on the handle: a smooth bump of force."""
-
-    start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")]
-    """Start time [s], >= 0."""
-    duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")]
-    """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
-    peak_force: Annotated[float, Bounds(ge=0.0, le=500.0, unit="N")]
-    """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
-    direction: Annotated[tuple[float, float, float], Bounds(unit="-")]
-    """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
-
-    def __post_init__(self) -> None:
-        check_fields(self)
-        if math.hypot(*self.direction) < 1e-9:
-            raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
 
 
 @dataclass(frozen=True)
@@ -115,16 +85,16 @@ def _rot_z(yaw) -> np.ndarray:
 
 def _generate(cfg: ScenarioCfg, seed: int) -> tuple[np.ndarray, ...]:
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9E3779B9]))
-    n = cfg.push_count
-    lo, hi = cfg.push_window
+    n = cfg.push.count
+    lo, hi = cfg.push.window
     slot = (hi - lo) / max(n, 1)
-    dur = rng.uniform(min(cfg.push_duration_range[0], slot), min(cfg.push_duration_range[1], slot), n)
+    dur = rng.uniform(min(cfg.push.duration_range[0], slot), min(cfg.push.duration_range[1], slot), n)
     start = lo + slot * np.arange(n) + rng.uniform(0.0, 1.0, n) * (slot - dur)
-    peak = rng.uniform(*cfg.push_force_range, n)
+    peak = rng.uniform(*cfg.push.force_range, n)
     order = np.concatenate([rng.permutation(6) for _ in range(-(-n // 6))])[:n] if n else np.zeros(0, int)
     axes = _SIGNED_AXES[order]
     # tilt each axis by a random angle <= jitter toward a random perpendicular direction
-    tilt = rng.uniform(0.0, cfg.push_direction_jitter, n)
+    tilt = rng.uniform(0.0, cfg.push.direction_jitter, n)
     helper = np.where(np.abs(axes[:, :1]) > 0.5, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
     u = np.cross(axes, helper)
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
@@ -137,35 +107,35 @@ def _generate(cfg: ScenarioCfg, seed: int) -> tuple[np.ndarray, ...]:
 
 def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=None, yaw=None,
                  unit: bool = False) -> PushProfile:  # fmt: skip
-    """The person's pulses: ``cfg.pushes`` if given, else generated from ``seed`` (default
-    ``cfg.push_seed``); then peak forces times ``amplitude_scale`` (default ``cfg.push_amplitude_scale``)
-    and directions turned by ``yaw`` about base z (default ``cfg.push_yaw``). No pulses when
-    ``push_enabled`` is False. Deterministic per seed.
+    """The person's pulses: ``cfg.push.pulses`` if given, else generated from ``seed`` (default
+    ``cfg.push.seed``); then peak forces times ``amplitude_scale`` (default ``cfg.push.amplitude_scale``)
+    and directions turned by ``yaw`` about base z (default ``cfg.push.yaw``). No pulses when
+    ``push.enabled`` is False. Deterministic per seed.
 
     ``unit`` (the arm model): the same seeded timing and directions, but each pulse's "peak" is the
-    dimensionless factor ``push_axis_scale[axis] * amplitude_scale`` on the hand's excursion (the
+    dimensionless factor ``push.axis_scale[axis] * amplitude_scale`` on the hand's excursion (the
     drawn peak forces are not used; the random stream is drawn the same way, so timing and directions
     equal the force model's)."""
-    if cfg.pushes is not None:
-        ps = cfg.pushes
+    if cfg.push.pulses is not None:
+        ps = cfg.push.pulses
         start = np.array([p.start for p in ps], dtype=np.float64)
         dur = np.array([p.duration for p in ps], dtype=np.float64)
         peak = np.array([p.peak_force for p in ps], dtype=np.float64)
         direction = np.array([p.direction for p in ps], dtype=np.float64).reshape(-1, 3)
         direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     else:
-        start, dur, peak, direction = _generate(cfg, cfg.push_seed if seed is None else seed)
+        start, dur, peak, direction = _generate(cfg, cfg.push.seed if seed is None else seed)
         axis = np.argmax(np.abs(direction), axis=-1)
-        peak = peak * np.asarray(cfg.push_axis_scale, dtype=np.float64)[axis]
+        peak = peak * np.asarray(cfg.push.axis_scale, dtype=np.float64)[axis]
     if unit:
-        peak = np.ones_like(peak) if cfg.pushes is not None else np.asarray(cfg.push_axis_scale, dtype=np.float64)[axis]
-    if not cfg.push_enabled:
+        peak = np.ones_like(peak) if cfg.push.pulses is not None else np.asarray(cfg.push.axis_scale, dtype=np.float64)[axis]
+    if not cfg.push.enabled:
         start, dur, peak, direction = start[:0], dur[:0], peak[:0], direction[:0]
-    scale = cfg.push_amplitude_scale if amplitude_scale is None else float(amplitude_scale)
-    yaw = cfg.push_yaw if yaw is None else float(yaw)
+    scale = cfg.push.amplitude_scale if amplitude_scale is None else float(amplitude_scale)
+    yaw = cfg.push.yaw if yaw is None else float(yaw)
     direction = direction @ _rot_z(yaw).T
     return PushProfile(
-        start=start, duration=dur, peak_force=peak * scale, direction=direction, shape=cfg.push_shape
+        start=start, duration=dur, peak_force=peak * scale, direction=direction, shape=cfg.push.shape
     )
 
 
@@ -210,7 +180,7 @@ def push_wrench(cfg: ScenarioCfg, pulses: PushProfile, t, object_pose) -> np.nda
     (..., 4, 4) broadcasts against ``t`` and the profile's world axis."""
     f = push_force(pulses, t)
     pose = _as_pose7(object_pose)
-    handle = np.asarray(cfg.handle_point, dtype=np.float64)
+    handle = np.asarray(cfg.person.handle_point, dtype=np.float64)
     r = np.einsum("...ij,j->...i", quat_to_matrix(pose[..., 3:]), handle)
     f, r = np.broadcast_arrays(f, r)
     return np.concatenate([f, np.cross(r, f)], -1)
@@ -235,7 +205,7 @@ def bump_rate(u, shape: str = "raised_cosine") -> np.ndarray:
 
 
 def excursion_shape(profile: PushProfile, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The hand target's excursion per unit of ``person_excursion`` at t [s], for a ``unit`` profile:
+    """The hand target's excursion per unit of ``person.excursion`` at t [s], for a ``unit`` profile:
     offset (..., 3) [-] = sum_p peak_p bump(u_p) dir_p, its rate (..., 3) [1/s], and the engaged pulse
     (...,) int32: 1 + index of the first pulse whose window contains t (the person holds the handle),
     0 when none. Leading shape broadcast(t, B)."""

@@ -93,8 +93,8 @@ def check_setup(cfg: ExperimentCfg) -> None:
         if not str(exc).startswith("arm IK"):  # the scene the scenario derives (e.g. its table height)
             raise ValueError(f"scenario.{exc}") from None
         raise ValueError(
-            f"scene.palm_position: {tuple(cfg.scene.palm_position)} m at yaw scenario.initial_object_yaw = "
-            f"{cfg.scenario.initial_object_yaw:g} rad is not reachable within the arm's joint stops ({exc})"
+            f"scene.palm_position: {tuple(cfg.scene.palm_position)} m at yaw scenario.motion.initial_yaw = "
+            f"{cfg.scenario.motion.initial_yaw:g} rad is not reachable within the arm's joint stops ({exc})"
         ) from None
 
 

@@ -32,7 +32,7 @@ class DesiredTrajectory:
         self._written = False
 
     def begin_block(self, k0: int, times: np.ndarray) -> None:
-        if times[-1] < self.case.cfg.scenario.trajectory_start:
+        if times[-1] < self.case.cfg.scenario.motion.start:
             # the grasp phase: the trajectory holds its start pose (one row is enough)
             if self._block is not None and self._constant:
                 self._written = False
@@ -100,7 +100,7 @@ class PersonPush(_BlockRowStage):
         self._row = wp.zeros(1, dtype=wp.int32, device=eng.device)
         self._row_view = self._row.numpy() if eng.device.is_cpu else None
         s = eng.signals
-        handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
+        handle = wp.vec3(*np.asarray(case.cfg.scenario.person.handle_point, dtype=np.float32).tolist())
         offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
         self._cmd = Recorded(
             engine_io.person_push_kernel, w,
@@ -120,7 +120,7 @@ class PersonPush(_BlockRowStage):
 
 
 class PersonArm(_BlockRowStage):
-    """Input stage (``scenario.person = "arm"``): the person's hand pulls the handle toward a moving
+    """Input stage (``scenario.person.model = "arm"``): the person's hand pulls the handle toward a moving
     hand target through a human endpoint stiffness and damping. Per block the host writes the
     excursion shape, its rate, the engaged pulse and the planned handle motion (from the scenario's
     timeline, not from the engine); per step one captured launch of
@@ -149,7 +149,7 @@ class PersonArm(_BlockRowStage):
         self._grab = wp.zeros(w, dtype=wp.vec3, device=d)
         self._grab_id = wp.zeros(w, dtype=wp.int32, device=d)
         s = eng.signals
-        handle = wp.vec3(*np.asarray(case.cfg.scenario.handle_point, dtype=np.float32).tolist())
+        handle = wp.vec3(*np.asarray(case.cfg.scenario.person.handle_point, dtype=np.float32).tolist())
         offset = wp.vec3(*np.asarray(case._object_in_palm, dtype=np.float32).tolist())
         p = case.person_params
         self._cmd = Recorded(
@@ -185,7 +185,7 @@ class PersonArm(_BlockRowStage):
 
 class Handover:
     """Input stage (closing phase): the person holds the object until the hand has it and lets go over
-    ``scenario.handover_release``: one kernel per step (:func:`wamhand_warp.tasks.case_study.scenario.handover_wrench`
+    ``scenario.handover.release``: one kernel per step (:func:`wamhand_warp.tasks.case_study.scenario.handover_wrench`
     is its NumPy reference); a push at the same time adds."""
 
     def __init__(self, case: CaseStudy, push: PersonPush | PersonArm | None) -> None:
@@ -197,7 +197,7 @@ class Handover:
         self.case = case
         self.push = push
         sc_cfg = case.cfg.scenario
-        self.end = float(sc_cfg.handover_release[1])
+        self.end = float(sc_cfg.handover.release[1])
         self.dt = case.cfg.sim.dt
         eng = case.engine
         d = eng.device
@@ -206,7 +206,7 @@ class Handover:
         self._share_view = self._share.numpy() if d.is_cpu else None
         self._start = wp.array(case._object_start.astype(np.float32), dtype=wp.transform, device=d)
         self._mass = wp.array(np.asarray(case._object_mass, dtype=np.float32), dtype=wp.float32, device=d)
-        kp, kr = (float(x) for x in sc_cfg.handover_stiffness)
+        kp, kr = (float(x) for x in sc_cfg.handover.stiffness)
         self._cmds = [
             Recorded(engine_io.handover_wrench_kernel, case.world_count,
                      [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81, add],

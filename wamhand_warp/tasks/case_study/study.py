@@ -31,7 +31,8 @@ from wamhand_warp.tasks.case_study.metrics import SummaryAccumulator
 from wamhand_warp.tasks.case_study.stages import DesiredTrajectory, Handover, PersonArm, PersonPush
 
 #: Per-world parameters of the person's arm (``set_world_param("person.<name>")``) and their config fields.
-PERSON_PARAMS = {"stiffness": "person_stiffness", "damping": "person_damping", "excursion": "person_excursion"}
+PERSON_PARAMS = {"stiffness": "scenario.person.stiffness", "damping": "scenario.person.damping",
+                 "excursion": "scenario.person.excursion"}
 
 
 #: Rate of the grasp-margin block [Hz] (recorded at the record rate, held between its updates).
@@ -82,13 +83,13 @@ class CaseStudy:
             self.engine.reset(arm_q=arm_q0, object_pose=object0)
         ctl_cfg = case_study_controller(cfg)  # the keys ExperimentCfg.DERIVED_KEYS declares
         base = np.array([*scene.base_position, 0.0, 0.0, 0.0, 1.0])
-        closing = cfg.scenario.closing
+        closing = cfg.scenario.grasp.closing
         self.controller = ArmHandController(
             ctl_cfg, w, device=cfg.sim.device, initial_arm_q=arm_q0, initial_hand_q=contact_hand_q(ini) if closing else ini.hand_q,
             initial_hand_q_ref=None if closing else ini.hand_q_ref, base_pose=base,
         )  # fmt: skip
-        if closing:  # the hand starts open; the controller closes it (scenario.closing)
-            self.controller.start_closing(cfg.scenario.closing_start, ini.hand_q, rate=cfg.scenario.closing_rate)
+        if closing:  # the hand starts open; the controller closes it (scenario.grasp.closing)
+            self.controller.start_closing(cfg.scenario.grasp.closing_start, ini.hand_q, rate=cfg.scenario.grasp.closing_rate)
         self._object_mass = np.full(w, scene.object_mass)
         from wamhand_warp.control.margin import GraspMargin
 
@@ -104,8 +105,8 @@ class CaseStudy:
         self.hand_target_offset = wp.zeros(w, dtype=wp.vec3, device=self.engine.device)
         #: The person's arm per world: endpoint stiffness [N/m], damping [N s/m], peak excursion [m].
         self.person_params = {
-            k: wp.full(w, float(getattr(cfg.scenario, f)), dtype=wp.float32, device=self.engine.device)
-            for k, f in PERSON_PARAMS.items()
+            k: wp.full(w, float(getattr(cfg.scenario.person.model, k)), dtype=wp.float32, device=self.engine.device)
+            for k in PERSON_PARAMS
         }
         self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.push_wrench))
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
@@ -117,13 +118,13 @@ class CaseStudy:
         self.pushes = sc.world_push_profiles(cfg.scenario, w, cfg.sim.seed)
         self._wp = wp
         self.world_params: dict[str, np.ndarray] = {}
-        if cfg.scenario.randomize:
+        if cfg.scenario.randomize.enabled:
             self.set_world_param("object_mass", scene.object_mass * rnd["object_mass_scale"])
             self.set_world_param("friction", scene.friction * rnd["friction_scale"])
         for name, values in (world_params or {}).items():
             self.set_world_param(name, values)
         #: Desired normal forces per world (world_count, 3) [N] (recorded; the controller has its own copy).
-        self.desired_forces = np.tile(np.asarray(cfg.scenario.desired_normal_forces, dtype=np.float32), (w, 1))
+        self.desired_forces = np.tile(np.asarray(cfg.scenario.grasp.desired_normal_forces, dtype=np.float32), (w, 1))
         self.sensors.step(self.engine.signals)
 
     # ------------------------------------------------------------------------------------------
@@ -143,7 +144,7 @@ class CaseStudy:
         elif name.startswith("person.") and name.split(".", 1)[1] in PERSON_PARAMS:
             field = PERSON_PARAMS[name.split(".", 1)[1]]
             arr = np.asarray(values, dtype=np.float64).reshape(self.world_count)
-            lo, hi = {"person_stiffness": (10.0, 5000.0), "person_damping": (0.0, 200.0), "person_excursion": (0.0, 0.2)}[field]
+            lo, hi = {"stiffness": (10.0, 5000.0), "damping": (0.0, 200.0), "excursion": (0.0, 0.2)}[name.split(".", 1)[1]]
             if not (np.isfinite(arr).all() and (arr >= lo).all() and (arr <= hi).all()):
                 raise ValueError(f"{field}: expected numbers in [{lo:g}, {hi:g}], got {arr.tolist()!r}")
             self.person_params[name.split(".", 1)[1]].assign(arr.astype(np.float32))
@@ -186,14 +187,14 @@ class CaseStudy:
         from wamhand_warp.runtime.rollout import Event
 
         cfg, ctl, w = self.cfg, self.controller, self.world_count
-        selection = np.tile(np.asarray(cfg.scenario.wrist_selection, dtype=np.float64), (w, 1))
+        selection = np.tile(np.asarray(cfg.scenario.motion.wrist_selection, dtype=np.float64), (w, 1))
         ctl.set_world_param("impedance.selection", np.zeros_like(selection))
 
         def compliant():
             ctl.tare()
             ctl.set_world_param("impedance.selection", selection)
 
-        return [Event(self.tare_time(), ctl.tare, "tare"), Event(cfg.scenario.trajectory_start, compliant, "compliance on")]
+        return [Event(self.tare_time(), ctl.tare, "tare"), Event(cfg.scenario.motion.start, compliant, "compliance on")]
 
     def tare_time(self) -> float:
         """Time of the first tare [s] (the grasp is established: with the closing phase, 1 s after the
@@ -281,16 +282,16 @@ class CaseStudy:
         cfg = self.cfg
         stages = [self._trajectory()]
         push = None
-        if cfg.scenario.push_enabled:
-            push = PersonArm(self) if cfg.scenario.person == "arm" else PersonPush(self)
+        if cfg.scenario.push.enabled:
+            push = PersonArm(self) if cfg.scenario.person.model == "arm" else PersonPush(self)
         if push is not None:
             stages.append(push)
-        if cfg.scenario.closing:
+        if cfg.scenario.grasp.closing:
             stages.append(Handover(self, push))
         return stages
 
     def after_control_hooks(self) -> list:
-        """Closing phase (``scenario.closing``): after the controller, the closing references; at hand
+        """Closing phase (``scenario.grasp.closing``): after the controller, the closing references; at hand
         ticks, once every pad detects the object (or the person starts letting go), force regulation."""
         ctl = self.controller
         every = max(1, int(round(1.0 / (MARGIN_RATE_HZ * self.cfg.sim.dt))))
@@ -300,9 +301,9 @@ class CaseStudy:
             if n % every == 0:
                 self.margin.step(ctl, with_capacity=n % (every * CAPACITY_EVERY) == 0)
 
-        if not self.cfg.scenario.closing:
+        if not self.cfg.scenario.grasp.closing:
             return [margin]
-        sens, release = self.sensors, self.cfg.scenario.handover_release[0]
+        sens, release = self.sensors, self.cfg.scenario.handover.release[0]
 
         def closing(k: int, t: float) -> None:
             if ctl.closing:
@@ -383,10 +384,10 @@ class CaseStudy:
         force > 0.5 N (from the summary accumulator), if any."""
         sc = self.cfg.scenario
         out = {}
-        if sc.closing:
-            out["person lets go"] = float(sc.handover_release[1])
+        if sc.grasp.closing:
+            out["person lets go"] = float(sc.handover.release[1])
         out["tare"] = self.tare_time()
-        out.update({"motion start": float(sc.trajectory_start), "motion end": float(sc.trajectory_end)})
+        out.update({"motion start": float(sc.motion.start), "motion end": float(sc.motion.end)})
         if table_contact is not None:
             out["table contact"] = float(table_contact)
         return out

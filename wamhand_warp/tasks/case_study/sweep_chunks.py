@@ -34,8 +34,8 @@ def base_config(spec: sw.SweepSpec):
 
 
 def varies_mass(base, names=()) -> bool:
-    """Whether the variants set the object mass per world (swept, or drawn by ``scenario.randomize``)."""
-    return "object_mass" in names or bool(base.scenario.randomize)
+    """Whether the variants set the object mass per world (swept, or drawn by ``scenario.randomize.enabled``)."""
+    return "object_mass" in names or bool(base.scenario.randomize.enabled)
 
 
 def sweep_solver(base, chunk_size: int, names=()) -> str:
@@ -55,13 +55,13 @@ def chunk_base(base, chunk_size: int, names=()):
 def check_base(base) -> None:
     """Refuse (``ValueError``, one line) a base config a sweep cannot run per variant."""
     sc = base.scenario
-    if sc.randomize and tuple(sc.object_yaw_offset_range) != (0.0, 0.0):
-        raise ValueError("scenario.object_yaw_offset_range: a sweep randomizes per variant seed, and the start yaw "
+    if sc.randomize.enabled and tuple(sc.randomize.object_yaw_offset_range) != (0.0, 0.0):
+        raise ValueError("scenario.randomize.object_yaw_offset_range: a sweep randomizes per variant seed, and the start yaw "
                          "cannot vary per world of a batch (its set-up IK does); set it to [0, 0] or randomize=false")  # fmt: skip
 
 
 def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
-    """Each variant's config: its parameters applied to ``run_base``, then, with ``scenario.randomize``,
+    """Each variant's config: its parameters applied to ``run_base``, then, with ``scenario.randomize.enabled``,
     its own draws (object mass and friction scales, push amplitude, yaw and seed) from its ``seed``:
     replicates of a point differ, and a variant's draws do not depend on its place in a chunk. Last,
     its ``person`` nuisance seed (where drawn) sets the person's push seed (matched across points)."""
@@ -71,16 +71,17 @@ def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
     out = []
     for v in chunk:
         cfg = sw.apply_variant(run_base, v["params"])[0]
-        if run_base.scenario.randomize:
-            sc = dataclasses.replace(cfg.scenario, randomize_nominal_first=False)
+        if run_base.scenario.randomize.enabled:
+            sc = dataclasses.replace(cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize.enabled, nominal_first=False))
             r = {k: val[0] for k, val in scmod.world_randomization(sc, 1, int(v["seed"])).items()}
             cfg = dataclasses.replace(
                 cfg,
                 scene=dataclasses.replace(cfg.scene, object_mass=float(cfg.scene.object_mass * r["object_mass_scale"]),
                                           friction=float(cfg.scene.friction * r["friction_scale"])),
-                scenario=dataclasses.replace(cfg.scenario, randomize=False, push_seed=int(r["push_seed"]),
-                                             push_amplitude_scale=float(r["push_amplitude_scale"]),
-                                             push_yaw=float(r["push_yaw"])),
+                scenario=dataclasses.replace(
+                    cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize.enabled, enabled=False),
+                    push=dataclasses.replace(cfg.scenario.push, seed=int(r["push_seed"]),
+                                             amplitude_scale=float(r["push_amplitude_scale"]), yaw=float(r["push_yaw"]))),
             )  # fmt: skip
         out.append(with_nuisance(cfg, v))
     return out
@@ -88,9 +89,10 @@ def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
 
 def batch_base(run_base):
     """The batch's own config: per-variant randomization is in the variant configs, not per world index."""
-    if not run_base.scenario.randomize:
+    if not run_base.scenario.randomize.enabled:
         return run_base
-    return dataclasses.replace(run_base, scenario=dataclasses.replace(run_base.scenario, randomize=False))
+    sc = run_base.scenario
+    return dataclasses.replace(run_base, scenario=dataclasses.replace(sc, randomize=dataclasses.replace(sc.randomize.enabled, enabled=False)))
 
 
 def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
@@ -154,10 +156,10 @@ def success_title(base, param: str) -> str:
     est = grasp_established_time(sc)
     if d <= est:
         return f"no outcome judged: the runs end at {d:g} s, before the grasp is established at {est:g} s ({param})"
-    if d < sc.trajectory_start:
+    if d < sc.motion.start:
         what = f"object held during the grasp only (judged {est:g}-{d:g} s, no transport)"
-    elif d < sc.trajectory_end:
-        what = f"object held through grasp and part of the transport (0-{d:g} s of {sc.trajectory_end:g} s)"
+    elif d < sc.motion.end:
+        what = f"object held through grasp and part of the transport (0-{d:g} s of {sc.motion.end:g} s)"
     else:
         what = "grasp-and-transport success (paper Sec. IV task)"
     return f"{what} vs {param}"

@@ -20,16 +20,16 @@ def world_param(path: str) -> str | None:
     is one of the person's push profile (:data:`PUSH_PATHS`): the one rule that maps what a sweep may
     vary onto the runtime's per-world arrays."""
     head, _, rest = path.partition(".")
-    if path.startswith("scenario.push_"):
+    if path.startswith("scenario.push."):
         return None
     if head == "scene" and rest in WORLD_PARAMS:
         return rest
     if head in ("sensors", "controller"):
         return path
-    if path == "scenario.desired_normal_forces":  # the case study derives the controller's value from it
+    if path == "scenario.grasp.desired_normal_forces":  # the case study derives the controller's value from it
         return "controller.grasp.desired_normal_forces"
-    if path.startswith("scenario.person_"):
-        return "person." + path.removeprefix("scenario.person_")
+    if path in ("scenario.person.stiffness", "scenario.person.damping", "scenario.person.excursion"):
+        return path.removeprefix("scenario.")
     raise ValueError(f"{path}: cannot vary per world (not a physical, sensor, controller or person parameter)")
 
 
@@ -40,7 +40,7 @@ PER_WORLD_PATHS = {path: world_param(path) for p in REGISTRY.values() for path i
 #: Scenario paths that change the per-world push profiles (the registry's, and the seed a randomized
 #: variant draws its pushes from).
 #: The config path the ``person`` nuisance seed sets (:data:`~wamhand_warp.sweep.spec.NUISANCE_SOURCES`).
-PERSON_SEED_PATH = "scenario.push_seed"
+PERSON_SEED_PATH = "scenario.push.seed"
 PUSH_PATHS = tuple(sorted({path for p in REGISTRY.values() for path in p.paths if world_param(path) is None}
                           | {PERSON_SEED_PATH}))  # fmt: skip
 
@@ -101,12 +101,12 @@ def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], ke
             continue
         case.set_world_param(target, np.asarray(values, dtype=np.float64))
     profiles = [
-        sc.push_profile(v.scenario, v.scenario.push_seed, amplitude_scale=v.scenario.push_amplitude_scale,
-                        yaw=v.scenario.push_yaw, unit=v.scenario.person == "arm")
+        sc.push_profile(v.scenario, v.scenario.push.seed, amplitude_scale=v.scenario.push.amplitude_scale,
+                        yaw=v.scenario.push.yaw, unit=v.scenario.person.model == "arm")
         for v in variant_cfgs
     ]
     case.pushes = sc.stack_profiles(profiles)
-    case.desired_forces = np.asarray([v.scenario.desired_normal_forces for v in variant_cfgs], dtype=np.float32)
+    case.desired_forces = np.asarray([v.scenario.grasp.desired_normal_forces for v in variant_cfgs], dtype=np.float32)
     return case
 
 
