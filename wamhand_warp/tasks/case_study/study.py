@@ -105,7 +105,7 @@ class CaseStudy:
         self.hand_target_offset = wp.zeros(w, dtype=wp.vec3, device=self.engine.device)
         #: The person's arm per world: endpoint stiffness [N/m], damping [N s/m], peak excursion [m].
         self.person_params = {
-            k: wp.full(w, float(getattr(cfg.scenario.person.model, k)), dtype=wp.float32, device=self.engine.device)
+            k: wp.full(w, float(getattr(cfg.scenario.person, k)), dtype=wp.float32, device=self.engine.device)
             for k in PERSON_PARAMS
         }
         self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.push_wrench))

@@ -72,14 +72,14 @@ def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
     for v in chunk:
         cfg = sw.apply_variant(run_base, v["params"])[0]
         if run_base.scenario.randomize.enabled:
-            sc = dataclasses.replace(cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize.enabled, nominal_first=False))
+            sc = dataclasses.replace(cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize, nominal_first=False))
             r = {k: val[0] for k, val in scmod.world_randomization(sc, 1, int(v["seed"])).items()}
             cfg = dataclasses.replace(
                 cfg,
                 scene=dataclasses.replace(cfg.scene, object_mass=float(cfg.scene.object_mass * r["object_mass_scale"]),
                                           friction=float(cfg.scene.friction * r["friction_scale"])),
                 scenario=dataclasses.replace(
-                    cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize.enabled, enabled=False),
+                    cfg.scenario, randomize=dataclasses.replace(cfg.scenario.randomize, enabled=False),
                     push=dataclasses.replace(cfg.scenario.push, seed=int(r["push_seed"]),
                                              amplitude_scale=float(r["push_amplitude_scale"]), yaw=float(r["push_yaw"]))),
             )  # fmt: skip
@@ -92,7 +92,7 @@ def batch_base(run_base):
     if not run_base.scenario.randomize.enabled:
         return run_base
     sc = run_base.scenario
-    return dataclasses.replace(run_base, scenario=dataclasses.replace(sc, randomize=dataclasses.replace(sc.randomize.enabled, enabled=False)))
+    return dataclasses.replace(run_base, scenario=dataclasses.replace(sc, randomize=dataclasses.replace(sc.randomize, enabled=False)))
 
 
 def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
