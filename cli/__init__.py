@@ -18,7 +18,7 @@ from wamhand_warp import phases
 
 # the commands register on the app in this order (the order of `wamhand --help`)
 # isort: off
-from wamhand_warp.cli import run, view, show, sweep, bench, validate, config_cmd  # noqa: F401
+from wamhand_warp.cli import run, view, show, sweep, sweep_stats, bench, validate, config_cmd  # noqa: F401
 # isort: on
 from wamhand_warp.cli.app import app, config_app, interrupted_exit, reflow_help  # noqa: E402
 from wamhand_warp.cli.sweep import sweep_app  # noqa: E402

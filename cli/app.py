@@ -18,7 +18,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: The closed sets of the options (kept here, not imported, so that `wamhand --help` stays instant;
 #: the config's own Literal types validate the same values).
 Solver = Literal["auto", "mujoco_c", "mujoco_rollout", "mujoco_warp", "mujoco_cpu"]
-Mode = Literal["grid", "random"]
+Mode = Literal["grid", "random", "sobol"]
 BenchMode = Literal["sim", "closed", "both", "fallback", "all"]
 
 

@@ -93,7 +93,7 @@ class _SweepProgress:
 
 
 class _SweepGroup(TyperGroup):
-    """``wamhand sweep``: ``replay`` is a subcommand; anything else (a spec file, options, --help) is
+    """``wamhand sweep``: ``replay``, ``report`` and ``refine`` are subcommands; anything else (a spec file, options, --help) is
     the sweep itself (the ``run`` subcommand), so ``wamhand sweep spec.toml`` works as before."""
 
     def parse_args(self, ctx, args):
@@ -103,7 +103,7 @@ class _SweepGroup(TyperGroup):
 
 
 sweep_app = typer.Typer(cls=_SweepGroup, no_args_is_help=False, add_completion=False,
-                        help="Robustness sweeps: run (the default: wamhand sweep SPEC / --param ...) and replay.")  # fmt: skip
+                        help="Robustness sweeps: run (the default: wamhand sweep SPEC / --param ...), replay, report and refine.")  # fmt: skip
 app.add_typer(sweep_app, name="sweep")
 
 
@@ -111,7 +111,7 @@ app.add_typer(sweep_app, name="sweep")
 def sweep(
     spec: str | None = typer.Argument(None, metavar="SPEC", show_default=False, help=_h("Sweep spec TOML file (e.g. examples/sweep_friction_mass.toml). Default: none (use --param).")),
     param: list[str] = typer.Option([], "--param", metavar="NAME=VALUES", show_default=False, help=_h("A parameter and its values: a list [a,b], grid(a,b,n), uniform(a,b) or loguniform(a,b), e.g. friction=grid(0.3,1,8) (repeatable). Default: none.")),
-    mode: Mode | None = typer.Option(None, "--mode", metavar="grid|random", help=_h("grid (every combination) or random (--samples draws). Default: grid; random when a value is a distribution.")),
+    mode: Mode | None = typer.Option(None, "--mode", metavar="grid|random|sobol", help=_h("grid (every combination), random (--samples draws) or sobol (a Saltelli design of --samples base points over each range, for Sobol indices: samples x (parameters + 2) points). Default: grid; random when a value is a distribution.")),
     samples: int | None = typer.Option(None, "--samples", metavar="N", help=_h("Number of random samples (random mode). Default: none (required in random mode).")),
     replicates: int | None = typer.Option(None, "--replicates", metavar="K", help=_h("Independent noise/randomization seeds per parameter point. Default: 1.")),
     vary: str | None = typer.Option(None, "--vary", metavar="SOURCES", help=_h("The nuisance sources replicates draw, comma-separated from noise (sensor noise), person (the person's excursion order, directions, timing, jitter); none: neither. Replicate r uses the same seeds at every point; replicate 0 the base config's. Default: noise,person.")),

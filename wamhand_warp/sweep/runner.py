@@ -259,6 +259,9 @@ def run_sweep(
     if ids != list(range(len(all_variants))):
         raise ValueError(f"chunks in {chunk_dir} do not hold every variant exactly once")
     rows.sort(key=lambda r: int(r["id"]))
+    from wamhand_warp.sweep.refine import refined_rows
+
+    rows.extend(refined_rows(out))  # the points `wamhand sweep refine` added stay in the table
     _, rows = normalize_columns(rows)
     write_rows(rows, results_path(out), meta)
     return rows

@@ -17,9 +17,9 @@ import numpy as np
 
 from wamhand_warp import config
 
-MODES = ("grid", "random")
+MODES = ("grid", "random", "sobol")
 KINDS = ("list", "grid", "uniform", "loguniform")
-Mode = Literal["grid", "random"]
+Mode = Literal["grid", "random", "sobol"]
 Kind = Literal["list", "grid", "uniform", "loguniform"]
 
 
@@ -229,9 +229,11 @@ class SweepSpec:
     params: tuple[ParamValues, ...]
     """The swept parameters, distinct names, at least one."""
     mode: Mode = "grid"
-    """"grid": cartesian product of the (discrete) values; "random": ``samples`` draws."""
+    """"grid": cartesian product of the (discrete) values; "random": ``samples`` draws; "sobol": a
+    Saltelli design of ``samples`` base points over each parameter's range (SALib; ``samples`` x
+    (parameters + 2) points), for first-order and total Sobol indices (:mod:`~wamhand_warp.sweep.design`)."""
     samples: int = 0
-    """Variants drawn in random mode, >= 1 there."""
+    """Variants drawn in random mode, base samples in sobol mode (a power of 2 is best), >= 1 there."""
     seed: int = 0
     """Seed of the random draws and of every variant's own seed, >= 0."""
     overrides: tuple[str, ...] = ()
@@ -259,7 +261,11 @@ class SweepSpec:
                 raise ValueError(f"mode: 'grid' needs lists or grid(...) values; {', '.join(cont)} "
                                  "is a distribution: use mode = 'random'")  # fmt: skip
         elif isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
-            raise ValueError(f"samples: random mode needs samples >= 1, got {self.samples!r}")
+            raise ValueError(f"samples: {self.mode} mode needs samples >= 1, got {self.samples!r}")
+        if self.mode == "sobol":
+            from wamhand_warp.sweep.design import param_bounds
+
+            param_bounds(self.params)  # every parameter needs a range
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {self.seed!r}")
         if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
@@ -361,6 +367,8 @@ class SweepSpec:
         without making them, so that a size limit can be checked first."""
         if self.mode == "random":
             return int(self.samples)
+        if self.mode == "sobol":
+            return int(self.samples) * (len(self.params) + 2)
         return math.prod(p.point_count for p in self.params)
 
     @property
@@ -415,6 +423,10 @@ def variants(spec: SweepSpec) -> list[dict[str, Any]]:
         axes = [p.points() for p in spec.params]
         mesh = np.meshgrid(*axes, indexing="ij")
         table = np.stack([m.ravel() for m in mesh], -1)
+    elif spec.mode == "sobol":
+        from wamhand_warp.sweep.design import saltelli_table
+
+        table = saltelli_table(spec.params, spec.samples, spec.seed)
     else:
         rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x53EE9]))
         cols = []
