@@ -58,6 +58,7 @@ from wamhand_warp.config_fields import (  # noqa: F401  (re-exported: the config
     field_meta,
     literal_choices,
 )
+from wamhand_warp.config_migration import moved_hint
 
 T = TypeVar("T")
 
@@ -285,11 +286,7 @@ def _coerce(value, hint, key: str):
         if dataclasses.is_dataclass(value) and isinstance(value, hint):
             return value
         if not isinstance(value, dict):
-            from wamhand_warp.config_migration import renamed_to
-
-            new = renamed_to(key)
-            moved = f" (a value of the old '{key}' is now '{new}')" if new else ""
-            raise ValueError(f"config key '{key}': expected a table ({hint.__name__}), got {value!r}{moved}")
+            raise ValueError(f"config key '{key}': expected a table ({hint.__name__}), got {value!r}{moved_hint(key)}")
         return from_dict(hint, value, key)
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -338,19 +335,12 @@ def _tuplify(value):
     return value
 
 
-def _allowed(cls) -> str:
-    return ", ".join(f.name for f in _init_fields(cls))
-
-
 def _unknown_key(cls, key: str, path: str) -> ValueError:
     dotted = f"{path}.{key}" if path else key
     names = [f.name for f in _init_fields(cls)]
-    from wamhand_warp.config_migration import renamed_to
-
     close = difflib.get_close_matches(key, names, n=1)
-    new = renamed_to(dotted)
-    hint = f" (renamed: '{new}')" if new else f" (did you mean '{close[0]}'?)" if close else ""
-    return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {_allowed(cls)}")
+    hint = moved_hint(dotted) or (f" (did you mean '{close[0]}'?)" if close else "")
+    return ValueError(f"unknown config key '{dotted}'{hint}; allowed: {', '.join(names)}")
 
 
 def from_dict(cls: type[T], data: dict[str, Any], path: str = "", base=None) -> T:

@@ -88,6 +88,13 @@ def renamed_to(dotted: str) -> str | None:
     return current
 
 
+def moved_hint(dotted: str) -> str:
+    """`` (now 'new.name')`` for a key of an older version given where the current one is expected (a
+    ``--set``, a current-version file); empty when it was not renamed."""
+    new = renamed_to(dotted)
+    return f" (renamed in schema version {SCHEMA_VERSION}: now '{new}')" if new else ""
+
+
 def header() -> str:
     """The first line of every config file this package writes."""
     return f"{VERSION_KEY} = {SCHEMA_VERSION}\n"
@@ -213,4 +220,4 @@ class ConfigMigrationWarning(UserWarning):
     """An older config file was read with its renamed keys moved to their new names."""
 
 
-__all__ = ["REMOVED_KEYS", "RENAMED_KEYS", "SCHEMA_VERSION", "ConfigMigrationWarning", "header", "migrate", "renamed_to", "unknown_keys"]
+__all__ = ["REMOVED_KEYS", "RENAMED_KEYS", "SCHEMA_VERSION", "ConfigMigrationWarning", "header", "migrate", "moved_hint", "renamed_to", "unknown_keys"]

@@ -113,7 +113,7 @@ class SceneCfg:
     ``object_mass``; > 0: the mass is density x volume (``object_mass`` must then stay at its default)."""
     handle: bool = True
     """The handle (two posts and a bar on the body's +x side) is part of the object; false: no handle, the
-    person takes the object at ``scenario.handle_point``, which must lie on the body's surface."""
+    person takes the object at ``scenario.person.handle_point``, which must lie on the body's surface."""
     handle_mass: Annotated[float, Bounds(ge=0.0, le=10.0, unit="kg")] = 0.0
     """Mass of the handle (posts + bar, uniform) [kg], >= 0; 0: massless, the paper's object. The object's
     inertial (centre of mass, full inertia) is computed from its geometry (``object_mesh.py``)."""
