@@ -75,6 +75,9 @@ class _OneLineErrors(TyperGroup):
             return super().invoke(ctx)
         except KeyboardInterrupt:  # a phase the command does not finish itself (typer would exit 130 silently)
             interrupted_exit()
+        finally:
+            if "wamhand_warp.io.folder_lock" in sys.modules:  # the folders this command locked, released
+                sys.modules["wamhand_warp.io.folder_lock"].release_all()
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         from typer._click.exceptions import ClickException, NoArgsIsHelpError

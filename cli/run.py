@@ -69,6 +69,9 @@ def run(
             except OSError as exc:
                 raise limits.LimitError(os_error_line(exc, "out")) from None
         phases.on_interrupt(lambda phase, out=out: limits.remove_if_empty(out))  # until the folder is started
+        from wamhand_warp.io.folder_lock import lock_folder
+
+        lock_folder(out, "out", say=_warn)  # one writer per folder
     except ValueError as exc:
         _fail(str(exc))
     _stamp("preflight done")

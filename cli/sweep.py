@@ -143,6 +143,8 @@ def sweep(
         if duration is not None:
             limits.finite_positive("duration", duration)
         overrides = list(set_) + ([f"duration={float(duration)!r}"] if duration is not None else [])
+        from wamhand_warp.io.folder_lock import lock_folder
+
         if resume is not None:
             out_dir = limits.check_dir(resume, "resume")
             meta = sw.read_meta(out_dir)
@@ -152,6 +154,7 @@ def sweep(
 
             check_resumable(out_dir, meta, spec_obj)  # sweep.json, sweep.toml, every chunk on disk
             limits.check_out_dir(out_dir, "resume", must_be_empty=False)  # writable (probe), before any work
+            lock_folder(out_dir, "resume", say=_warn)  # one writer per folder: before anything is written
             given = {"spec": spec, "--param": param or None, "--mode": mode, "--samples": samples, "--seed": seed,
                      "--replicates": replicates, "--vary": vary, "--set": set_ or None, "--duration": duration,
                      "--out": out}  # fmt: skip
@@ -213,6 +216,7 @@ def sweep(
                 except OSError as exc:
                     raise limits.LimitError(os_error_line(exc, "out")) from None
             phases.on_interrupt(lambda phase, d=out_dir: limits.remove_if_empty(d))  # until its chunks start
+            lock_folder(out_dir, "out", say=_warn)
     except ValueError as exc:
         _fail(str(exc))
     limits.ensure_caches(warn=_warn)
@@ -427,6 +431,9 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
             raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
         phases.enter("folder")
         dest = limits.check_out_dir(out if out is not None else folder / f"replay-{vid}")
+        from wamhand_warp.io.folder_lock import lock_folder
+
+        lock_folder(dest, "out", say=_warn)
     except ValueError as exc:
         _fail(str(exc))
     token = phases.on_interrupt(lambda phase: _replay_stopped(dest, meta, phase))

@@ -165,3 +165,69 @@ def test_a_signal_while_validate_writes_its_json_leaves_a_whole_file_or_none(tmp
     res = wamhand(["validate", "--quick", "--json", str(tmp_path / "v.json")], tmp_path, at="outputs")
     _interrupted_line(res, "SIGTERM", "outputs")
     assert [p.name for p in tmp_path.iterdir()] in ([], ["v.json"])
+
+
+def _stopped(pid, timeout=300.0):
+    """Wait until process ``pid`` is stopped (state T in /proc), e.g. by its own SIGSTOP."""
+    import time
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            return False
+        if state == "T":
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_a_resume_beside_a_live_sweep_is_refused_then_takes_over_after_kill_9(tmp_path, reference):
+    """A sweep holding its folder (stopped by its own SIGSTOP as it starts its chunks): `--resume` beside
+    it is refused in one line naming its PID, and writes nothing; after `kill -9` of the first sweep,
+    the same resume takes over the stale lock, says so, and completes to the uninterrupted table."""
+    out = tmp_path / "sw"
+    env = dict(os.environ, COLUMNS="200", WAMHAND_TEST_SIGNAL_AT="chunks:SIGSTOP")
+    first = subprocess.Popen([sys.executable, "-m", "wamhand_warp", *SWEEP, "--out", str(out)], cwd=tmp_path, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        assert _stopped(first.pid), "the first sweep never reached its chunks"
+        before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+        res = wamhand(["sweep", "--resume", str(out)], tmp_path)
+        assert res.returncode == 2, res.stderr
+        errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+        assert len(errors) == 1 and f"process {first.pid}" in errors[0] and f"kill {first.pid}" in errors[0], res.stderr
+        assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    finally:
+        first.kill()  # SIGKILL: the lock file keeps its PID, the kernel drops the flock
+        first.wait()
+    assert (out / ".wamhand.lock").read_text().split()[0] == str(first.pid)
+    res = wamhand(["sweep", "--resume", str(out)], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert f"took over the lock of {out} from process {first.pid}" in res.stderr
+    assert pq.read_table(out / "results.parquet").equals(reference)
+    assert not (out / ".wamhand.lock").exists()
+
+
+def test_the_folder_lock_names_a_live_holder_and_takes_over_a_dead_one(tmp_path):
+    """Library level: a lock held by a live process is refused naming its PID; after that process is
+    killed (-9), the lock is taken over and the dead PID reported; release removes the file."""
+    from wamhand_warp.io import folder_lock
+
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom wamhand_warp.io.folder_lock import lock_folder\n"
+                               f"lock_folder({str(tmp_path)!r})\nprint('held', flush=True)\ntime.sleep(600)"],
+                              stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(folder_lock.FolderLocked, match=f"being written by process {holder.pid}"):
+            folder_lock.FolderLock(tmp_path, "out").acquire()
+    finally:
+        holder.kill()
+        holder.wait()
+    said = []
+    lock = folder_lock.lock_folder(tmp_path, "out", say=said.append)
+    assert lock.took_over == holder.pid and len(said) == 1 and str(holder.pid) in said[0]
+    assert folder_lock.holds(tmp_path)
+    folder_lock.release_folder(tmp_path)
+    assert not (tmp_path / ".wamhand.lock").exists() and not folder_lock.holds(tmp_path)

@@ -288,7 +288,11 @@ def _check_name_lengths(p: Path, field: str) -> None:
 
 
 def remove_if_empty(path: Path) -> None:
-    """Undo :func:`check_out_dir` when nothing was written (bad input found after the folder was made)."""
+    """Undo :func:`check_out_dir` when nothing was written (bad input found after the folder was made);
+    this process's lock of the folder is released first."""
+    from wamhand_warp.io.folder_lock import release_folder
+
+    release_folder(path)
     try:
         path.rmdir()
     except OSError:

@@ -139,6 +139,9 @@ class RunFolder:
                 tmp.unlink()
             except OSError:
                 pass
+        from wamhand_warp.io.folder_lock import release_folder
+
+        release_folder(self.path)
         try:
             self.path.rmdir()
         except OSError:

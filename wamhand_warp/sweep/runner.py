@@ -219,13 +219,27 @@ def run_sweep(
     :class:`~wamhand_warp.sweep.executors.ChunkFailed` (naming its variants); finished chunks stay on disk.
     An interrupt (``KeyboardInterrupt``) propagates: the chunk it cut is not written, the others are on
     disk, and a resume runs it again. ``started()`` is called once the folder is prepared (the CLI
-    writes its manifest saying "running" then).
+    writes its manifest saying "running" then). The folder's lock (:mod:`wamhand_warp.io.folder_lock`)
+    is held throughout: a second writer is refused naming this process.
     """
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
+    from wamhand_warp.io import folder_lock
+
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    own = not folder_lock.holds(out_dir)
+    folder_lock.lock_folder(out_dir, "sweep")  # one writer per folder (the CLI took it already: a no-op)
+    try:
+        return _run_sweep(spec, out_dir, run_chunk, chunk_size, resume, progress, executor, extra_meta, started)
+    finally:
+        if own:
+            folder_lock.release_folder(out_dir)
+
+
+def _run_sweep(spec, out_dir, run_chunk, chunk_size, resume, progress, executor, extra_meta, started):
     from wamhand_warp import phases
     from wamhand_warp.sweep.executors import SerialExecutor
 
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
     out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume,
                                                          extra_meta=extra_meta)  # fmt: skip
     meta = table_metadata(spec)
