@@ -155,7 +155,21 @@ def refine(spec: SweepSpec, out_dir: str | os.PathLike, run_chunk, chunk_size: i
     """Add up to ``budget`` variants to the finished sweep in ``out_dir`` where neighbouring outcomes
     along ``param`` differ (:func:`plan_round`), running them as ``run_chunk`` chunks of ``chunk_size``
     on ``executor``; a round recorded but cut short is finished first. Returns :func:`boundary` with
-    ``added`` (variants run now) and ``rounds``. ``progress(round, variants_added, budget)``."""
+    ``added`` (variants run now) and ``rounds``. ``progress(round, variants_added, budget)``. The
+    folder's lock (:mod:`wamhand_warp.io.folder_lock`) is held throughout: one writer per folder."""
+    from wamhand_warp.io import folder_lock
+
+    own = not folder_lock.holds(out_dir)
+    folder_lock.lock_folder(out_dir, "refine")
+    try:
+        return _refine(spec, out_dir, run_chunk, chunk_size, param, budget, executor=executor, progress=progress,
+                       metadata=metadata)  # fmt: skip
+    finally:
+        if own:
+            folder_lock.release_folder(out_dir)
+
+
+def _refine(spec, out_dir, run_chunk, chunk_size, param, budget, *, executor, progress, metadata) -> dict[str, Any]:
     from wamhand_warp import config
     from wamhand_warp.sweep.executors import SerialExecutor
 
