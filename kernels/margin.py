@@ -10,6 +10,19 @@ scaled variables ``y_i`` (unit ball) the friction wrench on the object is ``A y 
 ``K_i = A_i A_i^T = (mu f_n,i)^2 J_i (I - n_i n_i^T) J_i^T + (mu_t f_n,i)^2 [n_i; 0][n_i; 0]^T`` with
 ``J_i = [S(r_i); I3]`` (wrench order [moment; force], grasp-frame components, about the grasp centre).
 
+The force along the grasp axis ``a1`` is not friction's (the normals are nearly parallel to it): the
+normal forces carry it, and they can unload. Its load is the pads' total force along ``a1`` on the object,
+``T = sum_i f_n,i (n_i . a1) + (friction along a1)``, its capacity ``C = sum_i f_n,i |n_i . a1|`` (the
+squeeze: one side of the grasp unloads when ``|T|`` reaches it), and its share ``|T| / C`` joins the
+friction gauge's: ``u = max(u_friction, |T| / C)``.
+
+Normals of the load: the sensed pad normals (from the pressure distribution) are tilted by a few degrees
+the same way on every pad, and ``f_n n`` of the tilted normals (in ``h_comp``) moves about sin(tilt)
+of the squeeze into the friction load. With ``opposed`` the load and the contact blocks use the grasp's
+opposed-faces normal ``u = normalize(f_1 n_1 + f_2 n_2 - f_3 n_3)`` (fingers ``+u``, thumb ``-u``),
+in which a common tilt cancels: the load is corrected by ``sum_i [(r_i - c) x d_i; d_i]`` with
+``d_i = F_i - f_n,i n_i'`` (``F_i`` the normal force vector ``h_comp`` used, ``n_i'`` the opposed normal).
+
 The share of the capacity a wrench ``w`` uses is the gauge ``u(w) = min max_i |y_i|`` over ``A y = w``.
 By Lagrange duality (minimax over the simplex, exact):
 
@@ -35,7 +48,7 @@ _THETA_MIN = 1.0e-7
 #: Relative Tikhonov regularisation of M's diagonal (keeps the Cholesky defined when rank A < 6).
 _REG = 1.0e-9
 #: Index of the force along the grasp axis: the pads' normals are (nearly) parallel to it, so friction
-#: cannot carry it; the normal forces do (measured by the pads, their wrench is in h_comp).
+#: cannot carry it; the normal forces do (their own share, ``|T| / C``, see the module docstring).
 FREE_AXIS = wp.constant(3)
 #: Regularisation of the free axis relative to M's largest diagonal (its constraint is dropped).
 _FREE_REG = 1.0e12
@@ -230,11 +243,31 @@ def _vec3d(v: wp.vec3) -> wp.vec3d:
     return wp.vec3d(wp.float64(v[0]), wp.float64(v[1]), wp.float64(v[2]))
 
 
+@wp.func
+def opposed_normals(n0: wp.vec3d, n1: wp.vec3d, n2: wp.vec3d, f0: wp.float64, f1: wp.float64, f2: wp.float64,
+                    a1: wp.vec3d) -> wp.vec3d:
+    """The grasp's opposed-faces normal ``normalize(f0 n0 + f1 n1 - f2 n2)`` (the grasp axis ``a1``
+    where the forces vanish)."""
+    u = f0 * n0 + f1 * n1 - f2 * n2
+    if wp.length(u) < wp.float64(1.0e-9):
+        return a1
+    return wp.normalize(u)
+
+
+@wp.func
+def axis_share(t: wp.float64, cap: wp.float64) -> wp.float64:
+    """``|T| / C`` of the grasp axis (capped like the gauge; no squeeze: the cap)."""
+    if cap <= wp.float64(0.0):
+        return wp.float64(USAGE_CAP)
+    return wp.min(wp.abs(t) / cap, wp.float64(USAGE_CAP))
+
+
 @wp.kernel
 def grasp_margin_kernel(
     contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] world, from the encoders' FK + tactile
     contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) unit, finger into the object, world
     force_n: wp.array2d[wp.float32],  # (world_count, 3) [N] tactile normal forces
+    contact_force: wp.array2d[wp.vec3],  # (world_count, 3) [N] the normal force vectors h_comp used, world
     h_h: wp.array2d[wp.float32],  # (world_count, 6) [N, N m] F/T in world (tared by wrench_offset)
     wrench_offset: wp.array2d[wp.float32],  # (world_count, 6) the tare subtracted from h_h
     h_comp: wp.array2d[wp.float32],  # (world_count, 6) hand-dynamics compensation (with f_n n)
@@ -244,9 +277,10 @@ def grasp_margin_kernel(
     min_force: float,  # [N] total normal force below which there is no grasp (outputs NaN)
     iterations: int,  # golden-section steps per level
     with_capacity: int,  # 1: recompute the six capacities; 0: keep the last ones (for the worst axis)
+    opposed: int,  # 1: the load and the contact blocks use the opposed-faces normal; 0: the sensed normals
     # outputs
     frame: wp.array[wp.mat33],  # (world_count,) grasp axes (columns) in the world
-    load: wp.array2d[wp.float32],  # (world_count, 6) friction wrench on the object, grasp frame [m; f]
+    load: wp.array2d[wp.float32],  # (world_count, 6) friction wrench on the object, grasp frame [m; f] (a1: T)
     capacity: wp.array2d[wp.float32],  # (world_count, 6) pure capacity about / along each axis (in/out)
     usage: wp.array[wp.float32],  # (world_count,) u(load): share of the capacity in use
     margin: wp.array[wp.float32],  # (world_count,) 1 - u
@@ -259,12 +293,15 @@ def grasp_margin_kernel(
     c = (p0 + p1 + p2) / wp.float64(3.0)
     r = grasp_frame(p0, p1, p2)
     rt = wp.transpose(r)
+    a1 = wp.vec3d(r[0, 0], r[1, 0], r[2, 0])
     m_ = wp.float64(mu[w])
     mt = wp.float64(mu_t[w])
-    k1 = contact_block(rt * (p0 - c), rt * _vec3d(contact_normal[w, 0]), wp.float64(wp.max(force_n[w, 0], 0.0)), m_, mt)
-    k2 = contact_block(rt * (p1 - c), rt * _vec3d(contact_normal[w, 1]), wp.float64(wp.max(force_n[w, 1], 0.0)), m_, mt)
-    k3 = contact_block(rt * (p2 - c), rt * _vec3d(contact_normal[w, 2]), wp.float64(wp.max(force_n[w, 2], 0.0)), m_, mt)
-    reg = _regularization(k1 + k2 + k3)
+    f0 = wp.float64(wp.max(force_n[w, 0], 0.0))
+    f1 = wp.float64(wp.max(force_n[w, 1], 0.0))
+    f2 = wp.float64(wp.max(force_n[w, 2], 0.0))
+    n0 = _vec3d(contact_normal[w, 0])
+    n1 = _vec3d(contact_normal[w, 1])
+    n2 = _vec3d(contact_normal[w, 2])
     # friction wrench on the object = -(untared F/T - h_comp), moved from W's origin to the centre
     pw = _vec3d(wp.transform_get_translation(palm_pose[w]))
     f = wp.vec3d()
@@ -273,16 +310,34 @@ def grasp_margin_kernel(
         f[i] = -(wp.float64(h_h[w, i]) + wp.float64(wrench_offset[w, i]) - wp.float64(h_comp[w, i]))
         mo[i] = -(wp.float64(h_h[w, 3 + i]) + wp.float64(wrench_offset[w, 3 + i]) - wp.float64(h_comp[w, 3 + i]))
     mc = mo + wp.cross(pw - c, f)
+    if opposed != 0:
+        nu = opposed_normals(n0, n1, n2, f0, f1, f2, a1)
+        n0 = nu
+        n1 = nu
+        n2 = -nu
+        # h_comp took F_i as the normal force: the part of it off the opposed normal is friction's
+        d0 = _vec3d(contact_force[w, 0]) - f0 * n0
+        d1 = _vec3d(contact_force[w, 1]) - f1 * n1
+        d2 = _vec3d(contact_force[w, 2]) - f2 * n2
+        f = f + d0 + d1 + d2
+        mc = mc + wp.cross(p0 - c, d0) + wp.cross(p1 - c, d1) + wp.cross(p2 - c, d2)
+    k1 = contact_block(rt * (p0 - c), rt * n0, f0, m_, mt)
+    k2 = contact_block(rt * (p1 - c), rt * n1, f1, m_, mt)
+    k3 = contact_block(rt * (p2 - c), rt * n2, f2, m_, mt)
+    reg = _regularization(k1 + k2 + k3)
     fg = rt * f
     mg = rt * mc
-    ld = vec6d(mg[0], mg[1], mg[2], fg[0], fg[1], fg[2])
+    # along the grasp axis: the pads' total force (normal + friction) against the squeeze
+    t_axis = fg[0] + f0 * wp.dot(n0, a1) + f1 * wp.dot(n1, a1) + f2 * wp.dot(n2, a1)
+    c_axis = f0 * wp.abs(wp.dot(n0, a1)) + f1 * wp.abs(wp.dot(n1, a1)) + f2 * wp.abs(wp.dot(n2, a1))
+    ld = vec6d(mg[0], mg[1], mg[2], t_axis, fg[1], fg[2])
     frame[w] = wp.mat33(wp.float32(r[0, 0]), wp.float32(r[0, 1]), wp.float32(r[0, 2]),
                         wp.float32(r[1, 0]), wp.float32(r[1, 1]), wp.float32(r[1, 2]),
                         wp.float32(r[2, 0]), wp.float32(r[2, 1]), wp.float32(r[2, 2]))  # fmt: skip
     for i in range(6):
         load[w, i] = wp.float32(ld[i])
-    total = wp.max(force_n[w, 0], 0.0) + wp.max(force_n[w, 1], 0.0) + wp.max(force_n[w, 2], 0.0)
-    if total < min_force:
+    total = f0 + f1 + f2
+    if total < wp.float64(min_force):
         for i in range(6):
             capacity[w, i] = 0.0
         usage[w] = wp.nan
@@ -292,18 +347,18 @@ def grasp_margin_kernel(
     worst = int(0)
     worst_share = float(-1.0)
     for i in range(6):
-        if i == FREE_AXIS:
-            capacity[w, i] = wp.inf
-            continue
         cap = wp.float64(capacity[w, i])
-        if with_capacity != 0 or not (cap > wp.float64(0.0)):
+        if i == FREE_AXIS:
+            cap = c_axis
+            capacity[w, i] = wp.float32(cap)
+        elif with_capacity != 0 or not (cap > wp.float64(0.0)):
             cap = wp.float64(1.0) / wp.max(_gauge(k1, k2, k3, reg, _axis(i), iterations), wp.float64(1.0e-30))
             capacity[w, i] = wp.float32(cap)
-        share = float(wp.abs(ld[i]) / cap)
+        share = float(wp.abs(ld[i]) / wp.max(cap, wp.float64(1.0e-30)))
         if share > worst_share:
             worst_share = share
             worst = i
-    u = _gauge(k1, k2, k3, reg, ld, iterations)
+    u = wp.max(_gauge(k1, k2, k3, reg, ld, iterations), axis_share(t_axis, c_axis))
     usage[w] = wp.float32(u)
     margin[w] = wp.float32(wp.float64(1.0) - u)
     worst_axis[w] = worst

@@ -53,10 +53,12 @@ def test_two_opposed_fingers_analytic():
 
 
 def _random_grasps(rng, w):
-    """Perturbed 3-pad grasps (fingers 1, 2 opposing the thumb), sensor-side wrenches, friction."""
+    """Perturbed 3-pad grasps (fingers 1, 2 opposing the thumb), sensor-side wrenches, friction; the
+    sensed normals share a common tilt (as the tactile ones do), ``F`` the normal force vectors h_comp used."""
     base = np.array([[-0.025, -0.05, 0.0], [0.025, -0.05, 0.0], [0.0, 0.05, 0.0]])
     p = base[None] + rng.normal(0, 0.004, (w, 3, 3)) + np.array([0.5, 0.0, 1.0])
-    n = np.array([[0, 1.0, 0], [0, 1, 0], [0, -1, 0]])[None] + rng.normal(0, 0.08, (w, 3, 3))
+    tilt = rng.normal(0, 0.05, (w, 1, 3))
+    n = np.array([[0, 1.0, 0], [0, 1, 0], [0, -1, 0]])[None] + tilt + rng.normal(0, 0.03, (w, 3, 3))
     n /= np.linalg.norm(n, axis=2, keepdims=True)
     f = np.array([5, 5, 10.0]) * rng.uniform(0.5, 1.5, (w, 3))
     h_h = rng.normal(0, [1, 1, 1, 0.03, 0.03, 0.03], (w, 6))
@@ -64,55 +66,100 @@ def _random_grasps(rng, w):
     h_comp = rng.normal(0, [0.5, 0.5, 0.5, 0.02, 0.02, 0.02], (w, 6))
     palm = np.c_[np.tile([0.5, 0.0, 1.12], (w, 1)) + rng.normal(0, 0.01, (w, 3)), np.zeros((w, 3)), np.ones(w)]
     mu = rng.uniform(0.6, 1.5, w)
-    return p, n, f, h_h, off, h_comp, palm, mu
+    big_f = f[..., None] * n
+    return p, n, f, big_f, h_h, off, h_comp, palm, mu
 
 
-def _launch(block, p, n, f, h_h, off, h_comp, palm):
-    block.step_arrays(_arr(p, wp.vec3), _arr(n, wp.vec3), _arr(f), _arr(h_h), _arr(off), _arr(h_comp),
-                      _arr(palm, wp.transform))  # fmt: skip
+def _launch(block, p, n, f, big_f, h_h, off, h_comp, palm):
+    block.step_arrays(_arr(p, wp.vec3), _arr(n, wp.vec3), _arr(f), _arr(big_f, wp.vec3), _arr(h_h), _arr(off),
+                      _arr(h_comp), _arr(palm, wp.transform))  # fmt: skip
     return {k: getattr(block, k).numpy().copy() for k in ("frame", "load", "capacity", "usage", "margin", "worst_axis")}
 
 
-@pytest.fixture(scope="module")
-def batch():
+@pytest.fixture(scope="module", params=cm.NORMALS)
+def batch(request):
     rng = np.random.default_rng(1234)
     data = _random_grasps(rng, 64)
-    block = cm.GraspMargin(64, mu=data[-1])
+    block = cm.GraspMargin(64, mu=data[-1], normals=request.param)
     return data, _launch(block, *data[:-1]), block
 
 
 def test_kernel_matches_numpy_reference_on_64_worlds(batch):
-    """Frame, load, share in use and margin on all 64 worlds; the six capacities and the worst axis on 4."""
-    (p, n, f, h_h, off, h_comp, palm, mu), out, _ = batch
+    """Frame, load (grasp axis: the pads' total force), share in use (friction gauge or the grasp axis's
+    |T| / C) and margin on all 64 worlds; the six capacities and the worst axis on 4; both normals."""
+    (p, n, f, big_f, h_h, off, h_comp, palm, mu), out, block = batch
+    opposed = block.normals == "opposed"
     for w in range(64):
         full = w < 4
         mu_t = torsional_coefficient(float(mu[w]))
-        r = cm.margin_reference(p[w], n[w], f[w], h_h[w], off[w], h_comp[w], palm[w, :3], float(mu[w]), mu_t) if full else None
-        frame = cm.grasp_frame_reference(p[w])
-        np.testing.assert_allclose(out["frame"][w], frame, atol=2e-5)
-        c = p[w].mean(axis=0)
-        raw = h_h[w] + off[w] - h_comp[w]
-        load = np.r_[frame.T @ (-raw[3:] + np.cross(palm[w, :3] - c, -raw[:3])), frame.T @ -raw[:3]]
-        np.testing.assert_allclose(out["load"][w], load, rtol=1e-4, atol=1e-5)
+        g = cm.load_reference(p[w], n[w], f[w], h_h[w], off[w], h_comp[w], palm[w, :3], big_f[w], opposed)
+        np.testing.assert_allclose(out["frame"][w], g["frame"], atol=2e-5)
+        np.testing.assert_allclose(out["load"][w], g["load"], rtol=1e-4, atol=2e-5)
         if full:
+            r = cm.margin_reference(p[w], n[w], f[w], h_h[w], off[w], h_comp[w], palm[w, :3], float(mu[w]), mu_t,
+                                    big_f[w], opposed)  # fmt: skip
             np.testing.assert_allclose(out["capacity"][w], r["capacity"], rtol=2e-4)
             assert out["worst_axis"][w] == r["worst_axis"]
             u = r["usage"]
         else:
-            a = cm.friction_matrix((p[w] - c) @ frame, n[w] @ frame, f[w], float(mu[w]), mu_t)
-            u = cm.gauge_reference(a, load)
+            u = cm.usage_reference(g["points"], g["normals"], g["force_n"], g["load"], float(mu[w]), mu_t)
         assert out["usage"][w] == pytest.approx(u, rel=2e-4)
         assert out["margin"][w] == pytest.approx(1.0 - u, abs=2e-4 * max(1.0, u))
+
+
+def test_opposed_normals_cancel_a_common_tilt():
+    """Tilt every sensed normal of a balanced grasp by 3 deg towards +z: the sensed-normal load along the
+    grasp normal axis moves by -(f1 + f2 + f3) sin(3 deg); the opposed-normal load is the true one (the weight)."""
+    palm_p = np.array([0.5, 0.0, 1.12])
+    p = np.array([[[-0.025, -0.05, 0.0], [0.025, -0.05, 0.0], [0.0, 0.05, 0.0]]]) + np.array([0.5, 0.0, 1.0])
+    c = p[0].mean(axis=0)
+    f = np.array([[5.0, 5.0, 10.0]])
+    th = math.radians(3.0)
+    tilted = np.array([[[0, math.cos(th), math.sin(th)], [0, math.cos(th), math.sin(th)], [0, -math.cos(th), math.sin(th)]]])
+    big_f = f[..., None] * tilted
+    weight = 2.94  # the pads' friction holds it up; the true normal forces (along +-y) cancel
+    # massless hand: h_h = the object's wrench on the hand (friction -W ez at c); h_comp = -sum [F_i; (r_i - p) x F_i]
+    h_h = np.r_[[0, 0, -weight], -np.cross(c - palm_p, [0, 0, weight])][None]
+    h_comp = -np.r_[big_f[0].sum(axis=0), np.cross(p[0] - palm_p, big_f[0]).sum(axis=0)][None]
+    palm = np.r_[palm_p, 0, 0, 0, 1][None]
+    out = {}
+    for mode in cm.NORMALS:
+        block = cm.GraspMargin(1, normals=mode)
+        out[mode] = _launch(block, p, tilted, f, big_f, h_h, np.zeros((1, 6)), h_comp, palm)["load"][0]
+    a3 = cm.grasp_frame_reference(p[0])[:, 2]
+    sign = float(np.sign(a3[2]))
+    assert abs(a3[2]) > 0.999
+    assert sign * out["opposed"][5] == pytest.approx(weight, abs=1e-5)
+    assert sign * out["sensed"][5] == pytest.approx(weight - 20.0 * math.sin(th), abs=1e-5)
+    np.testing.assert_allclose(out["opposed"][:3], 0.0, atol=1e-6)  # no moment about the centre
+
+
+def test_grasp_axis_capacity_is_the_squeeze_and_flags_an_unloading_pad():
+    """Along the grasp axis: capacity f1 + f2 + f3 (normals on the axis); a balanced grasp uses none of it,
+    a pull that unloads the thumb (fingers 10 N, thumb 0.5 N) uses 19/21 of it."""
+    p = np.array([[[-0.025, -0.05, 0.0], [0.025, -0.05, 0.0], [0.0, 0.05, 0.0]]] * 2) + np.array([0.5, 0.0, 1.0])
+    n = np.array([[[0, 1.0, 0], [0, 1, 0], [0, -1, 0]]] * 2)
+    f = np.array([[5.0, 5.0, 10.0], [5.0, 5.0, 0.5]])
+    big_f = f[..., None] * n
+    h_comp = np.stack([np.r_[-big_f[w].sum(axis=0), np.zeros(3)] for w in range(2)])
+    h_h = h_comp.copy()  # no friction load
+    palm = np.array([[0.5, 0.0, 1.12, 0, 0, 0, 1]] * 2)
+    block = cm.GraspMargin(2, normals="opposed")
+    out = _launch(block, p, n, f, big_f, h_h, np.zeros((2, 6)), h_comp, palm)
+    np.testing.assert_allclose(out["capacity"][:, 3], [20.0, 10.5], rtol=1e-5)
+    assert abs(out["load"][0, 3]) < 1e-5 and out["margin"][0] == pytest.approx(1.0, abs=1e-4)
+    assert abs(out["load"][1, 3]) == pytest.approx(9.5, rel=1e-5)
+    assert out["usage"][1] == pytest.approx(9.5 / 10.5, rel=1e-4) and out["worst_axis"][1] == 3
 
 
 def test_worlds_are_independent(batch):
     """Perturbing world 5's inputs changes world 5's outputs only, bit for bit elsewhere."""
     data, out, block = batch
-    p, n, f, h_h, off, h_comp, palm, mu = (np.array(x, copy=True) for x in data)
+    p, n, f, big_f, h_h, off, h_comp, palm, mu = (np.array(x, copy=True) for x in data)
     f[5, 0] *= 0.5
     h_h[5, 3] += 0.1
     p[5, 2, 0] += 0.003
-    again = _launch(block, p, n, f, h_h, off, h_comp, palm)
+    again = _launch(block, p, n, f, big_f, h_h, off, h_comp, palm)
     for key, val in again.items():
         other = np.arange(64) != 5
         np.testing.assert_array_equal(val[other], out[key][other], err_msg=key)
@@ -123,8 +170,8 @@ def test_no_grasp_is_nan():
     """Without normal force there is no grasp: margin NaN, worst axis -1 (not a number that looks held)."""
     block = cm.GraspMargin(1)
     rng = np.random.default_rng(0)
-    p, n, f, h_h, off, h_comp, palm, _ = _random_grasps(rng, 1)
-    out = _launch(block, p, n, np.zeros_like(f), h_h, off, h_comp, palm)
+    p, n, f, big_f, h_h, off, h_comp, palm, _ = _random_grasps(rng, 1)
+    out = _launch(block, p, n, np.zeros_like(f), big_f, h_h, off, h_comp, palm)
     assert math.isnan(out["margin"][0]) and out["worst_axis"][0] == -1
 
 

@@ -87,11 +87,14 @@ def _case_study_block(n=40, w=2, bodies=5, contacts=6):
               "ft_wrench": (w, 6), "clik_error": (w, 9), "object_pose_error": (w, 6), "object_pose": (w, 7),
               "palm_pose": (w, 7), "push_wrench": (w, 6), "hand_target_offset": (w, 3), "env_force": (w,), "arm_q": (w, 7), "hand_q": (w, 8),
               "body_q": (w, bodies, 7), "contact_point": (w, contacts, 3), "contact_force": (w, contacts, 3),
-              "tactile_pressure": (w, 4, 24), "grasp_margin": (w,), "grasp_load": (w, 6), "grasp_capacity": (w, 6)}  # fmt: skip
+              "tactile_pressure": (w, 4, 24), "grasp_margin": (w,), "grasp_load": (w, 6), "grasp_capacity": (w, 6),
+              "true_grasp_margin": (w,), "true_grasp_load": (w, 6), "true_grasp_capacity": (w, 6),
+              "true_pad_friction_usage": (w, 3)}  # fmt: skip
     block = {"time": 0.002 * np.arange(1, n + 1)}
     block.update({k: rng.standard_normal((n, *s)).astype(np.float32) for k, s in shapes.items()})
     block["contact_count"] = rng.integers(0, contacts, (n, w)).astype(np.int32)
     block["grasp_worst_axis"] = rng.integers(-1, 6, (n, w)).astype(np.int32)
+    block["true_worst_pad"] = rng.integers(-1, 3, (n, w)).astype(np.int32)
     return block
 
 

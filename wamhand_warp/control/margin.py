@@ -19,7 +19,10 @@ Load: with the sign conventions of ERRATA item 7 (``h_h`` and ``h_comp`` are wre
 arm, ``h_comp`` contains the normal contact forces ``f_n n`` and the hand's own weight),
 ``h_h_raw - h_comp`` is the wrench the object exerts on the hand through friction; the friction wrench
 the pads apply to the object is its negative, moved from W's origin to ``c``. It includes the object's
-weight (the untared reading is used) and whatever the table or the person adds.
+weight (the untared reading is used) and whatever the table or the person adds. With ``normals="opposed"``
+(the default) the normal-force part is taken along the grasp's opposed-faces normal instead of the sensed
+normals, whose common tilt of a few degrees otherwise moves ~sin(tilt) of the squeeze into the load
+(kernels/margin.py).
 
 Capacity: each pad's friction (tangential ``t_i``, torsion ``tau_i`` about its normal) lies in
 MuJoCo's condim-4 elliptic cone ``|t_i|^2/mu^2 + tau_i^2/mu_t^2 <= f_n,i^2`` at the measured normal
@@ -29,7 +32,10 @@ friction wrenches (``y_i`` the cone variables scaled to the unit ball); ``margin
 (<= 0: the load exceeds what friction can carry at these normal forces). The capacity about/along axis
 ``a`` is ``1 / u(e_a)`` (pure wrench); the breakaway from a preload ``w0`` along ``e`` is
 ``max { t : u(w0 + t e) <= 1 }`` (what a slow torque ramp on the held object measures, gravity included).
-The worst axis is the one with the largest ``|load_a| / capacity_a``.
+The worst axis is the one with the largest ``|load_a| / capacity_a``. The force along the grasp axis is
+the normal forces' (friction cannot carry it): its load is the pads' total force along ``a1``, its
+capacity the squeeze ``sum_i f_n,i |n_i . a1|`` (a side unloads when the load reaches it), and the
+margin is ``1 - max(u(load), |T| / C)``.
 """
 
 from __future__ import annotations
@@ -47,16 +53,23 @@ __all__ = [
     "GraspMargin",
     "breakaway_reference",
     "capacity_reference",
+    "axis_capacity_reference",
     "friction_matrix",
     "gauge_reference",
     "grasp_frame_reference",
+    "load_reference",
     "margin_reference",
+    "opposed_normals_reference",
+    "usage_reference",
 ]
 
 #: The six grasp-frame directions, in the order of ``load`` / ``capacity`` columns.
 AXIS_NAMES = GRASP_AXIS_NAMES
 #: Golden-section steps per level of the kernel's dual search (0.618^n of the simplex: 24 -> 1e-5).
 DEFAULT_ITERATIONS = 24
+#: Normals of the load and the contact blocks: "opposed" (the grasp's opposed-faces normal, robust to a
+#: common tilt of the sensed normals; kernels/margin.py) or "sensed" (the controller's, as they are).
+NORMALS = ("opposed", "sensed")
 #: Total tactile normal force below which there is no grasp to measure [N].
 MIN_GRASP_FORCE = 0.5
 
@@ -214,30 +227,70 @@ def capacity_reference(points_g, normals_g, force_n, mu: float, mu_t: float) -> 
     return np.array([math.inf if i not in KEPT_ROWS else 1.0 / gauge_reference(a, np.eye(6)[i]) for i in range(6)])
 
 
-def margin_reference(contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_position,
-                     mu: float, mu_t: float) -> dict:
-    """One world of :class:`GraspMargin` in float64 (inputs as the kernel's rows, world components).
+def opposed_normals_reference(normals, force_n, a1) -> np.ndarray:
+    """(3, 3) opposed-faces normals: ``u = normalize(f1 n1 + f2 n2 - f3 n3)`` for the fingers, ``-u`` for
+    the thumb (``a1`` where the forces vanish)."""
+    n = np.asarray(normals, dtype=np.float64)
+    f = np.asarray(force_n, dtype=np.float64)
+    u = f[0] * n[0] + f[1] * n[1] - f[2] * n[2]
+    u = np.asarray(a1, dtype=np.float64) if np.linalg.norm(u) < 1e-9 else u / np.linalg.norm(u)
+    return np.stack([u, u, -u])
 
-    Returns ``frame`` (3, 3), ``load`` (6,), ``capacity`` (6,), ``usage``, ``margin``, ``worst_axis``.
-    """
+
+def axis_capacity_reference(normals_g, force_n) -> float:
+    """Capacity ``C = sum_i f_n,i |n_i . a1|`` of the grasp axis (grasp-frame normals)."""
+    n = np.asarray(normals_g, dtype=np.float64)
+    return float(np.sum(np.maximum(np.asarray(force_n, float), 0.0) * np.abs(n[:, 0])))
+
+
+def load_reference(contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_position,
+                   contact_force=None, opposed: bool = False) -> dict:
+    """The load of :class:`GraspMargin` in float64: ``frame`` (3, 3), ``load`` (6,; its grasp-axis entry
+    the pads' total force along it), and the grasp-frame ``points`` / ``normals`` (3, 3) and ``force_n``
+    (3,) the capacity uses. ``opposed``: the normal-force part along :func:`opposed_normals_reference`
+    (``contact_force``, the normal force vectors ``h_comp`` used, then required)."""
     p = np.asarray(contact_point, dtype=np.float64)
     c = p.mean(axis=0)
     r = grasp_frame_reference(p)
+    fn = np.maximum(np.asarray(force_n, float), 0.0)
+    nrm_w = np.asarray(contact_normal, float)
     raw = np.asarray(h_h, float) + np.asarray(wrench_offset, float) - np.asarray(h_comp, float)
     f, m_w = -raw[:3], -raw[3:]
     m_c = m_w + np.cross(np.asarray(palm_position, float) - c, f)
+    if opposed:
+        nrm_w = opposed_normals_reference(nrm_w, fn, r[:, 0])
+        d = np.asarray(contact_force, float) - fn[:, None] * nrm_w
+        f = f + d.sum(axis=0)
+        m_c = m_c + np.cross(p - c, d).sum(axis=0)
     load = np.r_[r.T @ m_c, r.T @ f]
-    pts = (p - c) @ r
-    nrm = np.asarray(contact_normal, float) @ r
-    fn = np.maximum(np.asarray(force_n, float), 0.0)
-    out = {"frame": r, "load": load}
-    if fn.sum() < MIN_GRASP_FORCE:
+    nrm = nrm_w @ r
+    load[3] = load[3] + float(np.sum(fn * nrm[:, 0]))
+    return {"frame": r, "load": load, "points": (p - c) @ r, "normals": nrm, "force_n": fn}
+
+
+def usage_reference(points_g, normals_g, force_n, load, mu: float, mu_t: float) -> float:
+    """``max(u_friction(load), |T| / C)`` (capped at the kernel's ``USAGE_CAP``)."""
+    a = friction_matrix(points_g, normals_g, force_n, mu, mu_t)
+    cap = axis_capacity_reference(normals_g, force_n)
+    u_axis = min(abs(load[3]) / cap, k.USAGE_CAP) if cap > 0 else k.USAGE_CAP
+    return min(max(gauge_reference(a, load), u_axis), k.USAGE_CAP)
+
+
+def margin_reference(contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_position,
+                     mu: float, mu_t: float, contact_force=None, opposed: bool = False) -> dict:
+    """One world of :class:`GraspMargin` in float64 (inputs as the kernel's rows, world components; see
+    :func:`load_reference`). Returns ``frame`` (3, 3), ``load`` (6,), ``capacity`` (6,), ``usage``,
+    ``margin``, ``worst_axis``."""
+    g = load_reference(contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_position,
+                       contact_force, opposed)  # fmt: skip
+    out = {"frame": g["frame"], "load": g["load"]}
+    if g["force_n"].sum() < MIN_GRASP_FORCE:
         out.update(capacity=np.zeros(6), usage=math.nan, margin=math.nan, worst_axis=-1)
         return out
-    a = friction_matrix(pts, nrm, fn, mu, mu_t)
-    cap = capacity_reference(pts, nrm, fn, mu, mu_t)
-    u = min(gauge_reference(a, load), k.USAGE_CAP)
-    out.update(capacity=cap, usage=u, margin=1.0 - u, worst_axis=int(np.argmax(np.abs(load) / cap)))
+    cap = capacity_reference(g["points"], g["normals"], g["force_n"], mu, mu_t)
+    cap[3] = axis_capacity_reference(g["normals"], g["force_n"])
+    u = usage_reference(g["points"], g["normals"], g["force_n"], g["load"], mu, mu_t)
+    out.update(capacity=cap, usage=u, margin=1.0 - u, worst_axis=int(np.argmax(np.abs(g["load"]) / cap)))
     return out
 
 
@@ -254,6 +307,7 @@ class GraspMargin:
         mu: sliding coefficient pad/object, scalar or (world_count,) (the contact model's).
         device: Warp device.
         iterations: golden-section steps per level of the dual search.
+        normals: :data:`NORMALS` ("opposed": the load free of a common tilt of the sensed normals).
 
     Outputs (overwritten by :meth:`step`): ``frame`` (world_count,) mat33 grasp axes (columns, world);
     ``load`` (world_count, 6) friction wrench on the object, grasp frame [N m x3, N x3];
@@ -261,9 +315,13 @@ class GraspMargin:
     (world_count,) (NaN without a grasp); ``worst_axis`` (world_count,) int32 (-1 without a grasp).
     """
 
-    def __init__(self, world_count: int, *, mu=0.8, device=None, iterations: int = DEFAULT_ITERATIONS) -> None:
+    def __init__(self, world_count: int, *, mu=0.8, device=None, iterations: int = DEFAULT_ITERATIONS,
+                 normals: str = "opposed") -> None:
         if isinstance(world_count, bool) or not isinstance(world_count, int) or world_count < 1:
             raise ValueError(f"world_count: expected an integer >= 1, got {world_count!r}")
+        if normals not in NORMALS:
+            raise ValueError(f"normals: expected one of {', '.join(NORMALS)}, got {normals!r}")
+        self.normals = normals
         if isinstance(iterations, bool) or not isinstance(iterations, int) or not 4 <= iterations <= 60:
             raise ValueError(f"iterations: expected an integer 4..60, got {iterations!r}")
         self.world_count = w = world_count
@@ -290,24 +348,25 @@ class GraspMargin:
         self.mu.assign(a.astype(np.float32))
         self.mu_t.assign(np.array([torsional_coefficient(float(x)) for x in a], dtype=np.float32))
 
-    def step_arrays(self, contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose,
-                    with_capacity: bool = True) -> None:
+    def step_arrays(self, contact_point, contact_normal, force_n, contact_force, h_h, wrench_offset, h_comp,
+                    palm_pose, with_capacity: bool = True) -> None:
         """One launch over all worlds from explicit arrays (shapes as in the kernel). ``with_capacity=False``
         updates the load, the share in use and the margin only (1 of the 6 searches), and rates the worst
         axis against the last capacities (recomputed anyway where there are none yet)."""
         wp.launch(
             k.grasp_margin_kernel, dim=self.world_count,
-            inputs=[contact_point, contact_normal, force_n, h_h, wrench_offset, h_comp, palm_pose, self.mu,
-                    self.mu_t, float(MIN_GRASP_FORCE), int(self.iterations), int(bool(with_capacity))],
+            inputs=[contact_point, contact_normal, force_n, contact_force, h_h, wrench_offset, h_comp, palm_pose,
+                    self.mu, self.mu_t, float(MIN_GRASP_FORCE), int(self.iterations), int(bool(with_capacity)),
+                    int(self.normals == "opposed")],
             outputs=[self.frame, self.load, self.capacity, self.usage, self.margin, self.worst_axis],
             device=self.device,
         )  # fmt: skip
 
     def step(self, controller, with_capacity: bool = True) -> None:
         """From an :class:`~wamhand_warp.control.controller.ArmHandController`'s sensed state."""
-        self.step_arrays(controller.contact_point, controller.contact_normal, controller._force_n, controller.h_h,
-                         controller.wrench_offset, controller.h_comp, controller.hand_model.palm_pose,
-                         with_capacity)  # fmt: skip
+        self.step_arrays(controller.contact_point, controller.contact_normal, controller._force_n,
+                         controller._contact_force, controller.h_h, controller.wrench_offset, controller.h_comp,
+                         controller.hand_model.palm_pose, with_capacity)  # fmt: skip
 
     def step_breakaway(self, controller, preload=None) -> wp.array:
         """Breakaway along +-each axis from ``preload`` (default the current ``load``): (world_count, 12),

@@ -60,6 +60,12 @@ CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "grasp_load": (("time", "world", "grasp_axis"), "N m | N"),
     "grasp_capacity": (("time", "world", "grasp_axis"), "N m | N"),
     "grasp_worst_axis": (("time", "world"), "1"),
+    # ground truth (engine contacts, control/true_margin.py): the margin there and each pad's friction usage
+    "true_grasp_margin": (("time", "world"), "1"),
+    "true_grasp_load": (("time", "world", "grasp_axis"), "N m | N"),
+    "true_grasp_capacity": (("time", "world", "grasp_axis"), "N m | N"),
+    "true_pad_friction_usage": (("time", "world", "finger"), "1"),
+    "true_worst_pad": (("time", "world"), "1"),
 }
 
 #: dimension -> (labels, per-label units or None, description) of the label coordinates. A dimension

@@ -95,6 +95,11 @@ class CaseStudy:
 
         #: The grasp's margin from the controller's sensed state (recorded as ``grasp_margin``, ...).
         self.margin = GraspMargin(w, mu=scene.friction, device=cfg.sim.device, iterations=MARGIN_ITERATIONS)
+        from wamhand_warp.control.true_margin import TrueGraspMargin
+
+        #: Ground truth beside it: the margin at the engine's contacts, each pad's friction usage
+        #: (recorded as ``true_grasp_margin``, ``true_pad_friction_usage``, ...; metrics only).
+        self.true_margin = TrueGraspMargin(w, mu=scene.friction, device=cfg.sim.device, iterations=MARGIN_ITERATIONS)
         # Low-level joint servos: a stage of their own, tracking the controller's references.
         self.servos = JointServos(w, ini.hand_q, arm_q0, ini.hand_q_ref, torqueswitch=scene.torqueswitch,
                                   device=cfg.sim.device)
@@ -135,8 +140,9 @@ class CaseStudy:
         values = np.asarray(values)
         if name in WORLD_PARAMS:
             self.engine.set_world_param(name, values)
-            if name == "friction":  # the margin's contact model follows the engine's
+            if name == "friction":  # the margins' contact model follows the engine's
                 self.margin.set_friction(values)
+                self.true_margin.set_friction(values)
             if name == "object_mass":
                 self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
         elif name.startswith("sensors."):
@@ -217,6 +223,9 @@ class CaseStudy:
             "object_p_d": self._trajectory().object_p, "object_q_d": self._trajectory().object_q,
             "grasp_margin": self.margin.margin, "grasp_capacity": self.margin.capacity,
             "grasp_load": self.margin.load, "grasp_worst_axis": self.margin.worst_axis,
+            "true_grasp_margin": self.true_margin.margin, "true_grasp_capacity": self.true_margin.capacity,
+            "true_grasp_load": self.true_margin.load, "true_pad_friction_usage": self.true_margin.pad_usage,
+            "true_worst_pad": self.true_margin.worst_pad,
         }  # fmt: skip
         before = None
         if scene:
@@ -256,6 +265,11 @@ class CaseStudy:
                 "grasp_capacity": b["grasp_capacity"].astype(np.float64),
                 "grasp_load": b["grasp_load"].astype(np.float64),
                 "grasp_worst_axis": b["grasp_worst_axis"],
+                "true_grasp_margin": b["true_grasp_margin"].astype(np.float64),
+                "true_grasp_capacity": b["true_grasp_capacity"].astype(np.float64),
+                "true_grasp_load": b["true_grasp_load"].astype(np.float64),
+                "true_pad_friction_usage": b["true_pad_friction_usage"].astype(np.float64),
+                "true_worst_pad": b["true_worst_pad"],
             }
             if scene:
                 out["body_q"] = b["body_q"].reshape(b["body_q"].shape[0], b["body_q"].shape[1], -1, 7)
@@ -299,7 +313,9 @@ class CaseStudy:
         def margin(k: int, t: float, every=every) -> None:  # the grasp margin at MARGIN_RATE_HZ
             n = k + 1
             if n % every == 0:
-                self.margin.step(ctl, with_capacity=n % (every * CAPACITY_EVERY) == 0)
+                cap = n % (every * CAPACITY_EVERY) == 0
+                self.margin.step(ctl, with_capacity=cap)
+                self.true_margin.step(self.engine.signals, ctl, with_capacity=cap)
 
         if not self.cfg.scenario.grasp.closing:
             return [margin]
