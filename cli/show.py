@@ -139,11 +139,17 @@ def _show_sweep(folder: Path) -> None:
         typer.echo(f"sweep {folder}: unfinished, {done}/{meta.get('chunk_count')} chunks on disk; "
                    f"finish it with: wamhand sweep --resume {folder}")  # fmt: skip
         return
-    rows = sw.load_results(path)
+    from wamhand_warp.io import readers
+
+    if path.suffix == ".parquet":
+        rows = readers.read_parquet_rows(path, f"rebuild it from the chunks: rm {path} && wamhand sweep --resume {folder}")
+    else:
+        rows = sw.load_results(path)
     man = folder / "manifest.json"
     if man.is_file():
-        m = json.loads(man.read_text(encoding="utf-8"))
-        extra = m.get("extra") or {}
+        m = readers.read_json_object(man, f"the results are whole ({path}); the manifest is only the sweep's record: "
+                                          f"remove it to show the table without it")  # fmt: skip
+        extra = m.get("extra") if isinstance(m.get("extra"), dict) else {}
         stopped = extra.get("interrupted") or m.get("status") == "interrupted"
         typer.echo(f"sweep {folder}: {len(rows)} variants, {extra.get('solver') or '?'} on {extra.get('executor') or '?'}, "
                    f"wall {_fmt(m.get('wall_time_s'), 1, '.0f')} s{'  INTERRUPTED' if stopped else ''}")  # fmt: skip
@@ -163,17 +169,40 @@ def show(
     if (path / "sweep.json").is_file():
         if json_:
             _fail(f"--json: {folder!r} is a sweep folder; its table is results.parquet (wamhand_warp.load_sweep)")
-        _show_sweep(path)
+        try:
+            _show_sweep(path)
+        except ValueError as exc:
+            _fail(str(exc))
         return
     summary = path / "summary.json"
     if not summary.is_file():
         _fail(f"folder: {folder!r} has no summary.json or sweep.json; expected a run or sweep folder")
+    from wamhand_warp.io.readers import DamagedFile, read_json_object
+
+    fix = f"run it again: wamhand run --config {path / 'config.toml'} --out NEW_FOLDER"
     try:
-        s = json.loads(summary.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        _fail(f"folder: cannot read {summary}: {exc}")
+        s = read_json_object(summary, fix, None if json_ else SUMMARY_KEYS)
+        if not json_:
+            bad = [i for i, w in enumerate(s["worlds"]) if not (isinstance(w, dict) and isinstance(w.get("world"), int))]
+            if bad:
+                raise DamagedFile(f"{summary}: worlds[{bad[0]}]: expected an object with an integer 'world'; {fix}")
+    except ValueError as exc:
+        _fail(str(exc))
     if json_:
         typer.echo(json.dumps(s, indent=2))
         return
-    print_run_summary(s)
+    from io import StringIO
+
+    from rich.console import Console
+
+    buf = StringIO()  # drawn whole first: a value of the wrong type is one line, not half a table and a traceback
+    try:
+        print_run_summary(s, Console(file=buf, width=Console().width, force_terminal=Console().is_terminal))
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        _fail(f"{summary}: a value of the wrong type ({type(exc).__name__}: {' '.join(str(exc).split())[:100]}); {fix}")
+    typer.echo(buf.getvalue(), nl=False)
     typer.echo(f"outputs in {path}")
+
+
+#: The keys (and types) of summary.json that the table needs.
+SUMMARY_KEYS = {"worlds": list, "world_count": int, "duration_s": (int, float), "wall_time_s": (int, float)}

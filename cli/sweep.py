@@ -429,6 +429,11 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         limits.check_text_file(folder / "sweep.toml", "replay")
         if not 0 <= vid < int(meta["variant_count"]):
             raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
+        chunk_path = folder / "chunks" / sw.chunk_name(vid // int(meta["chunk_size"]))
+        if chunk_path.is_file() and chunk_path.suffix == ".parquet":  # a damaged chunk: its name and the fix
+            from wamhand_warp.io.readers import read_parquet_rows
+
+            read_parquet_rows(chunk_path, f"delete it and resume: rm {chunk_path} && wamhand sweep --resume {folder}")
         phases.enter("folder")
         dest = limits.check_out_dir(out if out is not None else folder / f"replay-{vid}")
         from wamhand_warp.io.folder_lock import lock_folder

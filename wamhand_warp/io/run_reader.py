@@ -7,7 +7,6 @@ the caller passes the function that reads ``config.toml`` into the task's config
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,9 +75,12 @@ def open_run(path: str | os.PathLike, load_config: Callable[[Path], Any] | None 
     missing = [n for n in ("summary.json", "config.toml") if not (folder / n).is_file()]
     if missing:
         raise ValueError(f"open_run: {str(folder)!r} is not a run folder (no {', '.join(missing)})")
-    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    from wamhand_warp.io.readers import read_json_object
+
+    fix = f"run it again: wamhand run --config {folder / 'config.toml'} --out NEW_FOLDER"
+    summary = read_json_object(folder / "summary.json", fix, {"worlds": list})
     mpath = folder / "manifest.json"
-    manifest = json.loads(mpath.read_text(encoding="utf-8")) if mpath.is_file() else {}
+    manifest = read_json_object(mpath, fix, {"status": str}) if mpath.is_file() else {}
     return Run(path=folder, summary=summary, manifest=manifest, load_config=load_config)
 
 

@@ -304,9 +304,9 @@ def load_sweep(out_dir: str | os.PathLike, *, as_pandas: bool | None = None):
         import pandas as pd  # noqa: PLC0415  (CSV fallback needs pandas)
 
         return pd.DataFrame(rows)
-    import pyarrow.parquet as pq
+    from wamhand_warp.io.readers import read_parquet_table
 
-    table = pq.read_table(path)
+    table = read_parquet_table(path, f"rebuild it from the chunks: rm {path} && wamhand sweep --resume {out}")
     if as_pandas is None:
         try:
             import pandas  # noqa: F401
