@@ -103,3 +103,24 @@ def test_changing_a_parameter_back_returns_to_the_shared_model():
     eng.set_world_param("object_mass", [0.3, 0.3])
     assert eng.model_count == 1 and eng.models[1] is eng.models[0] is eng._base_model
     assert edited.body_mass[eng._layout["obj"]] == np.float64(np.float32(0.9))  # never edited in place
+
+
+def test_working_data_equals_each_world_in_its_own_data_bit_for_bit():
+    """6 worlds with mixed parameters on 2 threads, 300 steps: stepping on the threads' working data
+    (the state copied in and out) gives the same signals and the same per-world MjData state, bit
+    for bit, as stepping every world in its own MjData."""
+    engines = []
+    for on in (True, False):
+        eng = _engine(world_count=6, threads=2)
+        for name, values in CALLS:
+            eng.set_world_param(name, values)
+        assert eng.engine.set_working_data(on) is on
+        engines.append(eng)
+    got, ref = _run(engines[0], 300), _run(engines[1], 300)
+    for x, y in zip(got, ref):
+        np.testing.assert_array_equal(x, y)
+    for a, b in zip(engines[0].datas, engines[1].datas):
+        for field in ("qpos", "qvel", "qacc", "qacc_warmstart", "xpos", "xquat", "qfrc_applied", "xfrc_applied"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+        assert a.time == b.time
+    np.testing.assert_array_equal(engines[0].body_poses(), engines[1].body_poses())

@@ -28,7 +28,7 @@ from importlib import resources
 from pathlib import Path
 
 #: Version of the C interface (wh_abi)
-ABI = 5
+ABI = 6
 #: wh_step's error codes (negative returns)
 STEP_ERRORS = {-1: "no io bound", -2: "the thread pool did not finish the step within the timeout",
                -3: "an earlier step timed out (the engine is unusable)"}  # fmt: skip
@@ -178,6 +178,8 @@ def _load_library():
     lib.wh_set_timeout.argtypes = [ctypes.c_void_p, ctypes.c_double]
     lib.wh_set_io.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.wh_set_models.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.wh_set_scratch.restype = ctypes.c_int
+    lib.wh_set_scratch.argtypes = [ctypes.c_void_p, ctypes.c_int]
     lib.wh_step.restype = ctypes.c_int
     lib.wh_step.argtypes = [ctypes.c_void_p, ctypes.c_int]
     lib.wh_refresh.argtypes = [ctypes.c_void_p]

@@ -7,7 +7,10 @@ This engine takes that single-world ``mj_model``; the per-world physical paramet
 the three friction keys, table height) are a small record per world, and worlds with equal records step one shared
 model (a copy made, and its derived constants recomputed with ``mj_setConst``, once per distinct
 record; at 256 equal worlds one model instead of 256 keeps its hot data in cache). It keeps one ``mj_data`` per world for the whole run (solver warm start included), and
-steps all worlds with one native call per physics step over a persistent thread pool. The native
+steps all worlds with one native call per physics step over a persistent thread pool; each thread
+steps on one working ``mj_data`` of its own, a world's state copied in and out (qpos, qvel, warm
+start, applied forces; qacc and the body poses out), so the large per-step arrays stay in the core's
+cache at any world count (:meth:`MujocoBatchEngine.set_working_data`). The native
 step writes the engine seam (:class:`~wamhand_warp.engines.signals.EngineSignals`) straight into the
 float32 Warp arrays; nothing loops over worlds or contacts in Python.
 
@@ -152,6 +155,12 @@ distinct per-world parameter record, shared by the worlds that have it).
             self.thread_count = started
         timeout = float(os.environ.get("WAMHAND_STEP_TIMEOUT", STEP_TIMEOUT_S))
         self._lib.wh_set_timeout(self._handle, timeout)
+
+    def set_working_data(self, on: bool) -> bool:
+        """Step every world on its thread's working data, its state copied in and out (True, the
+        default: the large per-step arrays stay in the core's cache at any world count), or in the
+        world's own ``MjData`` (False); the same results bit for bit. Returns the mode in effect."""
+        return bool(self._lib.wh_set_scratch(self._handle, int(bool(on))))
 
     def _set_backend_models(self) -> None:
         self._model_ptrs = (ctypes.c_void_p * self.world_count)(*[m._address for m in self.models])

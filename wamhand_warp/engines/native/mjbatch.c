@@ -1,7 +1,10 @@
 /* Batched MuJoCo C stepping of the wamhand scene: every world on its own mjModel / mjData, in
  * parallel over a persistent pool of threads, one call per physics step for all worlds.
  *
- * Worlds with equal per-world parameters share one mjModel (read-only while stepping).
+ * Worlds with equal per-world parameters share one mjModel (read-only while stepping). Each
+ * thread steps on one working mjData of its own: a world's state is copied in, stepped, copied
+ * back (the large per-step arrays stay in the core's cache at any world count; the same results
+ * bit for bit as stepping in the world's own data, wh_set_scratch).
  * Each world keeps its own mjData between calls (solver warm start included), so a world's
  * trajectory depends only on its own model and inputs: the same alone, at any place in any batch
  * and with any thread count, bit for bit.
@@ -51,7 +54,7 @@
 
 #define WH_MAX_THREADS 64
 #define WH_PADS 4
-#define WH_ABI 5
+#define WH_ABI 6
 
 enum { WH_ERR_NOIO = -1, WH_ERR_TIMEOUT = -2, WH_ERR_BROKEN = -3 };
 
@@ -98,10 +101,18 @@ typedef struct {
 
 enum { WH_PUSH = 1 };
 
-typedef struct wh_batch {
+typedef struct wh_batch wh_batch;
+typedef struct {
+  wh_batch* b;
+  mjData* scratch; /* this thread's working data (NULL: step each world in its own data) */
+} wh_thread;
+
+struct wh_batch {
   int n;
   mjModel** m;
   mjData** d;
+  int use_scratch; /* step on the threads' working data, the state copied in and out */
+  wh_thread slot[WH_MAX_THREADS];
   const wh_io* io;
   int flags;
   /* pool */
@@ -115,7 +126,7 @@ typedef struct wh_batch {
   int broken;       /* a step timed out: the pool's state is unknown, every later step fails */
   double timeout_s; /* longest wait for the pool in one step */
   atomic_int next;
-} wh_batch;
+};
 
 /* Test hooks (tests/engines/test_native.py): 1 = pthread_create fails for every pool thread,
  * 2 = pool threads stall at the start of a step until the mode is cleared. */
@@ -267,11 +278,41 @@ static void mark_diverged(const wh_io* io, int w) {
   for (int k = 0; k < 7; k++) io->object_pose[7 * w + k] = NAN;
 }
 
-static void step_world(wh_batch* b, int w) {
+/* The state a step reads (mjSTATE_INTEGRATION of this scene: no actuators, mocap or user data)
+ * from world data src into working data dst; copy_out adds what is read after a step (qacc, the
+ * bodies' poses, the applied forces). */
+static void copy_state(const mjModel* m, mjData* dst, const mjData* src, int copy_out) {
+  dst->time = src->time;
+  memcpy(dst->qpos, src->qpos, sizeof(mjtNum) * m->nq);
+  memcpy(dst->qvel, src->qvel, sizeof(mjtNum) * m->nv);
+  memcpy(dst->qacc_warmstart, src->qacc_warmstart, sizeof(mjtNum) * m->nv);
+  if (m->na) memcpy(dst->act, src->act, sizeof(mjtNum) * m->na);
+  if (m->nu) memcpy(dst->ctrl, src->ctrl, sizeof(mjtNum) * m->nu);
+  if (m->neq) memcpy(dst->eq_active, src->eq_active, sizeof(mjtByte) * m->neq);
+  if (m->nmocap) {
+    memcpy(dst->mocap_pos, src->mocap_pos, sizeof(mjtNum) * 3 * m->nmocap);
+    memcpy(dst->mocap_quat, src->mocap_quat, sizeof(mjtNum) * 4 * m->nmocap);
+  }
+  if (m->nuserdata) memcpy(dst->userdata, src->userdata, sizeof(mjtNum) * m->nuserdata);
+  memcpy(dst->qfrc_applied, src->qfrc_applied, sizeof(mjtNum) * m->nv);
+  memcpy(dst->xfrc_applied, src->xfrc_applied, sizeof(mjtNum) * 6 * m->nbody);
+  if (copy_out) {
+    memcpy(dst->qacc, src->qacc, sizeof(mjtNum) * m->nv);
+    memcpy(dst->xpos, src->xpos, sizeof(mjtNum) * 3 * m->nbody);
+    memcpy(dst->xquat, src->xquat, sizeof(mjtNum) * 4 * m->nbody);
+    memcpy(dst->xmat, src->xmat, sizeof(mjtNum) * 9 * m->nbody);
+  }
+}
+
+static void step_world(wh_batch* b, int w, mjData* scratch) {
   const wh_io* io = b->io;
   if (io->status[w] != 0) return; /* a diverged world is frozen; the others go on */
   const mjModel* m = b->m[w];
-  mjData* d = b->d[w];
+  mjData* own = b->d[w];
+  /* with working data: the world's state in, the step on this thread's data (its large arrays stay
+   * in this core's cache whatever the world count), the state out */
+  mjData* d = scratch ? scratch : own;
+  if (scratch) copy_state(m, d, own, 0);
   const float* tau = io->tau + 15 * w;
   for (int k = 0; k < 7; k++) d->qfrc_applied[io->arm_dof[k]] = tau[k];
   for (int k = 0; k < 8; k++) d->qfrc_applied[io->hand_dof[k]] = tau[7 + k];
@@ -286,6 +327,7 @@ static void step_world(wh_batch* b, int w) {
   export_forces(io, w, m, d);
   mj_implicit(m, d);
   mj_kinematics(m, d);
+  if (scratch) copy_state(m, own, d, 1);
   if (!finite_state(m, d)) {
     mark_diverged(io, w);
     return;
@@ -293,15 +335,18 @@ static void step_world(wh_batch* b, int w) {
   export_state(io, w, m, d);
 }
 
-static void run_share(wh_batch* b) {
+static void run_share(wh_batch* b, int t) {
   int w;
+  mjData* scratch = b->use_scratch ? b->slot[t].scratch : NULL;
   WH_FP_BEGIN
-  while ((w = atomic_fetch_add(&b->next, 1)) < b->n) step_world(b, w);
+  while ((w = atomic_fetch_add(&b->next, 1)) < b->n) step_world(b, w, scratch);
   WH_FP_END
 }
 
 static void* worker(void* arg) {
-  wh_batch* b = (wh_batch*)arg;
+  wh_thread* self = (wh_thread*)arg;
+  wh_batch* b = self->b;
+  int t = (int)(self - b->slot);
   long seen = 0;
   for (;;) {
     pthread_mutex_lock(&b->mu);
@@ -316,7 +361,7 @@ static void* worker(void* arg) {
       struct timespec ts = {0, 5000000};
       nanosleep(&ts, NULL);
     }
-    run_share(b);
+    run_share(b, t);
     pthread_mutex_lock(&b->mu);
     if (--b->busy == 0) pthread_cond_signal(&b->done_cv);
     pthread_mutex_unlock(&b->mu);
@@ -349,6 +394,8 @@ int wh_io_layout(long long* out, int cap) {
 }
 
 static void free_batch(wh_batch* b) {
+  for (int t = 0; t < WH_MAX_THREADS; t++)
+    if (b->slot[t].scratch) mj_deleteData(b->slot[t].scratch);
   free(b->m);
   free(b->d);
   free(b);
@@ -395,10 +442,18 @@ wh_batch* wh_create(int n, mjModel** models, mjData** datas, int nthread, int* e
     *err = rc;
     return NULL;
   }
+  /* one working data per thread (all worlds' models have the same sizes); none: each world steps
+   * in its own data */
+  b->use_scratch = 1;
+  for (int t = 0; t < nthread; t++) {
+    b->slot[t].b = b;
+    b->slot[t].scratch = mj_makeData(models[0]);
+    if (!b->slot[t].scratch) b->use_scratch = 0;
+  }
   /* the calling thread is worker 0 */
   b->nthread = 1;
   for (int t = 1; t < nthread; t++) {
-    rc = atomic_load(&wh_fault) == 1 ? EAGAIN : pthread_create(&b->threads[t], NULL, worker, b);
+    rc = atomic_load(&wh_fault) == 1 ? EAGAIN : pthread_create(&b->threads[t], NULL, worker, &b->slot[t]);
     if (rc != 0) {
       *err = rc;
       break;
@@ -416,6 +471,16 @@ void wh_set_timeout(wh_batch* b, double seconds) {
 }
 
 void wh_set_io(wh_batch* b, const wh_io* io) { b->io = io; }
+
+/* 1: step on the threads' working data (the default), 0: each world in its own data; the same
+ * results bit for bit (tests/engines/test_world_models.py). Returns the mode in effect. */
+int wh_set_scratch(wh_batch* b, int on) {
+  if (!b) return 0;
+  int all = 1;
+  for (int t = 0; t < b->nthread; t++) all = all && b->slot[t].scratch != NULL;
+  b->use_scratch = on && all;
+  return b->use_scratch;
+}
 
 /* The model each world steps from now on (n pointers; worlds may share one: a model is read-only
  * while stepping). Call between steps only. */
@@ -450,7 +515,7 @@ int wh_step(wh_batch* b, int flags) {
     b->generation++;
     pthread_cond_broadcast(&b->start_cv);
     pthread_mutex_unlock(&b->mu);
-    run_share(b);
+    run_share(b, 0);
     struct timespec until = deadline_after(b->timeout_s);
     pthread_mutex_lock(&b->mu);
     int rc = 0;
@@ -460,7 +525,7 @@ int wh_step(wh_batch* b, int flags) {
     pthread_mutex_unlock(&b->mu);
     if (late) return WH_ERR_TIMEOUT;
   } else {
-    run_share(b);
+    run_share(b, 0);
   }
   int bad = 0;
   for (int w = 0; w < b->n; w++) bad += b->io->status[w] != 0;
