@@ -77,7 +77,9 @@ def integrate_finger_reference_kernel(
         lim = integral_limit[w, j]
         if contact_lost[w, j] == 1:
             # bumpless return from the re-approach: restart (22) with x_f = x_d at the contact found
-            z = wp.clamp((x - force_gain[w, j] * e) / integral_gain[w, j], -lim, lim)
+            z = float(0.0)  # C_I = 0: the integral term is off, x_f = C_f e from here
+            if integral_gain[w, j] > 0.0:
+                z = wp.clamp((x - force_gain[w, j] * e) / integral_gain[w, j], -lim, lim)
         xf = force_gain[w, j] * e + integral_gain[w, j] * z
         a = (stiffness[w, j] * (xf - x) - kd * v) / m
         z_new = wp.clamp(z + dt * e, -lim, lim)

@@ -55,6 +55,8 @@ def joint_servo_kernel(
     breakaway: wp.array2d[wp.float32],  # (world_count, 3) TorqueSwitch breakaway torque [N m]
     outer_kp: wp.array2d[wp.float32],  # (world_count, 3) outer-joint servo [N m/rad]
     outer_kd: wp.array2d[wp.float32],  # (world_count, 3) [N m s/rad]
+    torque_mode: wp.array2d[wp.int32],  # (world_count, 3) 1: the finger's puck in torque mode
+    fixed_torque: wp.array2d[wp.float32],  # (world_count, 3) inner-joint torque in torque mode [N m]
     # outputs
     tau: wp.array2d[wp.float32],  # (world_count, 15) joint torques: arm 7, hand 8 (HAND_JOINT_NAMES order)
     ts_engaged: wp.array2d[wp.int32],  # (world_count, 3) clutch state, updated in place (1 engaged)
@@ -101,7 +103,18 @@ def joint_servo_kernel(
         if f == 2:
             k = 6
         u = hand_kp[w, f] * (hand_q_ref[w, k] - hand_q[w, k]) - hand_kd[w, f] * hand_qd[w, k]
-        if torqueswitch == 0:
+        if torque_mode[w, f] == 1:
+            # force regulation off: a constant inner-joint torque (with the puck's velocity damping, zero
+            # at rest); the outer link held at a third of the measured inner angle (clutch engaged)
+            ui = fixed_torque[w, f] - hand_kd[w, f] * hand_qd[w, k]
+            tau[w, 7 + k] = wp.clamp(ui, -hand_limit[w, f], hand_limit[w, f])
+            if torqueswitch == 0:
+                tau[w, 7 + k + 1] = 0.0
+            else:
+                qo_r = hand_q[w, k] / 3.0
+                uo = outer_kp[w, f] * (qo_r - hand_q[w, k + 1]) - outer_kd[w, f] * hand_qd[w, k + 1]
+                tau[w, 7 + k + 1] = wp.clamp(uo, -hand_limit[w, f], hand_limit[w, f])
+        elif torqueswitch == 0:
             tau[w, 7 + k] = wp.clamp(u, -hand_limit[w, f], hand_limit[w, f])
             tau[w, 7 + k + 1] = 0.0
         else:

@@ -248,7 +248,7 @@ def test_literal_fields_refuse_other_values_and_config_show_lists_the_choices():
     rows = {r["key"]: r for r in config.describe(ExperimentCfg)}
     for key, choices in [("controller.contact_normals", "tactile | nominal"), ("scenario.push.shape", "raised_cosine | min_jerk"),
                          ("scene.torqueswitch", "servo | equality"), ("sim.solver", "auto | mujoco_c | mujoco_rollout | mujoco_warp | mujoco_cpu"),
-                         ("controller.h_comp_mode", "static | full"), ("sim.device", "cpu | cuda | cuda:N"),
+                         ("controller.h_comp_mode", "off | static | full"), ("sim.device", "cpu | cuda | cuda:N"),
                          ("scenario.grasp.closing", "true | false")]:  # fmt: skip
         assert rows[key]["allowed"] == choices, key
     assert rows["scene.object_mass"]["allowed"] == "> 0 and <= 10" and rows["scene.object_mass"]["unit"] == "kg"

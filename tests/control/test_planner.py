@@ -28,8 +28,9 @@ def _ref_step(state, inp, prm, dt):
             if lost:
                 a = min(1.0, dt * p["damping"] / p["mass"]) * (p["approach_speed"] - v) / dt
             else:
-                if was_lost[w, j]:  # bumpless transfer: x_f = x_d
-                    z = min(max((x - p["force_gain"] * e) / p["integral_gain"], -p["integral_limit"]), p["integral_limit"])
+                if was_lost[w, j]:  # bumpless transfer: x_f = x_d (no integral with C_I = 0)
+                    z = 0.0 if p["integral_gain"] == 0 else min(max((x - p["force_gain"] * e) / p["integral_gain"],
+                                                                     -p["integral_limit"]), p["integral_limit"])  # fmt: skip
                 xf = p["force_gain"] * e + p["integral_gain"] * z
                 a = (p["stiffness"] * (xf - x) - p["damping"] * v) / p["mass"]
                 zn = min(max(z + dt * e, -p["integral_limit"]), p["integral_limit"])
@@ -106,6 +107,8 @@ def test_kernel_matches_numpy_reference(device):
     """Compare one planner step with the plain-loop reference on 64 random worlds, all branches hit."""
     rng = np.random.default_rng(0)
     prm, inp, state = _random_case(rng)
+    prm["integral_gain"][::5, 1] = 0.0  # a term switched off in some worlds (the bumpless branch too)
+    prm["force_gain"][2::5, 2] = 0.0
     dt = 0.01
     planner = FingerPlanner(FingerPlannerCfg(), WORLDS, device=device)
     _load(planner, prm, state, device)
@@ -273,8 +276,8 @@ def test_reference_saturation_stops_integration(device):
         (dict(mass=(1.0, 0.0, 1.0)), r"mass\[1\]: expected a finite number > 0 and <= 10000 N s\^2/m, got 0.0"),
         (dict(damping=(-1.0, 1.0, 1.0)), r"damping\[0\]: expected a finite number > 0 and <= 1e\+06 N s/m, got -1.0"),
         (dict(stiffness=(1.0, 1.0)), r"stiffness: expected length 3, got 2"),
-        (dict(force_gain=(0.0, 0.0, 0.0)), r"force_gain\[0\]: expected a finite number > 0 and <= 1 m/N, got 0.0"),
-        (dict(integral_gain=(1e-3, 1e-3, -1e-3)), r"integral_gain\[2\]: expected a finite number > 0 and <= 1 m/\(N s\), got -0.001"),
+        (dict(force_gain=(-1e-4, 0.0, 0.0)), r"force_gain\[0\]: expected a finite number >= 0 and <= 1 m/N, got -0.0001"),
+        (dict(integral_gain=(1e-3, 1e-3, -1e-3)), r"integral_gain\[2\]: expected a finite number >= 0 and <= 1 m/\(N s\), got -0.001"),
         (dict(integral_limit=(0.0, 1.0, 1.0)), r"integral_limit\[0\]: expected a finite number > 0 and <= 1e\+06 N s, got 0.0"),
         (dict(reference_min=(0.01, 0.0, 0.0)), r"reference_min\[0\]: expected a finite number >= -0.2 and <= 0 m, got 0.01"),
         (dict(reference_max=(0.0, 0.05, 0.05)), r"reference_max\[0\]: expected a finite number > 0 and <= 0.2 m, got 0.0"),
@@ -322,3 +325,14 @@ def test_world_independence(device):
     others = np.arange(8) != 4
     np.testing.assert_array_equal(outs[0][:, others], outs[1][:, others])
     assert np.abs(outs[0][:, 4] - outs[1][:, 4]).max() > 0
+
+
+def test_integral_term_off_leaves_the_proportional_steady_state(device):
+    """Set C_I = 0 on a spring contact: the force settles where x_d = C_f (f_d - f), i.e. at
+    f = k C_f f_d / (1 + k C_f) (the steady error of a proportional loop; C_f = 0 entries are in the
+    random reference test)."""
+    k_env, f_d, c_f = 20000.0, 5.0, 1e-4
+    planner = FingerPlanner(FingerPlannerCfg(force_gain=(c_f,) * 3, integral_gain=(0.0,) * 3), 4, device=device)
+    planner.contact_time.fill_(0.0)
+    _, f, *_ = _spring_loop(planner, device, f_d, k_env, 0.0, 600, 0.01)
+    assert f[-1, 0, 0] == pytest.approx(k_env * c_f * f_d / (1.0 + k_env * c_f), rel=1e-3)

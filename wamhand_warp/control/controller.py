@@ -65,8 +65,8 @@ from wamhand_warp.kernels.controller import (
 
 __all__ = ["ArmHandController", "ControllerCfg", "DesiredWrist", "H_COMP_MODES"]
 
-H_COMP_MODES = ("static", "full")
-HCompMode = Literal["static", "full"]
+H_COMP_MODES = ("off", "static", "full")
+HCompMode = Literal["off", "static", "full"]
 #: Wrist impedance of the case study (the paper gives no numbers): compliant along x and z, K_p 30 N/m,
 #: *calibrated*: the plan goes 0.25 m into the table and 0.14 m along x on it, so K_p sets the press
 #: (7.5 N) and the drag (4.2 N, under the table's friction: the object does not slide), whose moment
@@ -126,7 +126,18 @@ class ControllerCfg:
     hand_rate_hz: Annotated[float, Bounds(gt=0.0, le=1e4, unit="Hz")] = 100.0
     """Rate of the hand loop (grasp model, planner, hand references) [Hz], > 0, <= arm_rate_hz."""
     h_comp_mode: HCompMode = "static"
-    """Wrist compensation: "static" (eq. (25), what the paper used) or "full" (ERRATA item 6)."""
+    """Wrist compensation of the hand's own dynamics in the measured wrench: "off" (none: the impedance
+    filter sees the tared F/T wrench, hand dynamics included), "static" (eq. (25), what the paper used)
+    or "full" (ERRATA item 6)."""
+    force_regulation: bool = True
+    """Internal-force regulation (grasp block (20)-(21) + finger planner (22)) drives the fingers; false:
+    off, once the grasp has closed each finger's puck holds the constant inner-joint torque
+    ``fixed_finger_torque`` (torque mode, no force feedback; the outer link coupled at a third)."""
+    fixed_finger_torque: Annotated[tuple[float, float, float], Bounds(ge=0.0, le=robot.HAND_TORQUE_LIMIT, unit="N m")] = (0.41, 0.41, 0.82)
+    """Inner-joint torques of finger 1, finger 2, thumb with ``force_regulation`` off [N m], in [0, 4.6]
+    (the puck's limit). Default: ``J^T f`` of the desired 5 / 5 / 10 N at the planned contact of the
+    default grasp (0.0822 m of pad travel per rad of inner joint, outer coupled; ESTIMATE: the outer
+    servo shares the load, so the forces that result are measured, not assumed)."""
     normal_force_threshold: Annotated[float, Bounds(ge=0.0, le=100.0, unit="N")] = 0.2
     """Tactile force [N] from which a pad's centroid is used as contact point, >= 0."""
     contact_normals: Literal["tactile", "nominal"] = "tactile"
@@ -223,7 +234,7 @@ class ArmHandController:
         self.planner = FingerPlanner(cfg.planner, w, device=d)
         self.impedance = WristImpedance(cfg.impedance, w, device=d)
         self.clik = Clik(cfg.clik, w, device=d)
-        hm_cfg = dataclasses.replace(cfg.hand_model, compensation=cfg.h_comp_mode)
+        hm_cfg = dataclasses.replace(cfg.hand_model, compensation="full" if cfg.h_comp_mode == "full" else "static")
         self.hand_model = HandModel(hm_cfg, w, max_contacts=_FINGERS, device=d)
 
         # Nominal grasp geometry in W (see the module docstring).
@@ -251,7 +262,8 @@ class ArmHandController:
         self.h_h = z((w, 6))
         #: Tare of the interaction wrench (world, [N, N m]): subtracted from h_h; see :meth:`tare`.
         self.wrench_offset = z((w, 6))
-        self.h_comp = self.hand_model.h_comp
+        # what the wrist filter subtracts: the hand model's term, or zeros with compensation off
+        self.h_comp = wp.zeros((w, 6), dtype=wp.float32, device=d) if cfg.h_comp_mode == "off" else self.hand_model.h_comp
         self.contact_point = z((w, _FINGERS), wp.vec3)
         self.contact_normal = z((w, _FINGERS), wp.vec3)
         #: Fingertip pad frames (Barrett frame 3) in the world from the measured joints (world_count, 3).
@@ -296,7 +308,8 @@ class ArmHandController:
             n = self._nominal_normal_w.numpy()
             x0 = np.einsum("wjk,wjk->wj", n, fk1 - fk0)
             x0 = np.clip(x0, np.asarray(self.planner.reference_min.numpy()), self.planner.reference_max.numpy())
-            z0 = x0 / self.planner.integral_gain.numpy()
+            ci = self.planner.integral_gain.numpy()
+            z0 = np.divide(x0, ci, out=np.zeros_like(x0), where=ci > 0)  # C_I = 0: no integral to start
             z0 = np.clip(z0, -self.planner.integral_limit.numpy(), self.planner.integral_limit.numpy())
             self.planner.x_d.assign(x0.astype(np.float32))
             self.planner.integral.assign(z0.astype(np.float32))

@@ -76,10 +76,12 @@ class FingerPlannerCfg:
     """``K_df`` [N s/m], > 0, length 3."""
     stiffness: Annotated[_Triple, Bounds(gt=0.0, le=1e7, unit="N/m")] = (400.0, 400.0, 400.0)
     """``K_pf`` [N/m], > 0, length 3."""
-    force_gain: Annotated[_Triple, Bounds(gt=0.0, le=1.0, unit="m/N")] = (1e-4, 1e-4, 1e-4)
-    """``C_f``, proportional force-to-displacement gain [m/N], > 0, length 3."""
-    integral_gain: Annotated[_Triple, Bounds(gt=0.0, le=1.0, unit="m/(N s)")] = (5e-4, 5e-4, 5e-4)
-    """``C_I``, integral gain [m/(N s)], > 0, length 3."""
+    force_gain: Annotated[_Triple, Bounds(ge=0.0, le=1.0, unit="m/N")] = (1e-4, 1e-4, 1e-4)
+    """``C_f``, proportional force-to-displacement gain [m/N], >= 0, length 3; 0: the proportional term
+    off (integral action alone)."""
+    integral_gain: Annotated[_Triple, Bounds(ge=0.0, le=1.0, unit="m/(N s)")] = (5e-4, 5e-4, 5e-4)
+    """``C_I``, integral gain [m/(N s)], >= 0, length 3; 0: the integral term off (proportional alone,
+    which leaves a steady force error). Both 0: no force feedback in the planner."""
     integral_limit: Annotated[_Triple, Bounds(gt=0.0, le=1e6, unit="N s")] = (100.0, 100.0, 100.0)
     """Clamp of the force-error integral [N s], > 0; ``C_I * limit`` is the largest steady offset of
     ``x_d`` (default 0.05 m = reference_max)."""
@@ -217,6 +219,9 @@ class FingerPlanner:
         if name in ("contact_threshold", "contact_timeout"):
             if np.any(arr < 0):
                 raise ValueError(f"{name}: expected values >= 0, got min {arr.min()}")
+        elif name in ("force_gain", "integral_gain"):
+            if np.any(arr < 0):
+                raise ValueError(f"{name}: expected values >= 0 (0: that term off), got min {arr.min()}")
         elif name not in ("reference_min", "reference_max") and np.any(arr <= 0):
             raise ValueError(f"{name}: expected values > 0 (positive definite gain), got min {arr.min()}")
         if np.any(cur["reference_min"] > 0):

@@ -84,6 +84,9 @@ class JointServos:
         self.outer_kd = tile([robot.OUTER_SERVO_KD] * 3, 3)
         self.ts_engaged = wp.ones((wc, 3), dtype=wp.int32, device=d)
         self.ts_break_motor = z((wc, 3))
+        #: Force regulation off: per finger, 1 puts its puck in torque mode (inner joint at ``fixed_torque``).
+        self.torque_mode = wp.zeros((wc, 3), dtype=wp.int32, device=d)
+        self.fixed_torque = z((wc, 3))
         #: Output: joint torques (world_count, 15) [N m], arm 7 then hand 8.
         self.tau = z((wc, 15))
         self._cmd: Recorded | None = None
@@ -108,15 +111,26 @@ class JointServos:
             [signals.arm_q, signals.arm_qd, signals.hand_q, signals.hand_qd, *refs,
              self.dh, self.link_mass_com, self.base_rot, self.arm_kp, self.arm_kd, self.arm_limit, self.arm_ceiling,
              self.hand_kp, self.hand_kd, self.hand_limit, GRAVITY, 1, int(self.torqueswitch == "servo"),
-             self.breakaway, self.outer_kp, self.outer_kd],
+             self.breakaway, self.outer_kp, self.outer_kd, self.torque_mode, self.fixed_torque],
             [self.tau, self.ts_engaged, self.ts_break_motor],
             device=self.device,
         )  # fmt: skip
 
+    def set_fixed_torque(self, torque) -> None:
+        """Put every finger's puck in torque mode with inner-joint torques ``torque`` [N m], (3,) or
+        (world_count, 3) (force regulation off); the spread stays a position servo."""
+        t = np.broadcast_to(np.asarray(torque, dtype=np.float32), (self.world_count, 3))
+        lim = self.hand_limit.numpy()[:, :3]
+        if not np.all(np.isfinite(t)) or np.any(np.abs(t) > lim):
+            raise ValueError(f"fixed finger torque: expected finite values within +-{lim.max():g} N m, got {t.tolist()}")
+        self.fixed_torque.assign(np.ascontiguousarray(t))
+        self.torque_mode.fill_(1)
+
     def reset(self) -> None:
-        """Re-engage every TorqueSwitch."""
+        """Re-engage every TorqueSwitch; every puck back in position mode."""
         self.ts_engaged.fill_(1)
         self.ts_break_motor.zero_()
+        self.torque_mode.zero_()
 
     def step(self) -> None:
         """Compute :attr:`tau` from the bound state and references (one launch, all worlds)."""

@@ -83,6 +83,7 @@ class SummaryAccumulator:
         self.n = dict.fromkeys(("grasp", "carry", "tactile"), 0)
         self.err_max = np.full((w, 3), -np.inf)
         self.fn_min = np.full((w, 3), np.inf)
+        self.force_peak = {k: np.full(w, -np.inf) for k in ("interaction", "push")}
         self.contact_t = np.full(w, np.nan)
         self.steady_sum = np.zeros(w)
         self.steady_n = np.zeros(w, dtype=np.int64)
@@ -111,6 +112,10 @@ class SummaryAccumulator:
             self.n[key] += int(mask.sum())
         if carry.any():
             self.err_max = np.fmax(self.err_max, np.nanmax(np.abs(b["object_pose_error"][carry][..., :3]), axis=0))
+            for key, name in (("interaction", "interaction_wrench"), ("push", "push_wrench")):
+                if name in b:  # force part of the wrench (sensed at the wrist / the person's, ground truth)
+                    peak = np.nanmax(np.linalg.norm(np.asarray(b[name][carry][..., :3], dtype=np.float64), axis=-1), axis=0)
+                    self.force_peak[key] = np.fmax(self.force_peak[key], peak)
             self.fn_min = np.fmin(self.fn_min, np.min(b["true_force"][carry][..., :3], axis=0))
         self._table(t, b)
         self.t_end = float(t[-1])
@@ -197,6 +202,9 @@ class SummaryAccumulator:
                 "y_error_max_m": float(self.err_max[w, 1]) if carry else None,
                 "x_error_max_m": float(self.err_max[w, 0]) if carry else None,
                 "z_error_max_m": float(self.err_max[w, 2]) if carry else None,
+                # motion window: |force| of the wrench the wrist filter sees (h_h - h_comp), and the person's
+                "interaction_force_peak_n": float(self.force_peak["interaction"][w]) if carry else None,
+                "push_force_peak_n": float(self.force_peak["push"][w]) if carry else None,
                 "table_contact_time_s": float(self.contact_t[w]) if hit else None,
                 "table_press_force_n": float(np.mean(tail_env[press, w])) if hit else 0.0,
                 "min_normal_force_motion_n": {f: float(self.fn_min[w, i]) if carry else None for i, f in enumerate(FINGERS)},
@@ -227,7 +235,8 @@ class SummaryAccumulator:
         if self.n["carry"] == 0:
             why = f"motion window {sc.motion.start:g}-{sc.motion.end:g} s not reached (run ended at {t_end:g} s)"
             reasons.update({k: why for k in ("carry_force_rms_error_n", "x_error_max_m", "y_error_max_m", "z_error_max_m",
-                                             "min_normal_force_motion_n")})  # fmt: skip
+                                             "min_normal_force_motion_n", "interaction_force_peak_n",
+                                             "push_force_peak_n")})  # fmt: skip
         if self.first is None:
             why = f"run ended at {t_end:g} s, before the grasp is established at {self.outcome_from:g} s"
             reasons.update({k: why for k in ("held", "dropped", "twisted", "object_slip_m", "object_rotation_deg",

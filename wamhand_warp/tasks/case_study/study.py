@@ -317,8 +317,16 @@ class CaseStudy:
                 self.margin.step(ctl, with_capacity=cap)
                 self.true_margin.step(self.engine.signals, ctl, with_capacity=cap)
 
+        fixed = None if self.cfg.controller.force_regulation else self.cfg.controller.fixed_finger_torque
         if not self.cfg.scenario.grasp.closing:
-            return [margin]
+            if fixed is None:
+                return [margin]
+
+            def torque_mode(k: int, t: float) -> None:  # force regulation off: the pucks in torque mode
+                if k == 0:
+                    self.servos.set_fixed_torque(fixed)
+
+            return [torque_mode, margin]
         sens, release = self.sensors, self.cfg.scenario.handover.release[0]
 
         def closing(k: int, t: float) -> None:
@@ -326,6 +334,8 @@ class CaseStudy:
                 ctl.closing_step(sens, t)
                 if k % 10 == 9 and (ctl.closing_done() or t >= release):
                     ctl.begin_regulation(sens, t)
+                    if fixed is not None:  # force regulation off: from here the pucks hold fixed torques
+                        self.servos.set_fixed_torque(fixed)
 
         return [closing, margin]
 
