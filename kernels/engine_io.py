@@ -223,7 +223,7 @@ def person_push_kernel(
 
 @wp.kernel
 def handover_wrench_kernel(
-    share: wp.array[wp.float32],  # (1,) the person's share of the support this step, 0..1
+    share: wp.array[wp.float32],  # (1,) or (world_count,) the person's share of the support this step, 0..1
     object_pose: wp.array[wp.transform],  # (world_count,) engine ground truth (the person's hand holds it)
     object_twist: wp.array2d[wp.float32],  # (world_count, 6) [v, omega] world
     start_pose: wp.array[wp.transform],  # (world_count,) where the person holds it
@@ -231,6 +231,7 @@ def handover_wrench_kernel(
     kp: float,  # translational stiffness [N/m]
     kr: float,  # rotational stiffness [N m/rad]
     gravity: float,  # [m/s^2]
+    share_stride: int,  # 0: one share for every world; 1: a share per world
     add_push: int,  # 1: a push is active; add the push already in ``wrench``
     # outputs
     wrench: wp.array2d[wp.float32],  # (world_count, 6) [force, torque about the object origin], world
@@ -238,7 +239,7 @@ def handover_wrench_kernel(
     """The person's hand holding the object during the closing phase (scenario.handover_wrench): its
     weight plus a critically damped spring to the start pose, scaled by the share."""
     w = wp.tid()
-    s = share[0]
+    s = share[w * share_stride]
     m = mass[w]
     p = wp.transform_get_translation(object_pose[w])
     q = wp.transform_get_rotation(object_pose[w])

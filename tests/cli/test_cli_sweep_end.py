@@ -63,7 +63,7 @@ def test_a_figure_that_fails_is_a_warning_and_the_sweep_completes(tmp_path, monk
 
 def test_a_bad_vary_is_one_line_and_exit_2(tmp_path):
     """Refuse --vary with a source the task lacks: one line naming the field and the allowed names."""
-    res = runner.invoke(app, ["sweep", "--param", "friction=[0.8]", "--vary", "noise,handover", "--out", str(tmp_path / "s")])
+    res = runner.invoke(app, ["sweep", "--param", "friction=[0.8]", "--vary", "noise,table", "--out", str(tmp_path / "s")])
     assert res.exit_code == 2
-    assert "vary: expected distinct names from noise, person, got ['noise', 'handover']" in res.output
+    assert "vary: expected distinct names from noise, person, handover, got ['noise', 'table']" in res.output
     assert not (tmp_path / "s").exists()

@@ -227,15 +227,23 @@ def test_handover_kernel_matches_the_numpy_reference():
     ref = sc.handover_wrench(cfg, t, pose, start, twist, mass)
     f32 = lambda a, dt=wp.float32: wp.array(a.astype(np.float32), dtype=dt, device="cpu")  # noqa: E731
     push = rng.normal(size=(w, 6)).astype(np.float32)
+    # per world: each world's own let-go end (a sweep replicate's), the share of world k from its end only
+    ends = rng.uniform(t + 0.1, cfg.handover.release[1] + 0.5, w)
+    shares = sc.handover_weight(cfg, t, end=ends)
+    ref_w = np.concatenate([sc.handover_wrench(dataclasses.replace(cfg, handover=dataclasses.replace(
+        cfg.handover, release=(cfg.handover.release[0], float(e)))), t, pose[k:k + 1], start[k:k + 1], twist[k:k + 1],
+        mass[k:k + 1]) for k, e in enumerate(ends)])  # fmt: skip
+    assert 0.0 < shares.min() < shares.max() < 1.0
     for add in (0, 1):
-        out = wp.array(push, dtype=wp.float32, device="cpu")
-        kp, kr = cfg.handover.stiffness
-        wp.launch(engine_io.handover_wrench_kernel, w,
-                  inputs=[f32(np.array([share])), f32(pose, wp.transform), f32(twist), f32(start, wp.transform),
-                          f32(mass), float(kp), float(kr), 9.81, add],
-                  outputs=[out], device="cpu")  # fmt: skip
-        expected = ref + (push if add else 0.0)
-        np.testing.assert_allclose(out.numpy(), expected, rtol=1e-4, atol=2e-4)
+        for sh, stride, want in ((np.array([share]), 0, ref), (shares, 1, ref_w)):
+            out = wp.array(push, dtype=wp.float32, device="cpu")
+            kp, kr = cfg.handover.stiffness
+            wp.launch(engine_io.handover_wrench_kernel, w,
+                      inputs=[f32(sh), f32(pose, wp.transform), f32(twist), f32(start, wp.transform),
+                              f32(mass), float(kp), float(kr), 9.81, stride, add],
+                      outputs=[out], device="cpu")  # fmt: skip
+            expected = want + (push if add else 0.0)
+            np.testing.assert_allclose(out.numpy(), expected, rtol=1e-4, atol=2e-4)
 
 
 def test_summary_is_the_same_whatever_record_is_kept():

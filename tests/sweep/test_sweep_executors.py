@@ -42,7 +42,7 @@ def test_replicates_give_each_point_k_rows_with_their_own_seeds():
     assert _spec().hash() != _spec(replicates=3).hash()
     assert SweepSpec.loads(_spec(replicates=3).dumps_toml()) == _spec(replicates=3)
     assert "replicates" not in _spec().to_dict()
-    assert _spec(replicates=3).to_dict()["vary"] == ["noise", "person"]  # written: sweeps of unmatched replicates hash apart
+    assert _spec(replicates=3).to_dict()["vary"] == ["noise", "person", "handover"]  # written: sweeps of unmatched replicates hash apart
 
 
 def test_variant_count_is_known_without_making_the_variants():
@@ -74,9 +74,10 @@ def test_the_noise_seed_keys_the_sensor_noise_and_the_person_seed_the_pushes(mon
     drawn = chunk[1]["nuisance"]
     assert seen["keys"] == [0, drawn["noise"], 0, drawn["noise"]] and drawn["noise"] > 0
     assert seen["push"] == [ExperimentCfg().scenario.push.seed, drawn["person"]] * 2
-    assert [r["seed"] for r in rows] == [{"noise": k, "person": p} for k, p in zip(seen["keys"], seen["push"])]
+    assert [r["seed"] for r in rows] == [{"noise": k, "person": p, "handover": h} for k, p, h
+                                         in zip(seen["keys"], seen["push"], [0, drawn["handover"]] * 2)]  # fmt: skip
     only_noise = sweep.variants(_spec(replicates=2, vary="noise"))[1]["nuisance"]
-    assert only_noise == {"noise": drawn["noise"], "person": None}
+    assert only_noise == {"noise": drawn["noise"], "person": None, "handover": None}
 
 
 def test_schema_is_explicit_and_chunks_concatenate(tmp_path):

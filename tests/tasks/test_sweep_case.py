@@ -95,24 +95,28 @@ def test_a_chunk_logs_mujocos_warnings_into_the_sweep_folder(tmp_path, monkeypat
 
 def test_replicates_are_matched_across_points_and_vary_the_person():
     """Give replicate r the same person seed and noise key at every point, another one per replicate,
-    and replicate 0 the base config's (a lone run's noise key 0); --vary noise keeps the person fixed."""
+    and replicate 0 the base config's (a lone run's noise key 0); the same for the let-go end; --vary
+    noise keeps the person fixed."""
     from wamhand_warp.tasks.case_study.variants import noise_key
 
     spec = sweep.SweepSpec.from_cli(["friction=[0.6,0.8,1.0]", "object_mass=[0.2,0.3]"], replicates=4)
     vs = sweep.variants(spec)
     cfgs = sweep_case.variant_cfgs(ExperimentCfg(), vs)
-    person = {}
+    person, release = {}, {}
     for v, c in zip(vs, cfgs):
         person.setdefault(v["replicate"], set()).add((c.scenario.push.seed, noise_key(v)))
+        release.setdefault(v["replicate"], set()).add(c.scenario.handover.release)
         assert c.scene.friction == v["params"]["friction"] and c.scene.object_mass == v["params"]["object_mass"]
+    assert all(len(s) == 1 for s in release.values()) and len(set.union(*release.values())) == 4
+    assert release[0] == {ExperimentCfg().scenario.handover.release}
     assert all(len(s) == 1 for s in person.values())  # one (person, noise) pair per replicate, in all 6 cells
     pairs = [next(iter(person[r])) for r in range(4)]
     assert pairs[0] == (ExperimentCfg().scenario.push.seed, 0) and len({p for p, _ in pairs}) == 4
     assert len({k for _, k in pairs}) == 4
     fixed = sweep_case.variant_cfgs(ExperimentCfg(), sweep.variants(sweep.SweepSpec.from_cli(["friction=[0.8]"], replicates=3, vary="noise")))
     assert {c.scenario.push.seed for c in fixed} == {ExperimentCfg().scenario.push.seed}
-    with pytest.raises(ValueError, match=r"vary: expected distinct names from noise, person, got \['handover'\]"):
-        sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="handover")
+    with pytest.raises(ValueError, match=r"vary: expected distinct names from noise, person, handover, got \['table'\]"):
+        sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="table")
     assert sweep.SweepSpec.from_cli(["friction=[0.8]"], vary="none").vary == ()
 
 
@@ -131,3 +135,22 @@ def test_four_matched_replicates_of_the_case_study_spread_the_twist(tmp_path):
     assert all(len(s) == 1 for s in seeds.values()) and len({next(iter(s))[0] for s in seeds.values()}) == 4
     twist = [r["object_twist_deg_max"] for r in rows if r["param.friction"] == 0.8]
     assert max(twist) - min(twist) > 1.0  # measured 1.23 .. 5.20 deg (mujoco_c)
+
+
+def test_a_worlds_own_let_go_changes_only_that_world():
+    """Give world 2 of 3 its own hand-over end (9.4 s instead of 10 s): worlds 0 and 1 stay bit for bit
+    those of a batch where every world lets go at 10 s; world 2's object moves otherwise."""
+    import numpy as np
+
+    from wamhand_warp.tasks.case_study.variants import batch_of_variants, handover_release
+
+    base = config.apply_overrides(ExperimentCfg(), ["duration=10.5", "record_rate_hz=100.0", "record_scene=false"])
+    own = config.replace_path(base, "scenario.handover.release", (8.0, 9.4))
+    runs = []
+    for cfgs in ([base] * 3, [base, base, own]):
+        runs.append(batch_of_variants(base, cfgs, keys=[0, 1, 2]).run(keep="all")["record"]["object_pose"])
+    same, other = runs
+    np.testing.assert_array_equal(same[:, :2], other[:, :2])
+    assert np.abs(same[:, 2] - other[:, 2]).max() > 1e-6
+    lo, hi = handover_release(base, 7)
+    assert lo == 8.0 and abs(hi - 10.0) <= base.scenario.handover.release_jitter and hi != 10.0

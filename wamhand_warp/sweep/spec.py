@@ -89,11 +89,12 @@ REGISTRY: dict[str, SweepParam] = {
 
 #: The nuisance sources a replicate draws (what a real repeat of the experiment varies), and what each
 #: sets. Replicate 0 keeps the base config's (the run ``wamhand run`` makes); replicate r >= 1 draws
-#: its own seed per source (:func:`nuisance_seeds`). The case study's hand-over has no random element
-#: (its timing is ``scenario.handover.release``), so it is no source.
+#: its own seed per source (:func:`nuisance_seeds`).
 NUISANCE_SOURCES = {
     "noise": "sensor noise (encoders, F/T, tactile): the noise stream key of the variant's world",
     "person": "the person's excursions: order, directions, timing and jitter (scenario.push.seed)",
+    "handover": "the person's let-go: the end of the hand-over release ramp, drawn within +- "
+                "scenario.handover.release_jitter",
 }
 
 

@@ -219,9 +219,11 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
                                closing_gap=float(cfg.grasp.closing_gap) if cfg.grasp.closing else 0.0)
 
 
-def handover_weight(cfg: ScenarioCfg, t) -> np.ndarray:
-    """Share of the person's support at ``t``: 1 before ``handover.release``, a smooth ramp to 0 over it."""
+def handover_weight(cfg: ScenarioCfg, t, end=None) -> np.ndarray:
+    """Share of the person's support at ``t``: 1 before ``handover.release``, a smooth ramp to 0 over it.
+    ``end``: the ramp's end instead of ``release[1]``, broadcast with ``t`` (per world: (W,))."""
     lo, hi = cfg.handover.release
+    hi = hi if end is None else np.asarray(end, dtype=np.float64)
     u = np.clip((np.asarray(t, dtype=np.float64) - lo) / (hi - lo), 0.0, 1.0)
     return 1.0 - quintic(u)[0]
 

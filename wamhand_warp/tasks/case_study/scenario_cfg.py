@@ -103,6 +103,10 @@ class HandoverCfg:
     stiffness: Annotated[tuple[float, float], Bounds(ge=0.0, le=1e5)] = (300.0, 3.0)
     """The person's hand holding the object: translational [N/m] and rotational [N m/rad] stiffness
     about its start pose (critically damped for a 0.3 kg box). ESTIMATE."""
+    release_jitter: Annotated[float, Bounds(ge=0.0, le=10.0, unit="s")] = 0.5
+    """Half-width [s] of the uniform draw of the let-go end (``release[1]``) in a sweep replicate that
+    varies the hand-over (``--vary handover``): a person lets go a little faster or slower each time.
+    ESTIMATE (the paper gives no number). A plain run uses ``release`` as given."""
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -197,19 +197,23 @@ class Handover:
         self.case = case
         self.push = push
         sc_cfg = case.cfg.scenario
-        self.end = float(sc_cfg.handover.release[1])
+        #: The let-go end per world (a sweep replicate may draw its own); one share for all when equal.
+        self._ends = np.asarray(case.handover_end, dtype=np.float64).reshape(case.world_count)
+        self._per_world = bool(np.any(self._ends != self._ends[0]))
+        self.end = float(self._ends.max())
         self.dt = case.cfg.sim.dt
         eng = case.engine
         d = eng.device
         s = eng.signals
-        self._share = wp.zeros(1, dtype=wp.float32, device=d)
+        self._share = wp.zeros(case.world_count if self._per_world else 1, dtype=wp.float32, device=d)
         self._share_view = self._share.numpy() if d.is_cpu else None
         self._start = wp.array(case._object_start.astype(np.float32), dtype=wp.transform, device=d)
         self._mass = wp.array(np.asarray(case._object_mass, dtype=np.float32), dtype=wp.float32, device=d)
         kp, kr = (float(x) for x in sc_cfg.handover.stiffness)
         self._cmds = [
             Recorded(engine_io.handover_wrench_kernel, case.world_count,
-                     [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81, add],
+                     [self._share, s.object_pose, s.object_twist, self._start, self._mass, kp, kr, 9.81,
+                      int(self._per_world), add],
                      [case.push_wrench], device=d)  # fmt: skip
             for add in (0, 1)
         ]
@@ -224,7 +228,11 @@ class Handover:
             return
         self._mass.assign(np.asarray(self.case._object_mass, dtype=np.float32))  # per-world masses may change
         self._k0 = k0
-        self._shares = np.asarray(sc.handover_weight(self.case.cfg.scenario, times), dtype=np.float64).reshape(-1)
+        if self._per_world:  # (T, W)
+            self._shares = np.asarray(sc.handover_weight(self.case.cfg.scenario, np.asarray(times)[:, None],
+                                                         end=self._ends[None, :]), dtype=np.float64)  # fmt: skip
+        else:
+            self._shares = np.asarray(sc.handover_weight(self.case.cfg.scenario, times), dtype=np.float64).reshape(-1)
 
     def before_step(self, k: int, row: int) -> None:
         if self._done:
@@ -237,9 +245,15 @@ class Handover:
             if not pushing:
                 case.push_wrench.zero_()
             return
-        share = float(self._shares[row])
-        if self._share_view is not None:
-            self._share_view[0] = share
+        if self._per_world:
+            if self._share_view is not None:
+                self._share_view[:] = self._shares[row]
+            else:
+                self._share.assign(self._shares[row].astype(np.float32))
         else:
-            self._share.fill_(share)
+            share = float(self._shares[row])
+            if self._share_view is not None:
+                self._share_view[0] = share
+            else:
+                self._share.fill_(share)
         self._cmds[1 if pushing else 0]()

@@ -113,6 +113,9 @@ class CaseStudy:
             k: wp.full(w, float(getattr(cfg.scenario.person, k)), dtype=wp.float32, device=self.engine.device)
             for k in PERSON_PARAMS
         }
+        #: The end of the person's let-go ramp per world [s] (``handover.release[1]``; a sweep
+        #: replicate that varies the hand-over draws its own, ``set_world_param("handover.release")``).
+        self.handover_end = np.full(w, float(cfg.scenario.handover.release[1]))
         self.engine.bind(EngineInputs(servo_torque=self.servos.tau, handle_wrench=self.push_wrench))
         palm0 = np.stack([o @ np.linalg.inv(np.linalg.inv(ini.palm_pose) @ ini.object_pose) for o in object0])
         self.desired = DesiredWrist.hold(w, np.stack([_pose7(p) for p in palm0]), cfg.sim.device)
@@ -135,8 +138,9 @@ class CaseStudy:
     # ------------------------------------------------------------------------------------------
     def set_world_param(self, name: str, values) -> None:
         """Per-world parameter: an engine parameter (:data:`~wamhand_warp.engines.base.WORLD_PARAMS`), a sensor
-        field (``sensors.<field>``), a controller parameter (``controller.<block>.<param>``) or the
-        person's arm (``person.stiffness`` [N/m], ``person.damping`` [N s/m], ``person.excursion`` [m])."""
+        field (``sensors.<field>``), a controller parameter (``controller.<block>.<param>``), the
+        person's arm (``person.stiffness`` [N/m], ``person.damping`` [N s/m], ``person.excursion`` [m]) or
+        the person's let-go (``handover.release``, (W, 2) [s]: the start equal in every world)."""
         values = np.asarray(values)
         if name in WORLD_PARAMS:
             self.engine.set_world_param(name, values)
@@ -154,6 +158,14 @@ class CaseStudy:
             if not (np.isfinite(arr).all() and (arr >= lo).all() and (arr <= hi).all()):
                 raise ValueError(f"{field}: expected numbers in [{lo:g}, {hi:g}], got {arr.tolist()!r}")
             self.person_params[name.split(".", 1)[1]].assign(arr.astype(np.float32))
+        elif name == "handover.release":
+            rel = np.asarray(values, dtype=np.float64).reshape(self.world_count, 2)
+            lo, end = float(self.cfg.scenario.handover.release[0]), float(self.cfg.scenario.grasp.end)
+            if not (np.all(rel[:, 0] == lo) and np.all(rel[:, 1] > lo) and np.all(rel[:, 1] <= end)):
+                raise ValueError(f"handover.release: per world the start must be the batch's {lo:g} s (the grasp's "
+                                 f"force regulation starts then in every world) and the end in ({lo:g}, {end:g}] s, "
+                                 f"got {rel.tolist()!r}")  # fmt: skip
+            self.handover_end = rel[:, 1].copy()
         elif name.startswith("controller."):
             self.controller.set_world_param(name.split(".", 1)[1], values)
             if name == "controller.grasp.desired_normal_forces":

@@ -30,17 +30,22 @@ def world_param(path: str) -> str | None:
         return "controller.grasp.desired_normal_forces"
     if path in ("scenario.person.stiffness", "scenario.person.damping", "scenario.person.excursion"):
         return path.removeprefix("scenario.")
+    if path == HANDOVER_PATH:  # the person's let-go, drawn per replicate (nuisance "handover")
+        return "handover.release"
     raise ValueError(f"{path}: cannot vary per world (not a physical, sensor, controller or person parameter)")
 
 
 #: Config paths that may differ between the variants of one batch, and the per-world parameter each
 #: becomes (everything else must be equal across the batch): derived from the one registry of what may
 #: vary, the sweep's :data:`~wamhand_warp.sweep.spec.REGISTRY`.
+#: The config paths the nuisance seeds set (:data:`~wamhand_warp.sweep.spec.NUISANCE_SOURCES`): the
+#: person's push seed, and the hand-over's release window (its end drawn per replicate).
+PERSON_SEED_PATH = "scenario.push.seed"
+HANDOVER_PATH = "scenario.handover.release"
 PER_WORLD_PATHS = {path: world_param(path) for p in REGISTRY.values() for path in p.paths if world_param(path)}
+PER_WORLD_PATHS[HANDOVER_PATH] = world_param(HANDOVER_PATH)
 #: Scenario paths that change the per-world push profiles (the registry's, and the seed a randomized
 #: variant draws its pushes from).
-#: The config path the ``person`` nuisance seed sets (:data:`~wamhand_warp.sweep.spec.NUISANCE_SOURCES`).
-PERSON_SEED_PATH = "scenario.push.seed"
 PUSH_PATHS = tuple(sorted({path for p in REGISTRY.values() for path in p.paths if world_param(path) is None}
                           | {PERSON_SEED_PATH}))  # fmt: skip
 
@@ -55,19 +60,38 @@ def noise_key(variant: dict) -> int:
     return 0 if nuisance.get("noise") is None else int(nuisance["noise"])
 
 
+def handover_release(cfg: ExperimentCfg, seed: int) -> tuple[float, float]:
+    """The release window a ``handover`` nuisance seed draws: the start as configured (the grasp's force
+    regulation starts then in every world of a batch), the end ``release[1] + U(-j, j)`` with ``j =
+    handover.release_jitter``, kept in (start + 10 % of the window, grasp.end]."""
+    ho = cfg.scenario.handover
+    lo, hi = (float(x) for x in ho.release)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x4A0D]))
+    end = hi + float(rng.uniform(-ho.release_jitter, ho.release_jitter))
+    return (lo, float(min(max(end, lo + 0.1 * (hi - lo)), float(cfg.scenario.grasp.end))))
+
+
 def with_nuisance(cfg: ExperimentCfg, variant: dict) -> ExperimentCfg:
-    """``cfg`` with the variant's ``person`` nuisance seed (where drawn) as the person's push seed."""
+    """``cfg`` with the variant's nuisance seeds where drawn: ``person`` as the person's push seed,
+    ``handover`` as its own let-go end (:func:`handover_release`)."""
     from wamhand_warp import config as cfgmod
 
-    person = (variant.get("nuisance") or {}).get("person")
-    return cfg if person is None else cfgmod.replace_path(cfg, PERSON_SEED_PATH, int(person))
+    nuisance = variant.get("nuisance") or {}
+    if nuisance.get("person") is not None:
+        cfg = cfgmod.replace_path(cfg, PERSON_SEED_PATH, int(nuisance["person"]))
+    if nuisance.get("handover") is not None:
+        cfg = cfgmod.replace_path(cfg, HANDOVER_PATH, handover_release(cfg, int(nuisance["handover"])))
+    return cfg
 
 
 def seed_columns(variant: dict, cfg: ExperimentCfg) -> dict[str, int]:
-    """The nuisance seeds a row ran with, as its ``seed.noise`` / ``seed.person`` columns."""
+    """The nuisance seeds a row ran with, as its ``seed.noise`` / ``seed.person`` / ``seed.handover``
+    columns (``seed.handover`` 0: the configured release)."""
     from wamhand_warp import config as cfgmod
 
-    return {"noise": noise_key(variant), "person": int(cfgmod.get_path(cfg, PERSON_SEED_PATH))}
+    handover = (variant.get("nuisance") or {}).get("handover")
+    return {"noise": noise_key(variant), "person": int(cfgmod.get_path(cfg, PERSON_SEED_PATH)),
+            "handover": 0 if handover is None else int(handover)}  # fmt: skip
 
 
 def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
