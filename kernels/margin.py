@@ -435,3 +435,55 @@ def grasp_capacity_kernel(
     for i in range(6):
         ld[i] = wp.float64(wrench[w, i])
     usage[w] = wp.float32(_gauge(k1, k2, k3, reg, ld, iterations))
+
+
+@wp.kernel
+def grasp_torque_breakaway_kernel(
+    contact_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] pad points, world
+    contact_normal: wp.array2d[wp.vec3],  # (world_count, 3) unit pad normals, world
+    force_n: wp.array2d[wp.float32],  # (world_count, 3) [N] pad normal forces
+    torque_axis: wp.array[wp.vec3],  # (world_count,) unit torque direction on the object, world
+    preload: wp.array2d[wp.float32],  # (world_count, 6) friction wrench already carried, grasp frame [m; f]
+    mu: wp.array[wp.float32],
+    mu_t: wp.array[wp.float32],
+    iterations: int,
+    opposed: int,  # 1: the contact blocks use the opposed-faces normal (as grasp_margin_kernel's)
+    # outputs
+    capacity: wp.array[wp.float32],  # (world_count,) [N m] pure torque capacity about the axis, 1 / u(e)
+    breakaway: wp.array[wp.float32],  # (world_count,) [N m] largest t with preload + t e inside (NaN: overloaded)
+):
+    """Capacity and breakaway of a pure torque about any axis (``e = [R^T axis; 0]`` in the grasp frame)."""
+    w = wp.tid()
+    p0 = _vec3d(contact_point[w, 0])
+    p1 = _vec3d(contact_point[w, 1])
+    p2 = _vec3d(contact_point[w, 2])
+    c = (p0 + p1 + p2) / wp.float64(3.0)
+    r = grasp_frame(p0, p1, p2)
+    rt = wp.transpose(r)
+    f0 = wp.float64(wp.max(force_n[w, 0], 0.0))
+    f1 = wp.float64(wp.max(force_n[w, 1], 0.0))
+    f2 = wp.float64(wp.max(force_n[w, 2], 0.0))
+    n0 = _vec3d(contact_normal[w, 0])
+    n1 = _vec3d(contact_normal[w, 1])
+    n2 = _vec3d(contact_normal[w, 2])
+    if opposed != 0:
+        nu = opposed_normals(n0, n1, n2, f0, f1, f2, wp.vec3d(r[0, 0], r[1, 0], r[2, 0]))
+        n0 = nu
+        n1 = nu
+        n2 = -nu
+    m_ = wp.float64(mu[w])
+    mt = wp.float64(mu_t[w])
+    k1 = contact_block(rt * (p0 - c), rt * n0, f0, m_, mt)
+    k2 = contact_block(rt * (p1 - c), rt * n1, f1, m_, mt)
+    k3 = contact_block(rt * (p2 - c), rt * n2, f2, m_, mt)
+    reg = _regularization(k1 + k2 + k3)
+    a = rt * wp.normalize(_vec3d(torque_axis[w]))
+    e = vec6d(a[0], a[1], a[2], wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    capacity[w] = wp.float32(wp.float64(1.0) / wp.max(_gauge(k1, k2, k3, reg, e, iterations), wp.float64(1.0e-30)))
+    w0 = vec6d()
+    for i in range(6):
+        w0[i] = wp.float64(preload[w, i])
+    if _gauge(k1, k2, k3, reg, w0, iterations) >= wp.float64(1.0):
+        breakaway[w] = wp.nan
+    else:
+        breakaway[w] = wp.float32(-simplex_max(k1, k2, k3, reg, w0, e, 1, iterations))

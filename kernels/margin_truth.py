@@ -46,6 +46,9 @@ def true_grasp_margin_kernel(
     margin: wp.array[wp.float32],  # (world_count,) 1 - usage
     pad_usage: wp.array2d[wp.float32],  # (world_count, 3) sum |t| / (mu sum f_n) per pad (NaN: no contact)
     worst_pad: wp.array[wp.int32],  # (world_count,) argmax of pad_usage (-1: no pad in contact)
+    pad_point: wp.array2d[wp.vec3],  # (world_count, 3) [m] the pads' force-weighted points, world
+    pad_normal: wp.array2d[wp.vec3],  # (world_count, 3) the pads' force-weighted normals, world
+    pad_force: wp.array2d[wp.float32],  # (world_count, 3) [N] the pads' normal forces
 ):
     w = wp.tid()
     n_slots = contact_count[w]
@@ -92,6 +95,14 @@ def true_grasp_margin_kernel(
     if fsum[2] > fz:
         p2 = psum2 / fsum[2]
         n2 = wp.normalize(nsum2)
+    pad_point[w, 0] = wp.vec3(wp.float32(p0[0]), wp.float32(p0[1]), wp.float32(p0[2]))
+    pad_point[w, 1] = wp.vec3(wp.float32(p1[0]), wp.float32(p1[1]), wp.float32(p1[2]))
+    pad_point[w, 2] = wp.vec3(wp.float32(p2[0]), wp.float32(p2[1]), wp.float32(p2[2]))
+    pad_normal[w, 0] = wp.vec3(wp.float32(n0[0]), wp.float32(n0[1]), wp.float32(n0[2]))
+    pad_normal[w, 1] = wp.vec3(wp.float32(n1[0]), wp.float32(n1[1]), wp.float32(n1[2]))
+    pad_normal[w, 2] = wp.vec3(wp.float32(n2[0]), wp.float32(n2[1]), wp.float32(n2[2]))
+    for i in range(3):
+        pad_force[w, i] = wp.float32(fsum[i])
     m_ = wp.float64(mu[w])
     worst = int(-1)
     worst_u = wp.float64(-1.0)

@@ -196,3 +196,31 @@ def test_breakaway_kernel_matches_reference():
                 e = np.eye(6)[ax] * (1 - 2 * sgn)
                 assert br[w, 2 * ax + sgn] == pytest.approx(cm.breakaway_reference(a, pre[w], e), rel=5e-4)
         assert math.isinf(br[w, 6]) and math.isinf(br[w, 7])
+
+
+def test_torque_breakaway_about_any_axis_matches_reference():
+    """Capacity 1/u(e) and breakaway from a weight-like preload about a random world torque axis (and
+    about the grasp axis, where it equals the per-axis kernel's column): kernel vs primal reference."""
+    rng = np.random.default_rng(11)
+    p, n, f, big_f, *_, mu = _random_grasps(rng, 3)
+    block = cm.GraspMargin(3, mu=mu, normals="sensed")
+    pre = np.zeros((3, 6))
+    pre[:, 5] = 0.3 * 9.81 * rng.uniform(0.5, 1.0, 3)
+    axes = rng.normal(size=(3, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    frames = np.stack([cm.grasp_frame_reference(p[w]) for w in range(3)])
+    axes[0] = frames[0][:, 0]  # world 0 about its grasp axis
+    cap, brk = block.torque_breakaway(_arr(p, wp.vec3), _arr(n, wp.vec3), _arr(f), axes, preload=_arr(pre))
+    for w in range(3):
+        c = p[w].mean(axis=0)
+        mu_t = torsional_coefficient(float(np.float32(mu[w])))
+        a = cm.friction_matrix((p[w] - c) @ frames[w], n[w] @ frames[w], f[w], float(np.float32(mu[w])), mu_t)
+        e = np.r_[frames[w].T @ axes[w], np.zeros(3)]
+        assert cap[w] == pytest.approx(1.0 / cm.gauge_reference(a, e), rel=5e-4)
+        assert brk[w] == pytest.approx(cm.breakaway_reference(a, pre[w], e), rel=5e-4)
+
+    class Ctl:
+        contact_point, contact_normal, _force_n = _arr(p, wp.vec3), _arr(n, wp.vec3), _arr(f)
+
+    col = block.step_breakaway(Ctl, preload=_arr(pre)).numpy()[0, 0]
+    assert brk[0] == pytest.approx(col, rel=1e-5)

@@ -378,3 +378,20 @@ class GraspMargin:
             outputs=[self.breakaway], device=self.device,
         )  # fmt: skip
         return self.breakaway
+
+    def torque_breakaway(self, contact_point, contact_normal, force_n, torque_axis, preload=None) -> tuple:
+        """Pure torque capacity ``1 / u(e)`` and breakaway from ``preload`` (default the current
+        ``load``) about a world torque axis per world (``torque_axis`` (world_count, 3)), at the given pad
+        points / normals / forces (the controller's, or :class:`~wamhand_warp.control.true_margin.TrueGraspMargin`'s
+        engine pads); the normals as this block's ``normals``. Returns two (world_count,) float64 arrays [N m]."""
+        axis = np.asarray(torque_axis, dtype=np.float32).reshape(self.world_count, 3)
+        cap = wp.zeros(self.world_count, dtype=wp.float32, device=self.device)
+        brk = wp.zeros(self.world_count, dtype=wp.float32, device=self.device)
+        wp.launch(
+            k.grasp_torque_breakaway_kernel, dim=self.world_count,
+            inputs=[contact_point, contact_normal, force_n, wp.array(axis, dtype=wp.vec3, device=self.device),
+                    self.load if preload is None else preload, self.mu, self.mu_t, int(self.iterations),
+                    int(self.normals == "opposed")],
+            outputs=[cap, brk], device=self.device,
+        )  # fmt: skip
+        return cap.numpy().astype(np.float64), brk.numpy().astype(np.float64)

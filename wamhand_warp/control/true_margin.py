@@ -102,6 +102,10 @@ class TrueGraspMargin:
         self.margin = wp.full(w, math.nan, dtype=wp.float32, device=d)
         self.pad_usage = wp.full((w, 3), math.nan, dtype=wp.float32, device=d)
         self.worst_pad = wp.full(w, -1, dtype=wp.int32, device=d)
+        #: The engine pads the capacity used: force-weighted points and normals (world), normal forces [N].
+        self.pad_point = wp.zeros((w, 3), dtype=wp.vec3, device=d)
+        self.pad_normal = wp.zeros((w, 3), dtype=wp.vec3, device=d)
+        self.pad_force = wp.zeros((w, 3), dtype=wp.float32, device=d)
 
     set_friction = cm.GraspMargin.set_friction
 
@@ -113,7 +117,8 @@ class TrueGraspMargin:
             inputs=[contact_count, contact_pad, contact_point, contact_normal, contact_force_n, contact_force_t,
                     sensed_point, sensed_normal, self.mu, self.mu_t, float(cm.MIN_GRASP_FORCE),
                     int(self.iterations), int(bool(with_capacity))],
-            outputs=[self.load, self.capacity, self.usage, self.margin, self.pad_usage, self.worst_pad],
+            outputs=[self.load, self.capacity, self.usage, self.margin, self.pad_usage, self.worst_pad,
+                     self.pad_point, self.pad_normal, self.pad_force],
             device=self.device,
         )  # fmt: skip
 
@@ -124,3 +129,18 @@ class TrueGraspMargin:
         self.step_arrays(s.contact_count, s.contact_pad, s.contact_point, s.contact_normal, s.contact_force_n,
                          s.contact_force_t, controller.contact_point, controller.contact_normal, with_capacity)
 
+    def torque_breakaway(self, torque_axis, preload=None) -> tuple:
+        """Pure torque capacity and breakaway from ``preload`` (default the current true ``load``) about a
+        world torque axis per world, at the engine pads of the last :meth:`step`; (world_count,) [N m] each."""
+        return cm.GraspMargin.torque_breakaway(_AsSensed(self), self.pad_point, self.pad_normal, self.pad_force,
+                                               torque_axis, preload)
+
+
+class _AsSensed:
+    """A :class:`TrueGraspMargin` seen as a GraspMargin with the engine's normals as they are."""
+
+    normals = "sensed"
+
+    def __init__(self, block: TrueGraspMargin) -> None:
+        self.world_count, self.device, self.iterations = block.world_count, block.device, block.iterations
+        self.mu, self.mu_t, self.load = block.mu, block.mu_t, block.load

@@ -163,20 +163,28 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
 
 
 def check_breakaway(sim=None, out: dict | None = None) -> list[CheckResult]:
-    """Simulated breakaway torque (the onset of sliding) about the three grasp axes vs GraspMargin's
-    analytic capacity (10 %; measured -7.3 / -0.1 / -5.7 %).
-    ``out`` (optional) receives the fixture's result as ``out["base"]`` (reused by the solver rows)."""
-    r = breakaway_fixture(sim=sim)
-    if out is not None:
-        out["base"] = r
-    rows = []
-    for k, a in enumerate(r["axes"]):
-        err = abs(r["measured"][k] / r["predicted"][k] - 1.0) if np.isfinite(r["measured"][k]) else math.inf
+    """The breakaway task (:mod:`wamhand_warp.tasks.breakaway`) about the three sensed grasp axes: the
+    torque at which the object has turned 1 deg in the hand vs the capacity the grasp margin computes at
+    the sensed contacts, weight included (10 %; measured -0.4 / -1.4 / +8.0 %). ``out`` (optional)
+    receives the task's results per axis as ``out["task"]``."""
+    from wamhand_warp.model.scene import SimCfg
+    from wamhand_warp.tasks.breakaway import BreakawayCfg, run_breakaway
+
+    rows, results = [], {}
+    labels = ("the grasp axis", "the finger-separation axis", "the normal to both")
+    for name, label in zip(("grasp", "separation", "normal"), labels, strict=True):
+        r = run_breakaway(BreakawayCfg(axis=name, sim=sim or SimCfg()))
+        results[name] = r
+        tau, cap, true_cap = float(r["breakaway_torque"][0]), float(r["capacity"][0]), float(r["true_capacity"][0])
+        err = abs(tau / cap - 1.0) if math.isfinite(tau) and cap > 0 else math.inf
         rows.append(_result(
-            f"breakaway_{('grasp', 'separation', 'normal')[a]}_axis",
-            f"torque ramp about the {AXIS_LABELS[a]}: sliding starts at {r['measured'][k]:.3f} N m vs analytic "
-            f"{r['predicted'][k]:.3f} N m (soft-finger cones at the sensed contacts, weight included)",
+            f"breakaway_{name}_axis",
+            f"breakaway task, torque ramp about {label}: the object turns 1 deg at {tau:.3f} N m vs the margin's "
+            f"capacity {cap:.3f} N m at the sensed contacts (soft-finger cones, weight included; {true_cap:.3f} at the "
+            f"engine's contacts)",
             err, 0.10, "rel"))  # fmt: skip
+    if out is not None:
+        out["task"] = results
     return rows
 
 

@@ -1,0 +1,73 @@
+"""The breakaway task: the turn that ends the ramp, the reported torque against the margin's capacity."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wamhand_warp.tasks.breakaway import BreakawayCfg, run_breakaway
+from wamhand_warp.tasks.breakaway.ramp import breakaway_torque, summary, turn_angle_deg
+
+
+def test_breakaway_torque_interpolates_the_first_turn_past_the_threshold():
+    """Angle 0, 0.5, 1.5 deg at torques 0, 1, 2 N m: 1 deg is crossed half way, at 1.5 N m; a world that
+    never turns reports NaN."""
+    t = np.array([0.0, 1.0, 2.0])
+    angle = np.array([[0.0, 0.0], [0.5, 0.1], [1.5, 0.2]])
+    torque = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])
+    tau, when = breakaway_torque(t, angle, torque, 1.0)
+    assert tau[0] == pytest.approx(1.5) and when[0] == pytest.approx(1.5)
+    assert math.isnan(tau[1]) and math.isnan(when[1])
+
+
+def test_turn_angle_is_the_rotation_in_the_palm_since_the_start():
+    """The object turns 2 deg about world z while the palm turns 30 deg about x with it too: the turn in
+    the palm is the 2 deg alone."""
+    def quat(axis, deg):
+        h = math.radians(deg) / 2
+        return np.r_[np.sin(h) * np.asarray(axis, float), np.cos(h)]
+
+    from wamhand_warp.spatial import quat_multiply
+
+    palm = np.stack([np.r_[0, 0, 1.0, quat([0, 0, 1], 0)], np.r_[0, 0, 1.0, quat([1, 0, 0], 30)]])[:, None]
+    obj = np.stack([np.r_[0.1, 0, 1.0, quat([0, 0, 1], 0)],
+                    np.r_[0.1, 0, 1.0, quat_multiply(quat([1, 0, 0], 30), quat([0, 0, 1], 2))]])[:, None]  # fmt: skip
+    ang = turn_angle_deg(palm, obj, 0)
+    assert ang[0, 0] == pytest.approx(0.0, abs=1e-9) and ang[1, 0] == pytest.approx(2.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"axis": "diagonal"}, "axis"), ({"object_axis": (0.0, 0.0, 0.0)}, "object_axis"),
+                                           ({"turn_deg": 0.0}, "turn_deg")])  # fmt: skip
+def test_config_rejects_bad_values(kwargs, match):
+    """Name the field, the value and what is allowed."""
+    with pytest.raises(ValueError, match=match):
+        BreakawayCfg(**kwargs)
+
+
+def test_grasp_axis_breakaway_is_within_10_percent_of_the_capacity():
+    """A torque ramp about the sensed grasp axis at the default friction: the object turns 1 deg at a
+    torque within 10 % of the capacity the margin computes at the sensed contacts (the weight carried
+    included), and within 10 % of the engine contacts' (ground truth); the pure capacity (no load) is
+    larger than both (the weight takes some of the friction)."""
+    cfg = BreakawayCfg(axis="grasp")
+    r = run_breakaway(cfg)
+    s = summary(cfg, r)
+    assert 0.9 < s["ratio"] < 1.1, s
+    assert 0.9 < s["true_ratio"] < 1.1, s
+    assert s["pure_capacity"] > s["capacity"] and s["true_pure_capacity"] > s["true_capacity"]
+    assert 0.1 < s["breakaway_torque"] < 0.4  # N m: mu_t and mu f_n x the finger spacing, not a wild number
+
+
+def test_object_axis_along_the_grasp_gives_the_grasp_axis_breakaway():
+    """The object's y axis is the grasp axis of the set-up: a ramp about it turns about the sensed grasp
+    axis (or its reverse) and reports that axis's capacity (within 1 %) and a breakaway within 10 % of it."""
+    cfg = BreakawayCfg(axis="object", object_axis=(0.0, 1.0, 0.0))
+    r = run_breakaway(cfg)
+    short = BreakawayCfg(axis="grasp", max_ramp_s=0.2)
+    g = run_breakaway(short)
+    dot = float(r["axis"][0] @ g["axis"][0])
+    assert abs(abs(dot) - 1.0) < 1e-3
+    if dot < 0:
+        g = run_breakaway(BreakawayCfg(axis="grasp", max_ramp_s=0.2, reverse=True))
+    assert r["capacity"][0] == pytest.approx(g["capacity"][0], rel=0.01)
+    assert 0.9 < r["ratio"][0] < 1.1

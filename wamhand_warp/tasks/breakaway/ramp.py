@@ -1,0 +1,168 @@
+"""The breakaway task's physics: the held grasp, the torque ramp, the turn that ends it, the report."""
+
+from __future__ import annotations
+
+
+
+import numpy as np
+
+from wamhand_warp.tasks.breakaway.cfg import BreakawayCfg
+
+__all__ = ["TorqueRamp", "breakaway_torque", "run_breakaway", "summary", "turn_angle_deg"]
+
+#: Columns of the sensed grasp frame (GraspMargin.frame) per named axis.
+_FRAME_COLUMN = {"grasp": 0, "separation": 1, "normal": 2}
+
+
+class TorqueRamp:
+    """Input stage: a pure torque ``rate_k (t - t0) axis_k`` [N m] on world ``k``'s object from ``t0`` on
+    (written into the engine's handle wrench, which nothing else drives in this task)."""
+
+    def __init__(self, push, dt: float, t0: float):
+        self.push = push
+        self.view = push.numpy()  # host memory on the CPU
+        self.dt, self.t0 = float(dt), float(t0)
+        self.rate = np.zeros(push.shape[0])
+        self.axis = np.zeros((push.shape[0], 3))
+
+    def torque(self, t) -> np.ndarray:
+        """(..., world_count) applied torque magnitude [N m] at times ``t`` (...,)."""
+        return np.clip(np.asarray(t, dtype=np.float64)[..., None] - self.t0, 0.0, None) * self.rate
+
+    def begin_block(self, k0, times) -> None:
+        pass
+
+    def before_step(self, k: int, row: int) -> None:
+        t = (k + 1) * self.dt
+        if t <= self.t0:
+            return
+        self.view[:, 3:6] = (self.torque(t)[:, None] * self.axis).astype(np.float32)
+        if not self.push.device.is_cpu:
+            self.push.assign(self.view)
+
+
+def turn_angle_deg(palm_pose: np.ndarray, object_pose: np.ndarray, k0: int) -> np.ndarray:
+    """(T, W) rotation angle [deg] of the object in the palm relative to sample ``k0`` (engine poses
+    (T, W, 7) [p, q xyzw])."""
+    from wamhand_warp.spatial import rotation_angle
+    from wamhand_warp.tasks.bare_scene import object_in_palm
+
+    _, rot = object_in_palm(palm_pose, object_pose)
+    rel = np.einsum("twji,wjk->twik", rot, rot[k0])  # R(t)^T R(t0): palm-frame turn since t0
+    return np.degrees(rotation_angle(rel))
+
+
+def breakaway_torque(time: np.ndarray, angle_deg: np.ndarray, torque: np.ndarray, turn_deg: float) -> tuple:
+    """Per world, the applied torque [N m] and the time [s] of the first sample at which the turn
+    reaches ``turn_deg`` (linearly interpolated between samples; NaN if it never does)."""
+    w = angle_deg.shape[1]
+    tau, when = np.full(w, np.nan), np.full(w, np.nan)
+    for k in range(w):
+        hit = np.nonzero(angle_deg[:, k] >= turn_deg)[0]
+        if hit.size == 0:
+            continue
+        j = int(hit[0])
+        if j == 0:
+            tau[k], when[k] = torque[0, k], time[0]
+            continue
+        a0, a1 = angle_deg[j - 1, k], angle_deg[j, k]
+        s = (turn_deg - a0) / (a1 - a0) if a1 > a0 else 1.0
+        tau[k] = torque[j - 1, k] + s * (torque[j, k] - torque[j - 1, k])
+        when[k] = time[j - 1] + s * (time[j] - time[j - 1])
+    return tau, when
+
+
+def _task_axis(cfg: BreakawayCfg, frame: np.ndarray, object_quat: np.ndarray) -> np.ndarray:
+    """(W, 3) unit torque axes in the world when the ramp starts."""
+    from wamhand_warp.spatial import quat_to_matrix
+
+    if cfg.axis == "object":
+        a = np.asarray(cfg.object_axis, dtype=np.float64)
+        axis = np.einsum("wij,j->wi", quat_to_matrix(object_quat.astype(np.float64)), a / np.linalg.norm(a))
+    else:
+        axis = frame[:, :, _FRAME_COLUMN[cfg.axis]].astype(np.float64)
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return -axis if cfg.reverse else axis
+
+
+def run_breakaway(cfg: BreakawayCfg, world_params: dict | None = None) -> dict:
+    """Run the breakaway task on ``cfg.sim.world_count`` worlds (``world_params``: per-world engine
+    parameters, ``engines.base.WORLD_PARAMS``; the margins follow the pad friction).
+
+    Returns a dict of (world_count,) float64 arrays: ``breakaway_torque`` [N m] (NaN: no turn within
+    ``max_ramp_s``), ``breakaway_time_s``; the margin at the sensed contacts when the ramp starts:
+    ``capacity`` [N m] (the torque about the axis the grasp carries on top of the load it carries then,
+    the weight included: the breakaway it predicts), ``pure_capacity`` [N m] (without that load,
+    ``1 / u(e)``), ``ratio`` (breakaway torque / capacity), ``margin``; the same at the engine's contacts
+    (ground truth): ``true_capacity``, ``true_pure_capacity``, ``true_ratio``; ``axis`` (W, 3) world;
+    ``time`` (T,), ``angle_deg`` (T, W), ``torque`` (T, W) of the ramp.
+    """
+    from wamhand_warp.control.controller import ArmHandController, DesiredWrist
+    from wamhand_warp.control.margin import GraspMargin
+    from wamhand_warp.control.true_margin import TrueGraspMargin
+    from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
+    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
+
+    w = cfg.sim.world_count
+    duration = cfg.settle_s + cfg.max_ramp_s
+    run = Simulation(RunCfg(scene=cfg.scene, sim=cfg.sim, sensors=cfg.sensors, duration=duration))
+    eng, ini = run.engine, run.engine.init
+    dev = cfg.sim.device
+    ctl = ArmHandController(cfg.controller, w, device=dev, initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
+                            initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
+    ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
+    desired = DesiredWrist.hold(w, ini.palm_pose, dev)
+    run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
+    push = eng.inputs.handle_wrench
+    push.zero_()
+    margin = GraspMargin(w, mu=cfg.scene.friction, device=dev)
+    truth = TrueGraspMargin(w, mu=cfg.scene.friction, device=dev)
+    for name, values in (world_params or {}).items():
+        eng.set_world_param(name, values)
+        if name == "friction":
+            margin.set_friction(values)
+            truth.set_friction(values)
+    ramp = TorqueRamp(push, eng.dt, cfg.settle_s)
+    out: dict = {}
+
+    def start_ramp() -> None:
+        margin.step(ctl)
+        truth.step(eng.signals, ctl)
+        axis = _task_axis(cfg, margin.frame.numpy(), eng.signals.object_pose.numpy()[:, 3:7])
+        pure, cap = margin.torque_breakaway(ctl.contact_point, ctl.contact_normal, ctl._force_n, axis)
+        tpure, tcap = truth.torque_breakaway(axis)
+        out.update(capacity=cap, pure_capacity=pure, true_capacity=tcap, true_pure_capacity=tpure,
+                   margin=margin.margin.numpy().astype(np.float64), axis=axis)  # fmt: skip
+        ramp.axis[:] = axis
+        ramp.rate[:] = cfg.ramp_rate * np.where(np.isfinite(cap) & (cap > 0), cap, pure)
+
+    s = eng.signals
+    every = max(1, int(round(1.0 / (cfg.record_rate_hz * eng.dt))))
+    rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, every)
+    loop = Rollout(eng, run.sensors, run.servos, ctl, desired=desired, inputs=[ramp],
+                   events=[Event(cfg.settle_s, start_ramp, "ramp")], recorders=[rec])  # fmt: skip
+    loop.run(int(round(duration / eng.dt)))
+    r = rec.result()
+    t = np.asarray(r["time"], dtype=np.float64)
+    k0 = int(np.searchsorted(t, cfg.settle_s))
+    angle = turn_angle_deg(r["palm_pose"], r["object_pose"], k0)
+    angle[:k0] = 0.0
+    torque = ramp.torque(t)
+    tau, when = breakaway_torque(t, angle, torque, cfg.turn_deg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out.update(ratio=tau / out["capacity"], true_ratio=tau / out["true_capacity"])
+    out.update(breakaway_torque=tau, breakaway_time_s=when, time=t, angle_deg=angle, torque=torque)
+    return out
+
+
+def summary(cfg: BreakawayCfg, result: dict) -> dict:
+    """The task's summary.json-like dict: the config's axis and, per world, the reported numbers."""
+    keys = ("breakaway_torque", "capacity", "ratio", "pure_capacity", "true_capacity", "true_ratio",
+            "true_pure_capacity", "margin", "breakaway_time_s")  # fmt: skip
+    worlds = [{"world": k, **{key: (None if not np.isfinite(result[key][k]) else float(result[key][k])) for key in keys}}
+              for k in range(len(result["breakaway_torque"]))]  # fmt: skip
+    return {"task": "breakaway", "axis": cfg.axis, "turn_deg": cfg.turn_deg, "worlds": worlds,
+            **({k: v for k, v in worlds[0].items() if k != "world"} if len(worlds) == 1 else {})}
+
+
+
