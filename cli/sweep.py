@@ -427,8 +427,10 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         meta = sw.read_meta(folder)
         check_meta(folder, meta)
         limits.check_text_file(folder / "sweep.toml", "replay")
-        if not 0 <= vid < int(meta["variant_count"]):
-            raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}], got {vid}")
+        if not 0 <= vid < int(meta["variant_count"]) and (vid < 0 or not sw.refine.locate(
+                sw.SweepSpec.from_toml(folder / "sweep.toml"), folder, int(meta["chunk_size"]), vid)):
+            raise ValueError(f"variant: expected an id in [0, {int(meta['variant_count']) - 1}] or one "
+                             f"`wamhand sweep refine` added, got {vid}")  # fmt: skip
         chunk_path = folder / "chunks" / sw.chunk_name(vid // int(meta["chunk_size"]))
         if chunk_path.is_file() and chunk_path.suffix == ".parquet":  # a damaged chunk: its name and the fix
             from wamhand_warp.io.readers import read_parquet_rows

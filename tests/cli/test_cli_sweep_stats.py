@@ -52,7 +52,8 @@ def test_bad_report_and_refine_input_is_one_line_and_exit_2(tmp_path, args, mess
 @pytest.mark.slow
 def test_refine_brackets_the_case_studys_friction_boundary(cli, tmp_path):
     """Refine friction [0.5, 1.0] of the default case study (twisted at 0.5, held at 1.0): 4 added
-    variants bracket the boundary within 0.5 / 2^4 (measured with 8: [0.703, 0.705], mujoco_c)."""
+    variants bracket the boundary within 0.5 / 2^4 (measured with 8: [0.703, 0.705], mujoco_c); an
+    added row replays bit for bit."""
     out = tmp_path / "s"
     assert cli.run(["sweep", "--param", "friction=[0.5,1.0]", "--out", str(out)]).returncode == 0
     res = cli.run(["sweep", "refine", str(out), "--param", "friction", "--budget", "4"])
@@ -62,3 +63,26 @@ def test_refine_brackets_the_case_studys_friction_boundary(cli, tmp_path):
     lo, hi = b["interval"]
     assert hi - lo == pytest.approx(0.03125) and 0.5 < lo < hi < 1.0 and "4 variants added" in res.stdout
     assert len(sweep.load_results(out)) == 6
+    rep = cli.run(["sweep", "replay", str(out), "5", "--no-rerun"])  # an added row replays as any other
+    assert rep.returncode == 0 and "metrics equal the row bit for bit" in rep.stdout, rep.stderr[-2000:]
+
+
+@pytest.mark.slow
+def test_report_of_a_real_two_parameter_sobol_sweep(cli, tmp_path):
+    """Run a Saltelli sweep of friction x object mass on the case study (12 s: the grasp holds or the
+    box slides out): report.json gives S1/ST with intervals per parameter, the map its 50 % contour
+    below the static friction limit (measured with 16 base samples: one contour line)."""
+    out = tmp_path / "s"
+    res = cli.run(["sweep", "--param", "friction=uniform(0.1,1.0)", "--param", "object_mass=uniform(0.2,3.0)",
+                   "--mode", "sobol", "--samples", "8", "--duration", "12", "--out", str(out)])  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert cli.run(["sweep", "report", str(out)]).returncode == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["variants"] == 8 * 4
+    for name in ("friction", "object_mass"):
+        d = rep["sobol"]["held"]["indices"][name]
+        assert d["S1_ci"][0] <= d["S1"] <= d["S1_ci"][1] and d["ST_ci"][0] <= d["ST"] <= d["ST_ci"][1]
+    seg = [p for line in rep["map"]["contour_50"] for p in line]
+    assert seg and "figures/report_map.png" in rep["figures"]
+    # held needs mu * 20 N >= m g at least: the 50 % line lies at or below the static limit (+ the smoothing)
+    assert all(m <= mu * 20.0 / 9.81 + 0.5 for mu, m in seg)

@@ -149,6 +149,19 @@ def _round_variants(spec: SweepSpec, rnd: Mapping[str, Any]) -> list[dict[str, A
     return out
 
 
+def locate(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, variant_id: int):
+    """``(chunk variants, chunk file)`` of an added variant ``variant_id`` (its round's chunk), or None
+    where no round of the folder holds it."""
+    out = Path(out_dir)
+    for i, rnd in enumerate(_read_meta(out)["rounds"]):
+        vs = _round_variants(spec, rnd)
+        for k in range(0, len(vs), chunk_size):
+            chunk = vs[k : k + chunk_size]
+            if any(int(v["id"]) == variant_id for v in chunk):
+                return chunk, out / REFINE_DIR / refine_chunk_name(i, k // chunk_size)
+    return None
+
+
 def refine(spec: SweepSpec, out_dir: str | os.PathLike, run_chunk, chunk_size: int, param: str, budget: int, *,
            executor=None, progress: Callable[[int, int, int], None] | None = None,
            metadata: Mapping[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
@@ -242,4 +255,4 @@ def boundary_line(b: dict[str, Any], unit: str = "") -> str:
     return f"{b['param']}: boundary in [{lo:.6g}, {hi:.6g}] {unit}".rstrip() + f" (width {hi - lo:.4g}){per}"
 
 
-__all__ = ["all_rows", "boundary", "boundary_line", "plan_round", "refine", "refined_rows"]
+__all__ = ["all_rows", "boundary", "boundary_line", "locate", "plan_round", "refine", "refined_rows"]

@@ -212,17 +212,26 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
     spec = sw.SweepSpec.from_toml(out_dir / "sweep.toml")
     chunk_size = int(meta["chunk_size"])
     n = spec.variant_count
-    if not (0 <= variant_id < n):
-        raise ValueError(f"variant: expected an id in [0, {n - 1}], got {variant_id}")
-    k = variant_id // chunk_size
-    chunk_path = out_dir / "chunks" / sw.chunk_name(k)
-    if not chunk_path.is_file():
-        raise ValueError(f"variant: {variant_id} is in chunk {k}, which is not on disk yet; "
-                         f"finish the sweep first: wamhand sweep --resume {out_dir}")  # fmt: skip
+    added = sw.refine.locate(spec, out_dir, chunk_size, variant_id) if variant_id >= n else None
+    if not (0 <= variant_id < n) and added is None:
+        raise ValueError(f"variant: expected an id in [0, {n - 1}] or one `wamhand sweep refine` added, got {variant_id}")
+    if added is not None:  # a variant refine added: its round's chunk
+        full, chunk_path = added
+        if not chunk_path.is_file():
+            raise ValueError(f"variant: {variant_id} is in {chunk_path}, which is not on disk yet; finish the "
+                             f"refinement first (run the same wamhand sweep refine again)")  # fmt: skip
+        first = int(full[0]["id"])
+    else:
+        k = variant_id // chunk_size
+        chunk_path = out_dir / "chunks" / sw.chunk_name(k)
+        if not chunk_path.is_file():
+            raise ValueError(f"variant: {variant_id} is in chunk {k}, which is not on disk yet; "
+                             f"finish the sweep first: wamhand sweep --resume {out_dir}")  # fmt: skip
+        full = sw.variants(spec)[k * chunk_size : (k + 1) * chunk_size]
+        first = k * chunk_size
     row = next(r for r in sw.read_rows(chunk_path) if int(r["id"]) == variant_id)
-    all_variants = sw.variants(spec)
-    chunk = all_variants[k * chunk_size : (k + 1) * chunk_size] if not alone else [all_variants[variant_id]]
-    place = variant_id - k * chunk_size if not alone else 0
+    place = variant_id - first if not alone else 0
+    chunk = full if not alone else [full[variant_id - first]]
     base = base_config(spec)
     if cfgmod.config_hash(base) != meta.get("base_cfg_hash", cfgmod.config_hash(base)):
         raise ValueError("variant: the sweep's base config hash differs from the one rebuilt from sweep.toml")
