@@ -126,3 +126,16 @@ def test_refine_on_lines_with_replicates_keeps_matched_seeds_and_resumes_a_cut_r
     assert [v["nuisance"] for v in new] == [sweep.variants(spec)[r]["nuisance"] for r in (0, 1)] * 2
     assert sorted(int(r["id"]) for r in refine.all_rows(tmp_path)) == list(range(14))
     assert len(res["lines"]) == 2 and all(line["interval"] is not None for line in res["lines"])
+
+
+def test_refine_on_a_process_pool_adds_the_same_rows_as_in_this_process(tmp_path):
+    """Refine on 2 worker processes: the same added points and rows as the serial refinement."""
+    from wamhand_warp.sweep.executors import ProcessExecutor
+
+    spec = SweepSpec.from_cli(["friction=[0.5,1.0]", "object_mass=[0.2,1.0]"])
+    out = {}
+    for name, ex in (("serial", None), ("pool", ProcessExecutor(2))):
+        sweep.run_sweep(spec, tmp_path / name, _fake_stats.step, chunk_size=1)
+        refine.refine(spec, tmp_path / name, _fake_stats.step, 1, "friction", 6, executor=ex)
+        out[name] = [(r["id"], r["param.friction"], r["param.object_mass"], r["held"]) for r in refine.all_rows(tmp_path / name)]
+    assert out["serial"] == out["pool"] and len(out["pool"]) == 10

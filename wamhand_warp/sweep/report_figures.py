@@ -109,7 +109,8 @@ def fig_map(rep: dict[str, Any], rows, path: Path) -> bool:
     ax.scatter(m["x"], m["y"], c=m["held"], cmap="RdYlGn", vmin=0, vmax=1, edgecolors="k", s=14, linewidths=0.5)
     if "analytic_boundary" in mp:
         ab = mp["analytic_boundary"]
-        ax.plot(ab["x"], ab["y"], "b--", linewidth=1.5, label=ab["label"])
+        ab_y = np.array([np.nan if v is None else v for v in ab["y"]], dtype=np.float64)  # None: no bound there
+        ax.plot(ab["x"], ab_y, "b--", linewidth=1.5, label=ab["label"])
         ax.set_ylim(min(m["ys"]), max(m["ys"]))
     ax.set_xlabel(mp["x"])
     ax.set_ylabel(mp["y"])
