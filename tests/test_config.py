@@ -20,6 +20,7 @@ from wamhand_warp.tasks.case_study.cfg import ExperimentCfg, case_study_controll
 from wamhand_warp.tasks.case_study.scenario import (
     GraspPhaseCfg,
     MotionCfg,
+    PersonCfg,
     PushCfg,
     PushPulse,
     ScenarioCfg,
@@ -58,7 +59,7 @@ def test_to_dict_is_plain_and_omits_none():
 def test_nested_dataclass_lists_round_trip():
     pulses = (PushPulse(start=25.0, duration=1.0, peak_force=8.0, direction=(0.0, 1.0, 0.0)),
               PushPulse(start=27.0, duration=1.5, peak_force=12.0, direction=(-1.0, 0.0, 0.0)))  # fmt: skip
-    cfg = ScenarioCfg(push=PushCfg(pulses=pulses), table=TableCfg(height=0.2))
+    cfg = ScenarioCfg(push=PushCfg(pulses=pulses), table=TableCfg(height=0.2), person=PersonCfg(model="force"))
     text = config.dumps_toml(cfg)
     assert "[[push.pulses]]" in text
     assert config.loads_toml(ScenarioCfg, text) == cfg
@@ -176,7 +177,7 @@ def test_every_numeric_field_declares_its_range_and_every_string_its_choices():
         hints, bounds = config._hints(cls), config.field_bounds(cls)
         for f in dataclasses.fields(cls):
             h = hints[f.name]
-            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name == "pulses":
+            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name in ("pulses", "segments", "align"):
                 continue
             if h is str or (typing.get_origin(h) is not None and str in typing.get_args(h)):
                 if config.field_meta(cls, config.Pattern).get(f.name) is None:
@@ -253,7 +254,7 @@ def test_literal_fields_refuse_other_values_and_config_show_lists_the_choices():
         assert rows[key]["allowed"] == choices, key
     assert rows["scene.object_mass"]["allowed"] == "> 0 and <= 10" and rows["scene.object_mass"]["unit"] == "kg"
     assert rows["sim.seed"]["allowed"] == ">= 0 and < 2**31"
-    assert [k for k, r in rows.items() if not r["allowed"]] == ["scenario.push.pulses"]  # a table array
+    assert [k for k, r in rows.items() if not r["allowed"]] == ["scenario.motion.segments", "scenario.push.pulses"]  # table arrays
 
 
 # ----------------------------------------------------------------------------- one owner per key
@@ -271,7 +272,7 @@ def _nested(dotted: str, value):
 
 def test_the_case_study_derived_keys_are_declared():
     assert set(DERIVED) == {
-        "scene.palm_yaw", "scene.table_height", "scene.table_tilt", "scene.closing_gap",
+        "scene.palm_yaw", "scene.table_height", "scene.table_tilt", "scene.table", "scene.closing_gap",
         "controller.grasp.desired_normal_forces", "controller.impedance.selection", "controller.clik.spread",
         "controller.hand_model.compensation", "controller.hand_model.with_matrices",
     }  # fmt: skip

@@ -174,10 +174,10 @@ def test_pulses_are_smooth_with_zero_force_at_their_ends():
 
 def test_explicit_pulses_scale_and_yaw():
     pulses = (PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(2.0, 0.0, 0.0)),)
-    cfg = ScenarioCfg(push=PushCfg(pulses=pulses, amplitude_scale=1.5, yaw=math.pi / 2))
+    cfg = ScenarioCfg(push=PushCfg(pulses=pulses, amplitude_scale=1.5, yaw=math.pi / 2), person=PersonCfg(model="force"))
     prof = sc.push_profile(cfg, 123)  # the seed is unused with explicit pulses
     np.testing.assert_allclose(sc.push_force(prof, 25.5), [0.0, 15.0, 0.0], atol=1e-12)
-    assert sc.push_profile(ScenarioCfg(push=PushCfg(pulses=pulses, enabled=False))).count == 0
+    assert sc.push_profile(ScenarioCfg(push=PushCfg(pulses=pulses, enabled=False), person=PersonCfg(model="force"))).count == 0
 
 
 def test_wrench_moment_is_r_cross_f_at_the_handle():
@@ -191,7 +191,8 @@ def test_wrench_moment_is_r_cross_f_at_the_handle():
     np.testing.assert_allclose(w[:, :3], f)
     np.testing.assert_allclose(w[:, 3:], np.cross(r, f), atol=1e-12)
     # one explicit case by hand: handle at +x (object = world frame), force +y 10 N -> moment +z 0.85 N m
-    one = ScenarioCfg(push=PushCfg(pulses=(PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(0.0, 1.0, 0.0)),)))
+    one = ScenarioCfg(push=PushCfg(pulses=(PushPulse(start=25.0, duration=1.0, peak_force=10.0, direction=(0.0, 1.0, 0.0)),)),
+                      person=PersonCfg(model="force"))
     w1 = sc.push_wrench(one, sc.push_profile(one), 25.5, np.array([0, 0, 0, 0, 0, 0, 1.0]))
     np.testing.assert_allclose(w1, [0.0, 10.0, 0.0, 0.0, 0.0, 0.85], atol=1e-12)
 

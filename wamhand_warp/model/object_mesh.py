@@ -178,6 +178,24 @@ def _handle_mass_properties(cfg) -> list[tuple[float, np.ndarray, np.ndarray]]:
     return out
 
 
+#: How far [m] a grab point may lie from the object's surface (ESTIMATE: half a hand's grip, the
+#: handle bar's 10 mm radius and a margin).
+GRAB_TOLERANCE = 0.02
+
+
+def surface_distance(cfg, points) -> np.ndarray:
+    """Signed distance [m] of points (..., 3), object frame, to the whole object (body and handle)."""
+    from wamhand_warp.model import object_shape
+
+    p = np.asarray(points, dtype=np.float64)
+    d = object_shape.signed_distance(cfg, p)
+    for part in handle_parts(cfg):
+        a, b = np.asarray(part.fromto[:3]), np.asarray(part.fromto[3:])
+        u = np.clip(np.einsum("...i,i->...", p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(p - (a + u[..., None] * (b - a)), axis=-1) - part.size[0])
+    return d
+
+
 def summary(cfg) -> dict:
     """The object that ran, for summary.json: ``shape``, ``mesh`` (path and sha256, or None),
     ``mass_kg``, ``com_m`` (object frame), ``inertia_kg_m2`` (3 x 3, about the COM, object frame),
@@ -232,5 +250,5 @@ def mjcf_geoms(cfg, attrs: str, fmt) -> str:
     return "\n      ".join(out)
 
 
-__all__ = ["Part", "body_parts", "geom_names", "handle_geometry", "handle_parts", "mass_properties", "mjcf_assets",
-           "mjcf_geoms", "mjcf_inertial", "object_mesh", "object_parts", "part_mesh", "summary"]  # fmt: skip
+__all__ = ["GRAB_TOLERANCE", "Part", "body_parts", "geom_names", "handle_geometry", "handle_parts", "mass_properties", "mjcf_assets",
+           "mjcf_geoms", "mjcf_inertial", "object_mesh", "object_parts", "part_mesh", "summary", "surface_distance"]  # fmt: skip

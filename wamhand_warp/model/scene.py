@@ -132,6 +132,9 @@ class SceneCfg:
     table_friction: Annotated[float, Bounds(ge=0.001, le=5.0, unit="-")] = 0.8
     """Sliding friction coefficient of the object on the table and the floor (no torsion). 0.8: the
     value the pads' key gave this pair before it had its own (ESTIMATE)."""
+    table: bool = True
+    """The table collides with the object and is drawn; false: no table (the geom stays in the model, so
+    every engine index is the same, without collisions and unseen: contype = conaffinity = 0)."""
     table_height: Annotated[float, Bounds(gt=0.0, le=3.0, unit="m")] = 0.55
     """World height of the table top [m]."""
     table_center_xy: Annotated[tuple[float, float], Bounds(ge=-5.0, le=5.0, unit="m")] = (0.75, 0.0)
@@ -421,6 +424,7 @@ def environment_mjcf(cfg: SceneCfg) -> str:
     table_quat = _quat_wxyz(table_rot)
     ob = f'contype="{OBJECT_BITS[0]}" conaffinity="{OBJECT_BITS[1]}"'
     env = f'contype="{ENV_BITS[0]}" conaffinity="{ENV_BITS[1]}"'
+    table = (f'{env} rgba="0.55 0.4 0.25 1"' if cfg.table else 'contype="0" conaffinity="0" rgba="0.55 0.4 0.25 0"')
     assets = mjcf_assets(cfg)
     asset = f"\n  <asset>\n    {assets}\n  </asset>" if assets else ""
     site = f'\n      <site name="handle" pos="{_fmt([handle_geometry(cfg)[1], 0, 0])}" size="0.004"/>' if cfg.handle else ""
@@ -428,7 +432,7 @@ def environment_mjcf(cfg: SceneCfg) -> str:
   <compiler angle="radian" autolimits="true"/>{asset}
   <worldbody>
     <geom name="floor" type="plane" size="3 3 0.1" {env} rgba="0.85 0.85 0.8 1"/>
-    <geom name="table" type="box" pos="{_fmt(table_pos)}" quat="{_fmt(table_quat)}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {env} rgba="0.55 0.4 0.25 1"/>
+    <geom name="table" type="box" pos="{_fmt(table_pos)}" quat="{_fmt(table_quat)}" size="{_fmt([0.5 * tb[0], 0.5 * tb[1], 0.5 * tb[2]])}" {table}/>
     <body name="object" pos="0 0 0">
       <freejoint name="object_free"/>
       {mjcf_inertial(cfg, _fmt)}

@@ -51,6 +51,7 @@ class ExperimentCfg:
         "scene.table_height": Derived("scenario.table.height", "the case study",
                                       "none: the height that gives contact at scenario.table.contact_time"),
         "scene.table_tilt": Derived("scenario.table.tilt", "the case study"),
+        "scene.table": Derived("scenario.table.enabled", "the case study"),
         "scene.closing_gap": Derived("scenario.grasp.closing_gap", "the case study", "0 unless scenario.grasp.closing"),
         "controller.grasp.desired_normal_forces": Derived("scenario.grasp.desired_normal_forces", "the case study"),
         "controller.impedance.selection": Derived("scenario.motion.wrist_selection", "the case study",

@@ -115,12 +115,15 @@ def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=N
     ``unit`` (the arm model): the same seeded timing and directions, but each pulse's "peak" is the
     dimensionless factor ``push.axis_scale[axis] * amplitude_scale`` on the hand's excursion (the
     drawn peak forces are not used; the random stream is drawn the same way, so timing and directions
-    equal the force model's)."""
+    equal the force model's); an explicit pulse's factor is its ``peak_excursion / person.excursion``."""
     if cfg.push.pulses is not None:
         ps = cfg.push.pulses
         start = np.array([p.start for p in ps], dtype=np.float64)
         dur = np.array([p.duration for p in ps], dtype=np.float64)
-        peak = np.array([p.peak_force for p in ps], dtype=np.float64)
+        # each pulse in its model's quantity (ScenarioCfg refuses the other one): a force [N], or an
+        # excursion [m] as a factor on person.excursion (so a sweep of it scales them)
+        peak = np.array([(p.peak_excursion / cfg.person.excursion if unit else p.peak_force) if
+                         (p.peak_excursion if unit else p.peak_force) is not None else 0.0 for p in ps], dtype=np.float64)  # fmt: skip
         direction = np.array([p.direction for p in ps], dtype=np.float64).reshape(-1, 3)
         direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     else:
@@ -128,7 +131,7 @@ def push_profile(cfg: ScenarioCfg, seed: int | None = None, *, amplitude_scale=N
         axis = np.argmax(np.abs(direction), axis=-1)
         peak = peak * np.asarray(cfg.push.axis_scale, dtype=np.float64)[axis]
     if unit:
-        peak = np.ones_like(peak) if cfg.push.pulses is not None else np.asarray(cfg.push.axis_scale, dtype=np.float64)[axis]
+        peak = peak if cfg.push.pulses is not None else np.asarray(cfg.push.axis_scale, dtype=np.float64)[axis]
     if not cfg.push.enabled:
         start, dur, peak, direction = start[:0], dur[:0], peak[:0], direction[:0]
     scale = cfg.push.amplitude_scale if amplitude_scale is None else float(amplitude_scale)

@@ -80,6 +80,7 @@ def check_setup(cfg: ExperimentCfg) -> None:
 
     if cfg.scene.object_shape != "box":  # the mesh file and the pads on the body's surface
         check_object(cfg.scene)
+    check_handle_point(cfg)
     half = 0.5 * cfg.scene.object_size[1]
     try:
         for f in range(robot.FINGER_COUNT if cfg.scene.object_shape == "box" else 0):
@@ -96,6 +97,22 @@ def check_setup(cfg: ExperimentCfg) -> None:
             f"scene.palm_position: {tuple(cfg.scene.palm_position)} m at yaw scenario.motion.initial_yaw = "
             f"{cfg.scenario.motion.initial_yaw:g} rad is not reachable within the arm's joint stops ({exc})"
         ) from None
+
+
+def check_handle_point(cfg: ExperimentCfg) -> None:
+    """Refuse a grab point (``scenario.person.handle_point``) that is not on the object: more than
+    ``object_mesh.GRAB_TOLERANCE`` from its surface (outside, or that deep inside), when a person pushes."""
+    from wamhand_warp.model.object_mesh import GRAB_TOLERANCE, surface_distance
+
+    sc = cfg.scenario
+    if sc.person.model == "none" or not sc.push.enabled:
+        return
+    d = float(surface_distance(cfg.scene, sc.person.handle_point))
+    if abs(d) > GRAB_TOLERANCE:
+        where = "outside" if d > 0 else "inside"
+        raise ValueError(f"scenario.person.handle_point: {tuple(sc.person.handle_point)} m is {abs(d):.3g} m {where} the "
+                         f"object's surface (shape {cfg.scene.object_shape!r}, handle {'on' if cfg.scene.handle else 'off'}); "
+                         f"expected within {GRAB_TOLERANCE:g} m of it, where a hand can hold it")  # fmt: skip
 
 
 def check_before_build(cfg: ExperimentCfg) -> None:

@@ -50,6 +50,7 @@ from wamhand_warp.tasks.case_study.scenario_cfg import (  # noqa: E402, F401
     GraspPhaseCfg,
     HandoverCfg,
     MotionCfg,
+    MotionSegment,
     PersonCfg,
     PushCfg,
     PushPulse,
@@ -76,15 +77,24 @@ def quintic(u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, ds, dds
 
 
-def _time_law(cfg: ScenarioCfg, t, end: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """s(t), ds/dt [1/s], d2s/dt2 [1/s^2] of the motion (0 before, 1 after, zero rates outside);
-    ``end`` replaces ``motion.end`` (the orientation's law ends at ``motion.rotation_end``)."""
+def _segment_law(seg: MotionSegment, t, rotation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(t), ds/dt [1/s], d2s/dt2 [1/s^2] of one segment (0 before, 1 after, zero rates outside); the
+    turn's law (``rotation``) ends at the segment's ``rotation_end``."""
     t = np.asarray(t, dtype=np.float64)
-    length = (cfg.motion.end if end is None else end) - cfg.motion.start
-    u = (t - cfg.motion.start) / length
+    length = (seg.rotation_end_time if rotation else seg.end) - seg.start
+    u = (t - seg.start) / length
     s, ds, dds = quintic(u)
     inside = (u > 0.0) & (u < 1.0)
     return s, np.where(inside, ds / length, 0.0), np.where(inside, dds / length**2, 0.0)
+
+
+def planned_offset(cfg: ScenarioCfg, t) -> np.ndarray:
+    """Planned object displacement from its start at time(s) ``t`` [m], base frame, shape t + (3,)."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.zeros(t.shape + (3,))
+    for seg in cfg.motion.resolved_segments():
+        out = out + _segment_law(seg, t)[0][..., None] * np.asarray(seg.displacement, dtype=np.float64)
+    return out
 
 
 def phase(cfg: ScenarioCfg, t) -> np.ndarray:
@@ -114,11 +124,18 @@ class DesiredPose(NamedTuple):
     angular_acceleration: np.ndarray  # (..., 3) [rad/s^2]
 
 
-def alignment_rotation(start_quat) -> tuple[np.ndarray, np.ndarray]:
+_AXIS = {"x": (0, 1.0), "y": (1, 1.0), "z": (2, 1.0), "-x": (0, -1.0), "-y": (1, -1.0), "-z": (2, -1.0)}
+
+
+def alignment_rotation(start_quat, object_axis: str = "x", world_axis: str = "x") -> tuple[np.ndarray, np.ndarray]:
     """Unit axis (..., 3) and angle (...) [rad] of the smallest world-frame rotation that turns the
-    object's x axis (first column of its rotation) parallel to the world x axis."""
-    x0 = quat_to_matrix(start_quat)[..., :, 0]
-    ex = np.array([1.0, 0.0, 0.0])
+    object's axis ``object_axis`` (a column of its rotation) parallel to the world axis ``world_axis``
+    (the paper's rule: x onto x)."""
+    col, sign = _AXIS[object_axis]
+    x0 = sign * quat_to_matrix(start_quat)[..., :, col]
+    k, ws = _AXIS[world_axis]
+    ex = np.zeros(3)
+    ex[k] = ws
     cross = np.cross(x0, ex)
     sin = np.linalg.norm(cross, axis=-1)
     cos = np.einsum("...i,i->...", x0, ex)
@@ -128,35 +145,58 @@ def alignment_rotation(start_quat) -> tuple[np.ndarray, np.ndarray]:
     return axis, angle
 
 
+def _segment_turn(seg: MotionSegment, q_start) -> tuple[np.ndarray, np.ndarray]:
+    """Axis (..., 3) and angle (...) of a segment's turn from the orientation ``q_start`` (..., 4)."""
+    lead = np.shape(q_start)[:-1]
+    if seg.rotation == "align":
+        return alignment_rotation(q_start, *seg.align)
+    if seg.rotation == "axis_angle":
+        a = np.asarray(seg.axis, dtype=np.float64)
+        return np.broadcast_to(a / np.linalg.norm(a), lead + (3,)).copy(), np.full(lead, float(seg.angle))
+    return np.broadcast_to(np.array([0.0, 0.0, 1.0]), lead + (3,)).copy(), np.zeros(lead)
+
+
+def _turn_quat(axis: np.ndarray, angle) -> np.ndarray:
+    half = 0.5 * np.asarray(angle)[..., None]
+    return np.concatenate([axis * np.sin(half), np.cos(half)], -1)
+
+
 def object_desired_pose(cfg: ScenarioCfg, t, start_pose) -> DesiredPose:
     """Desired object pose and its derivatives at time(s) ``t`` [s].
 
     ``start_pose``: the object's pose at the start of the motion, (..., 7) [p, q xyzw] or (..., 4, 4),
     world frame (a leading world axis gives one trajectory per world). ``t`` broadcasts against the
-    leading shape, e.g. t (T, 1) with start_pose (W, 7) gives (T, W, ...). Position: start +
-    s(t) * displacement; orientation: q(t) = exp(s(t) theta axis) * q0, with (axis, theta) from
-    :func:`alignment_rotation`, so omega = ds/dt theta axis and alpha = d2s/dt2 theta axis (exact).
+    leading shape, e.g. t (T, 1) with start_pose (W, 7) gives (T, W, ...). The segments
+    (``motion.resolved_segments``) add up: position start + sum s_i(t) d_i; orientation
+    q(t) = exp(s_n theta_n a_n) ... exp(s_1 theta_1 a_1) q0, each (a_i, theta_i) fixed from the
+    orientation segment i starts with (:func:`_segment_turn`), so within a segment omega = ds/dt theta
+    axis and alpha = d2s/dt2 theta axis (exact: segments do not overlap).
     """
     pose = _as_pose7(start_pose)
     p0, q0 = pose[..., :3], pose[..., 3:] / np.linalg.norm(pose[..., 3:], axis=-1, keepdims=True)
-    s, ds, dds = _time_law(cfg, t)
-    s, ds, dds = s[..., None], ds[..., None], dds[..., None]
-    so, dso, ddso = _time_law(cfg, t, cfg.motion.rotation_end_time)
-    so, dso, ddso = so[..., None], dso[..., None], ddso[..., None]
-    d = np.asarray(cfg.motion.displacement, dtype=np.float64)
-    axis, angle = alignment_rotation(q0)
-    half = 0.5 * so * angle[..., None]
-    q_turn = np.concatenate([axis * np.sin(half), np.cos(half)], -1)
-    quat = quat_multiply(q_turn, q0)
-    rate = axis * angle[..., None]
-    position = p0 + s * d
+    position = velocity = acceleration = omega = alpha = None
+    quat, q_seg = None, q0
+    for seg in cfg.motion.resolved_segments():
+        s, ds, dds = (x[..., None] for x in _segment_law(seg, t))
+        so, dso, ddso = (x[..., None] for x in _segment_law(seg, t, rotation=True))
+        d = np.asarray(seg.displacement, dtype=np.float64)
+        axis, angle = _segment_turn(seg, q_seg)
+        q_turn = _turn_quat(axis, so[..., 0] * angle)
+        rate = axis * angle[..., None]
+        position = p0 + s * d if position is None else position + s * d
+        velocity = ds * d if velocity is None else velocity + ds * d
+        acceleration = dds * d if acceleration is None else acceleration + dds * d
+        omega = dso * rate if omega is None else omega + dso * rate
+        alpha = ddso * rate if alpha is None else alpha + ddso * rate
+        quat = quat_multiply(q_turn, q0 if quat is None else quat)
+        q_seg = quat_multiply(_turn_quat(axis, angle), q_seg)  # the orientation the next segment starts with
     return DesiredPose(
         position=position,
         quaternion=quat,
-        linear_velocity=np.broadcast_to(ds * d, position.shape).copy(),
-        angular_velocity=np.broadcast_to(dso * rate, position.shape).copy(),
-        linear_acceleration=np.broadcast_to(dds * d, position.shape).copy(),
-        angular_acceleration=np.broadcast_to(ddso * rate, position.shape).copy(),
+        linear_velocity=np.broadcast_to(velocity, position.shape).copy(),
+        angular_velocity=np.broadcast_to(omega, position.shape).copy(),
+        linear_acceleration=np.broadcast_to(acceleration, position.shape).copy(),
+        angular_acceleration=np.broadcast_to(alpha, position.shape).copy(),
     )
 
 
@@ -179,29 +219,27 @@ def case_study_start_rotation(yaw: float) -> np.ndarray:
 def table_height_for_contact(cfg: ScenarioCfg, object_start_z: float, object_half_height: float) -> float:
     """Table top height [m] at which the object's bottom (start z + s(t) dz - half height) meets the
     table at ``cfg.table.contact_time`` on the planned motion."""
-    s, _, _ = _time_law(cfg, cfg.table.contact_time)
-    return float(object_start_z + float(s) * cfg.motion.displacement[2] - object_half_height)
+    return float(object_start_z + float(planned_offset(cfg, cfg.table.contact_time)[2]) - object_half_height)
 
 
 def contact_time(
     cfg: ScenarioCfg, table_height: float, object_start_z: float, object_half_height: float
 ) -> float:
-    """Time [s] at which the planned object bottom reaches ``table.height`` (the quintic solved by
-    bisection; it is monotone); inf if it never does."""
-    dz = cfg.motion.displacement[2]
+    """First time [s] at which the planned object bottom reaches ``table_height`` (a scan of the motion,
+    then bisection on the crossing); inf if it never does."""
     gap = object_start_z - object_half_height - table_height
     if gap <= 0:
         return float(cfg.motion.start)
-    if dz >= 0 or gap > -dz:
+    ts = np.linspace(cfg.motion.start, cfg.motion.end, 4001)
+    below = planned_offset(cfg, ts)[:, 2] <= -gap
+    if not below.any():
         return math.inf
-    lo, hi = 0.0, 1.0  # on u
+    i = int(np.argmax(below))
+    lo, hi = float(ts[i - 1]), float(ts[i])
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        if float(quintic(mid)[0]) * -dz < gap:
-            lo = mid
-        else:
-            hi = mid
-    return cfg.motion.start + 0.5 * (lo + hi) * (cfg.motion.end - cfg.motion.start)
+        lo, hi = (mid, hi) if float(planned_offset(cfg, mid)[2]) > -gap else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def scene_for_scenario(cfg: ScenarioCfg, scene):
@@ -214,9 +252,17 @@ def scene_for_scenario(cfg: ScenarioCfg, scene):
     height = cfg.table.height
     if height is None:
         z0 = float(scene_mod.initial_configuration(scene).object_pose[2, 3])
-        height = table_height_for_contact(cfg, z0, 0.5 * scene.object_size[2])
+        height = table_height_for_contact(cfg, z0, _half_height(scene))
     return dataclasses.replace(scene, table_height=height, table_tilt=tuple(float(a) for a in cfg.table.tilt),
+                               table=bool(cfg.table.enabled),
                                closing_gap=float(cfg.grasp.closing_gap) if cfg.grasp.closing else 0.0)
+
+
+def _half_height(scene) -> float:
+    """How far the object's body reaches below its origin at the start [m] (object z points down)."""
+    from wamhand_warp.model import object_shape
+
+    return float(object_shape.bounds(scene)[1][2])
 
 
 def handover_weight(cfg: ScenarioCfg, t, end=None) -> np.ndarray:

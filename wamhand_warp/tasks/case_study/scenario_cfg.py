@@ -22,7 +22,10 @@ from wamhand_warp.config import Bounds, check_fields
 
 PUSH_SHAPES = ("raised_cosine", "min_jerk")
 PushShape = Literal["raised_cosine", "min_jerk"]
-PERSON_MODELS = ("arm", "force")
+PERSON_MODELS = ("arm", "force", "none")
+#: Axis names of a rotation that aligns an object axis with a world axis (MotionSegment.align).
+AXES = ("x", "y", "z", "-x", "-y", "-z")
+Axis = Literal["x", "y", "z", "-x", "-y", "-z"]
 
 #: Human arm endpoint stiffness [N/m]: ESTIMATE, inside the 100-800 N/m measured in posture
 #: (Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et al. 1995).
@@ -51,15 +54,23 @@ class PushPulse:
     """Start time [s], >= 0."""
     duration: Annotated[float, Bounds(gt=0.0, le=86400.0, unit="s")]
     """Length of the bump [s], > 0 (generated pulses: 0.8 .. 2 s)."""
-    peak_force: Annotated[float, Bounds(ge=0.0, le=500.0, unit="N")]
-    """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction)."""
     direction: Annotated[tuple[float, float, float], Bounds(unit="-")]
-    """Direction of the force in the base frame, length 3, non-zero (normalized when used)."""
+    """Direction of the force (or the hand's excursion) in the base frame, length 3, non-zero
+    (normalized when used)."""
+    peak_force: Annotated[float | None, Bounds(ge=0.0, le=500.0, unit="N")] = None
+    """Force at the middle of the bump [N], >= 0 (a pull is a push along the opposite direction): the
+    quantity of ``person.model = "force"``; refused with "arm"."""
+    peak_excursion: Annotated[float | None, Bounds(ge=0.0, le=0.2, unit="m")] = None
+    """Excursion of the person's hand target at the middle of the bump [m], in [0, 0.2]: the quantity of
+    ``person.model = "arm"`` (the handle force emerges from it); refused with "force"."""
 
     def __post_init__(self) -> None:
         check_fields(self)
         if math.hypot(*self.direction) < 1e-9:
             raise ValueError(f"direction: expected a non-zero vector, got {self.direction!r}")
+        if (self.peak_force is None) == (self.peak_excursion is None):
+            raise ValueError("peak_force: expected one of peak_force [N] (person.model 'force') or peak_excursion [m] "
+                             f"(person.model 'arm'), got {self.peak_force!r} and {self.peak_excursion!r}")  # fmt: skip
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -114,6 +125,48 @@ class HandoverCfg:
 
 
 @dataclass(kw_only=True, frozen=True)
+class MotionSegment:
+    """One piece of the transport: from ``start`` to ``end`` the object moves by ``displacement`` and
+    turns by ``rotation``, both on the quintic time law (zero velocity and acceleration at both ends);
+    between segments it holds its pose."""
+
+    start: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")]
+    """Start of the segment [s]."""
+    end: Annotated[float, Bounds(ge=0.0, le=86400.0, unit="s")]
+    """End of the segment [s], > start."""
+    displacement: Annotated[tuple[float, float, float], Bounds(ge=-2.0, le=2.0, unit="m")] = (0.0, 0.0, 0.0)
+    """Displacement of the object over the segment, base frame (x, y, z) [m]."""
+    rotation: Literal["none", "axis_angle", "align"] = "none"
+    """The segment's turn: "none", "axis_angle" (``angle`` about the base-frame ``axis``) or "align" (the
+    smallest turn that makes the object's axis ``align[0]`` parallel to the world axis ``align[1]``, from
+    the orientation the segment starts with; the paper's rule: ["x", "x"])."""
+    axis: Annotated[tuple[float, float, float], Bounds(ge=-1.0, le=1.0, unit="-")] = (0.0, 0.0, 1.0)
+    """Rotation axis of "axis_angle", base frame, non-zero (normalized)."""
+    angle: Annotated[float, Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = 0.0
+    """Rotation angle of "axis_angle" [rad] (right hand about ``axis``)."""
+    align: tuple[Axis, Axis] = ("x", "x")
+    """Object axis and world axis of "align", each one of x, y, z, -x, -y, -z."""
+    rotation_end: Annotated[float | None, Bounds(ge=0.0, le=86400.0, unit="s")] = None
+    """End of the turn's time law [s], in (start, end]; None: ``end``."""
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not self.end > self.start:
+            raise ValueError(f"end: expected > start = {self.start:g} s, got {self.end!r}")
+        if self.rotation_end is not None and not (self.start < self.rotation_end <= self.end):
+            raise ValueError(f"rotation_end: expected in ({self.start:g}, {self.end:g}] s or None, got {self.rotation_end!r}")
+        if self.rotation == "axis_angle" and math.hypot(*self.axis) < 1e-9:
+            raise ValueError(f"axis: expected a non-zero vector with rotation = 'axis_angle', got {self.axis!r}")
+        for a in self.align:
+            if a not in AXES:
+                raise ValueError(f"align: expected two of {', '.join(AXES)}, got {self.align!r}")
+
+    @property
+    def rotation_end_time(self) -> float:
+        return float(self.end if self.rotation_end is None else self.rotation_end)
+
+
+@dataclass(kw_only=True, frozen=True)
 class MotionCfg:
     """The transport: a quintic time law on the object's position and orientation."""
 
@@ -135,6 +188,10 @@ class MotionCfg:
         1.0, 0.0, 1.0, 1.0, 0.0, 1.0)
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
+    segments: tuple[MotionSegment, ...] | None = None
+    """The transport as segments ([[scenario.motion.segments]] tables in TOML: start, end, displacement,
+    rotation, ...), in time order, not overlapping, inside [start, end]; None: one segment, start to
+    end, ``displacement``, turning the object's x onto world x until ``rotation_end`` (the paper's)."""
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -142,6 +199,26 @@ class MotionCfg:
             raise ValueError(f"rotation_end: expected in ({self.start}, {self.end}] s or None, got {self.rotation_end!r}")
         if any(v not in (0, 1) for v in self.wrist_selection):
             raise ValueError(f"wrist_selection: expected 6 entries of 0 or 1, got {self.wrist_selection!r}")
+        if self.segments is not None:
+            if not isinstance(self.segments, tuple) or not all(isinstance(g, MotionSegment) for g in self.segments):
+                raise ValueError(f"segments: expected a tuple of MotionSegment, got {self.segments!r}")
+            if not self.segments:
+                raise ValueError("segments: expected at least one segment (or none: the default transport)")
+            last = self.start
+            for i, g in enumerate(self.segments):
+                if g.start < last - 1e-12:
+                    raise ValueError(f"segments[{i}].start: expected >= {last:g} s (motion.start or the previous "
+                                     f"segment's end: in time order, no overlap), got {g.start:g}")  # fmt: skip
+                last = g.end
+            if last > self.end + 1e-12:
+                raise ValueError(f"segments[{len(self.segments) - 1}].end: expected <= motion.end = {self.end:g} s, got {last:g}")
+
+    def resolved_segments(self) -> tuple[MotionSegment, ...]:
+        """The segments the transport runs: ``segments``, or the paper's one."""
+        if self.segments is not None:
+            return self.segments
+        return (MotionSegment(start=self.start, end=self.end, displacement=self.displacement, rotation="align",
+                              align=("x", "x"), rotation_end=self.rotation_end),)  # fmt: skip
 
     @property
     def rotation_end_time(self) -> float:
@@ -159,6 +236,10 @@ class TableCfg:
     height: Annotated[float | None, Bounds(gt=0.0, le=3.0, unit="m")] = None
     """Table top height [m]; None: :func:`~wamhand_warp.tasks.case_study.scenario.table_height_for_contact`
     chooses it for ``contact_time``."""
+    enabled: bool = True
+    """There is a table; false: none (its geom stays in the model without collisions and unseen, the
+    object is carried in free space). Its pose: ``height`` and ``tilt`` here, ``scene.table_center_xy``
+    and ``scene.table_size``; its friction: ``scene.table_friction``."""
     tilt: Annotated[tuple[float, float], Bounds(ge=-0.2, le=0.2, unit="rad")] = (0.0, 0.0)
     """Tilt of the table top about the base x and y axes [rad], length 2, each in [-0.2, 0.2] (the paper
     blames its steady orientation error on a surface "not either perfectly horizontal or planar").
@@ -173,13 +254,14 @@ class TableCfg:
 class PersonCfg:
     """Who acts on the object's handle during the free motion."""
 
-    model: Literal["arm", "force"] = "arm"
-    """How the person acts on the handle, one of "arm", "force". "arm" (default): the person's hand
+    model: Literal["arm", "force", "none"] = "arm"
+    """How the person acts on the handle, one of "arm", "force", "none" (nobody: no pushes). "arm" (default): the person's hand
     is a target making smooth seeded excursions (the pulses' timing and directions, peak
     ``excursion``) and pulls the handle through a human endpoint stiffness and damping
     (``stiffness``, ``damping``): the handle force emerges from the robot's compliance. "force":
     the pulses are forces at the handle (``push.force_range``), a pure force source that bypasses the
-    wrist compliance (the grasp carries the whole handle wrench)."""
+    wrist compliance (the grasp carries the whole handle wrench). Explicit ``push.pulses`` take the
+    model's quantity: ``peak_excursion`` [m] with "arm", ``peak_force`` [N] with "force"."""
     stiffness: Annotated[float, Bounds(ge=10.0, le=5000.0, unit="N/m")] = PERSON_STIFFNESS
     """Human arm endpoint stiffness [N/m], in [10, 5000] (ESTIMATE 300: posture stiffness is about
     100-800 N/m, Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et al. 1995; sweep: person_stiffness)."""
@@ -296,7 +378,18 @@ class ScenarioCfg:
             raise ValueError(f"table.contact_time: expected in ({m.start}, {m.end}] s, got {self.table.contact_time!r}")
         if g.closing and not (self.handover.release[0] < self.handover.release[1] <= g.end):
             raise ValueError(f"handover.release: expected low < high <= grasp.end, got {self.handover.release!r}")
+        model = getattr(self.person, "model", None)
+        for i, p in enumerate(getattr(self.push, "pulses", None) or ()):
+            if model == "arm" and p.peak_force is not None:
+                raise ValueError(f"push.pulses[{i}].peak_force: a force [N], but person.model = 'arm' moves the person's "
+                                 f"hand: give peak_excursion [m] (or set person.model = 'force')")  # fmt: skip
+            if model == "force" and p.peak_excursion is not None:
+                raise ValueError(f"push.pulses[{i}].peak_excursion: an excursion [m], but person.model = 'force' applies "
+                                 f"forces: give peak_force [N] (or set person.model = 'arm')")  # fmt: skip
+        if model == "arm" and self.push.pulses and self.person.excursion <= 0.0:
+            raise ValueError("person.excursion: expected > 0 with explicit arm pulses (it scales their peak_excursion "
+                             "in a sweep of person_excursion), got 0")  # fmt: skip
 
 
-__all__ = ["GraspPhaseCfg", "HandoverCfg", "MotionCfg", "PersonCfg", "PushCfg", "PushPulse", "RandomizeCfg",
+__all__ = ["AXES", "GraspPhaseCfg", "HandoverCfg", "MotionCfg", "MotionSegment", "PersonCfg", "PushCfg", "PushPulse", "RandomizeCfg",
            "ScenarioCfg", "TableCfg"]  # fmt: skip

@@ -308,7 +308,7 @@ class CaseStudy:
         cfg = self.cfg
         stages = [self._trajectory()]
         push = None
-        if cfg.scenario.push.enabled:
+        if cfg.scenario.push.enabled and cfg.scenario.person.model != "none":
             push = PersonArm(self) if cfg.scenario.person.model == "arm" else PersonPush(self)
         if push is not None:
             stages.append(push)
