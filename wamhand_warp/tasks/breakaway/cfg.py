@@ -48,3 +48,8 @@ class BreakawayCfg:
             raise ValueError(f"axis: expected one of {', '.join(AXES)}, got {self.axis!r}")
         if math.hypot(*self.object_axis) < 1e-6:
             raise ValueError(f"object_axis: expected a non-zero vector, got {tuple(self.object_axis)!r}")
+
+    @property
+    def run_duration(self) -> float:
+        """Simulated time of a run [s]: the settling and the longest ramp."""
+        return float(self.settle_s + self.max_ramp_s)

@@ -104,7 +104,7 @@ def run_breakaway(cfg: BreakawayCfg, world_params: dict | None = None) -> dict:
     from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
 
     w = cfg.sim.world_count
-    duration = cfg.settle_s + cfg.max_ramp_s
+    duration = cfg.run_duration
     run = Simulation(RunCfg(scene=cfg.scene, sim=cfg.sim, sensors=cfg.sensors, duration=duration))
     eng, ini = run.engine, run.engine.init
     dev = cfg.sim.device
