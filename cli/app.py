@@ -152,6 +152,12 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
 ) -> None:
     """wamhand: batched WAM 7-DOF + BarrettHand BH8-280 simulator (Warp + Newton)."""
+    from wamhand_warp.io.environment import check_environment
+
+    try:  # every variable wamhand reads, before any command does anything
+        check_environment(warn=_warn)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 _T0 = time.perf_counter()

@@ -204,10 +204,15 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
     status = "interrupted" if (interrupted or cut_late) else "completed"
     from wamhand_warp.engines import mujoco_log
 
-    folder.finish(status, wall_time_s=float(s["wall_time_s"]),
-                  extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
-                         "mujoco_log_lines": len(mujoco_log.read(out)),
-                         **({"interrupted_while": phases.signal_phase()} if cut_late else {})})  # fmt: skip
+    if folder.finish(status, wall_time_s=float(s["wall_time_s"]),
+                     extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                            "mujoco_log_lines": len(mujoco_log.read(out)),
+                            **({"interrupted_while": phases.signal_phase()} if cut_late else {})}) is None:  # fmt: skip
+        from wamhand_warp.io.run_folder import os_error_line
+
+        typer.echo(f"error: {os_error_line(folder.error, 'manifest', out)}; the outputs in {out} are whole, but "
+                   f"manifest.json still says \"running\"", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT)
     sys.modules["wamhand_warp.cli.app"].FAST_EXIT = True  # every file of the run is closed: no teardown at exit
     _print_summary(result["summary"])
     _stamp("summary printed")

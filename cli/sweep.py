@@ -187,9 +187,11 @@ def sweep(
                 raise ValueError("sweep: expected a spec file or at least one --param name=values")
             chunk_size = 64 if chunk_size is None else chunk_size
         base = _build_cfg(None, list(spec_obj.overrides))
-        from wamhand_warp.tasks.case_study.sweep_chunks import check_base
+        from wamhand_warp.tasks.case_study.sweep_chunks import check_base, sweep_changes
 
         check_base(base)
+        for line in sweep_changes(base):
+            _warn(line)
         from wamhand_warp.tasks.case_study.preflight import check_before_build
 
         phases.enter("device check")
@@ -258,12 +260,16 @@ def sweep(
     extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
     t0 = time.perf_counter()
 
-    def manifest(status: str, **more) -> None:
+    def manifest(status: str, **more) -> OSError | None:
+        """Write the manifest; the OSError of a full disk is returned (None: written)."""
         try:
             write_sweep_manifest(out_dir, spec_obj, base, wall_time_s=time.perf_counter() - t0, executor=executor.name,
                                  status=status, **more)  # fmt: skip
-        except (OSError, ValueError):  # a full disk, or sweep.json not written yet: the one line says enough
+        except OSError as exc:  # a full disk: the one line says enough where it is not the last write
+            return exc
+        except ValueError:  # sweep.json not written yet
             pass
+        return None
 
     def stopped(status: str) -> int:
         """Chunks on disk, after the manifest says ``status``; further signals wait until it is written."""
@@ -283,7 +289,7 @@ def sweep(
         if executor.name == "serial":
             _quiet_warp()
         rows = sw.run_sweep(spec_obj, out_dir, run_chunk, chunk_size, resume=resume is not None, progress=progress,
-                            executor=executor, extra_meta=extra, started=lambda: manifest("running"))  # fmt: skip
+                            executor=executor, extra_meta=extra, started=lambda: _raise_if(manifest("running")))  # fmt: skip
         swept = True
     except KeyboardInterrupt:
         done = stopped("interrupted")
@@ -301,6 +307,12 @@ def sweep(
         stopped("failed")
         _fail(str(exc))
     except OSError as exc:
+        if resume is None and not (out_dir / "sweep.json").exists():  # the folder was never a sweep: nothing kept
+            (out_dir / "sweep.toml").unlink(missing_ok=True)
+            sw.remove_partial_writes(out_dir)
+            limits.remove_if_empty(out_dir / "chunks")
+            limits.remove_if_empty(out_dir)
+            _fail(f"{os_error_line(exc, 'sweep')}; nothing written")
         done = stopped("failed")
         typer.echo(f"error: {os_error_line(exc, 'sweep')}; {done}/{chunk_count} chunks are on disk; "
                    f"after a fix: wamhand sweep --resume {out_dir}", err=True)  # fmt: skip
@@ -328,14 +340,24 @@ def sweep(
     try:
         phases.enter("outputs")
         _report_of_sweep(rows, spec_obj, base, out_dir, success_title)
-        manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
+        lost = manifest("interrupted" if late.signal else "completed", interrupted=bool(late.signal))
     finally:
         late.__exit__(None, None, None)
+    if lost is not None:
+        typer.echo(f"error: {os_error_line(lost, 'manifest', out_dir)}; the results in {sw.results_path(out_dir)} are "
+                   f"whole, but manifest.json still says \"running\"", err=True)  # fmt: skip
+        raise typer.Exit(code=EXIT_BAD_INPUT)
     typer.echo(f"results in {sw.results_path(out_dir)}  (Python: wamhand_warp.load_sweep({str(out_dir)!r}))")
     _say_mujoco_log(out_dir)
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED)
+
+
+def _raise_if(exc: BaseException | None) -> None:
+    """A manifest saying "running" that cannot be written stops the sweep before its first chunk."""
+    if exc is not None:
+        raise exc
 
 
 def _report_of_sweep(rows, spec_obj, base, out_dir, success_title) -> None:

@@ -9,7 +9,8 @@ SIGINT sent to wamhand always stops it, in run, sweep, replay and validate alike
 command made registers what an interrupt must do to it (:func:`on_interrupt`: write its manifest
 "interrupted", or remove it while it is empty); :func:`finish_interrupted` runs those, newest first.
 
-Test hooks (environment variables, read at each call; unset in normal use):
+Test hooks (environment variables, read at each call; unset in normal use; they act only in the
+process that called :func:`install`, the command's own, never in its worker processes):
 
 - ``WAMHAND_TEST_SIGNAL_AT=<phase>[:SIGINT|SIGTERM]``: the process sends itself the signal (default
   SIGTERM) as it first enters ``<phase>``, so an interrupt lands at that phase boundary deterministically.
@@ -71,6 +72,7 @@ def signal_phase() -> str:
 def install() -> None:
     """SIGINT and SIGTERM raise ``KeyboardInterrupt`` (the first one is recorded); the first line of the
     command, so that no phase runs with a default or ignored handler."""
+    _state["pid"] = os.getpid()  # the test hooks act in this process only, not in its workers
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, _raise)
 
@@ -84,7 +86,7 @@ def enter(phase: str) -> None:
     """Enter ``phase`` (and deliver the test signal of ``WAMHAND_TEST_SIGNAL_AT`` when it names it)."""
     _state["phase"] = phase
     spec = os.environ.get(SIGNAL_ENV)
-    if spec:
+    if spec and _state.get("pid") == os.getpid():
         at, _, name = spec.partition(":")
         if at == phase and phase not in _state["signalled"]:  # once: a phase entered again is not signalled again
             _state["signalled"].add(phase)
@@ -94,6 +96,8 @@ def enter(phase: str) -> None:
 def before_write(path) -> None:
     """Called by every writer before it writes ``path``: counts the write and raises the test fault of
     ``WAMHAND_TEST_FAULT_AT`` when it names this write (an ``OSError`` like the real one)."""
+    if _state.get("pid") != os.getpid():  # a worker process (figures, chunks): no hook
+        return
     _state["writes"] += 1
     n, phase = _state["writes"], _state["phase"]
     log = os.environ.get(WRITES_LOG_ENV)

@@ -74,6 +74,7 @@ class RunFolder:
         self.path = Path(path)
         self.written: list[Path] = []
         self._manifest_args: dict = {}
+        self.error: OSError | None = None
 
     def start(self, cfg, *, extra: dict | None = None) -> None:
         """Write ``config.toml`` and a manifest saying ``running`` (both atomically)."""
@@ -112,7 +113,8 @@ class RunFolder:
         self._forget()
         try:
             return self._write_manifest(status, wall_time_s, dict(extra or {}))
-        except OSError:
+        except OSError as exc:
+            self.error = exc  # what the caller's one line names
             return None
 
     def _forget(self) -> None:

@@ -151,7 +151,13 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
         if path.suffix == ".parquet":
             schema = table_schema(rows, metadata)
             table = pa.Table.from_pylist(rows, schema=schema) if rows else pa.table({})
-            pq.write_table(table, tmp)
+            # encoded in memory, then one plain write whose file is closed on any failure: pyarrow's own
+            # writer keeps its file open after a full disk, an unlinked temp file open keeps its blocks, and
+            # the manifest that says "failed" would then not fit either
+            sink = pa.BufferOutputStream()
+            pq.write_table(table, sink)
+            with open(tmp, "wb") as fh:
+                fh.write(sink.getvalue().to_pybytes())
         else:
             with open(tmp, "w", newline="", encoding="utf-8") as fh:
                 w = csv.DictWriter(fh, fieldnames=cols)
@@ -159,6 +165,12 @@ def write_rows(rows: list[dict[str, Any]], path: str | os.PathLike, metadata: Ma
                 w.writerows(rows)
         os.chmod(tmp, _umask_mode())  # the umask's mode, as the run's files: another user can read the table
         os.replace(tmp, path)
+    except OSError as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        if exc.filename is None and exc.errno is not None:  # pyarrow's and a plain write's: name the file
+            raise OSError(exc.errno, os.strerror(exc.errno), str(path)) from exc
+        raise
     except BaseException:
         if tmp is not None:
             tmp.unlink(missing_ok=True)

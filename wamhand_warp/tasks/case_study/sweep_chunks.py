@@ -53,11 +53,27 @@ def chunk_base(base, chunk_size: int, names=()):
 
 
 def check_base(base) -> None:
-    """Refuse (``ValueError``, one line) a base config a sweep cannot run per variant."""
+    """Refuse (``ValueError``, one line) a base config a sweep cannot run per variant, and a key the sweep
+    sets itself (``sim.world_count``: a chunk's batch is ``--chunk-size`` worlds)."""
+    if base.sim.world_count != 1:
+        raise ValueError(f"sim.world_count: a sweep runs one world per variant, --chunk-size of them per batch, and sets "
+                         f"sim.world_count itself; got {base.sim.world_count} (use --chunk-size {base.sim.world_count})")  # fmt: skip
     sc = base.scenario
     if sc.randomize.enabled and tuple(sc.randomize.object_yaw_offset_range) != (0.0, 0.0):
         raise ValueError("scenario.randomize.object_yaw_offset_range: a sweep randomizes per variant seed, and the start yaw "
                          "cannot vary per world of a batch (its set-up IK does); set it to [0, 0] or randomize=false")  # fmt: skip
+
+
+def sweep_changes(base) -> list[str]:
+    """One line per base value that the sweep's chunks replace (said as a warning): the record rate
+    above :data:`SWEEP_RECORD_RATE_HZ` when it was set (not the default)."""
+    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+
+    out = []
+    if base.record_rate_hz > SWEEP_RECORD_RATE_HZ and base.record_rate_hz != ExperimentCfg().record_rate_hz:
+        out.append(f"record_rate_hz = {base.record_rate_hz:g}: a sweep's chunks record at {SWEEP_RECORD_RATE_HZ:g} Hz "
+                   f"(their metrics need no more); `wamhand sweep replay DIR ID` reruns a row at the full rate")  # fmt: skip
+    return out
 
 
 def variant_cfgs(run_base, chunk: list[dict[str, Any]]) -> list:
