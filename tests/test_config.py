@@ -177,7 +177,7 @@ def test_every_numeric_field_declares_its_range_and_every_string_its_choices():
         hints, bounds = config._hints(cls), config.field_bounds(cls)
         for f in dataclasses.fields(cls):
             h = hints[f.name]
-            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name in ("pulses", "segments", "align"):
+            if h is bool or (isinstance(h, type) and dataclasses.is_dataclass(h)) or f.name in ("pulses", "segments"):
                 continue
             if h is str or (typing.get_origin(h) is not None and str in typing.get_args(h)):
                 if config.field_meta(cls, config.Pattern).get(f.name) is None:
@@ -347,6 +347,8 @@ def test_config_show_defaults_are_the_default_runs_values():
     flat = _flat(config.to_dict(ExperimentCfg()))
     assert set(flat) <= set(rows)
     for key, row in rows.items():
+        if "[]." in key:  # a key of each entry of a table array: its own default, or (required)
+            continue
         if key in flat:
             assert json.loads(row["default"]) == flat[key], key
         else:  # keys whose default None is not written
@@ -441,7 +443,7 @@ def _shown():
     res = CliRunner().invoke(app, ["config", "show", "--json"])
     assert res.exit_code == 0, res.output
     return {r["key"]: (None if r["default"] == "none" else json.loads(r["default"]))
-            for r in map(json.loads, res.output.splitlines())}  # fmt: skip
+            for r in map(json.loads, res.output.splitlines()) if "[]." not in r["key"]}  # fmt: skip
 
 
 @pytest.mark.slow

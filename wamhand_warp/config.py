@@ -57,6 +57,7 @@ from wamhand_warp.config_fields import (  # noqa: F401  (re-exported: the config
     field_bounds,
     field_meta,
     literal_choices,
+    table_array_element,
 )
 from wamhand_warp.config_migration import moved_hint
 
@@ -65,7 +66,6 @@ T = TypeVar("T")
 
 #: How a ``None`` is written for a field whose default is not ``None`` (TOML has no null).
 NONE_STRING = "none"
-
 
 
 # --------------------------------------------------------------------------------------------- dump
@@ -594,4 +594,6 @@ def describe(cls, prefix: str = "", _default=_MISSING, _omit: frozenset[str] = f
             shown = "none" if default is None else json.dumps(_plain(default, hint))
         rows.append({"key": key, "type": _type_name(hint), "default": shown, "unit": unit, "allowed": allowed,
                      "doc": doc})  # fmt: skip
+        if (elem := table_array_element(hint)) is not None:  # [[key]] tables: each entry's keys, as key[].name
+            rows.extend(describe(elem, key + "[].", None))
     return rows

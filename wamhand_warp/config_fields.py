@@ -279,3 +279,13 @@ def _get(obj, dotted: str):
     for part in dotted.split("."):
         obj = getattr(obj, part)
     return obj
+
+
+def table_array_element(hint):
+    """The dataclass of a table-array field (``tuple[Cls, ...]``, optionally ``| None``), else None."""
+    args = [a for a in typing.get_args(hint) if a is not type(None)] if typing.get_origin(hint) in (typing.Union, types.UnionType) else [hint]
+    for a in args:
+        inner = typing.get_args(a) if typing.get_origin(a) is tuple else ()
+        if len(inner) == 2 and inner[1] is Ellipsis and dataclasses.is_dataclass(inner[0]):
+            return inner[0]
+    return None

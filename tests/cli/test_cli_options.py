@@ -65,7 +65,7 @@ def test_config_show_lists_every_key_with_default_and_unit():
     assert max(len(line) for line in narrow.splitlines()) <= 80
     assert "\nscene.object_mass = 0.3  [kg]  (float; " in narrow
     assert sum(line.startswith(tuple(f"{r['key']} = " for r in rows)) for line in narrow.splitlines()) == len(rows)
-    assert "not keys (9), each set from another key:\n  scene.palm_yaw <- scenario.motion.initial_yaw" in narrow
+    assert "not keys (10), each set from another key:\n  scene.palm_yaw <- scenario.motion.initial_yaw" in narrow
 
 
 def test_overridden_options_are_warned_about():

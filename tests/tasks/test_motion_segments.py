@@ -60,7 +60,7 @@ def test_default_is_the_papers_single_segment_bit_for_bit():
     np.testing.assert_array_equal(d.position, P0 + s * np.array([0.3, 0.0, -0.5]))
     np.testing.assert_array_equal(d.quaternion, q)
     explicit = ScenarioCfg(motion=MotionCfg(segments=(MotionSegment(start=24.0, end=40.0, displacement=(0.3, 0.0, -0.5),
-                                                                    rotation="align", align=("x", "x")),)))  # fmt: skip
+                                                                    rotation="align", object_axis="x", world_axis="x"),)))  # fmt: skip
     e = sc.object_desired_pose(explicit, t, pose)
     for a, b in zip(d, e):
         np.testing.assert_array_equal(a, b)
@@ -101,7 +101,7 @@ def test_three_segments_from_toml():
 
 def test_align_any_object_axis_with_any_world_axis():
     """Turn the object's z axis (down at the start) onto world +x: at the end its z column is +x."""
-    seg = MotionSegment(start=24.0, end=30.0, rotation="align", align=("z", "x"))
+    seg = MotionSegment(start=24.0, end=30.0, rotation="align", object_axis="z", world_axis="x")
     cfg = ScenarioCfg(motion=MotionCfg(segments=(seg,)))
     d = sc.object_desired_pose(cfg, np.array([[31.0]]), _start()[None])
     np.testing.assert_allclose(quat_to_matrix(d.quaternion[0, 0])[:, 2], [1.0, 0.0, 0.0], atol=1e-12)
@@ -127,7 +127,7 @@ def test_bad_segment_lists_are_refused(segments, match):
     [
         (dict(start=25.0, end=24.0), "end: expected > start"),
         (dict(start=24.0, end=26.0, rotation="axis_angle", axis=(0.0, 0.0, 0.0)), "axis: expected a non-zero vector"),
-        (dict(start=24.0, end=26.0, align=("x", "w")), "align: expected two of x, y, z"),
+        (dict(start=24.0, end=26.0, world_axis="w"), "world_axis: expected one of 'x', 'y', 'z'"),
         (dict(start=24.0, end=26.0, rotation="spin"), "rotation: expected one of"),
     ],
 )

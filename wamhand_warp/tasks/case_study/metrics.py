@@ -112,11 +112,13 @@ class SummaryAccumulator:
             self.n[key] += int(mask.sum())
         if carry.any():
             self.err_max = np.fmax(self.err_max, np.nanmax(np.abs(b["object_pose_error"][carry][..., :3]), axis=0))
+            self.fn_min = np.fmin(self.fn_min, np.min(b["true_force"][carry][..., :3], axis=0))
+        free = _window(t, self.carry[0], self.cfg.scenario.table.contact_time)  # the free motion, pushes
+        if free.any():
             for key, name in (("interaction", "interaction_wrench"), ("push", "push_wrench")):
                 if name in b:  # force part of the wrench (sensed at the wrist / the person's, ground truth)
-                    peak = np.nanmax(np.linalg.norm(np.asarray(b[name][carry][..., :3], dtype=np.float64), axis=-1), axis=0)
+                    peak = np.nanmax(np.linalg.norm(np.asarray(b[name][free][..., :3], dtype=np.float64), axis=-1), axis=0)
                     self.force_peak[key] = np.fmax(self.force_peak[key], peak)
-            self.fn_min = np.fmin(self.fn_min, np.min(b["true_force"][carry][..., :3], axis=0))
         self._table(t, b)
         self.t_end = float(t[-1])
         self.rows += t.size
@@ -202,7 +204,8 @@ class SummaryAccumulator:
                 "y_error_max_m": float(self.err_max[w, 1]) if carry else None,
                 "x_error_max_m": float(self.err_max[w, 0]) if carry else None,
                 "z_error_max_m": float(self.err_max[w, 2]) if carry else None,
-                # motion window: |force| of the wrench the wrist filter sees (h_h - h_comp), and the person's
+                # free motion (motion.start to table.contact_time): the largest |force| of the wrench the
+                # wrist filter sees (h_h - h_comp), and of the person's on the handle (ground truth)
                 "interaction_force_peak_n": float(self.force_peak["interaction"][w]) if carry else None,
                 "push_force_peak_n": float(self.force_peak["push"][w]) if carry else None,
                 "table_contact_time_s": float(self.contact_t[w]) if hit else None,

@@ -149,7 +149,7 @@ def _segment_turn(seg: MotionSegment, q_start) -> tuple[np.ndarray, np.ndarray]:
     """Axis (..., 3) and angle (...) of a segment's turn from the orientation ``q_start`` (..., 4)."""
     lead = np.shape(q_start)[:-1]
     if seg.rotation == "align":
-        return alignment_rotation(q_start, *seg.align)
+        return alignment_rotation(q_start, seg.object_axis, seg.world_axis)
     if seg.rotation == "axis_angle":
         a = np.asarray(seg.axis, dtype=np.float64)
         return np.broadcast_to(a / np.linalg.norm(a), lead + (3,)).copy(), np.full(lead, float(seg.angle))

@@ -23,7 +23,7 @@ from wamhand_warp.config import Bounds, check_fields
 PUSH_SHAPES = ("raised_cosine", "min_jerk")
 PushShape = Literal["raised_cosine", "min_jerk"]
 PERSON_MODELS = ("arm", "force", "none")
-#: Axis names of a rotation that aligns an object axis with a world axis (MotionSegment.align).
+#: Axis names of a rotation that aligns an object axis with a world axis (MotionSegment).
 AXES = ("x", "y", "z", "-x", "-y", "-z")
 Axis = Literal["x", "y", "z", "-x", "-y", "-z"]
 
@@ -138,14 +138,16 @@ class MotionSegment:
     """Displacement of the object over the segment, base frame (x, y, z) [m]."""
     rotation: Literal["none", "axis_angle", "align"] = "none"
     """The segment's turn: "none", "axis_angle" (``angle`` about the base-frame ``axis``) or "align" (the
-    smallest turn that makes the object's axis ``align[0]`` parallel to the world axis ``align[1]``, from
-    the orientation the segment starts with; the paper's rule: ["x", "x"])."""
+    smallest turn that makes the object's axis ``object_axis`` parallel to the world axis
+    ``world_axis``, from the orientation the segment starts with; the paper's rule: x onto x)."""
     axis: Annotated[tuple[float, float, float], Bounds(ge=-1.0, le=1.0, unit="-")] = (0.0, 0.0, 1.0)
     """Rotation axis of "axis_angle", base frame, non-zero (normalized)."""
     angle: Annotated[float, Bounds(ge=-2 * math.pi, le=2 * math.pi, unit="rad")] = 0.0
     """Rotation angle of "axis_angle" [rad] (right hand about ``axis``)."""
-    align: tuple[Axis, Axis] = ("x", "x")
-    """Object axis and world axis of "align", each one of x, y, z, -x, -y, -z."""
+    object_axis: Axis = "x"
+    """The object's axis "align" turns (object frame): x, y, z, -x, -y or -z."""
+    world_axis: Axis = "x"
+    """The world axis "align" turns it onto: x, y, z, -x, -y or -z."""
     rotation_end: Annotated[float | None, Bounds(ge=0.0, le=86400.0, unit="s")] = None
     """End of the turn's time law [s], in (start, end]; None: ``end``."""
 
@@ -157,9 +159,6 @@ class MotionSegment:
             raise ValueError(f"rotation_end: expected in ({self.start:g}, {self.end:g}] s or None, got {self.rotation_end!r}")
         if self.rotation == "axis_angle" and math.hypot(*self.axis) < 1e-9:
             raise ValueError(f"axis: expected a non-zero vector with rotation = 'axis_angle', got {self.axis!r}")
-        for a in self.align:
-            if a not in AXES:
-                raise ValueError(f"align: expected two of {', '.join(AXES)}, got {self.align!r}")
 
     @property
     def rotation_end_time(self) -> float:
@@ -189,8 +188,8 @@ class MotionCfg:
     """Wrist impedance selection per base axis (x, y, z, rx, ry, rz): 1 compliant (the measured wrench
     drives the filter), 0 non-compliant; the paper: stiff along and about y."""
     segments: tuple[MotionSegment, ...] | None = None
-    """The transport as segments ([[scenario.motion.segments]] tables in TOML: start, end, displacement,
-    rotation, ...), in time order, not overlapping, inside [start, end]; None: one segment, start to
+    """The transport as segments (an array of tables in TOML, keys ``segments[].*``: start, end,
+    displacement, rotation, ...), in time order, not overlapping, within start .. end; None: one segment, start to
     end, ``displacement``, turning the object's x onto world x until ``rotation_end`` (the paper's)."""
 
     def __post_init__(self) -> None:
@@ -218,7 +217,7 @@ class MotionCfg:
         if self.segments is not None:
             return self.segments
         return (MotionSegment(start=self.start, end=self.end, displacement=self.displacement, rotation="align",
-                              align=("x", "x"), rotation_end=self.rotation_end),)  # fmt: skip
+                              object_axis="x", world_axis="x", rotation_end=self.rotation_end),)  # fmt: skip
 
     @property
     def rotation_end_time(self) -> float:
@@ -261,7 +260,7 @@ class PersonCfg:
     (``stiffness``, ``damping``): the handle force emerges from the robot's compliance. "force":
     the pulses are forces at the handle (``push.force_range``), a pure force source that bypasses the
     wrist compliance (the grasp carries the whole handle wrench). Explicit ``push.pulses`` take the
-    model's quantity: ``peak_excursion`` [m] with "arm", ``peak_force`` [N] with "force"."""
+    model's quantity: ``peak_excursion`` (metres) with "arm", ``peak_force`` (newtons) with "force"."""
     stiffness: Annotated[float, Bounds(ge=10.0, le=5000.0, unit="N/m")] = PERSON_STIFFNESS
     """Human arm endpoint stiffness [N/m], in [10, 5000] (ESTIMATE 300: posture stiffness is about
     100-800 N/m, Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et al. 1995; sweep: person_stiffness)."""
