@@ -21,6 +21,8 @@ SCORES = {  # column -> sign (+1: a higher value predicts failure)
     "grasp_margin_min": -1.0,
     "true_grasp_margin_min": -1.0,
     "pad_friction_usage_max": +1.0,
+    "grasp_margin_deficit_s": +1.0,
+    "pad_saturated_s": +1.0,
 }
 
 

@@ -78,19 +78,26 @@ def test_margin_metrics_least_margin_time_and_axis():
     axis = np.array([[1, -1], [0, -1], [2, -1], [0, -1]])
     tm = np.array([[-1.0, 0.3], [0.6, 0.1], [0.25, np.nan], [0.7, 0.2]])
     pu = np.full((4, 2, 3), np.nan)
-    pu[:, 0] = [[1.0, 1.0, 1.0], [0.2, 0.5, 0.1], [0.3, 0.2, 0.9], [0.1, 0.1, 0.1]]
+    pu[:, 0] = [[1.0, 1.0, 1.0], [0.2, 0.5, 0.1], [0.3, 0.2, 0.995], [0.1, 0.1, 0.1]]
     for sl in (slice(0, 2), slice(2, 4)):
         acc({"time": t[sl], "grasp_margin": m[sl], "grasp_worst_axis": axis[sl], "true_grasp_margin": tm[sl],
              "true_pad_friction_usage": pu[sl]})
     w0, w1 = acc.world_metrics(0), acc.world_metrics(1)
     assert 5.0 < acc.t_from <= 12.0  # -3 at 5 s is during the person's hand-over: not the grasp's
     assert w0 == {"grasp_margin_min": 0.2, "grasp_margin_min_time_s": 13.0, "grasp_margin_worst_axis": cm.AXIS_NAMES[2],
-                  "true_grasp_margin_min": 0.25, "pad_friction_usage_max": 0.9, "pad_friction_usage_worst_pad": "thumb"}
+                  "grasp_margin_deficit_s": 0.0, "true_grasp_margin_min": 0.25, "pad_friction_usage_max": 0.995,
+                  "pad_friction_usage_worst_pad": "thumb", "pad_saturated_s": 1.0}  # 13 -> 14 s at the cone
     assert w1["grasp_margin_min"] is None and w1["true_grasp_margin_min"] == 0.1
     assert w1["pad_friction_usage_max"] is None and w1["pad_friction_usage_worst_pad"] is None
     agg = aggregate_margin([{"world": 0, **w0}, {"world": 1, **w1}])
     assert agg["grasp_margin_min"] == 0.2 and agg["grasp_margin_min_world"] == 0
-    assert agg["true_grasp_margin_min"] == 0.1 and agg["pad_friction_usage_max"] == 0.9
+    assert agg["true_grasp_margin_min"] == 0.1 and agg["pad_friction_usage_max"] == 0.995
+    # the deficit: the integral of the overload over the window (each sample weighs the step before it)
+    acc = MarginMetrics(cfg, 1)
+    acc({"time": np.array([12.0, 13.0, 14.0]), "grasp_margin": np.array([[0.1], [-0.2], [-0.4]]),
+         "grasp_worst_axis": np.zeros((3, 1), int)})
+    acc({"time": np.array([14.5]), "grasp_margin": np.array([[-1.0]]), "grasp_worst_axis": np.zeros((1, 1), int)})
+    assert acc.world_metrics(0)["grasp_margin_deficit_s"] == pytest.approx(0.2 + 0.4 + 0.5)
     assert not math.isnan(agg["grasp_margin_min_time_s"])
 
 

@@ -12,7 +12,9 @@ None when the window holds no grasp sample. Ground truth beside it (engine conta
 :class:`~wamhand_warp.control.true_margin.TrueGraspMargin`; fields ``true_grasp_margin``,
 ``true_pad_friction_usage``): ``true_grasp_margin_min``, ``pad_friction_usage_max`` (the largest
 pad friction usage, true ``sum |f_t| / (mu sum f_n)``) and ``pad_friction_usage_worst_pad`` (finger1,
-finger2 or thumb). Aggregate: the least margin over the worlds, its world and time; the least true
+finger2 or thumb). Time statistics (what a least value does not see: the twist is accumulated
+slip): ``grasp_margin_deficit_s``, the integral of ``max(0, -margin)`` over the window [s] (sensed), and
+``pad_saturated_s``, the time some pad's usage is >= :data:`SATURATED_USAGE` [s] (ground truth). Aggregate: the least margin over the worlds, its world and time; the least true
 margin and the largest pad usage.
 """
 
@@ -20,7 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MarginMetrics", "aggregate_margin"]
+__all__ = ["MarginMetrics", "SATURATED_USAGE", "aggregate_margin"]
+
+#: A pad whose friction usage reaches this is at its cone (sliding) for ``pad_saturated_s``.
+SATURATED_USAGE = 0.99
 
 
 class MarginMetrics:
@@ -37,8 +42,17 @@ class MarginMetrics:
         self.true_min = np.full(self.w, np.inf)
         self.pad_max = np.full(self.w, -np.inf)
         self.pad_worst = np.full(self.w, -1, dtype=np.int64)
+        self.deficit = np.zeros(self.w)  # integral of max(0, -margin) dt [s]
+        self.saturated = np.zeros(self.w)  # time with a pad at its friction cone [s]
+        self._last_t = None
 
-    def _truth(self, b: dict, window: np.ndarray) -> None:
+    def _sample_dt(self, t: np.ndarray) -> np.ndarray:
+        """Each sample's share of time [s] (the step since the previous sample; the first: none)."""
+        prev = np.r_[t[0] if self._last_t is None else self._last_t, t[:-1]]
+        self._last_t = float(t[-1])
+        return t - prev
+
+    def _truth(self, b: dict, window: np.ndarray, dt: np.ndarray) -> None:
         tm = b.get("true_grasp_margin")
         if tm is not None:
             tm = np.where(window[:, None] & np.isfinite(tm), np.asarray(tm, dtype=np.float64), np.inf)
@@ -53,16 +67,20 @@ class MarginMetrics:
             better = best > self.pad_max
             self.pad_max[better] = best[better]
             self.pad_worst[better] = (j % pu.shape[2])[better]
+            sat = (pu >= SATURATED_USAGE).any(axis=2)  # (T, W)
+            self.saturated += (sat * dt[:, None]).sum(axis=0)
 
     def __call__(self, b: dict) -> None:
         m = b.get("grasp_margin")
         if m is None:
             return
         t = np.asarray(b["time"], dtype=np.float64)
-        self._truth(b, t >= self.t_from)
-        m = np.where((t >= self.t_from)[:, None] & np.isfinite(m), np.asarray(m, dtype=np.float64), np.inf)
-        if m.size == 0:
+        if t.size == 0:
             return
+        dt = self._sample_dt(t)
+        self._truth(b, t >= self.t_from, dt)
+        m = np.where((t >= self.t_from)[:, None] & np.isfinite(m), np.asarray(m, dtype=np.float64), np.inf)
+        self.deficit += (np.clip(-np.where(np.isfinite(m), m, 0.0), 0.0, None) * dt[:, None]).sum(axis=0)
         i = np.argmin(m, axis=0)
         low = m[i, np.arange(self.w)]
         better = low < self.min
@@ -79,14 +97,17 @@ class MarginMetrics:
             "true_grasp_margin_min": float(self.true_min[w]) if np.isfinite(self.true_min[w]) else None,
             "pad_friction_usage_max": float(self.pad_max[w]) if np.isfinite(self.pad_max[w]) else None,
             "pad_friction_usage_worst_pad": pads[int(self.pad_worst[w])] if 0 <= self.pad_worst[w] < 3 else None,
+            "pad_saturated_s": float(self.saturated[w]),
         }
         if not np.isfinite(self.min[w]):
-            return {"grasp_margin_min": None, "grasp_margin_min_time_s": None, "grasp_margin_worst_axis": None, **truth}
+            return {"grasp_margin_min": None, "grasp_margin_min_time_s": None, "grasp_margin_worst_axis": None,
+                    "grasp_margin_deficit_s": None, **truth}  # fmt: skip
         a = int(self.axis[w])
         return {
             "grasp_margin_min": float(self.min[w]),
             "grasp_margin_min_time_s": float(self.time[w]),
             "grasp_margin_worst_axis": AXIS_NAMES[a] if 0 <= a < len(AXIS_NAMES) else None,
+            "grasp_margin_deficit_s": float(self.deficit[w]),
             **truth,
         }
 
