@@ -165,7 +165,7 @@ def breakaway_fixture(axes=(0, 1, 2), sign: float = 1.0, sim=None, scene=None, s
 def check_breakaway(sim=None, out: dict | None = None) -> list[CheckResult]:
     """The breakaway task (:mod:`wamhand_warp.tasks.breakaway`) about the three sensed grasp axes: the
     torque at which the object has turned 1 deg in the hand vs the capacity the grasp margin computes at
-    the sensed contacts, weight included (10 %; measured -0.4 / -1.4 / +8.0 %). ``out`` (optional)
+    the sensed contacts, weight included (10 %; measured +4.5 / +0.7 / +7.0 %). ``out`` (optional)
     receives the task's results per axis as ``out["task"]``."""
     from wamhand_warp.model.scene import SimCfg
     from wamhand_warp.tasks.breakaway import BreakawayCfg, run_breakaway

@@ -32,6 +32,9 @@ class BreakawayCfg:
     """Ramp the torque about the negative axis."""
     settle_s: Annotated[float, Bounds(gt=0.0, le=60.0, unit="s")] = 1.5
     """Time the grasp settles before the ramp [s] (force regulation from t = 0)."""
+    predict_window_s: Annotated[float, Bounds(ge=0.0, le=10.0, unit="s")] = 0.5
+    """The margin's capacities are averaged over this much time before the ramp [s] (10 samples; the
+    sensed contacts are noisy: one sample's capacity spreads by a few percent), < settle_s."""
     ramp_rate: Annotated[float, Bounds(gt=0.0, le=10.0, unit="1/s")] = 0.5
     """Torque rate as a fraction of the margin's predicted breakaway per second [1/s] (0.5: the
     prediction is reached 2 s into the ramp)."""
@@ -46,6 +49,8 @@ class BreakawayCfg:
         check_fields(self)
         if self.axis not in AXES:
             raise ValueError(f"axis: expected one of {', '.join(AXES)}, got {self.axis!r}")
+        if not self.predict_window_s < self.settle_s:
+            raise ValueError(f"predict_window_s: expected < settle_s = {self.settle_s:g} s, got {self.predict_window_s!r}")
         if math.hypot(*self.object_axis) < 1e-6:
             raise ValueError(f"object_axis: expected a non-zero vector, got {tuple(self.object_axis)!r}")
 

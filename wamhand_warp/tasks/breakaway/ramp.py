@@ -10,6 +10,8 @@ from wamhand_warp.tasks.breakaway.cfg import BreakawayCfg
 
 __all__ = ["TorqueRamp", "breakaway_torque", "run_breakaway", "summary", "turn_angle_deg"]
 
+#: Samples of the margin's prediction over ``predict_window_s`` (the last one when the ramp starts).
+PREDICT_SAMPLES = 10
 #: Columns of the sensed grasp frame (GraspMargin.frame) per named axis.
 _FRAME_COLUMN = {"grasp": 0, "separation": 1, "normal": 2}
 
@@ -124,23 +126,35 @@ def run_breakaway(cfg: BreakawayCfg, world_params: dict | None = None) -> dict:
             truth.set_friction(values)
     ramp = TorqueRamp(push, eng.dt, cfg.settle_s)
     out: dict = {}
+    samples: list[dict] = []
 
-    def start_ramp() -> None:
+    def predict() -> None:  # the margins about this instant's axis, at the sensed and the engine contacts
         margin.step(ctl)
         truth.step(eng.signals, ctl)
         axis = _task_axis(cfg, margin.frame.numpy(), eng.signals.object_pose.numpy()[:, 3:7])
         pure, cap = margin.torque_breakaway(ctl.contact_point, ctl.contact_normal, ctl._force_n, axis)
         tpure, tcap = truth.torque_breakaway(axis)
-        out.update(capacity=cap, pure_capacity=pure, true_capacity=tcap, true_pure_capacity=tpure,
-                   margin=margin.margin.numpy().astype(np.float64), axis=axis)  # fmt: skip
+        samples.append({"capacity": cap, "pure_capacity": pure, "true_capacity": tcap, "true_pure_capacity": tpure,
+                        "margin": margin.margin.numpy().astype(np.float64), "axis": axis})  # fmt: skip
+
+    def start_ramp() -> None:
+        predict()
+        for key in ("capacity", "pure_capacity", "true_capacity", "true_pure_capacity", "margin"):
+            out[key] = np.mean([x[key] for x in samples], axis=0)  # over the prediction window
+        out["axis"] = axis = samples[-1]["axis"]
         ramp.axis[:] = axis
+        cap, pure = out["capacity"], out["pure_capacity"]
         ramp.rate[:] = cfg.ramp_rate * np.where(np.isfinite(cap) & (cap > 0), cap, pure)
+
+    n_samples = PREDICT_SAMPLES if cfg.predict_window_s > 0 else 1
+    events = [Event(cfg.settle_s - cfg.predict_window_s * (n_samples - 1 - i) / max(n_samples - 1, 1), predict, "predict")
+              for i in range(n_samples - 1)] + [Event(cfg.settle_s, start_ramp, "ramp")]  # fmt: skip
 
     s = eng.signals
     every = max(1, int(round(1.0 / (cfg.record_rate_hz * eng.dt))))
     rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, every)
     loop = Rollout(eng, run.sensors, run.servos, ctl, desired=desired, inputs=[ramp],
-                   events=[Event(cfg.settle_s, start_ramp, "ramp")], recorders=[rec])  # fmt: skip
+                   events=events, recorders=[rec])  # fmt: skip
     loop.run(int(round(duration / eng.dt)))
     r = rec.result()
     t = np.asarray(r["time"], dtype=np.float64)
