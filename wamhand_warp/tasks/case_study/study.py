@@ -90,7 +90,10 @@ class CaseStudy:
         )  # fmt: skip
         if closing:  # the hand starts open; the controller closes it (scenario.grasp.closing)
             self.controller.start_closing(cfg.scenario.grasp.closing_start, ini.hand_q, rate=cfg.scenario.grasp.closing_rate)
-        self._object_mass = np.full(w, scene.object_mass)
+        from wamhand_warp.model.object_mesh import mass_properties
+
+        #: The whole object's mass per world [kg] (body + handle; what the person holds up while closing).
+        self._object_mass = np.full(w, mass_properties(scene)[0])
         from wamhand_warp.control.margin import GraspMargin
 
         #: The grasp's margin from the controller's sensed state (recorded as ``grasp_margin``, ...).
@@ -147,8 +150,11 @@ class CaseStudy:
             if name == "friction":  # the margins' contact model follows the engine's
                 self.margin.set_friction(values)
                 self.true_margin.set_friction(values)
-            if name == "object_mass":
-                self._object_mass = np.asarray(values, dtype=np.float64).reshape(self.world_count)
+            if name == "object_mass":  # the body's mass; the handle keeps its own
+                from wamhand_warp.model.object_mesh import mass_properties
+
+                body = np.asarray(values, dtype=np.float64).reshape(self.world_count)
+                self._object_mass = np.array([mass_properties(self.scene_cfg, object_mass=float(v))[0] for v in body])
         elif name.startswith("sensors."):
             self.sensors.set_world_param(name.split(".", 1)[1], values)
         elif name.startswith("person.") and name.split(".", 1)[1] in PERSON_PARAMS:
