@@ -23,7 +23,9 @@ def estimate(worlds: int, duration: float) -> int:
 
     cfg = ExperimentCfg()
     cfg = dataclasses.replace(cfg, duration=duration, sim=dataclasses.replace(cfg.sim, world_count=worlds))
-    return limits.check_run(cfg, available=2**62)
+    from wamhand_warp.tasks.case_study.task import TASK
+
+    return limits.check_run(cfg, available=2**62, record=TASK.record_bytes)
 
 
 def measure(worlds: int, duration: float) -> tuple[int, float]:

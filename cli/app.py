@@ -244,8 +244,15 @@ _OPTION_OF = {"sim.seed": "--seed", "sim.device": "--device", "sim.world_count":
               "sim.solver": "--solver", "duration": "--duration"}  # fmt: skip
 
 
-def _build_cfg(config: str | Path | None, sets: list[str], **fields):
-    """ExperimentCfg from a TOML file, ``--set`` overrides, then the explicit options (None = keep).
+def _task_help() -> str:
+    from wamhand_warp.tasks.registry import TASKS
+
+    return f"The task: {' | '.join(TASKS)} (wamhand tasks lists them). Default: {next(iter(TASKS))}."
+
+
+def _build_cfg(config: str | Path | None, sets: list[str], *, task: str | None = None, **fields):
+    """The config of ``task`` (default: the case study) from a TOML file, ``--set`` overrides, then the
+    explicit options (None = keep).
 
     A value that a later source replaces (a --config key by --set, a --set key by a second --set or by
     an explicit option) is reported on stderr as a warning."""
@@ -253,18 +260,20 @@ def _build_cfg(config: str | Path | None, sets: list[str], **fields):
 
     from wamhand_warp import config as cfgmod
     from wamhand_warp.io.limits import check_text_file
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.registry import use_task
+
+    task_cls = use_task(task).config()
 
     given: dict[str, str] = {}  # dotted key -> where it was set
     if config is not None:
         path = check_text_file(config, "config")
-        cfg = cfgmod.load_toml(ExperimentCfg, path, warn=_warn)
+        cfg = cfgmod.load_toml(task_cls, path, warn=_warn)
         try:
             given.update({k: f"--config {path}" for k in _flat_keys(tomllib.loads(path.read_text(encoding="utf-8")))})
         except (tomllib.TOMLDecodeError, OSError):  # pragma: no cover - load_toml raised already
             pass
     else:
-        cfg = ExperimentCfg()
+        cfg = task_cls()
     cfg = cfgmod.apply_overrides(cfg, list(sets))
     for item in sets:
         key = item.partition("=")[0].strip()

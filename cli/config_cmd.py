@@ -23,16 +23,21 @@ def version() -> None:
 def config_show(
     grep: str | None = typer.Argument(None, help=_h("Only keys containing this text, e.g. scene or rate_hz.")),
     as_json: bool = typer.Option(False, "--json", show_default=False, help=_h("One JSON object per key instead of a table. Default: off (a table).")),
+    task: str | None = typer.Option(None, "--task", metavar="NAME", help=_h("The task whose keys to list (wamhand tasks). Default: case_study.")),
 ) -> None:
     """Every configuration key (for --set and --config) with its type, the value a default run uses, unit
-    and allowed range or choices; the keys the case study sets from another key are named under the table."""
+    and allowed range or choices; the keys the task sets from another key are named under the table."""
     import json
 
     from wamhand_warp import config as cfgmod
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+    from wamhand_warp.tasks.registry import get_task
 
-    rows = [r for r in cfgmod.describe(ExperimentCfg) if grep is None or grep in r["key"]]
-    derived = {k: v for k, v in cfgmod.derived_keys(ExperimentCfg).items() if grep is None or grep in k}
+    try:
+        cls = get_task(task).config()
+    except ValueError as exc:
+        _fail(str(exc))
+    rows = [r for r in cfgmod.describe(cls) if grep is None or grep in r["key"]]
+    derived = {k: v for k, v in cfgmod.derived_keys(cls).items() if grep is None or grep in k}
     if not rows and not derived:
         _fail(f"config show: no key contains {grep!r}")
     if as_json:
@@ -90,3 +95,15 @@ def _print_blocks(title: str, rows: list[dict], derived: dict, width: int) -> No
 def _source(refusal: str) -> str:
     """The key a derived key is set from, read off its refusal line (``... from KEY; ...``), or "fixed"."""
     return refusal.split(" from ", 1)[1].split(";")[0] if " from " in refusal else "fixed"
+
+
+@app.command("tasks")
+def tasks() -> None:
+    """The tasks there are (``--task NAME`` on run, sweep and config show): name, what it does, its outcome rule."""
+    from wamhand_warp.tasks.registry import get_task, task_names
+
+    for name in task_names():
+        t = get_task(name)
+        typer.echo(f"{name}: {t.doc}")
+        typer.echo(f"    outcome: {t.outcome}")
+        typer.echo(f"    records {len(t.series)} series, {len(t.metrics)} summary metrics; figures {t.figures}")

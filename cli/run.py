@@ -37,6 +37,7 @@ def run(
     rerun: bool = typer.Option(True, "--rerun/--no-rerun", show_default=False, help=_h("Write recording.rrd (rerun viewer). Default: --rerun.")),
     strict: bool = typer.Option(False, "--strict", show_default=False, help=_h("Exit 1 when the object is not held, or a world diverged, in any world (for scripts). Default: off (exit 0, verdict on stderr).")),
     verbose: bool = typer.Option(False, "--verbose", "-v", show_default=False, help=_h("Show Warp's start-up messages (e.g. its CUDA driver warning on a CPU-only machine). Default: off.")),
+    task: str | None = typer.Option(None, "--task", metavar="NAME", help=_h("The task to run (wamhand tasks lists them). Default: case_study.")),
 ) -> None:
     """Run the paper's case study (grasp 0-24 s, motion with pushes 24-40 s, table press) and write its outputs.
 
@@ -52,14 +53,15 @@ def run(
     _stamp("run: start")
     idle = IdleProbe()  # is a core free beside this start-up (for the output workers)?
     try:
-        cfg = _build_cfg(config, set_, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
+        from wamhand_warp.tasks.registry import get_task
+
+        desc = get_task(task)
+        cfg = _build_cfg(config, set_, task=desc.name, **{"sim.seed": seed, "sim.device": device, "sim.world_count": world_count,
                                          "sim.solver": solver, "duration": duration})  # fmt: skip
         _stamp("config built")
-        limits.check_run(cfg)
-        from wamhand_warp.tasks.case_study.preflight import check_before_build
-
+        limits.check_run(cfg, record=desc.record_bytes)
         phases.enter("device check")
-        check_before_build(cfg)  # device, set-up IK: before any build and before the folder
+        desc.preflight(cfg)  # device, set-up IK: before any build and before the folder
         phases.enter("folder")
         if out is not None:
             out = limits.check_out_dir(out)
@@ -79,7 +81,6 @@ def run(
     _quiet_warp(verbose)
     _stamp("warp initialized")
     from wamhand_warp.engines.mujoco_c import NativeBuildError
-    from wamhand_warp.tasks.case_study.study import CaseStudy
 
     try:  # the native engine is compiled (or found in its cache) before anything is written
         if cfg.sim.resolved_solver() == "mujoco_c":
@@ -104,7 +105,7 @@ def run(
     _stamp("folder started")
     try:
         phases.enter("build")
-        case = CaseStudy(cfg)
+        case = desc.build(cfg)
     except (ValueError, NativeBuildError) as exc:
         folder.discard()
         _fail(str(exc))
@@ -117,7 +118,7 @@ def run(
         typer.echo(f"interrupted ({phases.signal_name()}) during {phases.current()}, before the simulation started: "
                    f"nothing written (no folder {out})", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
-    _stamp("case study built")
+    _stamp("task built")
     from wamhand_warp.config import config_hash
     from wamhand_warp.io.run_folder import DeferSignals
     from wamhand_warp.io.timeseries import TimeseriesWriter
@@ -129,8 +130,8 @@ def run(
                    f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT)
 
+    from wamhand_warp.io.output_pool import use_output_workers
     from wamhand_warp.model.scene import scene_mjcf
-    from wamhand_warp.tasks.case_study.outputs import use_output_workers
 
     mjcf_text = scene_mjcf(case.scene_cfg)
     pool, spawn = None, use_output_workers()
@@ -139,13 +140,14 @@ def run(
 
         if warm_up_ahead(idle, cfg.run_duration):
             want_rrd = rerun and cfg.record_scene and cfg.sim.world_count <= 4
-            pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text).start()
-            from wamhand_warp.io.figures import FIGURE_KEYS
-            from wamhand_warp.tasks.case_study.outputs import RECORDING_KEYS
+            from wamhand_warp.io.figure_worker import figures_module
+
+            pool = OutputPool(figures=desc.figures, rerun=want_rrd, mjcf_text=mjcf_text).start()
 
             # world 0's rows go to the workers as they are recorded: the recording is written during the
             # run, and the figures need nothing sent once it is over
-            pool.begin_stream(FIGURE_KEYS, RECORDING_KEYS if want_rrd else None, body_names=case.body_names(),
+            pool.begin_stream(figures_module(desc.figures).FIGURE_KEYS, desc.recording_keys if want_rrd else None,
+                              body_names=case.body_names(),
                               events=bool(case.phases()))  # fmt: skip
             _stamp("output workers started")
         else:  # no free core: the outputs after the loop, in this process (the least CPU in all)
@@ -156,7 +158,8 @@ def run(
     try:
         # the time series go to disk as they are made (block by block): a crash keeps what was flushed
         try:
-            with TimeseriesWriter(out / "timeseries.h5", attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
+            with TimeseriesWriter(out / "timeseries.h5", layout=desc.layout(),
+                                  attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
                 sink = ts.append_block
                 if pool is not None:
                     def sink(block, to_disk=ts.append_block, to_workers=pool.stream):
@@ -176,7 +179,8 @@ def run(
         late = DeferSignals(stop.signal).__enter__()
         if stop.signal is not None and not interrupted:
             late.count += 1
-        _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn)
+        _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn,
+                    desc.write_outputs)
     finally:
         if pool is not None:
             pool.close()
@@ -186,10 +190,10 @@ def run(
         mujoco_log.restore()
 
 
-def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn) -> None:
+def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn,
+                write_outputs) -> None:  # fmt: skip
     """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
     from wamhand_warp import phases
-    from wamhand_warp.tasks.case_study.outputs import write_outputs
 
     phases.enter("outputs")
     typer.echo("writing outputs ...", err=True)

@@ -30,22 +30,22 @@ def _DeferSignals():  # noqa: N802 - a class, imported late (keeps `wamhand --he
     return DeferSignals()
 
 
-def _sweep_memory_check(spec, base, chunk_size: int, jobs: int) -> None:
+def _sweep_memory_check(spec, base, chunk_size: int, jobs: int, desc, mod) -> None:
     from wamhand_warp.io import limits
-    from wamhand_warp.tasks.case_study.sweep_chunks import SWEEP_RECORD_RATE_HZ
 
     n = spec.variant_count
     worlds = max(1, min(chunk_size, n))
-    rate = min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)
+    rate = min(base.record_rate_hz, mod.SWEEP_RECORD_RATE_HZ)
     solver = base.sim.resolved_solver()
-    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False, keep="none", solver=solver)
+    rec = desc.record_bytes
+    chunk = limits.run_bytes(worlds, base.run_duration, base.sim.dt, rate, False, keep="none", solver=solver, record=rec)
     need = limits.sweep_bytes(n, chunk_size, jobs, chunk)
     table = n * limits.SWEEP_BYTES_PER_VARIANT
     if table >= max(1, jobs) * chunk:
         field = "replicates" if spec.replicates > spec.point_count else ("samples" if spec.mode == "random" else "params")
         value = f"{n} variants" + (f" ({spec.point_count} points x {spec.replicates} replicates)" if spec.replicates > 1 else "")
-    elif (limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False, keep="none", solver=solver)
-          >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False, keep="all", solver=solver)):  # fmt: skip
+    elif (limits.run_bytes(worlds, 1.0, base.sim.dt, rate, False, keep="none", solver=solver, record=rec)
+          >= limits.run_bytes(1, base.run_duration, base.sim.dt, rate, False, keep="all", solver=solver, record=rec)):  # fmt: skip
         field, value = "chunk-size", f"{worlds} worlds x {max(1, jobs)} job(s)"
     else:
         field, value = "duration", f"{base.run_duration:g} s x {rate:g} Hz x {worlds} worlds x {max(1, jobs)} job(s)"
@@ -123,6 +123,7 @@ def sweep(
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time per variant [s] (kept in the spec). Default: 40 (the case study).")),
     jobs: int = typer.Option(1, "--jobs", metavar="N", show_default=False, help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core). Default: 1 (this process).")),
     ray: str | None = typer.Option(None, "--ray", metavar="ADDRESS", help=_h("Run the chunks as Ray tasks: local (a Ray instance on this machine), auto (the cluster of `ray start` on this machine), HOST:PORT (the head of `ray start --head`) or ray://HOST:10001 (Ray client). Needs .[ray]. Default: none (no Ray).")),
+    task: str | None = typer.Option(None, "--task", metavar="NAME", help=_h("The task swept (wamhand tasks lists them; a --resume keeps its sweep's). Default: case_study.")),
 ) -> None:
     """Run many variants of the case study as batched worlds; write results.parquet and a failure table.
 
@@ -136,6 +137,14 @@ def sweep(
 
     phases.enter("config")
     try:
+        import importlib
+
+        from wamhand_warp.tasks.registry import use_task
+
+        if resume is not None:  # the task the sweep was made with
+            task = sw.read_meta(limits.check_dir(resume, "resume")).get("task", task)
+        desc = use_task(task)
+        mod = importlib.import_module(desc.sweep)
         if jobs < 1:
             raise ValueError(f"jobs: expected an integer >= 1, got {jobs}")
         if chunk_size is not None and chunk_size < 1:
@@ -186,17 +195,14 @@ def sweep(
             else:
                 raise ValueError("sweep: expected a spec file or at least one --param name=values")
             chunk_size = 64 if chunk_size is None else chunk_size
-        base = _build_cfg(None, list(spec_obj.overrides))
-        from wamhand_warp.tasks.case_study.sweep_chunks import check_base, sweep_changes
-
-        check_base(base)
-        for line in sweep_changes(base):
+        base = _build_cfg(None, list(spec_obj.overrides), task=desc.name)
+        if hasattr(mod, "check_base"):
+            mod.check_base(base)
+        for line in getattr(mod, "sweep_changes", lambda b: ())(base):
             _warn(line)
-        from wamhand_warp.tasks.case_study.preflight import check_before_build
-
         phases.enter("device check")
-        check_before_build(base)  # device, set-up IK: before any build and before the folder
-        _sweep_memory_check(spec_obj, base, chunk_size, jobs)
+        desc.preflight(base)  # device, set-up IK: before any build and before the folder
+        _sweep_memory_check(spec_obj, base, chunk_size, jobs, desc, mod)
         variants = sw.variants(spec_obj)
         # check every variant applies to the base config before anything is written
         for v in variants:
@@ -225,18 +231,14 @@ def sweep(
     from wamhand_warp.engines.mujoco_c import NativeBuildError
     from wamhand_warp.io.run_folder import os_error_line
     from wamhand_warp.sweep.executors import ChunkFailed
-    from wamhand_warp.tasks.case_study.sweep_chunks import (
-        CaseStudyChunks,
-        success_title,
-        sweep_extra_meta,
-        write_sweep_manifest,
-    )
+
+    success_title, sweep_extra_meta, write_sweep_manifest = mod.success_title, mod.sweep_extra_meta, mod.write_sweep_manifest
 
     try:
         from wamhand_warp.engines.mujoco_log import LOG_NAME
 
         # MuJoCo's warnings (a world blowing up, ...) from every process that runs a chunk: in the sweep folder
-        run_chunk = CaseStudyChunks(base, chunk_size, spec_obj.names, mujoco_log=os.path.join(os.path.abspath(out_dir), LOG_NAME))
+        run_chunk = desc.chunks(base, chunk_size, spec_obj.names, mujoco_log=os.path.join(os.path.abspath(out_dir), LOG_NAME))
         if run_chunk.solver == "mujoco_c":  # compiled (or found in its cache) before the first chunk
             from wamhand_warp.engines.mujoco_c import native_library
 
@@ -248,16 +250,18 @@ def sweep(
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
-    from wamhand_warp.tasks.case_study.cfg import grasp_established_time
-
-    established = grasp_established_time(base.scenario)
-    if base.run_duration <= established:
-        typer.echo(f"note: the runs end at {base.run_duration:g} s, before the grasp is established at "
-                   f"{established:g} s: no outcome (held, dropped, twisted) will be judged", err=True)  # fmt: skip
+    run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
+    per_build = [p.name for p in (sw.registry_param(n) for n in spec_obj.names) if not sw.keys.active().per_world(p)]
+    if per_build:
+        builds = mod.count_builds(run_chunk.base, run_chunk_variants)
+        typer.echo(f"{builds} builds (one per distinct value of {', '.join(per_build)} in each chunk; "
+                   f"the other parameters vary per world within a build)", err=True)  # fmt: skip
+    line = mod.note(base)
+    if line:
+        typer.echo(line, err=True)
     progress = _SweepProgress(len(variants), lambda index: len(run_chunk_variants[index]))
 
-    run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
-    extra = sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names)
+    extra = {**sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names), "task": desc.name}
     t0 = time.perf_counter()
 
     def manifest(status: str, **more) -> OSError | None:
@@ -366,7 +370,7 @@ def _report_of_sweep(rows, spec_obj, base, out_dir, success_title) -> None:
     from wamhand_warp import sweep as sw
 
     try:
-        typer.echo(sw.failure_table(rows, sort_by="object_slip_m"))
+        typer.echo(sw.failure_table(rows, sort_by="object_slip_m" if rows and "object_slip_m" in rows[0] else None))
     except Exception as exc:  # noqa: BLE001 - any failure of the summary: the results stay whole
         _warn(f"failure table not printed ({type(exc).__name__}: {' '.join(str(exc).split())[:160]}); "
               f"the results are in {sw.results_path(out_dir)}")  # fmt: skip
@@ -379,6 +383,40 @@ def _report_of_sweep(rows, spec_obj, base, out_dir, success_title) -> None:
         except Exception as exc:  # noqa: BLE001 - a figure is a view of the results, never their end
             _warn(f"figure {path} not drawn ({type(exc).__name__}: {' '.join(str(exc).split())[:160]}); "
                   f"the results are complete")  # fmt: skip
+
+
+@sweep_app.command("params")
+def params(
+    grep: str | None = typer.Argument(None, help=_h("Only keys containing this text, e.g. friction or controller.")),
+    task: str | None = typer.Option(None, "--task", metavar="NAME", help=_h("The task whose keys to list (wamhand tasks). Default: case_study.")),
+) -> None:
+    """Every parameter a sweep may vary (``--param NAME=VALUES``): the task's short names, then every
+    config key whose values are numbers, booleans, strings of a closed set or tuples; with its unit,
+    range or choices, and whether it varies per world (one batch) or per build (one build per value)."""
+    from wamhand_warp.sweep import keys
+    from wamhand_warp.tasks.registry import use_task
+
+    try:
+        use_task(task)
+    except ValueError as exc:
+        _fail(str(exc))
+    cat = keys.active()
+    rows = [p for p in cat.keys() if grep is None or grep in p.name or any(grep in q for q in p.paths)]
+    if not rows:
+        _fail(f"sweep params: no parameter contains {grep!r}")
+    typer.echo(f"{len(rows)} sweep parameters of the task {cat.task} (--param NAME=VALUES; short names first)")
+    for p in rows:
+        if p.kind == "choice":
+            allowed = " | ".join(map(str, p.choices))
+        elif p.kind == "bool":
+            allowed = "true | false"
+        else:
+            lo = "-inf" if p.low == -float("inf") else f"{p.low:g}"
+            hi = "inf" if p.high == float("inf") else f"{p.high:g}"
+            allowed = f"[{lo}, {hi}]" + (f" x{p.length}" if p.kind == "tuple" else "") + (" integer" if p.kind == "integer" else "")
+        how = "per world" if cat.per_world(p) else "per build"
+        alias = f" -> {', '.join(p.paths)}" + (f" ({p.apply})" if p.apply != "set" else "") if p.name in cat.aliases else ""
+        typer.echo(f"  {p.name}{alias}  {allowed} {p.unit}  {how}".rstrip() + (f"  {p.doc}" if p.doc else ""))
 
 
 @sweep_app.command("replay", context_settings={"ignore_unknown_options": True})  # `replay DIR -1` reaches the id check
@@ -470,7 +508,11 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         limits.remove_if_empty(dest)
         _fail(f"replay: cannot write {dest / 'manifest.json'}: the disk is full or the folder is read-only")
     _quiet_warp()
-    from wamhand_warp.tasks.case_study.sweep_chunks import replay
+    import importlib
+
+    from wamhand_warp.tasks.registry import use_task
+
+    replay = importlib.import_module(use_task(meta.get("task")).sweep).replay
 
     typer.echo(f"replaying variant {vid} of {folder} ({'alone' if alone else 'its chunk'}) -> {dest}", err=True)
     from wamhand_warp.engines.mujoco_c import NativeBuildError

@@ -20,6 +20,15 @@ def _no_bare_top_level_modules():
         assert name not in sys.modules, f"'{name}' was imported as a top-level module; import wamhand_warp.{name}"
 
 
+@pytest.fixture(autouse=True)
+def _case_study_sweep_names():
+    """Sweep names resolve through the case study's keys (the CLI and the API select a task the same way)."""
+    from wamhand_warp.tasks.registry import use_task
+
+    use_task("case_study")
+    yield
+
+
 @pytest.fixture(scope="session")
 def _mujoco_log_file(tmp_path_factory):
     return tmp_path_factory.mktemp("mujoco_log") / "mujoco_log.txt"

@@ -34,18 +34,19 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _runtime_imports(tree: ast.AST):
-    """ImportFrom / Import nodes, lazy ones (inside functions) included, TYPE_CHECKING blocks excluded."""
+def _runtime_imports(tree: ast.AST, type_checking: bool = False):
+    """ImportFrom / Import nodes, lazy ones (inside functions) included; TYPE_CHECKING blocks only with
+    ``type_checking`` (an import for the type checker closes a circle as much as any)."""
     skip = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+        if not type_checking and isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
             skip.update(id(n) for stmt in node.body for n in ast.walk(stmt))
     for node in ast.walk(tree):
         if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in skip:
             yield node
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph(type_checking: bool = False) -> dict[str, set[str]]:
     mods = _modules()
 
     def resolve(name: str) -> str:
@@ -56,7 +57,7 @@ def _graph() -> dict[str, set[str]]:
     graph = {}
     for name, path in mods.items():
         deps = set()
-        for node in _runtime_imports(ast.parse(path.read_text())):
+        for node in _runtime_imports(ast.parse(path.read_text()), type_checking):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("wamhand_warp"):
                 for alias in node.names:
                     deps.add(resolve(f"{node.module}.{alias.name}"))
@@ -75,8 +76,8 @@ def _layer(module: str) -> int:
 
 
 def test_no_import_cycle_lazy_imports_included():
-    """Find no cycle among the package's modules (imports inside functions count)."""
-    graph = _graph()
+    """Find no cycle among the package's modules (imports inside functions and TYPE_CHECKING ones count)."""
+    graph = _graph(type_checking=True)
     state: dict[str, int] = {}
     cycles = []
 
@@ -122,4 +123,16 @@ def test_kernels_launched_outside_their_module_have_public_names():
     private = re.compile(r"(?:\.|import )_[a-z0-9_]+_kernel\b")
     bad = [f"{p.relative_to(ROOT)}: {m.group(0)}" for top in ("wamhand_warp", "cli") for p in (ROOT / top).rglob("*.py")
            for m in private.finditer(p.read_text())]  # fmt: skip
+    assert bad == []
+
+
+def test_io_sweep_and_runtime_name_no_task():
+    """Find no task named in io/, sweep/ or runtime/: a task is declared once, in its folder, and the
+    layers below are given what they need by the caller that holds its descriptor."""
+    import re
+
+    word = re.compile(r"case_study|CaseStudy")
+    bad = [f"{p.relative_to(ROOT)}:{i}" for layer in ("io", "sweep", "runtime")
+           for p in sorted((ROOT / "wamhand_warp" / layer).rglob("*.py"))
+           for i, line in enumerate(p.read_text().splitlines(), 1) if word.search(line)]  # fmt: skip
     assert bad == []

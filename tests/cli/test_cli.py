@@ -10,7 +10,7 @@ from wamhand_warp.cli import app
 runner = CliRunner()
 
 
-COMMANDS = ("run", "view", "show", "bench", "validate", "version", "config", "sweep")  # groups (config, sweep) after the commands
+COMMANDS = ("run", "view", "show", "bench", "validate", "version", "tasks", "config", "sweep")  # groups (config, sweep) after the commands
 
 
 def test_help_lists_every_command_once_with_its_summary():

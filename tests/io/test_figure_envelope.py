@@ -5,8 +5,8 @@ is a sample of the input, and a figure drawn from a long record shows its one-sa
 import numpy as np
 import pytest
 
-from wamhand_warp.io import figures
-from wamhand_warp.io.figures import PLOT_BUCKETS, envelope
+from wamhand_warp.tasks.case_study import figures
+from wamhand_warp.io.figures import PLOT_BUCKETS, envelope  # noqa: F401
 
 
 def test_a_one_sample_spike_survives_and_every_point_is_a_sample():

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from wamhand_warp.io.figures import object_ik_error, rotation_vector
+from wamhand_warp.tasks.case_study.figures import object_ik_error, rotation_vector
 from wamhand_warp.tasks.case_study.scenario import matrix_to_quat, quat_to_matrix
 
 

@@ -10,6 +10,10 @@ import pytest
 from wamhand_warp.io import limits
 from wamhand_warp.io.run_folder import DeferSignals, RunFolder, new_run_dir
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
+from wamhand_warp.tasks.case_study.task import TASK as CASE_STUDY
+
+#: The case study's record sizes (its descriptor's), what a run's estimate counts.
+REC = CASE_STUDY.record_bytes
 
 GIB = 1024**3
 
@@ -21,25 +25,25 @@ def _cfg(worlds, duration):
 
 def test_256_worlds_for_40_s_pass_the_check_with_4_gib():
     """The issue's run (854 MB measured) passes with 4 GiB available; the estimate stays under 1.5 GB."""
-    need = limits.check_run(_cfg(256, 40.0), available=4 * GIB)
+    need = limits.check_run(_cfg(256, 40.0), available=4 * GIB, record=REC)
     assert 0.85e9 < need < 1.5 * 854e6  # within 1.5 x of the measured peak
 
 
 def test_a_run_that_cannot_fit_is_refused_naming_the_field():
     with pytest.raises(limits.LimitError, match="world_count"):
-        limits.check_run(_cfg(100_000, 1.0), available=4 * GIB)
+        limits.check_run(_cfg(100_000, 1.0), available=4 * GIB, record=REC)
     with pytest.raises(limits.LimitError, match="duration"):
-        limits.check_run(_cfg(1, 86400.0), available=4 * GIB)  # a day: the longest run the config allows
+        limits.check_run(_cfg(1, 86400.0), available=4 * GIB, record=REC)  # a day: the longest run the config allows
 
 
 def test_the_estimate_follows_the_keep_mode_and_the_field_shapes():
     """What is kept grows with duration x kept worlds x the derived bytes per sample (440 B without
     the scene), nothing else does."""
     dt, rate = 0.001, 500.0
-    per = limits.RECORD_BYTES_PER_WORLD_SAMPLE
+    per = REC[0]
     assert per == 4 * 8 + 4 * 4 + 3 * 4 + 6 * 8 + 6 * 4 + 9 * 4 + 6 * 8 + 7 * 8 + 7 * 8 + 6 * 8 + 4 + 7 * 4 + 8 * 4 == 440
-    a = {k: limits.run_bytes(16, 10.0, dt, rate, False, keep=k) for k in ("all", "first", "none")}
-    b = {k: limits.run_bytes(16, 20.0, dt, rate, False, keep=k) for k in ("all", "first", "none")}
+    a = {k: limits.run_bytes(16, 10.0, dt, rate, False, keep=k, record=REC) for k in ("all", "first", "none")}
+    b = {k: limits.run_bytes(16, 20.0, dt, rate, False, keep=k, record=REC) for k in ("all", "first", "none")}
     samples = limits.record_samples(20.0, dt, rate) - limits.record_samples(10.0, dt, rate)
     steps = 10_000
     assert b["all"] - a["all"] == 2 * samples * 16 * per + 8 * steps

@@ -9,8 +9,10 @@ import signal
 import numpy as np
 import pytest
 
-from wamhand_warp.io.figures import FIGURE_FILES
+from wamhand_warp.tasks.case_study.figures import FIGURE_FILES
 from wamhand_warp.io.output_pool import OutputPool
+
+FIGS = "wamhand_warp.tasks.case_study.figures"
 
 
 def _record(n=3000):
@@ -31,7 +33,7 @@ def test_the_workers_write_the_figures_a_process_draws_itself(tmp_path):
     rec = _record()
     phases = {"motion start": 2.0, "motion end": 5.0}
     (tmp_path / "a").mkdir()
-    pool = OutputPool(2, rerun=False).start()
+    pool = OutputPool(2, figures=FIGS, rerun=False).start()
     procs = [w.proc for w in pool._workers]
     try:
         written = pool.write(tmp_path / "a", phases, rec)
@@ -40,7 +42,7 @@ def test_the_workers_write_the_figures_a_process_draws_itself(tmp_path):
     assert sorted(os.path.basename(p) for p in written) == sorted(FIGURE_FILES)
     assert all(not p.is_alive() for p in procs)
     (tmp_path / "b").mkdir()
-    write_figures_atomic(rec, tmp_path / "b", phases)
+    write_figures_atomic(rec, tmp_path / "b", phases, FIGS)
     for name in FIGURE_FILES:
         assert (tmp_path / "a" / "figures" / name).read_bytes() == (tmp_path / "b" / "figures" / name).read_bytes(), name
     assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
@@ -51,14 +53,14 @@ def test_a_failed_write_is_the_oserror_it_was(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "figures").write_text("not a folder")
-    with OutputPool(2, rerun=False) as pool, pytest.raises(OSError) as info:
+    with OutputPool(2, figures=FIGS, rerun=False) as pool, pytest.raises(OSError) as info:
         pool.write(out, {}, _record(200))
     assert info.value.errno in (errno.EEXIST, errno.ENOTDIR) and "figures" in str(info.value.filename)
 
 
 def test_a_worker_that_dies_idle_leaves_its_share_to_the_other(tmp_path):
     """A worker killed (SIGKILL) while it waits: the survivor draws every figure, no error."""
-    pool = OutputPool(2, rerun=False).start()
+    pool = OutputPool(2, figures=FIGS, rerun=False).start()
     try:
         assert pool.wait_ready(120)
         victim = pool._workers[1].proc
@@ -73,7 +75,7 @@ def test_a_worker_that_dies_idle_leaves_its_share_to_the_other(tmp_path):
 def test_a_worker_that_dies_busy_is_one_runtime_error(tmp_path):
     """A worker killed while it draws: the tasks begun elsewhere finish, then one RuntimeError names
     the figures and the exit code; nothing hangs, no temp file is left as a figure."""
-    pool = OutputPool(2, rerun=False).start()
+    pool = OutputPool(2, figures=FIGS, rerun=False).start()
     try:
         assert pool.wait_ready(120)
         victim = pool._workers[1]
@@ -93,7 +95,7 @@ def test_a_worker_that_dies_busy_is_one_runtime_error(tmp_path):
 def test_the_stop_flag_skips_a_recording_not_yet_begun(tmp_path):
     """stop() True when the recording would be handed out: the figures are drawn, no recording."""
     rec = _record(200)
-    with OutputPool(1, rerun=False) as pool:
+    with OutputPool(1, figures=FIGS, rerun=False) as pool:
         written = pool.write(tmp_path, {}, rec, recording={"record": rec, "mjcf_text": None}, stop=lambda: True)
     assert not (tmp_path / "recording.rrd").exists()
     assert len(written) == len(FIGURE_FILES)

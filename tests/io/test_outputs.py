@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wamhand_warp.io import figures
+from wamhand_warp.io import figures as io_figures
+from wamhand_warp.tasks.case_study import figures
 
 from wamhand_warp.io import manifest
 
@@ -132,7 +133,7 @@ def test_plot_sweep_discrete_and_continuous(tmp_path):
     lo, hi = wilson_interval(5, 10)  # p = 0.5, n = 10: 0.237 .. 0.763
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
     for rows, name in ((discrete, "friction"), (cont, "mass"), ([{"param.x": 1.0, "success": True}], "x")):
-        out = figures.plot_sweep(rows, name, tmp_path / f"sweep_{name}.png")
+        out = io_figures.plot_sweep(rows, name, tmp_path / f"sweep_{name}.png")
         _png_size(out)
         assert out.stat().st_size > 5_000
 
@@ -254,7 +255,7 @@ def test_the_pool_streamed_during_the_run_writes_what_this_process_does(tmp_path
     for name, streamed in (("streamed", blocks), ("cut", blocks[:-1])):
         out = tmp_path / name
         out.mkdir()
-        pool = OutputPool(2, rerun=True, mjcf_text=mjcf_text).start()
+        pool = OutputPool(2, figures=figures.__name__, rerun=True, mjcf_text=mjcf_text).start()
         try:
             pool.begin_stream(figures.FIGURE_KEYS, RECORDING_KEYS, body_names=np.asarray(rec["body_names"]))
             for block in streamed:
@@ -266,7 +267,7 @@ def test_the_pool_streamed_during_the_run_writes_what_this_process_does(tmp_path
             pool.close()
         assert sorted(Path(p).name for p in written) == sorted(figures.FIGURE_FILES) + ["recording.rrd"]
     (tmp_path / "here").mkdir()
-    write_figures_atomic(fig_record, tmp_path / "here", PHASES)
+    write_figures_atomic(fig_record, tmp_path / "here", PHASES, figures.__name__)
     for name in figures.FIGURE_FILES:
         here = (tmp_path / "here" / "figures" / name).read_bytes()
         assert (tmp_path / "streamed" / "figures" / name).read_bytes() == here, name

@@ -5,6 +5,9 @@ import numpy as np
 import pytest
 
 from wamhand_warp.io import timeseries
+from wamhand_warp.tasks.case_study.task import TASK as CASE_STUDY
+
+LAYOUT = CASE_STUDY.layout()
 
 
 def _sample(k, w=3):
@@ -17,7 +20,7 @@ def test_streamed_file_equals_the_stacked_record(tmp_path):
     with dimension names, units and the chunk depth."""
     path = tmp_path / "ts.h5"
     samples = [_sample(k) for k in range(1000)]
-    with timeseries.TimeseriesWriter(path, chunk_samples=64, attrs={"cfg_hash": "abc"}) as w:
+    with timeseries.TimeseriesWriter(path, chunk_samples=64, attrs={"cfg_hash": "abc"}, layout=LAYOUT) as w:
         for s in samples:
             w.append(s)
         assert w.samples == 960 and w._pending == 40  # flushed chunk by chunk, one chunk buffered
@@ -36,7 +39,7 @@ def test_streamed_file_equals_the_stacked_record(tmp_path):
 def test_a_run_that_stops_keeps_the_flushed_chunks(tmp_path):
     """Leave the writer unclosed (a crash): the flushed chunks are readable."""
     path = tmp_path / "ts.h5"
-    w = timeseries.TimeseriesWriter(path, chunk_samples=10)
+    w = timeseries.TimeseriesWriter(path, chunk_samples=10, layout=LAYOUT)
     for k in range(25):
         w.append(_sample(k))
     w._file.close()  # the process dies without close(): the last 5 samples are lost, 20 are on disk
@@ -47,7 +50,7 @@ def test_write_record_uses_the_same_layout(tmp_path):
     """Write a whole record at once: same datasets, labels and units as the streamed file."""
     rec = {k: np.stack([np.asarray(_sample(i)[k]) for i in range(50)]) for k in _sample(0)}
     rec["body_names"] = np.asarray(["palm", "object"])
-    timeseries.write_record(tmp_path / "a.h5", rec)
+    timeseries.write_record(tmp_path / "a.h5", rec, layout=LAYOUT)
     back = timeseries.read(tmp_path / "a.h5")
     assert back["body_names"].tolist() == ["palm", "object"]
     np.testing.assert_array_equal(back["true_force"], rec["true_force"])
@@ -57,7 +60,7 @@ def test_write_record_uses_the_same_layout(tmp_path):
 
 def test_bad_samples_are_refused(tmp_path):
     """Refuse a changed shape or key set, naming the key."""
-    with timeseries.TimeseriesWriter(tmp_path / "ts.h5") as w:
+    with timeseries.TimeseriesWriter(tmp_path / "ts.h5", layout=LAYOUT) as w:
         w.append(_sample(0))
         with pytest.raises(ValueError, match="object_pose: expected shape"):
             w.append(_sample(1, w=4))
@@ -68,7 +71,7 @@ def test_bad_samples_are_refused(tmp_path):
 def test_blocks_and_samples_give_the_same_file(tmp_path):
     """Write blocks of 100 samples (the run loop's block recorder): same arrays, labels and units."""
     samples = [_sample(k) for k in range(250)]
-    with timeseries.TimeseriesWriter(tmp_path / "b.h5", chunk_samples=64) as w:
+    with timeseries.TimeseriesWriter(tmp_path / "b.h5", chunk_samples=64, layout=LAYOUT) as w:
         for i in range(0, 250, 100):
             w.append_block({k: np.stack([np.asarray(s[k]) for s in samples[i : i + 100]]) for k in samples[0]})
         assert w.samples == 250
@@ -77,7 +80,7 @@ def test_blocks_and_samples_give_the_same_file(tmp_path):
     with h5py.File(tmp_path / "b.h5") as f:
         assert [d.label for d in f["true_force"].dims] == ["time", "world", "pad"] and f["true_force"].attrs["units"] == "N"
     with pytest.raises(ValueError, match="one length along time"):
-        with timeseries.TimeseriesWriter(tmp_path / "c.h5") as w:
+        with timeseries.TimeseriesWriter(tmp_path / "c.h5", layout=LAYOUT) as w:
             w.append_block({"time": np.zeros(3), "true_force": np.zeros((2, 1, 4))})
 
 
@@ -111,12 +114,12 @@ def test_xarray_reads_named_dimensions_coordinates_and_units(tmp_path, how):
     names = np.asarray([f"body{i}" for i in range(5)])
     path = tmp_path / "ts.h5"
     if how == "streamed":
-        with timeseries.TimeseriesWriter(path, chunk_samples=16) as w:
+        with timeseries.TimeseriesWriter(path, chunk_samples=16, layout=LAYOUT) as w:
             w.append_block({k: v[:25] for k, v in block.items()})
             w.append_block({k: v[25:] for k, v in block.items()})
             w.add_static("body_names", names, dims=("body",))
     else:
-        timeseries.write_record(path, {**block, "body_names": names})
+        timeseries.write_record(path, {**block, "body_names": names}, layout=LAYOUT)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert not [d for d in ds.sizes if "phony" in d]
         assert dict(ds.sizes) == {"time": 40, "world": 2, "pad": 4, "finger": 3, "component": 6, "clik_component": 9,
@@ -149,7 +152,7 @@ def test_a_run_without_the_scene_says_what_it_left_out(tmp_path):
     block = {k: v for k, v in _case_study_block(w=6).items()
              if k not in ("body_q", "contact_point", "contact_force", "contact_count", "tactile_pressure")}  # fmt: skip
     block["user_series"] = np.zeros((40, 6), np.float32)
-    with timeseries.TimeseriesWriter(tmp_path / "m.h5") as w:
+    with timeseries.TimeseriesWriter(tmp_path / "m.h5", layout=LAYOUT) as w:
         w.append_block(block)
     with h5py.File(tmp_path / "m.h5") as f:
         assert f.attrs["datasets_not_recorded"].split() == ["body_q", "contact_point", "contact_force", "contact_count",
@@ -176,7 +179,7 @@ def test_whole_chunk_blocks_written_as_raw_chunks_read_back_equal(tmp_path):
     paths = {}
     for name, chunk in (("raw", 128), ("per_dataset", 100)):
         paths[name] = tmp_path / f"{name}.h5"
-        with timeseries.TimeseriesWriter(paths[name], chunk_samples=chunk) as w:
+        with timeseries.TimeseriesWriter(paths[name], chunk_samples=chunk, layout=LAYOUT) as w:
             for b in blocks:
                 w.append_block(b)
             if name == "raw":

@@ -153,12 +153,14 @@ def test_person_config_validation_and_world_params():
     with pytest.raises(ValueError, match="stiffness"):
         PersonCfg(stiffness=1.0)
     from wamhand_warp.sweep.spec import REGISTRY
-    from wamhand_warp.tasks.case_study.variants import PER_WORLD_PATHS
+    from wamhand_warp.tasks.case_study.variants import world_param
 
     assert REGISTRY["person_excursion"].paths == ("scenario.person.excursion",)
     assert REGISTRY["person_stiffness"].paths == ("scenario.person.stiffness",)
-    assert PER_WORLD_PATHS["scenario.person.excursion"] == "person.excursion"
-    assert dataclasses.replace(ScenarioCfg(), person="force").person == "force"
+    assert world_param("scenario.person.excursion") == "person.excursion"
+    with pytest.raises(ValueError, match="scenario.person.model: cannot vary per world"):
+        world_param("scenario.person.model")
+    assert dataclasses.replace(ScenarioCfg(), person=PersonCfg(model="force")).person.model == "force"
 
 
 def test_sweep_variants_set_the_person_per_world_without_a_rebuild():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from wamhand_warp.io.figures import rotation_vector
+from wamhand_warp.tasks.case_study.figures import rotation_vector
 from wamhand_warp.tasks.case_study.outcomes import FINGERS, LOST_CONTACT_N, LOST_CONTACT_S, SLID_OUT_M, TWIST_DEG
 from wamhand_warp.tasks.bare_scene import object_in_palm
 from wamhand_warp.tasks.case_study.cfg import GRASP_WINDOW, ExperimentCfg, grasp_established_time

@@ -154,3 +154,34 @@ def test_a_worlds_own_let_go_changes_only_that_world():
     assert np.abs(same[:, 2] - other[:, 2]).max() > 1e-6
     lo, hi = handover_release(base, 7)
     assert lo == 8.0 and abs(hi - 10.0) <= base.scenario.handover.release_jitter and hi != 10.0
+
+
+def test_a_key_of_the_build_groups_a_chunk_into_one_batch_per_value():
+    """Sweep a per-build key (controller.h_comp_mode) with a per-world one (scene.friction) in one chunk:
+    it runs as one batch per mode, and every row equals the same variant run alone (mujoco_c: a world's
+    result does not depend on its batch), so the grouping changes nothing but the builds."""
+    import dataclasses
+
+    from wamhand_warp import sweep as sw
+    from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks, build_groups, count_builds, variant_cfgs
+
+    base = dataclasses.replace(ExperimentCfg(duration=0.25, record_scene=False, record_rate_hz=100.0),
+                               scenario=dataclasses.replace(ExperimentCfg().scenario,
+                                                            grasp=dataclasses.replace(ExperimentCfg().scenario.grasp, closing=False)))
+    base = dataclasses.replace(base, sim=dataclasses.replace(base.sim, solver="mujoco_c"))
+    spec = sw.SweepSpec.from_cli(["controller.h_comp_mode=[static,full]", "scene.friction=[0.6,0.9]"])
+    chunk = sw.variants(spec)
+    assert [v["params"] for v in chunk][:2] == [{"controller.h_comp_mode": "static", "scene.friction": 0.6},
+                                                {"controller.h_comp_mode": "static", "scene.friction": 0.9}]
+    run = CaseStudyChunks(base, len(chunk))
+    assert build_groups(run.base, variant_cfgs(run.base, chunk)) == [[0, 1], [2, 3]]
+    assert count_builds(run.base, [chunk]) == 2 and count_builds(run.base, [chunk[:2], chunk[2:]]) == 2
+    rows = run(chunk)
+    alone = [CaseStudyChunks(base, 1)([v])[0] for v in chunk]
+    for r, a in zip(rows, alone, strict=True):
+        assert r["object_slip_m"] == a["object_slip_m"] and r["tactile_estimate_rms_error_n"] == a["tactile_estimate_rms_error_n"]
+    assert rows[0]["object_slip_m"] != rows[1]["object_slip_m"]  # the friction reached its worlds
+    with pytest.raises(ValueError, match="scene.friction: value 'high': expected|cannot parse"):
+        sw.SweepSpec.from_cli(["scene.friction=[high]"])
+    with pytest.raises(ValueError, match="controller.h_comp_mode: value 'partial': expected one of static, full"):
+        sw.SweepSpec.from_cli(["controller.h_comp_mode=[partial]"])

@@ -74,11 +74,20 @@ def write_recording_atomic(record: dict, out: Path, mjcf_text: str | None, phase
         tmp, lambda path: write_recording(record, path, mjcf_text, world=0, phases=phases)))  # fmt: skip
 
 
-def write_figure_atomic(record: dict, out: Path, phases: dict, name: str) -> Path | None:
-    """The figure ``name`` of world 0 drawn into a hidden temp file of ``out/figures``, then moved
-    there; None (nothing written) when its data are missing."""
-    from wamhand_warp.io.figures import draw_figure
+def figures_module(name: str):
+    """The task's figures module (``FIGURE_FILES``, ``FIGURE_KEYS``, ``FIGURE_ORDER``, ``FIGURE_COST``,
+    ``draw_figure``, ``prebuild_figures``), by its dotted name (the task descriptor's ``figures``)."""
+    import importlib
 
+    if not name:
+        raise ValueError("figures: expected the dotted name of a task's figures module, got none")
+    return importlib.import_module(name)
+
+
+def write_figure_atomic(record: dict, out: Path, phases: dict, name: str, figures: str) -> Path | None:
+    """The figure ``name`` of world 0 (drawn by the module ``figures``) into a hidden temp file of
+    ``out/figures``, then moved there; None (nothing written) when its data are missing."""
+    draw_figure = figures_module(figures).draw_figure
     dest = Path(out) / "figures" / name
     dest.parent.mkdir(parents=True, exist_ok=True)
     drawn = []
@@ -98,20 +107,19 @@ class _NoFigure(Exception):
     pass
 
 
-def write_figures_atomic(record: dict, out: Path, phases: dict) -> list[Path]:
-    """Every figure of world 0 of ``record``, each written atomically into ``out/figures``."""
-    from wamhand_warp.io.figures import FIGURE_FILES
-
-    return [p for p in (write_figure_atomic(record, out, phases, name) for name in FIGURE_FILES) if p is not None]
+def write_figures_atomic(record: dict, out: Path, phases: dict, figures: str) -> list[Path]:
+    """Every figure of the module ``figures`` of world 0 of ``record``, each written atomically into ``out/figures``."""
+    names = figures_module(figures).FIGURE_FILES
+    return [p for p in (write_figure_atomic(record, out, phases, name, figures) for name in names) if p is not None]
 
 
 # --------------------------------------------------------------------------------------------- the child
 
 
-def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
+def _warm(mjcf_text: str | None, rerun: bool, prebuild=None, figures: str | None = None) -> None:
     """Imports and first-use costs paid before the first task (while the parent simulates): Matplotlib
     with a throw-away figure (fonts, text layout), the run's empty figures built ahead
-    (:func:`wamhand_warp.io.figures.prebuild_figures`), and for the recording Rerun, the modules it
+    (the ``prebuild_figures`` of the task's module ``figures``), and for the recording Rerun, the modules it
     loads on first use, and the scene's MuJoCo model (compiled once, kept for the recording).
     ``prebuild``: the figures to build ahead; None (a pool started once the run is over: nothing to
     overlap) only the imports."""
@@ -135,7 +143,8 @@ def _warm(mjcf_text: str | None, rerun: bool, prebuild=None) -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
-    figures.prebuild_figures(prebuild)
+    if figures:
+        figures_module(figures).prebuild_figures(prebuild)
     if rerun:
         import rerun as rr
         import rerun.blueprint as rrb
@@ -157,6 +166,7 @@ class _Stream:
 
     def __init__(self, header: dict, mjcf_text: str | None):
         self.blocks: list[dict] = []
+        self.figure_keys = header.get("figure_keys")
         self.rows = 0
         self.writer = None
         self.error: str | None = None
@@ -181,13 +191,13 @@ class _Stream:
                 self.writer.close()
 
     def figures(self) -> dict:
-        """The streamed rows the figures read, as one record."""
-        from wamhand_warp.io.figures import FIGURE_KEYS
+        """The streamed rows the figures read (the header's ``figure_keys``), as one record."""
         from wamhand_warp.io.recording import concat_blocks
 
         if not self.blocks:
             return {"time": np.zeros(0)}
-        return concat_blocks([{k: b[k] for k in FIGURE_KEYS if k in b} for b in self.blocks])
+        keys = self.figure_keys
+        return concat_blocks([{k: b[k] for k in b if keys is None or k in keys} for b in self.blocks])
 
     def finish_recording(self, out: Path, rows: int, phases: dict) -> Path:
         if self.writer is None:
@@ -216,7 +226,7 @@ def _do(task: tuple, data: dict, stream: _Stream | None = None) -> object:
     if kind == "figure":
         if "figures" not in data and stream is not None:  # the run's rows came while it simulated
             data["figures"] = stream.figures()
-        p = write_figure_atomic(data["figures"], Path(data["out"]), data["phases"], task[1])
+        p = write_figure_atomic(data["figures"], Path(data["out"]), data["phases"], task[1], data["figures_module"])
         return None if p is None else str(p)
     if kind == "recording":
         if stream is not None:  # the parent sends the whole record: what was streamed is not used
@@ -251,18 +261,19 @@ def _reader(conn, inbox, urgent) -> None:
             return
 
 
-def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None, prebuild=None) -> None:
+def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, then=None, prebuild=None,
+          figures: str | None = None) -> None:  # fmt: skip
     """Entry point of an output worker: warm up, say ``("ready",)``, then answer every task.
 
     ``after`` (a connection, optional): the warm-up waits for a message on it (the previous worker's
     "warmed up", or its death), or for the parent's first message other than the stream's, whichever
     comes first, so that on a small machine one worker at a time warms up beside the simulation.
     ``then`` (optional): the connection this worker says "warmed up" on. ``prebuild``: the figures it
-    builds ahead (:func:`_warm`; None: it only imports). A thread reads the pipe from the start.
+    builds ahead (:func:`_warm`; None: it only imports), ``figures`` the task's figures module. A thread reads the pipe from the start.
 
     Messages from the parent: ``("stream", {"recording", "body_names", "events"})`` and ``("block",
     {...})`` while the run simulates (:class:`_Stream`); ``("data", {...})`` (merged into the worker's
-    data: ``out``, ``phases``, ``figures`` = the record the figures read; without ``figures`` the
+    data: ``out``, ``phases``, ``figures_module``, ``figures`` = the record the figures read; without ``figures`` the
     streamed blocks are), ``("figure", name)``, ``("recording", {"record", "mjcf_text"})``,
     ``("recording_end", {"rows"})`` (finish the streamed recording), ``None`` (exit). Answers: ``("ok",
     task, path or None)``, ``("oserror", task, errno, strerror, filename)``, ``("error", task, "Type:
@@ -285,7 +296,7 @@ def serve(conn, mjcf_text: str | None = None, rerun: bool = False, after=None, t
             except (EOFError, OSError):  # the previous worker died: its turn is over
                 break
     try:
-        _warm(mjcf_text, rerun, prebuild)
+        _warm(mjcf_text, rerun, prebuild, figures)
     except Exception:  # noqa: BLE001 - a warm-up is an optimization: the task itself reports a real fault
         pass
     warm_cpu = time.process_time()  # CPU seconds of the start and the warm-up (WAMHAND_TIMING=1)

@@ -5,9 +5,9 @@ Everything here runs before anything is allocated or simulated, and raises :clas
 memory it would need and the memory there is.
 
 The estimate of a run is a sum of the arrays it holds, from the shapes the recorder records
-(:data:`RECORD_FIELDS`: the case study's derived time series per world and sample; :data:`RAW_FIELDS`:
-what the recorder copies per step before deriving) and what it keeps (``keep``, as
-:meth:`wamhand_warp.tasks.case_study.study.CaseStudy.run` decides it):
+(``record``: the task's derived bytes per world and sample, without and with the scene record, from
+its descriptor; :data:`RAW_BYTES_PER_WORLD`: what the recorder copies per step before deriving) and
+what it keeps (``keep``, as the task's ``run`` decides it):
 
 - the process (Python, Warp, MuJoCo, the kernels): :data:`PROCESS_BYTES`;
 - the engine, sensors and controller: ``worlds x`` :data:`ENGINE_BYTES_PER_WORLD` (by solver);
@@ -28,23 +28,13 @@ import os
 import tempfile
 from pathlib import Path
 
-#: The case study's derived record: name -> (values per world and sample, bytes per value). Kept in
-#: step with :meth:`CaseStudy.recorder` by tests/io (a real record's shapes and dtypes).
-RECORD_FIELDS = {
-    "true_force": (4, 8), "tactile_force": (4, 4), "desired_force": (3, 4), "interaction_wrench": (6, 8),
-    "ft_wrench": (6, 4), "clik_error": (9, 4), "object_pose_error": (6, 8), "object_pose": (7, 8),
-    "palm_pose": (7, 8), "push_wrench": (6, 8), "env_force": (1, 4), "arm_q": (7, 4), "hand_q": (8, 4),
-}  # fmt: skip
-#: Extra derived fields when the scene is recorded (world counts <= :data:`SCENE_MAX_WORLDS`).
-SCENE_FIELDS = {"body_q": (19 * 7, 4), "contact_point": (32 * 3, 4), "contact_force": (32 * 3, 4),
-                "contact_count": (1, 4), "tactile_pressure": (4 * 24, 4)}  # fmt: skip
 #: What the recorder copies per world and step into its block buffers before deriving [B]
 #: (contact pads and forces, raw wrenches, poses, the desired pose; measured from its buffers).
 RAW_BYTES_PER_WORLD = 580
 #: ... and the scene's raw fields (body poses, 32 contact slots x point, normal and tangential force).
 RAW_SCENE_BYTES_PER_WORLD = 2072
 SCENE_MAX_WORLDS = 4
-#: Least rows per recorder block (:meth:`CaseStudy.recorder`; :func:`block_rows`).
+#: Least rows per recorder block (the task's recorder; :func:`block_rows`).
 BLOCK_ROWS = 256
 #: Most rows per recorder block: a block of few worlds grows to this (fewer, larger writes: the
 #: per-dataset cost of an HDF5 write is paid per block; 2048 rows are 4 s at the default 500 Hz).
@@ -65,9 +55,6 @@ PROCESS_BYTES = 512 * 1024**2
 SWEEP_BYTES_PER_VARIANT = 4096
 #: Fraction of the available memory a run may plan to use (the rest is left to the other processes).
 USABLE_FRACTION = 0.8
-#: Kept for callers of the old per-sample constant: derived bytes per world-sample.
-RECORD_BYTES_PER_WORLD_SAMPLE = sum(n * b for n, b in RECORD_FIELDS.values())
-SCENE_BYTES_PER_WORLD_SAMPLE = sum(n * b for n, b in SCENE_FIELDS.values())
 
 
 class LimitError(ValueError):
@@ -126,7 +113,7 @@ def steps_of(duration: float, dt: float) -> int:
 
 
 def default_keep(world_count: int, streamed: bool = True) -> str:
-    """What a case-study run keeps in memory (as :meth:`CaseStudy.run` defaults): with a streaming sink
+    """What a run keeps in memory (as a task's ``run`` defaults): with a streaming sink
     and several worlds only world 0 ("first"), else everything ("all")."""
     return "first" if (streamed and world_count > 1) else "all"
 
@@ -140,14 +127,15 @@ def block_rows(world_count: int, scene: bool) -> int:
 
 
 def run_bytes(world_count: int, duration: float, dt: float, record_rate_hz: float, record_scene: bool,
-              keep: str | None = None, solver: str = "mujoco_warp") -> int:  # fmt: skip
+              keep: str | None = None, solver: str = "mujoco_warp", *, record: tuple[int, int]) -> int:  # fmt: skip
     """Estimated peak bytes of one batched run (see the module docstring). ``keep``: "all", "first" or
-    "none" (default: :func:`default_keep`, a ``wamhand run``)."""
+    "none" (default: :func:`default_keep`, a ``wamhand run``); ``record``: the task's derived bytes per
+    world and sample, of its record and of its scene record (the task descriptor's ``record_bytes``)."""
     keep = default_keep(world_count) if keep is None else keep
     if keep not in ("all", "first", "none"):
         raise ValueError(f"keep: expected 'all', 'first' or 'none', got {keep!r}")
     scene = record_scene and world_count <= SCENE_MAX_WORLDS
-    derived = RECORD_BYTES_PER_WORLD_SAMPLE + (SCENE_BYTES_PER_WORLD_SAMPLE if scene else 0)
+    derived = record[0] + (record[1] if scene else 0)
     raw = RAW_BYTES_PER_WORLD + (RAW_SCENE_BYTES_PER_WORLD if scene else 0)
     samples = record_samples(duration, dt, record_rate_hz)
     kept_worlds = {"all": world_count, "first": 1, "none": 0}[keep]
@@ -166,9 +154,10 @@ def check_memory(field: str, value, needed: int, available: int | None = None) -
                          f"{_gib(avail)} available ({_gib(usable)} usable); reduce it")  # fmt: skip
 
 
-def check_run(cfg, *, field_hint: str | None = None, available: int | None = None, keep: str | None = None) -> int:
-    """Check an ExperimentCfg's shapes against the memory (``keep`` as :func:`run_bytes`); returns the
-    estimate [B]."""
+def check_run(cfg, *, record: tuple[int, int], field_hint: str | None = None, available: int | None = None,
+              keep: str | None = None) -> int:  # fmt: skip
+    """Check a task config's shapes against the memory (``keep``, ``record`` as :func:`run_bytes`);
+    returns the estimate [B]."""
     duration = cfg.run_duration
     w = cfg.sim.world_count
     try:
@@ -176,10 +165,10 @@ def check_run(cfg, *, field_hint: str | None = None, available: int | None = Non
     except Exception:  # noqa: BLE001 - an unknown device is reported by its own check
         solver = "mujoco_warp"
     args = (cfg.sim.dt, cfg.record_rate_hz, cfg.record_scene)
-    need = run_bytes(w, duration, *args, keep=keep, solver=solver)
+    need = run_bytes(w, duration, *args, keep=keep, solver=solver, record=record)
     # name the field that makes it big: the world count, or the duration x record rate
-    alone_worlds = run_bytes(w, 1.0, *args, keep=keep, solver=solver)
-    alone_time = run_bytes(1, duration, *args, keep="all", solver=solver)
+    alone_worlds = run_bytes(w, 1.0, *args, keep=keep, solver=solver, record=record)
+    alone_time = run_bytes(1, duration, *args, keep="all", solver=solver, record=record)
     if field_hint is not None:
         field, value = field_hint, ""
     elif alone_worlds >= alone_time:

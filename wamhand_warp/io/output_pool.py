@@ -31,25 +31,23 @@ import time
 
 import numpy as np
 
-#: The figures, most expensive first (rows of axes, curves): the order the free workers take them in.
-FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.png", "grasp_margin.png",
-                "fig5_interaction_wrench.png", "fig7_object_pose_error.png")  # fmt: skip
-#: Relative cost of each output once the run is over (CPU seconds of a warm worker, measured on the
-#: default run: three rows of axes ~0.55 s, two rows ~0.35 s, the rest of a recording streamed during
-#: the run ~0.15 s: its tactile heat maps and the file's copy): how the work is split ahead.
-COST = {"recording": 0.15, "fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
-        "grasp_margin.png": 0.35, "fig5_interaction_wrench.png": 0.35, "fig7_object_pose_error.png": 0.35}  # fmt: skip
+#: Relative cost of the rest of a recording streamed during the run (CPU seconds of a warm worker,
+#: measured on the default run: its tactile heat maps and the file's copy); a task's figures module
+#: gives its figures' (``FIGURE_COST``; 0.5 where it says none): how the work is split ahead.
+RECORDING_COST = 0.15
 
 
-def shares(count: int, recording: bool, names=FIGURE_ORDER) -> list[list[str]]:
-    """The figures each of ``count`` workers draws (and builds ahead): longest first to the least
-    loaded worker, the recording counted on worker 0. A worker out of work takes one from another."""
-    load = [COST["recording"] if (recording and i == 0) else 0.0 for i in range(count)]
+def shares(count: int, recording: bool, names, cost=None) -> list[list[str]]:
+    """The figures each of ``count`` workers draws (and builds ahead): longest first (``cost``: name ->
+    CPU seconds) to the least loaded worker, the recording counted on worker 0. A worker out of work
+    takes one from another."""
+    cost = {} if cost is None else cost
+    load = [RECORDING_COST if (recording and i == 0) else 0.0 for i in range(count)]
     out: list[list[str]] = [[] for _ in range(count)]
-    for name in sorted(names, key=lambda n: -COST.get(n, 0.5)):
+    for name in sorted(names, key=lambda n: -cost.get(n, 0.5)):
         i = min(range(count), key=lambda k: (load[k], k))
         out[i].append(name)
-        load[i] += COST.get(name, 0.5)
+        load[i] += cost.get(name, 0.5)
     return out
 
 
@@ -119,6 +117,14 @@ def default_worker_count() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
+def use_output_workers() -> bool:
+    """Whether this process may draw its outputs in spawned workers: not with ``WAMHAND_FIGURES_INLINE=1``
+    (everything drawn in this process), nor in a daemonic process (a pool worker may not start one)."""
+    import multiprocessing
+
+    return os.environ.get("WAMHAND_FIGURES_INLINE", "0") != "1" and not multiprocessing.current_process().daemon
+
+
 def world0(record: dict, keys) -> dict:
     """The entries ``keys`` of ``record`` (those present), time series cut to world 0 (axis 1): what the
     figures and the recording of world 0 read, and all a worker process is sent."""
@@ -163,11 +169,18 @@ def _what(task: tuple | None) -> str:
 class OutputPool:
     """Spawned output workers: ``start()`` before the simulation, ``write(...)`` after it, ``close()``."""
 
-    def __init__(self, workers: int | None = None, *, rerun: bool = True, mjcf_text: str | None = None,
+    def __init__(self, workers: int | None = None, *, figures: str, rerun: bool = True, mjcf_text: str | None = None,
                  ahead: bool = True):  # fmt: skip
-        """``rerun``: the first worker warms Rerun (and compiles ``mjcf_text``) for the recording;
+        """``figures``: the task's figures module (its dotted name: the task descriptor's ``figures``);
+        ``rerun``: the first worker warms Rerun (and compiles ``mjcf_text``) for the recording;
         ``ahead``: the pool is started before the run (the workers build the figures ahead; without it,
         for a pool started when the outputs are due, they only import)."""
+        from wamhand_warp.io.figure_worker import figures_module
+
+        mod = figures_module(figures)
+        self.figures = figures
+        self.figure_order = tuple(getattr(mod, "FIGURE_ORDER", mod.FIGURE_FILES))
+        self.figure_cost = dict(getattr(mod, "FIGURE_COST", {}))
         self.ahead = bool(ahead)
         self.count = max(1, int(workers or default_worker_count()))
         self.rerun = bool(rerun)
@@ -183,7 +196,7 @@ class OutputPool:
         from wamhand_warp.io.figure_worker import serve
 
         ctx = multiprocessing.get_context("spawn")
-        self.shares = shares(self.count, self.rerun)
+        self.shares = shares(self.count, self.rerun, self.figure_order, self.figure_cost)
         # with no more cores than workers (and the simulation on one), they warm up one after the other
         chain = self.ahead and self.count > 1 and (os.cpu_count() or 1) <= self.count
         after = None
@@ -194,7 +207,7 @@ class OutputPool:
             if chain and i + 1 < self.count:
                 nxt, then = ctx.Pipe(duplex=False)
             proc = ctx.Process(target=serve, args=(child, self.mjcf_text if warm_rerun else None, warm_rerun, after, then,
-                                                        self.shares[i] if self.ahead else None),
+                                                        self.shares[i] if self.ahead else None, self.figures),
                                daemon=True, name=f"wamhand-outputs-{i}")  # fmt: skip
             proc.start()
             for end in (child, after, then):
@@ -225,7 +238,8 @@ class OutputPool:
         plan = []
         for w in self._workers:
             keys = tuple(figure_keys) + tuple(k for k in (recording_keys or ()) if w is rec_worker and k not in figure_keys)
-            header = {"recording": w is rec_worker, "body_names": body_names, "events": bool(events)}
+            header = {"recording": w is rec_worker, "body_names": body_names, "events": bool(events),
+                      "figure_keys": tuple(figure_keys)}
             plan.append((w, keys, header))
             w.stream_recording = w is rec_worker
         self._sender = threading.Thread(target=self._send_stream, args=(plan,), daemon=True, name="wamhand-outputs-sender")
@@ -268,7 +282,7 @@ class OutputPool:
                 w.stream_ok = False
         self._sender = None
 
-    def write(self, out, phases: dict, figures_record: dict, figure_names=FIGURE_ORDER,
+    def write(self, out, phases: dict, figures_record: dict, figure_names=None,
               recording: dict | None = None, stop=None, meanwhile=None) -> list[str]:  # fmt: skip
         """Draw ``figure_names`` from ``figures_record`` and (``recording``: ``{"record", "mjcf_text"}``)
         write the recording, into ``out``; returns the paths written. ``stop()`` True when the recording
@@ -285,7 +299,8 @@ class OutputPool:
                 w.sent.add("full")
             else:
                 w.stream_recording = False
-        meta = {"out": str(out), "phases": dict(phases)}
+        figure_names = self.figure_order if figure_names is None else figure_names
+        meta = {"out": str(out), "phases": dict(phases), "figures_module": self.figures}
         full = {**meta, "figures": figures_record}
         wanted = set(figure_names)
         queues = [[n for n in share if n in wanted] for share in self.shares]
@@ -454,5 +469,5 @@ class OutputPool:
         return False
 
 
-__all__ = ["AHEAD_MIN_DURATION_S", "COST", "FIGURE_ORDER", "IDLE_FOR_AHEAD", "IdleProbe", "OutputPool", "default_worker_count", "shares",
+__all__ = ["AHEAD_MIN_DURATION_S", "use_output_workers", "IDLE_FOR_AHEAD", "RECORDING_COST", "IdleProbe", "OutputPool", "default_worker_count", "shares",
            "warm_up_ahead", "world0"]  # fmt: skip

@@ -15,9 +15,9 @@ integer indices for the rest (``contact``, ``cell``, ``body``; ``body_names`` la
 ``phony_dim``; mixed-unit components carry a ``<dim>_units`` coordinate (e.g. ``component_units`` =
 N, N, N, N m, N m, N m).
 
-:data:`CASE_STUDY_LAYOUT` names the dimensions and units of the case study's record; keys not in it
-get ``("time", "world", "<key>_dim2", ...)`` (``("time", "<key>_dim1", ...)`` in another layout)
-and unit ``""``. :func:`write_record` writes a whole in-memory
+A *layout* (``{key: (dims, unit)}``, from the task's descriptor: :meth:`wamhand_warp.tasks.descriptor.Task.layout`)
+names the dimensions and units; a key not in it gets ``("time", "world", "<key>_dim2", ...)`` (every
+series is per world; ``per_world=False``: ``("time", "<key>_dim1", ...)``) and unit ``""``. :func:`write_record` writes a whole in-memory
 record with the same layout; :func:`read` loads a file back as a dict of arrays (the data and
 ``time``, without the label coordinates).
 """
@@ -32,41 +32,6 @@ from typing import Any
 import numpy as np
 
 from wamhand_warp.model.names import GRASP_AXIS_NAMES
-
-#: key -> (dimension names, unit) of the case study's time series.
-CASE_STUDY_LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
-    "time": (("time",), "s"),
-    "true_force": (("time", "world", "pad"), "N"),
-    "tactile_force": (("time", "world", "pad"), "N"),
-    "desired_force": (("time", "world", "finger"), "N"),
-    "interaction_wrench": (("time", "world", "component"), "N | N m"),
-    "ft_wrench": (("time", "world", "component"), "N | N m"),
-    "clik_error": (("time", "world", "clik_component"), "m | rad"),
-    "object_pose_error": (("time", "world", "error_component"), "m | rad"),
-    "object_pose": (("time", "world", "pose_component"), "m | quaternion xyzw"),
-    "palm_pose": (("time", "world", "pose_component"), "m | quaternion xyzw"),
-    "push_wrench": (("time", "world", "component"), "N | N m"),
-    "hand_target_offset": (("time", "world", "axis"), "m"),
-    "env_force": (("time", "world"), "N"),
-    "arm_q": (("time", "world", "arm_joint"), "rad"),
-    "hand_q": (("time", "world", "hand_joint"), "rad"),
-    "body_q": (("time", "world", "body", "pose_component"), "m | quaternion xyzw"),
-    "contact_point": (("time", "world", "contact", "axis"), "m"),
-    "contact_force": (("time", "world", "contact", "axis"), "N"),
-    "contact_count": (("time", "world"), "1"),
-    "tactile_pressure": (("time", "world", "pad", "cell"), "N/cm^2"),
-    # the grasp margin (control/margin.py), from the controller's sensed contacts and wrenches
-    "grasp_margin": (("time", "world"), "1"),
-    "grasp_load": (("time", "world", "grasp_axis"), "N m | N"),
-    "grasp_capacity": (("time", "world", "grasp_axis"), "N m | N"),
-    "grasp_worst_axis": (("time", "world"), "1"),
-    # ground truth (engine contacts, control/true_margin.py): the margin there and each pad's friction usage
-    "true_grasp_margin": (("time", "world"), "1"),
-    "true_grasp_load": (("time", "world", "grasp_axis"), "N m | N"),
-    "true_grasp_capacity": (("time", "world", "grasp_axis"), "N m | N"),
-    "true_pad_friction_usage": (("time", "world", "finger"), "1"),
-    "true_worst_pad": (("time", "world"), "1"),
-}
 
 #: dimension -> (labels, per-label units or None, description) of the label coordinates. A dimension
 #: not here (or whose size differs from its labels) gets an integer index 0..n-1.
@@ -94,11 +59,12 @@ CHUNK_SAMPLES = 256
 _COORD_ATTR = "wamhand_coordinate"  # marks the label/index coordinates that read() leaves out
 
 
-def _layout(key: str, ndim: int, layout: Mapping[str, tuple[tuple[str, ...], str]]) -> tuple[tuple[str, ...], str]:
-    dims, unit = layout.get(key, ((), ""))
+def _layout(key: str, ndim: int, layout: Mapping[str, tuple[tuple[str, ...], str]],
+            per_world: bool = True) -> tuple[tuple[str, ...], str]:  # fmt: skip
+    dims, unit = layout.get(key, (("time",), "s") if key == "time" else ((), ""))
     if len(dims) != ndim:
-        # the case study records every series per world: (time, world, ...) for a key it does not name
-        head = ("time", "world") if (layout is CASE_STUDY_LAYOUT and ndim >= 2) else ("time",)
+        # a task records every series per world: (time, world, ...) for a key its layout does not name
+        head = ("time", "world") if (per_world and ndim >= 2) else ("time",)
         dims = head + tuple(f"{key}_dim{i}" for i in range(len(head), ndim))
         unit = str(unit or "")
     return tuple(dims), unit
@@ -204,7 +170,7 @@ class TimeseriesWriter:
 
     Args:
         path: the ``.h5`` file (created; an existing file is replaced).
-        layout: dimension names and units per key (default :data:`CASE_STUDY_LAYOUT`).
+        layout: dimension names and units per key, the task's (default none: generic per-world dims).
         chunk_samples: samples per chunk and per flush, >= 1.
         attrs: file attributes (e.g. the config hash, the record rate).
     """
@@ -216,7 +182,7 @@ class TimeseriesWriter:
         if isinstance(chunk_samples, bool) or not isinstance(chunk_samples, int) or chunk_samples < 1:
             raise ValueError(f"chunk_samples: expected an integer >= 1, got {chunk_samples!r}")
         self.path = Path(path)
-        self.layout = CASE_STUDY_LAYOUT if layout is None else layout
+        self.layout = {} if layout is None else layout
         self.chunk_samples = chunk_samples
         from wamhand_warp.phases import before_write
 
@@ -350,8 +316,8 @@ class TimeseriesWriter:
                 self._file = None
                 raise
             self._file.attrs["samples"] = self.samples
-            if self.layout is CASE_STUDY_LAYOUT:  # say which of the layout's series this run did not keep
-                self._file.attrs["datasets_not_recorded"] = " ".join(k for k in CASE_STUDY_LAYOUT if k not in self._file)
+            if self.layout:  # say which of the layout's series this run did not keep
+                self._file.attrs["datasets_not_recorded"] = " ".join(k for k in self.layout if k not in self._file)
             self._file.close()
             self._file = None
 
@@ -400,7 +366,7 @@ def write_record(path: str | os.PathLike, record: Mapping[str, Any], *, attrs: M
     as static datasets) in the layout of :class:`TimeseriesWriter` (same datasets, chunks, attributes)."""
     import h5py
 
-    layout = CASE_STUDY_LAYOUT if layout is None else layout
+    layout = {} if layout is None else layout
     n = np.asarray(record["time"]).shape[0]
     path = Path(path)
     static = {}
@@ -443,4 +409,4 @@ def open_dataset(path: str | os.PathLike):
     return xr.open_dataset(path, engine="h5netcdf", decode_timedelta=False)
 
 
-__all__ = ["CASE_STUDY_LAYOUT", "LABELS", "TimeseriesWriter", "open_dataset", "read", "write_record"]
+__all__ = ["LABELS", "TimeseriesWriter", "open_dataset", "read", "write_record"]

@@ -1,8 +1,7 @@
 """The one run loop: engine -> sensors -> controller -> servos, with timed events and recorders.
 
-Every run (the bare scene of :mod:`wamhand_warp.tasks.bare_scene`, the case study of
-:mod:`wamhand_warp.tasks.case_study`, each chunk of a sweep) is a :class:`Rollout`. One physics step of
-every world:
+Every run (the bare scene, each task's batch of worlds, each chunk of a sweep) is a :class:`Rollout`.
+One physics step of every world:
 
 1. input stages write what the scenario prescribes for this step (:meth:`InputStage.before_step`:
    the desired wrist trajectory, the person's push), from arrays precomputed per block of steps;

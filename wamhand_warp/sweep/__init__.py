@@ -6,7 +6,7 @@ The public namespace of the layer (``from wamhand_warp import sweep``); the modu
 :mod:`~wamhand_warp.sweep.analysis` (failures, rates, worst cases), :mod:`~wamhand_warp.sweep.executors`.
 """
 
-from wamhand_warp.sweep import refine, stats
+from wamhand_warp.sweep import keys, refine, stats
 from wamhand_warp.sweep.analysis import failed_mask, failure_table, judged_mask, rate_table, success_rate_by_param, wilson_interval
 from wamhand_warp.sweep.runner import chunk_files_done, load_sweep, prepare_sweep, run_sweep, table_metadata
 from wamhand_warp.sweep.spec import (
@@ -39,7 +39,7 @@ from wamhand_warp.sweep.storage import (
 )
 
 __all__ = [
-    "refine", "stats", "ID_COLUMNS", "KINDS", "MODES", "REGISTRY", "SWEEP_META", "ParamValues", "SweepParam", "SweepSpec",
+    "keys", "refine", "stats", "ID_COLUMNS", "KINDS", "MODES", "REGISTRY", "SWEEP_META", "ParamValues", "SweepParam", "SweepSpec",
     "apply_variant", "rate_table", "wilson_interval", "chunk_files_done", "chunk_name", "column_unit", "failed_mask", "failure_table", "judged_mask",
     "flatten_metrics", "load_results", "load_sweep", "parse_values", "prepare_sweep", "read_meta", "read_rows",
     "registry_param", "result_row", "results_path", "run_sweep", "success_rate_by_param", "table_metadata",

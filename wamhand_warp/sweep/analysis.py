@@ -30,9 +30,9 @@ def _missing(v) -> bool:
 
 
 def judged_mask(rows: list[dict[str, Any]]) -> np.ndarray:
-    """Per row: an outcome was decided. Not judged: no ``success`` / ``held`` value (None or NaN: the
-    case study decides nothing in a run that ends before the grasp is established) and not diverged
-    (a diverged row is judged: a failure). Rows without those columns are judged."""
+    """Per row: an outcome was decided. Not judged: no ``success`` / ``held`` value (None or NaN: a
+    task decides nothing in a run that ends before its outcome window opens) and not diverged (a
+    diverged row is judged: a failure). Rows without those columns are judged."""
     out = np.ones(len(rows), dtype=bool)
     for i, r in enumerate(rows):
         keys = [k for k in ("success", "held") if k in r]
@@ -73,8 +73,25 @@ def _param_names(rows: list[dict[str, Any]]) -> list[str]:
     return names
 
 
+def param_column(rows: list[dict[str, Any]], col: str) -> np.ndarray:
+    """A parameter column: float64 for numbers, else (a boolean, a string of a Literal, a tuple's text)
+    an object array of its text."""
+    vals = [r[col] for r in rows]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals if v is not None):
+        return np.array([np.nan if v is None else float(v) for v in vals])
+    return np.array([str(v).lower() if isinstance(v, bool) else str(v) for v in vals], dtype=object)
+
+
+def _fmt(v) -> str:
+    return f"{v:.4g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
 def _groups(x: np.ndarray, bins: int | None) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """Labels, centres and per-row group index: distinct values if few, else ``bins`` equal-width bins."""
+    """Labels, centres and per-row group index: distinct values if few (every distinct text of a
+    non-numeric parameter, centre = its index), else ``bins`` equal-width bins."""
+    if x.dtype == object:
+        labels = list(dict.fromkeys(x.tolist()))
+        return labels, np.arange(len(labels), dtype=np.float64), np.array([labels.index(v) for v in x])
     uniq = np.unique(x)
     if bins is None and len(uniq) <= 12:
         idx = np.searchsorted(uniq, x)
@@ -96,7 +113,7 @@ def rate_table(results, name: str, *, bins: int | None = None, failed: str | Non
     col = f"param.{name}"
     if not rows or col not in rows[0]:
         raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
-    x = np.array([float(r[col]) for r in rows])
+    x = param_column(rows, col)
     judged, bad = _judged_and_failed(rows, failed)
     labels, centres, idx = _groups(x, bins)
     count = np.bincount(idx, weights=judged, minlength=len(centres)).astype(int)
@@ -141,7 +158,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     n_judged = int(judged.sum())
     pct = 100.0 * bad.sum() / n_judged if n_judged else 0.0
     outcomes = ""
-    if any("dropped" in r or "twisted" in r for r in rows):  # the case study's outcomes (tasks/case_study/outcomes.py)
+    if any("dropped" in r or "twisted" in r for r in rows):  # a task's grasp outcome columns
         outcomes = (f": {sum(bool(r.get('dropped')) for r in rows)} dropped, "
                     f"{sum(bool(r.get('twisted')) for r in rows)} twisted")  # fmt: skip
     if n_judged == len(rows):
@@ -153,7 +170,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
                   f"{n_judged} judged" + (f" ({pct:.1f} %)" if n_judged else "") + f"{outcomes}\n\n")  # fmt: skip
     buf.write(f"{'parameter':<20} {'value':<22} {'runs':>6} {'failed':>7} {'rate':>7}\n")
     for name in names:
-        x = np.array([float(r[f"param.{name}"]) for r in rows])
+        x = param_column(rows, f"param.{name}")
         labels, _, idx = _groups(x, bins)
         for g, label in enumerate(labels):
             sel = idx == g
@@ -169,7 +186,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     if failed_rows and worst > 0:
         buf.write(f"\nworst failed variants{f' (by {sort_by})' if sort_by else ''}:\n")
         for r in failed_rows[:worst]:
-            vals = ", ".join(f"{n}={r[f'param.{n}']:.4g}" for n in names)
+            vals = ", ".join(f"{n}={_fmt(r[f'param.{n}'])}" for n in names)
             extra = f", {sort_by}={r.get(sort_by)}" if sort_by else ""
             why = f" -- {r['held_reason']}" if r.get("held_reason") else ""
             buf.write(f"  id {r['id']}: {vals}{extra}{', diverged' if r.get('diverged') else ''}{why}\n")

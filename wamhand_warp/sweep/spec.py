@@ -16,6 +16,8 @@ from typing import Any, Literal
 import numpy as np
 
 from wamhand_warp import config
+from wamhand_warp.sweep import keys
+from wamhand_warp.sweep.keys import SweepParam
 
 MODES = ("grid", "random", "sobol")
 KINDS = ("list", "grid", "uniform", "loguniform")
@@ -28,63 +30,21 @@ Kind = Literal["list", "grid", "uniform", "loguniform"]
 # ------------------------------------------------------------------------------------------ registry
 
 
-@dataclass(frozen=True)
-class SweepParam:
-    """A sweepable parameter: where it goes, how, and its allowed range."""
+class _Aliases(Mapping):
+    """The short names of the task in use (:func:`wamhand_warp.sweep.keys.active`), name -> SweepParam."""
 
-    name: str
-    paths: tuple[str, ...]
-    """Dotted config paths: ``scene.*``, ``sim.*``, ``sensors.*``, ``controller.*`` (RunCfg) or
-    ``scenario.*`` (ScenarioCfg)."""
-    low: float
-    high: float
-    unit: str
-    doc: str
-    apply: Literal["set", "scale", "force3", "torque3"] = "set"
-    """"set": the value replaces the field; "scale": the field (number or nested tuple) is multiplied
-    by the value; "force3": a 6-vector gets (v, v, v, 0, 0, 0); "torque3": (0, 0, 0, v, v, v)."""
+    def __getitem__(self, name: str) -> SweepParam:
+        return keys.active().aliases[name]
+
+    def __iter__(self):
+        return iter(keys.active().aliases)
+
+    def __len__(self) -> int:
+        return len(keys.active().aliases)
 
 
-REGISTRY: dict[str, SweepParam] = {
-    p.name: p
-    for p in (
-        SweepParam("object_mass", ("scene.object_mass",), 0.01, 5.0, "kg", "object mass"),
-        SweepParam("friction", ("scene.friction",), 0.05, 2.0, "-",
-                   "pad/object friction coefficient (sliding, and the pads' torsion with it)"),
-        SweepParam("link_friction", ("scene.link_friction",), 0.05, 2.0, "-",
-                   "object/hand-link friction coefficient (palm, knuckles, links)"),
-        SweepParam("table_friction", ("scene.table_friction",), 0.05, 2.0, "-",
-                   "object/table and object/floor friction coefficient"),
-        SweepParam("push_amplitude", ("scenario.push.amplitude_scale",), 0.0, 5.0, "x",
-                   "factor on the person's push forces"),
-        SweepParam("push_yaw", ("scenario.push.yaw",), -math.pi, math.pi, "rad",
-                   "rotation of the push directions about base z"),
-        SweepParam("person_excursion", ("scenario.person.excursion",), 0.0, 0.2, "m",
-                   "peak excursion of the person's hand target (arm model)"),
-        SweepParam("person_stiffness", ("scenario.person.stiffness",), 10.0, 5000.0, "N/m",
-                   "the person's arm endpoint stiffness (arm model)"),
-        SweepParam("person_damping", ("scenario.person.damping",), 0.0, 200.0, "N s/m",
-                   "the person's arm endpoint damping (arm model)"),
-        SweepParam("tactile_rate", ("sensors.tactile_rate_hz",), 5.0, 1000.0, "Hz", "tactile sample rate"),
-        SweepParam("tactile_noise", ("sensors.tactile_noise_sigma_n_cm2",), 0.0, 2.0, "N/cm^2",
-                   "tactile cell noise sigma"),
-        SweepParam("ft_bias_force", ("sensors.ft_bias",), -20.0, 20.0, "N",
-                   "F/T bias on each force axis (torques 0)", "force3"),
-        SweepParam("ft_bias_torque", ("sensors.ft_bias",), -1.0, 1.0, "N m",
-                   "F/T bias on each torque axis (forces 0)", "torque3"),
-        SweepParam("ft_noise", ("sensors.ft_noise_sigma",), 0.0, 50.0, "x", "factor on the F/T noise sigma",
-                   "scale"),
-        SweepParam("impedance_stiffness",
-                   ("controller.impedance.stiffness_p", "controller.impedance.stiffness_o"),
-                   0.05, 20.0, "x", "factor on the wrist impedance K_p and K_o", "scale"),
-        SweepParam("impedance_damping", ("controller.impedance.damping",), 0.05, 20.0, "x",
-                   "factor on the wrist impedance K_d", "scale"),
-        SweepParam("planner_gain", ("controller.planner.force_gain", "controller.planner.integral_gain"),
-                   0.05, 20.0, "x", "factor on the finger planner's C_f and C_I", "scale"),
-        SweepParam("internal_force", ("scenario.grasp.desired_normal_forces",), 0.1, 5.0, "x",
-                   "factor on the desired normal (internal) forces", "scale"),
-    )
-}  # fmt: skip
+#: The short sweep names of the task in use (its descriptor's ``sweep_params``), aliases of its keys.
+REGISTRY: Mapping[str, SweepParam] = _Aliases()
 
 
 #: The nuisance sources a replicate draws (what a real repeat of the experiment varies), and what each
@@ -99,13 +59,12 @@ NUISANCE_SOURCES = {
 
 
 def _registry_help() -> str:
-    return ", ".join(f"{p.name} [{p.low:g}, {p.high:g}] {p.unit}" for p in REGISTRY.values())
+    return keys.active().alias_help() + ", or any dotted config key (`wamhand sweep params`)"
 
 
 def registry_param(name: str) -> SweepParam:
-    if name not in REGISTRY:
-        raise ValueError(f"unknown sweep parameter {name!r}; allowed: {_registry_help()}")
-    return REGISTRY[name]
+    """The parameter ``name``: a short name of the task in use, or any dotted key of its config."""
+    return keys.active().get(name)
 
 
 # ---------------------------------------------------------------------------------------------- spec
@@ -116,12 +75,12 @@ class ParamValues:
     """The values of one swept parameter."""
 
     name: str
-    """Registry name (:data:`REGISTRY`)."""
+    """A short name (:data:`REGISTRY`) or a dotted config key."""
     kind: Kind = "list"
     """"list" (``values``), "grid" (``count`` points from ``low`` to ``high``), "uniform" / "loguniform"
     (random mode only)."""
-    values: tuple[float, ...] = ()
-    """The values of a "list"."""
+    values: tuple = ()
+    """The values of a "list" (numbers; booleans, strings or tuples for such keys)."""
     low: float = 0.0
     """Lower end of a grid / distribution."""
     high: float = 0.0
@@ -138,7 +97,13 @@ class ParamValues:
                 raise ValueError(
                     f"{self.name}: empty value list; give at least one value in [{p.low:g}, {p.high:g}]"
                 )
+            if not p.numeric:
+                for v in self.values:
+                    _check_other(p, v)
+                return
             ends = list(self.values)
+        elif not p.numeric:
+            raise ValueError(f"{self.name}: {self.kind}(...) takes numbers; give a list of values ({_kind_text(p)})")
         else:
             if not (self.low <= self.high):
                 raise ValueError(f"{self.name}: expected low <= high, got {self.low!r}, {self.high!r}")
@@ -168,6 +133,10 @@ class ParamValues:
     def points(self) -> np.ndarray:
         """The discrete values (list / grid)."""
         if self.kind == "list":
+            if not registry_param(self.name).numeric:
+                out = np.empty(len(self.values), dtype=object)
+                out[:] = list(self.values)
+                return out
             return np.asarray(self.values, dtype=np.float64)
         if self.kind == "grid":
             return np.linspace(self.low, self.high, self.count)
@@ -176,7 +145,7 @@ class ParamValues:
     def expr(self):
         """The TOML form: a list of numbers or a string ``grid(a, b, n)`` / ``uniform(a, b)``."""
         if self.kind == "list":
-            return [float(v) for v in self.values]
+            return [_plain(v) for v in self.values]
         if self.kind == "grid":
             return f"grid({self.low!r}, {self.high!r}, {self.count})"
         return f"{self.kind}({self.low!r}, {self.high!r})"
@@ -186,8 +155,12 @@ _CALL = re.compile(r"^\s*(grid|uniform|loguniform|list)\s*\((.*)\)\s*$")
 
 
 def parse_values(name: str, value) -> ParamValues:
-    """``[0.2, 0.3]`` / ``"0.2,0.3"`` / ``"grid(0.3, 1, 8)"`` / ``"uniform(2, 20)"`` -> ParamValues."""
-    registry_param(name)
+    """``[0.2, 0.3]`` / ``"0.2,0.3"`` / ``"grid(0.3, 1, 8)"`` / ``"uniform(2, 20)"`` -> ParamValues;
+    ``[static, full]``, ``[true, false]``, ``[[0.1, 0.1, 0.1], [0.08, 0.1, 0.12]]`` for keys of
+    such values."""
+    p = registry_param(name)
+    if not p.numeric:
+        return ParamValues(name=name, values=_other_values(p, value))
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return ParamValues(name=name, values=(float(value),))
     if isinstance(value, (list, tuple)):
@@ -450,9 +423,53 @@ def variants(spec: SweepSpec) -> list[dict[str, Any]]:
     ]  # fmt: skip
 
 
-def _tidy(v) -> float:
-    """12 significant digits: grid points print as 0.4, not 0.39999999999999997."""
+def _tidy(v):
+    """12 significant digits: grid points print as 0.4, not 0.39999999999999997 (other values as they are)."""
+    if isinstance(v, (bool, str, tuple, list)):
+        return tuple(v) if isinstance(v, list) else v
     return float(f"{float(v):.12g}")
+
+
+def _plain(v):
+    """A value as TOML writes it (tuples as lists)."""
+    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
+
+
+def _kind_text(p: SweepParam) -> str:
+    if p.kind == "choice":
+        return "one of " + ", ".join(map(str, p.choices))
+    if p.kind == "bool":
+        return "true or false"
+    return f"tuples of {p.length} numbers in [{p.low:g}, {p.high:g}] {p.unit}".rstrip()
+
+
+def _check_other(p: SweepParam, v) -> None:
+    """A value of a boolean / choice / tuple key: its kind, then the config's own check."""
+    if p.kind == "bool":
+        ok = isinstance(v, bool)
+    elif p.kind == "choice":
+        ok = v in p.choices and type(v) is type(p.choices[0])
+    else:
+        ok = (isinstance(v, (tuple, list)) and len(v) == p.length
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))  # fmt: skip
+    if not ok:
+        raise ValueError(f"{p.name}: value {v!r}: expected {_kind_text(p)}")
+    keys.active().check_value(p, tuple(v) if isinstance(v, list) else v)
+
+
+def _other_values(p: SweepParam, value) -> tuple:
+    """The values of a boolean / choice / tuple key from a list or its text (``[static, full]``)."""
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            value = config.parse_value(text)
+        except ValueError:
+            if not (text.startswith("[") and text.endswith("]")):
+                raise ValueError(f"{p.name}: cannot parse values {value!r}; expected a list of {_kind_text(p)}") from None
+            value = [config.parse_value(t.strip()) for t in text[1:-1].split(",") if t.strip()]
+    if not isinstance(value, (list, tuple)) or (p.kind == "tuple" and value and not isinstance(value[0], (list, tuple))):
+        value = [value]
+    return tuple(tuple(v) if isinstance(v, list) else v for v in value)
 
 
 def _scaled(value, factor: float):
@@ -461,24 +478,23 @@ def _scaled(value, factor: float):
     return float(value) * factor
 
 
-def apply_variant(cfg, params: Mapping[str, float], *, scenario=None):
-    """Apply a variant's parameter values to the base configs; returns ``(cfg, scenario)``.
+def apply_variant(cfg, params: Mapping[str, Any], *, scenario=None):
+    """Apply a variant's parameter values to the base config; returns ``(cfg, scenario)``.
 
-    ``cfg`` is the RunCfg (any dataclass holding ``scene``/``sim``/``sensors``/``controller``);
-    ``scenario.*`` paths go to ``scenario`` when given, else to ``cfg.scenario``. A path the config
-    lacks raises ``ValueError`` naming the parameter.
-    """
+    ``scenario`` (optional): a ``scenario`` table held apart from ``cfg`` (a RunCfg without one); the
+    paths under ``scenario.`` go to it, else to ``cfg.scenario``. A path the config lacks, or a value
+    it refuses, raises ``ValueError`` naming the parameter."""
     for name, value in params.items():
         p = registry_param(name)
         for path in p.paths:
             head, _, rest = path.partition(".")
-            target_is_scenario = head == "scenario" and scenario is not None
-            root = scenario if target_is_scenario else cfg
-            sub = rest if target_is_scenario else path
+            apart = head == "scenario" and scenario is not None
+            root = scenario if apart else cfg
+            sub = rest if apart else path
             try:
                 current = config.get_path(root, sub)
                 if p.apply == "set":
-                    new = float(value)
+                    new = _set_value(p, value)
                 elif p.apply == "scale":
                     new = _scaled(current, float(value))
                 elif p.apply == "force3":
@@ -490,11 +506,23 @@ def apply_variant(cfg, params: Mapping[str, float], *, scenario=None):
                 root = config.replace_path(root, sub, new)
             except ValueError as exc:
                 raise ValueError(f"sweep parameter {name!r} -> {path}: {exc}") from exc
-            if target_is_scenario:
+            if apart:
                 scenario = root
             else:
                 cfg = root
     return cfg, scenario
+
+
+def _set_value(p: SweepParam, value):
+    if p.kind == "number":
+        return float(value)
+    if p.kind == "integer":
+        if float(value) != int(value):
+            raise ValueError(f"expected an integer, got {value!r}")
+        return int(value)
+    if p.kind == "tuple":
+        return tuple(float(v) for v in value)
+    return value
 
 
 # ------------------------------------------------------------------------------------------- storage

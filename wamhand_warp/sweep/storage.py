@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from wamhand_warp.sweep.spec import REGISTRY
+from wamhand_warp.sweep.spec import registry_param
 
 try:  # pragma: no cover - exercised by whichever is installed
     import pyarrow as pa
@@ -48,11 +48,23 @@ def flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def param_cell(v):
+    """A parameter's value in its column: a number as float64, a boolean or a string as itself, a tuple
+    as its JSON text (``"[0.1, 0.1, 0.1]"``): one column per key."""
+    if isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, (tuple, list)):
+        import json
+
+        return json.dumps([float(x) for x in v])
+    return float(v)
+
+
 def result_row(variant: Mapping[str, Any], metrics: Mapping[str, Any] | None) -> dict[str, Any]:
     row: dict[str, Any] = {"id": int(variant["id"]), "point": int(variant.get("point", variant["id"])),
                            "replicate": int(variant.get("replicate", 0)), "seed": int(variant["seed"])}  # fmt: skip
     for k, v in variant["params"].items():
-        row[f"param.{k}"] = float(v)
+        row[f"param.{k}"] = param_cell(v)
     flat = flatten_metrics(metrics or {})
     clash = [k for k in flat if k in row]
     if clash:
@@ -75,8 +87,10 @@ _UNIT_SUFFIXES = (("_n", "N"), ("_m", "m"), ("_deg", "deg"), ("_s", "s"), ("_fra
 def column_unit(name: str) -> str:
     """Unit of a sweep column: a parameter's registry unit, else from the metric's name ending."""
     if name.startswith("param."):
-        p = REGISTRY.get(name[6:])
-        return p.unit if p is not None else ""
+        try:
+            return registry_param(name[6:]).unit
+        except ValueError:
+            return ""
     base = name.split(".")[0]
     for suffix, unit in _UNIT_SUFFIXES:
         if base.endswith(suffix):
@@ -87,8 +101,9 @@ def column_unit(name: str) -> str:
 def _arrow_type(name: str, values: list):
     if name in ID_COLUMNS or name.startswith("seed."):  # seed.<source>: the nuisance seeds a row ran with
         return pa.int64()
-    if name.startswith("param."):
-        return pa.float64()
+    if name.startswith("param."):  # numbers float64; a boolean / choice / tuple key its own type
+        kinds = {type(v) for v in values if v is not None}
+        return pa.bool_() if kinds and kinds <= {bool} else (pa.string() if kinds and kinds <= {str} else pa.float64())
     if name in FLAG_COLUMNS:  # bool also in a chunk where no outcome was judged (all null)
         return pa.bool_()
     kinds = {type(v) for v in values if v is not None}

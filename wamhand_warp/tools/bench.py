@@ -154,12 +154,13 @@ def run_loop_rate(repeats: int, duration: float | None = None) -> list[float]:
     from wamhand_warp.io.timeseries import TimeseriesWriter
     from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
     from wamhand_warp.tasks.case_study.study import CaseStudy
+    from wamhand_warp.tasks.case_study.task import TASK
 
     rates = []
     kw = {} if duration is None else {"duration": duration}
     for k in range(repeats + 1):
         case = CaseStudy(ExperimentCfg(**kw))
-        with tempfile.TemporaryDirectory() as tmp, TimeseriesWriter(Path(tmp) / "timeseries.h5") as ts:
+        with tempfile.TemporaryDirectory() as tmp, TimeseriesWriter(Path(tmp) / "timeseries.h5", layout=TASK.layout()) as ts:
             out = case.run(sink=ts.append_block)
         case.engine.close()
         if k > 0:  # the first: the warm-up

@@ -153,7 +153,7 @@ class SummaryAccumulator:
         self.low_since = np.where(low[-1], start[-1], np.nan)
 
     def _table(self, t: np.ndarray, b: dict) -> None:
-        from wamhand_warp.io.figures import rotation_vector
+        from wamhand_warp.tasks.case_study.figures import rotation_vector
 
         env = np.asarray(b["env_force"], dtype=np.float64)
         hit = env > TABLE_CONTACT_N

@@ -10,17 +10,15 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 
-from wamhand_warp.io.output_pool import world0
+from wamhand_warp.io.output_pool import use_output_workers, world0
+from wamhand_warp.tasks.case_study.series import RECORDING_KEYS
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
-#: The keys of a record that the recording reads (besides the figures' time series, for its plots).
-RECORDING_KEYS = ("time", "body_q", "body_names", "contact_point", "contact_force", "contact_count", "tactile_pressure",
-                  "true_force", "tactile_force", "desired_force", "interaction_wrench", "clik_error",
-                  "object_pose_error", "push_wrench")  # fmt: skip
+#: The case study's figures module (drawn by the output workers by name).
+FIGURES = "wamhand_warp.tasks.case_study.figures"
 
 
 def _json_safe(x):
@@ -32,14 +30,6 @@ def _json_safe(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
-
-
-def use_output_workers() -> bool:
-    """Whether this process may draw its outputs in spawned workers: not with ``WAMHAND_FIGURES_INLINE=1``
-    (everything drawn in this process), nor in a daemonic process (a pool worker may not start one)."""
-    import multiprocessing
-
-    return os.environ.get("WAMHAND_FIGURES_INLINE", "0") != "1" and not multiprocessing.current_process().daemon
 
 
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
@@ -57,8 +47,9 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
     other files were written), the recording is skipped; files already begun are always finished."""
     from wamhand_warp.config import config_hash, dumps_config_file, write_text_atomic
     from wamhand_warp.io.figure_worker import replace_into, write_figures_atomic, write_recording_atomic
-    from wamhand_warp.io.figures import FIGURE_KEYS
     from wamhand_warp.io.manifest import write_manifest
+    from wamhand_warp.tasks.case_study.figures import FIGURE_KEYS
+    from wamhand_warp.tasks.case_study.series import SERIES
 
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.toml", dumps_config_file(cfg))
@@ -75,20 +66,21 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
             from wamhand_warp.io.timeseries import write_record
 
             attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
-            replace_into(out / "timeseries.h5", lambda tmp: write_record(tmp, record, attrs=attrs))
+            layout = {"time": (("time",), "s"), **{k: (s.dims, s.unit) for k, s in SERIES.items()}}
+            replace_into(out / "timeseries.h5", lambda tmp: write_record(tmp, record, attrs=attrs, layout=layout))
 
     own = None
     if pool is None and (use_output_workers() if spawn is None else spawn):
         from wamhand_warp.io.output_pool import OutputPool
 
-        own = pool = OutputPool(rerun=want_rrd, mjcf_text=mjcf_text, ahead=False).start()
+        own = pool = OutputPool(figures=FIGURES, rerun=want_rrd, mjcf_text=mjcf_text, ahead=False).start()
     try:
         if pool is not None:
             job = {"record": world0(record, RECORDING_KEYS), "mjcf_text": mjcf_text} if want_rrd else None
             written = pool.write(out, phases, fig_record, recording=job, stop=stop, meanwhile=timeseries)
             rrd = [Path(p) for p in written if Path(p).name == "recording.rrd"]
         else:
-            write_figures_atomic(fig_record, out, phases)
+            write_figures_atomic(fig_record, out, phases, FIGURES)
             timeseries()
             rrd = []
             if want_rrd and not (stop is not None and stop()):

@@ -8,8 +8,8 @@ import numpy as np
 
 from wamhand_warp.tasks.case_study.cfg import PUSH_RELEASE_DISTANCE
 
-if TYPE_CHECKING:
-    from wamhand_warp.tasks.case_study.study import CaseStudy
+if TYPE_CHECKING:  # the stages read the built batch (a CaseStudy) through its protocol: no circle with study.py
+    from wamhand_warp.tasks.descriptor import TaskRun as CaseStudy
 
 
 

@@ -111,13 +111,61 @@ def batch_base(run_base):
     return dataclasses.replace(run_base, scenario=dataclasses.replace(sc, randomize=dataclasses.replace(sc.randomize, enabled=False)))
 
 
-def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none"):
-    """``(case, cfgs, result)`` of one chunk: one world per variant, noise keyed by :func:`noise_key`."""
+def build_key(run_base, cfg) -> tuple:
+    """What of ``cfg`` changes the build against ``run_base`` (the paths that cannot vary per world, with
+    their values): variants with the same key run in one batch."""
+    from wamhand_warp.tasks.case_study.variants import _diff_paths, per_world_target
+
+    diff = _diff_paths(cfgmod.to_dict(run_base), cfgmod.to_dict(cfg))
+    return tuple(sorted((p, repr(cfgmod.get_path(cfg, p))) for p in diff
+                        if not p.startswith("sim.") and not per_world_target(p)[0]))  # fmt: skip
+
+
+def build_groups(run_base, cfgs) -> list[list[int]]:
+    """The variants of a chunk grouped by :func:`build_key`, in first-seen order (one build each)."""
+    groups: dict[tuple, list[int]] = {}
+    for i, c in enumerate(cfgs):
+        groups.setdefault(build_key(run_base, c), []).append(i)
+    return list(groups.values())
+
+
+def count_builds(run_base, chunks: list[list[dict[str, Any]]]) -> int:
+    """How many builds the chunks make (one per distinct build key per chunk), without building."""
+    return sum(len(build_groups(run_base, variant_cfgs(run_base, chunk))) for chunk in chunks)
+
+
+def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none", group_of: int | None = None):
+    """``(case, cfgs, result)`` of one chunk: one world per variant, noise keyed by :func:`noise_key`.
+
+    Variants that differ in a key of the build run as one batch per distinct build key (its values
+    applied to the base); ``result`` then joins their summaries' worlds in the chunk's order, and
+    ``case`` is the last batch's. ``group_of`` (an index of ``chunk``): only the batch of that variant
+    (``cfgs`` and ``result`` then cover it alone: a replay)."""
     from wamhand_warp.tasks.case_study.variants import batch_of_variants, noise_key
 
     cfgs = variant_cfgs(run_base, chunk)
-    case = batch_of_variants(batch_base(run_base), cfgs, keys=[noise_key(v) for v in chunk])
-    return case, cfgs, case.run(keep=keep)
+    groups = build_groups(run_base, cfgs)
+    if group_of is not None:
+        groups = [g for g in groups if group_of in g]
+    results, case = [], None
+    for idx in groups:
+        base = run_base
+        for path, _ in build_key(run_base, cfgs[idx[0]]):
+            base = cfgmod.replace_path(base, path, cfgmod.get_path(cfgs[idx[0]], path))
+        case = batch_of_variants(batch_base(base), [cfgs[i] for i in idx], keys=[noise_key(chunk[i]) for i in idx])
+        results.append((idx, case.run(keep=keep)))
+    if len(results) == 1 and group_of is None:
+        return case, cfgs, results[0][1]
+    if group_of is not None:
+        idx, result = results[0]
+        return case, [cfgs[i] for i in idx], result
+    worlds: list = [None] * len(cfgs)
+    for idx, result in results:
+        for i, w in zip(idx, result["summary"]["worlds"], strict=True):
+            worlds[i] = w
+    summary = dict(results[-1][1]["summary"], worlds=worlds,
+                   interrupted=any(r["summary"].get("interrupted") for _, r in results))  # fmt: skip
+    return case, cfgs, {"record": {}, "summary": summary, "phases": results[-1][1]["phases"]}
 
 
 class CaseStudyChunks:
@@ -133,6 +181,9 @@ class CaseStudyChunks:
         self.mujoco_log = mujoco_log
 
     def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        from wamhand_warp.tasks.registry import use_task
+
+        use_task("case_study")  # the sweep's names resolve through the case study's keys (also in a pool worker)
         _quiet_warp()
         if self.mujoco_log is not None:
             from wamhand_warp.engines import mujoco_log
@@ -161,6 +212,17 @@ def sweep_extra_meta(base, chunk_size: int, duration: float, names=()) -> dict[s
     return {"solver": sweep_solver(base, chunk_size, names), "base_cfg_hash": cfgmod.config_hash(base),
             "duration_s": float(duration), "device": base.sim.device,
             "record_rate_hz": min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)}  # fmt: skip
+
+
+def note(base) -> str | None:
+    """A line before a sweep starts when its runs judge no outcome (they end before the grasp is established)."""
+    from wamhand_warp.tasks.case_study.cfg import grasp_established_time
+
+    established = grasp_established_time(base.scenario)
+    if base.run_duration <= established:
+        return (f"note: the runs end at {base.run_duration:g} s, before the grasp is established at "
+                f"{established:g} s: no outcome (held, dropped, twisted) will be judged")  # fmt: skip
+    return None
 
 
 def success_title(base, param: str) -> str:
@@ -256,7 +318,10 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
         run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=meta["solver"]))
     run_base = dataclasses.replace(run_base, record_scene=len(chunk) <= 4)
     phases.enter("build")
-    case, cfgs, result = run_chunk_case(run_base, chunk, keep="all")
+    groups = build_groups(run_base, variant_cfgs(run_base, chunk))
+    group = next(g for g in groups if place in g)
+    case, cfgs, result = run_chunk_case(run_base, chunk, keep="all", group_of=place)
+    chunk, place = [chunk[i] for i in group], group.index(place)
     from wamhand_warp.tasks.case_study.variants import seed_columns, world_metrics
 
     metrics = dict(world_metrics(result["summary"]["worlds"][place], run_base.sim.solver),

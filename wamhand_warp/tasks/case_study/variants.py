@@ -9,22 +9,39 @@ import dataclasses
 import numpy as np
 
 from wamhand_warp.engines.base import WORLD_PARAMS
-from wamhand_warp.sweep.spec import REGISTRY
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 from wamhand_warp.tasks.case_study.study import CaseStudy
 
-#: Config paths that may differ between the variants of one batch, and how each becomes a per-world
-#: parameter of :meth:`CaseStudy.set_world_param` (everything else must be equal across the batch).
+#: Controller keys the controller sets per world (:meth:`ArmHandController.set_world_param`, its blocks'
+#: ``PARAMS``; the impedance selection is derived from the scenario). Kept here as names so that the
+#: rule imports no Warp; tests/tasks check them against the blocks.
+CONTROLLER_WORLD_PARAMS = (
+    "grasp.desired_normal_forces",
+    *(f"planner.{p}" for p in ("mass", "damping", "stiffness", "force_gain", "integral_gain", "integral_limit",
+                               "reference_min", "reference_max", "contact_threshold", "contact_timeout",
+                               "approach_speed")),
+    *(f"impedance.{p}" for p in ("mass", "damping", "stiffness_p", "stiffness_o")),
+    "clik.kv", "clik.ke", "clik.ks",
+)  # fmt: skip
+#: The push profile's keys that may differ per world (each world's profile is its own; the pulse
+#: count, the bump shape and on/off must be one per batch).
+PUSH_WORLD_KEYS = ("seed", "window", "duration_range", "force_range", "axis_scale", "direction_jitter",
+                   "amplitude_scale", "yaw")  # fmt: skip
+
+
 def world_param(path: str) -> str | None:
     """The :meth:`CaseStudy.set_world_param` name a config path sets per world, or None where the path
-    is one of the person's push profile (:data:`PUSH_PATHS`): the one rule that maps what a sweep may
-    vary onto the runtime's per-world arrays."""
+    changes the person's per-world push profile: the one rule that maps what a sweep may vary onto the
+    runtime's per-world arrays. ``ValueError`` for a path that changes the build (the sweep groups its
+    values: one build per distinct value)."""
     head, _, rest = path.partition(".")
-    if path.startswith("scenario.push."):
+    if path.startswith("scenario.push.") and path.removeprefix("scenario.push.") in PUSH_WORLD_KEYS:
         return None
     if head == "scene" and rest in WORLD_PARAMS:
         return rest
-    if head in ("sensors", "controller"):
+    if head == "sensors":
+        return path
+    if head == "controller" and rest in CONTROLLER_WORLD_PARAMS:
         return path
     if path == "scenario.grasp.desired_normal_forces":  # the case study derives the controller's value from it
         return "controller.grasp.desired_normal_forces"
@@ -32,22 +49,21 @@ def world_param(path: str) -> str | None:
         return path.removeprefix("scenario.")
     if path == HANDOVER_PATH:  # the person's let-go, drawn per replicate (nuisance "handover")
         return "handover.release"
-    raise ValueError(f"{path}: cannot vary per world (not a physical, sensor, controller or person parameter)")
+    raise ValueError(f"{path}: cannot vary per world (it changes the build)")
 
 
-#: Config paths that may differ between the variants of one batch, and the per-world parameter each
-#: becomes (everything else must be equal across the batch): derived from the one registry of what may
-#: vary, the sweep's :data:`~wamhand_warp.sweep.spec.REGISTRY`.
+def per_world_target(path: str) -> tuple[bool, str | None]:
+    """``(True, name)`` for a path :func:`world_param` allows per world, ``(False, None)`` for one of the build."""
+    try:
+        return True, world_param(path)
+    except ValueError:
+        return False, None
+
+
 #: The config paths the nuisance seeds set (:data:`~wamhand_warp.sweep.spec.NUISANCE_SOURCES`): the
 #: person's push seed, and the hand-over's release window (its end drawn per replicate).
 PERSON_SEED_PATH = "scenario.push.seed"
 HANDOVER_PATH = "scenario.handover.release"
-PER_WORLD_PATHS = {path: world_param(path) for p in REGISTRY.values() for path in p.paths if world_param(path)}
-PER_WORLD_PATHS[HANDOVER_PATH] = world_param(HANDOVER_PATH)
-#: Scenario paths that change the per-world push profiles (the registry's, and the seed a randomized
-#: variant draws its pushes from).
-PUSH_PATHS = tuple(sorted({path for p in REGISTRY.values() for path in p.paths if world_param(path) is None}
-                          | {PERSON_SEED_PATH}))  # fmt: skip
 
 
 def noise_key(variant: dict) -> int:
@@ -97,7 +113,7 @@ def seed_columns(variant: dict, cfg: ExperimentCfg) -> dict[str, int]:
 def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], keys: list[int] | None = None) -> CaseStudy:
     """A :class:`CaseStudy` with one world per variant config (all built from ``base``).
 
-    Variants may differ only in :data:`PER_WORLD_PATHS` and :data:`PUSH_PATHS`; world k then gets
+    Variants may differ only in paths :func:`world_param` allows per world; world k then gets
     variant k's values as per-world arrays (no rebuild, no recompile). ``keys`` (e.g. variant ids)
     set each world's sensor-noise stream, so a variant draws the same noise alone or in any batch.
 
@@ -105,25 +121,30 @@ def batch_of_variants(base: ExperimentCfg, variant_cfgs: list[ExperimentCfg], ke
         ValueError: a variant differs from ``base`` in a field that cannot vary per world.
     """
     from wamhand_warp import config as cfgmod
-    from wamhand_warp.tasks.case_study import scenario as sc
 
     n = len(variant_cfgs)
     if n < 1:
         raise ValueError("variants: expected at least one variant, got 0")
-    allowed = set(PER_WORLD_PATHS) | set(PUSH_PATHS)
     flat_base = cfgmod.to_dict(base)
+    targets: dict[str, str] = {}
     for i, v in enumerate(variant_cfgs):
         diff = _diff_paths(flat_base, cfgmod.to_dict(v))
-        bad = sorted(p for p in diff if p not in allowed and not p.startswith("sim."))
+        bad = []
+        for path in sorted(p for p in diff if not p.startswith("sim.")):
+            ok, target = per_world_target(path)
+            if not ok:
+                bad.append(path)
+            elif target is not None:
+                targets[path] = target
         if bad:
-            raise ValueError(f"variant {i}: {', '.join(bad)} cannot vary per world; allowed: {', '.join(sorted(allowed))}")
+            raise ValueError(f"variant {i}: {', '.join(bad)} cannot vary per world (one build per distinct value)")
     cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, world_count=n))
     case = CaseStudy(cfg, noise_keys=keys)
-    for path, target in PER_WORLD_PATHS.items():
+    for path, target in sorted(targets.items()):
         values = [cfgmod.get_path(v, path) for v in variant_cfgs]
-        if all(np.array_equal(np.asarray(x), np.asarray(cfgmod.get_path(base, path))) for x in values):
-            continue
         case.set_world_param(target, np.asarray(values, dtype=np.float64))
+    from wamhand_warp.tasks.case_study import scenario as sc
+
     profiles = [
         sc.push_profile(v.scenario, v.scenario.push.seed, amplitude_scale=v.scenario.push.amplitude_scale,
                         yaw=v.scenario.push.yaw, unit=v.scenario.person.model == "arm")
