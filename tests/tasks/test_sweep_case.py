@@ -183,5 +183,5 @@ def test_a_key_of_the_build_groups_a_chunk_into_one_batch_per_value():
     assert rows[0]["object_slip_m"] != rows[1]["object_slip_m"]  # the friction reached its worlds
     with pytest.raises(ValueError, match="scene.friction: value 'high': expected|cannot parse"):
         sw.SweepSpec.from_cli(["scene.friction=[high]"])
-    with pytest.raises(ValueError, match="controller.h_comp_mode: value 'partial': expected one of static, full"):
+    with pytest.raises(ValueError, match="controller.h_comp_mode: value 'partial': expected one of off, static, full"):
         sw.SweepSpec.from_cli(["controller.h_comp_mode=[partial]"])
