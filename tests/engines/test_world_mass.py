@@ -88,3 +88,30 @@ def test_newton_engine_writes_the_same_inertial():
     np.testing.assert_allclose(m.body_ipos[b], alone.body_ipos[b], rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(_full_inertia(m, b), _full_inertia(alone, b), rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(eng.get_world_param("object_mass"), [0.6], rtol=1e-7)
+
+
+def test_object_inertial_is_the_objects_own_scaled_and_rounded():
+    """Take the inertial a per-world mass writes: float32 of the object's mass properties at that body
+    mass (a mesh's, handle kept); its principal form is the one MuJoCo stores (R diag R^T = the matrix)."""
+    import mujoco
+
+    from wamhand_warp.engines.base import object_inertial, principal_inertia
+    from wamhand_warp.model import object_mesh
+
+    scene = SceneCfg(handle_mass=0.2)
+    mass, com, inertia = object_inertial(scene, 0.45)
+    m_ref, c_ref, i_ref = object_mesh.mass_properties(dataclasses.replace(scene, object_mass=0.45))
+    assert mass == float(np.float32(m_ref)) and mass == pytest.approx(0.65, rel=1e-7)
+    np.testing.assert_array_equal(com, np.float32(c_ref).astype(np.float64))
+    np.testing.assert_array_equal(inertia, np.float32(i_ref).astype(np.float64))
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(3, 3))
+    full = a @ a.T + 0.1 * np.eye(3)
+    diag, quat = principal_inertia(full)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, quat)
+    r = rot.reshape(3, 3)
+    np.testing.assert_allclose(r @ np.diag(diag) @ r.T, full, rtol=1e-12, atol=1e-12)
+    d, q = principal_inertia(np.diag([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(d, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(q, [1.0, 0.0, 0.0, 0.0])
