@@ -193,41 +193,11 @@ def _say_mujoco_log(folder) -> None:
         typer.echo(line, err=True)
 
 
-#: Lines Warp's native library writes at start-up that say nothing on a machine without a GPU.
-_NOISE = ("Warp CUDA warning: Could not find or load the NVIDIA CUDA driver",)
-
-
 def _quiet_warp(verbose: bool = False) -> None:
-    """Load Warp without its per-module lines, and (unless ``verbose``) without the CUDA-driver warning
-    its native library prints on a CPU-only machine: Warp is initialized with stderr captured, and
-    every other line it wrote is passed on."""
-    import os
-    import tempfile
-    import warnings
+    """Load Warp quietly (:func:`wamhand_warp.api.quiet_warp`)."""
+    from wamhand_warp.api import quiet_warp
 
-    import warp as wp
-
-    wp.config.quiet = not verbose
-    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING  # no per-module load lines
-    if verbose:
-        wp.init()
-        return
-    warnings.filterwarnings("ignore", message=".*CUDA driver.*")
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            wp.init()
-        finally:
-            sys.stderr.flush()
-            os.dup2(saved, 2)
-            os.close(saved)
-        tmp.seek(0)
-        text = tmp.read().decode("utf-8", "replace")
-    kept = [line for line in text.splitlines() if line.strip() and not line.startswith(_NOISE)]
-    if kept:
-        sys.stderr.write("\n".join(kept) + "\n")
+    quiet_warp(verbose)
 
 
 def _flat_keys(d: dict, prefix: str = "") -> dict[str, object]:

@@ -16,7 +16,7 @@ LAYERS = [
     {"control"},
     {"tasks"},
     {"tools", "margin_study"},
-    {"cli", "", "__main__"},  # "": the package's public API (wamhand_warp/__init__.py)
+    {"cli", "", "__main__", "api"},  # "" and api: the package's public API (wamhand_warp/__init__.py, api.py)
 ]
 MAX_LINES = 600
 

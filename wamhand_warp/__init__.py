@@ -40,4 +40,43 @@ def _load_case_study_config(path):
     return cfgmod.load_toml(ExperimentCfg, path)
 
 
-__all__ = ["__version__", "load_sweep", "open_run"]
+def make_config(task: str = "case_study", overrides=None, *, config_file=None):
+    """A task's validated config (defaults, then ``config_file``, then ``overrides`` ``{"dotted.key":
+    value}``); see :func:`wamhand_warp.api.make_config`."""
+    from wamhand_warp.api import make_config as _make
+
+    return _make(task, overrides, config_file=config_file)
+
+
+def simulate(cfg, world_params=None, **kwargs):
+    """Run a config in memory: ``.timeseries`` (xarray, as timeseries.h5), ``.summary`` (as summary.json);
+    see :func:`wamhand_warp.api.simulate`."""
+    from wamhand_warp.api import simulate as _simulate
+
+    return _simulate(cfg, world_params, **kwargs)
+
+
+def run(cfg, out, **kwargs):
+    """Run a config into a run folder, as ``wamhand run`` writes it; see :func:`wamhand_warp.api.run`."""
+    from wamhand_warp.api import run as _run
+
+    return _run(cfg, out, **kwargs)
+
+
+def _sweep_api(spec, out, **kwargs):
+    """``wamhand_warp.sweep(spec, out, ...)``: run a sweep into a folder, as ``wamhand sweep``; see
+    :func:`wamhand_warp.api.sweep` (``wamhand_warp.sweep`` is also the sweep layer's namespace)."""
+    from wamhand_warp.api import sweep as _sweep
+
+    return _sweep(spec, out, **kwargs)
+
+
+def __getattr__(name: str):
+    if name == "sweep":  # the callable sweep package (its __call__ is _sweep_api)
+        import importlib
+
+        return importlib.import_module("wamhand_warp.sweep")
+    raise AttributeError(f"module 'wamhand_warp' has no attribute {name!r}")
+
+
+__all__ = ["__version__", "load_sweep", "make_config", "open_run", "run", "simulate", "sweep"]
