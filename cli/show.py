@@ -15,9 +15,10 @@ from pathlib import Path
 import typer
 from wamhand_warp.cli.app import _fail, _h, app
 
-#: The criteria of ``held`` (mirrors wamhand_warp.tasks.case_study.cfg; kept here so that the CLI
-#: does not import Warp to print a summary).
-_HELD_SLIP_MM, _HELD_ROTATION_DEG = 10.0, 5.0
+#: The criteria of ``held``: the outcome rule's thresholds (tasks/case_study/outcomes.py imports no Warp).
+from wamhand_warp.tasks.case_study.outcomes import SLID_OUT_M, TWIST_DEG  # noqa: E402
+
+_HELD_SLIP_MM, _HELD_ROTATION_DEG = 1000.0 * SLID_OUT_M, TWIST_DEG
 #: Rows of the per-world table (the rest are counted in the caption).
 MAX_ROWS = 20
 

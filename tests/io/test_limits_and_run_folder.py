@@ -37,11 +37,11 @@ def test_a_run_that_cannot_fit_is_refused_naming_the_field():
 
 
 def test_the_estimate_follows_the_keep_mode_and_the_field_shapes():
-    """What is kept grows with duration x kept worlds x the derived bytes per sample (440 B without
-    the scene), nothing else does."""
+    """What is kept grows with duration x kept worlds x the derived bytes per sample (704 B without
+    the scene: every series the case study records, tests/tasks/test_task.py), nothing else does."""
     dt, rate = 0.001, 500.0
     per = REC[0]
-    assert per == 4 * 8 + 4 * 4 + 3 * 4 + 6 * 8 + 6 * 4 + 9 * 4 + 6 * 8 + 7 * 8 + 7 * 8 + 6 * 8 + 4 + 7 * 4 + 8 * 4 == 440
+    assert per == 704
     a = {k: limits.run_bytes(16, 10.0, dt, rate, False, keep=k, record=REC) for k in ("all", "first", "none")}
     b = {k: limits.run_bytes(16, 20.0, dt, rate, False, keep=k, record=REC) for k in ("all", "first", "none")}
     samples = limits.record_samples(20.0, dt, rate) - limits.record_samples(10.0, dt, rate)

@@ -16,6 +16,7 @@ import numpy as np
 from wamhand_warp.engines.base import EngineInputs
 from wamhand_warp.config import Bounds, check_fields
 from wamhand_warp.spatial import quat_to_matrix as _quat_to_matrix
+from wamhand_warp.spatial import rotation_angle as _rotation_angle
 from wamhand_warp.model.scene import SceneCfg, SimCfg
 from wamhand_warp.devices.sensors import SensorCfg
 
@@ -124,6 +125,21 @@ class Simulation:
         return {"record": record, "summary": summary}
 
 
+def _outcome_of(t: np.ndarray, slip: np.ndarray, rot_deg: np.ndarray, *, diverged: bool) -> dict:
+    """The grasp outcome rule (:func:`wamhand_warp.tasks.case_study.outcomes.outcome`) from t = 0 (the
+    bare scene starts squeezed); lost contact is not tracked here."""
+    from wamhand_warp.tasks.case_study.outcomes import outcome
+
+    def first(above: np.ndarray):
+        k = np.flatnonzero(above)
+        return float(t[k[0]]) if k.size else None
+
+    end = float(t[-1]) if len(t) else 0.0
+    return outcome(diverged=diverged, reached=True, end_s=end, from_s=0.0, slip_m=float(np.nanmax(slip)),
+                   slip_t=first(slip > HELD_DISPLACEMENT_M), rot_deg=float(np.nanmax(rot_deg)),
+                   rot_t=first(rot_deg > HELD_ROTATION_DEG), lost=None)  # fmt: skip
+
+
 def summarize(record: dict, p0: np.ndarray, r0: np.ndarray, diverged: np.ndarray, wall: float, cfg: RunCfg) -> dict:
     """Per-world metrics of a run (see README "Outputs")."""
     pos = record["object_in_palm_pos"]  # (T, W, 3)
@@ -134,7 +150,7 @@ def summarize(record: dict, p0: np.ndarray, r0: np.ndarray, diverged: np.ndarray
     for t in range(poses.shape[0]):
         _, r = object_in_palm(palms[t], poses[t])
         rel = np.einsum("wji,wjk->wik", r0, r)
-        rot_err.append(np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))))
+        rot_err.append(np.degrees(_rotation_angle(rel)))
     rot_err = np.asarray(rot_err)
     tactile_err = record["tactile_force"][:, :, :3] - record["true_force"][:, :, :3]
     t = record["time"]
@@ -143,10 +159,12 @@ def summarize(record: dict, p0: np.ndarray, r0: np.ndarray, diverged: np.ndarray
     names = ("finger1", "finger2", "thumb")
     for w in range(pos.shape[1]):
         ok = bool(np.isfinite(slip[:, w]).all() and not diverged[w])
+        res = _outcome_of(t, slip[:, w], rot_err[:, w], diverged=not ok)
         worlds.append(
             {
                 "world": w,
-                "held": bool(ok and slip[:, w].max() < HELD_DISPLACEMENT_M and rot_err[:, w].max() < HELD_ROTATION_DEG),
+                "held": bool(res["held"]),
+                "verdict": res["verdict"],
                 "diverged": bool(not ok),
                 "object_slip_m": float(np.nanmax(slip[:, w])),
                 "object_rotation_deg": float(np.nanmax(rot_err[:, w])),

@@ -256,7 +256,9 @@ def table_phase_creep(sim=None, duration: float | None = None, push_enabled: boo
 
     def since(k):
         rel = np.einsum("ji,tjk->tik", rot[k, 0], rot[k:, 0])
-        return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+        from wamhand_warp.spatial import rotation_angle
+
+        return np.degrees(rotation_angle(rel))
 
     ang = since(k0)
     k1 = int(np.searchsorted(t, t[k0] + settle_s))  # the press itself, after the contact transient

@@ -41,8 +41,11 @@ def _nanmax(values) -> float | None:
 
 
 def rotation_angle_deg(rel: np.ndarray) -> np.ndarray:
-    """Angle [deg] of rotation matrices (..., 3, 3)."""
-    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    """Angle [deg] of rotation matrices (..., 3, 3) (:func:`wamhand_warp.spatial.rotation_angle`, the one
+    rotation angle)."""
+    from wamhand_warp.spatial import rotation_angle
+
+    return np.degrees(rotation_angle(rel))
 
 
 def _first_time(t: np.ndarray, above: np.ndarray) -> np.ndarray:

@@ -47,11 +47,14 @@ SERIES: dict[str, Series] = {
 }
 
 #: The derived record: name -> (values per world and sample, bytes per value). Kept in step with
-#: :meth:`CaseStudy.recorder` by tests/io (a real record's shapes and dtypes).
+#: :meth:`CaseStudy.recorder` by tests/tasks/test_task.py (a real record's shapes and dtypes).
 RECORD_FIELDS = {
     "true_force": (4, 8), "tactile_force": (4, 4), "desired_force": (3, 4), "interaction_wrench": (6, 8),
     "ft_wrench": (6, 4), "clik_error": (9, 4), "object_pose_error": (6, 8), "object_pose": (7, 8),
-    "palm_pose": (7, 8), "push_wrench": (6, 8), "env_force": (1, 4), "arm_q": (7, 4), "hand_q": (8, 4),
+    "palm_pose": (7, 8), "push_wrench": (6, 8), "hand_target_offset": (3, 8), "env_force": (1, 4),
+    "arm_q": (7, 4), "hand_q": (8, 4), "grasp_margin": (1, 8), "grasp_load": (6, 8), "grasp_capacity": (6, 8),
+    "grasp_worst_axis": (1, 4), "true_grasp_margin": (1, 8), "true_grasp_load": (6, 8),
+    "true_grasp_capacity": (6, 8), "true_pad_friction_usage": (3, 8), "true_worst_pad": (1, 4),
 }  # fmt: skip
 #: Extra derived fields when the scene is recorded (world counts <= ``limits.SCENE_MAX_WORLDS``).
 SCENE_FIELDS = {"body_q": (19 * 7, 4), "contact_point": (32 * 3, 4), "contact_force": (32 * 3, 4),
