@@ -15,14 +15,11 @@ SWITCHES = {"default": [], "h_comp off": ["controller.h_comp_mode=off"],
 
 
 def main(duration: float = 40.0) -> dict:
-    from wamhand_warp import config
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.study import CaseStudy
+    import wamhand_warp as wh
 
     out = {}
     for name, overrides in SWITCHES.items():
-        cfg = config.apply_overrides(ExperimentCfg(), [*overrides, f"duration={duration}"])
-        s = CaseStudy(cfg).run()["summary"]
+        s = wh.simulate(wh.make_config("case_study", [*overrides, f"duration={duration}"])).summary
         out[name] = s
         print(f"{name:22s} {s['verdict']:40s} twist {s.get('object_twist_deg_max')} deg, "
               f"peak interaction force {s.get('interaction_force_peak_n')} N")

@@ -7,7 +7,6 @@ Mass properties come from the mesh (trimesh); summary.json records them under "o
 """
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 
@@ -15,19 +14,14 @@ from pathlib import Path
 def main(duration: float = 40.0, out: str | None = None) -> dict:
     import trimesh
 
-    from wamhand_warp import config
-    from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
-    from wamhand_warp.tasks.case_study.preflight import check_before_build
-    from wamhand_warp.tasks.case_study.study import CaseStudy
+    import wamhand_warp as wh
 
     folder = Path(out or tempfile.mkdtemp(prefix="mesh_object-"))
     folder.mkdir(parents=True, exist_ok=True)
     stl = folder / "cyl.stl"
     trimesh.creation.cylinder(radius=0.04, height=0.1).export(stl)
-    cfg = config.apply_overrides(ExperimentCfg(), ["scene.object_shape=mesh", f"scene.object_mesh={json.dumps(str(stl))}",
-                                                   f"duration={duration}"])  # fmt: skip
-    check_before_build(cfg)  # a bad mesh: one line naming the file and the reason
-    summary = CaseStudy(cfg).run()["summary"]
+    cfg = wh.make_config("case_study", {"scene.object_shape": "mesh", "scene.object_mesh": str(stl), "duration": duration})
+    summary = wh.simulate(cfg).summary  # a bad mesh: one ValueError line naming the file and the reason
     obj = summary["object"]
     print(f"object: {obj['shape']} {stl.name}, {obj['mass_kg']:.3f} kg, inertia diag "
           f"{[round(obj['inertia_kg_m2'][i][i], 8) for i in range(3)]} kg m^2")

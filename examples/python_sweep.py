@@ -11,17 +11,14 @@ import tempfile
 
 
 def main(duration: float = 40.0, out: str | None = None):
+    import wamhand_warp as wh
     from wamhand_warp import sweep as sw
-    from wamhand_warp.tasks.case_study.sweep_chunks import CaseStudyChunks, base_config
 
     spec = sw.SweepSpec(params=(sw.parse_values("friction", [0.5, 0.8]),), replicates=2, vary=("person",),
                         overrides=(f"duration={duration}",))  # fmt: skip
-    out = out or tempfile.mkdtemp(prefix="python_sweep-")
-    base = base_config(spec)
-    sw.run_sweep(spec, out, CaseStudyChunks(base, 4, spec.names), chunk_size=4)
-    table = sw.load_sweep(out, as_pandas=False)
+    table = wh.sweep(spec, out or tempfile.mkdtemp(prefix="python_sweep-"), chunk_size=4)
     cols = ["id", "param.friction", "replicate", "seed.person", "success", "object_twist_deg_max"]
-    rows = table.select([c for c in cols if c in table.column_names]).to_pylist()
+    rows = table[cols].to_dict("records") if hasattr(table, "to_dict") else table.select(cols).to_pylist()
     for row in rows:
         print(row)
     return rows

@@ -71,10 +71,8 @@ def make_config(task: str = "case_study", overrides: Mapping[str, Any] | Sequenc
     cfg = cfgmod.load_toml(cls, config_file) if config_file is not None else cls()
     if overrides is None:
         return cfg
-    if isinstance(overrides, Mapping):
-        for key, value in overrides.items():
-            cfg = cfgmod.replace_path(cfg, str(key), value)
-        return cfg
+    if isinstance(overrides, Mapping):  # all at once, as --set: keys that must agree in any order
+        return cfgmod.set_values(cfg, [(str(k), v) for k, v in overrides.items()])
     return cfgmod.apply_overrides(cfg, [str(o) for o in overrides])
 
 

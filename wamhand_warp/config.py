@@ -21,7 +21,8 @@ Generic over the dataclass tree (``RunCfg``, ``ExperimentCfg`` and whatever they
 - :func:`config_hash`: sha256 of the canonical TOML (keys sorted), stable across runs and machines.
 - :func:`from_dict` / :func:`load_toml`: build the dataclass; unknown keys and wrong types raise
   ``ValueError`` naming the dotted key.
-- :func:`apply_overrides`: ``["scene.object_mass=0.5", "sim.world_count=4"]``, values parsed as TOML.
+- :func:`apply_overrides`: ``["scene.object_mass=0.5", "sim.world_count=4"]``, values parsed as TOML;
+  :func:`set_values`: the same from ``(key, value)`` pairs.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from wamhand_warp.config_fields import (  # noqa: F401  (re-exported: the config
     derived_keys,
     derived_message,
     field_bounds,
+    field_docs,
     field_meta,
     literal_choices,
     table_array_element,
@@ -486,18 +488,25 @@ def replace_path(cfg: T, dotted: str, value, _prefix: str = "") -> T:
 
 
 def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
-    """Apply ``key=value`` strings (``"scene.object_size=[0.1,0.12,0.1]"``; a later one of a key wins) all at
-    once, validated together, so keys that must agree (object_shape, object_mesh) come in any order."""
-    tree: dict[str, Any] = {}
+    """Apply ``key=value`` strings (``"scene.object_size=[0.1,0.12,0.1]"``, values as TOML) with :func:`set_values`."""
+    pairs = []
     for item in overrides:
         key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
+        if not sep or not key.strip():
             raise ValueError(f"override {item!r}: expected dotted.key=value")
+        pairs.append((key.strip(), parse_value(text)))
+    return set_values(cfg, pairs)
+
+
+def set_values(cfg: T, pairs: typing.Iterable[tuple[str, Any]]) -> T:
+    """Set ``(dotted key, value)`` pairs (a later one of a key wins) all at once, validated together, so
+    keys that must agree (``scene.object_shape``, ``scene.object_mesh``) come in any order; a new cfg."""
+    tree: dict[str, Any] = {}
+    for key, value in pairs:
         for i in range(1, len(parts := key.split("."))):  # every prefix a table (named as replace_path names it)
             if not (parts[i - 1] and dataclasses.is_dataclass(get_path(cfg, ".".join(parts[:i])))):
                 raise ValueError(f"config key '{'.'.join(parts[:i])}' is not a table; cannot set '{key}'")
-        value, node = parse_value(text), tree
+        node = tree
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value
@@ -505,39 +514,6 @@ def apply_overrides(cfg: T, overrides: typing.Iterable[str]) -> T:
 
 
 # ------------------------------------------------------------------------------------------ describe
-
-
-def field_docs(cls) -> dict[str, str]:
-    """The docstring under each field of a dataclass (read from its source; '' where none)."""
-    if cls not in _DOC_CACHE:
-        _DOC_CACHE[cls] = _field_docs(cls)
-    return dict(_DOC_CACHE[cls])
-
-
-_DOC_CACHE: dict[type, dict[str, str]] = {}
-
-
-def _field_docs(cls) -> dict[str, str]:
-    import ast
-    import inspect
-    import textwrap
-
-    out: dict[str, str] = {}
-    for klass in reversed(cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError, SyntaxError):
-            continue
-        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-        for node, nxt in zip(body, body[1:] + [None]):
-            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-                doc = ""
-                if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
-                    doc = " ".join(nxt.value.value.split())
-                out[node.target.id] = doc
-    return out
 
 
 _UNIT = re.compile(r"\[([^\]\[]{1,24})\]")

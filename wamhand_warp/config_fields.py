@@ -4,6 +4,8 @@
   type as ``Annotated`` metadata; a closed set is a ``Literal``.
 - :func:`check_fields`: the generic validator, the first line of every config ``__post_init__``.
 - :class:`Derived` and ``DERIVED_KEYS``: keys of a config tree that another key sets.
+- :func:`field_docs`: the docstring under each field (what ``config show`` prints as its meaning);
+  :func:`table_array_element`: the entry class of a ``[[table]]`` array field.
 """
 
 from __future__ import annotations
@@ -289,3 +291,36 @@ def table_array_element(hint):
         if len(inner) == 2 and inner[1] is Ellipsis and dataclasses.is_dataclass(inner[0]):
             return inner[0]
     return None
+
+
+def field_docs(cls) -> dict[str, str]:
+    """The docstring under each field of a dataclass (read from its source; '' where none)."""
+    if cls not in _DOC_CACHE:
+        _DOC_CACHE[cls] = _field_docs(cls)
+    return dict(_DOC_CACHE[cls])
+
+
+_DOC_CACHE: dict[type, dict[str, str]] = {}
+
+
+def _field_docs(cls) -> dict[str, str]:
+    import ast
+    import inspect
+    import textwrap
+
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, nxt in zip(body, body[1:] + [None]):
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                doc = ""
+                if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                    doc = " ".join(nxt.value.value.split())
+                out[node.target.id] = doc
+    return out
