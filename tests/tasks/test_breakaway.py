@@ -71,3 +71,29 @@ def test_object_axis_along_the_grasp_gives_the_grasp_axis_breakaway():
         g = run_breakaway(BreakawayCfg(axis="grasp", max_ramp_s=0.2, reverse=True))
     assert r["capacity"][0] == pytest.approx(g["capacity"][0], rel=0.01)
     assert 0.9 < r["ratio"][0] < 1.1
+
+
+def test_wamhand_run_task_breakaway_writes_a_run_folder(tmp_path):
+    """``wamhand run --task breakaway --set axis=grasp``: exit 0, summary.json with the breakaway torque
+    within 10 % of the capacity, timeseries.h5 with the turn [deg] and the torque [N m], the figure;
+    ``wamhand tasks`` lists it."""
+    import json
+
+    import h5py
+    from typer.testing import CliRunner
+
+    from wamhand_warp.cli import app
+
+    runner = CliRunner()
+    listed = runner.invoke(app, ["tasks"])
+    assert listed.exit_code == 0 and "breakaway" in listed.output
+    out = tmp_path / "bk"
+    res = runner.invoke(app, ["run", "--task", "breakaway", "--set", "axis=grasp", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    s = json.loads((out / "summary.json").read_text())
+    assert 0.9 < s["ratio"] < 1.1 and s["axis"] == "grasp"
+    assert "breakaway" in s["verdict"]
+    with h5py.File(out / "timeseries.h5") as f:
+        assert f["turn_deg"].attrs["units"] == "deg" and f["applied_torque"].attrs["units"] == "N m"
+        assert f["turn_deg"][-1, 0] > 1.0
+    assert (out / "figures" / "breakaway_turn.png").is_file()

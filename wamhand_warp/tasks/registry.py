@@ -14,6 +14,7 @@ from wamhand_warp.tasks.descriptor import Task
 #: name -> module that defines ``TASK`` (imported on first use; the first is the default task).
 TASKS: dict[str, str] = {
     "case_study": "wamhand_warp.tasks.case_study.task",
+    "breakaway": "wamhand_warp.tasks.breakaway.task",
 }
 DEFAULT_TASK = next(iter(TASKS))
 

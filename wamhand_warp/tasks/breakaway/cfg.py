@@ -58,3 +58,8 @@ class BreakawayCfg:
     def run_duration(self) -> float:
         """Simulated time of a run [s]: the settling and the longest ramp."""
         return float(self.settle_s + self.max_ramp_s)
+
+    @property
+    def record_scene(self) -> bool:
+        """The task records no scene (body poses, contacts): its series are the turn and the torque."""
+        return False

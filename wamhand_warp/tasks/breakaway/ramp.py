@@ -8,7 +8,7 @@ import numpy as np
 
 from wamhand_warp.tasks.breakaway.cfg import BreakawayCfg
 
-__all__ = ["TorqueRamp", "breakaway_torque", "run_breakaway", "summary", "turn_angle_deg"]
+__all__ = ["BreakawayRun", "TorqueRamp", "breakaway_torque", "run_breakaway", "summary", "turn_angle_deg"]
 
 #: Samples of the margin's prediction over ``predict_window_s`` (the last one when the ramp starts).
 PREDICT_SAMPLES = 10
@@ -87,86 +87,151 @@ def _task_axis(cfg: BreakawayCfg, frame: np.ndarray, object_quat: np.ndarray) ->
     return -axis if cfg.reverse else axis
 
 
+class BreakawayRun:
+    """The built breakaway task (``cfg.sim.world_count`` worlds): :meth:`run` simulates it.
+
+    The task's :class:`~wamhand_warp.tasks.descriptor.TaskRun`: ``set_world_param`` (the engine's
+    per-world parameters, ``engines.base.WORLD_PARAMS``; the margins follow the pad friction),
+    ``run(progress=, should_stop=, sink=, keep=)`` -> ``{"record", "summary", "phases"}``."""
+
+    def __init__(self, cfg: BreakawayCfg, world_params: dict | None = None, noise_keys=None):
+        from wamhand_warp.control.controller import ArmHandController, DesiredWrist
+        from wamhand_warp.control.margin import GraspMargin
+        from wamhand_warp.control.true_margin import TrueGraspMargin
+        from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
+
+        self.cfg = cfg
+        self.world_count = w = cfg.sim.world_count
+        self.sim = Simulation(RunCfg(scene=cfg.scene, sim=cfg.sim, sensors=cfg.sensors, duration=cfg.run_duration))
+        self.engine, self.scene_cfg = self.sim.engine, cfg.scene
+        if noise_keys is not None:
+            self.sim.sensors.set_noise_keys(np.asarray(noise_keys, dtype=np.int64))
+        ini, dev = self.engine.init, cfg.sim.device
+        self.controller = ArmHandController(cfg.controller, w, device=dev, initial_arm_q=ini.arm_q,
+                                            initial_hand_q=ini.hand_q, initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
+        self.controller.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
+        self.desired = DesiredWrist.hold(w, ini.palm_pose, dev)
+        self.sim.servos.bind(self.engine.signals, self.controller.arm_q_ref, self.controller.arm_qd_ref,
+                             self.controller.hand_q_ref)  # fmt: skip
+        self.engine.inputs.handle_wrench.zero_()
+        self.margin = GraspMargin(w, mu=cfg.scene.friction, device=dev)
+        self.truth = TrueGraspMargin(w, mu=cfg.scene.friction, device=dev)
+        for name, values in (world_params or {}).items():
+            self.set_world_param(name, values)
+
+    def set_world_param(self, name: str, values) -> None:
+        """An engine per-world parameter (the margins' contact model follows the pads' friction)."""
+        self.engine.set_world_param(name, values)
+        if name == "friction":
+            self.margin.set_friction(values)
+            self.truth.set_friction(values)
+
+    def phases(self) -> dict[str, float]:
+        """The phase times drawn in the figures."""
+        return {"ramp start": float(self.cfg.settle_s)}
+
+    def body_names(self):
+        """No scene is recorded."""
+        return None
+
+    def simulate(self, progress=None, should_stop=None, sink=None) -> tuple[dict, dict]:
+        """The loop: ``(arrays, loop result)``; ``arrays`` as :func:`run_breakaway` returns."""
+        from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
+
+        cfg, eng, ctl, margin, truth = self.cfg, self.engine, self.controller, self.margin, self.truth
+        ramp = TorqueRamp(eng.inputs.handle_wrench, eng.dt, cfg.settle_s)
+        out: dict = {}
+        samples: list[dict] = []
+
+        def predict() -> None:  # the margins about this instant's axis, at the sensed and the engine contacts
+            margin.step(ctl)
+            truth.step(eng.signals, ctl)
+            axis = _task_axis(cfg, margin.frame.numpy(), eng.signals.object_pose.numpy()[:, 3:7])
+            pure, cap = margin.torque_breakaway(ctl.contact_point, ctl.contact_normal, ctl._force_n, axis)
+            tpure, tcap = truth.torque_breakaway(axis)
+            samples.append({"capacity": cap, "pure_capacity": pure, "true_capacity": tcap,
+                            "true_pure_capacity": tpure, "margin": margin.margin.numpy().astype(np.float64),
+                            "axis": axis})  # fmt: skip
+
+        def start_ramp() -> None:
+            predict()
+            for key in ("capacity", "pure_capacity", "true_capacity", "true_pure_capacity", "margin"):
+                out[key] = np.mean([x[key] for x in samples], axis=0)  # over the prediction window
+            out["axis"] = axis = samples[-1]["axis"]
+            ramp.axis[:] = axis
+            cap, pure = out["capacity"], out["pure_capacity"]
+            ramp.rate[:] = cfg.ramp_rate * np.where(np.isfinite(cap) & (cap > 0), cap, pure)
+
+        n = PREDICT_SAMPLES if cfg.predict_window_s > 0 else 1
+        events = [Event(cfg.settle_s - cfg.predict_window_s * (n - 1 - i) / max(n - 1, 1), predict, "predict")
+                  for i in range(n - 1)] + [Event(cfg.settle_s, start_ramp, "ramp")]  # fmt: skip
+        s = eng.signals
+        every = max(1, int(round(1.0 / (cfg.record_rate_hz * eng.dt))))
+        k0 = int(round(cfg.settle_s / (every * eng.dt)))  # the sample at the ramp start
+        ref: dict = {}
+
+        def derive(b: dict) -> dict:  # the task's series, block by block (streamed to timeseries.h5)
+            t = np.asarray(b["time"], dtype=np.float64)
+            rows = np.arange(ref.get("n", 0), ref.get("n", 0) + t.size)
+            ref["n"] = int(rows[-1]) + 1 if t.size else ref.get("n", 0)
+            from wamhand_warp.tasks.bare_scene import object_in_palm
+
+            _, rot = object_in_palm(b["palm_pose"], b["object_pose"])
+            if "rot0" not in ref and np.any(rows >= k0):
+                ref["rot0"] = rot[int(np.argmax(rows >= k0))]
+            if "rot0" in ref:
+                from wamhand_warp.spatial import rotation_angle
+
+                ang = np.degrees(rotation_angle(np.einsum("twji,wjk->twik", rot, ref["rot0"])))
+                ang[rows < k0] = 0.0
+            else:
+                ang = np.zeros(t.shape + (self.world_count,))
+            return {"time": t, "turn_deg": ang, "applied_torque": ramp.torque(t)}
+
+        rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, every, derive=derive, sink=sink)
+        loop = Rollout(eng, self.sim.sensors, self.sim.servos, ctl, desired=self.desired, inputs=[ramp],
+                       events=events, recorders=[rec])  # fmt: skip
+        res = loop.run(int(round(cfg.run_duration / eng.dt)), progress=progress, should_stop=should_stop)
+        r = rec.result()
+        t = np.asarray(r.get("time", np.zeros(0)), dtype=np.float64)
+        angle = r.get("turn_deg", np.zeros((0, self.world_count)))
+        torque = r.get("applied_torque", np.zeros((0, self.world_count)))
+        for key in ("capacity", "pure_capacity", "true_capacity", "true_pure_capacity", "margin"):
+            out.setdefault(key, np.full(self.world_count, np.nan))
+        out.setdefault("axis", np.full((self.world_count, 3), np.nan))
+        tau, when = breakaway_torque(t, angle, torque, cfg.turn_deg)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out.update(ratio=tau / out["capacity"], true_ratio=tau / out["true_capacity"])
+        out.update(breakaway_torque=tau, breakaway_time_s=when, time=t, angle_deg=angle, torque=torque)
+        return out, {**res, "record": r}
+
+    def run(self, progress=None, should_stop=None, sink=None, keep=None) -> dict:
+        """Simulate; ``{"record", "summary", "phases"}`` (the record: time, turn_deg, applied_torque)."""
+        arrays, res = self.simulate(progress=progress, should_stop=should_stop, sink=sink)
+        record = {k: res["record"][k] for k in ("time", "turn_deg", "applied_torque") if k in res["record"]}
+        s = summary(self.cfg, arrays)
+        wall = float(res.get("wall_time_s", 0.0))
+        done = float(res.get("steps", 0)) * self.engine.dt
+        s.update(world_count=self.world_count, duration_s=done, wall_time_s=wall,
+                 real_time_factor=done / wall if wall > 0 else None, solver=self.cfg.sim.resolved_solver(),
+                 interrupted=bool(res.get("interrupted")),
+                 aggregate={"diverged_count": int(np.sum(np.asarray(res.get("diverged", 0)))), "held_fraction": None})  # fmt: skip
+        return {"record": record, "summary": s, "phases": self.phases()}
+
+
 def run_breakaway(cfg: BreakawayCfg, world_params: dict | None = None) -> dict:
     """Run the breakaway task on ``cfg.sim.world_count`` worlds (``world_params``: per-world engine
     parameters, ``engines.base.WORLD_PARAMS``; the margins follow the pad friction).
 
     Returns a dict of (world_count,) float64 arrays: ``breakaway_torque`` [N m] (NaN: no turn within
-    ``max_ramp_s``), ``breakaway_time_s``; the margin at the sensed contacts when the ramp starts:
-    ``capacity`` [N m] (the torque about the axis the grasp carries on top of the load it carries then,
-    the weight included: the breakaway it predicts), ``pure_capacity`` [N m] (without that load,
-    ``1 / u(e)``), ``ratio`` (breakaway torque / capacity), ``margin``; the same at the engine's contacts
-    (ground truth): ``true_capacity``, ``true_pure_capacity``, ``true_ratio``; ``axis`` (W, 3) world;
-    ``time`` (T,), ``angle_deg`` (T, W), ``torque`` (T, W) of the ramp.
+    ``max_ramp_s``), ``breakaway_time_s``; the margin at the sensed contacts before the ramp (averaged
+    over ``predict_window_s``): ``capacity`` [N m] (the torque about the axis the grasp carries on top of
+    the load it carries then, the weight included: the breakaway it predicts), ``pure_capacity`` [N m]
+    (without that load, ``1 / u(e)``), ``ratio`` (breakaway torque / capacity), ``margin``; the same at
+    the engine's contacts (ground truth): ``true_capacity``, ``true_pure_capacity``, ``true_ratio``;
+    ``axis`` (W, 3) world; ``time`` (T,), ``angle_deg`` (T, W), ``torque`` (T, W) of the ramp.
     """
-    from wamhand_warp.control.controller import ArmHandController, DesiredWrist
-    from wamhand_warp.control.margin import GraspMargin
-    from wamhand_warp.control.true_margin import TrueGraspMargin
-    from wamhand_warp.runtime.rollout import BlockRecorder, Event, Rollout
-    from wamhand_warp.tasks.bare_scene import RunCfg, Simulation
-
-    w = cfg.sim.world_count
-    duration = cfg.run_duration
-    run = Simulation(RunCfg(scene=cfg.scene, sim=cfg.sim, sensors=cfg.sensors, duration=duration))
-    eng, ini = run.engine, run.engine.init
-    dev = cfg.sim.device
-    ctl = ArmHandController(cfg.controller, w, device=dev, initial_arm_q=ini.arm_q, initial_hand_q=ini.hand_q,
-                            initial_hand_q_ref=ini.hand_q_ref)  # fmt: skip
-    ctl.set_world_param("impedance.selection", np.zeros((w, 6)))  # the wrist holds its pose
-    desired = DesiredWrist.hold(w, ini.palm_pose, dev)
-    run.servos.bind(eng.signals, ctl.arm_q_ref, ctl.arm_qd_ref, ctl.hand_q_ref)
-    push = eng.inputs.handle_wrench
-    push.zero_()
-    margin = GraspMargin(w, mu=cfg.scene.friction, device=dev)
-    truth = TrueGraspMargin(w, mu=cfg.scene.friction, device=dev)
-    for name, values in (world_params or {}).items():
-        eng.set_world_param(name, values)
-        if name == "friction":
-            margin.set_friction(values)
-            truth.set_friction(values)
-    ramp = TorqueRamp(push, eng.dt, cfg.settle_s)
-    out: dict = {}
-    samples: list[dict] = []
-
-    def predict() -> None:  # the margins about this instant's axis, at the sensed and the engine contacts
-        margin.step(ctl)
-        truth.step(eng.signals, ctl)
-        axis = _task_axis(cfg, margin.frame.numpy(), eng.signals.object_pose.numpy()[:, 3:7])
-        pure, cap = margin.torque_breakaway(ctl.contact_point, ctl.contact_normal, ctl._force_n, axis)
-        tpure, tcap = truth.torque_breakaway(axis)
-        samples.append({"capacity": cap, "pure_capacity": pure, "true_capacity": tcap, "true_pure_capacity": tpure,
-                        "margin": margin.margin.numpy().astype(np.float64), "axis": axis})  # fmt: skip
-
-    def start_ramp() -> None:
-        predict()
-        for key in ("capacity", "pure_capacity", "true_capacity", "true_pure_capacity", "margin"):
-            out[key] = np.mean([x[key] for x in samples], axis=0)  # over the prediction window
-        out["axis"] = axis = samples[-1]["axis"]
-        ramp.axis[:] = axis
-        cap, pure = out["capacity"], out["pure_capacity"]
-        ramp.rate[:] = cfg.ramp_rate * np.where(np.isfinite(cap) & (cap > 0), cap, pure)
-
-    n_samples = PREDICT_SAMPLES if cfg.predict_window_s > 0 else 1
-    events = [Event(cfg.settle_s - cfg.predict_window_s * (n_samples - 1 - i) / max(n_samples - 1, 1), predict, "predict")
-              for i in range(n_samples - 1)] + [Event(cfg.settle_s, start_ramp, "ramp")]  # fmt: skip
-
-    s = eng.signals
-    every = max(1, int(round(1.0 / (cfg.record_rate_hz * eng.dt))))
-    rec = BlockRecorder({"object_pose": s.object_pose, "palm_pose": s.palm_pose}, every)
-    loop = Rollout(eng, run.sensors, run.servos, ctl, desired=desired, inputs=[ramp],
-                   events=events, recorders=[rec])  # fmt: skip
-    loop.run(int(round(duration / eng.dt)))
-    r = rec.result()
-    t = np.asarray(r["time"], dtype=np.float64)
-    k0 = int(np.searchsorted(t, cfg.settle_s))
-    angle = turn_angle_deg(r["palm_pose"], r["object_pose"], k0)
-    angle[:k0] = 0.0
-    torque = ramp.torque(t)
-    tau, when = breakaway_torque(t, angle, torque, cfg.turn_deg)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out.update(ratio=tau / out["capacity"], true_ratio=tau / out["true_capacity"])
-    out.update(breakaway_torque=tau, breakaway_time_s=when, time=t, angle_deg=angle, torque=torque)
-    return out
+    return BreakawayRun(cfg, world_params).simulate()[0]
 
 
 def summary(cfg: BreakawayCfg, result: dict) -> dict:
@@ -175,8 +240,16 @@ def summary(cfg: BreakawayCfg, result: dict) -> dict:
             "true_pure_capacity", "margin", "breakaway_time_s")  # fmt: skip
     worlds = [{"world": k, **{key: (None if not np.isfinite(result[key][k]) else float(result[key][k])) for key in keys}}
               for k in range(len(result["breakaway_torque"]))]  # fmt: skip
-    return {"task": "breakaway", "axis": cfg.axis, "turn_deg": cfg.turn_deg, "worlds": worlds,
-            **({k: v for k, v in worlds[0].items() if k != "world"} if len(worlds) == 1 else {})}
+    w0 = worlds[0]
+    if w0["breakaway_torque"] is None:
+        verdict = f"no {cfg.turn_deg:g} deg turn within the ramp (world 0)"
+    else:
+        cap = "?" if w0["capacity"] is None else f"{w0['capacity']:.3f}"
+        ratio = "?" if w0["ratio"] is None else f"{w0['ratio']:.3f}"
+        verdict = (f"world 0: breakaway {w0['breakaway_torque']:.3f} N m about the {cfg.axis} axis = {ratio} x the "
+                   f"margin's capacity {cap} N m at the sensed contacts")  # fmt: skip
+    return {"task": "breakaway", "axis": cfg.axis, "turn_deg": cfg.turn_deg, "verdict": verdict, "worlds": worlds,
+            **({k: v for k, v in w0.items() if k != "world"} if len(worlds) == 1 else {})}
 
 
 

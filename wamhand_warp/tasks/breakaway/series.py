@@ -1,0 +1,23 @@
+"""What the breakaway task records (timeseries.h5) and reports per world (summary.json)."""
+
+from wamhand_warp.tasks.descriptor import Metric, Series
+
+_W = ("time", "world")
+SERIES = {
+    "turn_deg": Series(dims=_W, unit="deg", doc="the object's rotation in the palm since the ramp started (ground truth)"),
+    "applied_torque": Series(dims=_W, unit="N m", doc="the torque the ramp applies to the object about its axis"),
+}
+_CAP = "at the sensed contacts, averaged over predict_window_s before the ramp"
+METRICS = {
+    "breakaway_torque": Metric(unit="N m", doc="applied torque when the object has turned turn_deg in the hand"),
+    "capacity": Metric(unit="N m", doc=f"the margin's torque capacity about the axis on top of the carried load, {_CAP}"),
+    "ratio": Metric(unit="1", doc="breakaway_torque / capacity"),
+    "pure_capacity": Metric(unit="N m", doc=f"the margin's torque capacity about the axis without the load, {_CAP}"),
+    "true_capacity": Metric(unit="N m", doc="capacity at the engine's contacts (ground truth)"),
+    "true_ratio": Metric(unit="1", doc="breakaway_torque / true_capacity"),
+    "true_pure_capacity": Metric(unit="N m", doc="pure capacity at the engine's contacts (ground truth)"),
+    "margin": Metric(unit="1", doc="the sensed grasp margin before the ramp"),
+    "breakaway_time_s": Metric(unit="s", doc="when the turn reached turn_deg"),
+}
+#: Bytes per world and sample of the derived record (the memory estimate): 2 float64 series.
+RECORD_BYTES_PER_WORLD_SAMPLE = 2 * 8
