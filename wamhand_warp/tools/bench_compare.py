@@ -142,7 +142,8 @@ class PlainEnv:
 
 
 def _plain_job(args) -> tuple[float, int]:
-    """Run ``count`` plain envs for ``steps`` steps (after ``warm`` steps): (wall seconds, env-steps)."""
+    """Run ``count`` plain envs for ``steps`` steps (after ``warm_steps``): (wall seconds, env-steps);
+    with ``start_at`` (a ``time.time()``), the timed loop starts then and the first value is its end."""
     mjb, state, warm, tau0, lay, gains, fingers, count, steps, warm_steps, start_at = args
     import mujoco
 
@@ -151,13 +152,18 @@ def _plain_job(args) -> tuple[float, int]:
     for _ in range(warm_steps):
         for e in envs:
             e.step(gains, fingers)
+    if not start_at:
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            for e in envs:  # one env after another
+                e.step(gains, fingers)
+        return time.perf_counter() - t0, count * steps
     while time.time() < start_at:  # every process starts its timed loop at the same moment
         time.sleep(0.001)
-    t0 = time.perf_counter()
     for _ in range(steps):
-        for e in envs:  # one env after another
+        for e in envs:
             e.step(gains, fingers)
-    return time.perf_counter() - t0, count * steps
+    return time.time(), count * steps  # the end: a process that started late counts its delay
 
 
 def plain_setup(m, d0, compiled):
@@ -203,11 +209,23 @@ def plain_rates(m, d0, compiled, tau0, n: int, steps: int, repeats: int, process
             import multiprocessing
 
             ctx = multiprocessing.get_context("spawn")
-            with ctx.Pool(len(shares)) as pool:
-                start_at = time.time() + 3.0 + 0.5 * len(shares)  # after every process has started
-                jobs = [(mjb, state, warm, tau0, lay, gains, fingers, s, steps, 10, start_at) for s in shares]
-                out = pool.map(_plain_job, jobs)
-            rates.append(sum(done for _, done in out) / max(wall for wall, _ in out))
+            # one BLAS thread per process, as a script run once per core sets it (OpenBLAS's idle
+            # threads spin and would take the other processes' cores)
+            blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+            saved = {k: os.environ.get(k) for k in blas}
+            os.environ.update(dict.fromkeys(blas, "1"))
+            try:
+                with ctx.Pool(len(shares)) as pool:
+                    start_at = time.time() + 3.0 + 0.5 * len(shares)  # after every process has started
+                    jobs = [(mjb, state, warm, tau0, lay, gains, fingers, s, steps, 10, start_at) for s in shares]
+                    out = pool.map(_plain_job, jobs)
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+            rates.append(sum(done for _, done in out) / (max(end for end, _ in out) - start_at))
     return rates
 
 
