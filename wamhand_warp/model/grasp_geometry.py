@@ -118,7 +118,8 @@ def finger_contact_angle(finger: int, half_width: float, spread: float = 0.0) ->
 def finger_contact_angle_on(finger: int, distance, spread: float = 0.0, samples: int = 33) -> float:
     """Inner-joint angle at which the finger's pad capsule first touches a surface given by its signed
     distance ``distance(points (..., 3) in W) -> (...)`` [m] (< 0 inside), sampled at ``samples`` points
-    of the pad's axis (1 mm apart: the error on a curved side is under a micrometre).
+    of the pad's 28 mm axis (0.9 mm apart: on a side of 4 cm radius the gap between samples is under
+    3 micrometres).
 
     Raises:
         ValueError: the open hand already overlaps the object, or the closed finger does not reach it.

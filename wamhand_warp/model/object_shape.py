@@ -72,8 +72,8 @@ def mesh_factor(cfg) -> float:
     return UNITS[cfg.object_mesh_units] * float(cfg.object_mesh_scale)
 
 
-def _mesh_error(cfg, reason: str) -> ObjectMeshError:
-    return ObjectMeshError(f"scene.object_mesh: {cfg.object_mesh!r}: {reason}")
+def _mesh_error(path: str, reason: str) -> ObjectMeshError:
+    return ObjectMeshError(f"scene.object_mesh: {path!r}: {reason}")
 
 
 def load_mesh(cfg):
@@ -89,27 +89,24 @@ def load_mesh(cfg):
 def _load_mesh(path: str, digest: str, factor: float):
     import trimesh
 
-    class _Cfg:
-        object_mesh = path
-
     p = Path(path).expanduser()
     if not p.is_file():
-        raise _mesh_error(_Cfg, "no such file")
+        raise _mesh_error(path, "no such file")
     if p.suffix.lower() not in MESH_SUFFIXES:
-        raise _mesh_error(_Cfg, f"not a mesh file (expected {', '.join(MESH_SUFFIXES)}, got {p.suffix or 'no suffix'!r})")
+        raise _mesh_error(path, f"not a mesh file (expected {', '.join(MESH_SUFFIXES)}, got {p.suffix or 'no suffix'!r})")
     try:
         mesh = trimesh.load(str(p), force="mesh", process=True)
     except Exception as exc:  # noqa: BLE001 - whatever the reader says, one line
-        raise _mesh_error(_Cfg, f"not a mesh ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+        raise _mesh_error(path, f"not a mesh ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise _mesh_error(_Cfg, "not a mesh (no triangles)")
+        raise _mesh_error(path, "not a mesh (no triangles)")
     mesh.apply_scale(factor)
     if not mesh.is_watertight:
-        raise _mesh_error(_Cfg, "not watertight (open edges: no solid to take mass properties of)")
+        raise _mesh_error(path, "not watertight (open edges: no solid to take mass properties of)")
     with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume it checks here
         vol = float(mesh.volume)
     if not abs(vol) > 1e-12:
-        raise _mesh_error(_Cfg, f"zero volume ({vol:.3g} m^3 after scaling)")
+        raise _mesh_error(path, f"zero volume ({vol:.3g} m^3 after scaling)")
     if vol < 0:
         mesh.invert()
     lo, hi = mesh.bounds
@@ -186,8 +183,7 @@ def _unit_mass_properties(shape: str, size: tuple, path: str, digest: str, facto
     props = mesh.mass_properties
     com = np.asarray(props["center_mass"], dtype=np.float64)
     inertia = np.asarray(props["inertia"], dtype=np.float64)
-    scale = max(size) if shape != "mesh" else float(np.max(mesh.extents))
-    com = np.where(np.abs(com) < 1e-12 * scale, 0.0, com)  # integration round-off of a symmetric mesh
+    com = np.where(np.abs(com) < 1e-12 * float(np.max(mesh.extents)), 0.0, com)  # integration round-off of a symmetric mesh
     inertia = 0.5 * (inertia + inertia.T)
     inertia = np.where(np.abs(inertia) < 1e-12 * np.abs(np.diag(inertia)).max(), 0.0, inertia)
     return com, inertia
