@@ -97,3 +97,20 @@ def test_wamhand_run_task_breakaway_writes_a_run_folder(tmp_path):
         assert f["turn_deg"].attrs["units"] == "deg" and f["applied_torque"].attrs["units"] == "N m"
         assert f["turn_deg"][-1, 0] > 1.0
     assert (out / "figures" / "breakaway_turn.png").is_file()
+
+
+def test_sweep_of_the_breakaway_task_over_friction(tmp_path):
+    """``wamhand sweep --task breakaway --param scene.friction=[0.5,1.2]``: one batch, a row per friction
+    with the breakaway torque within 10 % of the capacity, larger at the larger friction; not judged."""
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from wamhand_warp.cli import app
+
+    out = tmp_path / "sw"
+    res = CliRunner().invoke(app, ["sweep", "--task", "breakaway", "--param", "scene.friction=[0.5,1.2]", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    d = pd.read_parquet(out / "results.parquet").sort_values("param.scene.friction")
+    assert d["ratio"].between(0.9, 1.1).all(), d[["ratio"]]
+    assert d["breakaway_torque"].iloc[1] > 2.0 * d["breakaway_torque"].iloc[0]
+    assert d["success"].isna().all()

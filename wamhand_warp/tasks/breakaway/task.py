@@ -29,8 +29,9 @@ def _world_param(path: str):
 
 
 def _chunks(base, chunk_size: int, names=(), *, mujoco_log=None):
-    raise ValueError("sweep: the breakaway task has no sweep runner yet; from Python, "
-                     "run_breakaway(cfg, world_params={...}) batches worlds over friction, mass, table height")  # fmt: skip
+    from wamhand_warp.tasks.breakaway.sweep import BreakawayChunks
+
+    return BreakawayChunks(base, chunk_size, names, mujoco_log=mujoco_log)
 
 
 def _write_outputs(out, cfg, result, **kwargs):
@@ -59,4 +60,5 @@ TASK = Task(
     write_outputs=_write_outputs,
     preflight=_preflight,
     record_bytes=(RECORD_BYTES_PER_WORLD_SAMPLE, 0),
+    sweep="wamhand_warp.tasks.breakaway.sweep",
 )

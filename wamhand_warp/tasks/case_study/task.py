@@ -32,6 +32,11 @@ METRICS = {
     "min_normal_force_motion_n": Metric(unit="N", doc=f"least true normal force during the motion, {_FINGERS}"),
     "steady_orientation_error_deg": Metric(unit="deg", doc="object orientation error at the end"),
     "grasp_margin_min": Metric(unit="1", doc="least grasp margin (1 - load / capacity) and when (grasp_margin_min_time_s)"),
+    "grasp_margin_deficit_s": Metric(unit="s", doc="integral of the sensed overload max(0, -margin) over the grasp window"),
+    "true_grasp_margin_min": Metric(unit="1", doc="least grasp margin at the engine's contacts (ground truth)"),
+    "pad_friction_usage_max": Metric(unit="1", doc="largest pad friction usage sum|f_t| / (mu sum f_n) (ground truth), "
+                                                   "its pad in pad_friction_usage_worst_pad"),
+    "pad_saturated_s": Metric(unit="s", doc="time some pad sits at its friction cone, usage >= 0.99 (ground truth)"),
 }
 
 
