@@ -21,3 +21,6 @@ METRICS = {
 }
 #: Bytes per world and sample of the derived record (the memory estimate): 2 float64 series.
 RECORD_BYTES_PER_WORLD_SAMPLE = 2 * 8
+#: Config paths a world may set on its own (the engine's per-world parameters) -> their names.
+PER_WORLD = {"scene.object_mass": "object_mass", "scene.friction": "friction", "scene.link_friction": "link_friction",
+             "scene.table_friction": "table_friction", "scene.table_height": "table_height"}  # fmt: skip

@@ -21,12 +21,12 @@ NOT_JUDGED = "the breakaway task has no held / not held outcome (its numbers are
 
 
 def _build_key(base, cfg) -> tuple:
-    from wamhand_warp.tasks.breakaway.task import _PER_WORLD
+    from wamhand_warp.tasks.breakaway.series import PER_WORLD
 
     a, b = cfgmod.to_dict(base), cfgmod.to_dict(cfg)
     flat_a, flat_b = dict(_flat(a)), dict(_flat(b))
     return tuple(sorted((k, repr(v)) for k, v in flat_b.items()
-                        if flat_a.get(k) != v and k not in _PER_WORLD and not k.startswith("sim.")))  # fmt: skip
+                        if flat_a.get(k) != v and k not in PER_WORLD and not k.startswith("sim.")))  # fmt: skip
 
 
 def _flat(d: dict, prefix: str = ""):
@@ -67,7 +67,7 @@ class BreakawayChunks:
         import numpy as np
 
         from wamhand_warp.tasks.breakaway.ramp import BreakawayRun, summary
-        from wamhand_warp.tasks.breakaway.task import _PER_WORLD
+        from wamhand_warp.tasks.breakaway.series import PER_WORLD
         from wamhand_warp.tasks.registry import use_task
 
         use_task("breakaway")  # the names resolve through this task's keys (also in a pool worker)
@@ -81,7 +81,7 @@ class BreakawayChunks:
             first = cfgs[group[0]]
             run_cfg = dataclasses.replace(first, sim=dataclasses.replace(first.sim, world_count=len(group)))
             params = {name: np.array([cfgmod.get_path(cfgs[i], path) for i in group], dtype=np.float64)
-                      for path, name in _PER_WORLD.items()}  # fmt: skip
+                      for path, name in PER_WORLD.items()}  # fmt: skip
             run = BreakawayRun(run_cfg, world_params=params, noise_keys=[_noise_key(chunk[i]) for i in group])
             arrays, res = run.simulate()
             worlds = summary(run_cfg, arrays)["worlds"]

@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-from wamhand_warp.tasks.breakaway.series import METRICS, RECORD_BYTES_PER_WORLD_SAMPLE, SERIES
+from wamhand_warp.tasks.breakaway.series import METRICS, PER_WORLD, RECORD_BYTES_PER_WORLD_SAMPLE, SERIES
 from wamhand_warp.tasks.descriptor import Task
-
-#: Config paths a world may set on its own (the engine's per-world parameters).
-_PER_WORLD = {"scene.object_mass": "object_mass", "scene.friction": "friction", "scene.link_friction": "link_friction",
-              "scene.table_friction": "table_friction", "scene.table_height": "table_height"}  # fmt: skip
-
 
 def _config():
     from wamhand_warp.tasks.breakaway.cfg import BreakawayCfg
@@ -23,9 +18,9 @@ def _build(cfg, world_params=None, noise_keys=None):
 
 
 def _world_param(path: str):
-    if path in _PER_WORLD:
-        return _PER_WORLD[path]
-    raise ValueError(f"{path}: cannot vary per world in the breakaway task (per world: {', '.join(_PER_WORLD)})")
+    if path in PER_WORLD:
+        return PER_WORLD[path]
+    raise ValueError(f"{path}: cannot vary per world in the breakaway task (per world: {', '.join(PER_WORLD)})")
 
 
 def _chunks(base, chunk_size: int, names=(), *, mujoco_log=None):
