@@ -180,7 +180,7 @@ def run(
         if stop.signal is not None and not interrupted:
             late.count += 1
         _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn,
-                    desc.write_outputs)
+                    desc)
     finally:
         if pool is not None:
             pool.close()
@@ -191,14 +191,14 @@ def run(
 
 
 def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, rerun, strict, failed, pool, spawn,
-                write_outputs) -> None:  # fmt: skip
+                desc) -> None:  # fmt: skip
     """Write the outputs (signals deferred), the final manifest, the summary table and the verdict."""
     from wamhand_warp import phases
 
     phases.enter("outputs")
     typer.echo("writing outputs ...", err=True)
     try:
-        write_outputs(out, cfg, result, rerun=rerun, mjcf_text=mjcf_text, timeseries_written=True, manifest=False,
+        desc.write_outputs(out, cfg, result, rerun=rerun, mjcf_text=mjcf_text, timeseries_written=True, manifest=False,
                       stop=(lambda: late.count > 0), pool=pool, spawn=spawn)  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - a fault of the machine (full disk, ...): one line, not a traceback
         failed(exc, "outputs")
@@ -209,7 +209,7 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
     from wamhand_warp.engines import mujoco_log
 
     if folder.finish(status, wall_time_s=float(s["wall_time_s"]),
-                     extra={"diverged_count": int(s["aggregate"].get("diverged_count") or 0),
+                     extra={"diverged_count": int((s.get("aggregate") or {}).get("diverged_count") or 0),
                             "mujoco_log_lines": len(mujoco_log.read(out)),
                             **({"interrupted_while": phases.signal_phase()} if cut_late else {})}) is None:  # fmt: skip
         from wamhand_warp.io.run_folder import os_error_line
@@ -218,7 +218,7 @@ def _finish_run(out, cfg, mjcf_text, result, folder, late, stop, interrupted, re
                    f"manifest.json still says \"running\"", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT)
     sys.modules["wamhand_warp.cli.app"].FAST_EXIT = True  # every file of the run is closed: no teardown at exit
-    _print_summary(result["summary"])
+    _print_summary(result["summary"], desc)
     _stamp("summary printed")
     _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict)
 
@@ -240,8 +240,8 @@ def _verdict(out, cfg, result, late, stop, interrupted, cut_late, strict) -> Non
                        f"finished (manifest.json says \"interrupted\") in {out}", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED)
     typer.echo(f"outputs in {out}")
-    agg = result["summary"]["aggregate"]
-    held = agg["held_fraction"]
+    agg = result["summary"].get("aggregate") or {}
+    held = agg.get("held_fraction")
     diverged = int(agg.get("diverged_count") or 0)
     if diverged:
         typer.echo(f"DIVERGED in {diverged} of {s['world_count']} world(s): the simulation blew up (non-finite or exploded "
@@ -284,8 +284,13 @@ def _run_with_progress(fn, duration: float, dt: float, should_stop=None, sink=No
         return fn(progress=progress, should_stop=should_stop, sink=sink)
 
 
-def _print_summary(s: dict) -> None:
-    """The per-world table (fits 80 columns) and the verdict line; see :mod:`wamhand_warp.cli.show`."""
+def _print_summary(s: dict, desc=None) -> None:
+    """The task's terminal form of the summary, else the per-world table (fits 80 columns) and the
+    verdict line; see :mod:`wamhand_warp.cli.show`."""
+    if desc is not None and desc.summary_lines is not None:
+        for line in desc.summary_lines(s):
+            typer.echo(line)
+        return
     from wamhand_warp.cli.show import print_run_summary
 
     print_run_summary(s)

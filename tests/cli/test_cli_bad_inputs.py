@@ -155,7 +155,7 @@ def _make_sweep(folder, kind="ok"):
     return folder
 
 
-#: The classes of bad input and fault of issue 14 (and the earlier size / value / path classes), each
+#: The classes of bad input and fault (faults outside run, and the size / value / path classes), each
 #: recognised by what its rows pass on the command line: the tables must keep a row of every class.
 INPUT_CLASSES = {
     "a size the machine cannot hold": lambda a: HUGE in a or "100000" in a,
@@ -227,7 +227,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     assert not os.path.exists("/proc/x")
 
 
-# Checks before the work (issue 14 item 4) and one owner per config key (issue 13 item 4): refused while
+# Checks before the work and one owner per config key: refused while
 # the config is built or by the pre-build checks (tasks/case_study/preflight.py), before any model build
 # and before the output folder; "{derived_toml}" is a config file that sets a derived key.
 CONFIG_CASES = [

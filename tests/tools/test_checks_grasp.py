@@ -65,7 +65,7 @@ def test_converged_noslip_removes_the_creep_at_constant_load(creep):
 
 
 def test_table_phase_creeps_less_than_one_degree(creep):
-    """Target of issue 12: under 1 deg of in-hand rotation during the table phase (pushes off), with the
+    """The table phase's target: under 1 deg of in-hand rotation during the table phase (pushes off), with the
     calibrated wrist K_p = 30 N/m (measured 0.90 deg; 1.38 at 40 N/m, where the drag and press pitch the
     palm through the wrist servo and finger 2 slides)."""
     assert creep[0]["creep_max_deg"] < 1.0

@@ -212,7 +212,7 @@ class SimCfg:
     """Tolerance of the no-slip post-solver, in (0, 1e-3] (1e-6, MuJoCo's: with the spread joints coupled
     it gives the same table-phase rotation as the converged 1e-12, 1.37 vs 1.38 deg, and the same onset of
     sliding within 1 %, at 1.12 x (N = 1) and 1.25 x (N = 16) the speed of the engine step at 1e-12:
-    benchmarks/RESULTS.md, issue 12 "Solver settings")."""
+    benchmarks/RESULTS.md, "Solver settings")."""
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -65,9 +65,13 @@ class Metric:
 
 
 class TaskRun(Protocol):
-    """A built batch of worlds of one task (what :attr:`Task.build` returns)."""
+    """A built batch of worlds of one task (what :attr:`Task.build` returns); ``scene_cfg`` is the
+    scene it built (its MJCF goes to the recording), ``body_names()`` the bodies of its scene record."""
 
     world_count: int
+    scene_cfg: Any
+
+    def body_names(self): ...
 
     def set_world_param(self, name: str, values) -> None: ...
 
@@ -110,6 +114,9 @@ class Task:
     """Dotted name of the task's sweep module: ``SWEEP_RECORD_RATE_HZ``, ``count_builds(base, chunks)``,
     ``note(base)`` (a line before a sweep starts, or None), ``success_title(base, param)``,
     ``sweep_extra_meta``, ``write_sweep_manifest`` and ``replay(out_dir, variant, dest, ...)``."""
+    summary_lines: Callable[[dict], list[str]] | None = None
+    """The terminal form of a run's summary (``wamhand run`` prints it); None: the per-world grasp table
+    of ``held``, slip, twist and force errors (``wamhand show``'s)."""
     recording_keys: tuple[str, ...] = ()
     """The record's keys the Rerun recording reads (besides the figures'); empty: no recording."""
     record_bytes: tuple[int, int] = (0, 0)
