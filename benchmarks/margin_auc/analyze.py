@@ -7,7 +7,8 @@ Reads a sweep's results.parquet (rows with ``twisted``, ``dropped``, ``grasp_mar
 failure when it is LOW for the least margins and HIGH for the pad usage; the AUC is the probability
 that a failed row scores worse than a held one (ties count half: Mann-Whitney). Within cells: the same
 statistic over pairs (failed, held) from the same parameter point only (every mixed cell's pairs pooled),
-its cells and pair counts reported.
+its cells and pair counts reported, with a 95 % bootstrap interval (each mixed cell's failed and held
+runs resampled).
 """
 
 from __future__ import annotations
@@ -32,6 +33,30 @@ def pair_auc(bad: np.ndarray, good: np.ndarray) -> tuple[float, int]:
         return float("nan"), 0
     d = bad[:, None] - good[None, :]
     return float(((d > 0).sum() + 0.5 * (d == 0).sum()) / d.size), int(d.size)
+
+
+def _bootstrap_within(mixed, col: str, sign: float, reps: int = 2000, seed: int = 0):
+    """95 % percentile interval of the within-cell AUC, resampling each mixed cell's runs with
+    replacement (failed and held separately, so every cell stays mixed)."""
+    rng = np.random.default_rng(seed)
+    cells = []
+    for _, g in mixed:
+        s = sign * g[col].astype(float).to_numpy()
+        f = g["failed"].to_numpy()
+        bad, good = s[f & np.isfinite(s)], s[~f & np.isfinite(s)]
+        if bad.size and good.size:
+            cells.append((bad, good))
+    if not cells:
+        return None
+    vals = []
+    for _ in range(reps):
+        num = den = 0.0
+        for bad, good in cells:
+            a, m = pair_auc(rng.choice(bad, bad.size), rng.choice(good, good.size))
+            num += a * m
+            den += m
+        vals.append(num / den)
+    return [float(np.percentile(vals, 2.5)), float(np.percentile(vals, 97.5))]
 
 
 def analyze(rows) -> dict:
@@ -61,6 +86,7 @@ def analyze(rows) -> dict:
                 den += m
         out["scores"][col] = {"auc_overall": auc, "pairs_overall": n,
                               "auc_within_cells": num / den if den else None, "pairs_within_cells": int(den),
+                              "within_cells_ci95": _bootstrap_within(mixed, col, sign),
                               "missing": int((~ok).sum())}  # fmt: skip
     # the parameters alone: the failure rate of a row's cell (leave-one-out) as its score
     if params:
