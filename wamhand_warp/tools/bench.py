@@ -17,7 +17,12 @@ numbers of one run only):
   ``rollout`` row of the same run; the two engines' sim repeats alternate (A B A B ...) and their ratio
   is the median of the pairs (``fallback_sim_ratio``), so a shared machine's load falls on both alike.
 
-Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up.
+* **run loop** (N = 1): the default run's loop (:func:`run_loop_rate`), beside the closed loop.
+
+Each figure is the median of ``repeats`` timed runs of ``steps`` steps after a warm-up. Outside mode
+``fallback`` the rows of one N take turns (rollout, sim, closed, run loop; ``repeats`` times), and
+closed/rollout and run loop/closed are the medians of each turn's own ratio, so that a shared
+machine's load falls on all of them alike.
 """
 
 from __future__ import annotations
@@ -92,12 +97,6 @@ def _sim_rates(engine_classes, n, nthread, d0, tau, steps, repeats) -> list[list
     return rates
 
 
-def _sim_rate(engine_cls, n, nthread, m, d0, tau, steps, repeats) -> float:
-    """Median env-steps/s of an engine's step alone: N worlds from the grasp state, the same torques."""
-    del m
-    return statistics.median(_sim_rates([engine_cls], n, nthread, d0, tau, steps, repeats)[0])
-
-
 def _closed_rates(n, nthread, steps, repeats, solver) -> dict:
     """Median env-steps/s of the case study's closed loop (grasp phase), its range and stage shares."""
     from wamhand_warp.model.scene import SimCfg
@@ -144,10 +143,11 @@ def rollout_rate(m, d0, qfrc, n: int, nthread: int, steps: int, repeats: int) ->
         return _median_rate(roll, n, steps, repeats)[0]
 
 
-def run_loop_rate(repeats: int, duration: float | None = None) -> list[float]:
+def run_loop_rate(repeats: int, duration: float | None = None, warm: bool = True) -> list[float]:
     """Env-steps/s of the default run's loop at N = 1 (``wamhand run``'s case study, its 500 Hz record
     with the scene, the summary accumulated and the time series streamed to ``timeseries.h5`` in a
-    temporary folder as the run does; no output workers), one figure per repeat, after one warm-up."""
+    temporary folder as the run does; no output workers), one figure per repeat, after one warm-up
+    (``warm``)."""
     import tempfile
     from pathlib import Path
 
@@ -166,6 +166,49 @@ def run_loop_rate(repeats: int, duration: float | None = None) -> list[float]:
         if k > 0:  # the first: the warm-up
             rates.append(out["summary"]["env_steps_per_s"])
     return rates
+
+
+def _interleaved(n, nthread, m, d0, qfrc, tau, steps, repeats, modes, native, with_run_loop) -> dict:
+    """rollout, sim, closed loop (and at N = 1 the run loop), one repeat of each in turn ``repeats``
+    times, so that a shared machine's load falls on all alike: medians of each, and the ratios
+    closed/rollout and run loop/closed as medians of the repeats' own ratios."""
+    from wamhand_warp.engines.mujoco_c import MujocoBatchEngine
+
+    eng = None
+    if "sim" in modes and native:
+        eng = _sim_engine(MujocoBatchEngine, n, nthread, d0, tau)
+        for _ in range(10):
+            eng.step()
+    if with_run_loop and "closed" in modes:
+        run_loop_rate(0)  # its warm-up
+    got: dict[str, list] = {"rollout": [], "sim": [], "closed": [], "run_loop": [], "shares": []}
+    for _ in range(repeats):
+        got["rollout"].append(rollout_rate(m, d0, qfrc, n, nthread, steps, 1))
+        if eng is not None:
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                eng.step()
+            got["sim"].append(n * steps / (time.perf_counter() - t0))
+        if "closed" in modes:
+            c = _closed_rates(n, nthread, steps, 1, "auto")
+            got["closed"].append(c["closed"])
+            got["shares"].append(c["stage_share"])
+            if with_run_loop:
+                got["run_loop"].append(run_loop_rate(1, warm=False)[0])
+    if eng is not None:
+        eng.close()
+    med = statistics.median
+    out = {"rollout": med(got["rollout"])}
+    if got["sim"]:
+        out["sim"] = med(got["sim"])
+    if got["closed"]:
+        out.update({"closed": med(got["closed"]), "closed_range": (min(got["closed"]), max(got["closed"])),
+                    "stage_share": {k: med(s[k] for s in got["shares"]) for k in got["shares"][0]},
+                    "closed_over_rollout": med(c / r for c, r in zip(got["closed"], got["rollout"]))})  # fmt: skip
+    if got["run_loop"]:
+        out["run_loop"] = med(got["run_loop"])
+        out["run_loop_over_closed"] = med(r / c for r, c in zip(got["run_loop"], got["closed"]))
+    return out
 
 
 def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, modes=("sim", "closed"),
@@ -198,8 +241,11 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
     rows = []
     for n in counts:
         row = {"world_count": n, "threads": min(nthread, n)}
-        row["rollout"] = rollout_rate(m, d0, qfrc, n, nthread, steps, repeats)
         native = native_available()
+        if "fallback" not in modes:
+            row.update(_interleaved(n, nthread, m, d0, qfrc, tau, steps, repeats, modes, native, run_loop and n == 1))
+        else:
+            row["rollout"] = rollout_rate(m, d0, qfrc, n, nthread, steps, repeats)
         if "fallback" in modes:
             # the fallback's sim beside mujoco_c's, repeats interleaved; ratios: medians of the pairs
             from wamhand_warp.engines.mujoco_rollout import MujocoRolloutEngine
@@ -213,15 +259,10 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
             fb = _closed_rates(n, nthread, steps, repeats, "mujoco_rollout")
             row["fallback_closed"] = fb["closed"]
             row["fallback_closed_range"] = fb["closed_range"]
-        elif "sim" in modes and native:
-            row["sim"] = _sim_rate(MujocoBatchEngine, n, nthread, m, d0, tau, steps, repeats)
-        if "closed" in modes:
+        if "fallback" in modes and "closed" in modes:
             row.update(_closed_rates(n, nthread, steps, repeats, "auto"))
-        row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
-        if n == 1 and "closed" in modes and run_loop:
-            rl = run_loop_rate(repeats)
-            row["run_loop"] = statistics.median(rl)
-            row["run_loop_over_closed"] = row["run_loop"] / row["closed"]
+        if "closed_over_rollout" not in row:
+            row["closed_over_rollout"] = row.get("closed", float("nan")) / row["rollout"]
         rows.append(row)
         share = row.get("stage_share", {})
         if "fallback" in modes:
@@ -230,7 +271,7 @@ def run_bench(counts, *, steps: int = 500, repeats: int = 3, threads: int = 0, m
                  f"{row.get('fallback_sim_ratio', float('nan')):.2f} (median of the interleaved pairs)")  # fmt: skip
         echo(
             f"N={n:4d}  rollout {row['rollout']:9,.0f}  sim {row.get('sim', float('nan')):9,.0f}  "
-            f"closed {row.get('closed', float('nan')):9,.0f} env-steps/s  closed/rollout {row['closed_over_rollout']:.2f}  "
+            f"closed {row.get('closed', float('nan')):9,.0f} env-steps/s  closed/rollout {row['closed_over_rollout']:.2f} (paired)  "
             f"closed/baseline {row.get('closed', float('nan')) / base:.2f}  "
             + " ".join(f"{k} {100 * v:.0f}%" for k, v in share.items())
         )
