@@ -164,7 +164,7 @@ def test_subsample_indices():
 
 def test_write_recording_full(tmp_path, mjcf_text):
     rec = _synthetic_record(mjcf_text)
-    path = recording.write_recording(rec, tmp_path / "run.rrd", mjcf_text, world=1, max_rate_hz=20)
+    path = recording.write_recording(rec, tmp_path / "run.rrd", mjcf_text, world=1, max_rate_hz=20, plots=figures.RECORDING_PLOTS)
     assert path.is_file() and path.stat().st_size > 20_000
     assert path.read_bytes()[:4] == b"RRF2"  # rerun's file magic (0.41)
     got = _rrd_entities(path)
@@ -222,8 +222,8 @@ def test_a_recording_streamed_in_blocks_holds_what_one_block_does(tmp_path, mjcf
     if getattr(getattr(__import__("rerun"), "chunk", None), "RrdReader", None) is None:
         pytest.skip("this rerun-sdk has no .rrd reader")
     rec = _synthetic_record(mjcf_text)
-    one = recording.write_recording(rec, tmp_path / "one.rrd", mjcf_text, world=1, max_rate_hz=20, phases=PHASES)
-    writer = recording.RecordingWriter(tmp_path / "blocks.rrd", mjcf_text, 1, 20, body_names=rec["body_names"],
+    one = recording.write_recording(rec, tmp_path / "one.rrd", mjcf_text, world=1, max_rate_hz=20, phases=PHASES, plots=figures.RECORDING_PLOTS)
+    writer = recording.RecordingWriter(tmp_path / "blocks.rrd", mjcf_text, 1, 20, body_names=rec["body_names"], plots=figures.RECORDING_PLOTS,
                                        batch_rows=16)  # fmt: skip
     series = [k for k, v in rec.items() if isinstance(v, np.ndarray) and v.shape[0] == T]
     for i in range(0, T, 7):
@@ -272,7 +272,7 @@ def test_the_pool_streamed_during_the_run_writes_what_this_process_does(tmp_path
         here = (tmp_path / "here" / "figures" / name).read_bytes()
         assert (tmp_path / "streamed" / "figures" / name).read_bytes() == here, name
         assert (tmp_path / "cut" / "figures" / name).read_bytes() == here, name
-    ref = _rrd_content(recording.write_recording(job["record"], tmp_path / "ref.rrd", mjcf_text, world=0, phases=PHASES))
+    ref = _rrd_content(recording.write_recording(job["record"], tmp_path / "ref.rrd", mjcf_text, world=0, phases=PHASES, plots=figures.RECORDING_PLOTS))
     for name in ("streamed", "cut"):
         got = _rrd_content(tmp_path / name / "recording.rrd")
         assert got.keys() == ref.keys() and [k for k in ref if ref[k] != got[k]] == [], name
@@ -283,29 +283,29 @@ def test_write_recording_missing_optional_keys(tmp_path, mjcf_text):
     full = _synthetic_record(mjcf_text)
     # Only the time and one series, no geometry.
     minimal = {"time": full["time"], "clik_error": full["clik_error"]}
-    p1 = recording.write_recording(minimal, tmp_path / "minimal.rrd", None)
+    p1 = recording.write_recording(minimal, tmp_path / "minimal.rrd", None, plots=figures.RECORDING_PLOTS)
     assert p1.stat().st_size > 0
     # Geometry and poses but no contacts, tactile, plots or phases; body_names lacking the arm.
     names = full["body_names"]
     keep = [i for i, n in enumerate(names) if not n.startswith("wam_link")]
     partial = {"time": full["time"], "body_q": full["body_q"][:, :, keep], "body_names": [names[i] for i in keep]}
-    p2 = recording.write_recording(partial, tmp_path / "partial.rrd", mjcf_text, world=0)
+    p2 = recording.write_recording(partial, tmp_path / "partial.rrd", mjcf_text, world=0, plots=figures.RECORDING_PLOTS)
     got = _rrd_entities(p2)
     if got is not None:
         ents = got[0]
         assert "/world/bodies/object" in ents and "/world/bodies/wam_base" in ents  # welded: static pose
         assert "/world/bodies/wam_link3" not in ents and not any(e.startswith("/plots") for e in ents)
     # A bad MJCF does not lose the rest.
-    p3 = recording.write_recording(minimal, tmp_path / "bad.rrd", "<mujoco><worldbody><geom/></mujoco")
+    p3 = recording.write_recording(minimal, tmp_path / "bad.rrd", "<mujoco><worldbody><geom/></mujoco", plots=figures.RECORDING_PLOTS)
     assert p3.stat().st_size > 0
     with pytest.raises(ValueError, match="time"):
-        recording.write_recording({}, tmp_path / "none.rrd", None)
+        recording.write_recording({}, tmp_path / "none.rrd", None, plots=figures.RECORDING_PLOTS)
 
 
 def test_open_viewer_without_display(tmp_path, monkeypatch, mjcf_text):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    path = recording.write_recording({"time": np.linspace(0, 1, 10)}, tmp_path / "v.rrd", None)
+    path = recording.write_recording({"time": np.linspace(0, 1, 10)}, tmp_path / "v.rrd", None, plots=figures.RECORDING_PLOTS)
     assert recording.view_command(path) == f"rerun {path}"
     msg = recording.open_viewer(path)
     assert isinstance(msg, str) and f"rerun {path}" in msg

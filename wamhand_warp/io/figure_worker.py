@@ -66,12 +66,14 @@ def copy_recording(src: Path, dest: Path) -> None:
         raise OSError(exc.errno, exc.strerror, str(dest.with_name(dest.name.replace(".tmp", "")[1:]))) from None
 
 
-def write_recording_atomic(record: dict, out: Path, mjcf_text: str | None, phases: dict) -> Path:
-    """``out/recording.rrd`` of world 0 of ``record``, written atomically."""
+def write_recording_atomic(record: dict, out: Path, mjcf_text: str | None, phases: dict, figures: str | None = None) -> Path:
+    """``out/recording.rrd`` of world 0 of ``record``, written atomically; its plots are the
+    ``RECORDING_PLOTS`` of the task's module ``figures`` (none without one)."""
     from wamhand_warp.io.recording import write_recording
 
+    plots = getattr(figures_module(figures), "RECORDING_PLOTS", None) if figures else None
     return replace_into(Path(out) / "recording.rrd", lambda tmp: recording_via_temp(
-        tmp, lambda path: write_recording(record, path, mjcf_text, world=0, phases=phases)))  # fmt: skip
+        tmp, lambda path: write_recording(record, path, mjcf_text, world=0, phases=phases, plots=plots)))  # fmt: skip
 
 
 def figures_module(name: str):
@@ -177,7 +179,9 @@ class _Stream:
             from wamhand_warp.io.recording import RecordingWriter
 
             self._tmp = tempfile.TemporaryDirectory(prefix="wamhand-rrd-")
-            self.writer = RecordingWriter(Path(self._tmp.name) / "recording.rrd", mjcf_text, 0,
+            figures = header.get("figures_module")
+            plots = getattr(figures_module(figures), "RECORDING_PLOTS", None) if figures else None
+            self.writer = RecordingWriter(Path(self._tmp.name) / "recording.rrd", mjcf_text, 0, plots=plots,
                                           body_names=header.get("body_names"), events=bool(header.get("events", True)))  # fmt: skip
 
     def add(self, block: dict) -> None:
@@ -232,7 +236,8 @@ def _do(task: tuple, data: dict, stream: _Stream | None = None) -> object:
         if stream is not None:  # the parent sends the whole record: what was streamed is not used
             stream.discard()
         job = task[1]
-        return str(write_recording_atomic(job["record"], Path(data["out"]), job.get("mjcf_text"), data["phases"]))
+        return str(write_recording_atomic(job["record"], Path(data["out"]), job.get("mjcf_text"), data["phases"],
+                                          data.get("figures_module")))
     if kind == "recording_end":
         if stream is None:
             raise RuntimeError("recording: nothing was streamed to this worker")

@@ -239,7 +239,7 @@ class OutputPool:
         for w in self._workers:
             keys = tuple(figure_keys) + tuple(k for k in (recording_keys or ()) if w is rec_worker and k not in figure_keys)
             header = {"recording": w is rec_worker, "body_names": body_names, "events": bool(events),
-                      "figure_keys": tuple(figure_keys)}
+                      "figure_keys": tuple(figure_keys), "figures_module": self.figures}
             plan.append((w, keys, header))
             w.stream_recording = w is rec_worker
         self._sender = threading.Thread(target=self._send_stream, args=(plan,), daemon=True, name="wamhand-outputs-sender")

@@ -1,4 +1,4 @@
-"""Rerun (.rrd) recording of one world of a case-study run.
+"""Rerun (.rrd) recording of one world of a task's run.
 
 :func:`write_recording` writes, for one world of a record (see :mod:`wamhand_warp.io.figures` for the
 time-series keys), a Rerun 0.41 recording with
@@ -15,8 +15,9 @@ time-series keys), a Rerun 0.41 recording with
 * ``world/bodies/<pad body>/tactile``: the 24 cells of each pad as coloured points, and
   ``tactile/<pad>`` the same pressures as a heat-map image, one pixel per cell (``tactile_pressure``
   (T, W, 4, 24) [N/cm^2]; fingertip pads 8 rows x 3 columns, palm 4 x 7).
-* ``plots/...``: ``Scalars`` series of the contact forces, wrist wrench, CLIK and object-pose
-  errors and the push (at the record's full rate), ``events`` a ``TextLog`` of the phase times.
+* ``plots/...``: ``Scalars`` series the task's ``RECORDING_PLOTS`` name (``plots``: group ->
+  (title, panels); the case study's: contact forces, wrist wrench, CLIK and object-pose errors, push;
+  at the record's full rate), ``events`` a ``TextLog`` of the phase times.
 * a default blueprint: the 3D scene and the tactile heat maps on the left, the plots (one tab per
   paper figure) on the right.
 
@@ -187,46 +188,18 @@ def _log_tactile(rec, p: np.ndarray, times: np.ndarray, placed: set[str]) -> lis
     return images
 
 
-# plot group -> [(panel, [(record key, column, series label), ...], unit), ...]
-_PLOTS = {
-    "fig3_contact_forces": [
-        (
-            pad,
-            [("true_force", k, "true"), ("tactile_force", k, "tactile"), ("desired_force", k, "desired")],
-            "N",
-        )
-        for k, pad in enumerate(("finger1", "finger2", "thumb"))
-    ],
-    "fig5_interaction_wrench": [
-        ("force", [("interaction_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
-        ("torque", [("interaction_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
-    ],
-    "fig6_clik_error": [
-        ("wrist_position", [("clik_error", k, f"e{a}") for k, a in enumerate("xyz")], "m"),
-        ("wrist_orientation", [("clik_error", 3 + k, f"eo{a}") for k, a in enumerate("xyz")], "-"),
-        ("fingers", [("clik_error", 6 + k, n) for k, n in enumerate(("finger1", "finger2", "thumb"))], "m"),
-    ],
-    "fig7_object_pose_error": [
-        ("position", [("object_pose_error", k, a) for k, a in enumerate("xyz")], "m"),
-        ("orientation", [("object_pose_error", 3 + k, a) for k, a in enumerate("xyz")], "rad"),
-    ],
-    "push": [
-        ("force", [("push_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
-        ("torque", [("push_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
-    ],
-}
 _SERIES_COLORS = ([220, 50, 50], [50, 160, 50], [50, 90, 220])
 
 
-def _log_plots(rec, record, world: int, t_full: np.ndarray, static: set[str]) -> dict[str, list[str]]:
-    """Scalars series of the rows of ``record`` (their styles once: ``static``); returns {group:
-    [panel entity, ...]} of what was logged."""
+def _log_plots(rec, record, world: int, t_full: np.ndarray, static: set[str], plots: dict) -> dict[str, list[str]]:
+    """Scalars series of the rows of ``record`` (their styles once: ``static``) as ``plots`` (the task's
+    ``RECORDING_PLOTS``) groups them; returns {group: [panel entity, ...]} of what was logged."""
     import rerun as rr
 
     tindex = [rr.TimeColumn(TIMELINE, duration=t_full)]
     cache: dict[str, np.ndarray | None] = {}
     logged: dict[str, list[str]] = {}
-    for group, panels in _PLOTS.items():
+    for group, (_title, panels) in plots.items():
         for panel, series, unit in panels:
             panel_ent = f"plots/{group}/{panel}"
             any_logged = False
@@ -250,16 +223,7 @@ def _log_plots(rec, record, world: int, t_full: np.ndarray, static: set[str]) ->
     return logged
 
 
-_GROUP_TITLES = {
-    "fig3_contact_forces": "Fig. 3 contact forces",
-    "fig5_interaction_wrench": "Fig. 5 wrist wrench",
-    "fig6_clik_error": "Fig. 6 CLIK error",
-    "fig7_object_pose_error": "Fig. 7 object pose error",
-    "push": "Push",
-}
-
-
-def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], has_events: bool):
+def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], has_events: bool, titles=None):
     import rerun.blueprint as rrb
 
     left = []
@@ -269,8 +233,9 @@ def _blueprint(has_scene: bool, images: list[str], plots: dict[str, list[str]], 
         left.append(rrb.Horizontal(*[rrb.Spatial2DView(origin=e, name=e.split("/")[-1]) for e in images], name="Tactile"))
     tabs = []
     for group, panels in plots.items():
-        views = [rrb.TimeSeriesView(origin=p, name=f"{_GROUP_TITLES[group]}: {p.split('/')[-1]}") for p in panels]
-        tabs.append(rrb.Vertical(*views, name=_GROUP_TITLES[group]))
+        title = (titles or {}).get(group, group)
+        views = [rrb.TimeSeriesView(origin=p, name=f"{title}: {p.split('/')[-1]}") for p in panels]
+        tabs.append(rrb.Vertical(*views, name=title))
     if has_events:
         tabs.append(rrb.TextLogView(origin="events", name="Phases"))
     tabs.append(rrb.TextDocumentView(origin="info", name="Info"))
@@ -319,8 +284,9 @@ class RecordingWriter:
 
     def __init__(self, path: str | Path, mjcf_text: str | None = None, world: int = 0, max_rate_hz: float = 50, *,
                  force_scale: float = 0.01, application_id: str = "wamhand_warp", body_names=None,
-                 events: bool = True, batch_rows: int = 2048):  # fmt: skip
+                 events: bool = True, batch_rows: int = 2048, plots: dict | None = None):  # fmt: skip
         self.path = Path(path)
+        self.plots = dict(plots or {})
         self.mjcf_text, self.world, self.max_rate_hz = mjcf_text, int(world), float(max_rate_hz or 0)
         self.force_scale, self.application_id = float(force_scale), application_id
         self.body_names = body_names
@@ -358,11 +324,12 @@ class RecordingWriter:
         world = self.world
         bp_images = [f"tactile/{n}" for n in PAD_NAMES] if record_get(block, "tactile_pressure") is not None else []
         bp_plots: dict[str, list[str]] = {}
-        for group, panels in _PLOTS.items():
+        for group, (_title, panels) in self.plots.items():
             for panel, series, _unit in panels:
                 if any(world_series(block, key, world) is not None for key, _c, _l in series):
                     bp_plots.setdefault(group, []).append(f"plots/{group}/{panel}")
-        rec.save(str(self.path), default_blueprint=_blueprint(self.has_scene, bp_images, bp_plots, self.events))
+        titles = {group: title for group, (title, _panels) in self.plots.items()}
+        rec.save(str(self.path), default_blueprint=_blueprint(self.has_scene, bp_images, bp_plots, self.events, titles))
         self._rec = rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._static_logged: set[str] = set()
@@ -403,7 +370,7 @@ class RecordingWriter:
             self._begin(block)
         idx = self._keep_rows(t_block)
         self._log_rows(block, idx, t_block[idx])
-        _log_plots(self._rec, block, self.world, t_block, self._static_logged)
+        _log_plots(self._rec, block, self.world, t_block, self._static_logged, self.plots)
         if t_block.size:
             self._last = {"block": block, "row": t_block.size - 1, "time": t_block[-1:]}
             self._last_kept = bool(idx.size) and int(idx[-1]) == t_block.size - 1
@@ -469,6 +436,7 @@ def write_recording(
     phases: dict[str, float] | None = None,
     force_scale: float = 0.01,
     application_id: str = "wamhand_warp",
+    plots: dict | None = None,
 ) -> Path:
     """Write one world of ``record`` to the Rerun file ``path``; return the path.
 
@@ -482,7 +450,7 @@ def write_recording(
     if phases is None:
         phases = record_get(record, "phases")
     writer = RecordingWriter(path, mjcf_text, world, max_rate_hz, force_scale=force_scale, application_id=application_id,
-                             events=bool(phases))  # fmt: skip
+                             events=bool(phases), plots=plots)  # fmt: skip
     try:
         writer.append(record)
     except BaseException:

@@ -300,3 +300,46 @@ FIGURE_ORDER = ("fig3_contact_forces.png", "fig6_clik_error.png", "push_profile.
 #: default run: three rows of axes ~0.55 s, two rows ~0.35 s): how the output workers split the work.
 FIGURE_COST = {"fig3_contact_forces.png": 0.55, "fig6_clik_error.png": 0.55, "push_profile.png": 0.55,
                "grasp_margin.png": 0.35, "fig5_interaction_wrench.png": 0.35, "fig7_object_pose_error.png": 0.35}  # fmt: skip
+
+
+# The recording's plots (io/recording.py): group -> (tab title, [(panel, [(record key, column, series label), ...], unit), ...])
+_PLOT_PANELS = {
+    "fig3_contact_forces": [
+        (
+            pad,
+            [("true_force", k, "true"), ("tactile_force", k, "tactile"), ("desired_force", k, "desired")],
+            "N",
+        )
+        for k, pad in enumerate(("finger1", "finger2", "thumb"))
+    ],
+    "fig5_interaction_wrench": [
+        ("force", [("interaction_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
+        ("torque", [("interaction_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
+    ],
+    "fig6_clik_error": [
+        ("wrist_position", [("clik_error", k, f"e{a}") for k, a in enumerate("xyz")], "m"),
+        ("wrist_orientation", [("clik_error", 3 + k, f"eo{a}") for k, a in enumerate("xyz")], "-"),
+        ("fingers", [("clik_error", 6 + k, n) for k, n in enumerate(("finger1", "finger2", "thumb"))], "m"),
+    ],
+    "fig7_object_pose_error": [
+        ("position", [("object_pose_error", k, a) for k, a in enumerate("xyz")], "m"),
+        ("orientation", [("object_pose_error", 3 + k, a) for k, a in enumerate("xyz")], "rad"),
+    ],
+    "push": [
+        ("force", [("push_wrench", k, f"f{a}") for k, a in enumerate("xyz")], "N"),
+        ("torque", [("push_wrench", 3 + k, f"m{a}") for k, a in enumerate("xyz")], "N m"),
+    ],
+}
+
+
+_PLOT_TITLES = {
+    "fig3_contact_forces": "Fig. 3 contact forces",
+    "fig5_interaction_wrench": "Fig. 5 wrist wrench",
+    "fig6_clik_error": "Fig. 6 CLIK error",
+    "fig7_object_pose_error": "Fig. 7 object pose error",
+    "push": "Push",
+}
+
+
+
+RECORDING_PLOTS = {group: (_PLOT_TITLES[group], panels) for group, panels in _PLOT_PANELS.items()}

@@ -84,7 +84,7 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
             timeseries()
             rrd = []
             if want_rrd and not (stop is not None and stop()):
-                rrd.append(write_recording_atomic(record, out, mjcf_text, phases))
+                rrd.append(write_recording_atomic(record, out, mjcf_text, phases, FIGURES))
     finally:
         if own is not None:
             own.close()
