@@ -172,24 +172,31 @@ def run(cfg, out: str | os.PathLike, *, rerun: bool = True, verbose: bool = Fals
     task.preflight(cfg)
     folder_path = limits.check_out_dir(out)
     quiet_warp(verbose)
+    from wamhand_warp.engines import mujoco_log
+
     folder = RunFolder(folder_path)
     folder.start(cfg, extra={"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count})
+    mujoco_log.keep_in(folder_path)  # MuJoCo's warnings into the run folder, as wamhand run keeps them
     try:
-        built = task.build(cfg)
-    except BaseException:
-        folder.discard()
-        raise
-    attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
-    with TimeseriesWriter(folder_path / "timeseries.h5", layout=task.layout(), attrs=attrs) as ts:
-        result = built.run(sink=ts.append_block)
-        if "body_names" in result["record"]:
-            ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
-    scene_cfg = getattr(built, "scene_cfg", None)
-    task.write_outputs(folder_path, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(scene_cfg) if scene_cfg else None,
-                       timeseries_written=True, manifest=False)  # fmt: skip
-    s = result["summary"]
-    folder.finish("interrupted" if s.get("interrupted") else "completed", wall_time_s=float(s["wall_time_s"]),
-                  extra={"diverged_count": int((s.get("aggregate") or {}).get("diverged_count") or 0)})  # fmt: skip
+        try:
+            built = task.build(cfg)
+        except BaseException:
+            folder.discard()
+            raise
+        attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
+        with TimeseriesWriter(folder_path / "timeseries.h5", layout=task.layout(), attrs=attrs) as ts:
+            result = built.run(sink=ts.append_block)
+            if "body_names" in result["record"]:
+                ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+        scene_cfg = getattr(built, "scene_cfg", None)
+        task.write_outputs(folder_path, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(scene_cfg) if scene_cfg else None,
+                           timeseries_written=True, manifest=False)  # fmt: skip
+        s = result["summary"]
+        folder.finish("interrupted" if s.get("interrupted") else "completed", wall_time_s=float(s["wall_time_s"]),
+                      extra={"diverged_count": int((s.get("aggregate") or {}).get("diverged_count") or 0),
+                             "mujoco_log_lines": len(mujoco_log.read(folder_path))})  # fmt: skip
+    finally:
+        mujoco_log.restore()
     return folder_path
 
 

@@ -75,3 +75,12 @@ def test_sweep_runs_a_spec_and_returns_its_table(tmp_path):
     assert list(table["param.controller.h_comp_mode"]) == ["static", "static", "full", "full"]
     assert list(table["param.scene.friction"]) == [0.6, 0.9, 0.6, 0.9]
     assert (tmp_path / "sw" / "manifest.json").is_file()
+
+
+def test_run_and_the_cli_write_the_same_manifest_keys(tmp_path):
+    """The run folder's manifest from Python carries what the CLI's carries (status, kind, solver, world
+    count, diverged and MuJoCo-log counts)."""
+    w.run(_short(record_scene=False), tmp_path / "py", rerun=False)
+    extra = json.loads((tmp_path / "py" / "manifest.json").read_text())["extra"]
+    assert {"kind", "solver", "world_count", "diverged_count", "mujoco_log_lines"} <= set(extra)
+    assert extra["kind"] == "run" and extra["diverged_count"] == 0
