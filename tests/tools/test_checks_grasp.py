@@ -17,12 +17,14 @@ def base():
 
 
 def test_breakaway_matches_analytic_capacity_about_three_axes(base):
-    """A slow torque ramp on the held object starts it sliding within 10 % of GraspMargin's breakaway
-    (weight included; measured -7.3 / -0.1 / -5.7 %: the compliant grasp slides finger 1 first, before the
-    best distribution that the analytic bound assumes), never above it by more than 2 %."""
+    """A slow torque ramp on the held object starts it sliding (the onset: finger 1 slides first) below
+    GraspMargin's breakaway (weight included), by at most 16 % and never above it by more than 2 %:
+    measured -13.8 / -7.9 / -7.0 % with the margin's opposed-faces normals (its load free of the sensed
+    normals' tilt; the best split of friction among the pads that the bound assumes is reached later:
+    the breakaway task's 1 deg turn is within 5 % of it, tests/tasks/test_breakaway.py)."""
     assert np.all(np.isfinite(base["measured"]))
-    np.testing.assert_allclose(base["measured"], base["predicted"], rtol=0.10)
-    assert np.all(base["measured"] < 1.02 * base["predicted"])
+    ratio = base["measured"] / base["predicted"]
+    assert np.all((ratio > 0.84) & (ratio < 1.02)), ratio
     # the three axes are different problems: the grasp axis (torsion + finger couple) is the weakest
     assert base["predicted"][0] < 0.5 * base["predicted"][1]
 
@@ -31,11 +33,12 @@ def test_breakaway_matches_analytic_capacity_about_three_axes(base):
                          ids=["impratio1000", "impratio100", "dt0.5ms"])
 def test_breakaway_does_not_depend_on_impratio_or_dt(base, sim):
     """The onset of sliding under impratio 100 / 1000 and dt 0.5 ms is within 5 % of impratio 10, dt 1 ms
-    (measured 1.5 %, the normal axis at impratio 100; the grasp axis <= 0.8 %), and within 10 % of the
-    analytic capacity."""
+    (measured 1.5 %, the normal axis at impratio 100; the grasp axis <= 0.8 %), and below the analytic
+    breakaway by at most 16 % (measured up to 14.9 %, the grasp axis: see the test above)."""
     r = cg.breakaway_fixture(sim=sim)
     np.testing.assert_allclose(r["measured"], base["measured"], rtol=0.05)
-    np.testing.assert_allclose(r["measured"], r["predicted"], rtol=0.10)
+    ratio = r["measured"] / r["predicted"]
+    assert np.all((ratio > 0.84) & (ratio < 1.02)), ratio
 
 
 def test_no_creep_below_the_bound():

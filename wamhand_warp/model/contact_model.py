@@ -70,8 +70,10 @@ PAD_SOLMIX = 1000.0
 #: production loop, wrist held, gravity on, a slow torque ramp; the ``SimCfg`` defaults: noslip 50
 #: iterations, tolerance 1e-6, ls_iterations 50; the spread joints coupled): sliding starts about the grasp
 #: axis, the finger-separation axis and their normal at 0.168 / 0.651 / 0.770 N m against the analytic
-#: soft-finger capacity 0.182 / 0.651 / 0.816 (-8 / -0 / -6 %: finger 1, carrying the couple and its
-#: share of the weight, slides before the best distribution the bound assumes); impratio 100 / 1000 and
+#: soft-finger capacity 0.182 / 0.651 / 0.816 with the sensed normals (-8 / -0 / -6 %; 0.195 / 0.706 /
+#: 0.828 with the margin's opposed-faces normals: -14 / -8 / -7 %: finger 1, carrying the couple and its
+#: share of the weight, slides before the best distribution the bound assumes; the 1 deg turn of the
+#: breakaway task comes within 5 % of it); impratio 100 / 1000 and
 #: dt 0.5 ms change the onset by <= 1.5 % (the solver independence rows of ``wamhand validate``). Held at
 #: 50 % of the breakaway the object turns < 0.01 deg/s (1.0-1.7 deg/s with noslip off). So below the bound
 #: the grasp does not creep. At impratio 10 MuJoCo's soft friction lets finger 1 slide slowly (0.5-0.9

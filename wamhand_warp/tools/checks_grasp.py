@@ -19,8 +19,10 @@ the onset the object turns at a steady 0.25-0.34 deg/s about the grasp axis (fro
 breakaway, once the thumb's torsion is used up; the finger servos' compliance), and about the normal
 axis at 0.8 deg/s after one pad's torsion saturates (near 55 %). About the grasp axis the first pad to
 slide is finger 1, which carries the couple plus its share of the weight (4.0 N of its 0.8 x 5.0 N
-while finger 2 is at 62 % and the thumb at 18 %), at 92 % of the analytic capacity (which assumes the
-best distribution among the pads). What follows the onset depends on impratio: at 10 the soft
+while finger 2 is at 62 % and the thumb at 18 %), at 92 % of the analytic capacity computed with the
+sensed normals (86 % with the margin's opposed-faces normals, whose load is free of the normals' tilt;
+the capacity assumes the best distribution among the pads, which the 1 deg turn of the breakaway task
+reaches within 5 %). What follows the onset depends on impratio: at 10 the soft
 friction lets finger 1 slide at 0.5-0.9 deg/s while the torque grows by another 10 % before the gross
 slip, at 1000 the gross slip follows at once; the earlier detection (> 2.5 deg/s, back to < 1.2) read
 that phase and gave 0.185 vs 0.173 N m (6.6 %). The onset is the same at impratio 10 / 100 / 1000 and dt
