@@ -81,3 +81,18 @@ def test_the_grab_point_must_lie_on_the_object(overrides, ok):
     else:
         with pytest.raises(ValueError, match=r"^scenario\.person\.handle_point: .* the object's surface"):
             check_handle_point(cfg)
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (["scenario.push.force_range=[2.0,5.0]"], r"^scenario\.push\.force_range: forces \[N\] of generated pulses, not used by person\.model = 'arm'"),
+        (["scenario.person.model=force", "scenario.person.excursion=0.03"], r"^scenario\.person\.excursion: a parameter of the person's arm"),
+        (["scenario.person.model=force", "scenario.person.stiffness=500"], r"^scenario\.person\.stiffness: a parameter of the person's arm"),
+    ],
+)
+def test_a_key_the_person_model_does_not_use_is_refused(overrides, match):
+    """Refuse, in one line, a non-default value of a key the chosen person model would ignore."""
+    with pytest.raises(ValueError, match=match):
+        config.apply_overrides(ExperimentCfg(), overrides)
+    config.apply_overrides(ExperimentCfg(), ["scenario.person.model=force", "scenario.push.force_range=[2.0,5.0]"])

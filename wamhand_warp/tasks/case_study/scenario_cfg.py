@@ -38,6 +38,11 @@ PERSON_DAMPING = 15.0
 PERSON_EXCURSION = 0.02
 
 
+def _default(name: str, cls):
+    """The default of field ``name`` of dataclass ``cls``."""
+    return cls.__dataclass_fields__[name].default
+
+
 def _ordered(obj, *names: str) -> None:
     """Refuse a (low, high) field with low > high, naming it."""
     for name in names:
@@ -385,6 +390,16 @@ class ScenarioCfg:
             if model == "force" and p.peak_excursion is not None:
                 raise ValueError(f"push.pulses[{i}].peak_excursion: an excursion [m], but person.model = 'force' applies "
                                  f"forces: give peak_force [N] (or set person.model = 'arm')")  # fmt: skip
+        push, person = self.push, self.person
+        if model == "arm" and isinstance(push, PushCfg) and tuple(push.force_range) != _default("force_range", PushCfg):
+            raise ValueError(f"push.force_range: forces [N] of generated pulses, not used by person.model = 'arm' (its "
+                             f"pulses are hand excursions, person.excursion [m]), got {tuple(push.force_range)!r}; "
+                             "set person.model = 'force' or leave it")  # fmt: skip
+        if model == "force" and isinstance(person, PersonCfg):
+            for name in ("excursion", "stiffness", "damping"):
+                if getattr(person, name) != _default(name, PersonCfg):
+                    raise ValueError(f"person.{name}: a parameter of the person's arm, not used by person.model = "
+                                     f"'force', got {getattr(person, name)!r}; set person.model = 'arm' or leave it")  # fmt: skip
         if model == "arm" and self.push.pulses and self.person.excursion <= 0.0:
             raise ValueError("person.excursion: expected > 0 with explicit arm pulses (it scales their peak_excursion "
                              "in a sweep of person_excursion), got 0")  # fmt: skip
