@@ -119,9 +119,7 @@ def run(
                    f"nothing written (no folder {out})", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_INTERRUPTED) from None
     _stamp("task built")
-    from wamhand_warp.config import config_hash
     from wamhand_warp.io.run_folder import DeferSignals
-    from wamhand_warp.io.timeseries import TimeseriesWriter
 
     def failed(exc: BaseException, what: str) -> None:
         line = os_error_line(exc, what, out)
@@ -157,18 +155,12 @@ def run(
     late = None
     try:
         # the time series go to disk as they are made (block by block): a crash keeps what was flushed
-        try:
-            with TimeseriesWriter(out / "timeseries.h5", layout=desc.layout(),
-                                  attrs={"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}) as ts:
-                sink = ts.append_block
-                if pool is not None:
-                    def sink(block, to_disk=ts.append_block, to_workers=pool.stream):
-                        to_disk(block)
-                        to_workers(block)
+        from wamhand_warp.api import stream_run
 
-                result = _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt, should_stop=stop, sink=sink)
-                if "body_names" in result["record"]:
-                    ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+        try:
+            result = stream_run(case, cfg, desc, out, also=None if pool is None else pool.stream,
+                                run=lambda sink: _run_with_progress(case.run, cfg.run_duration, cfg.sim.dt,
+                                                                    should_stop=stop, sink=sink))  # fmt: skip
         except (OSError, RuntimeError) as exc:  # h5py reports a full disk as either
             failed(exc, "timeseries")
         _stamp(f"loop done (wall_time_s {result['summary']['wall_time_s']:.3f})")

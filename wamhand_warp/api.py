@@ -156,15 +156,35 @@ def simulate(cfg, world_params: Mapping[str, Any] | None = None, *, progress=Non
     return SimResult(summary=out["summary"], record=out["record"], phases=out["phases"], layout=task.layout())
 
 
+def stream_run(built, cfg, task, out: Path, *, also=None, run=None) -> dict:
+    """Run a built batch with its time series streamed to ``out/timeseries.h5`` as they are made (the
+    task's layout; a crash keeps what was flushed); returns the run's ``{"record", "summary", "phases"}``.
+    ``also(block)``: every block goes there too (the output workers); ``run(sink=)``: how the batch is
+    run (default ``built.run``; ``wamhand run`` adds its progress and stop flag)."""
+    from wamhand_warp.config import config_hash
+    from wamhand_warp.io.timeseries import TimeseriesWriter
+
+    attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
+    with TimeseriesWriter(Path(out) / "timeseries.h5", layout=task.layout(), attrs=attrs) as ts:
+        sink = ts.append_block
+        if also is not None:
+            def sink(block, to_disk=ts.append_block):
+                to_disk(block)
+                also(block)
+
+        result = (built.run if run is None else run)(sink=sink)
+        if "body_names" in result["record"]:
+            ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+    return result
+
+
 def run(cfg, out: str | os.PathLike, *, rerun: bool = True, verbose: bool = False) -> Path:
     """Run ``cfg`` into the folder ``out`` (created; it must be empty or new) as ``wamhand run`` does:
     ``config.toml`` and a manifest saying ``running`` before the build, the time series streamed to
     ``timeseries.h5`` as they are made, then ``summary.json``, the figures, the recording
     (``rerun``) and the final manifest. Returns the folder."""
-    from wamhand_warp.config import config_hash
     from wamhand_warp.io import limits
     from wamhand_warp.io.run_folder import RunFolder
-    from wamhand_warp.io.timeseries import TimeseriesWriter
     from wamhand_warp.model.scene import scene_mjcf
 
     task = _task_of(cfg)
@@ -183,11 +203,7 @@ def run(cfg, out: str | os.PathLike, *, rerun: bool = True, verbose: bool = Fals
         except BaseException:
             folder.discard()
             raise
-        attrs = {"cfg_hash": config_hash(cfg), "record_rate_hz": cfg.record_rate_hz}
-        with TimeseriesWriter(folder_path / "timeseries.h5", layout=task.layout(), attrs=attrs) as ts:
-            result = built.run(sink=ts.append_block)
-            if "body_names" in result["record"]:
-                ts.add_static("body_names", result["record"]["body_names"], dims=("body",))
+        result = stream_run(built, cfg, task, folder_path)
         scene_cfg = getattr(built, "scene_cfg", None)
         task.write_outputs(folder_path, cfg, result, rerun=rerun, mjcf_text=scene_mjcf(scene_cfg) if scene_cfg else None,
                            timeseries_written=True, manifest=False)  # fmt: skip
