@@ -486,6 +486,9 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
 
         meta = sw.read_meta(folder)
         check_meta(folder, meta)
+        from wamhand_warp.tasks.registry import use_task
+
+        use_task(meta.get("task"))  # the sweep's names resolve through its task's keys
         limits.check_text_file(folder / "sweep.toml", "replay")
         if not 0 <= vid < int(meta["variant_count"]) and (vid < 0 or not sw.refine.locate(
                 sw.SweepSpec.from_toml(folder / "sweep.toml"), folder, int(meta["chunk_size"]), vid)):

@@ -22,6 +22,9 @@ def _finished_sweep(folder: str | None, what: str):
     limits.check_file(out / "sweep.json", what)
     meta = sw.read_meta(out)
     check_meta(out, meta)
+    from wamhand_warp.tasks.registry import use_task
+
+    use_task(meta.get("task"))  # the sweep's names resolve through its task's keys
     spec = sw.SweepSpec.from_toml(limits.check_text_file(out / "sweep.toml", what))
     if not sw.results_path(out).is_file():
         done = len(sw.chunk_files_done(out, int(meta["chunk_count"])))

@@ -115,8 +115,19 @@ class ParamCatalogue:
     ``world_param(path)`` (the task's rule) says per world (a name or None) or per build (ValueError)."""
 
     def __init__(self, *, task: str, config_cls, aliases: Mapping[str, Any], world_param: Callable[[str], Any]):
-        self.task, self.config_cls, self.aliases, self._world_param = task, config_cls, dict(aliases), world_param
+        """``config_cls``: the class, or a zero-argument callable giving it (resolved on first use: the
+        short names resolve without importing the task's config)."""
+        self.task, self.aliases, self._world_param = task, dict(aliases), world_param
+        self._config_cls = config_cls
         self._default = None
+
+    @property
+    def config_cls(self):
+        import dataclasses
+
+        if not (isinstance(self._config_cls, type) and dataclasses.is_dataclass(self._config_cls)):
+            self._config_cls = self._config_cls()
+        return self._config_cls
 
     def get(self, name: str):
         if name in self.aliases:

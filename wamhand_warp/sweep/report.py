@@ -28,6 +28,11 @@ from wamhand_warp.sweep.spec import SweepSpec
 Boundary = Callable[[str, str, np.ndarray], "dict[str, Any] | None"]
 
 
+def _value_text(v, spec: str) -> str:
+    """A parameter value in a table or a tick: a number by ``spec``, a boolean / choice / tuple as its text."""
+    return format(v, spec) if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
 def _clean(value):
     """JSON-safe: NaN/inf -> None, numpy scalars and arrays -> Python."""
     if isinstance(value, dict):
@@ -144,7 +149,7 @@ def markdown(rep: dict[str, Any]) -> str:
                 return f"{d['mean'] * scale:.3g}"
             return f"{d['mean'] * scale:.3g} {_ci([d['ci'][0] * scale, d['ci'][1] * scale])}"
         held = f"{c['held']}/{c['judged']}"
-        lines.append("| " + " | ".join([f"{c['params'][n]:.4g}" for n in names]
+        lines.append("| " + " | ".join([_value_text(c['params'][n], ".4g") for n in names]
                                        + [held, _ci(c["held_ci"], ".2f"), m("twist"), m("slip", 1e3), m("y_error", 1e3),
                                           m("least_margin")]) + " |")  # fmt: skip
     lines += ["", "## Main effects", "", "Marginal means over every other parameter; range = largest minus smallest.", ""]

@@ -12,6 +12,11 @@ from typing import Any
 import numpy as np
 
 
+def _value_text(v, spec: str) -> str:
+    """A parameter value in a table or a tick: a number by ``spec``, a boolean / choice / tuple as its text."""
+    return format(v, spec) if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
 def _plt():
     import matplotlib
 
@@ -53,7 +58,7 @@ def fig_cells(rep: dict[str, Any], rows, path: Path) -> bool:
     names = rep["parameters"]
     if len(cells) <= 40:
         a1.set_xticks(i)
-        a1.set_xticklabels([", ".join(f"{c['params'][n]:.3g}" for n in names) for c in cells], rotation=60, ha="right", fontsize=6)
+        a1.set_xticklabels([", ".join(_value_text(c['params'][n], ".3g") for n in names) for c in cells], rotation=60, ha="right", fontsize=6)
     a1.set_xlabel("cell (" + ", ".join(names) + ")")
     for a in (a0, a1):
         a.grid(True, linewidth=0.4, alpha=0.6)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from wamhand_warp.sweep.analysis import _groups, failed_mask, judged_mask, wilson_interval
+from wamhand_warp.sweep.analysis import _groups, failed_mask, judged_mask, param_column, wilson_interval
 
 #: The metrics summarized per cell: report name -> (column, unit).
 METRICS = {"twist": ("object_twist_deg_max", "deg"), "slip": ("object_slip_m", "m"),
@@ -76,7 +76,7 @@ def cells(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None) ->
     rows = list(rows)
     names = list(names or param_names(rows))
     judged, held = _held_counts(rows)
-    keys = [tuple(float(r[f"param.{n}"]) for n in names) for r in rows]
+    keys = [tuple(_cell_value(r[f"param.{n}"]) for n in names) for r in rows]
     order: dict[tuple, list[int]] = {}
     for i, k in enumerate(keys):
         order.setdefault(k, []).append(i)
@@ -94,6 +94,19 @@ def cells(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None) ->
     return out
 
 
+def _cell_value(v):
+    """A parameter value as a cell key: a number as float, a boolean / choice / tuple text as itself."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+
+def _as_numbers(x: np.ndarray) -> np.ndarray:
+    """A parameter column as numbers: itself, or a non-numeric one's first-seen index per value."""
+    if x.dtype != object:
+        return x
+    labels = list(dict.fromkeys(x.tolist()))
+    return np.array([labels.index(v) for v in x], dtype=np.float64)
+
+
 def main_effects(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = None,
                  bins: int | None = None) -> dict[str, Any]:  # fmt: skip
     """Per parameter, the marginal means over every other parameter: per value (or bin of a continuous
@@ -104,7 +117,7 @@ def main_effects(rows: Sequence[dict[str, Any]], names: Sequence[str] | None = N
     twist = _values(rows, METRICS["twist"][0])
     out = {}
     for name in names or param_names(rows):
-        x = np.array([float(r[f"param.{name}"]) for r in rows])
+        x = param_column(rows, f"param.{name}")
         labels, centres, idx = _groups(x, bins)
         levels = []
         for g, label in enumerate(labels):
@@ -147,8 +160,8 @@ def held_map(rows: Sequence[dict[str, Any]], a: str, b: str, *, mesh: int = 41) 
     (``kind = "smoothed"``). Also the judged points themselves (``x``, ``y``, ``held``)."""
     rows = list(rows)
     judged, held = _held_counts(rows)
-    x = np.array([float(r[f"param.{a}"]) for r in rows])[judged]
-    y = np.array([float(r[f"param.{b}"]) for r in rows])[judged]
+    x = _as_numbers(param_column(rows, f"param.{a}"))[judged]
+    y = _as_numbers(param_column(rows, f"param.{b}"))[judged]
     z = held[judged].astype(np.float64)
     if x.size == 0:
         return {"kind": "empty", "x": [], "y": [], "held": []}

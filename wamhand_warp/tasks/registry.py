@@ -43,7 +43,7 @@ def use_task(name: str | None = None) -> Task:
     task = get_task(name)
     active = keys._ACTIVE[0] if keys._ACTIVE else None
     if active is None or active.task != task.name:
-        keys.use(keys.ParamCatalogue(task=task.name, config_cls=task.config(), aliases=task.sweep_params(),
+        keys.use(keys.ParamCatalogue(task=task.name, config_cls=task.config, aliases=task.sweep_params(),
                                      world_param=task.world_param))  # fmt: skip
     return task
 
