@@ -30,7 +30,7 @@ def _DeferSignals():  # noqa: N802 - a class, imported late (keeps `wamhand --he
     return DeferSignals()
 
 
-def _sweep_memory_check(spec, base, chunk_size: int, jobs: int, desc, mod) -> None:
+def _sweep_memory_check(spec, base, chunk_size: int, jobs: int, desc, mod) -> int:
     from wamhand_warp.io import limits
 
     n = spec.variant_count
@@ -50,6 +50,7 @@ def _sweep_memory_check(spec, base, chunk_size: int, jobs: int, desc, mod) -> No
     else:
         field, value = "duration", f"{base.run_duration:g} s x {rate:g} Hz x {worlds} worlds x {max(1, jobs)} job(s)"
     limits.check_memory(field, value, need)
+    return need
 
 
 class _SweepProgress:
@@ -122,6 +123,7 @@ def sweep(
     set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", show_default=False, help=_h("Override of the base configuration, kept in the spec (repeatable). Default: none.")),
     duration: float | None = typer.Option(None, "--duration", metavar="SECONDS", help=_h("Simulated time per variant [s] (kept in the spec). Default: 40 (the case study).")),
     jobs: int = typer.Option(1, "--jobs", metavar="N", show_default=False, help=_h("Local worker processes (a stdlib process pool; Warp runs a CPU kernel on one core). Default: 1 (this process).")),
+    yes: bool = typer.Option(False, "--yes", "-y", show_default=False, help=_h("Start a sweep estimated at more than an hour at once (without it, such a sweep prints its size and waits 5 s: Ctrl-C then stops it, nothing written). Default: off.")),
     ray: str | None = typer.Option(None, "--ray", metavar="ADDRESS", help=_h("Run the chunks as Ray tasks: local (a Ray instance on this machine), auto (the cluster of `ray start` on this machine), HOST:PORT (the head of `ray start --head`) or ray://HOST:10001 (Ray client). Needs .[ray]. Default: none (no Ray).")),
     task: str | None = typer.Option(None, "--task", metavar="NAME", help=_h("The task swept (wamhand tasks lists them; a --resume keeps its sweep's). Default: case_study.")),
 ) -> None:
@@ -200,13 +202,15 @@ def sweep(
             mod.check_base(base)
         for line in getattr(mod, "sweep_changes", lambda b: ())(base):
             _warn(line)
+        need = _sweep_memory_check(spec_obj, base, chunk_size, jobs, desc, mod)
         phases.enter("device check")
         desc.preflight(base)  # device, set-up IK: before any build and before the folder
-        _sweep_memory_check(spec_obj, base, chunk_size, jobs, desc, mod)
-        variants = sw.variants(spec_obj)
-        # check every variant applies to the base config before anything is written
-        for v in variants:
-            sw.apply_variant(base, v["params"])
+        variants = sw.variants(spec_obj)  # made lazily: a variant's dict when its chunk runs
+        # every value of every parameter applies to the base config before anything is written (the
+        # values that bound each parameter: each listed value, the least and greatest draw)
+        for j, name in enumerate(spec_obj.names):
+            for value in variants.values_to_check(j):
+                sw.apply_variant(base, {name: value})
         from wamhand_warp.sweep.executors import make_executor
 
         executor = make_executor(jobs, ray)
@@ -225,6 +229,7 @@ def sweep(
                     raise limits.LimitError(os_error_line(exc, "out")) from None
             phases.on_interrupt(lambda phase, d=out_dir: limits.remove_if_empty(d))  # until its chunks start
             lock_folder(out_dir, "out", say=_warn)
+        _announce(spec_obj, base, chunk_size, need, out_dir if resume else None, yes)  # every input checked: the size
     except ValueError as exc:
         _fail(str(exc))
     limits.ensure_caches(warn=_warn)
@@ -250,7 +255,9 @@ def sweep(
     chunk_count = -(-len(variants) // chunk_size)
     where = {"serial": "this process", "processes": f"{jobs} processes", "ray": f"Ray ({ray})"}[executor.name]
     typer.echo(f"{len(variants)} variants in {chunk_count} chunks of {chunk_size} ({run_chunk.solver}, {where}) -> {out_dir}", err=True)
-    run_chunk_variants = [variants[i : i + chunk_size] for i in range(0, len(variants), chunk_size)]
+    from wamhand_warp.sweep.runner import Chunks
+
+    run_chunk_variants = Chunks(variants, chunk_size)
     per_build = [p.name for p in (sw.registry_param(n) for n in spec_obj.names) if not sw.keys.active().per_world(p)]
     if per_build:
         builds = mod.count_builds(run_chunk.base, run_chunk_variants)
@@ -328,6 +335,10 @@ def sweep(
         _fail(str(exc))
     finally:
         progress.close()
+        if progress.ran:  # the rate this machine measured: the next sweep's estimate
+            from wamhand_warp.sweep.size import remember_rate
+
+            remember_rate(run_chunk.solver, progress.ran * base.run_duration, time.perf_counter() - t0)
         from wamhand_warp.engines import mujoco_log
 
         mujoco_log.restore()  # a serial sweep's chunks routed this process's MuJoCo log
@@ -356,6 +367,23 @@ def sweep(
     if late.signal:
         typer.echo(f"interrupted ({signal.Signals(late.signal).name}) while drawing the figures: the results are complete", err=True)
         raise typer.Exit(code=EXIT_INTERRUPTED)
+
+
+def _announce(spec, base, chunk_size: int, need: int, folder, yes: bool) -> None:
+    """The size line (variants, chunks, estimated time, memory) before anything is built; over an hour
+    of estimate, without --yes, a wait of 5 s that Ctrl-C ends with nothing written."""
+    from wamhand_warp import phases
+    from wamhand_warp.sweep import size
+
+    n = spec.variant_count
+    seconds, source = size.estimate(n, base.run_duration, base.sim.resolved_solver(), chunk_size, folder or None)
+    typer.echo(size.size_line(n, chunk_size, base.run_duration, seconds, source, need), err=True)
+    phases.enter("size line")
+    if size.is_big(seconds) and not yes:
+        typer.echo(f"this sweep is estimated at more than {size.BIG_SWEEP_S / 3600:g} h: it starts in {size.WAIT_S:g} s "
+                   f"(Ctrl-C stops it, nothing written; --yes skips this wait)", err=True)  # fmt: skip
+        phases.enter("size wait")
+        time.sleep(size.WAIT_S)
 
 
 def _raise_if(exc: BaseException | None) -> None:

@@ -51,7 +51,7 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
     """
     out = Path(out_dir)
     all_variants = variants(spec)
-    chunks = [all_variants[i : i + chunk_size] for i in range(0, len(all_variants), chunk_size)]
+    chunks = Chunks(all_variants, chunk_size)
     meta = {
         "spec_hash": spec.hash(),
         "chunk_size": chunk_size,
@@ -107,6 +107,24 @@ def prepare_sweep(spec: SweepSpec, out_dir: str | os.PathLike, chunk_size: int, 
     config.write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
 
     return out, chunk_dir, chunks, all_variants
+
+
+class Chunks:
+    """The chunks of a variant sequence, each made (a list of dicts) when indexed."""
+
+    def __init__(self, all_variants, chunk_size: int):
+        self.all, self.size = all_variants, chunk_size
+
+    def __len__(self) -> int:
+        return -(-len(self.all) // self.size)
+
+    def __getitem__(self, k: int) -> list[dict[str, Any]]:
+        if not 0 <= k < len(self):
+            raise IndexError(f"chunk {k} of {len(self)}")
+        return self.all[k * self.size : (k + 1) * self.size]
+
+    def __iter__(self):
+        return (self[k] for k in range(len(self)))
 
 
 def check_meta(out_dir: str | os.PathLike, meta: Mapping[str, Any]) -> None:
@@ -240,19 +258,22 @@ def _run_sweep(spec, out_dir, run_chunk, chunk_size, resume, progress, executor,
     from wamhand_warp import phases
     from wamhand_warp.sweep.executors import SerialExecutor
 
+    phases.enter("folder")  # sweep.toml, sweep.json and the manifest: the folder's own files
     out, chunk_dir, chunks, all_variants = prepare_sweep(spec, out_dir, chunk_size, resume=resume,
                                                          extra_meta=extra_meta)  # fmt: skip
     meta = table_metadata(spec)
     remove_partial_writes(chunk_dir)  # a cut write of an earlier, interrupted run of this sweep
     if started is not None:
         started()
-    todo = []
-    for k, chunk in enumerate(chunks):
+    missing = []
+    for k in range(len(chunks)):
         if resume and (chunk_dir / chunk_name(k)).exists():
             if progress is not None:
                 progress(k, len(chunks), False)
         else:
-            todo.append((k, [dict(v, params=dict(v["params"])) for v in chunk]))
+            missing.append(k)
+    # each chunk's variants made as it is handed out (a serial sweep holds one chunk's dicts at a time)
+    todo = ((k, [dict(v, params=dict(v["params"])) for v in chunks[k]]) for k in missing)
     phases.enter("chunks")
     for k, metrics in (executor or SerialExecutor()).map(run_chunk, todo):
         metrics = list(metrics)

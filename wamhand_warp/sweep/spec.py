@@ -388,39 +388,85 @@ def variant_seed(sweep_seed: int, index: int, replicate: int = 0) -> int:
     return int(np.random.SeedSequence(key).generate_state(1)[0] & 0x7FFFFFFF)
 
 
-def variants(spec: SweepSpec) -> list[dict[str, Any]]:
+def variants(spec: SweepSpec) -> Variants:
     """Every variant: ``{"id", "point", "replicate", "seed", "nuisance", "params": {name: value}}``
     (``nuisance``: :func:`nuisance_seeds` of its replicate), in a fixed order
     (grid: the last parameter varies fastest; random: ``samples`` draws from ``spec.seed``; each point
-    ``replicates`` times in a row, ``id = point * replicates + replicate``)."""
+    ``replicates`` times in a row, ``id = point * replicates + replicate``). A :class:`Variants`
+    sequence: each dict is made when read, from the grid's axes or one array of the drawn points, so
+    10^6 variants cost neither memory nor time before their chunk runs."""
     if spec.mode == "grid":
-        axes = [p.points() for p in spec.params]
-        mesh = np.meshgrid(*axes, indexing="ij")
-        table = np.stack([m.ravel() for m in mesh], -1)
-    elif spec.mode == "sobol":
+        return Variants(spec, axes=[p.points() for p in spec.params])
+    if spec.mode == "sobol":
         from wamhand_warp.sweep.design import saltelli_table
 
-        table = saltelli_table(spec.params, spec.samples, spec.seed)
-    else:
-        rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x53EE9]))
-        cols = []
-        for p in spec.params:
-            if p.discrete:
-                pts = p.points()
-                cols.append(pts[rng.integers(0, len(pts), spec.samples)])
-            elif p.kind == "uniform":
-                cols.append(rng.uniform(p.low, p.high, spec.samples))
-            else:
-                cols.append(np.exp(rng.uniform(math.log(p.low), math.log(p.high), spec.samples)))
-        table = np.stack(cols, -1)
-    k = spec.replicates
-    nuisance = [nuisance_seeds(spec, r) for r in range(k)]
-    return [
-        {"id": i * k + r, "point": i, "replicate": r, "seed": variant_seed(spec.seed, i, r),
-         "nuisance": dict(nuisance[r]), "params": dict(zip(spec.names, map(_tidy, row)))}
-        for i, row in enumerate(table)
-        for r in range(k)
-    ]  # fmt: skip
+        return Variants(spec, table=saltelli_table(spec.params, spec.samples, spec.seed))
+    rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x53EE9]))
+    cols = []
+    for p in spec.params:
+        if p.discrete:
+            pts = p.points()
+            cols.append(pts[rng.integers(0, len(pts), spec.samples)])
+        elif p.kind == "uniform":
+            cols.append(rng.uniform(p.low, p.high, spec.samples))
+        else:
+            cols.append(np.exp(rng.uniform(math.log(p.low), math.log(p.high), spec.samples)))
+    return Variants(spec, table=np.stack(cols, -1))
+
+
+class Variants:
+    """The variants of a spec, a read-only sequence (``len``, index, slice, iterate, ``==`` a list): the
+    points are the grid's axes (a row from its index) or one ``(points, params)`` array, and a variant's
+    dict, seeds included, is made on access. Pickles as its spec alone (a worker rebuilds the points)."""
+
+    def __init__(self, spec: SweepSpec, *, axes=None, table=None):
+        self.spec, self.axes, self.table = spec, axes, table
+        self.shape = tuple(len(a) for a in axes) if axes is not None else None
+        self.point_count = math.prod(self.shape) if axes is not None else len(table)
+        self.k = spec.replicates
+        self._nuisance = [nuisance_seeds(spec, r) for r in range(self.k)]
+
+    def __reduce__(self):
+        return (variants, (self.spec,))
+
+    def __len__(self) -> int:
+        return self.point_count * self.k
+
+    def row(self, point: int) -> list:
+        """The parameter values of ``point``, in the spec's order."""
+        if self.axes is None:
+            return list(self.table[point])
+        return [a[i] for a, i in zip(self.axes, np.unravel_index(point, self.shape))]
+
+    def values_to_check(self, j: int) -> list:
+        """Values of parameter ``j`` that bound all its points: every listed value of a discrete
+        parameter, the least and greatest drawn value of a continuous one."""
+        p = self.spec.params[j]
+        if p.discrete:
+            return list(p.points())
+        col = self.table[:, j]
+        return [float(np.min(col)), float(np.max(col))]
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = len(self)
+        i = int(i) + (n if int(i) < 0 else 0)
+        if not 0 <= i < n:
+            raise IndexError(f"variant {i} of {n}")
+        point, r = divmod(i, self.k)
+        return {"id": i, "point": point, "replicate": r, "seed": variant_seed(self.spec.seed, point, r),
+                "nuisance": dict(self._nuisance[r]), "params": dict(zip(self.spec.names, map(_tidy, self.row(point))))}  # fmt: skip
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, (Variants, list, tuple)):
+            return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
 
 
 def _tidy(v):
