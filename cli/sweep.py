@@ -237,13 +237,13 @@ def sweep(
     from wamhand_warp.io.run_folder import os_error_line
     from wamhand_warp.sweep.executors import ChunkFailed
 
-    success_title, sweep_extra_meta, write_sweep_manifest = mod.success_title, mod.sweep_extra_meta, mod.write_sweep_manifest
+    success_title, write_sweep_manifest = mod.success_title, mod.write_sweep_manifest
 
     try:
-        from wamhand_warp.engines.mujoco_log import LOG_NAME
+        from wamhand_warp.api import sweep_runner
 
-        # MuJoCo's warnings (a world blowing up, ...) from every process that runs a chunk: in the sweep folder
-        run_chunk = desc.chunks(base, chunk_size, spec_obj.names, mujoco_log=os.path.join(os.path.abspath(out_dir), LOG_NAME))
+        # the task's chunk runner (MuJoCo's warnings of every process that runs a chunk: in the sweep folder)
+        _, run_chunk, extra = sweep_runner(desc, spec_obj, base, chunk_size, out_dir)
         if run_chunk.solver == "mujoco_c":  # compiled (or found in its cache) before the first chunk
             from wamhand_warp.engines.mujoco_c import native_library
 
@@ -268,7 +268,6 @@ def sweep(
         typer.echo(line, err=True)
     progress = _SweepProgress(len(variants), lambda index: len(run_chunk_variants[index]))
 
-    extra = {**sweep_extra_meta(base, chunk_size, base.run_duration, spec_obj.names), "task": desc.name}
     t0 = time.perf_counter()
 
     def manifest(status: str, **more) -> OSError | None:

@@ -216,6 +216,21 @@ def run(cfg, out: str | os.PathLike, *, rerun: bool = True, verbose: bool = Fals
     return folder_path
 
 
+def sweep_runner(desc, spec, base, chunk_size: int, out_dir):
+    """``(module, run_chunk, extra_meta)`` of a sweep of ``spec`` on ``base`` in ``out_dir``: the task's
+    sweep module, its chunk runner (MuJoCo's log of every process that runs a chunk into the sweep
+    folder) and what ``sweep.json`` keeps besides the spec (the task's name included), as ``wamhand
+    sweep`` and :func:`sweep` both run it."""
+    import importlib
+
+    from wamhand_warp.engines.mujoco_log import LOG_NAME
+
+    mod = importlib.import_module(desc.sweep)
+    run_chunk = desc.chunks(base, chunk_size, spec.names, mujoco_log=os.path.join(os.path.abspath(out_dir), LOG_NAME))
+    extra = {**mod.sweep_extra_meta(base, chunk_size, base.run_duration, spec.names), "task": desc.name}
+    return mod, run_chunk, extra
+
+
 def sweep(spec, out: str | os.PathLike, *, task: str = "case_study", chunk_size: int = 64, jobs: int = 1,
           resume: bool = False, verbose: bool = False):  # fmt: skip
     """Run a sweep into the folder ``out`` as ``wamhand sweep`` does (``sweep.toml``, ``sweep.json``,
@@ -237,19 +252,18 @@ def sweep(spec, out: str | os.PathLike, *, task: str = "case_study", chunk_size:
     elif isinstance(spec, Mapping):
         spec = sw.SweepSpec.from_dict(spec)
     base = make_config(desc.name, list(spec.overrides))
-    import importlib
-
-    mod = importlib.import_module(desc.sweep)
     desc.preflight(base)
     out_dir = limits.check_out_dir(out, must_be_empty=not resume)
     quiet_warp(verbose)
-    run_chunk = desc.chunks(base, chunk_size, spec.names)
-    extra = {**mod.sweep_extra_meta(base, chunk_size, base.run_duration, spec.names), "task": desc.name}
+    mod, run_chunk, extra = sweep_runner(desc, spec, base, chunk_size, out_dir)
     executor = make_executor(jobs, None)
     t0 = time.perf_counter()
     try:
         sw.run_sweep(spec, out_dir, run_chunk, chunk_size, resume=resume, executor=executor, extra_meta=extra)
     finally:
+        from wamhand_warp.engines import mujoco_log
+
+        mujoco_log.restore()  # a serial sweep's chunks routed this process's MuJoCo log into the folder
         if hasattr(executor, "shutdown"):
             executor.shutdown()
     mod.write_sweep_manifest(out_dir, spec, base, wall_time_s=time.perf_counter() - t0, executor=executor.name)
