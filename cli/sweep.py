@@ -111,7 +111,7 @@ app.add_typer(sweep_app, name="sweep")
 @sweep_app.command("run", context_settings={"allow_interspersed_args": True})
 def sweep(
     spec: str | None = typer.Argument(None, metavar="SPEC", show_default=False, help=_h("Sweep spec TOML file (e.g. examples/sweep_friction_mass.toml). Default: none (use --param).")),
-    param: list[str] = typer.Option([], "--param", metavar="NAME=VALUES", show_default=False, help=_h("A parameter and its values: a list [a,b], grid(a,b,n), uniform(a,b) or loguniform(a,b), e.g. friction=grid(0.3,1,8) (repeatable). Default: none.")),
+    param: list[str] = typer.Option([], "--param", metavar="NAME=VALUES", show_default=False, help=_h("A parameter and its values: any dotted config key of the task or a short name (wamhand sweep params lists them, per world or per build); a list [a,b] (numbers, true/false, choices, [[tuples]]), grid(a,b,n), uniform(a,b) or loguniform(a,b), e.g. friction=grid(0.3,1,8), controller.h_comp_mode=[static,full] (repeatable). Default: none.")),
     mode: Mode | None = typer.Option(None, "--mode", metavar="grid|random|sobol", help=_h("grid (every combination), random (--samples draws) or sobol (a Saltelli design of --samples base points over each range, for Sobol indices: samples x (parameters + 2) points). Default: grid; random when a value is a distribution.")),
     samples: int | None = typer.Option(None, "--samples", metavar="N", help=_h("Number of random samples (random mode). Default: none (required in random mode).")),
     replicates: int | None = typer.Option(None, "--replicates", metavar="K", help=_h("Independent noise/randomization seeds per parameter point. Default: 1.")),

@@ -134,19 +134,35 @@ def _with_world_count(cfg, world_params: Mapping[str, Any] | None):
     return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, world_count=n))
 
 
+def _world_name(task, name: str) -> str:
+    """A per-world name from a config key the task varies per world (``scene.object_mass`` ->
+    ``object_mass``); other names as given (the task's own: ``object_mass``, ``sensors.<field>``)."""
+    if name.startswith(("scene.", "scenario.")):
+        try:
+            target = task.world_param(name)
+        except ValueError as exc:
+            raise ValueError(f"world_params: {exc}") from None
+        if target is None:
+            raise ValueError(f"world_params: {name} is applied through the task's profiles; give it in the config")
+        return target
+    return name
+
+
 def simulate(cfg, world_params: Mapping[str, Any] | None = None, *, progress=None, verbose: bool = False) -> SimResult:
     """Run ``cfg`` (from :func:`make_config`) in memory, every world kept.
 
     ``world_params``: per-world values, ``{"object_mass": [...], "friction": [...]}`` (the task's
     per-world parameter names: for the case study the engine's ``object_mass``, ``friction``,
     ``link_friction``, ``table_friction``, ``table_height``, ``sensors.<field>``,
-    ``controller.<block>.<param>``, ``person.stiffness`` / ``damping`` / ``excursion``), one value per
-    world; the world count is their length. Returns a :class:`SimResult`."""
+    ``controller.<block>.<param>``, ``person.stiffness`` / ``damping`` / ``excursion``, or the config
+    key that sets one: ``scene.object_mass``, ``scenario.person.stiffness``), one value per world; the
+    world count is their length. Returns a :class:`SimResult`."""
     task = _task_of(cfg)
     cfg = _with_world_count(cfg, world_params)
+    params = {_world_name(task, k): v for k, v in (world_params or {}).items()}
     task.preflight(cfg)
     quiet_warp(verbose)
-    built = task.build(cfg, world_params=dict(world_params) if world_params else None)
+    built = task.build(cfg, world_params=params or None)
     try:
         out = built.run(progress=progress, keep="all")
     finally:

@@ -84,3 +84,14 @@ def test_run_and_the_cli_write_the_same_manifest_keys(tmp_path):
     extra = json.loads((tmp_path / "py" / "manifest.json").read_text())["extra"]
     assert {"kind", "solver", "world_count", "diverged_count", "mujoco_log_lines"} <= set(extra)
     assert extra["kind"] == "run" and extra["diverged_count"] == 0
+
+
+def test_world_params_take_config_keys_and_refuse_keys_of_the_build():
+    """Give per-world values by their config key (scene.friction) or the task's name (friction): the same
+    worlds; a key of the build is refused naming it."""
+    cfg = _short(record_scene=False)
+    a = w.simulate(cfg, world_params={"scene.friction": [0.6, 1.0]})
+    b = w.simulate(cfg, world_params={"friction": [0.6, 1.0]})
+    assert [x["object_slip_m"] for x in a.worlds] == [x["object_slip_m"] for x in b.worlds]
+    with pytest.raises(ValueError, match="scene.object_size: cannot vary per world"):
+        w.simulate(cfg, world_params={"scene.object_size": [(0.1, 0.1, 0.1), (0.1, 0.1, 0.12)]})
