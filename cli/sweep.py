@@ -62,6 +62,7 @@ class _SweepProgress:
 
         self.total, self.chunk_len = total, chunk_len
         self.done = self.ran = 0
+        self.first: tuple[float, int] | None = None
         self.t0 = time.perf_counter()
         self.bar = None
         if sys.stderr.isatty():
@@ -78,6 +79,8 @@ class _SweepProgress:
         self.done += n
         if ran:
             self.ran += n
+            if self.first is None:  # after the first chunk run (its build and warm-up): the steady rate
+                self.first = (time.perf_counter(), self.ran)
         if self.bar is not None:
             self.bar.update(self.task, completed=self.done, chunk=f"{index + 1}/{count}{'' if ran else ' (on disk)'}")
             return
@@ -334,10 +337,12 @@ def sweep(
         _fail(str(exc))
     finally:
         progress.close()
-        if progress.ran:  # the rate this machine measured: the next sweep's estimate
-            from wamhand_warp.sweep.size import remember_rate
+        if (progress.first is not None and progress.ran > progress.first[1]  # the next sweep's estimate, from
+                and chunk_size * base.run_duration >= 10.0):  # chunks long enough that their build is not the rate
+            from wamhand_warp.sweep.size import remember_rate  # the chunks after the first, their wall time
 
-            remember_rate(run_chunk.solver, progress.ran * base.run_duration, time.perf_counter() - t0)
+            remember_rate(run_chunk.solver, (progress.ran - progress.first[1]) * base.run_duration,
+                          time.perf_counter() - progress.first[0], chunk_size * base.run_duration)  # fmt: skip
         from wamhand_warp.engines import mujoco_log
 
         mujoco_log.restore()  # a serial sweep's chunks routed this process's MuJoCo log

@@ -78,7 +78,8 @@ def test_the_estimate_uses_this_folder_then_this_machine_then_the_fallback(tmp_p
     monkeypatch.setenv("WAMHAND_CACHE", str(tmp_path / "cache"))  # no rate measured here yet
     seconds, source = size.estimate(1000, 10.0, "mujoco_c", 10, None, cores=2)
     assert seconds == pytest.approx(10_000 / (2 * size.FALLBACK_WORLD_S_PER_S)) and "ESTIMATE" in source
-    size.remember_rate("mujoco_c", world_seconds=400.0, wall_s=8.0)  # 50 world-s/s
+    size.remember_rate("mujoco_c", world_seconds=400.0, wall_s=8.0, chunk_world_s=640.0)  # 50 world-s/s
+    size.remember_rate("mujoco_c", world_seconds=4.0, wall_s=8.0, chunk_world_s=20.0)  # shorter chunks: not kept
     seconds, source = size.estimate(1000, 10.0, "mujoco_c", 10, None, cores=2)
     assert seconds == pytest.approx(200.0) and "measured on this machine" in source
     assert size.estimate(1000, 10.0, "mujoco_warp", 10, None, cores=2)[1].endswith("measured on this machine yet")

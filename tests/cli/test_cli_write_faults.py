@@ -126,8 +126,8 @@ def test_every_write_of_a_sweep_failing_in_turn_resumes_to_the_same_table(tmp_pa
     writes = [ln.split("\t") for ln in log.read_text().splitlines()]
     want = pq.read_table(reference / "results.parquet")
     for n, phase, _path in writes:
-        if phase == "outputs":  # the figures: a warning, the table is complete
-            continue
+        if phase == "outputs" or _path.endswith("sweep_rates.json"):  # the figures (a warning) and the rate
+            continue  # cache (for the next estimate) fail without failing the sweep
         out = tmp_path / f"w{n}"
         res = wamhand([*SWEEP, "--out", str(out)], tmp_path, f"write{n}:EIO")
         _one_error(res, "Input/output error")

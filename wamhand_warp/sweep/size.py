@@ -5,7 +5,9 @@ simulated per wall second, taken from, in order:
 
 1. this folder (a resume): its manifest's chunks done over its wall time;
 2. this machine: the rate the last sweep measured with the same engine, kept in
-   ``<WAMHAND_CACHE>/sweep_rates.json`` (written when a sweep ends);
+   ``<WAMHAND_CACHE>/sweep_rates.json`` (written when a sweep ends, from its chunks after the first, where
+   a chunk simulates at least 10 world-seconds: a shorter one measures its build, not the rate; a sweep
+   of longer chunks than the one kept replaces it);
 3. :data:`FALLBACK_WORLD_S_PER_S` per core, an ESTIMATE (MuJoCo C steps this model at ~63k env-steps/s
    on one core at dt = 1 ms, i.e. ~63 world-s/s for the physics alone; the sensors, the controller
    and the recording cost about as much again), said as such.
@@ -57,8 +59,10 @@ def machine_rate(solver: str) -> float | None:
         return None
 
 
-def remember_rate(solver: str, world_seconds: float, wall_s: float) -> None:
-    """Keep the rate a sweep measured (for the next sweep's estimate); a failure to write is ignored."""
+def remember_rate(solver: str, world_seconds: float, wall_s: float, chunk_world_s: float = 0.0) -> None:
+    """Keep the rate a sweep measured (for the next sweep's estimate), unless a sweep of longer chunks
+    (``chunk_world_s``: world-seconds per chunk, the closer to a long sweep's rate) measured one already;
+    a failure to write is ignored."""
     if world_seconds <= 0 or wall_s <= 0:
         return
     path = _rates_path()
@@ -66,7 +70,10 @@ def remember_rate(solver: str, world_seconds: float, wall_s: float) -> None:
         data = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
         if not isinstance(data, dict):
             data = {}
-        data[solver] = {"world_s_per_s": world_seconds / wall_s}
+        old = data.get(solver)
+        if isinstance(old, dict) and float(old.get("chunk_world_s", 0.0)) > chunk_world_s:
+            return
+        data[solver] = {"world_s_per_s": world_seconds / wall_s, "chunk_world_s": chunk_world_s}
         from wamhand_warp.config import write_text_atomic
 
         write_text_atomic(path, json.dumps(data, indent=1) + "\n")
