@@ -1,8 +1,8 @@
-"""Start-up + output cost of `wamhand run`: what a run costs besides its loop (issue 15).
+"""Start-up + output cost of `wamhand run`: what a run costs besides its loop.
 
 Two measurements:
 
-``--full`` (the goal of issue 15): the full default ``wamhand run`` (40 s simulated), ``--repeats``
+``--full`` (the start-up goal): the full default ``wamhand run`` (40 s simulated), ``--repeats``
 times per tree after one warm-up run each, the trees interleaved (A, B, A, B, ...: a shared machine's
 load hits them alike). Per run: the whole command's wall time, the loop's (summary.json
 ``wall_time_s``, from Rollout.run), the overhead (their difference), the CPU seconds of the command
@@ -101,7 +101,7 @@ def full(trees: list[Path], repeats: int, out_json: Path, labels: list[str]) -> 
     doc = {**first, "tree": str(trees[0]), "cpu_count": os.cpu_count(),
            "load_average_1min_range": [min(loads), max(loads)],
            "date": datetime.now(timezone.utc).strftime("%Y-%m-%d"),
-           "goal": "median total_s <= median loop_s + 5 s (issue 15)",
+           "goal": "median total_s <= median loop_s + 5 s",
            "command": "python benchmarks/startup_cost.py --full " + " ".join(f"--tree {t}" for t in trees)}  # fmt: skip
     if len(trees) > 1:
         doc["trees"] = {lab: {"tree": str(t), **_summary(rows[lab])} for t, lab in zip(trees, labels, strict=True)}
@@ -135,7 +135,7 @@ def main(argv=None) -> None:
     ap.add_argument("path", nargs="?", default=".", help="tree of the short runs (default: .)")
     ap.add_argument("n", nargs="?", type=int, default=3, help="short runs (default 3)")
     ap.add_argument("duration", nargs="?", default="0.05", help="simulated seconds of a short run (default 0.05)")
-    ap.add_argument("--full", action="store_true", help="full default runs, interleaved over --tree (the goal of issue 15)")
+    ap.add_argument("--full", action="store_true", help="full default runs, interleaved over --tree (the start-up goal)")
     ap.add_argument("--tree", action="append", default=None, metavar="PATH", help="a tree to measure (repeatable; default: this one)")
     ap.add_argument("--label", action="append", default=None, help="a label per --tree (default: the folder names)")
     ap.add_argument("--repeats", type=int, default=3, help="full runs per tree (default 3)")
