@@ -128,6 +128,57 @@ def test_process_pool_table_equals_the_serial_one(tmp_path):
     assert sorted(p.name for p in (tmp_path / "pool" / "chunks").iterdir()) == ["chunk_00000.parquet", "chunk_00001.parquet", "chunk_00002.parquet"]
 
 
+class _Stop(Exception):
+    pass
+
+
+class _CountingPool(ProcessExecutor):
+    """A process pool that counts the chunks it draws from the driver (each one's variants made)."""
+
+    drawn = 0
+
+    def map(self, fn, items):
+        def counted():
+            for item in items:
+                self.drawn += 1
+                yield item
+
+        return super().map(fn, counted())
+
+
+def test_a_pool_sweep_of_a_million_variants_makes_only_the_chunks_in_flight(tmp_path):
+    """Draw chunks lazily: after each finished chunk the pool has made at most in_flight(2) = 4 more
+    than it finished (not the 10^5 chunks of the spec); the chunks it wrote equal the serial ones."""
+    from wamhand_warp.sweep.executors import in_flight
+
+    spec = SweepSpec.from_cli(["friction=grid(0.3,1.0,1000)", "object_mass=grid(0.2,0.5,1000)"])
+    assert spec.variant_count == 1_000_000 and in_flight(2) == 4
+    pool, seen = _CountingPool(2), []
+
+    def progress(k, n, ran):
+        seen.append((len(seen) + 1, pool.drawn))
+        if len(seen) == 8:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        sweep.run_sweep(spec, tmp_path / "pool", _fake_chunks.metrics, chunk_size=10, executor=pool, progress=progress)
+    assert len(seen) == 8 and all(drawn <= done + 4 for done, drawn in seen), seen
+    assert pool.drawn <= 12
+    written = sorted(p.name for p in (tmp_path / "pool" / "chunks").glob("chunk_*.parquet"))
+    assert len(written) == 8 and all(int(name[6:11]) < 12 for name in written)
+    serial = []
+
+    def stop_serial(k, n, ran):
+        serial.append(k)
+        if len(serial) == 12:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        sweep.run_sweep(spec, tmp_path / "serial", _fake_chunks.metrics, chunk_size=10, progress=stop_serial)
+    for name in written:
+        assert pq.read_table(tmp_path / "pool" / "chunks" / name).equals(pq.read_table(tmp_path / "serial" / "chunks" / name))
+
+
 def test_a_raising_chunk_names_its_variants(tmp_path):
     """Surface a worker's exception with the chunk and the variant ids; keep the finished chunks."""
     with pytest.raises(ChunkFailed, match=r"chunk 1 \(variants 5-9\) failed: RuntimeError: the engine blew up"):
@@ -181,6 +232,20 @@ def test_ray_local_uses_both_workers_retries_a_killed_one_and_equals_serial(tmp_
         assert _table(tmp_path / "ray2").equals(_table(tmp_path / "serial"))
         with pytest.raises(ChunkFailed, match=r"variants 4-7\) failed: RuntimeError: the engine blew up"):
             sweep.run_sweep(_spec(), tmp_path / "ray3", _fake_chunks.fail_on_variant_7, chunk_size=4, executor=ex)
+        # chunks drawn lazily: at most in_flight(2 CPUs) = 4 handed out and not finished, of 10^6
+        drawn = []
+
+        def lazy():
+            for k in range(10**6):
+                drawn.append(k)
+                yield k, [{"id": k, "seed": k, "params": {"object_mass": 0.2 + k * 1e-3, "friction": 0.5}}]
+
+        results = ex.map(_fake_chunks.metrics, lazy())
+        for done in range(1, 7):
+            k, metrics = next(results)
+            assert metrics == _fake_chunks.metrics([{"id": k, "seed": k, "params": {"object_mass": 0.2 + k * 1e-3, "friction": 0.5}}])
+            assert len(drawn) <= done + 4, (done, len(drawn))
+        results.close()
     finally:
         cloudpickle.unregister_pickle_by_value(_fake_chunks)
         ex.shutdown()

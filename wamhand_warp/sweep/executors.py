@@ -2,7 +2,8 @@
 
 An executor has one method, ``map(fn, items)``: ``items`` are ``(chunk_index, chunk)`` pairs, ``fn(chunk)``
 returns the chunk's metrics, and ``map`` yields ``(chunk_index, metrics)`` as chunks finish (in any
-order). The driver (:func:`wamhand_warp.sweep.runner.run_sweep`) writes each chunk file as it arrives, so every
+order). ``items`` is drawn lazily: the pool and Ray hold at most :func:`in_flight` chunks handed out
+and not finished, so the driver makes a chunk's variants only when a worker is about to need them. The driver (:func:`wamhand_warp.sweep.runner.run_sweep`) writes each chunk file as it arrives, so every
 executor writes the same files, resumes the same way, and needs no shared file system: workers
 return rows, only the driver writes.
 
@@ -22,6 +23,13 @@ from typing import Any
 
 Chunk = list[dict[str, Any]]
 Item = tuple[int, Chunk]
+
+
+def in_flight(workers: int) -> int:
+    """Chunks a pool or Ray executor holds at once (handed out, not finished): two per worker, so a
+    worker finds its next chunk queued while the driver writes the last one; the others are not made
+    yet (a sweep of 10^6 variants holds a few chunks' dicts, not all of them)."""
+    return 2 * max(1, int(workers))
 
 
 class ChunkFailed(RuntimeError):
@@ -87,9 +95,27 @@ class ProcessExecutor:
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        pending = dict(items)  # index -> chunk, not finished yet
-        attempts = {k: 0 for k in pending}
+        source = iter(items)  # drawn lazily: at most ``window`` chunks made and not yet finished
+        window = in_flight(self.jobs)
+        pending: dict[int, Chunk] = {}  # index -> chunk, handed out, not finished yet
+        attempts: dict[int, int] = {}
+        exhausted = False
+
+        def draw() -> list[int]:
+            nonlocal exhausted
+            new = []
+            while not exhausted and len(pending) < window:
+                try:
+                    k, chunk = next(source)
+                except StopIteration:
+                    exhausted = True
+                    break
+                pending[k], attempts[k] = chunk, 0
+                new.append(k)
+            return new
+
         ctx = mp.get_context("spawn")
+        draw()
         while pending:
             workers = min(self.jobs, len(pending))
             # each worker's mujoco_c engine gets its share of the cores (the workers' Warp kernels then
@@ -98,10 +124,15 @@ class ProcessExecutor:
                                        initargs=(workers,))  # fmt: skip
             broken = False
             clean = False
-            try:
-                futures = {pool.submit(_call, fn, chunk): k for k, chunk in sorted(pending.items())}
-                for k in pending:
+            futures: dict[Any, int] = {}
+
+            def submit(keys) -> None:
+                for k in keys:
+                    futures[pool.submit(_call, fn, pending[k])] = k
                     attempts[k] += 1
+
+            try:
+                submit(sorted(pending))
                 while futures:
                     done, _ = wait(futures, return_when=FIRST_COMPLETED)
                     for fut in done:
@@ -113,10 +144,11 @@ class ProcessExecutor:
                             continue
                         except Exception as exc:
                             raise ChunkFailed(k, pending[k], f"{type(exc).__name__}: {exc}") from None
-                        del pending[k]
+                        del pending[k], attempts[k]
                         yield k, metrics
                     if broken:
                         break
+                    submit(draw())
                 clean = True
             finally:
                 if not clean and not broken:  # a chunk raised, or the driver was interrupted: stop the others now
@@ -246,9 +278,22 @@ class RayExecutor:
         gpus = 1 if self.use_gpus and ray.cluster_resources().get("GPU", 0) > 0 else 0
         task = ray.remote(num_cpus=1, num_gpus=gpus, max_retries=self.max_retries)(_call_ray)
         fn_ref = ray.put(fn)
-        chunks = dict(items)
-        refs = {task.remote(fn_ref, chunk): k for k, chunk in sorted(chunks.items())}
+        source = iter(items)  # drawn lazily: at most ``window`` chunks handed out and not finished
+        window = in_flight(int(ray.cluster_resources().get("CPU", 1)))
+        chunks: dict[int, Chunk] = {}
+        refs: dict[Any, int] = {}
+
+        def draw() -> None:
+            while len(chunks) < window:
+                try:
+                    k, chunk = next(source)
+                except StopIteration:
+                    return
+                chunks[k] = chunk
+                refs[task.remote(fn_ref, chunk)] = k
+
         try:
+            draw()
             while refs:
                 ready, _ = ray.wait(list(refs), num_returns=1)
                 k = refs.pop(ready[0])
@@ -264,7 +309,9 @@ class RayExecutor:
                 except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
                     raise ChunkFailed(k, chunks[k], f"its Ray worker died {self.max_retries + 1} times: "
                                                     f"{type(exc).__name__}") from None  # fmt: skip
+                del chunks[k]
                 yield k, metrics
+                draw()
         finally:
             for ref in refs:
                 ray.cancel(ref, force=True)
