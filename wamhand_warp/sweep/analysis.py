@@ -64,7 +64,8 @@ def failed_mask(rows: list[dict[str, Any]], failed: str | None = None) -> np.nda
     return out
 
 
-def _param_names(rows: list[dict[str, Any]]) -> list[str]:
+def param_names(rows: list[dict[str, Any]]) -> list[str]:
+    """The swept parameters of a results table, in first-seen order (the ``param.`` columns)."""
     names: list[str] = []
     for r in rows:
         for k in r:
@@ -112,7 +113,7 @@ def rate_table(results, name: str, *, bins: int | None = None, failed: str | Non
     rows = _rows(results)
     col = f"param.{name}"
     if not rows or col not in rows[0]:
-        raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(_param_names(rows))}")
+        raise ValueError(f"no parameter {name!r} in the results; have: {', '.join(param_names(rows))}")
     x = param_column(rows, col)
     judged, bad = _judged_and_failed(rows, failed)
     labels, centres, idx = _groups(x, bins)
@@ -153,7 +154,7 @@ def failure_table(results, *, worst: int = 5, sort_by: str | None = None, failed
     (by ``sort_by`` descending if given, else by id) with their values."""
     rows = _rows(results)
     judged, bad = _judged_and_failed(rows, failed)
-    names = _param_names(rows)
+    names = param_names(rows)
     buf = io.StringIO()
     n_judged = int(judged.sum())
     pct = 100.0 * bad.sum() / n_judged if n_judged else 0.0

@@ -13,20 +13,18 @@ from typing import Any
 
 import numpy as np
 
-from wamhand_warp.sweep.analysis import _groups, failed_mask, judged_mask, param_column, wilson_interval
+from wamhand_warp.sweep.analysis import (  # noqa: F401  (param_names: re-exported for the report)
+    _groups,
+    failed_mask,
+    judged_mask,
+    param_column,
+    param_names,
+    wilson_interval,
+)
 
 #: The metrics summarized per cell: report name -> (column, unit).
 METRICS = {"twist": ("object_twist_deg_max", "deg"), "slip": ("object_slip_m", "m"),
            "y_error": ("y_error_max_m", "m"), "least_margin": ("grasp_margin_min", "-")}  # fmt: skip
-
-
-def param_names(rows: Sequence[dict[str, Any]]) -> list[str]:
-    names: list[str] = []
-    for r in rows:
-        for k in r:
-            if k.startswith("param.") and k[6:] not in names:
-                names.append(k[6:])
-    return names
 
 
 def _values(rows, column: str) -> np.ndarray:
