@@ -92,7 +92,7 @@ def run(
         _fail(str(exc))
     _stamp("native engine loaded")
     folder = RunFolder(out)
-    extra = {"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
+    extra = {"kind": "run", "task": desc.name, "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count}
     try:  # config.toml and a manifest saying "running" before anything is built or simulated
         folder.start(cfg, extra=extra)
     except OSError as exc:
@@ -285,4 +285,4 @@ def _print_summary(s: dict, desc=None) -> None:
         return
     from wamhand_warp.cli.show import print_run_summary
 
-    print_run_summary(s)
+    print_run_summary(s, desc=desc)

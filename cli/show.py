@@ -91,15 +91,44 @@ _COLUMNS = (("world", 5), ("held", 5), ("slip\nmm", 5), ("twist\ndeg", 5), ("gra
             ("min\nFn N", 5), ("tact.\nrms N", 5), ("y err\nmm", 5), ("table\ns", 5), ("steady\ndeg", 6))  # fmt: skip
 
 
-def summary_table(s: dict):
-    """The per-world rich Table of a case-study summary (at most :data:`MAX_ROWS` rows)."""
+def _title(s: dict, name: str) -> str:
+    rtf = s.get("real_time_factor")
+    return (f"{name}: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, wall "
+            f"{s['wall_time_s']:.1f} s (RTF {_fmt(rtf)}){'  INTERRUPTED' if s.get('interrupted') else ''}")
+
+
+def metrics_table(s: dict, desc):
+    """The per-world rich Table of a task's summary: a column per metric the task gives a ``column``
+    header (:class:`~wamhand_warp.tasks.descriptor.Metric`), a world's value or ``-`` (None), and
+    DIV for a diverged world; at most :data:`MAX_ROWS` rows."""
     from rich import box
     from rich.table import Table
 
-    rtf = s.get("real_time_factor")
-    title = (f"case study: {s['world_count']} world(s), {s['duration_s']:.1f} s simulated, wall "
-             f"{s['wall_time_s']:.1f} s (RTF {_fmt(rtf)}){'  INTERRUPTED' if s.get('interrupted') else ''}")  # fmt: skip
-    table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), collapse_padding=True, show_edge=False,
+    cols = [(k, m) for k, m in desc.metrics.items() if m.column]
+    table = Table(title=_title(s, desc.name.replace("_", " ")), box=box.SIMPLE_HEAD, padding=(0, 1),
+                  collapse_padding=True, show_edge=False, title_justify="left", caption_justify="left")  # fmt: skip
+    table.add_column("world", justify="right", no_wrap=True, min_width=5)
+    for _, m in cols:
+        table.add_column(m.column, justify="right", no_wrap=True, min_width=5)
+    for w in s["worlds"][:MAX_ROWS]:
+        cells = ["DIV" if w.get("diverged") else _fmt(w.get(k), 1, m.spec) for k, m in cols]
+        table.add_row(str(w["world"]), *cells)
+    notes = [desc.table_note] if desc.table_note else []
+    if len(s["worlds"]) > MAX_ROWS:
+        notes.append(f"first {MAX_ROWS} of {len(s['worlds'])} worlds (summary.json has them all)")
+    table.caption = "\n".join(notes) or None
+    return table
+
+
+def summary_table(s: dict, desc=None):
+    """The per-world rich Table of a run's summary: the task's (:func:`metrics_table`) where ``desc``
+    gives its metrics columns, else the case study's (at most :data:`MAX_ROWS` rows)."""
+    if desc is not None and any(m.column for m in desc.metrics.values()):
+        return metrics_table(s, desc)
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title=_title(s, "case study"), box=box.SIMPLE_HEAD, padding=(0, 1), collapse_padding=True, show_edge=False,
                   title_justify="left", caption_justify="left")  # fmt: skip
     for head, width in _COLUMNS:
         table.add_column(head, justify="right", no_wrap=True, min_width=width)
@@ -121,12 +150,13 @@ def summary_table(s: dict):
     return table
 
 
-def print_run_summary(s: dict, console=None) -> None:
-    """The per-world table and the verdict line (stdout unless ``console`` is given)."""
+def print_run_summary(s: dict, console=None, desc=None) -> None:
+    """The per-world table (the task ``desc``'s, see :func:`summary_table`) and the verdict line
+    (stdout unless ``console`` is given)."""
     from rich.console import Console
 
     console = console or Console()
-    console.print(summary_table(s))
+    console.print(summary_table(s, desc))
     console.print(f"verdict: {verdict_line(s)}", markup=False, highlight=False, soft_wrap=True)
 
 
@@ -192,17 +222,39 @@ def show(
     if json_:
         typer.echo(json.dumps(s, indent=2))
         return
+    try:
+        desc = _task_of_run(path, s)
+    except ValueError as exc:
+        _fail(str(exc))
     from io import StringIO
 
     from rich.console import Console
 
     buf = StringIO()  # drawn whole first: a value of the wrong type is one line, not half a table and a traceback
     try:
-        print_run_summary(s, Console(file=buf, width=Console().width, force_terminal=Console().is_terminal))
+        print_run_summary(s, Console(file=buf, width=Console().width, force_terminal=Console().is_terminal), desc)
     except (TypeError, ValueError, KeyError, AttributeError) as exc:
         _fail(f"{summary}: a value of the wrong type ({type(exc).__name__}: {' '.join(str(exc).split())[:100]}); {fix}")
     typer.echo(buf.getvalue(), nl=False)
     typer.echo(f"outputs in {path}")
+
+
+def _task_of_run(folder: Path, s: dict):
+    """The descriptor of the task that made the run: the summary's ``task``, else the manifest's
+    (``extra.task``), else the default task (runs written before either named it)."""
+    from wamhand_warp.tasks.registry import get_task
+
+    name = s.get("task")
+    man = folder / "manifest.json"
+    if name is None and man.is_file():
+        try:
+            extra = json.loads(man.read_text()).get("extra")
+        except (OSError, ValueError, AttributeError):
+            extra = None  # the manifest is only the run's record: the table does without it
+        name = extra.get("task") if isinstance(extra, dict) else None
+    if name is not None and not isinstance(name, str):
+        raise ValueError(f"{folder / 'summary.json'}: task: expected a task's name, got {name!r}")
+    return get_task(name)
 
 
 #: The keys (and types) of summary.json that the table needs.

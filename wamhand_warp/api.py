@@ -211,7 +211,8 @@ def run(cfg, out: str | os.PathLike, *, rerun: bool = True, verbose: bool = Fals
     from wamhand_warp.engines import mujoco_log
 
     folder = RunFolder(folder_path)
-    folder.start(cfg, extra={"kind": "run", "solver": cfg.sim.resolved_solver(), "world_count": cfg.sim.world_count})
+    folder.start(cfg, extra={"kind": "run", "task": task.name, "solver": cfg.sim.resolved_solver(),
+                             "world_count": cfg.sim.world_count})  # fmt: skip
     mujoco_log.keep_in(folder_path)  # MuJoCo's warnings into the run folder, as wamhand run keeps them
     try:
         try:

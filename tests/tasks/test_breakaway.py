@@ -101,7 +101,9 @@ def test_wamhand_run_task_breakaway_writes_a_run_folder(tmp_path):
 
 def test_sweep_of_the_breakaway_task_over_friction(tmp_path):
     """``wamhand sweep --task breakaway --param scene.friction=[0.5,1.2]``: one batch, a row per friction
-    with the breakaway torque within 10 % of the capacity, larger at the larger friction; not judged."""
+    with the breakaway torque within 10 % of the capacity, larger at the larger friction; not judged.
+    ``wamhand sweep replay`` of a row (its batch, or the variant alone) gives the row's metrics bit for
+    bit and a run folder of that world; a row changed by one ulp is reported as differing."""
     import pandas as pd
     from typer.testing import CliRunner
 
@@ -114,3 +116,70 @@ def test_sweep_of_the_breakaway_task_over_friction(tmp_path):
     assert d["ratio"].between(0.9, 1.1).all(), d[["ratio"]]
     assert d["breakaway_torque"].iloc[1] > 2.0 * d["breakaway_torque"].iloc[0]
     assert d["success"].isna().all()
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    runner = CliRunner()
+    for args, dest in ((["1"], out / "replay-1"), (["0", "--alone", "--out", str(tmp_path / "alone")], tmp_path / "alone")):
+        res = runner.invoke(app, ["sweep", "replay", str(out), *args])
+        assert res.exit_code == 0 and "metrics equal the row bit for bit" in res.output, res.output
+        s = json.loads((dest / "summary.json").read_text())
+        row = d[d["id"] == int(args[0])].iloc[0]
+        assert s["world_count"] == 1 and s["replay"]["metrics_equal_row"] and s["replay"]["place_in_batch"] == (0 if len(args) > 1 else 1)
+        for key in ("breakaway_torque", "capacity", "ratio", "true_capacity"):
+            assert s[key] == row[key] and s["worlds"][0][key] == row[key], key
+        assert f"{row['breakaway_torque']:.3f} N m" in s["verdict"]
+    chunk = out / "chunks" / "chunk_00000.parquet"
+    table = pq.read_table(chunk)
+    ratio = table.column("ratio").to_pylist()
+    ratio[1] = float(__import__("numpy").nextafter(ratio[1], 2.0))
+    pq.write_table(table.set_column(table.schema.get_field_index("ratio"), table.schema.field("ratio"),
+                                    pa.array(ratio, type=table.schema.field("ratio").type)), chunk)  # fmt: skip
+    res = runner.invoke(app, ["sweep", "replay", str(out), "1", "--out", str(tmp_path / "again")])
+    assert res.exit_code == 0 and "metrics differ from the row in 1 column(s), first: ratio" in res.output, res.output
+
+
+def test_wamhand_show_of_a_breakaway_run_prints_its_own_metrics(tmp_path):
+    """``wamhand run --task breakaway`` and ``wamhand show`` of its folder print the task's table: a row
+    per world whose cells are summary.json's breakaway torque, capacity, ratio and the engine contacts'
+    capacity (as the table formats them), no case-study column; the task is read from the summary, else
+    from the manifest; a summary naming no registered task is one line, exit 2."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from wamhand_warp.cli import app
+    from wamhand_warp.tasks.breakaway.series import METRICS
+
+    runner = CliRunner()
+    out = tmp_path / "bk"
+    res = runner.invoke(app, ["run", "--task", "breakaway", "--world-count", "2", "--set", "max_ramp_s=2.5",
+                              "--no-rerun", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    s = json.loads((out / "summary.json").read_text())
+    assert json.loads((out / "manifest.json").read_text())["extra"]["task"] == "breakaway"
+    cols = [k for k, m in METRICS.items() if m.column]
+    assert {"breakaway_torque", "capacity", "ratio", "true_capacity"} <= set(cols)
+    want = [[str(w["world"])] + ["-" if w[k] is None else format(w[k], METRICS[k].spec) for k in cols]
+            for w in s["worlds"]]  # fmt: skip
+    assert any(w["breakaway_torque"] is not None for w in s["worlds"]), s  # the rows hold numbers, not only dashes
+
+    def rows(text: str):
+        return [line.split() for line in text.splitlines() if line.split()[:1] in (["0"], ["1"])]
+
+    assert rows(res.output) == want, res.output  # wamhand run prints the same table
+    shown = runner.invoke(app, ["show", str(out)])
+    assert shown.exit_code == 0, shown.output
+    assert rows(shown.output) == want, shown.output
+    assert "slip" not in shown.output and "breakaway: 2 world(s)" in shown.output
+    assert s["verdict"] in " ".join(shown.output.split())
+    del s["task"]  # the manifest names the task
+    (out / "summary.json").write_text(json.dumps(s))
+    again = runner.invoke(app, ["show", str(out)])
+    assert again.exit_code == 0 and rows(again.output) == want, again.output
+    (out / "summary.json").write_text(json.dumps(dict(s, task="no_such_task")))
+    bad = runner.invoke(app, ["show", str(out)])
+    assert bad.exit_code == 2 and "task: expected one of case_study, breakaway, got 'no_such_task'" in bad.output
+    assert "Traceback" not in bad.output

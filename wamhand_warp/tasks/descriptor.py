@@ -62,6 +62,11 @@ class Metric:
 
     unit: str
     doc: str
+    column: str = ""
+    """Its header in the per-world table of ``wamhand run`` / ``wamhand show`` (lines split at ``\\n``);
+    empty: not a column. A task none of whose metrics has one gets the case study's grasp table."""
+    spec: str = ".3f"
+    """Format of its values in that table (``format(value, spec)``; ``-`` for None)."""
 
 
 class TaskRun(Protocol):
@@ -117,6 +122,8 @@ class Task:
     summary_lines: Callable[[dict], list[str]] | None = None
     """The terminal form of a run's summary (``wamhand run`` prints it); None: the per-world grasp table
     of ``held``, slip, twist and force errors (``wamhand show``'s)."""
+    table_note: str = ""
+    """The caption of the per-world table made from the metrics' ``column`` (what its columns mean)."""
     recording_keys: tuple[str, ...] = ()
     """The record's keys the Rerun recording reads (besides the figures'); empty: no recording."""
     record_bytes: tuple[int, int] = (0, 0)

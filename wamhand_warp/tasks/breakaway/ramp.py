@@ -207,7 +207,10 @@ class BreakawayRun:
 
     def run(self, progress=None, should_stop=None, sink=None, keep=None) -> dict:
         """Simulate; ``{"record", "summary", "phases"}`` (the record: time, turn_deg, applied_torque)."""
-        arrays, res = self.simulate(progress=progress, should_stop=should_stop, sink=sink)
+        return self.result(*self.simulate(progress=progress, should_stop=should_stop, sink=sink))
+
+    def result(self, arrays: dict, res: dict) -> dict:
+        """``{"record", "summary", "phases"}`` of :meth:`simulate`'s ``(arrays, loop result)``."""
         record = {k: res["record"][k] for k in ("time", "turn_deg", "applied_torque") if k in res["record"]}
         s = summary(self.cfg, arrays)
         wall = float(res.get("wall_time_s", 0.0))
@@ -234,6 +237,16 @@ def run_breakaway(cfg: BreakawayCfg, world_params: dict | None = None) -> dict:
     return BreakawayRun(cfg, world_params).simulate()[0]
 
 
+def verdict(cfg: BreakawayCfg, w0: dict) -> str:
+    """The summary's verdict line, of world 0's numbers ``w0`` (a summary's world)."""
+    if w0["breakaway_torque"] is None:
+        return f"no {cfg.turn_deg:g} deg turn within the ramp (world 0)"
+    cap = "?" if w0["capacity"] is None else f"{w0['capacity']:.3f}"
+    ratio = "?" if w0["ratio"] is None else f"{w0['ratio']:.3f}"
+    return (f"world 0: breakaway {w0['breakaway_torque']:.3f} N m about the {cfg.axis} axis = {ratio} x the "
+            f"margin's capacity {cap} N m at the sensed contacts")  # fmt: skip
+
+
 def summary(cfg: BreakawayCfg, result: dict) -> dict:
     """The task's summary.json-like dict: the config's axis and, per world, the reported numbers."""
     keys = ("breakaway_torque", "capacity", "ratio", "pure_capacity", "true_capacity", "true_ratio",
@@ -241,14 +254,7 @@ def summary(cfg: BreakawayCfg, result: dict) -> dict:
     worlds = [{"world": k, **{key: (None if not np.isfinite(result[key][k]) else float(result[key][k])) for key in keys}}
               for k in range(len(result["breakaway_torque"]))]  # fmt: skip
     w0 = worlds[0]
-    if w0["breakaway_torque"] is None:
-        verdict = f"no {cfg.turn_deg:g} deg turn within the ramp (world 0)"
-    else:
-        cap = "?" if w0["capacity"] is None else f"{w0['capacity']:.3f}"
-        ratio = "?" if w0["ratio"] is None else f"{w0['ratio']:.3f}"
-        verdict = (f"world 0: breakaway {w0['breakaway_torque']:.3f} N m about the {cfg.axis} axis = {ratio} x the "
-                   f"margin's capacity {cap} N m at the sensed contacts")  # fmt: skip
-    return {"task": "breakaway", "axis": cfg.axis, "turn_deg": cfg.turn_deg, "verdict": verdict, "worlds": worlds,
+    return {"task": "breakaway", "axis": cfg.axis, "turn_deg": cfg.turn_deg, "verdict": verdict(cfg, w0), "worlds": worlds,
             **({k: v for k, v in w0.items() if k != "world"} if len(worlds) == 1 else {})}
 
 

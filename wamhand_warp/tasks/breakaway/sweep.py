@@ -64,10 +64,7 @@ class BreakawayChunks:
         self.mujoco_log = mujoco_log
 
     def __call__(self, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        import numpy as np
 
-        from wamhand_warp.tasks.breakaway.ramp import BreakawayRun, summary
-        from wamhand_warp.tasks.breakaway.series import PER_WORLD
         from wamhand_warp.tasks.registry import use_task
 
         use_task("breakaway")  # the names resolve through this task's keys (also in a pool worker)
@@ -78,20 +75,40 @@ class BreakawayChunks:
         cfgs = [sw.apply_variant(self.base, v["params"])[0] for v in chunk]
         rows: list[dict[str, Any] | None] = [None] * len(chunk)
         for group in _groups(self.base, cfgs):
-            first = cfgs[group[0]]
-            run_cfg = dataclasses.replace(first, sim=dataclasses.replace(first.sim, world_count=len(group)))
-            params = {name: np.array([cfgmod.get_path(cfgs[i], path) for i in group], dtype=np.float64)
-                      for path, name in PER_WORLD.items()}  # fmt: skip
-            run = BreakawayRun(run_cfg, world_params=params, noise_keys=[_noise_key(chunk[i]) for i in group])
+            run = _group_run(chunk, cfgs, group)
             arrays, res = run.simulate()
-            worlds = summary(run_cfg, arrays)["worlds"]
-            diverged = np.asarray(res.get("diverged", np.zeros(len(group))), dtype=bool).reshape(-1)
-            for j, i in enumerate(group):
-                w = {k: v for k, v in worlds[j].items() if k != "world"}
-                bad = bool(diverged[j]) if diverged.size == len(group) else False
-                rows[i] = {**w, "held": None, "held_reason": NOT_JUDGED, "diverged": bad, "success": None,
-                           "solver": self.solver}  # fmt: skip
+            for i, row in zip(group, _rows(run.cfg, arrays, res, self.solver), strict=True):
+                rows[i] = row
         return rows  # type: ignore[return-value]
+
+
+def _group_run(chunk: list[dict[str, Any]], cfgs: list, group: list[int]):
+    """The batch of the variants ``group`` of ``chunk`` (one world each, their per-world parameters and
+    noise keys, the first one's build)."""
+    import numpy as np
+
+    from wamhand_warp.tasks.breakaway.ramp import BreakawayRun
+    from wamhand_warp.tasks.breakaway.series import PER_WORLD
+
+    first = cfgs[group[0]]
+    run_cfg = dataclasses.replace(first, sim=dataclasses.replace(first.sim, world_count=len(group)))
+    params = {name: np.array([cfgmod.get_path(cfgs[i], path) for i in group], dtype=np.float64)
+              for path, name in PER_WORLD.items()}  # fmt: skip
+    return BreakawayRun(run_cfg, world_params=params, noise_keys=[_noise_key(chunk[i]) for i in group])
+
+
+def _rows(run_cfg, arrays: dict, res: dict, solver: str) -> list[dict[str, Any]]:
+    """The metrics rows of a batch's worlds, in its order."""
+    import numpy as np
+
+    from wamhand_warp.tasks.breakaway.ramp import summary
+
+    worlds = summary(run_cfg, arrays)["worlds"]
+    n = len(worlds)
+    diverged = np.asarray(res.get("diverged", np.zeros(n)), dtype=bool).reshape(-1)
+    return [{**{k: v for k, v in w.items() if k != "world"}, "held": None, "held_reason": NOT_JUDGED,
+             "diverged": bool(diverged[j]) if diverged.size == n else False, "success": None, "solver": solver}
+            for j, w in enumerate(worlds)]  # fmt: skip
 
 
 def check_base(base) -> None:
@@ -137,4 +154,59 @@ def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s
 
 
 def replay(out_dir, variant_id: int, dest, *, alone: bool = False, rerun: bool = True):
-    raise ValueError("replay: not written for the breakaway task; rerun the row's config with wamhand run --task breakaway")
+    """Rerun row ``variant_id`` of the breakaway sweep in ``out_dir``; write a run folder to ``dest``.
+
+    By default the batch the row ran in is rerun (the chunk's variants of its build, at the same
+    places): bit for bit the row's metrics on the same machine. ``alone=True`` runs the variant as a
+    batch of one world (same solver and noise key). ``rerun`` is accepted for the common signature:
+    the task writes no recording. Returns ``(row, metrics, differences)``, as the case study's."""
+    from wamhand_warp import phases
+    from wamhand_warp.sweep.replay import compare_row, locate
+    from wamhand_warp.tasks.breakaway.cfg import BreakawayCfg
+    from wamhand_warp.tasks.breakaway.outputs import write_outputs
+
+    phases.enter("replay set-up")
+    out_dir = Path(out_dir)
+    found = locate(out_dir, variant_id, alone=alone)
+    meta, chunk, place = found.meta, found.chunk, found.place
+    base = cfgmod.apply_overrides(BreakawayCfg(), list(found.spec.overrides))
+    if cfgmod.config_hash(base) != meta.get("base_cfg_hash", cfgmod.config_hash(base)):
+        raise ValueError("variant: the sweep's base config hash differs from the one rebuilt from sweep.toml")
+    runner = BreakawayChunks(base, int(meta["chunk_size"]))
+    run_base, solver = runner.base, runner.solver
+    if meta.get("solver") and solver != meta["solver"]:
+        solver = meta["solver"]
+        run_base = dataclasses.replace(run_base, sim=dataclasses.replace(run_base.sim, solver=solver))
+    phases.enter("build")
+    cfgs = [sw.apply_variant(run_base, v["params"])[0] for v in chunk]
+    group = next(g for g in _groups(run_base, cfgs) if place in g)
+    run = _group_run(chunk, cfgs, group)
+    phases.enter("loop")
+    arrays, res = run.simulate()
+    j = group.index(place)
+    metrics = _rows(run.cfg, arrays, res, solver)[j]
+    diff = compare_row(found.row, metrics)
+    cfg = cfgs[place]
+    single = _select_world(run.result(arrays, res), j, cfg, bool(metrics["diverged"]))
+    single["summary"]["replay"] = {
+        "sweep": str(out_dir), "variant": variant_id, "seed": int(found.row["seed"]), "params": chunk[place]["params"],
+        "batch_worlds": len(group), "place_in_batch": j, "metrics_equal_row": not diff,
+        "differences": [{"metric": d[0], "row": d[1], "replay": d[2]} for d in diff]}  # fmt: skip
+    phases.enter("outputs")
+    write_outputs(Path(dest), dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, world_count=1)), single,
+                  rerun=False)  # fmt: skip
+    return found.row, metrics, diff
+
+
+def _select_world(result: dict, w: int, cfg, diverged: bool) -> dict:
+    """The result of world ``w`` alone (config ``cfg``): its columns of the (time, world) series, its summary."""
+    import numpy as np
+
+    from wamhand_warp.tasks.breakaway.ramp import verdict
+
+    rec = {k: (np.asarray(v)[:, w : w + 1] if np.asarray(v).ndim == 2 else np.asarray(v)) for k, v in result["record"].items()}
+    s = dict(result["summary"])
+    world = dict(s["worlds"][w], world=0)
+    s.update({k: v for k, v in world.items() if k != "world"}, worlds=[world], world_count=1, verdict=verdict(cfg, world),
+             aggregate={"diverged_count": int(diverged), "held_fraction": None})  # fmt: skip
+    return {"record": rec, "summary": s, "phases": result["phases"]}

@@ -55,5 +55,8 @@ TASK = Task(
     write_outputs=_write_outputs,
     preflight=_preflight,
     record_bytes=(RECORD_BYTES_PER_WORLD_SAMPLE, 0),
+    table_note=("breakaway: the torque when the turn reached turn_deg (at: when); capacity: the margin's, at the sensed contacts (pure: "
+                "without the carried load); true: at the engine's contacts (ground truth); ratio = breakaway / capacity; "
+                "-: none (no turn within the ramp)"),
     sweep="wamhand_warp.tasks.breakaway.sweep",
 )

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from wamhand_warp import config as cfgmod
 from wamhand_warp import sweep as sw
+from wamhand_warp.sweep.replay import compare_row, locate
 
 if TYPE_CHECKING:
     from wamhand_warp.tasks.case_study.cfg import Keep
@@ -246,28 +247,6 @@ def success_title(base, param: str) -> str:
 # --------------------------------------------------------------------------------------------- replay
 
 
-def _same(a, b) -> bool:
-    """Bit for bit: equal floats by repr (so 0.1 != 0.1 + 1 ulp), None == None, NaN-free rows."""
-    if isinstance(a, float) or isinstance(b, float):
-        if a is None or b is None:
-            return a is None and b is None
-        return float(a).hex() == float(b).hex()
-    return a == b
-
-
-def compare_row(row: dict[str, Any], metrics: dict[str, Any]) -> list[tuple[str, Any, Any]]:
-    """Metric columns of ``row`` that differ from ``metrics`` (flattened like a row): (name, row, now)."""
-    flat = sw.result_row({"id": row["id"], "point": row.get("point", row["id"]), "replicate": row.get("replicate", 0),
-                    "seed": row["seed"], "params": {}}, metrics)  # fmt: skip
-    diff = []
-    for key, value in row.items():
-        if key in sw.ID_COLUMNS or key.startswith("param."):
-            continue
-        if not _same(value, flat.get(key)):
-            diff.append((key, value, flat.get(key)))
-    return diff
-
-
 def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: bool = False, rerun: bool = True):
     """Rerun row ``variant_id`` of the sweep in ``out_dir``; write a run folder to ``dest``.
 
@@ -286,30 +265,9 @@ def replay(out_dir: str | Path, variant_id: int, dest: str | Path, *, alone: boo
 
     phases.enter("replay set-up")
     out_dir = Path(out_dir)
-    meta = sw.read_meta(out_dir)
-    spec = sw.SweepSpec.from_toml(out_dir / "sweep.toml")
+    found = locate(out_dir, variant_id, alone=alone)
+    meta, spec, row, chunk, place = found.meta, found.spec, found.row, found.chunk, found.place
     chunk_size = int(meta["chunk_size"])
-    n = spec.variant_count
-    added = sw.refine.locate(spec, out_dir, chunk_size, variant_id) if variant_id >= n else None
-    if not (0 <= variant_id < n) and added is None:
-        raise ValueError(f"variant: expected an id in [0, {n - 1}] or one `wamhand sweep refine` added, got {variant_id}")
-    if added is not None:  # a variant refine added: its round's chunk
-        full, chunk_path = added
-        if not chunk_path.is_file():
-            raise ValueError(f"variant: {variant_id} is in {chunk_path}, which is not on disk yet; finish the "
-                             f"refinement first (run the same wamhand sweep refine again)")  # fmt: skip
-        first = int(full[0]["id"])
-    else:
-        k = variant_id // chunk_size
-        chunk_path = out_dir / "chunks" / sw.chunk_name(k)
-        if not chunk_path.is_file():
-            raise ValueError(f"variant: {variant_id} is in chunk {k}, which is not on disk yet; "
-                             f"finish the sweep first: wamhand sweep --resume {out_dir}")  # fmt: skip
-        full = sw.variants(spec)[k * chunk_size : (k + 1) * chunk_size]
-        first = k * chunk_size
-    row = next(r for r in sw.read_rows(chunk_path) if int(r["id"]) == variant_id)
-    place = variant_id - first if not alone else 0
-    chunk = full if not alone else [full[variant_id - first]]
     base = base_config(spec)
     if cfgmod.config_hash(base) != meta.get("base_cfg_hash", cfgmod.config_hash(base)):
         raise ValueError("variant: the sweep's base config hash differs from the one rebuilt from sweep.toml")
