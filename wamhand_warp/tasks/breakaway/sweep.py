@@ -118,9 +118,12 @@ def check_base(base) -> None:
                          f"{base.sim.world_count} (use --chunk-size {base.sim.world_count})")  # fmt: skip
 
 
-def count_builds(run_base, chunks: list[list[dict[str, Any]]]) -> int:
-    """Builds the chunks make (one per distinct build key per chunk)."""
-    return sum(len(_groups(run_base, [sw.apply_variant(run_base, v["params"])[0] for v in c])) for c in chunks)
+def count_builds(run_base, chunks) -> int:
+    """Builds the chunks make (one per distinct build key per chunk; a sweep's lazy chunks counted per
+    distinct combination of per-build values: :func:`wamhand_warp.sweep.builds.count_per_chunk`)."""
+    from wamhand_warp.sweep.builds import count_per_chunk
+
+    return count_per_chunk(chunks, lambda v: _build_key(run_base, sw.apply_variant(run_base, v["params"])[0]))
 
 
 def note(base) -> str | None:

@@ -130,9 +130,13 @@ def build_groups(run_base, cfgs) -> list[list[int]]:
     return list(groups.values())
 
 
-def count_builds(run_base, chunks: list[list[dict[str, Any]]]) -> int:
-    """How many builds the chunks make (one per distinct build key per chunk), without building."""
-    return sum(len(build_groups(run_base, variant_cfgs(run_base, chunk))) for chunk in chunks)
+def count_builds(run_base, chunks) -> int:
+    """How many builds the chunks make (one per distinct build key per chunk), without building: one key
+    per distinct combination of per-build values where ``chunks`` is a sweep's lazy
+    :class:`~wamhand_warp.sweep.runner.Chunks` (:func:`wamhand_warp.sweep.builds.count_per_chunk`)."""
+    from wamhand_warp.sweep.builds import count_per_chunk
+
+    return count_per_chunk(chunks, lambda v: build_key(run_base, variant_cfgs(run_base, [v])[0]))
 
 
 def run_chunk_case(run_base, chunk: list[dict[str, Any]], keep: Keep = "none", group_of: int | None = None):
