@@ -465,17 +465,17 @@ def replay(
     _replay(args, out, alone, rerun)
 
 
-def _replay_manifest(dest, meta: dict, status: str, **extra) -> bool:
+def _replay_manifest(dest, meta: dict, status: str, **extra) -> OSError | None:
     """The replay folder's manifest.json (``running`` first; ``interrupted`` / ``failed``; the replay's
-    own outputs write ``completed``); False when it cannot be written (a full disk)."""
+    own outputs write ``completed``); the OSError when it cannot be written (None: written)."""
     from wamhand_warp.io.manifest import write_manifest
 
     try:
         write_manifest(dest, cfg_hash=str(meta.get("base_cfg_hash", "")), seed=0, device=str(meta.get("device", "")),
                        wall_time_s=0.0, status=status, extra={"kind": "replay", **extra})  # fmt: skip
-        return True
-    except OSError:
-        return False
+        return None
+    except OSError as exc:
+        return exc
 
 
 def _replay_stopped(dest, meta: dict, phase: str) -> str:
@@ -494,7 +494,7 @@ def _replay_stopped(dest, meta: dict, phase: str) -> str:
         return f"nothing written (no folder {dest})"
     for tmp in dest.glob(".*.tmp"):
         tmp.unlink(missing_ok=True)
-    if _replay_manifest(dest, meta, "interrupted", interrupted_while=phase):
+    if _replay_manifest(dest, meta, "interrupted", interrupted_while=phase) is None:
         return f"the replay in {dest} is incomplete (its files are whole; manifest.json says \"interrupted\")"
     return f"the replay in {dest} is incomplete (its files are whole; manifest.json could not be rewritten)"
 
@@ -539,9 +539,12 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
     except ValueError as exc:
         _fail(str(exc))
     token = phases.on_interrupt(lambda phase: _replay_stopped(dest, meta, phase))
-    if not _replay_manifest(dest, meta, "running", variant=vid):
+    failed = _replay_manifest(dest, meta, "running", variant=vid)
+    if failed is not None:  # the errno's own words (a full disk, an I/O error, a read-only folder)
+        from wamhand_warp.io.run_folder import os_error_line
+
         limits.remove_if_empty(dest)
-        _fail(f"replay: cannot write {dest / 'manifest.json'}: the disk is full or the folder is read-only")
+        _fail(os_error_line(failed, "replay", dest))
     _quiet_warp()
     import importlib
 
@@ -575,7 +578,7 @@ def _replay(args: list[str], out: str | None, alone: bool, rerun: bool) -> None:
         line = os_error_line(exc, "replay", dest)
         for tmp in dest.glob(".*.tmp"):
             tmp.unlink(missing_ok=True)
-        kept = _replay_manifest(dest, meta, "failed", error=line)
+        kept = _replay_manifest(dest, meta, "failed", error=line) is None
         typer.echo(f"error: {line}; the replay in {dest} is incomplete (every file in it is whole; manifest.json says "
                    f"\"{'failed' if kept else 'running'}\")", err=True)  # fmt: skip
         raise typer.Exit(code=EXIT_BAD_INPUT) from None

@@ -2,7 +2,8 @@
 ``WAMHAND_TEST_FAULT_AT=<phase>:<ERRNO>`` fails the first write of the phase as the disk would. Each
 ends in one ``error:`` line naming the fault, exit 2, no traceback, no temp file; a folder is gone or
 its manifest says "failed" (never "running" or "completed"); a sweep then resumes to the same table.
-The fast set fails one write per phase; the slow set fails every write of a run in turn. A full disk
+The fast set fails one write per phase; the slow set fails every write in turn (of a run, a sweep, a
+replay and `validate --json`). A full disk
 for real (a small tmpfs, root only) is tested too: a sweep's chunk writes, a replay.
 """
 
@@ -135,6 +136,52 @@ def test_every_write_of_a_sweep_failing_in_turn_resumes_to_the_same_table(tmp_pa
             res = wamhand(["sweep", "--resume", str(out)], tmp_path)
             assert res.returncode == 0, res.stderr
             assert pq.read_table(out / "results.parquet").equals(want)
+
+
+@pytest.mark.slow
+def test_every_write_of_a_replay_failing_in_turn_is_one_line_and_a_failed_manifest(tmp_path, reference):
+    """Count the writes of `sweep replay` (WAMHAND_TEST_WRITES_LOG), then fail each in turn (ENOSPC, EIO
+    alternating): one line, exit 2, the replay folder gone or its manifest "failed", no temp file; the
+    sweep replayed from is left as it was."""
+    before = {p.name: p.read_bytes() for p in reference.rglob("*") if p.is_file()}
+    log = tmp_path / "writes.log"
+    args = ["sweep", "replay", str(reference), "1", "--no-rerun"]
+    res = wamhand([*args, "--out", str(tmp_path / "count")], tmp_path, env={"WAMHAND_TEST_WRITES_LOG": str(log)})
+    assert res.returncode == 0, res.stderr
+    count = len(log.read_text().splitlines())
+    assert count >= 3
+    for n in range(1, count + 1):
+        code = ("ENOSPC", "EIO")[n % 2]
+        out = tmp_path / f"w{n}"
+        res = wamhand([*args, "--out", str(out)], tmp_path, f"write{n}:{code}")
+        _one_error(res, WORDS[code])
+        _failed_or_gone(out, res)
+    assert {p.name: p.read_bytes() for p in reference.rglob("*") if p.is_file()} == before
+
+
+@pytest.mark.slow
+def test_every_write_of_validate_json_failing_in_turn_is_one_line_after_the_table(tmp_path):
+    """Count the writes of `validate --quick --json` (the JSON file), then fail each in turn with ENOSPC
+    and with EIO: the table is printed (the checks' results are not lost), then one line naming the
+    file and the fault, exit 2, neither the file nor a temp file left."""
+    import re
+
+    log = tmp_path / "writes.log"
+    target = tmp_path / "v.json"
+    args = ["validate", "--quick", "--json", str(target)]
+    res = wamhand(args, tmp_path, env={"WAMHAND_TEST_WRITES_LOG": str(log)})
+    assert res.returncode in (0, 1), res.stderr  # 1: a check failed; the file is written either way
+    assert json.loads(target.read_text())["count"] >= 1
+    target.unlink()
+    writes = log.read_text().splitlines()
+    assert len(writes) >= 1 and writes[-1].endswith(str(target))
+    for n in range(1, len(writes) + 1):
+        for code in ("ENOSPC", "EIO"):
+            res = wamhand(args, tmp_path, f"write{n}:{code}")
+            line = _one_error(res, WORDS[code])
+            assert line.startswith("error: --json:") and str(target) in line, line
+            assert re.search(r"\d+/\d+ checks", res.stdout + res.stderr), res.stdout
+            assert not target.exists() and not list(tmp_path.rglob("*.tmp"))
 
 
 @pytest.fixture
