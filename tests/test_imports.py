@@ -76,3 +76,21 @@ def test_imports_from_elsewhere_use_one_installed_tree(tmp_path):
         where = Path(got[name]).resolve().parent.parent
         assert where in (pkg, pkg.parent), (name, got)
     assert got["bare"] == []
+
+
+def test_every_package_of_the_tree_is_installed():
+    """List every package folder of the tree in pyproject.toml's [tool.setuptools] packages: a folder left
+    out installs without its modules, and a non-editable install cannot import it."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    mapping = {"wamhand_warp": root / "wamhand_warp", "wamhand_warp.kernels": root / "kernels",
+               "wamhand_warp.cli": root / "cli", "wamhand_warp.assets": root / "assets"}  # fmt: skip
+    found = set()
+    for name, folder in mapping.items():
+        for init in folder.rglob("__init__.py"):
+            rel = init.parent.relative_to(folder)
+            found.add(".".join([name, *rel.parts]) if rel.parts else name)
+    assert sorted(found - listed) == [], "package folders missing from pyproject.toml's packages"
