@@ -83,10 +83,12 @@ def test_ray_sweep_signal_mid_chunk_keeps_whole_chunks_and_resumes(cli, tmp_path
 @pytest.mark.slow
 def test_kill_9_leaves_config_manifest_running_and_a_readable_timeseries(cli, tmp_path):
     """SIGKILL a run once it has simulated some time: config.toml, manifest.json saying "running"
-    and a timeseries.h5 that reads, with the samples flushed so far."""
+    and a timeseries.h5 that reads, with the samples flushed so far. A block of the time series
+    (1536 rows, about 3 s at N = 1) is written once the thread has compressed it, at the latest when
+    the next block is made: past 6 s the first one is on disk whatever the machine's speed."""
     out = tmp_path / "run"
     proc = cli.start(["run", "--duration", "8", "--out", str(out), "--no-rerun"], tmp_path)
-    cli.wait_for(proc, lambda ln: cli.sim_time(ln) >= 3.0)
+    cli.wait_for(proc, lambda ln: cli.sim_time(ln) >= 6.2)
     proc.kill()
     proc.wait(timeout=60)
     assert (out / "config.toml").is_file()

@@ -221,8 +221,9 @@ class TimeseriesWriter:
 
         Blocks of whole chunks (``n`` and the rows before it multiples of ``chunk_samples``) are
         compressed on a thread (HDF5's shuffle + deflate, as the datasets declare; zlib releases the
-        GIL, so the simulation goes on meanwhile) and written as raw chunks at the next block, flush or
-        close: a file read while the run goes on has whole blocks up to the last but one."""
+        GIL, so the simulation goes on meanwhile), written as raw chunks and flushed on that thread as
+        soon as they are ready: a file read while the run goes on (or left by a killed run) has every
+        block whose compression has finished."""
         if self._file is None:
             raise ValueError("timeseries: append after close")
         arrays = {k: np.asarray(v) for k, v in block.items()}
@@ -233,17 +234,21 @@ class TimeseriesWriter:
         n = sizes.pop()
         if self._shapes and set(arrays) != set(self._shapes):
             raise ValueError(f"timeseries: block keys changed: expected {sorted(self._shapes)}, got {sorted(arrays)}")
+        created = False
         for key in _time_first(arrays):
             arr = arrays[key]
             if key not in self._shapes:
                 self._create(key, arr[0] if n else np.zeros(arr.shape[1:], arr.dtype))
+                created = True
             elif arr.shape[1:] != self._shapes[key][0]:
                 raise ValueError(f"timeseries: {key}: expected shape {self._shapes[key][0]}, got {arr.shape[1:]}")
+        if created:  # the datasets' headers on disk before any chunk: a killed run's file still opens
+            self._file.flush()
         n0, c = self.samples, self.chunk_samples
         if n and n % c == 0 and n0 % c == 0 and self._direct_ok():
             rows = {k: np.ascontiguousarray(arrays[k], dtype=self._shapes[k][1]) for k in _time_first(arrays)}
             self._write_pending()  # the previous block's chunks (compressed while the loop went on)
-            self._inflight = _compressor().submit(_compress_chunks, rows, n0, c)
+            self._inflight = _compressor().submit(self._compress_and_write, rows, n0, c)
             self.samples += n
             return
         self._write_pending()
@@ -265,11 +270,18 @@ class TimeseriesWriter:
         return self._direct
 
     def _write_pending(self) -> None:
-        """Write the compressed chunks of the block in flight (if any) and flush the file."""
+        """Wait for the block in flight (if any): compressed, written and flushed on the thread; its
+        error (a full disk) is raised here."""
         job, self._inflight = self._inflight, None
         if job is None:
             return
-        n_end, chunks = job.result()
+        job.result()
+
+    def _compress_and_write(self, rows: dict[str, np.ndarray], n0: int, chunk: int) -> None:
+        """On the compressor thread: the block's chunks compressed, written as raw chunks and the file
+        flushed as soon as they are ready, so that a run killed during the next block keeps this one.
+        The main thread touches the file only after :meth:`_write_pending` (h5py serialises its calls)."""
+        n_end, chunks = _compress_chunks(rows, n0, chunk)
         for key, pieces in chunks.items():
             ds = self._file[key]
             ds.resize(n_end, axis=0)
@@ -305,6 +317,7 @@ class TimeseriesWriter:
 
     def add_static(self, key: str, value, *, dims: tuple[str, ...] = (), unit: str = "") -> None:
         """A dataset without a time axis (e.g. ``body_names`` over ``body``)."""
+        self._write_pending()
         _static(self._file, key, value, tuple(dims), unit)
 
     def close(self) -> None:
