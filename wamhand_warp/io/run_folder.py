@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import errno
+import math
 import os
 import signal
 from datetime import datetime
@@ -22,6 +23,17 @@ from pathlib import Path
 STATUSES = ("running", "completed", "interrupted", "failed")
 
 from wamhand_warp.config import write_text_atomic  # noqa: E402
+
+
+def json_safe(x):
+    """A copy with non-finite floats (a diverged world's NaN slip) as None: summary.json is strict JSON."""
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def new_run_dir(parent: str | os.PathLike = "runs", prefix: str = "", *, now: datetime | None = None) -> Path:

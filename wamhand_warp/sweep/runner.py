@@ -343,4 +343,20 @@ def load_sweep(out_dir: str | os.PathLike, *, as_pandas: bool | None = None):
     return table
 
 
+def write_sweep_manifest(out_dir: str | os.PathLike, spec: SweepSpec, base, *, wall_time_s: float, executor: str,
+                         interrupted: bool = False, status: str | None = None) -> Path:  # fmt: skip
+    """``manifest.json`` of a sweep of any task, like a run's: versions, git, device, seed, spec hash, timing, and
+    its ``status`` (running / completed / interrupted / failed; default from ``interrupted``)."""
+    from wamhand_warp.io.manifest import write_manifest
+
+    meta = read_meta(out_dir)
+    status = status or ("interrupted" if interrupted else "completed")
+    return write_manifest(out_dir, cfg_hash=config.config_hash(base), seed=spec.seed, device=base.sim.device,
+                          wall_time_s=wall_time_s, status=status,
+                          extra={"kind": "sweep", "spec_hash": spec.hash(), "variant_count": spec.variant_count,
+                                 "chunk_size": meta.get("chunk_size"), "solver": meta.get("solver"),
+                                 "executor": executor, "interrupted": interrupted,
+                                 "chunks_done": len(chunk_files_done(out_dir, int(meta.get("chunk_count", 0))))})  # fmt: skip
+
+
 # ------------------------------------------------------------------------------------------ analysis

@@ -3,22 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
+from wamhand_warp.io.run_folder import json_safe
 from wamhand_warp.tasks.breakaway.series import SERIES
 
 FIGURES = "wamhand_warp.tasks.breakaway.figures"
-
-
-def _json_safe(x):
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def write_outputs(out: Path, cfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
@@ -35,7 +25,7 @@ def write_outputs(out: Path, cfg, result: dict, *, rerun: bool = True, mjcf_text
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.toml", dumps_config_file(cfg))
-    summary = _json_safe(result["summary"])
+    summary = json_safe(result["summary"])
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     record = result["record"]
     if not timeseries_written:

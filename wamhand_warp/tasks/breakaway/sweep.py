@@ -14,6 +14,7 @@ from typing import Any
 
 from wamhand_warp import config as cfgmod
 from wamhand_warp import sweep as sw
+from wamhand_warp.sweep.runner import write_sweep_manifest  # noqa: F401 (the task's sweep module names it: descriptor.Task)
 
 #: The record rate of a sweep's chunks [Hz] (the turn's detection needs no more).
 SWEEP_RECORD_RATE_HZ = 500.0
@@ -139,21 +140,6 @@ def sweep_extra_meta(base, chunk_size: int, duration: float, names=()) -> dict[s
     return {"solver": dataclasses.replace(base.sim, world_count=chunk_size).resolved_solver(),
             "base_cfg_hash": cfgmod.config_hash(base), "duration_s": float(duration), "device": base.sim.device,
             "record_rate_hz": min(base.record_rate_hz, SWEEP_RECORD_RATE_HZ)}  # fmt: skip
-
-
-def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s: float, executor: str,
-                         interrupted: bool = False, status: str | None = None) -> Path:  # fmt: skip
-    """``manifest.json`` of the sweep (as the case study's)."""
-    from wamhand_warp.io.manifest import write_manifest
-
-    meta = sw.read_meta(out_dir)
-    status = status or ("interrupted" if interrupted else "completed")
-    return write_manifest(out_dir, cfg_hash=cfgmod.config_hash(base), seed=spec.seed, device=base.sim.device,
-                          wall_time_s=wall_time_s, status=status,
-                          extra={"kind": "sweep", "spec_hash": spec.hash(), "variant_count": spec.variant_count,
-                                 "chunk_size": meta.get("chunk_size"), "solver": meta.get("solver"),
-                                 "executor": executor, "interrupted": interrupted,
-                                 "chunks_done": len(sw.chunk_files_done(out_dir, int(meta.get("chunk_count", 0))))})  # fmt: skip
 
 
 def replay(out_dir, variant_id: int, dest, *, alone: bool = False, rerun: bool = True):

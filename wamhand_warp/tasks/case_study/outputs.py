@@ -9,27 +9,16 @@ means)."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 
 from wamhand_warp.io.output_pool import use_output_workers, world0
+from wamhand_warp.io.run_folder import json_safe
 from wamhand_warp.tasks.case_study.series import RECORDING_KEYS
 from wamhand_warp.tasks.case_study.cfg import ExperimentCfg
 
 #: The case study's figures module (drawn by the output workers by name).
 FIGURES = "wamhand_warp.tasks.case_study.figures"
-
-
-def _json_safe(x):
-    """A copy with non-finite floats (a diverged world's NaN slip) as None: summary.json is strict JSON."""
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = True, mjcf_text: str | None = None,
@@ -53,7 +42,7 @@ def write_outputs(out: Path, cfg: ExperimentCfg, result: dict, *, rerun: bool = 
 
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.toml", dumps_config_file(cfg))
-    summary = _json_safe(result["summary"])
+    summary = json_safe(result["summary"])
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     record, phases = result["record"], result["phases"]
     want_rrd = rerun and "body_q" in record

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from wamhand_warp import config as cfgmod
 from wamhand_warp import sweep as sw
+from wamhand_warp.sweep.runner import write_sweep_manifest  # noqa: F401 (the task's sweep module names it: descriptor.Task)
 from wamhand_warp.sweep.replay import compare_row, locate
 
 if TYPE_CHECKING:
@@ -322,22 +323,6 @@ def _select_world(result: dict, w: int, cfg) -> dict:
                             "diverged_count": int(world["diverged"]),
                             "object_slip_m_max": world["object_slip_m"], "y_error_max_m": world["y_error_max_m"]}  # fmt: skip
     return {"record": rec, "summary": summary, "phases": result["phases"]}
-
-
-def write_sweep_manifest(out_dir: Path, spec: sw.SweepSpec, base, *, wall_time_s: float, executor: str,
-                         interrupted: bool = False, status: str | None = None) -> Path:  # fmt: skip
-    """``manifest.json`` of a sweep, like a run's: versions, git, device, seed, spec hash, timing, and
-    its ``status`` (running / completed / interrupted / failed; default from ``interrupted``)."""
-    from wamhand_warp.io.manifest import write_manifest
-
-    meta = sw.read_meta(out_dir)
-    status = status or ("interrupted" if interrupted else "completed")
-    return write_manifest(out_dir, cfg_hash=cfgmod.config_hash(base), seed=spec.seed, device=base.sim.device,
-                          wall_time_s=wall_time_s, status=status,
-                          extra={"kind": "sweep", "spec_hash": spec.hash(), "variant_count": spec.variant_count,
-                                 "chunk_size": meta.get("chunk_size"), "solver": meta.get("solver"),
-                                 "executor": executor, "interrupted": interrupted,
-                                 "chunks_done": len(sw.chunk_files_done(out_dir, int(meta.get("chunk_count", 0))))})  # fmt: skip
 
 
 __all__ = ["CaseStudyChunks", "base_config", "compare_row", "replay", "success_title", "sweep_solver"]
